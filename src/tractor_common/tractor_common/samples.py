@@ -1,0 +1,68 @@
+"""What travels on the topics, as small frozen dataclasses the node logic works with.
+
+The message-conversion layer (:mod:`tractor_common.messages`) turns these into ROS messages
+and back; the node logic never sees a message class.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+
+@dataclass(frozen=True)
+class OdometrySample:
+    """Pose of the rear-axle centre in ``odom`` and its velocities (``/tractor/odom``)."""
+
+    stamp_ns: int
+    x: float  # [m]
+    y: float  # [m]
+    yaw: float  # [rad]
+    speed: float  # rear-wheel speed v1 [m/s]
+    yaw_rate: float  # [rad/s]
+
+    def is_finite(self) -> bool:
+        return all(math.isfinite(v) for v in (self.x, self.y, self.yaw, self.speed, self.yaw_rate))
+
+
+@dataclass(frozen=True)
+class JointSample:
+    """Steering and wheel joints (``/tractor/joint_states``)."""
+
+    stamp_ns: int
+    steer_angle: float  # front-wheel steering angle phi [rad]
+    steer_rate: float  # [rad/s]
+    wheel_speed: float  # rear-wheel angular speed [rad/s]
+
+
+@dataclass(frozen=True)
+class ReferenceSample:
+    """The timed reference of eqs. 15-21 at ``stamp_ns`` (``/tractor/reference`` and its twist)."""
+
+    stamp_ns: int
+    x: float  # [m]
+    y: float  # [m]
+    yaw: float  # path tangent heading [rad]
+    speed: float = 0.0  # [m/s]
+    curvature: float = 0.0  # [1/m], positive turning left
+
+    def is_finite(self) -> bool:
+        return all(math.isfinite(v) for v in (self.x, self.y, self.yaw, self.speed, self.curvature))
+
+
+@dataclass(frozen=True)
+class DriveCommand:
+    """The controller's two outputs: rear-wheel speed and front-wheel steering rate."""
+
+    drive: float  # v1 [m/s]
+    steer: float  # v2 [rad/s]
+
+
+@dataclass(frozen=True)
+class StatusReport:
+    """One ``/tractor/controller/status`` entry: a level, a sentence and named values."""
+
+    stamp_ns: int
+    level: str  # "ok", "warn" or "error"
+    message: str
+    values: dict[str, float | int | str] = field(default_factory=dict)

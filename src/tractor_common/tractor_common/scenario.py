@@ -1,0 +1,170 @@
+"""Scenario files: the waypoints, speed limits and initial pose of one run.
+
+A scenario is one YAML file in ``config/scenarios/``; a user adds a scenario by adding a file::
+
+    name: curve
+    description: Two straight lines joined by a blended corner (paper, Fig. 12).
+    initial_pose: {x: 0.0, y: 0.0, yaw: 1.5707963267948966}   # [m], [m], [rad]
+    v_max: 1.0               # [m/s]
+    a_max: 1.0               # [m/s^2]
+    blend_half_length: 2.0   # [m], distance from a corner to where its blend starts
+    waypoints: [[0, 0], [30, 20], [60, 0]]   # [m] in the odom frame
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from tractor_common.errors import ScenarioError
+
+Point = tuple[float, float]
+
+_REQUIRED = ("waypoints", "v_max", "a_max")
+_OPTIONAL = ("name", "description", "initial_pose", "blend_half_length")
+DEFAULT_BLEND_HALF_LENGTH = 2.0  # [m]
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    """A planar pose in the odom frame: position [m] and yaw [rad]."""
+
+    x: float
+    y: float
+    yaw: float
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """One validated scenario (see the module docstring for the file format)."""
+
+    name: str
+    waypoints: tuple[Point, ...]
+    v_max: float  # [m/s]
+    a_max: float  # [m/s^2]
+    blend_half_length: float = DEFAULT_BLEND_HALF_LENGTH  # [m]
+    initial_pose: Pose2D = Pose2D(0.0, 0.0, math.pi / 2)
+    description: str = ""
+    source: str = "<memory>"
+
+    def __post_init__(self) -> None:
+        validate_geometry(self.waypoints, self.blend_half_length, self.source)
+        for field in ("v_max", "a_max"):
+            value = getattr(self, field)
+            if not (math.isfinite(value) and value > 0.0):
+                raise ScenarioError(f"{self.source}: '{field}': expected a number > 0, got {value!r}")
+
+    @property
+    def length(self) -> float:
+        """Length of the waypoint polyline [m] (blends shorten the driven path a little)."""
+        return sum(math.dist(a, b) for a, b in zip(self.waypoints, self.waypoints[1:]))
+
+
+def validate_geometry(waypoints: Sequence[Point], blend_half_length: float, where: str) -> None:
+    """Raise :class:`ScenarioError` unless the waypoints and blend can form a path.
+
+    A blend of half-length ``l1`` starts ``l1`` before a corner and ends ``l1`` after it
+    (eqs. 18-21), so it must fit in half of each segment it touches (the whole of the first
+    and last segment's free end), and two blends may not overlap.
+    """
+    if len(waypoints) < 2:
+        raise ScenarioError(f"{where}: 'waypoints': expected at least 2 points, got {len(waypoints)}")
+    for index, point in enumerate(waypoints):
+        if len(point) != 2 or not all(
+            isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c)
+            for c in point
+        ):
+            raise ScenarioError(
+                f"{where}: 'waypoints[{index}]': expected [x, y] with finite numbers [m], got {point!r}"
+            )
+    for index, (a, b) in enumerate(zip(waypoints, waypoints[1:])):
+        if math.dist(a, b) < 1e-6:
+            raise ScenarioError(
+                f"{where}: 'waypoints[{index + 1}]': repeats waypoint {index} {tuple(a)}; "
+                "consecutive waypoints must differ"
+            )
+    if not (math.isfinite(blend_half_length) and blend_half_length >= 0.0):
+        raise ScenarioError(
+            f"{where}: 'blend_half_length': expected a number >= 0 [m], got {blend_half_length!r}"
+        )
+    lengths = [math.dist(a, b) for a, b in zip(waypoints, waypoints[1:])]
+    for corner in range(1, len(waypoints) - 1):
+        before, after = lengths[corner - 1], lengths[corner]
+        room_before = before if corner == 1 else before / 2
+        room_after = after if corner == len(waypoints) - 2 else after / 2
+        if blend_half_length > min(room_before, room_after):
+            raise ScenarioError(
+                f"{where}: 'blend_half_length': {blend_half_length:g} m is longer than corner "
+                f"{corner} at {tuple(waypoints[corner])} allows ({min(room_before, room_after):g} m)"
+            )
+
+
+def load_scenario(path: Path | str) -> Scenario:
+    """Read and validate one scenario file; every problem names the file and the field."""
+    import yaml
+
+    path = Path(path)
+    where = str(path)
+    try:
+        document = yaml.safe_load(path.read_text(encoding="utf-8"))
+    except OSError as exc:
+        raise ScenarioError(f"{where}: cannot read scenario file: {exc.strerror or exc}") from exc
+    except yaml.YAMLError as exc:
+        raise ScenarioError(f"{where}: not valid YAML: {exc}") from exc
+    if not isinstance(document, dict):
+        raise ScenarioError(f"{where}: expected a mapping with keys {', '.join(_REQUIRED)}")
+    unknown = sorted(set(document) - set(_REQUIRED) - set(_OPTIONAL))
+    if unknown:
+        raise ScenarioError(
+            f"{where}: unknown key '{unknown[0]}' (allowed: {', '.join(_REQUIRED + _OPTIONAL)})"
+        )
+    missing = [key for key in _REQUIRED if key not in document]
+    if missing:
+        raise ScenarioError(f"{where}: missing key '{missing[0]}'")
+    raw_points = document["waypoints"]
+    if not isinstance(raw_points, list):
+        raise ScenarioError(f"{where}: 'waypoints': expected a list of [x, y] pairs [m]")
+    points = []
+    for index, point in enumerate(raw_points):
+        if not isinstance(point, (list, tuple)):
+            raise ScenarioError(f"{where}: 'waypoints[{index}]': expected [x, y], got {point!r}")
+        points.append(tuple(point))
+    return Scenario(
+        name=_string(document.get("name", path.stem), "name", where),
+        waypoints=tuple(points),  # type: ignore[arg-type]  # checked in __post_init__
+        v_max=_number(document["v_max"], "v_max", where),
+        a_max=_number(document["a_max"], "a_max", where),
+        blend_half_length=_number(
+            document.get("blend_half_length", DEFAULT_BLEND_HALF_LENGTH), "blend_half_length", where
+        ),
+        initial_pose=_pose(document.get("initial_pose"), where),
+        description=_string(document.get("description", ""), "description", where),
+        source=where,
+    )
+
+
+def _number(value: Any, key: str, where: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ScenarioError(f"{where}: '{key}': expected a finite number, got {value!r}")
+    return float(value)
+
+
+def _string(value: Any, key: str, where: str) -> str:
+    if not isinstance(value, str):
+        raise ScenarioError(f"{where}: '{key}': expected a string, got {value!r}")
+    return value
+
+
+def _pose(value: Any, where: str) -> Pose2D:
+    if value is None:
+        return Pose2D(0.0, 0.0, math.pi / 2)
+    if not isinstance(value, dict) or set(value) - {"x", "y", "yaw"}:
+        raise ScenarioError(
+            f"{where}: 'initial_pose': expected a mapping with x [m], y [m], yaw [rad], got {value!r}"
+        )
+    return Pose2D(
+        *(_number(value.get(k, 0.0), f"initial_pose.{k}", where) for k in ("x", "y", "yaw"))
+    )

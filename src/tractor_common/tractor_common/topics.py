@@ -1,0 +1,67 @@
+"""The topic contract of ``shared/INTERFACES.md`` in one table, for nodes, runner and bag tools."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class TopicSpec:
+    """One topic of the contract."""
+
+    key: str  # short name used in code and metrics.json
+    name: str  # full topic name with the default namespace
+    msgtype: str  # ROS 2 type name
+    publisher: str  # node that publishes it
+    rate_hz: float | None  # default rate, None for latched or per-step topics
+    latched: bool = False
+
+
+NAMESPACE = "/tractor"
+
+TOPICS: tuple[TopicSpec, ...] = (
+    TopicSpec("odom", "/tractor/odom", "nav_msgs/msg/Odometry", "dynamics_node", 50.0),
+    TopicSpec("joint_states", "/tractor/joint_states", "sensor_msgs/msg/JointState", "dynamics_node", 50.0),
+    TopicSpec("reference", "/tractor/reference", "geometry_msgs/msg/PoseStamped", "planner_node", 50.0),
+    # Extension of the contract: reference speed (linear.x) and yaw rate (angular.z) at the same
+    # stamps as /tractor/reference, so a controller can feed forward without differentiating.
+    TopicSpec("reference_twist", "/tractor/reference_twist", "geometry_msgs/msg/TwistStamped", "planner_node", 50.0),
+    TopicSpec("planned_path", "/tractor/planned_path", "nav_msgs/msg/Path", "planner_node", None, latched=True),
+    TopicSpec("cmd_drive", "/tractor/cmd/drive", "std_msgs/msg/Float64", "controller_node", 50.0),
+    TopicSpec("cmd_steer", "/tractor/cmd/steer", "std_msgs/msg/Float64", "controller_node", 50.0),
+    TopicSpec("status", "/tractor/controller/status", "diagnostic_msgs/msg/DiagnosticArray", "controller_node", 10.0),
+    TopicSpec("clock", "/clock", "rosgraph_msgs/msg/Clock", "dynamics_node", None),
+)
+
+TOPIC_BY_KEY = {topic.key: topic for topic in TOPICS}
+TOPIC_BY_NAME = {topic.name: topic for topic in TOPICS}
+
+# The topics a bag must hold for `tractor-sil report` (the others are welcome, not required).
+REQUIRED_FOR_REPORT = ("odom", "reference")
+
+ODOM_FRAME = "odom"
+BASE_FRAME = "base_link"
+STEER_JOINT = "front_steer"
+WHEEL_JOINT = "rear_wheel"
+
+
+@dataclass(frozen=True)
+class QosSpec:
+    """The QoS a topic is offered with (mapped to rclpy's QoSProfile and to the bag metadata).
+
+    All contract topics are reliable with keep-last history, so that ``ros2 topic echo``,
+    ``ros2 bag record`` and a real driver's default subscriptions all match; the planned path
+    is transient-local (latched) so a late subscriber still gets it.
+    """
+
+    depth: int
+    reliable: bool = True
+    transient_local: bool = False
+
+
+DEFAULT_QOS = QosSpec(depth=10)
+LATCHED_QOS = QosSpec(depth=1, transient_local=True)
+
+
+def qos_of(topic: TopicSpec) -> QosSpec:
+    return LATCHED_QOS if topic.latched else DEFAULT_QOS

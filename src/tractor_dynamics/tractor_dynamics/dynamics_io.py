@@ -1,0 +1,41 @@
+"""The dynamics node's topics: message in -> logic call, logic state -> messages out.
+
+ROS-free (messages are read by attribute and built from ``types``), shared by the rclpy node
+and the runner so that both feed the logic the same way.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from tractor_common.messages import (
+    MessageError,
+    MessageTypes,
+    float64_from_msg,
+    joint_state_to_msg,
+    odometry_to_msg,
+)
+
+from tractor_dynamics.dynamics_logic import DynamicsLogic
+
+
+def on_drive_msg(logic: DynamicsLogic, msg: Any, now_ns: int) -> None:
+    try:
+        logic.on_drive(float64_from_msg(msg, "/tractor/cmd/drive"), now_ns)
+    except MessageError:
+        logic.rejected += 1
+
+
+def on_steer_msg(logic: DynamicsLogic, msg: Any, now_ns: int) -> None:
+    try:
+        logic.on_steer(float64_from_msg(msg, "/tractor/cmd/steer"), now_ns)
+    except MessageError:
+        logic.rejected += 1
+
+
+SUBSCRIPTIONS = {"cmd_drive": on_drive_msg, "cmd_steer": on_steer_msg}
+
+
+def state_msgs(logic: DynamicsLogic, types: MessageTypes) -> tuple[Any, Any]:
+    """The /tractor/odom and /tractor/joint_states messages of the current state."""
+    return odometry_to_msg(logic.odometry(), types), joint_state_to_msg(logic.joints(), types)

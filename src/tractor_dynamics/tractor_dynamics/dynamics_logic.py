@@ -1,0 +1,172 @@
+"""What the dynamics node does, without ROS: take commands, step the plant, report its state.
+
+The same object serves the rclpy node and the ROS-free runner. Time is passed in as integer
+nanoseconds of the (simulated) clock; the logic owns no timers.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+from tractor_common.angles import NS_PER_S, seconds_to_ns
+from tractor_common.params import ParamSpec, ParamValue
+from tractor_common.samples import JointSample, OdometrySample
+from tractor_common.scenario import Pose2D
+
+from tractor_dynamics.model import (
+    MODELS,
+    PlantParams,
+    ServoParams,
+    TractorParams,
+    TractorState,
+    State,
+    steering_rate,
+    step,
+    wheel_speed,
+    yaw_rate,
+)
+
+_TRACTOR = TractorParams()
+_SERVO = ServoParams()
+
+PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("scenario_file", "", "Scenario YAML whose initial_pose starts the tractor; empty: (0, 0), yaw pi/2"),
+    ParamSpec("model", "dynamic", "Plant model: dynamic (eqs. 11-14 with servo) or kinematic (eq. 1)", choices=MODELS),
+    ParamSpec("physics_dt", 0.01, "Fixed RK4 step", "s", 0.0, 0.1, min_exclusive=True),
+    ParamSpec("publish_rate", 50.0, "Rate of /tractor/odom and /tractor/joint_states", "Hz", 0.0, 1000.0, min_exclusive=True),
+    ParamSpec("real_time_factor", 1.0, "Simulated seconds per wall-clock second (ROS node only)", "", 0.0, 1000.0, min_exclusive=True),
+    ParamSpec("publish_clock", True, "Publish /clock every physics step (the node owns simulated time)"),
+    ParamSpec("command_timeout", 0.5, "Commands older than this stop the tractor (watchdog)", "s", 0.0, 60.0, min_exclusive=True),
+    ParamSpec("m_p", _TRACTOR.m_p, "Mass of the tractor (Table 2)", "kg", 0.0, 1e5, min_exclusive=True),
+    ParamSpec("m_w", _TRACTOR.m_w, "Mass of one wheel (Table 2)", "kg", 0.0, 1e4, min_exclusive=True),
+    ParamSpec("I_w", _TRACTOR.I_w, "Moment of inertia of a wheel (Table 2)", "kg m^2", 0.0, 1e4, min_exclusive=True),
+    ParamSpec("I_theta", _TRACTOR.I_theta, "Yaw moment of inertia (Table 2)", "kg m^2", 0.0, 1e6, min_exclusive=True),
+    ParamSpec("inertia_from_formula", False, "Use the formula under eq. 5 for I_theta instead of Table 2"),
+    ParamSpec("L_r", _TRACTOR.L_r, "Rear axle to centre of mass (Table 2)", "m", 0.0, 20.0, min_exclusive=True),
+    ParamSpec("R", _TRACTOR.R, "Distance between the wheels of an axle (Table 2)", "m", 0.0, 20.0, min_exclusive=True),
+    ParamSpec("wheelbase", _TRACTOR.L, "L, front to rear axle (Table 2)", "m", 0.0, 20.0, min_exclusive=True),
+    ParamSpec("wheel_radius", _TRACTOR.wheel_radius, "Rear-wheel radius (eq. 3's a)", "m", 0.0, 5.0, min_exclusive=True),
+    ParamSpec("max_steer_angle", _TRACTOR.max_steer_angle, "Steering-angle limit |phi|", "rad", 0.0, 1.5, min_exclusive=True),
+    ParamSpec("max_steer_rate", _TRACTOR.max_steer_rate, "Steering-rate limit |v2|", "rad/s", 0.0, 20.0, min_exclusive=True),
+    ParamSpec("max_speed", _TRACTOR.max_speed, "Speed-command limit |v1|", "m/s", 0.0, 30.0, min_exclusive=True),
+    ParamSpec("servo_k_v", _SERVO.k_v, "Speed servo proportional gain", "1/s", 0.0, 1e4, min_exclusive=True),
+    ParamSpec("servo_ki_v", _SERVO.ki_v, "Speed servo integral gain", "1/s^2", 0.0, 1e6),
+    ParamSpec("servo_k_sigma", _SERVO.k_sigma, "Curvature-rate servo proportional gain", "1/s", 0.0, 1e4, min_exclusive=True),
+    ParamSpec("servo_ki_sigma", _SERVO.ki_sigma, "Curvature-rate servo integral gain", "1/s^2", 0.0, 1e6),
+    ParamSpec("tau_v_max", _SERVO.tau_v_max, "Drive torque limit", "N m", 0.0, 1e6, min_exclusive=True),
+    ParamSpec("tau_sigma_max", _SERVO.tau_sigma_max, "Steering torque limit", "N m", 0.0, 1e6, min_exclusive=True),
+)
+
+
+@dataclass(frozen=True)
+class DynamicsConfig:
+    """The dynamics node's parameters, validated."""
+
+    plant: PlantParams
+    physics_dt: float  # [s]
+    publish_rate: float  # [Hz]
+    real_time_factor: float
+    publish_clock: bool
+    command_timeout: float  # [s]
+    scenario_file: str
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, ParamValue]) -> DynamicsConfig:
+        v = dict(values)
+        tractor = TractorParams(
+            m_p=v["m_p"], m_w=v["m_w"], I_w=v["I_w"], I_theta=v["I_theta"], L_r=v["L_r"], R=v["R"],
+            L=v["wheelbase"], wheel_radius=v["wheel_radius"], max_steer_angle=v["max_steer_angle"],
+            max_steer_rate=v["max_steer_rate"], max_speed=v["max_speed"],
+            inertia_from_formula=v["inertia_from_formula"],
+        )  # type: ignore[arg-type]
+        servo = ServoParams(
+            k_v=v["servo_k_v"], ki_v=v["servo_ki_v"], k_sigma=v["servo_k_sigma"],
+            ki_sigma=v["servo_ki_sigma"], tau_v_max=v["tau_v_max"], tau_sigma_max=v["tau_sigma_max"],
+        )  # type: ignore[arg-type]
+        return cls(
+            plant=PlantParams(tractor, servo, str(v["model"])),
+            physics_dt=float(v["physics_dt"]),
+            publish_rate=float(v["publish_rate"]),
+            real_time_factor=float(v["real_time_factor"]),
+            publish_clock=bool(v["publish_clock"]),
+            command_timeout=float(v["command_timeout"]),
+            scenario_file=str(v["scenario_file"]),
+        )
+
+    @property
+    def physics_dt_ns(self) -> int:
+        return seconds_to_ns(self.physics_dt)
+
+    @property
+    def publish_period_ns(self) -> int:
+        return seconds_to_ns(1.0 / self.publish_rate)
+
+
+class DynamicsLogic:
+    """The simulated tractor: holds the plant state, the latest commands and the watchdog."""
+
+    def __init__(self, config: DynamicsConfig, initial_pose: Pose2D, start_ns: int = 0) -> None:
+        self.config = config
+        self.state: State = TractorState(initial_pose.x, initial_pose.y, initial_pose.yaw).as_tuple()
+        self.time_ns = start_ns
+        self.drive = 0.0
+        self.steer = 0.0
+        self.last_drive_ns: int | None = None
+        self.last_steer_ns: int | None = None
+        self.rejected = 0
+        self.watchdog_trips = 0
+        self._stopped_by_watchdog = False
+
+    def on_drive(self, value: float, now_ns: int) -> bool:
+        """A new /tractor/cmd/drive value [m/s]; non-finite values are counted and ignored."""
+        if not math.isfinite(value):
+            self.rejected += 1
+            return False
+        self.drive, self.last_drive_ns = value, now_ns
+        return True
+
+    def on_steer(self, value: float, now_ns: int) -> bool:
+        """A new /tractor/cmd/steer value [rad/s]; non-finite values are counted and ignored."""
+        if not math.isfinite(value):
+            self.rejected += 1
+            return False
+        self.steer, self.last_steer_ns = value, now_ns
+        return True
+
+    def commands_stale(self, now_ns: int) -> bool:
+        """True until both commands have arrived, and whenever one is older than the timeout."""
+        limit = seconds_to_ns(self.config.command_timeout)
+        return (
+            self.last_drive_ns is None
+            or self.last_steer_ns is None
+            or now_ns - self.last_drive_ns > limit
+            or now_ns - self.last_steer_ns > limit
+        )
+
+    def effective_command(self, now_ns: int) -> tuple[float, float]:
+        """The command the actuators get: the latest one, or a stop when the watchdog trips."""
+        if self.commands_stale(now_ns):
+            if not self._stopped_by_watchdog and self.last_drive_ns is not None:
+                self.watchdog_trips += 1
+            self._stopped_by_watchdog = True
+            return 0.0, 0.0
+        self._stopped_by_watchdog = False
+        return self.drive, self.steer
+
+    def step(self) -> int:
+        """Advance the plant by one physics step; returns the new time [ns]."""
+        command = self.effective_command(self.time_ns)
+        dt = self.config.physics_dt
+        self.state = step(self.state, command, dt, self.config.plant, self.time_ns / NS_PER_S)
+        self.time_ns += self.config.physics_dt_ns
+        return self.time_ns
+
+    def odometry(self) -> OdometrySample:
+        s, p = self.state, self.config.plant.tractor
+        return OdometrySample(self.time_ns, s[0], s[1], s[2], s[4], yaw_rate(s, p))
+
+    def joints(self) -> JointSample:
+        s, p = self.state, self.config.plant.tractor
+        return JointSample(self.time_ns, s[3], steering_rate(s, p), wheel_speed(s, p))

@@ -1,0 +1,322 @@
+"""The tractor of the paper: kinematic model (eqs. 1-3) and reduced dynamic model (eqs. 11-14).
+
+State (one tuple, in this order; :class:`TractorState` names the fields)::
+
+    x, y      rear-axle centre in odom [m]
+    theta     yaw [rad]
+    phi       front-wheel steering angle [rad]; curvature sigma = tan(phi) / L (eq. 2)
+    v1        rear-wheel speed [m/s]
+    sigma_dot rate of change of the curvature [1/(m s)]
+    z_v, z_s  integrators of the velocity servo (dynamic model only)
+
+Inputs are what the controller publishes: the commanded rear-wheel speed v1 [m/s] and the
+commanded front-wheel steering rate v2 [rad/s]. The dynamic model of the paper takes torques
+(eq. 10), so :func:`servo_torque` adds the low-level velocity servo a real tractor has: a
+computed-torque PI loop on V = [v1, sigma_dot] with torque limits and conditional-integration
+anti-windup. The dynamics are pure functions ``f(t, x, u, params) -> dx`` integrated by a
+fixed-step RK4 (:func:`rk4_step`).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+from typing import Callable
+
+State = tuple[float, float, float, float, float, float, float, float]
+Input = tuple[float, float]
+MODELS = ("dynamic", "kinematic")
+
+
+@dataclass(frozen=True)
+class TractorParams:
+    """Physical parameters (Table 2 of the paper) and actuator limits.
+
+    Attributes:
+        m_p: Mass of the tractor [kg].
+        m_w: Mass of one wheel [kg].
+        I_w: Moment of inertia of a wheel [kg m^2].
+        I_theta: Yaw moment of inertia [kg m^2] (Table 2; see ``inertia_from_formula``).
+        L_r: Distance from the rear axle to the centre of mass [m].
+        R: Distance between the wheels of an axle [m].
+        L: Wheelbase, front to rear axle [m].
+        wheel_radius: Rear-wheel radius [m] (the ``a`` of eq. 3; not in Table 2).
+        max_steer_angle: Steering-angle limit |phi| [rad], < pi/2.
+        max_steer_rate: Steering-rate limit |v2| [rad/s].
+        max_speed: Speed-command limit |v1| [m/s].
+        inertia_from_formula: Use the formula under eq. 5 for I_theta instead of Table 2.
+    """
+
+    m_p: float = 595.0
+    m_w: float = 90.0
+    I_w: float = 74.4
+    I_theta: float = 247.5
+    L_r: float = 1.5
+    R: float = 1.0
+    L: float = 2.0
+    wheel_radius: float = 0.5
+    max_steer_angle: float = math.radians(35.0)
+    max_steer_rate: float = 1.0
+    max_speed: float = 3.0
+    inertia_from_formula: bool = False
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            if f.name == "inertia_from_formula":
+                continue
+            if isinstance(value, bool) or not isinstance(value, (int, float)):
+                raise ValueError(f"TractorParams.{f.name}: expected a number, got {value!r}")
+            if not (math.isfinite(value) and value > 0.0):
+                raise ValueError(f"TractorParams.{f.name}: expected a finite number > 0, got {value!r}")
+        if self.max_steer_angle >= math.pi / 2:
+            raise ValueError(
+                f"TractorParams.max_steer_angle: expected < pi/2 rad (90 deg), got {self.max_steer_angle!r}"
+            )
+
+    @property
+    def m(self) -> float:
+        """Effective mass of eq. 5, as printed: m = m_p / 2 + 2 m_w [kg]."""
+        return 0.5 * self.m_p + 2.0 * self.m_w
+
+    @property
+    def inertia(self) -> float:
+        """The yaw inertia used by the model [kg m^2]."""
+        if self.inertia_from_formula:
+            # Formula under eq. 5: I_theta = m_p L_r^2 / 2 + 2 m_w R^2 + 2 I_w (998.2 for Table 2).
+            return 0.5 * self.m_p * self.L_r**2 + 2.0 * self.m_w * self.R**2 + 2.0 * self.I_w
+        return self.I_theta
+
+    @property
+    def min_turning_radius(self) -> float:
+        """Radius of the tightest circle the rear axle can drive: L / tan(phi_max) [m]."""
+        return self.L / math.tan(self.max_steer_angle)
+
+
+@dataclass(frozen=True)
+class ServoParams:
+    """Low-level velocity servo that turns (v1, v2) commands into torques (eq. 10).
+
+    The loop imposes ``dV/dt = k (V_cmd - V) + k_i z`` on V = [v1, sigma_dot] through the
+    inverse dynamics of eq. 11, then saturates each torque.
+
+    Attributes:
+        k_v: Proportional gain of the speed loop [1/s].
+        ki_v: Integral gain of the speed loop [1/s^2].
+        k_sigma: Proportional gain of the curvature-rate loop [1/s].
+        ki_sigma: Integral gain of the curvature-rate loop [1/s^2].
+        tau_v_max: Drive torque limit |tau_v| (eq. 10 units, N for R = 1) [N m].
+        tau_sigma_max: Steering torque limit |tau_sigma| [N m].
+        steer_limit_gain: How fast the steering rate is cut near the angle limit [1/s].
+    """
+
+    k_v: float = 10.0
+    ki_v: float = 25.0
+    k_sigma: float = 40.0
+    ki_sigma: float = 400.0
+    tau_v_max: float = 2000.0
+    tau_sigma_max: float = 5000.0
+    steer_limit_gain: float = 10.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            value = getattr(self, f.name)
+            lower_ok = value >= 0.0 if f.name.startswith("ki") else value > 0.0
+            if not (isinstance(value, (int, float)) and math.isfinite(value) and lower_ok):
+                bound = ">= 0" if f.name.startswith("ki") else "> 0"
+                raise ValueError(f"ServoParams.{f.name}: expected a finite number {bound}, got {value!r}")
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Everything the plant's right-hand side needs."""
+
+    tractor: TractorParams = TractorParams()
+    servo: ServoParams = ServoParams()
+    model: str = "dynamic"
+
+    def __post_init__(self) -> None:
+        if self.model not in MODELS:
+            raise ValueError(f"PlantParams.model: expected one of {MODELS}, got {self.model!r}")
+
+
+@dataclass(frozen=True)
+class TractorState:
+    """Named view of the state tuple (see the module docstring for units)."""
+
+    x: float = 0.0
+    y: float = 0.0
+    theta: float = 0.0
+    phi: float = 0.0
+    v1: float = 0.0
+    sigma_dot: float = 0.0
+    z_v: float = 0.0
+    z_s: float = 0.0
+
+    def as_tuple(self) -> State:
+        return (self.x, self.y, self.theta, self.phi, self.v1, self.sigma_dot, self.z_v, self.z_s)
+
+    @classmethod
+    def from_tuple(cls, state: State) -> TractorState:
+        return cls(*state)
+
+
+def curvature_of(phi: float, wheelbase: float) -> float:
+    """sigma = tan(phi) / L (eq. 2) [1/m]."""
+    return math.tan(phi) / wheelbase
+
+
+def limited_inputs(state: State, command: Input, p: TractorParams, servo: ServoParams) -> Input:
+    """The commands the actuators accept: speed and rate saturated, steering cut near its limit.
+
+    Near the steering-angle limit the rate is bounded by ``steer_limit_gain * (phi_max - |phi|)``
+    so the angle approaches its limit smoothly instead of hitting it.
+    """
+    v1_cmd, v2_cmd = command
+    phi = state[3]
+    v1 = min(max(v1_cmd, -p.max_speed), p.max_speed)
+    v2 = min(max(v2_cmd, -p.max_steer_rate), p.max_steer_rate)
+    v2 = min(v2, servo.steer_limit_gain * (p.max_steer_angle - phi))
+    v2 = max(v2, servo.steer_limit_gain * (-p.max_steer_angle - phi))
+    return v1, v2
+
+
+def kinematic_rhs(t: float, state: State, command: Input, params: PlantParams) -> State:
+    """Eq. 1: x' = cos(theta) v1, y' = sin(theta) v1, theta' = tan(phi)/L v1, phi' = v2."""
+    p = params.tractor
+    v1, v2 = limited_inputs(state, command, p, params.servo)
+    theta, phi = state[2], state[3]
+    return (
+        math.cos(theta) * v1,
+        math.sin(theta) * v1,
+        math.tan(phi) / p.L * v1,
+        v2,
+        0.0,
+        0.0,
+        0.0,
+        0.0,
+    )
+
+
+def reduced_dynamics(sigma: float, sigma_dot: float, p: TractorParams) -> tuple[tuple[float, ...], ...]:
+    """S-bar (eq. 12), V-bar_m (eq. 13) and the diagonal of Z-bar (eq. 14) at curvature sigma."""
+    L, I_w, I_th = p.L, p.I_w, p.inertia
+    g = 1.0 + L * L * sigma * sigma
+    s11 = p.m + I_th * sigma * sigma  # eq. 12
+    s12 = 2.0 * I_w * L * sigma / g
+    s22 = 2.0 * I_w * L * L / (g * g)
+    v11 = I_th * sigma * sigma_dot  # eq. 13
+    v12 = -4.0 * I_w * L**3 * sigma * sigma * sigma_dot / (g * g)
+    v21 = 2.0 * I_w * L * sigma_dot / g
+    v22 = -4.0 * I_w * L**4 * sigma * sigma_dot / (g * g * g)
+    z11 = (1.0 + 2.0 * L * L * sigma * sigma) / g  # eq. 14
+    z22 = L / g
+    return (s11, s12, s22), (v11, v12, v21, v22), (z11, z22)
+
+
+def servo_torque(state: State, command: Input, params: PlantParams) -> tuple[float, float, bool, bool]:
+    """Torques tau = [tau_v, tau_sigma] (eq. 10) of the velocity servo, and which ones saturate."""
+    p, s = params.tractor, params.servo
+    v1_cmd, v2_cmd = limited_inputs(state, command, p, s)
+    phi, v1, sigma_dot, z_v, z_s = state[3], state[4], state[5], state[6], state[7]
+    sigma = math.tan(phi) / p.L
+    g = 1.0 + p.L * p.L * sigma * sigma
+    sigma_dot_cmd = v2_cmd * g / p.L  # inverse of eq. 3, row 4: phi' = L sigma' / (1 + L^2 sigma^2)
+    a_v = s.k_v * (v1_cmd - v1) + s.ki_v * z_v
+    a_s = s.k_sigma * (sigma_dot_cmd - sigma_dot) + s.ki_sigma * z_s
+    (s11, s12, s22), (v11, v12, v21, v22), (z11, z22) = reduced_dynamics(sigma, sigma_dot, p)
+    # Inverse dynamics of eq. 11: tau = Z-bar^-1 (S-bar a + V-bar_m V).
+    tau_v = (s11 * a_v + s12 * a_s + v11 * v1 + v12 * sigma_dot) / z11
+    tau_s = (s12 * a_v + s22 * a_s + v21 * v1 + v22 * sigma_dot) / z22
+    sat_v = abs(tau_v) > s.tau_v_max
+    sat_s = abs(tau_s) > s.tau_sigma_max
+    tau_v = min(max(tau_v, -s.tau_v_max), s.tau_v_max)
+    tau_s = min(max(tau_s, -s.tau_sigma_max), s.tau_sigma_max)
+    return tau_v, tau_s, sat_v, sat_s
+
+
+def dynamic_rhs(t: float, state: State, command: Input, params: PlantParams) -> State:
+    """Eq. 11 solved for V' = S-bar^-1 (Z-bar tau - V-bar_m V), with the kinematics of eq. 3."""
+    p, s = params.tractor, params.servo
+    _, _, theta, phi, v1, sigma_dot, _, _ = state
+    sigma = math.tan(phi) / p.L
+    g = 1.0 + p.L * p.L * sigma * sigma
+    tau_v, tau_s, sat_v, sat_s = servo_torque(state, command, params)
+    (s11, s12, s22), (v11, v12, v21, v22), (z11, z22) = reduced_dynamics(sigma, sigma_dot, p)
+    rhs1 = z11 * tau_v - (v11 * v1 + v12 * sigma_dot)
+    rhs2 = z22 * tau_s - (v21 * v1 + v22 * sigma_dot)
+    det = s11 * s22 - s12 * s12
+    v1_dot = (s22 * rhs1 - s12 * rhs2) / det
+    sigma_ddot = (s11 * rhs2 - s12 * rhs1) / det
+    # Servo integrators with conditional integration: hold while the torque saturates.
+    v1_cmd, v2_cmd = limited_inputs(state, command, p, s)
+    e_v = v1_cmd - v1
+    e_s = v2_cmd * g / p.L - sigma_dot
+    return (
+        math.cos(theta) * v1,  # eq. 3, rows 1-3
+        math.sin(theta) * v1,
+        sigma * v1,
+        p.L * sigma_dot / g,  # eq. 3, row 4
+        v1_dot,
+        sigma_ddot,
+        0.0 if sat_v else e_v,
+        0.0 if sat_s else e_s,
+    )
+
+
+Rhs = Callable[[float, State, Input, PlantParams], State]
+
+
+def rhs_of(params: PlantParams) -> Rhs:
+    return dynamic_rhs if params.model == "dynamic" else kinematic_rhs
+
+
+def rk4_step(rhs: Rhs, t: float, state: State, command: Input, dt: float, params: PlantParams) -> State:
+    """One classical Runge-Kutta step of ``dt`` [s] with the command held constant."""
+    h2 = 0.5 * dt
+    k1 = rhs(t, state, command, params)
+    k2 = rhs(t + h2, tuple(s + h2 * k for s, k in zip(state, k1)), command, params)
+    k3 = rhs(t + h2, tuple(s + h2 * k for s, k in zip(state, k2)), command, params)
+    k4 = rhs(t + dt, tuple(s + dt * k for s, k in zip(state, k3)), command, params)
+    h6 = dt / 6.0
+    return tuple(
+        s + h6 * (a + 2.0 * b + 2.0 * c + d) for s, a, b, c, d in zip(state, k1, k2, k3, k4)
+    )  # type: ignore[return-value]
+
+
+def enforce_limits(state: State, command: Input, params: PlantParams) -> State:
+    """Hard end stops after a step: the steering angle never exceeds its limit.
+
+    For the kinematic model the algebraic states v1 and sigma_dot are set from the inputs.
+    """
+    p = params.tractor
+    x, y, theta, phi, v1, sigma_dot, z_v, z_s = state
+    if params.model == "kinematic":
+        v1, v2 = limited_inputs(state, command, p, params.servo)
+        sigma_dot = v2 * (1.0 + math.tan(phi) ** 2) / p.L
+    if phi > p.max_steer_angle:
+        phi, sigma_dot = p.max_steer_angle, min(sigma_dot, 0.0)
+    elif phi < -p.max_steer_angle:
+        phi, sigma_dot = -p.max_steer_angle, max(sigma_dot, 0.0)
+    return (x, y, theta, phi, v1, sigma_dot, z_v, z_s)
+
+
+def step(state: State, command: Input, dt: float, params: PlantParams, t: float = 0.0) -> State:
+    """Advance the plant by ``dt`` [s] under a constant command (RK4, then the end stops)."""
+    return enforce_limits(rk4_step(rhs_of(params), t, state, command, dt, params), command, params)
+
+
+def yaw_rate(state: State, p: TractorParams) -> float:
+    """theta' = sigma v1 (eq. 3, row 3) [rad/s]."""
+    return math.tan(state[3]) / p.L * state[4]
+
+
+def steering_rate(state: State, p: TractorParams) -> float:
+    """phi' = L sigma' / (1 + L^2 sigma^2) (eq. 3, row 4) [rad/s]."""
+    sigma = math.tan(state[3]) / p.L
+    return p.L * state[5] / (1.0 + p.L * p.L * sigma * sigma)
+
+
+def wheel_speed(state: State, p: TractorParams) -> float:
+    """omega' = v1 / a (eq. 3, row 5; a = wheel radius) [rad/s]."""
+    return state[4] / p.wheel_radius

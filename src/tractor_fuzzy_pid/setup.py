@@ -1,0 +1,25 @@
+"""ament_python package tractor_fuzzy_pid (also installable with pip, without ROS)."""
+
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = "tractor_fuzzy_pid"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["tractor_common"],
+    zip_safe=True,
+    maintainer="tractor SIL team",
+    maintainer_email="tractor-sil@example.com",
+    description="Self-tuning fuzzy PID tracking controller and its ROS 2 node.",
+    license="Apache-2.0",
+    python_requires=">=3.10",
+    entry_points={"console_scripts": ["controller_node = tractor_fuzzy_pid.controller_node:main"]},
+)

@@ -1,0 +1,276 @@
+"""What the controller node does, without ROS: keep the latest inputs, check them, and on each
+tick turn them into drive and steer commands with the selected tracker.
+
+Watchdogs live here, not in callbacks: odometry or reference older than their timeouts give a
+zero command (no drive, no steering motion) and a status saying why, until fresh input returns.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, fields, replace
+
+from tractor_common.angles import NS_PER_S, seconds_to_ns
+from tractor_common.params import ParamSpec, ParamValue
+from tractor_common.samples import DriveCommand, JointSample, OdometrySample, ReferenceSample, StatusReport
+
+from tractor_fuzzy_pid.pid import FuzzyPidParams
+from tractor_fuzzy_pid.tracking import (
+    PAPER_DISTANCE_LOOP,
+    PAPER_HEADING_LOOP,
+    PaperTracker,
+    Reference,
+    Tracker,
+    VehicleState,
+)
+
+CONTROLLERS = ("paper",)
+
+_LOOP_FIELD_DOC = {
+    "kp0": ("base proportional gain", ""),
+    "ki0": ("base integral gain", ""),
+    "kd0": ("base derivative gain", ""),
+    "kp_scale": ("fuzzy correction range of Kp", ""),
+    "ki_scale": ("fuzzy correction range of Ki", ""),
+    "kd_scale": ("fuzzy correction range of Kd", ""),
+    "error_range": ("error mapped to NB/PB", ""),
+    "error_rate_range": ("error rate mapped to NB/PB", ""),
+    "output_limit": ("output saturation", ""),
+    "integral_limit": ("integral clamp (anti-windup)", ""),
+    "derivative_tau": ("derivative filter time constant", "s"),
+}
+_LOOP_UNITS = {
+    "distance": {"error_range": "m", "error_rate_range": "m/s", "output_limit": "m/s", "integral_limit": "m s"},
+    "heading": {"error_range": "rad", "error_rate_range": "rad/s", "output_limit": "rad/s", "integral_limit": "rad s"},
+}
+
+
+def _loop_specs(loop: str, defaults: FuzzyPidParams) -> tuple[ParamSpec, ...]:
+    specs = []
+    for f in fields(FuzzyPidParams):
+        text, unit = _LOOP_FIELD_DOC[f.name]
+        unit = _LOOP_UNITS[loop].get(f.name, unit)
+        positive = f.name in ("error_range", "error_rate_range", "output_limit", "integral_limit")
+        specs.append(
+            ParamSpec(f"{loop}_{f.name}", float(getattr(defaults, f.name)), f"{loop} loop: {text}",
+                      unit, 0.0, 1e6, min_exclusive=positive)
+        )
+    return tuple(specs)
+
+
+PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("controller", "paper", "Tracking controller", choices=CONTROLLERS),
+    ParamSpec("control_rate", 50.0, "Rate of the control loop and of /tractor/cmd/*", "Hz", 0.0, 1000.0, min_exclusive=True),
+    ParamSpec("status_rate", 10.0, "Rate of /tractor/controller/status", "Hz", 0.0, 1000.0, min_exclusive=True),
+    ParamSpec("odom_timeout", 0.2, "Odometry older than this stops the tractor", "s", 0.0, 60.0, min_exclusive=True),
+    ParamSpec("reference_timeout", 0.5, "A reference older than this stops the tractor", "s", 0.0, 60.0, min_exclusive=True),
+    ParamSpec("max_reference_speed", 10.0, "A reference moving faster than this between samples is rejected", "m/s", 0.0, 1000.0, min_exclusive=True),
+    ParamSpec("use_fuzzy", True, "Self-tune the gains with Table 1 (false: plain PID at K0)"),
+    ParamSpec("signed_distance", True, "Give eq. 22 a sign (negative when the reference is behind)"),
+    ParamSpec("near_radius", 0.5, "Within this distance eq. 23 uses the reference yaw", "m", 0.0, 100.0),
+) + _loop_specs("distance", PAPER_DISTANCE_LOOP) + _loop_specs("heading", PAPER_HEADING_LOOP)
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    controller: str
+    control_rate: float  # [Hz]
+    status_rate: float  # [Hz]
+    odom_timeout: float  # [s]
+    reference_timeout: float  # [s]
+    max_reference_speed: float  # [m/s]
+    use_fuzzy: bool
+    signed_distance: bool
+    near_radius: float  # [m]
+    distance_loop: FuzzyPidParams
+    heading_loop: FuzzyPidParams
+
+    @classmethod
+    def from_parameters(cls, values: Mapping[str, ParamValue]) -> ControllerConfig:
+        def loop(prefix: str) -> FuzzyPidParams:
+            return FuzzyPidParams(**{f.name: float(values[f"{prefix}_{f.name}"]) for f in fields(FuzzyPidParams)})
+
+        return cls(
+            controller=str(values["controller"]),
+            control_rate=float(values["control_rate"]),
+            status_rate=float(values["status_rate"]),
+            odom_timeout=float(values["odom_timeout"]),
+            reference_timeout=float(values["reference_timeout"]),
+            max_reference_speed=float(values["max_reference_speed"]),
+            use_fuzzy=bool(values["use_fuzzy"]),
+            signed_distance=bool(values["signed_distance"]),
+            near_radius=float(values["near_radius"]),
+            distance_loop=loop("distance"),
+            heading_loop=loop("heading"),
+        )
+
+    @property
+    def control_period_ns(self) -> int:
+        return seconds_to_ns(1.0 / self.control_rate)
+
+    @property
+    def status_period_ns(self) -> int:
+        return seconds_to_ns(1.0 / self.status_rate)
+
+
+def build_tracker(config: ControllerConfig) -> Tracker:
+    """The tracker named by ``config.controller``."""
+    if config.controller == "paper":
+        return PaperTracker(
+            config.distance_loop,
+            config.heading_loop,
+            signed_distance=config.signed_distance,
+            near_radius=config.near_radius,
+            use_fuzzy=config.use_fuzzy,
+        )
+    raise ValueError(f"controller: expected one of {CONTROLLERS}, got {config.controller!r}")
+
+
+@dataclass
+class RejectCounts:
+    """Inputs the controller refused, by reason (reported in the status)."""
+
+    non_finite: int = 0
+    stamp_backwards: int = 0
+    reference_jump: int = 0
+    malformed: int = 0
+
+    @property
+    def total(self) -> int:
+        return self.non_finite + self.stamp_backwards + self.reference_jump + self.malformed
+
+
+class ControllerLogic:
+    """The controller: latest inputs in, one command per tick out, with watchdogs."""
+
+    def __init__(self, config: ControllerConfig, tracker: Tracker | None = None) -> None:
+        self.config = config
+        self.tracker = tracker or build_tracker(config)
+        self.odometry: OdometrySample | None = None
+        self.joints: JointSample | None = None
+        self.reference: ReferenceSample | None = None
+        self.odom_received_ns: int | None = None
+        self.reference_received_ns: int | None = None
+        self.last_tick_ns: int | None = None
+        self.rejected = RejectCounts()
+        self.mode = "waiting"  # waiting | tracking | stale_odometry | stale_reference
+        self.reason = "waiting for odometry and reference"
+        self.last_values: dict[str, float] = {}
+        self.stale_events = 0
+
+    # --- inputs -----------------------------------------------------------------------------
+
+    def on_odometry(self, sample: OdometrySample, now_ns: int) -> bool:
+        """Take an odometry sample; returns False (and counts it) if it is rejected."""
+        if not sample.is_finite():
+            self.rejected.non_finite += 1
+            return False
+        if self.odometry is not None and sample.stamp_ns < self.odometry.stamp_ns:
+            self.rejected.stamp_backwards += 1
+            return False
+        self.odometry, self.odom_received_ns = sample, now_ns
+        return True
+
+    def on_joints(self, sample: JointSample, now_ns: int) -> bool:
+        if not all(math.isfinite(v) for v in (sample.steer_angle, sample.steer_rate, sample.wheel_speed)):
+            self.rejected.non_finite += 1
+            return False
+        self.joints = sample
+        return True
+
+    def on_reference(self, sample: ReferenceSample, now_ns: int) -> bool:
+        """Take a reference sample; rejects non-finite values, old stamps and impossible jumps."""
+        if not sample.is_finite():
+            self.rejected.non_finite += 1
+            return False
+        previous = self.reference
+        if previous is not None:
+            if sample.stamp_ns < previous.stamp_ns:
+                self.rejected.stamp_backwards += 1
+                return False
+            elapsed = (sample.stamp_ns - previous.stamp_ns) / NS_PER_S
+            allowed = self.config.max_reference_speed * elapsed + 0.5  # 0.5 m: rounding of stamps
+            if math.hypot(sample.x - previous.x, sample.y - previous.y) > allowed:
+                self.rejected.reference_jump += 1
+                return False
+        self.reference, self.reference_received_ns = sample, now_ns
+        return True
+
+    def on_reference_twist(self, speed: float, yaw_rate: float, stamp_ns: int, now_ns: int) -> bool:
+        """The reference's speed [m/s] and yaw rate [rad/s] (``/tractor/reference_twist``)."""
+        if not (math.isfinite(speed) and math.isfinite(yaw_rate)):
+            self.rejected.non_finite += 1
+            return False
+        if self.reference is not None and self.reference.stamp_ns == stamp_ns:
+            curvature = yaw_rate / speed if abs(speed) > 1e-9 else 0.0
+            self.reference = replace(self.reference, speed=speed, curvature=curvature)
+        return True
+
+    def on_malformed(self) -> None:
+        """A message that could not be converted (counted, otherwise ignored)."""
+        self.rejected.malformed += 1
+
+    # --- tick -------------------------------------------------------------------------------
+
+    def _check_inputs(self, now_ns: int) -> str | None:
+        """None if the inputs are fresh, else the mode that says what is missing."""
+        if self.odometry is None or self.reference is None:
+            self.reason = "waiting for " + " and ".join(
+                name for name, value in (("odometry", self.odometry), ("reference", self.reference)) if value is None
+            )
+            return "waiting"
+        assert self.odom_received_ns is not None and self.reference_received_ns is not None
+        odom_age = (now_ns - self.odom_received_ns) / NS_PER_S
+        if odom_age > self.config.odom_timeout:
+            self.reason = f"odometry is {odom_age:.3f} s old (timeout {self.config.odom_timeout:g} s): stopped"
+            return "stale_odometry"
+        reference_age = (now_ns - self.reference_received_ns) / NS_PER_S
+        if reference_age > self.config.reference_timeout:
+            self.reason = (
+                f"reference is {reference_age:.3f} s old (timeout {self.config.reference_timeout:g} s): stopped"
+            )
+            return "stale_reference"
+        return None
+
+    def tick(self, now_ns: int) -> DriveCommand:
+        """One control step at ``now_ns``; always returns a command (zero when inputs are stale)."""
+        period = 1.0 / self.config.control_rate
+        dt = period
+        if self.last_tick_ns is not None:
+            elapsed = (now_ns - self.last_tick_ns) / NS_PER_S
+            dt = elapsed if 0.0 < elapsed < 5.0 * period else period
+        self.last_tick_ns = now_ns
+        problem = self._check_inputs(now_ns)
+        if problem is not None:
+            if self.mode == "tracking":
+                self.stale_events += 1
+                self.tracker.reset()  # resume without the integral wound up meanwhile
+            self.mode = problem
+            return DriveCommand(0.0, 0.0)
+        self.mode, self.reason = "tracking", "tracking the reference"
+        odom, ref = self.odometry, self.reference
+        assert odom is not None and ref is not None
+        steer_angle = self.joints.steer_angle if self.joints is not None else 0.0
+        out = self.tracker.step(
+            VehicleState(odom.x, odom.y, odom.yaw, odom.speed, steer_angle),
+            Reference(ref.x, ref.y, ref.yaw, ref.speed, ref.curvature),
+            dt,
+        )
+        self.last_values = out.values
+        return DriveCommand(out.drive, out.steer)
+
+    def status(self, now_ns: int) -> StatusReport:
+        """The /tractor/controller/status content at ``now_ns``."""
+        level = "ok" if self.mode == "tracking" else ("warn" if self.mode == "waiting" else "error")
+        values: dict[str, float | int | str] = {"controller": self.tracker.name, "mode": self.mode}
+        values.update(self.last_values)
+        values.update(
+            rejected_total=self.rejected.total,
+            rejected_non_finite=self.rejected.non_finite,
+            rejected_stamp_backwards=self.rejected.stamp_backwards,
+            rejected_reference_jump=self.rejected.reference_jump,
+            rejected_malformed=self.rejected.malformed,
+            stale_events=self.stale_events,
+        )
+        return StatusReport(now_ns, level, self.reason, values)

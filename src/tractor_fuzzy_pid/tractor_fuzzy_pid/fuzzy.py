@@ -1,0 +1,137 @@
+"""Fuzzy gain tuner of the self-tuning fuzzy PID (paper Figs. 5-7, Table 1).
+
+Inputs: the error e and its rate e', each normalised to [-3, 3] and fuzzified into seven
+triangular sets NB, NM, NS, ZE, PS, PM, PB centred at -3 .. 3 (Fig. 6; the outer two are
+shoulders, so an input beyond the universe is fully NB or PB). Outputs: the gain corrections
+dKp, dKi, dKd on [-1, 1] with the three triangular sets N, Z, P centred at -1, 0, 1 (Fig. 7).
+Inference is Mamdani (AND = min, rule aggregation = max, implication = clipping); the crisp
+output is the centroid of the aggregated set, computed exactly (the aggregate is piecewise
+linear, so integrating it between its breakpoints needs no sampling).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+INPUT_SETS = ("NB", "NM", "NS", "ZE", "PS", "PM", "PB")
+OUTPUT_SETS = ("N", "Z", "P")
+OUTPUTS = ("kp", "ki", "kd")
+INPUT_LIMIT = 3.0  # normalised input universe [-3, 3]
+
+# Table 1 exactly as printed: one block per e' (rows), each with the Kp, Ki and Kd lines over
+# e = NB .. PB (columns).
+TABLE_1 = """
+NB  kp: P Z N N N Z P   ki: N P P N P P N   kd: P Z N N N Z P
+NM  kp: P P Z Z Z P P   ki: N Z P P P Z N   kd: P Z Z N Z Z P
+NS  kp: P P Z N Z P P   ki: N N Z P Z N N   kd: P P Z N Z P P
+ZE  kp: N N N Z N N N   ki: P P P Z P P P   kd: P P Z N Z P P
+PS  kp: N N Z P Z N N   ki: P P Z N Z P P   kd: P P Z N Z P P
+PM  kp: N Z P P P Z N   ki: P Z Z N Z Z P   kd: P Z N N P Z P
+PB  kp: N P P P N P N   ki: P Z N N P Z P   kd: P Z N N P Z P
+"""
+
+
+def parse_rule_table(text: str) -> dict[str, tuple[tuple[int, ...], ...]]:
+    """Table 1 as ``{output: rules[e_dot_index][e_index] -> output set index}``."""
+    tables: dict[str, list[tuple[int, ...]]] = {name: [] for name in OUTPUTS}
+    rows = [line.split() for line in text.strip().splitlines()]
+    if [row[0] for row in rows] != list(INPUT_SETS):
+        raise ValueError("rule table: expected one row per e' set NB .. PB, in order")
+    for row in rows:
+        tokens = row[1:]
+        for block in range(3):
+            label, *cells = tokens[block * 8 : block * 8 + 8]
+            name = label.rstrip(":")
+            if name not in tables or len(cells) != 7 or any(c not in OUTPUT_SETS for c in cells):
+                raise ValueError(f"rule table row {row[0]}: bad block {label} {cells}")
+            tables[name].append(tuple(OUTPUT_SETS.index(c) for c in cells))
+    return {name: tuple(rules) for name, rules in tables.items()}
+
+
+RULES = parse_rule_table(TABLE_1)
+
+
+def fuzzify(value: float) -> tuple[tuple[int, float], ...]:
+    """Memberships of a normalised input in NB .. PB (Fig. 6), as (set index, degree) pairs.
+
+    The triangles overlap pairwise, so at most two sets are active and their degrees sum to 1.
+    """
+    x = min(max(value, -INPUT_LIMIT), INPUT_LIMIT) + INPUT_LIMIT  # 0 .. 6: centre of set i is i
+    low = min(int(math.floor(x)), 5)
+    upper = x - low
+    if upper <= 0.0:
+        return ((low, 1.0),)
+    if upper >= 1.0:
+        return ((low + 1, 1.0),)
+    return ((low, 1.0 - upper), (low + 1, upper))
+
+
+def input_membership(set_index: int, value: float) -> float:
+    """Degree of membership of a normalised input in one input set (Fig. 6)."""
+    x = min(max(value, -INPUT_LIMIT), INPUT_LIMIT)
+    return max(0.0, 1.0 - abs(x - (set_index - INPUT_LIMIT)))
+
+
+def output_membership(set_index: int, z: float) -> float:
+    """Degree of membership of z in N, Z or P (Fig. 7), triangles centred at -1, 0, 1 on [-1, 1]."""
+    if z < -1.0 or z > 1.0:
+        return 0.0
+    return max(0.0, 1.0 - abs(z - (set_index - 1)))
+
+
+def centroid(clip_n: float, clip_z: float, clip_p: float) -> float:
+    """Exact centroid of max(min(a_N, N), min(a_Z, Z), min(a_P, P)) over [-1, 1].
+
+    Between the breakpoints below the aggregate is linear, so the trapezoid rule for its area
+    and the matching rule for its first moment are exact.
+    """
+    points = sorted(
+        {
+            -1.0, -0.5, 0.0, 0.5, 1.0,
+            -clip_n, clip_n - 1.0,  # N meets its clip level; N's plateau meets Z's edge
+            clip_z - 1.0, 1.0 - clip_z, -clip_z, clip_z,  # Z's clip points; crossings with N, P
+            clip_p, 1.0 - clip_p,  # P meets its clip level; P's plateau meets Z's edge
+        }
+    )
+    area = moment = 0.0
+    z0 = -1.0
+    m0 = _aggregate(z0, clip_n, clip_z, clip_p)
+    for z1 in points[1:]:
+        m1 = _aggregate(z1, clip_n, clip_z, clip_p)
+        width = z1 - z0
+        area += 0.5 * width * (m0 + m1)
+        moment += width / 6.0 * (z0 * (2.0 * m0 + m1) + z1 * (m0 + 2.0 * m1))
+        z0, m0 = z1, m1
+    return moment / area if area > 0.0 else 0.0
+
+
+def _aggregate(z: float, clip_n: float, clip_z: float, clip_p: float) -> float:
+    return max(
+        min(clip_n, max(0.0, -z)),
+        min(clip_z, max(0.0, 1.0 - abs(z))),
+        min(clip_p, max(0.0, z)),
+    )
+
+
+@dataclass(frozen=True)
+class GainCorrection:
+    """Crisp outputs of the tuner: dKp, dKi, dKd, each in [-1, 1]."""
+
+    kp: float
+    ki: float
+    kd: float
+
+
+def infer(e: float, e_dot: float) -> GainCorrection:
+    """Mamdani inference of Table 1 for normalised inputs, centroid defuzzification."""
+    clips = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]  # [output][N, Z, P]
+    kp_rules, ki_rules, kd_rules = RULES["kp"], RULES["ki"], RULES["kd"]
+    for i, mu_e in fuzzify(e):
+        for j, mu_de in fuzzify(e_dot):
+            strength = mu_e if mu_e < mu_de else mu_de  # AND = min
+            for out, rules in enumerate((kp_rules, ki_rules, kd_rules)):
+                k = rules[j][i]  # rows by e', columns by e
+                if strength > clips[out][k]:
+                    clips[out][k] = strength  # aggregation = max
+    return GainCorrection(centroid(*clips[0]), centroid(*clips[1]), centroid(*clips[2]))

@@ -1,0 +1,1 @@
+"""Timed reference trajectories: trapezoidal straight segments and blended corners (eqs. 15-21)."""

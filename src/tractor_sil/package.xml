@@ -1,0 +1,23 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>tractor_sil</name>
+  <version>0.1.0</version>
+  <description>Bringup of the tractor SIL: launch file, ROS-free simulation runner, bag tools, metrics and CLI.</description>
+  <maintainer email="tractor-sil@example.com">tractor SIL team</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>tractor_common</exec_depend>
+  <exec_depend>tractor_dynamics</exec_depend>
+  <exec_depend>tractor_path_planner</exec_depend>
+  <exec_depend>tractor_fuzzy_pid</exec_depend>
+  <exec_depend>ros2launch</exec_depend>
+  <exec_depend>ros2bag</exec_depend>
+  <exec_depend>rosbag2_storage_mcap</exec_depend>
+
+  <test_depend>python3-pytest</test_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,199 @@
+"""The ROS-free runner: the three node logics in one process on a simulated clock.
+
+Each node's logic is driven exactly as its rclpy node drives it: timers at the node's rates
+on the simulated clock, subscriptions fed with the messages the other nodes publish (built
+with the same conversion code, as rosbags typestore instances), every message recorded to the
+bag. Nothing depends on the wall clock, so the same inputs give byte-identical messages.
+
+Order of events at each physics step ``t`` (the ROS graph with zero transport latency):
+``/clock`` -> dynamics publishes odometry and joints -> planner publishes the reference ->
+controller ticks and publishes commands (and status) -> the dynamics integrates to ``t + dt``.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from tractor_common.angles import NS_PER_S, seconds_to_ns
+from tractor_common.errors import ConfigError
+from tractor_common.messages import clock_to_msg
+from tractor_common.scenario import Scenario
+from tractor_common.topics import TOPIC_BY_KEY, TOPICS, TopicSpec
+from tractor_dynamics import dynamics_io
+from tractor_dynamics.dynamics_logic import DynamicsConfig, DynamicsLogic
+from tractor_fuzzy_pid import controller_io
+from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
+from tractor_path_planner import planner_io
+from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
+
+from tractor_sil.bag import BagRecorder, typestore
+from tractor_sil.config import Parameters
+from tractor_sil.metrics import TraceBuilder
+
+SETTLE_SECONDS = 10.0  # run on after the trajectory ends, so the tractor can arrive and stop
+
+Handler = Callable[[Any, int], None]
+
+
+@dataclass
+class RunResult:
+    """What a run produced (the bag, if any, is closed when this is returned)."""
+
+    trace_builder: TraceBuilder
+    sim_time_s: float
+    wall_time_s: float
+    interrupted: bool
+    warnings: list[str]
+    counts: dict[str, int] = field(default_factory=dict)
+
+    @property
+    def realtime_factor(self) -> float:
+        return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else float("inf")
+
+
+class Bus:
+    """Topic traffic in one process: record, then deliver to the subscribers, in publish order."""
+
+    def __init__(self, recorder: BagRecorder | None, tracer: TraceBuilder) -> None:
+        self.recorder = recorder
+        self.tracer = tracer
+        self.subscribers: dict[str, list[Handler]] = {}
+        self.counts: dict[str, int] = {topic.name: 0 for topic in TOPICS}
+
+    def subscribe(self, topic: TopicSpec, handler: Handler) -> None:
+        self.subscribers.setdefault(topic.name, []).append(handler)
+
+    def publish(self, topic: TopicSpec, stamp_ns: int, message: Any) -> None:
+        self.counts[topic.name] += 1
+        if self.recorder is not None:
+            self.recorder.write(topic, stamp_ns, message)
+        self.tracer.add(topic.name, stamp_ns, message)
+        for handler in self.subscribers.get(topic.name, ()):
+            handler(message, stamp_ns)
+
+
+class Simulation:
+    """The closed loop: dynamics, planner and controller logic wired over a :class:`Bus`."""
+
+    def __init__(self, parameters: Parameters, scenario: Scenario) -> None:
+        self.parameters = parameters
+        self.scenario = scenario
+        self.dynamics_config = DynamicsConfig.from_parameters(parameters["dynamics_node"])
+        self.planner_config = PlannerConfig.from_parameters(parameters["planner_node"])
+        self.controller_config = ControllerConfig.from_parameters(parameters["controller_node"])
+        dt = self.dynamics_config.physics_dt
+        for node, rate_key, rate in (
+            ("dynamics_node", "publish_rate", self.dynamics_config.publish_rate),
+            ("planner_node", "publish_rate", self.planner_config.publish_rate),
+            ("controller_node", "control_rate", self.controller_config.control_rate),
+        ):
+            if dt > 1.0 / rate + 1e-12:
+                raise ConfigError(
+                    f"dynamics_node.physics_dt: {dt:g} s is longer than the period of "
+                    f"{node}.{rate_key} ({1.0 / rate:g} s); expected physics_dt <= 1/{rate_key}"
+                )
+        self.dynamics = DynamicsLogic(self.dynamics_config, scenario.initial_pose)
+        self.planner = PlannerLogic(scenario, self.planner_config)
+        self.controller = ControllerLogic(self.controller_config)
+        self.types = typestore().types
+
+    @property
+    def default_duration(self) -> float:
+        """Trajectory duration + start delay + settling time [s]."""
+        return self.planner.trajectory.duration + self.planner_config.start_delay + SETTLE_SECONDS
+
+    def run(
+        self,
+        bag_path: Path | None = None,
+        duration: float | None = None,
+        progress: Callable[[float], None] | None = None,
+    ) -> RunResult:
+        """Run for ``duration`` simulated seconds (default :attr:`default_duration`).
+
+        With ``bag_path`` every topic is recorded there; Ctrl-C ends the run early with the
+        bag closed and ``interrupted`` set.
+        """
+        duration = self.default_duration if duration is None else duration
+        tracer = TraceBuilder()
+        recorder = BagRecorder(bag_path, typestore()) if bag_path is not None else None
+        start = time.perf_counter()
+        interrupted = False
+        if recorder is not None:
+            with recorder:
+                recorder.set_custom_data("tractor_sil.parameters", json.dumps(self.parameters, sort_keys=True))
+                recorder.set_custom_data("tractor_sil.scenario", self.scenario.name)
+                bus = Bus(recorder, tracer)
+                interrupted = self._loop(bus, duration, progress)
+        else:
+            bus = Bus(None, tracer)
+            interrupted = self._loop(bus, duration, progress)
+        wall = time.perf_counter() - start
+        return RunResult(
+            trace_builder=tracer,
+            sim_time_s=self.dynamics.time_ns / NS_PER_S,
+            wall_time_s=wall,
+            interrupted=interrupted,
+            warnings=self.planner.warnings,
+            counts=dict(bus.counts),
+        )
+
+    def _loop(self, bus: Bus, duration: float, progress: Callable[[float], None] | None) -> bool:
+        types = self.types
+        topic = TOPIC_BY_KEY
+        dynamics, planner, controller = self.dynamics, self.planner, self.controller
+        for key, handler in controller_io.SUBSCRIPTIONS.items():
+            bus.subscribe(topic[key], lambda msg, now, h=handler: h(controller, msg, now))
+        for key, handler in dynamics_io.SUBSCRIPTIONS.items():
+            bus.subscribe(topic[key], lambda msg, now, h=handler: h(dynamics, msg, now))
+
+        end_ns = seconds_to_ns(duration)
+        dt_ns = self.dynamics_config.physics_dt_ns
+        periods = {
+            "state": self.dynamics_config.publish_period_ns,
+            "reference": self.planner_config.publish_period_ns,
+            "control": self.controller_config.control_period_ns,
+            "status": self.controller_config.status_period_ns,
+        }
+        due = dict.fromkeys(periods, 0)
+        publish_clock = self.dynamics_config.publish_clock
+        progress_every = max(1, (end_ns // dt_ns) // 100)
+        step = 0
+        now = dynamics.time_ns
+        planner.start(now)
+        bus.publish(topic["planned_path"], now, planner_io.planned_path_msg(planner, now, types))
+        try:
+            while True:
+                if publish_clock:
+                    bus.publish(topic["clock"], now, clock_to_msg(now, types))
+                if now >= due["state"]:
+                    due["state"] += periods["state"]
+                    odom, joints = dynamics_io.state_msgs(dynamics, types)
+                    bus.publish(topic["odom"], now, odom)
+                    bus.publish(topic["joint_states"], now, joints)
+                if now >= due["reference"]:
+                    due["reference"] += periods["reference"]
+                    reference, twist = planner_io.reference_msgs(planner, now, types)
+                    bus.publish(topic["reference"], now, reference)
+                    bus.publish(topic["reference_twist"], now, twist)
+                if now >= due["control"]:
+                    due["control"] += periods["control"]
+                    drive, steer = controller_io.command_msgs(controller.tick(now), types)
+                    bus.publish(topic["cmd_drive"], now, drive)
+                    bus.publish(topic["cmd_steer"], now, steer)
+                if now >= due["status"]:
+                    due["status"] += periods["status"]
+                    bus.publish(topic["status"], now, controller_io.status_msg(controller, now, types))
+                if now >= end_ns:
+                    break
+                now = dynamics.step()
+                step += 1
+                if progress is not None and step % progress_every == 0:
+                    progress(now / end_ns)
+        except KeyboardInterrupt:
+            return True
+        return False
