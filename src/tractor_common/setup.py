@@ -1,7 +1,5 @@
 """ament_python package tractor_common (also installable with pip, without ROS)."""
 
-from glob import glob
-
 from setuptools import find_packages, setup
 
 package_name = "tractor_common"

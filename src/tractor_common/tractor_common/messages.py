@@ -27,7 +27,7 @@ from tractor_common.samples import (
     ReferenceSample,
     StatusReport,
 )
-from tractor_common.topics import BASE_FRAME, ODOM_FRAME, STEER_JOINT, WHEEL_JOINT, TOPICS
+from tractor_common.topics import BASE_FRAME, ODOM_FRAME, STEER_JOINT, TOPICS, WHEEL_JOINT
 
 MessageTypes = Mapping[str, Any]
 

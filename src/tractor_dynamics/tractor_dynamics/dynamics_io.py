@@ -15,7 +15,6 @@ from tractor_common.messages import (
     joint_state_to_msg,
     odometry_to_msg,
 )
-
 from tractor_dynamics.dynamics_logic import DynamicsLogic
 
 

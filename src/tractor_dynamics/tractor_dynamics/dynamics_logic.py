@@ -14,14 +14,13 @@ from tractor_common.angles import NS_PER_S, seconds_to_ns
 from tractor_common.params import ParamSpec, ParamValue
 from tractor_common.samples import JointSample, OdometrySample
 from tractor_common.scenario import Pose2D
-
 from tractor_dynamics.model import (
     MODELS,
     PlantParams,
     ServoParams,
+    State,
     TractorParams,
     TractorState,
-    State,
     steering_rate,
     step,
     wheel_speed,

@@ -20,8 +20,8 @@ fixed-step RK4 (:func:`rk4_step`).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, fields
-from typing import Callable
 
 State = tuple[float, float, float, float, float, float, float, float]
 Input = tuple[float, float]

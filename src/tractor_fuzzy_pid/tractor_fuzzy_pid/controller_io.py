@@ -19,7 +19,6 @@ from tractor_common.messages import (
     status_to_msg,
 )
 from tractor_common.samples import DriveCommand
-
 from tractor_fuzzy_pid.controller_logic import ControllerLogic
 
 

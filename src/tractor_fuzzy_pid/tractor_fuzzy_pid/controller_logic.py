@@ -14,7 +14,6 @@ from dataclasses import dataclass, fields, replace
 from tractor_common.angles import NS_PER_S, seconds_to_ns
 from tractor_common.params import ParamSpec, ParamValue
 from tractor_common.samples import DriveCommand, JointSample, OdometrySample, ReferenceSample, StatusReport
-
 from tractor_fuzzy_pid.pid import FuzzyPidParams
 from tractor_fuzzy_pid.tracking import (
     PAPER_DISTANCE_LOOP,

@@ -9,7 +9,6 @@ from dataclasses import dataclass, field
 from typing import Protocol
 
 from tractor_common.angles import wrap_angle
-
 from tractor_fuzzy_pid.pid import FuzzyPidParams, SelfTuningFuzzyPid
 
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 from typing import Any
 
 from tractor_common.messages import MessageTypes, path_to_msg, reference_to_msg, reference_twist_to_msg
-
 from tractor_path_planner.planner_logic import PlannerLogic
 
 

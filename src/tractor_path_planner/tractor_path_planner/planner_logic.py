@@ -7,11 +7,11 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+
 from tractor_common.angles import NS_PER_S, seconds_to_ns
 from tractor_common.params import ParamSpec, ParamValue
 from tractor_common.samples import ReferenceSample
 from tractor_common.scenario import Scenario
-
 from tractor_path_planner.trajectory import (
     DEFAULT_FEASIBILITY_MARGIN,
     FeasibilityIssue,

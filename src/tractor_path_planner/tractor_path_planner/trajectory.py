@@ -20,6 +20,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
+
 from tractor_common.errors import ScenarioError
 from tractor_common.scenario import Point, Scenario, validate_geometry
 

@@ -155,5 +155,16 @@ def read_bag(path: Path, topics: Iterable[str] | None = None) -> OpenBag:
         finally:
             reader.close()
 
-    custom = dict(reader.metadata.custom or {}) if hasattr(reader, "metadata") else {}
-    return OpenBag(path, topic_types, custom, messages())
+    return OpenBag(path, topic_types, _custom_data(path), messages())
+
+
+def _custom_data(path: Path) -> dict[str, str]:
+    """``custom_data`` of metadata.yaml (rosbag2 metadata version >= 6), or empty."""
+    import yaml
+
+    try:
+        info = yaml.safe_load((path / "metadata.yaml").read_text(encoding="utf-8"))
+        custom = info["rosbag2_bagfile_information"].get("custom_data") or {}
+    except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
+        return {}
+    return {str(k): str(v) for k, v in custom.items()} if isinstance(custom, dict) else {}

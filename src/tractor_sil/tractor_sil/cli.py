@@ -182,7 +182,6 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 def cmd_scenarios(args: argparse.Namespace) -> int:
     from tractor_path_planner.trajectory import build_trajectory
-
     from tractor_sil.config import config_dir, list_scenarios
 
     print(f"{'name':12s} {'waypoints':>9s} {'length [m]':>10s} {'duration [s]':>12s}  file")

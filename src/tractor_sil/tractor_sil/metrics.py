@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+
 from tractor_common.angles import NS_PER_S
 from tractor_common.messages import (
     MessageError,

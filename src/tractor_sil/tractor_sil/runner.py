@@ -30,7 +30,6 @@ from tractor_fuzzy_pid import controller_io
 from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
 from tractor_path_planner import planner_io
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
-
 from tractor_sil.bag import BagRecorder, typestore
 from tractor_sil.config import Parameters
 from tractor_sil.metrics import TraceBuilder

@@ -19,7 +19,6 @@ from tractor_common.topics import REQUIRED_FOR_REPORT, TOPIC_BY_KEY, TOPIC_BY_NA
 from tractor_fuzzy_pid import controller_io
 from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
-
 from tractor_sil.bag import read_bag
 from tractor_sil.config import NODE_PARAMETERS, Parameters, load_parameters, scenario_path
 from tractor_sil.metrics import TraceBuilder, compute_metrics

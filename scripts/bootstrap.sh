@@ -1,0 +1,25 @@
+# Sourced by the other scripts: create .venv (once) and install the project into it.
+#   bootstrap_venv requirements.txt|requirements-test.txt
+# The venv gets a COLCON_IGNORE so that `colcon list/build` at the repo root never sees it.
+bootstrap_venv() {
+  local requirements="$1"
+  local root; root="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+  local python="${PYTHON:-python3}"
+  "$python" -c 'import sys; sys.exit(0 if sys.version_info >= (3, 10) else 1)' \
+    || { echo "tractor SIL needs Python >= 3.10 ($python is $("$python" --version 2>&1))" >&2; return 2; }
+  VENV="$root/.venv"
+  if [[ ! -x "$VENV/bin/python" ]]; then
+    "$python" -m venv "$VENV"
+  fi
+  touch "$VENV/COLCON_IGNORE"
+  local stamp="$VENV/.installed-$(basename "$requirements")"
+  if [[ ! -f "$stamp" || "$root/$requirements" -nt "$stamp" || -n "${TRACTOR_SIL_REINSTALL:-}" ]]; then
+    "$VENV/bin/python" -m pip install --quiet --upgrade pip
+    "$VENV/bin/python" -m pip install --quiet -r "$root/$requirements"
+    "$VENV/bin/python" -m pip install --quiet --no-deps \
+      -e "$root/src/tractor_common" -e "$root/src/tractor_dynamics" -e "$root/src/tractor_path_planner" \
+      -e "$root/src/tractor_fuzzy_pid" -e "$root/src/tractor_sil"
+    touch "$stamp"
+  fi
+  export PATH="$VENV/bin:$PATH"
+}

@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# The tests, from a fresh clone: set up .venv with the test dependencies, lint, prove the
+# packages build with colcon, then run every test.   scripts/test.sh [pytest options]
+set -euo pipefail
+cd "$(dirname "${BASH_SOURCE[0]}")/.."
+source scripts/bootstrap.sh
+bootstrap_venv requirements-test.txt
+
+echo "== ruff"
+ruff check src test scripts
+echo "== colcon list / colcon build (ament_python packages, no ROS needed to build)"
+colcon list
+build="$(mktemp -d)"
+trap 'rm -rf "$build"' EXIT
+colcon --log-base "$build/log" build --base-paths src --build-base "$build/build" --install-base "$build/install" \
+  --event-handlers console_cohesion- summary+ 2>&1 | tail -n 3
+for pkg in tractor_dynamics tractor_path_planner tractor_fuzzy_pid tractor_sil; do
+  ls "$build/install/$pkg/lib/$pkg/" >/dev/null || { echo "colcon build did not install $pkg's executables" >&2; exit 1; }
+done
+echo "== pytest"
+python -m pytest "$@"

@@ -1,0 +1,122 @@
+"""rclpy helpers shared by the three nodes: parameters from :class:`ParamSpec` rows, QoS
+profiles from the topic contract, and a ``main()`` that survives Ctrl-C.
+
+This is adapter code: rclpy is imported inside the functions, so importing this module (and
+everything else in ``tractor_common``) works without ROS.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+from tractor_common.params import ParamSpec, ParamValue
+from tractor_common.topics import TopicSpec, qos_of
+
+
+def descriptor(spec: ParamSpec) -> Any:
+    """The ``ParameterDescriptor`` of a parameter row (description with unit, range)."""
+    from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor, ParameterType
+
+    kinds = {
+        bool: ParameterType.PARAMETER_BOOL,
+        int: ParameterType.PARAMETER_INTEGER,
+        float: ParameterType.PARAMETER_DOUBLE,
+        str: ParameterType.PARAMETER_STRING,
+    }
+    result = ParameterDescriptor(
+        name=spec.name,
+        type=kinds[spec.kind],
+        description=spec.full_description(),
+        additional_constraints=f"expected {spec.expected()}",
+    )
+    if spec.kind is float and (spec.min_value is not None or spec.max_value is not None):
+        low = -math.inf if spec.min_value is None else spec.min_value
+        high = math.inf if spec.max_value is None else spec.max_value
+        result.floating_point_range = [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
+    return result
+
+
+def declare_parameters(node: Any, specs: Sequence[ParamSpec]) -> dict[str, ParamValue]:
+    """Declare every parameter with its descriptor; return the values, validated.
+
+    Values come from the parameter file (``--params-file``) or the defaults; a value out of
+    range stops the node at start-up with a message naming the parameter. Changing a parameter
+    while the node runs is refused with a reason, because the node reads them once.
+    """
+    from rcl_interfaces.msg import SetParametersResult
+
+    values: dict[str, ParamValue] = {}
+    where = f"node '{node.get_name()}'"
+    for spec in specs:
+        parameter = node.declare_parameter(spec.name, spec.default, descriptor(spec))
+        values[spec.name] = spec.check(parameter.value, where)
+
+    names = {spec.name for spec in specs}
+
+    def refuse_changes(parameters: list[Any]) -> Any:
+        for parameter in parameters:
+            if parameter.name in names:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f"{parameter.name} is read at start-up; restart the node to change it",
+                )
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(refuse_changes)
+    return values
+
+
+def qos_profile(topic: TopicSpec) -> Any:
+    """The rclpy ``QoSProfile`` the contract gives ``topic``."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    spec = qos_of(topic)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST,
+        depth=spec.depth,
+        reliability=ReliabilityPolicy.RELIABLE if spec.reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if spec.transient_local else DurabilityPolicy.VOLATILE,
+    )
+
+
+def guarded(node: Any, callback: Callable[..., None], topic: str) -> Callable[..., None]:
+    """Wrap a callback so that an unexpected error is logged and the node keeps running."""
+
+    def run(*args: Any) -> None:
+        try:
+            callback(*args)
+        except Exception as exc:  # noqa: BLE001 - a bad message must never crash a node
+            node.get_logger().error(f"{topic}: dropped a message: {exc}", throttle_duration_sec=1.0)
+
+    return run
+
+
+def spin_node(node_factory: Callable[[], Any], args: Sequence[str] | None = None) -> int:
+    """``rclpy.init``, build the node, spin until Ctrl-C or shutdown, then clean up."""
+    import sys
+
+    import rclpy
+    import rclpy.exceptions
+    from rclpy.executors import ExternalShutdownException
+
+    from tractor_common.errors import TractorSilError
+
+    bad_start = (TractorSilError, getattr(rclpy.exceptions, "ParameterException", TractorSilError))
+
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = node_factory()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except bad_start as exc:  # bad parameters or scenario: one clear line, no traceback
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

@@ -1,0 +1,177 @@
+"""Tests of the tractor model (eqs. 1-14), its servo, limits and the RK4 integrator."""
+
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from tractor_dynamics.model import (
+    PlantParams,
+    ServoParams,
+    TractorParams,
+    TractorState,
+    dynamic_rhs,
+    kinematic_rhs,
+    reduced_dynamics,
+    rk4_step,
+    step,
+)
+
+DYNAMIC = PlantParams(model="dynamic")
+KINEMATIC = PlantParams(model="kinematic")
+
+
+def smooth_command(t: float) -> tuple[float, float]:
+    """A command that never saturates a torque or the steering limits."""
+    return 0.8 + 0.2 * math.sin(0.7 * t), 0.15 * math.sin(1.3 * t)
+
+
+def simulate(params, dt, duration):
+    """Integrate with the command a smooth function of time inside the right-hand side, so
+    that the only error is the integrator's (a held command would add a sampling error)."""
+    base = dynamic_rhs if params.model == "dynamic" else kinematic_rhs
+
+    def rhs(t, x, u, p):
+        return base(t, x, smooth_command(t), p)
+
+    state = TractorState(theta=math.pi / 2, v1=0.8).as_tuple()  # no torque saturation
+    for k in range(round(duration / dt)):
+        state = rk4_step(rhs, k * dt, state, (0.0, 0.0), dt, params)
+    return np.array(state)
+
+
+def test_table_2_defaults():
+    p = TractorParams()
+    assert (p.m_p, p.m_w, p.I_w, p.I_theta, p.L_r, p.R, p.L) == (595.0, 90.0, 74.4, 247.5, 1.5, 1.0, 2.0)
+    assert p.inertia == 247.5
+    # The formula under eq. 5 disagrees with Table 2 (docs/paper_notes.md); it stays available.
+    assert TractorParams(inertia_from_formula=True).inertia == pytest.approx(0.5 * 595 * 1.5**2 + 2 * 90 + 2 * 74.4)
+    assert p.min_turning_radius == pytest.approx(2.0 / math.tan(math.radians(35)))
+
+
+@pytest.mark.parametrize("field", ["m_p", "m_w", "I_w", "I_theta", "L_r", "R", "L", "wheel_radius", "max_steer_rate"])
+@pytest.mark.parametrize("bad", [0.0, -1.0, math.nan, math.inf])
+def test_invalid_parameters_name_the_field(field, bad):
+    with pytest.raises(ValueError, match=rf"TractorParams\.{field}: expected a finite number > 0, got"):
+        TractorParams(**{field: bad})
+
+
+def test_steering_limit_must_be_below_90_degrees():
+    with pytest.raises(ValueError, match="max_steer_angle"):
+        TractorParams(max_steer_angle=math.pi / 2)
+
+
+def test_invalid_servo_and_model():
+    with pytest.raises(ValueError, match=r"ServoParams\.k_v"):
+        ServoParams(k_v=0.0)
+    with pytest.raises(ValueError, match=r"PlantParams\.model"):
+        PlantParams(model="bicycle")
+
+
+def test_reduced_inertia_matrix_is_symmetric_positive_definite():
+    p = TractorParams()
+    for sigma in np.linspace(-0.35, 0.35, 15):
+        (s11, s12, s22), _, (z11, z22) = reduced_dynamics(float(sigma), 0.1, p)
+        assert s11 > 0 and s22 > 0 and s11 * s22 - s12 * s12 > 0
+        assert z11 >= 1.0 and z22 > 0
+
+
+def test_rk4_is_fourth_order():
+    reference = simulate(DYNAMIC, 0.000625, 4.0)
+    errors = [np.abs(simulate(DYNAMIC, dt, 4.0) - reference)[:6].max() for dt in (0.02, 0.01, 0.005)]
+    ratios = [errors[0] / errors[1], errors[1] / errors[2]]
+    print("RK4 errors", errors, "ratios", ratios)
+    for ratio in ratios:
+        assert 13.0 < ratio < 19.0  # 2^4 = 16 for a fourth-order method
+
+
+def test_rk4_matches_solve_ivp_on_a_closed_loop_like_sequence():
+    # Commands change every 20 ms (a 50 Hz controller) and are held in between.
+    rng = np.random.default_rng(7)
+    commands = [(0.9 + 0.05 * rng.standard_normal(), 0.1 * rng.standard_normal()) for _ in range(100)]
+    state = TractorState(theta=math.pi / 2, v1=0.9).as_tuple()
+    ivp_state = np.array(state)
+    dt = 0.0025  # RK4's own error then is ~1e-8 m over 2 s (the order test above measures it)
+    for index, command in enumerate(commands):
+        t0 = index * 0.02
+        for k in range(8):
+            state = rk4_step(dynamic_rhs, t0 + k * dt, state, command, dt, DYNAMIC)
+        solution = solve_ivp(
+            lambda t, x, u=command: dynamic_rhs(t, tuple(x), u, DYNAMIC),
+            (t0, t0 + 0.02),
+            ivp_state,
+            method="DOP853",
+            rtol=1e-11,
+            atol=1e-12,
+        )
+        ivp_state = solution.y[:, -1]
+    difference = np.abs(np.array(state) - ivp_state)[:6].max()
+    print("max |RK4 - solve_ivp| after 2 s:", difference)
+    assert difference < 2e-8
+
+
+@pytest.mark.parametrize("params", [KINEMATIC, DYNAMIC], ids=["kinematic", "dynamic"])
+def test_constant_steering_angle_drives_a_circle_of_radius_L_over_tan_phi(params):
+    phi = math.radians(20)
+    state = TractorState(phi=phi, v1=1.0 if params.model == "dynamic" else 0.0).as_tuple()
+    points = []
+    for _ in range(3000):
+        state = step(state, (1.0, 0.0), 0.01, params)
+        points.append(state[:2])
+    xy = np.array(points[500:])  # after the servo settles
+    # Algebraic circle fit: x^2 + y^2 + D x + E y + F = 0
+    a = np.column_stack([xy[:, 0], xy[:, 1], np.ones(len(xy))])
+    b = -(xy**2).sum(1)
+    d, e, f = np.linalg.lstsq(a, b, rcond=None)[0]
+    radius = math.sqrt(d * d / 4 + e * e / 4 - f)
+    assert radius == pytest.approx(2.0 / math.tan(phi), rel=1e-4)
+
+
+def test_dynamic_model_approaches_kinematic_as_the_servo_stiffens():
+    def final(params):
+        dt = 0.002  # small enough for the stiffest servo (k_sigma dt = 1.3 < RK4's limit 2.8)
+        state = TractorState(theta=math.pi / 2).as_tuple()
+        for k in range(5000):
+            state = step(state, smooth_command(k * dt), dt, params)
+        return np.array(state[:3])
+
+    kinematic = final(KINEMATIC)
+    gaps = []
+    for scale in (1.0, 4.0, 16.0):
+        servo = ServoParams(k_v=10.0 * scale, ki_v=0.0, k_sigma=40.0 * scale, ki_sigma=0.0, tau_v_max=1e9, tau_sigma_max=1e9)
+        gaps.append(np.abs(final(PlantParams(servo=servo, model="dynamic")) - kinematic).max())
+    print("dynamic - kinematic gap by servo stiffness:", gaps)
+    assert gaps[0] > gaps[1] > gaps[2]
+    # The servo is a first-order lag of time constant 1/k, so the gap shrinks like 1/k:
+    # 16 times stiffer must bring the models at least 12.5 times closer (1/16 in theory).
+    assert gaps[2] < 0.08 * gaps[0]
+
+
+@pytest.mark.parametrize("params", [KINEMATIC, DYNAMIC], ids=["kinematic", "dynamic"])
+def test_steering_angle_never_exceeds_its_limit(params):
+    limit = params.tractor.max_steer_angle
+    state = TractorState().as_tuple()
+    worst = 0.0
+    for k in range(2000):
+        state = step(state, (1.0, 5.0 if (k // 300) % 2 == 0 else -5.0), 0.01, params)
+        worst = max(worst, abs(state[3]))
+    assert worst <= limit
+    assert worst > 0.99 * limit  # the limit is reached, not just approached from far
+
+
+def test_speed_servo_saturates_torque_without_winding_up():
+    servo = ServoParams(tau_v_max=300.0)  # weak drive: a 3 m/s step saturates for a while
+    params = PlantParams(servo=servo)
+    state = TractorState().as_tuple()
+    speeds = []
+    for _ in range(1500):
+        state = step(state, (3.0, 0.0), 0.01, params)
+        speeds.append(state[4])
+    speeds = np.array(speeds)
+    accel = np.diff(speeds) / 0.01
+    # The torque limit bounds the acceleration to tau_max / m (S-bar_11 at sigma = 0).
+    assert accel.max() <= 300.0 / params.tractor.m + 1e-6
+    # With the integrator held during saturation there is (almost) no overshoot.
+    assert speeds.max() < 3.0 * 1.01
+    assert speeds[-1] == pytest.approx(3.0, abs=1e-3)

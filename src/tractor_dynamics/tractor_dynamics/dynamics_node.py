@@ -1,0 +1,80 @@
+"""ROS 2 node: the simulated tractor. Subscribes the commands, publishes odometry, joints, /clock.
+
+With ``publish_clock`` (default) the node owns simulated time: a steady wall-clock timer
+advances the plant by ``physics_dt`` every ``physics_dt / real_time_factor`` seconds and
+publishes ``/clock``; the other nodes run with ``use_sim_time:=true``. Leave this node's own
+``use_sim_time`` false (it would wait for the clock it publishes).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from tractor_common.messages import clock_to_msg, ros_message_types
+from tractor_common.node_support import declare_parameters, guarded, qos_profile, spin_node
+from tractor_common.scenario import Pose2D, load_scenario
+from tractor_common.topics import TOPIC_BY_KEY
+from tractor_dynamics import dynamics_io
+from tractor_dynamics.dynamics_logic import PARAMETERS, DynamicsConfig, DynamicsLogic
+
+
+def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
+    from rclpy.clock import Clock, ClockType
+    from rclpy.node import Node
+
+    class DynamicsNode(Node):
+        def __init__(self) -> None:
+            super().__init__("dynamics_node")
+            self.config = DynamicsConfig.from_parameters(declare_parameters(self, PARAMETERS))
+            pose = Pose2D(0.0, 0.0, 1.5707963267948966)
+            if self.config.scenario_file:
+                pose = load_scenario(self.config.scenario_file).initial_pose
+            start_ns = 0 if self.config.publish_clock else self.get_clock().now().nanoseconds
+            self.logic = DynamicsLogic(self.config, pose, start_ns)
+            self.types = ros_message_types()
+            topic = TOPIC_BY_KEY
+            self.odom_pub = self.create_publisher(self.types[topic["odom"].msgtype], topic["odom"].name, qos_profile(topic["odom"]))
+            self.joint_pub = self.create_publisher(
+                self.types[topic["joint_states"].msgtype], topic["joint_states"].name, qos_profile(topic["joint_states"])
+            )
+            self.clock_pub = (
+                self.create_publisher(self.types[topic["clock"].msgtype], topic["clock"].name, 10)
+                if self.config.publish_clock
+                else None
+            )
+            for key, handler in dynamics_io.SUBSCRIPTIONS.items():
+                spec = topic[key]
+                self.create_subscription(
+                    self.types[spec.msgtype],
+                    spec.name,
+                    guarded(self, lambda msg, h=handler: h(self.logic, msg, self.logic.time_ns), spec.name),
+                    qos_profile(spec),
+                )
+            self.next_publish_ns = self.logic.time_ns
+            wall_period = self.config.physics_dt / self.config.real_time_factor
+            self.create_timer(wall_period, self.on_physics_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self.get_logger().info(
+                f"{self.config.plant.model} model, dt {self.config.physics_dt:g} s, "
+                f"real-time factor {self.config.real_time_factor:g}, start pose {pose}"
+            )
+
+        def on_physics_tick(self) -> None:
+            now = self.logic.time_ns
+            if self.clock_pub is not None:
+                self.clock_pub.publish(clock_to_msg(now, self.types))
+            if now >= self.next_publish_ns:
+                self.next_publish_ns += self.config.publish_period_ns
+                odom, joints = dynamics_io.state_msgs(self.logic, self.types)
+                self.odom_pub.publish(odom)
+                self.joint_pub.publish(joints)
+            self.logic.step()
+
+    return DynamicsNode()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return spin_node(make_node, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,56 @@
+"""ROS 2 node: publishes the timed reference (eqs. 15-21) and the latched planned path."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from tractor_common.errors import ScenarioError
+from tractor_common.messages import ros_message_types
+from tractor_common.node_support import declare_parameters, qos_profile, spin_node
+from tractor_common.scenario import load_scenario
+from tractor_common.topics import TOPIC_BY_KEY
+from tractor_path_planner import planner_io
+from tractor_path_planner.planner_logic import PARAMETERS, PlannerConfig, PlannerLogic
+
+
+def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
+    from rclpy.node import Node
+
+    class PlannerNode(Node):
+        def __init__(self) -> None:
+            super().__init__("planner_node")
+            self.config = PlannerConfig.from_parameters(declare_parameters(self, PARAMETERS))
+            if not self.config.scenario_file:
+                raise ScenarioError("planner_node: parameter 'scenario_file' is empty; expected a scenario YAML path")
+            self.logic = PlannerLogic(load_scenario(self.config.scenario_file), self.config)
+            for warning in self.logic.warnings:
+                self.get_logger().warning(warning)
+            self.types = ros_message_types()
+            topic = TOPIC_BY_KEY
+            self.publishers_by_key = {
+                key: self.create_publisher(self.types[topic[key].msgtype], topic[key].name, qos_profile(topic[key]))
+                for key in ("reference", "reference_twist", "planned_path")
+            }
+            self.path_sent = False
+            self.create_timer(1.0 / self.config.publish_rate, self.on_tick)
+
+        def on_tick(self) -> None:
+            now = self.get_clock().now().nanoseconds
+            if now == 0:
+                return  # use_sim_time and no /clock yet
+            if not self.path_sent:
+                self.publishers_by_key["planned_path"].publish(planner_io.planned_path_msg(self.logic, now, self.types))
+                self.path_sent = True
+            reference, twist = planner_io.reference_msgs(self.logic, now, self.types)
+            self.publishers_by_key["reference"].publish(reference)
+            self.publishers_by_key["reference_twist"].publish(twist)
+
+    return PlannerNode()
+
+
+def main(args: Sequence[str] | None = None) -> int:
+    return spin_node(make_node, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,51 @@
+"""The rclpy nodes on a real ROS 2 install. Skipped, with the reason, where rclpy is absent:
+the node logic they wrap is tested without ROS by every other test, through the same
+``*_io`` modules the nodes call."""
+
+import time
+
+import pytest
+
+rclpy = pytest.importorskip(
+    "rclpy", reason="rclpy is not installed (needs a ROS 2 Jazzy install); the node logic is covered without ROS"
+)
+
+from tractor_sil.config import scenario_path  # noqa: E402
+
+
+def test_three_nodes_close_the_loop_over_real_topics():
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Float64
+
+    from tractor_dynamics.dynamics_node import make_node as make_dynamics
+    from tractor_fuzzy_pid.controller_node import make_node as make_controller
+    from tractor_path_planner.planner_node import make_node as make_planner
+
+    scenario = str(scenario_path("straight"))
+    # All three nodes on wall time (the dynamics does not own the clock here).
+    rclpy.init(args=["--ros-args", "-p", f"scenario_file:={scenario}", "-p", "publish_clock:=false"])
+    nodes = []
+    try:
+        nodes = [make_dynamics(), make_planner(), make_controller()]
+        probe = rclpy.create_node("probe")
+        nodes.append(probe)
+        odometry, drives = [], []
+        probe.create_subscription(Odometry, "/tractor/odom", odometry.append, 10)
+        probe.create_subscription(Float64, "/tractor/cmd/drive", lambda msg: drives.append(msg.data), 10)
+        executor = SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        deadline = time.monotonic() + 5.0
+        while time.monotonic() < deadline and not (len(odometry) > 100 and any(d > 0.1 for d in drives)):
+            executor.spin_once(timeout_sec=0.05)
+        assert len(odometry) > 100
+        assert any(d > 0.1 for d in drives)
+        assert odometry[-1].header.frame_id == "odom" and odometry[-1].child_frame_id == "base_link"
+        assert nodes[0].get_parameter("physics_dt").value == 0.01
+        refused = nodes[2].set_parameters([rclpy.parameter.Parameter("control_rate", value=10.0)])[0]
+        assert not refused.successful and "restart" in refused.reason
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
