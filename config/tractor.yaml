@@ -40,39 +40,76 @@ planner_node:
     feasibility_margin: 0.9  # Share of the curvature limit feasible blends may use; a number in (0, 1]
     wheelbase: 2.0  # Tractor wheelbase L, for the turning radius; a number in (0, 20] m
     max_steer_angle: 0.6108652381980153  # Tractor steering limit, for the turning radius; a number in (0, 1.5] rad
+    max_steer_rate: 1.0  # Tractor steering-rate limit, for the blend's entry curvature; a number in (0, 20] rad/s
+    blend_entry_time: 0.1  # Time the steering may take to reach a blend's entry curvature (0: no limit); a number in [0, 10] s
     path_spacing: 0.5  # Spacing of /tractor/planned_path on straight parts; a number in (0, 100] m
     blend_spacing: 0.02  # Spacing of /tractor/planned_path in blends; a number in (0, 10] m
 
 controller_node:
   ros__parameters:
-    controller: "paper"  # Tracking controller; one of 'paper'
+    controller: "paper"  # Tracking controller; one of 'paper', 'improved', 'pure_pursuit', 'stanley'
     control_rate: 50.0  # Rate of the control loop and of /tractor/cmd/*; a number in (0, 1000] Hz
     status_rate: 10.0  # Rate of /tractor/controller/status; a number in (0, 1000] Hz
     odom_timeout: 0.2  # Odometry older than this stops the tractor; a number in (0, 60] s
     reference_timeout: 0.5  # A reference older than this stops the tractor; a number in (0, 60] s
     max_reference_speed: 10.0  # A reference moving faster than this between samples is rejected; a number in (0, 1000] m/s
     use_fuzzy: true  # Self-tune the gains with Table 1 (false: plain PID at K0); a boolean
-    signed_distance: true  # Give eq. 22 a sign (negative when the reference is behind); a boolean
-    near_radius: 0.5  # Within this distance eq. 23 uses the reference yaw; a number in [0, 100] m
-    distance_kp0: 0.6  # distance loop: base proportional gain; a number in [0, 1e+06]
-    distance_ki0: 0.0  # distance loop: base integral gain; a number in [0, 1e+06]
-    distance_kd0: 0.0  # distance loop: base derivative gain; a number in [0, 1e+06]
-    distance_kp_scale: 0.18  # distance loop: fuzzy correction range of Kp; a number in [0, 1e+06]
-    distance_ki_scale: 0.0  # distance loop: fuzzy correction range of Ki; a number in [0, 1e+06]
-    distance_kd_scale: 0.0  # distance loop: fuzzy correction range of Kd; a number in [0, 1e+06]
-    distance_error_range: 3.0  # distance loop: error mapped to NB/PB; a number in (0, 1e+06] m
-    distance_error_rate_range: 1.0  # distance loop: error rate mapped to NB/PB; a number in (0, 1e+06] m/s
-    distance_output_limit: 2.0  # distance loop: output saturation; a number in (0, 1e+06] m/s
-    distance_integral_limit: 20.0  # distance loop: integral clamp (anti-windup); a number in (0, 1e+06] m s
-    distance_derivative_tau: 0.05  # distance loop: derivative filter time constant; a number in [0, 1e+06] s
-    heading_kp0: 4.0  # heading loop: base proportional gain; a number in [0, 1e+06]
-    heading_ki0: 0.0  # heading loop: base integral gain; a number in [0, 1e+06]
-    heading_kd0: 3.0  # heading loop: base derivative gain; a number in [0, 1e+06]
-    heading_kp_scale: 1.2  # heading loop: fuzzy correction range of Kp; a number in [0, 1e+06]
-    heading_ki_scale: 0.0  # heading loop: fuzzy correction range of Ki; a number in [0, 1e+06]
-    heading_kd_scale: 0.9  # heading loop: fuzzy correction range of Kd; a number in [0, 1e+06]
-    heading_error_range: 1.5707963267948966  # heading loop: error mapped to NB/PB; a number in (0, 1e+06] rad
-    heading_error_rate_range: 1.0  # heading loop: error rate mapped to NB/PB; a number in (0, 1e+06] rad/s
-    heading_output_limit: 1.0  # heading loop: output saturation; a number in (0, 1e+06] rad/s
-    heading_integral_limit: 1.0  # heading loop: integral clamp (anti-windup); a number in (0, 1e+06] rad s
-    heading_derivative_tau: 0.05  # heading loop: derivative filter time constant; a number in [0, 1e+06] s
+    signed_distance: true  # paper: give eq. 22 a sign (negative when the reference is behind); a boolean
+    near_radius: 0.5  # paper: within this distance eq. 23 uses the reference yaw; a number in [0, 100] m
+    wheelbase: 2.0  # Tractor wheelbase L (improved and baselines); a number in (0, 20] m
+    max_steer_angle: 0.6108652381980153  # Steering-angle limit the controller respects; a number in (0, 1.5] rad
+    max_steer_rate: 1.0  # Steering-rate limit the controller respects; a number in (0, 20] rad/s
+    distance_kp0: 0.6  # paper distance loop: base proportional gain; a number in [0, 1e+06]
+    distance_ki0: 0.0  # paper distance loop: base integral gain; a number in [0, 1e+06]
+    distance_kd0: 0.0  # paper distance loop: base derivative gain; a number in [0, 1e+06]
+    distance_kp_scale: 0.18  # paper distance loop: fuzzy correction range of Kp; a number in [0, 1e+06]
+    distance_ki_scale: 0.0  # paper distance loop: fuzzy correction range of Ki; a number in [0, 1e+06]
+    distance_kd_scale: 0.0  # paper distance loop: fuzzy correction range of Kd; a number in [0, 1e+06]
+    distance_error_range: 3.0  # paper distance loop: error mapped to NB/PB; a number in (0, 1e+06] m
+    distance_error_rate_range: 1.0  # paper distance loop: error rate mapped to NB/PB; a number in (0, 1e+06] m/s
+    distance_output_limit: 2.0  # paper distance loop: output saturation; a number in (0, 1e+06] m/s
+    distance_integral_limit: 20.0  # paper distance loop: integral clamp (anti-windup); a number in (0, 1e+06] m s
+    distance_derivative_tau: 0.05  # paper distance loop: derivative filter time constant; a number in [0, 1e+06] s
+    heading_kp0: 4.0  # paper heading loop: base proportional gain; a number in [0, 1e+06]
+    heading_ki0: 0.0  # paper heading loop: base integral gain; a number in [0, 1e+06]
+    heading_kd0: 3.0  # paper heading loop: base derivative gain; a number in [0, 1e+06]
+    heading_kp_scale: 1.2  # paper heading loop: fuzzy correction range of Kp; a number in [0, 1e+06]
+    heading_ki_scale: 0.0  # paper heading loop: fuzzy correction range of Ki; a number in [0, 1e+06]
+    heading_kd_scale: 0.9  # paper heading loop: fuzzy correction range of Kd; a number in [0, 1e+06]
+    heading_error_range: 1.5707963267948966  # paper heading loop: error mapped to NB/PB; a number in (0, 1e+06] rad
+    heading_error_rate_range: 1.0  # paper heading loop: error rate mapped to NB/PB; a number in (0, 1e+06] rad/s
+    heading_output_limit: 1.0  # paper heading loop: output saturation; a number in (0, 1e+06] rad/s
+    heading_integral_limit: 1.0  # paper heading loop: integral clamp (anti-windup); a number in (0, 1e+06] rad s
+    heading_derivative_tau: 0.05  # paper heading loop: derivative filter time constant; a number in [0, 1e+06] s
+    improved_steer_gain: 20.0  # improved: steering-angle loop gain; a number in (0, 1e+06] 1/s
+    improved_preview: 0.05  # improved: look-ahead on the reference curvature; a number in [0, 1e+06] s
+    improved_speed_lead: 0.04  # improved: look-ahead on the reference speed; a number in [0, 1e+06] s
+    improved_min_speed: 0.3  # improved: speed floor of the 1/v^2 gain scheduling; a number in (0, 1e+06] m/s
+    along_kp0: 4.0  # improved along-track loop: base proportional gain; a number in [0, 1e+06]
+    along_ki0: 0.1  # improved along-track loop: base integral gain; a number in [0, 1e+06]
+    along_kd0: 0.5  # improved along-track loop: base derivative gain; a number in [0, 1e+06]
+    along_kp_scale: 1.0  # improved along-track loop: fuzzy correction range of Kp; a number in [0, 1e+06]
+    along_ki_scale: 0.02  # improved along-track loop: fuzzy correction range of Ki; a number in [0, 1e+06]
+    along_kd_scale: 0.1  # improved along-track loop: fuzzy correction range of Kd; a number in [0, 1e+06]
+    along_error_range: 0.2  # improved along-track loop: error mapped to NB/PB; a number in (0, 1e+06] m
+    along_error_rate_range: 0.2  # improved along-track loop: error rate mapped to NB/PB; a number in (0, 1e+06] m/s
+    along_output_limit: 1.0  # improved along-track loop: output saturation; a number in (0, 1e+06] m/s
+    along_integral_limit: 0.05  # improved along-track loop: integral clamp (anti-windup); a number in (0, 1e+06] m s
+    along_derivative_tau: 0.05  # improved along-track loop: derivative filter time constant; a number in [0, 1e+06] s
+    lateral_kp0: 2.0  # improved lateral loop: base proportional gain; a number in [0, 1e+06]
+    lateral_ki0: 0.0  # improved lateral loop: base integral gain; a number in [0, 1e+06]
+    lateral_kd0: 0.0  # improved lateral loop: base derivative gain; a number in [0, 1e+06]
+    lateral_kp_scale: 0.5  # improved lateral loop: fuzzy correction range of Kp; a number in [0, 1e+06]
+    lateral_ki_scale: 0.0  # improved lateral loop: fuzzy correction range of Ki; a number in [0, 1e+06]
+    lateral_kd_scale: 0.0  # improved lateral loop: fuzzy correction range of Kd; a number in [0, 1e+06]
+    lateral_error_range: 0.2  # improved lateral loop: error mapped to NB/PB; a number in (0, 1e+06] m
+    lateral_error_rate_range: 0.2  # improved lateral loop: error rate mapped to NB/PB; a number in (0, 1e+06] m/s
+    lateral_output_limit: 3.0  # improved lateral loop: output saturation; a number in (0, 1e+06] 1/s^2
+    lateral_integral_limit: 0.5  # improved lateral loop: integral clamp (anti-windup); a number in (0, 1e+06] m s
+    lateral_derivative_tau: 0.05  # improved lateral loop: derivative filter time constant; a number in [0, 1e+06] s
+    baseline_steer_gain: 20.0  # pure pursuit / Stanley: steering-angle loop gain; a number in (0, 1e+06] 1/s
+    baseline_speed_gain: 1.0  # pure pursuit / Stanley: along-track feedback gain; a number in [0, 1e+06] 1/s
+    baseline_lookahead_min: 1.0  # pure pursuit / Stanley: pure pursuit look-ahead at standstill; a number in (0, 1e+06] m
+    baseline_lookahead_gain: 0.5  # pure pursuit / Stanley: pure pursuit look-ahead per m/s; a number in [0, 1e+06] s
+    baseline_stanley_gain: 6.0  # pure pursuit / Stanley: Stanley cross-track gain; a number in [0, 1e+06] 1/s
+    baseline_stanley_softening: 0.5  # pure pursuit / Stanley: Stanley speed softening; a number in (0, 1e+06] m/s

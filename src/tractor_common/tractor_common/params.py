@@ -152,6 +152,10 @@ def load_parameter_file(
         document = {}
     if not isinstance(document, dict):
         raise ConfigError(f"{path}: expected a mapping of node names, got {type(document).__name__}")
+    wildcard_block = document.get("/**") or {}
+    wildcard = wildcard_block.get("ros__parameters") or {} if isinstance(wildcard_block, dict) else {}
+    if not isinstance(wildcard, dict):
+        raise ConfigError(f"{path}: /**.ros__parameters: expected a mapping")
     result: dict[str, dict[str, ParamValue]] = {}
     for node, block in document.items():
         if node == "/**":  # ROS 2 wildcard block: applies to every node
@@ -165,8 +169,10 @@ def load_parameter_file(
         params = block["ros__parameters"] or {}
         if not isinstance(params, dict):
             raise ConfigError(f"{path}: {node}.ros__parameters: expected a mapping")
-        wildcard = (document.get("/**") or {}).get("ros__parameters") or {}
-        merged = {**wildcard, **params}
+        # As in ROS, a wildcard value applies to the nodes that declare that parameter.
+        declared = {spec.name for spec in node_specs[node]}
+        merged = {k: v for k, v in wildcard.items() if k in declared}
+        merged.update(params)
         result[node] = resolve(node_specs[node], merged, f"{path}: {node}")
     for node, specs in node_specs.items():
         result.setdefault(node, defaults(specs))

@@ -216,15 +216,30 @@ def reduced_dynamics(sigma: float, sigma_dot: float, p: TractorParams) -> tuple[
 
 def servo_torque(state: State, command: Input, params: PlantParams) -> tuple[float, float, bool, bool]:
     """Torques tau = [tau_v, tau_sigma] (eq. 10) of the velocity servo, and which ones saturate."""
-    p, s = params.tractor, params.servo
-    v1_cmd, v2_cmd = limited_inputs(state, command, p, s)
-    phi, v1, sigma_dot, z_v, z_s = state[3], state[4], state[5], state[6], state[7]
-    sigma = math.tan(phi) / p.L
-    g = 1.0 + p.L * p.L * sigma * sigma
-    sigma_dot_cmd = v2_cmd * g / p.L  # inverse of eq. 3, row 4: phi' = L sigma' / (1 + L^2 sigma^2)
-    a_v = s.k_v * (v1_cmd - v1) + s.ki_v * z_v
-    a_s = s.k_sigma * (sigma_dot_cmd - sigma_dot) + s.ki_sigma * z_s
-    (s11, s12, s22), (v11, v12, v21, v22), (z11, z22) = reduced_dynamics(sigma, sigma_dot, p)
+    p = params.tractor
+    v1_cmd, v2_cmd = limited_inputs(state, command, p, params.servo)
+    sigma = math.tan(state[3]) / p.L
+    matrices = reduced_dynamics(sigma, state[5], p)
+    return _servo(state, v1_cmd, v2_cmd, sigma, matrices, params.servo, p.L)[:4]
+
+
+def _servo(
+    state: State,
+    v1_cmd: float,
+    v2_cmd: float,
+    sigma: float,
+    matrices: tuple[tuple[float, ...], ...],
+    s: ServoParams,
+    L: float,
+) -> tuple[float, float, bool, bool, float, float]:
+    """The servo law on precomputed eq. 12-14 matrices; also returns the two velocity errors."""
+    v1, sigma_dot, z_v, z_s = state[4], state[5], state[6], state[7]
+    g = 1.0 + L * L * sigma * sigma
+    e_v = v1_cmd - v1
+    e_s = v2_cmd * g / L - sigma_dot  # inverse of eq. 3, row 4: phi' = L sigma' / (1 + L^2 sigma^2)
+    a_v = s.k_v * e_v + s.ki_v * z_v
+    a_s = s.k_sigma * e_s + s.ki_sigma * z_s
+    (s11, s12, s22), (v11, v12, v21, v22), (z11, z22) = matrices
     # Inverse dynamics of eq. 11: tau = Z-bar^-1 (S-bar a + V-bar_m V).
     tau_v = (s11 * a_v + s12 * a_s + v11 * v1 + v12 * sigma_dot) / z11
     tau_s = (s12 * a_v + s22 * a_s + v21 * v1 + v22 * sigma_dot) / z22
@@ -232,34 +247,30 @@ def servo_torque(state: State, command: Input, params: PlantParams) -> tuple[flo
     sat_s = abs(tau_s) > s.tau_sigma_max
     tau_v = min(max(tau_v, -s.tau_v_max), s.tau_v_max)
     tau_s = min(max(tau_s, -s.tau_sigma_max), s.tau_sigma_max)
-    return tau_v, tau_s, sat_v, sat_s
+    return tau_v, tau_s, sat_v, sat_s, e_v, e_s
 
 
 def dynamic_rhs(t: float, state: State, command: Input, params: PlantParams) -> State:
     """Eq. 11 solved for V' = S-bar^-1 (Z-bar tau - V-bar_m V), with the kinematics of eq. 3."""
-    p, s = params.tractor, params.servo
+    p = params.tractor
     _, _, theta, phi, v1, sigma_dot, _, _ = state
+    v1_cmd, v2_cmd = limited_inputs(state, command, p, params.servo)
     sigma = math.tan(phi) / p.L
     g = 1.0 + p.L * p.L * sigma * sigma
-    tau_v, tau_s, sat_v, sat_s = servo_torque(state, command, params)
-    (s11, s12, s22), (v11, v12, v21, v22), (z11, z22) = reduced_dynamics(sigma, sigma_dot, p)
+    matrices = reduced_dynamics(sigma, sigma_dot, p)
+    tau_v, tau_s, sat_v, sat_s, e_v, e_s = _servo(state, v1_cmd, v2_cmd, sigma, matrices, params.servo, p.L)
+    (s11, s12, s22), (v11, v12, v21, v22), (z11, z22) = matrices
     rhs1 = z11 * tau_v - (v11 * v1 + v12 * sigma_dot)
     rhs2 = z22 * tau_s - (v21 * v1 + v22 * sigma_dot)
     det = s11 * s22 - s12 * s12
-    v1_dot = (s22 * rhs1 - s12 * rhs2) / det
-    sigma_ddot = (s11 * rhs2 - s12 * rhs1) / det
-    # Servo integrators with conditional integration: hold while the torque saturates.
-    v1_cmd, v2_cmd = limited_inputs(state, command, p, s)
-    e_v = v1_cmd - v1
-    e_s = v2_cmd * g / p.L - sigma_dot
     return (
         math.cos(theta) * v1,  # eq. 3, rows 1-3
         math.sin(theta) * v1,
         sigma * v1,
         p.L * sigma_dot / g,  # eq. 3, row 4
-        v1_dot,
-        sigma_ddot,
-        0.0 if sat_v else e_v,
+        (s22 * rhs1 - s12 * rhs2) / det,  # v1'
+        (s11 * rhs2 - s12 * rhs1) / det,  # sigma''
+        0.0 if sat_v else e_v,  # servo integrators, held while the torque saturates (anti-windup)
         0.0 if sat_s else e_s,
     )
 

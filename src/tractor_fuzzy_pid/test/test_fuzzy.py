@@ -17,6 +17,7 @@ from tractor_fuzzy_pid.fuzzy import (
     parse_rule_table,
 )
 from tractor_fuzzy_pid.pid import FuzzyPidParams, SelfTuningFuzzyPid
+from tractor_fuzzy_pid.skfuzzy_reference import skfuzzy_infer, skfuzzy_tuner
 
 # Table 1 rows (e' = ZE and e' = PB) retyped from the paper, as a check on the parsed table.
 PRINTED_ZE = {"kp": "N N N Z N N N", "ki": "P P P Z P P P", "kd": "P P Z N Z P P"}
@@ -63,46 +64,20 @@ def test_centroid_is_exact():
     assert centroid(0.0, 1.0, 0.0) == pytest.approx(0.0)
 
 
-def skfuzzy_system(resolution: int):
-    import skfuzzy  # a test dependency (scripts/test.sh installs it); never skipped
-    from skfuzzy import control
-
-    e_universe = np.linspace(-3.0, 3.0, 601)
-    z_universe = np.linspace(-1.0, 1.0, resolution)
-    e = control.Antecedent(e_universe, "e")
-    de = control.Antecedent(e_universe, "de")
-    outputs = {name: control.Consequent(z_universe, name, defuzzify_method="centroid") for name in ("kp", "ki", "kd")}
-    for variable in (e, de):
-        for index, label in enumerate(INPUT_SETS):
-            centre = index - 3.0
-            variable[label] = skfuzzy.trimf(e_universe, [max(centre - 1, -3.0), centre, min(centre + 1, 3.0)])
-    for out in outputs.values():
-        out["N"] = skfuzzy.trimf(z_universe, [-1, -1, 0])
-        out["Z"] = skfuzzy.trimf(z_universe, [-1, 0, 1])
-        out["P"] = skfuzzy.trimf(z_universe, [0, 1, 1])
-    rules = []
-    for j, de_label in enumerate(INPUT_SETS):
-        for i, e_label in enumerate(INPUT_SETS):
-            consequents = [outputs[name][OUTPUT_SETS[RULES[name][j][i]]] for name in ("kp", "ki", "kd")]
-            rules.append(control.Rule(e[e_label] & de[de_label], consequents))
-    return control.ControlSystemSimulation(control.ControlSystem(rules))
-
-
-def test_same_outputs_as_scikit_fuzzy_on_a_441_point_grid():
+def test_same_outputs_as_scikit_fuzzy_on_541_points():
     # scikit-fuzzy samples the output universe (here 2001 points, step h = 1e-3) and integrates
     # the sampled aggregate; our centroid is exact. A clip point falling between two samples
     # moves the sampled centroid by at most about h, so 2 h is the tolerance.
-    simulation = skfuzzy_system(2001)
+    simulation = skfuzzy_tuner(2001)
     tolerance = 2 * 2.0 / 2000
     worst = 0.0
-    for e in np.linspace(-3.0, 3.0, 21):
-        for de in np.linspace(-3.0, 3.0, 21):
-            simulation.input["e"] = e
-            simulation.input["de"] = de
-            simulation.compute()
-            ours = infer(float(e), float(de))
-            for name in ("kp", "ki", "kd"):
-                worst = max(worst, abs(simulation.output[name] - getattr(ours, name)))
+    rng = np.random.default_rng(11)
+    grid = [(e, de) for e in np.linspace(-3.0, 3.0, 21) for de in np.linspace(-3.0, 3.0, 21)]
+    grid += [tuple(p) for p in rng.uniform(-3.5, 3.5, size=(100, 2))]  # off-grid points too
+    for e, de in grid:
+        theirs = skfuzzy_infer(simulation, float(e), float(de))
+        ours = infer(float(e), float(de))
+        worst = max(worst, *(abs(t - o) for t, o in zip(theirs, (ours.kp, ours.ki, ours.kd))))
     print("largest difference to scikit-fuzzy:", worst)
     assert worst <= tolerance
 

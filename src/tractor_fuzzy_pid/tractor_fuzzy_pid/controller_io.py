@@ -14,6 +14,7 @@ from tractor_common.messages import (
     float64_to_msg,
     joint_state_from_msg,
     odometry_from_msg,
+    path_from_msg,
     reference_from_msgs,
     stamp_from_msg,
     status_to_msg,
@@ -59,11 +60,21 @@ def on_reference_twist_msg(logic: ControllerLogic, msg: Any, now_ns: int) -> Non
     logic.on_reference_twist(speed, yaw_rate, stamp, now_ns)
 
 
+def on_planned_path_msg(logic: ControllerLogic, msg: Any, now_ns: int) -> None:
+    try:
+        points = path_from_msg(msg)
+    except MessageError:
+        logic.on_malformed()
+        return
+    logic.on_planned_path([(float(x), float(y)) for x, y in points])
+
+
 SUBSCRIPTIONS = {
     "odom": on_odometry_msg,
     "joint_states": on_joint_state_msg,
     "reference": on_reference_msg,
     "reference_twist": on_reference_twist_msg,
+    "planned_path": on_planned_path_msg,
 }
 
 

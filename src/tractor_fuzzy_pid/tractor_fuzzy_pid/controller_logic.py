@@ -8,25 +8,32 @@ zero command (no drive, no steering motion) and a status saying why, until fresh
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields, replace
+from typing import Any
 
 from tractor_common.angles import NS_PER_S, seconds_to_ns
 from tractor_common.params import ParamSpec, ParamValue
 from tractor_common.samples import DriveCommand, JointSample, OdometrySample, ReferenceSample, StatusReport
+from tractor_fuzzy_pid.baselines import BaselineParams, PurePursuit, Stanley
 from tractor_fuzzy_pid.pid import FuzzyPidParams
 from tractor_fuzzy_pid.tracking import (
+    IMPROVED_ALONG_LOOP,
+    IMPROVED_LATERAL_LOOP,
     PAPER_DISTANCE_LOOP,
     PAPER_HEADING_LOOP,
+    ImprovedParams,
+    ImprovedTracker,
     PaperTracker,
     Reference,
     Tracker,
     VehicleState,
 )
 
-CONTROLLERS = ("paper",)
+CONTROLLERS = ("paper", "improved", "pure_pursuit", "stanley")
 
-_LOOP_FIELD_DOC = {
+_FIELD_DOC = {
+    # FuzzyPidParams
     "kp0": ("base proportional gain", ""),
     "ki0": ("base integral gain", ""),
     "kd0": ("base derivative gain", ""),
@@ -38,24 +45,46 @@ _LOOP_FIELD_DOC = {
     "output_limit": ("output saturation", ""),
     "integral_limit": ("integral clamp (anti-windup)", ""),
     "derivative_tau": ("derivative filter time constant", "s"),
+    # ImprovedParams
+    "steer_gain": ("steering-angle loop gain", "1/s"),
+    "preview": ("look-ahead on the reference curvature", "s"),
+    "speed_lead": ("look-ahead on the reference speed", "s"),
+    "min_speed": ("speed floor of the 1/v^2 gain scheduling", "m/s"),
+    # BaselineParams
+    "speed_gain": ("along-track feedback gain", "1/s"),
+    "lookahead_min": ("pure pursuit look-ahead at standstill", "m"),
+    "lookahead_gain": ("pure pursuit look-ahead per m/s", "s"),
+    "stanley_gain": ("Stanley cross-track gain", "1/s"),
+    "stanley_softening": ("Stanley speed softening", "m/s"),
 }
 _LOOP_UNITS = {
     "distance": {"error_range": "m", "error_rate_range": "m/s", "output_limit": "m/s", "integral_limit": "m s"},
     "heading": {"error_range": "rad", "error_rate_range": "rad/s", "output_limit": "rad/s", "integral_limit": "rad s"},
+    "along": {"error_range": "m", "error_rate_range": "m/s", "output_limit": "m/s", "integral_limit": "m s"},
+    "lateral": {"error_range": "m", "error_rate_range": "m/s", "output_limit": "1/s^2", "integral_limit": "m s"},
 }
+_SHARED_GEOMETRY = ("wheelbase", "max_steer_angle", "max_steer_rate")  # declared once, below
+_POSITIVE = {"error_range", "error_rate_range", "output_limit", "integral_limit", "steer_gain", "min_speed",
+             "lookahead_min", "stanley_softening"}
 
 
-def _loop_specs(loop: str, defaults: FuzzyPidParams) -> tuple[ParamSpec, ...]:
+def _dataclass_specs(prefix: str, defaults: Any, label: str) -> tuple[ParamSpec, ...]:
+    """Parameter rows ``<prefix>_<field>`` for every field of a parameter dataclass."""
     specs = []
-    for f in fields(FuzzyPidParams):
-        text, unit = _LOOP_FIELD_DOC[f.name]
-        unit = _LOOP_UNITS[loop].get(f.name, unit)
-        positive = f.name in ("error_range", "error_rate_range", "output_limit", "integral_limit")
+    for f in fields(defaults):
+        if f.name in _SHARED_GEOMETRY:
+            continue
+        text, unit = _FIELD_DOC[f.name]
+        unit = _LOOP_UNITS.get(prefix, {}).get(f.name, unit)
         specs.append(
-            ParamSpec(f"{loop}_{f.name}", float(getattr(defaults, f.name)), f"{loop} loop: {text}",
-                      unit, 0.0, 1e6, min_exclusive=positive)
+            ParamSpec(f"{prefix}_{f.name}", float(getattr(defaults, f.name)), f"{label}: {text}", unit, 0.0, 1e6,
+                      min_exclusive=f.name in _POSITIVE)
         )
     return tuple(specs)
+
+
+def _from_prefixed(cls: Any, prefix: str, values: Mapping[str, ParamValue], **extra: float) -> Any:
+    return cls(**{f.name: float(values[f"{prefix}_{f.name}"]) for f in fields(cls) if f.name not in extra}, **extra)
 
 
 PARAMETERS: tuple[ParamSpec, ...] = (
@@ -66,9 +95,19 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("reference_timeout", 0.5, "A reference older than this stops the tractor", "s", 0.0, 60.0, min_exclusive=True),
     ParamSpec("max_reference_speed", 10.0, "A reference moving faster than this between samples is rejected", "m/s", 0.0, 1000.0, min_exclusive=True),
     ParamSpec("use_fuzzy", True, "Self-tune the gains with Table 1 (false: plain PID at K0)"),
-    ParamSpec("signed_distance", True, "Give eq. 22 a sign (negative when the reference is behind)"),
-    ParamSpec("near_radius", 0.5, "Within this distance eq. 23 uses the reference yaw", "m", 0.0, 100.0),
-) + _loop_specs("distance", PAPER_DISTANCE_LOOP) + _loop_specs("heading", PAPER_HEADING_LOOP)
+    ParamSpec("signed_distance", True, "paper: give eq. 22 a sign (negative when the reference is behind)"),
+    ParamSpec("near_radius", 0.5, "paper: within this distance eq. 23 uses the reference yaw", "m", 0.0, 100.0),
+    ParamSpec("wheelbase", 2.0, "Tractor wheelbase L (improved and baselines)", "m", 0.0, 20.0, min_exclusive=True),
+    ParamSpec("max_steer_angle", math.radians(35.0), "Steering-angle limit the controller respects", "rad", 0.0, 1.5, min_exclusive=True),
+    ParamSpec("max_steer_rate", 1.0, "Steering-rate limit the controller respects", "rad/s", 0.0, 20.0, min_exclusive=True),
+) + (
+    _dataclass_specs("distance", PAPER_DISTANCE_LOOP, "paper distance loop")
+    + _dataclass_specs("heading", PAPER_HEADING_LOOP, "paper heading loop")
+    + _dataclass_specs("improved", ImprovedParams(), "improved")
+    + _dataclass_specs("along", IMPROVED_ALONG_LOOP, "improved along-track loop")
+    + _dataclass_specs("lateral", IMPROVED_LATERAL_LOOP, "improved lateral loop")
+    + _dataclass_specs("baseline", BaselineParams(), "pure pursuit / Stanley")
+)
 
 
 @dataclass(frozen=True)
@@ -84,12 +123,14 @@ class ControllerConfig:
     near_radius: float  # [m]
     distance_loop: FuzzyPidParams
     heading_loop: FuzzyPidParams
+    improved: ImprovedParams
+    along_loop: FuzzyPidParams
+    lateral_loop: FuzzyPidParams
+    baseline: BaselineParams
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, ParamValue]) -> ControllerConfig:
-        def loop(prefix: str) -> FuzzyPidParams:
-            return FuzzyPidParams(**{f.name: float(values[f"{prefix}_{f.name}"]) for f in fields(FuzzyPidParams)})
-
+        geometry = {name: float(values[name]) for name in _SHARED_GEOMETRY}
         return cls(
             controller=str(values["controller"]),
             control_rate=float(values["control_rate"]),
@@ -100,8 +141,12 @@ class ControllerConfig:
             use_fuzzy=bool(values["use_fuzzy"]),
             signed_distance=bool(values["signed_distance"]),
             near_radius=float(values["near_radius"]),
-            distance_loop=loop("distance"),
-            heading_loop=loop("heading"),
+            distance_loop=_from_prefixed(FuzzyPidParams, "distance", values),
+            heading_loop=_from_prefixed(FuzzyPidParams, "heading", values),
+            improved=_from_prefixed(ImprovedParams, "improved", values, **geometry),
+            along_loop=_from_prefixed(FuzzyPidParams, "along", values),
+            lateral_loop=_from_prefixed(FuzzyPidParams, "lateral", values),
+            baseline=_from_prefixed(BaselineParams, "baseline", values, **geometry),
         )
 
     @property
@@ -123,6 +168,12 @@ def build_tracker(config: ControllerConfig) -> Tracker:
             near_radius=config.near_radius,
             use_fuzzy=config.use_fuzzy,
         )
+    if config.controller == "improved":
+        return ImprovedTracker(config.improved, config.along_loop, config.lateral_loop, config.use_fuzzy)
+    if config.controller == "pure_pursuit":
+        return PurePursuit(config.baseline)
+    if config.controller == "stanley":
+        return Stanley(config.baseline)
     raise ValueError(f"controller: expected one of {CONTROLLERS}, got {config.controller!r}")
 
 
@@ -157,6 +208,7 @@ class ControllerLogic:
         self.reason = "waiting for odometry and reference"
         self.last_values: dict[str, float] = {}
         self.stale_events = 0
+        self.has_path = False
 
     # --- inputs -----------------------------------------------------------------------------
 
@@ -206,6 +258,16 @@ class ControllerLogic:
             self.reference = replace(self.reference, speed=speed, curvature=curvature)
         return True
 
+    def on_planned_path(self, points: Sequence[tuple[float, float]]) -> bool:
+        """The geometric path (``/tractor/planned_path``), for the path-following baselines."""
+        try:
+            self.tracker.set_path(points)
+        except ValueError:
+            self.rejected.malformed += 1
+            return False
+        self.has_path = True
+        return True
+
     def on_malformed(self) -> None:
         """A message that could not be converted (counted, otherwise ignored)."""
         self.rejected.malformed += 1
@@ -214,10 +276,11 @@ class ControllerLogic:
 
     def _check_inputs(self, now_ns: int) -> str | None:
         """None if the inputs are fresh, else the mode that says what is missing."""
-        if self.odometry is None or self.reference is None:
-            self.reason = "waiting for " + " and ".join(
-                name for name, value in (("odometry", self.odometry), ("reference", self.reference)) if value is None
-            )
+        missing = [name for name, value in (("odometry", self.odometry), ("reference", self.reference)) if value is None]
+        if self.tracker.needs_path and not self.has_path:
+            missing.append("planned path")
+        if missing:
+            self.reason = "waiting for " + " and ".join(missing)
             return "waiting"
         assert self.odom_received_ns is not None and self.reference_received_ns is not None
         odom_age = (now_ns - self.odom_received_ns) / NS_PER_S
@@ -253,7 +316,7 @@ class ControllerLogic:
         steer_angle = self.joints.steer_angle if self.joints is not None else 0.0
         out = self.tracker.step(
             VehicleState(odom.x, odom.y, odom.yaw, odom.speed, steer_angle),
-            Reference(ref.x, ref.y, ref.yaw, ref.speed, ref.curvature),
+            Reference(ref.x, ref.y, ref.yaw, ref.speed, ref.curvature, ref.stamp_ns / NS_PER_S),
             dt,
         )
         self.last_values = out.values

@@ -80,38 +80,40 @@ def output_membership(set_index: int, z: float) -> float:
     return max(0.0, 1.0 - abs(z - (set_index - 1)))
 
 
+def _half_moments(clip_center: float, clip_outer: float) -> tuple[float, float]:
+    """Area and first moment over [0, 1] of max(min(a_c, 1 - z), min(a_o, z)).
+
+    That is the right half of the aggregate (Z's falling edge and P); the left half is its
+    mirror with N as the outer set. Between the breakpoints (where a set meets its clip level
+    or the two cross) the function is linear, so the trapezoid rule for the area and the
+    matching rule for the moment are exact.
+    """
+    points = sorted((1.0 - clip_center, clip_outer, 0.5, clip_center, 1.0 - clip_outer))
+    area = moment = 0.0
+    z0 = 0.0
+    m0 = clip_center  # at z = 0: min(a_c, 1) = a_c, min(a_o, 0) = 0
+    for z1 in points + [1.0]:
+        c = 1.0 - z1
+        center = clip_center if clip_center < c else c
+        outer = clip_outer if clip_outer < z1 else z1
+        m1 = center if center > outer else outer
+        width = z1 - z0
+        if width > 0.0:
+            area += 0.5 * width * (m0 + m1)
+            moment += width / 6.0 * (z0 * (2.0 * m0 + m1) + z1 * (m0 + 2.0 * m1))
+        z0, m0 = z1, m1
+    return area, moment
+
+
 def centroid(clip_n: float, clip_z: float, clip_p: float) -> float:
     """Exact centroid of max(min(a_N, N), min(a_Z, Z), min(a_P, P)) over [-1, 1].
 
-    Between the breakpoints below the aggregate is linear, so the trapezoid rule for its area
-    and the matching rule for its first moment are exact.
+    N and P never overlap, so the aggregate splits at z = 0 into two halves of the same form.
     """
-    points = sorted(
-        {
-            -1.0, -0.5, 0.0, 0.5, 1.0,
-            -clip_n, clip_n - 1.0,  # N meets its clip level; N's plateau meets Z's edge
-            clip_z - 1.0, 1.0 - clip_z, -clip_z, clip_z,  # Z's clip points; crossings with N, P
-            clip_p, 1.0 - clip_p,  # P meets its clip level; P's plateau meets Z's edge
-        }
-    )
-    area = moment = 0.0
-    z0 = -1.0
-    m0 = _aggregate(z0, clip_n, clip_z, clip_p)
-    for z1 in points[1:]:
-        m1 = _aggregate(z1, clip_n, clip_z, clip_p)
-        width = z1 - z0
-        area += 0.5 * width * (m0 + m1)
-        moment += width / 6.0 * (z0 * (2.0 * m0 + m1) + z1 * (m0 + 2.0 * m1))
-        z0, m0 = z1, m1
-    return moment / area if area > 0.0 else 0.0
-
-
-def _aggregate(z: float, clip_n: float, clip_z: float, clip_p: float) -> float:
-    return max(
-        min(clip_n, max(0.0, -z)),
-        min(clip_z, max(0.0, 1.0 - abs(z))),
-        min(clip_p, max(0.0, z)),
-    )
+    area_right, moment_right = _half_moments(clip_z, clip_p)
+    area_left, moment_left = _half_moments(clip_z, clip_n)  # mirrored: z -> -z
+    area = area_right + area_left
+    return (moment_right - moment_left) / area if area > 0.0 else 0.0
 
 
 @dataclass(frozen=True)

@@ -5,6 +5,7 @@ into two self-tuning fuzzy PID loops, distance -> drive speed v1, heading -> ste
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -32,6 +33,7 @@ class Reference:
     yaw: float  # [rad]
     speed: float = 0.0  # [m/s]
     curvature: float = 0.0  # [1/m]
+    stamp: float = 0.0  # [s] time the reference is for
 
 
 @dataclass(frozen=True)
@@ -72,8 +74,11 @@ class Tracker(Protocol):
     """What every controller (the paper's, the improved one, the baselines) provides."""
 
     name: str
+    needs_path: bool  # True if it steers along /tractor/planned_path
 
     def reset(self) -> None: ...
+
+    def set_path(self, points: Sequence[tuple[float, float]]) -> None: ...
 
     def step(self, state: VehicleState, ref: Reference, dt: float) -> TrackerOutput: ...
 
@@ -105,6 +110,7 @@ class PaperTracker:
     """
 
     name = "paper"
+    needs_path = False
 
     def __init__(
         self,
@@ -123,6 +129,9 @@ class PaperTracker:
     def reset(self) -> None:
         self.distance_pid.reset()
         self.heading_pid.reset()
+
+    def set_path(self, points: Sequence[tuple[float, float]]) -> None:
+        """The paper's controller chases the timed reference only."""
 
     def step(self, state: VehicleState, ref: Reference, dt: float) -> TrackerOutput:
         errors = tracking_errors(state, ref)
@@ -147,5 +156,150 @@ class PaperTracker:
                 "heading_kp": steer.kp,
                 "heading_ki": steer.ki,
                 "heading_kd": steer.kd,
+            },
+        )
+
+
+# --- The improved fuzzy PID tracker (docs/controller.md) ------------------------------------
+
+
+@dataclass(frozen=True)
+class ImprovedParams:
+    """Feedforward and feedback design of :class:`ImprovedTracker` (see docs/controller.md).
+
+    Attributes:
+        wheelbase: L [m], for phi = atan(L kappa).
+        max_steer_angle: Steering limit [rad]; the target angle is clipped to it.
+        max_steer_rate: Steering-rate limit [rad/s]; the command is clipped to it.
+        steer_gain: Gain of the steering-angle loop v2 = phi_ff' + k (phi_target - phi) [1/s].
+        preview: Look-ahead on the reference curvature that cancels the steering lag [s].
+        speed_lead: Look-ahead on the reference speed that cancels the speed servo lag [s].
+        min_speed: Speed below which the lateral gains stop growing as 1/v^2 [m/s].
+    """
+
+    wheelbase: float = 2.0
+    max_steer_angle: float = math.radians(35.0)
+    max_steer_rate: float = 1.0
+    steer_gain: float = 20.0
+    preview: float = 0.05
+    speed_lead: float = 0.04
+    min_speed: float = 0.3
+
+
+# Along-track loop: e_s [m] -> speed correction [m/s]. Lateral loop: the composite lateral
+# error e_c [m] -> curvature correction times v^2 [1/s^2] (Kp0 = omega^2 of the lateral dynamics).
+IMPROVED_ALONG_LOOP = FuzzyPidParams(
+    kp0=4.0, ki0=0.1, kd0=0.5, kp_scale=1.0, ki_scale=0.02, kd_scale=0.1,
+    error_range=0.2, error_rate_range=0.2, output_limit=1.0, integral_limit=0.05,
+)
+# No integral on the lateral loop by default: with perfect state it only adds a slow mode
+# after the start-up transient; a real tractor on a side slope wants a small one.
+IMPROVED_LATERAL_LOOP = FuzzyPidParams(
+    kp0=2.0, ki0=0.0, kd0=0.0, kp_scale=0.5, ki_scale=0.0, kd_scale=0.0,
+    error_range=0.2, error_rate_range=0.2, output_limit=3.0, integral_limit=0.5,
+)
+LATERAL_DAMPING = 1.0  # zeta of the lateral error dynamics
+STEER_GAP_FREE = 0.05  # [rad] steering-angle gap below which the speed is not reduced
+STEER_GAP_STOP = 0.25  # [rad] further gap at which the tractor waits for its steering
+SPEED_POWER = 2  # v1 ~ cos^2(e_psi): slow while the heading is far off (see step)
+
+
+class ImprovedTracker:
+    """The self-tuning fuzzy PID kept at the core, with what removes the paper's lag.
+
+    * Path-relative errors: along-track e_s, cross-track e_y, heading e_psi against the
+      reference pose (instead of eq. 22's distance and eq. 23's bearing).
+    * Speed: v1 = (v_ref(t + lead) + PID_s(e_s)) (1 - kappa e_y) cos^2(e_psi).
+    * Steering: kappa = kappa_ref(t + preview) - PID_y(e_c) / v^2 with the composite error
+      e_c = l (atan(e_y / l) + sin(e_psi)), l = 2 zeta v / omega, so that the lateral error obeys
+      e'' + 2 zeta omega e' + omega^2 e = 0 at every speed (gain scheduling, omega^2 = Kp0);
+      then phi_target = atan(L kappa) and v2 = phi_ref' + k (phi_target - phi).
+    """
+
+    name = "improved"
+    needs_path = False
+
+    def __init__(
+        self,
+        params: ImprovedParams = ImprovedParams(),
+        along_loop: FuzzyPidParams = IMPROVED_ALONG_LOOP,
+        lateral_loop: FuzzyPidParams = IMPROVED_LATERAL_LOOP,
+        use_fuzzy: bool = True,
+    ) -> None:
+        self.params = params
+        self.along_pid = SelfTuningFuzzyPid(along_loop, use_fuzzy)
+        self.lateral_pid = SelfTuningFuzzyPid(lateral_loop, use_fuzzy)
+        self.omega = math.sqrt(lateral_loop.kp0) if lateral_loop.kp0 > 0 else 1.0
+        self.reset()
+
+    def reset(self) -> None:
+        self.along_pid.reset()
+        self.lateral_pid.reset()
+        self._previous: Reference | None = None
+        self._curvature_rate = 0.0
+        self._acceleration = 0.0
+
+    def set_path(self, points: Sequence[tuple[float, float]]) -> None:
+        """Tracks the timed reference; the path is not needed."""
+
+    def _update_reference_rates(self, ref: Reference) -> None:
+        previous = self._previous
+        if previous is not None and ref.stamp > previous.stamp:
+            elapsed = ref.stamp - previous.stamp
+            self._curvature_rate = (ref.curvature - previous.curvature) / elapsed
+            self._acceleration = (ref.speed - previous.speed) / elapsed
+        if previous is None or ref.stamp != previous.stamp:
+            self._previous = ref
+
+    def step(self, state: VehicleState, ref: Reference, dt: float) -> TrackerOutput:
+        p = self.params
+        self._update_reference_rates(ref)
+        errors = tracking_errors(state, ref)
+        e_s, e_y = errors.along_track, errors.cross_track
+        e_psi = -errors.heading_to_path  # tractor yaw - reference yaw
+        # Speed: feedforward of the reference speed a servo lag ahead, plus the along-track loop.
+        along = self.along_pid.step(e_s, dt)
+        v_ff = ref.speed + self._acceleration * p.speed_lead
+        # Along the path the tractor progresses at v cos(e_psi) / (1 - kappa e_y); dividing by
+        # cos(e_psi) would speed it up while it turns towards the path. Multiplying by cos^2
+        # instead changes v only to second order in e_psi, and slows the tractor while its
+        # heading is far off, so it drives less far before the steering has turned it.
+        drive = (v_ff + along.u) * (1.0 - ref.curvature * e_y) * max(math.cos(e_psi), 0.0) ** SPEED_POWER
+        # Steering: curvature feedforward with preview, lateral loop scheduled with 1/v^2.
+        v = max(abs(ref.speed), abs(state.speed), p.min_speed)
+        # Composite lateral error l (atan(e_y / l) + sin(e_psi)), l = 2 zeta v / omega: for small
+        # errors e_y + l e_psi (the linear design); for large ones the approach angle to the path
+        # stays below 90 deg, so a big initial offset does not end in saturated overshoot.
+        look = 2.0 * LATERAL_DAMPING * v / self.omega
+        composite = look * (math.atan(e_y / look) + math.sin(e_psi))
+        lateral = self.lateral_pid.step(composite, dt)
+        kappa_ff = ref.curvature + self._curvature_rate * p.preview
+        kappa = kappa_ff - lateral.u / (v * v)
+        phi_target = math.atan(p.wheelbase * kappa)
+        phi_target = min(max(phi_target, -p.max_steer_angle), p.max_steer_angle)
+        L = p.wheelbase
+        phi_rate_ff = L * self._curvature_rate / (1.0 + (L * ref.curvature) ** 2)
+        steer = phi_rate_ff + p.steer_gain * (phi_target - state.steer_angle)
+        steer = min(max(steer, -p.max_steer_rate), p.max_steer_rate)
+        # Do not outrun the steering: while the wheels are far from the angle the path needs
+        # (start-up, a large correction), slow down; in normal tracking the gap is far below
+        # STEER_GAP_FREE and the speed is untouched.
+        gap = abs(phi_target - state.steer_angle) - STEER_GAP_FREE
+        if gap > 0.0:
+            drive *= max(0.0, 1.0 - gap / STEER_GAP_STOP)
+        return TrackerOutput(
+            drive,
+            steer,
+            {
+                "distance_error": errors.distance,
+                "heading_error": errors.heading,
+                "cross_track_error": e_y,
+                "along_track_error": e_s,
+                "along_kp": along.kp,
+                "along_ki": along.ki,
+                "along_kd": along.kd,
+                "lateral_kp": lateral.kp,
+                "lateral_ki": lateral.ki,
+                "lateral_kd": lateral.kd,
             },
         )

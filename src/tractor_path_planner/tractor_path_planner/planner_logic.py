@@ -17,6 +17,7 @@ from tractor_path_planner.trajectory import (
     FeasibilityIssue,
     Trajectory,
     build_trajectory,
+    max_curvature_step,
 )
 
 PARAMETERS: tuple[ParamSpec, ...] = (
@@ -27,6 +28,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("feasibility_margin", DEFAULT_FEASIBILITY_MARGIN, "Share of the curvature limit feasible blends may use", "", 0.0, 1.0, min_exclusive=True),
     ParamSpec("wheelbase", 2.0, "Tractor wheelbase L, for the turning radius", "m", 0.0, 20.0, min_exclusive=True),
     ParamSpec("max_steer_angle", math.radians(35.0), "Tractor steering limit, for the turning radius", "rad", 0.0, 1.5, min_exclusive=True),
+    ParamSpec("max_steer_rate", 1.0, "Tractor steering-rate limit, for the blend's entry curvature", "rad/s", 0.0, 20.0, min_exclusive=True),
+    ParamSpec("blend_entry_time", 0.1, "Time the steering may take to reach a blend's entry curvature (0: no limit)", "s", 0.0, 10.0),
     ParamSpec("path_spacing", 0.5, "Spacing of /tractor/planned_path on straight parts", "m", 0.0, 100.0, min_exclusive=True),
     ParamSpec("blend_spacing", 0.02, "Spacing of /tractor/planned_path in blends", "m", 0.0, 10.0, min_exclusive=True),
 )
@@ -39,6 +42,7 @@ class PlannerConfig:
     feasible_blends: bool
     feasibility_margin: float
     min_turning_radius: float  # [m]
+    max_curvature_step: float  # [1/m]
     path_spacing: float  # [m]
     blend_spacing: float  # [m]
     scenario_file: str
@@ -51,6 +55,9 @@ class PlannerConfig:
             feasible_blends=bool(values["feasible_blends"]),
             feasibility_margin=float(values["feasibility_margin"]),
             min_turning_radius=float(values["wheelbase"]) / math.tan(float(values["max_steer_angle"])),
+            max_curvature_step=max_curvature_step(
+                float(values["wheelbase"]), float(values["max_steer_rate"]), float(values["blend_entry_time"])
+            ),
             path_spacing=float(values["path_spacing"]),
             blend_spacing=float(values["blend_spacing"]),
             scenario_file=str(values["scenario_file"]),
@@ -73,6 +80,7 @@ class PlannerLogic:
             min_turning_radius=config.min_turning_radius,
             feasible_blends=config.feasible_blends,
             margin=config.feasibility_margin,
+            curvature_step=config.max_curvature_step,
         )
         self.origin_ns: int | None = None
 

@@ -66,11 +66,32 @@ class Corner:
         return math.inf if cos_half < 1e-12 else math.sin(half) / (self.half_length * cos_half**2)
 
 
-def required_half_length(turn_angle: float, max_curvature: float) -> float:
-    """The smallest l1 whose blend has peak curvature <= ``max_curvature`` [m]."""
+    @property
+    def entry_curvature(self) -> float:
+        """Curvature the blend starts (and ends) with: sin(a) / (2 l1) [1/m].
+
+        The straight line before it has none, so the steering must step to this value: a
+        steering-rate limit makes a large step a tracking error.
+        """
+        return math.inf if self.half_length <= 0.0 else math.sin(self.turn_angle) / (2.0 * self.half_length)
+
+
+def required_half_length(turn_angle: float, max_curvature: float, max_curvature_step: float = math.inf) -> float:
+    """The smallest l1 whose blend has peak curvature <= ``max_curvature`` and entry curvature
+    <= ``max_curvature_step`` [m]."""
     half = 0.5 * turn_angle
     cos_half = math.cos(half)
-    return math.inf if cos_half < 1e-12 else math.sin(half) / (max_curvature * cos_half**2)
+    peak = math.inf if cos_half < 1e-12 else math.sin(half) / (max_curvature * cos_half**2)
+    step = math.sin(turn_angle) / (2.0 * max_curvature_step) if math.isfinite(max_curvature_step) else 0.0
+    return max(peak, step)
+
+
+def max_curvature_step(wheelbase: float, max_steer_rate: float, entry_time: float) -> float:
+    """The curvature step a steering of rate ``max_steer_rate`` [rad/s] covers in ``entry_time``
+    [s] from straight ahead: tan(rate * time) / L [1/m] (inf for entry_time 0: no limit)."""
+    if entry_time <= 0.0:
+        return math.inf
+    return math.tan(min(max_steer_rate * entry_time, 1.5)) / wheelbase
 
 
 @dataclass(frozen=True)
@@ -254,13 +275,26 @@ class Trajectory:
             rows.append((px, py, math.atan2(ty, tx)))
         return np.array(rows, dtype=np.float64)
 
-    def feasibility(self, min_turning_radius: float) -> list[FeasibilityIssue]:
-        """Every corner whose blend is sharper than a turning radius of ``min_turning_radius``."""
+    def feasibility(self, min_turning_radius: float, curvature_step: float = math.inf) -> list[FeasibilityIssue]:
+        """Every corner whose blend is sharper than a turning radius of ``min_turning_radius``,
+        or starts with a curvature step larger than ``curvature_step`` [1/m]."""
         limit = 1.0 / min_turning_radius
         issues = []
         for corner in self.corners:
+            if corner.entry_curvature > curvature_step * (1.0 + 1e-9) and corner.max_curvature <= limit * (1.0 + 1e-9):
+                needed = required_half_length(corner.turn_angle, limit, curvature_step)
+                issues.append(
+                    FeasibilityIssue(
+                        corner,
+                        min_turning_radius,
+                        f"corner {corner.index} at ({corner.point[0]:g}, {corner.point[1]:g}): "
+                        f"the blend starts with curvature {corner.entry_curvature:.3f} 1/m, more than the "
+                        f"steering reaches in time ({curvature_step:.3f} 1/m) "
+                        f"(needs blend_half_length >= {needed:.2f} m, has {corner.half_length:g} m)",
+                    )
+                )
             if corner.max_curvature > limit * (1.0 + 1e-9):
-                needed = required_half_length(corner.turn_angle, limit)
+                needed = required_half_length(corner.turn_angle, limit, curvature_step)
                 issues.append(
                     FeasibilityIssue(
                         corner,
@@ -279,9 +313,11 @@ def feasible_half_lengths(
     requested: float,
     min_turning_radius: float,
     margin: float = DEFAULT_FEASIBILITY_MARGIN,
+    curvature_step: float = math.inf,
 ) -> list[float]:
     """Blend half-lengths of at least ``requested`` that keep every blend's peak curvature
-    within ``margin / min_turning_radius``, as far as the segments leave room."""
+    within ``margin / min_turning_radius`` and its entry curvature within ``curvature_step``,
+    as far as the segments leave room."""
     points = [tuple(map(float, p)) for p in waypoints]
     lengths = [math.dist(a, b) for a, b in zip(points, points[1:])]
     halves = []
@@ -292,7 +328,7 @@ def feasible_half_lengths(
         angle = abs(
             math.atan2(n_in[0] * n_out[1] - n_in[1] * n_out[0], n_in[0] * n_out[0] + n_in[1] * n_out[1])
         )
-        needed = required_half_length(angle, margin / min_turning_radius)
+        needed = required_half_length(angle, margin / min_turning_radius, curvature_step)
         room_before = lengths[k - 1] if k == 1 else lengths[k - 1] / 2
         room_after = lengths[k] if k == len(points) - 2 else lengths[k] / 2
         halves.append(min(max(requested, needed), room_before, room_after))
@@ -305,11 +341,13 @@ def build_trajectory(
     min_turning_radius: float | None = None,
     feasible_blends: bool = False,
     margin: float = DEFAULT_FEASIBILITY_MARGIN,
+    curvature_step: float = math.inf,
 ) -> tuple[Trajectory, list[FeasibilityIssue]]:
     """The scenario's trajectory and, if a turning radius is given, its infeasible corners.
 
     With ``feasible_blends`` each blend is lengthened until the tractor can follow it (with
-    ``margin`` of its curvature limit), where the segments leave room.
+    ``margin`` of its curvature limit, and a curvature step at the blend's start of at most
+    ``curvature_step``), where the segments leave room.
     """
     corners = len(scenario.waypoints) - 2
     halves = [scenario.blend_half_length] * corners
@@ -317,8 +355,8 @@ def build_trajectory(
         if min_turning_radius is None:
             raise ValueError("build_trajectory: feasible_blends needs min_turning_radius")
         halves = feasible_half_lengths(
-            scenario.waypoints, scenario.blend_half_length, min_turning_radius, margin
+            scenario.waypoints, scenario.blend_half_length, min_turning_radius, margin, curvature_step
         )
     trajectory = Trajectory(scenario.waypoints, scenario.v_max, scenario.a_max, halves, scenario.source)
-    issues = trajectory.feasibility(min_turning_radius) if min_turning_radius else []
+    issues = trajectory.feasibility(min_turning_radius, curvature_step) if min_turning_radius else []
     return trajectory, issues

@@ -64,6 +64,12 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--tolerance", type=float, default=1e-9, help="largest accepted difference (default 1e-9)")
     replay.set_defaults(func=cmd_replay)
 
+    bench = sub.add_parser("bench", help="accuracy of every controller on every scenario, and the speed figures")
+    bench.add_argument("--json", type=Path, default=None, help="write the results as JSON to this file")
+    bench.add_argument("--quick", action="store_true", help="feasible blends only, RTF on the curve scenario")
+    bench.add_argument("--markdown", type=Path, default=None, help="results table (default: docs/benchmarks.md of the source tree)")
+    bench.set_defaults(func=cmd_bench)
+
     scenarios = sub.add_parser("scenarios", help="list the scenario files with their length and duration")
     scenarios.set_defaults(func=cmd_scenarios)
     return parser
@@ -175,6 +181,28 @@ def cmd_replay(args: argparse.Namespace) -> int:
     ok = max(result.max_drive_diff, result.max_steer_diff) <= args.tolerance
     print("replay matches the recorded commands" if ok else f"replay differs by more than {args.tolerance:g}")
     return EXIT_OK if ok else EXIT_CHECK_FAILED
+
+
+# --- bench ----------------------------------------------------------------------------------
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from tractor_sil.bench import markdown, run_bench
+    from tractor_sil.config import config_dir
+
+    result = run_bench(quick=args.quick)
+    if args.json is not None:
+        write_json(args.json, result)
+        print(f"wrote {args.json}")
+    table = args.markdown or config_dir().resolve().parent / "docs" / "benchmarks.md"
+    if table.parent.is_dir():
+        table.write_text(markdown(result), encoding="utf-8")
+        print(f"wrote {table}")
+    print("targets:")
+    for target in result["targets"]:
+        value = "-" if target["value"] is None else f"{target['value']:.4g}"
+        print(f"  {'MET    ' if target['met'] else 'NOT MET'} {target['name']}: {value} (target {target['limit']})")
+    return EXIT_OK
 
 
 # --- scenarios --------------------------------------------------------------------------------

@@ -1,0 +1,228 @@
+"""``tractor-sil bench``: accuracy of every controller on every scenario, and the speed figures,
+measured in one run on one machine, with the targets of the improved mode checked plainly.
+
+Speed figures are ratios against baselines measured in the same run (scikit-fuzzy's
+ControlSystem for the fuzzy inference; the unrecorded run for the cost of recording), so they
+mean something on a shared, noisy machine. Nothing here is a timed test.
+"""
+
+from __future__ import annotations
+
+import datetime
+import os
+import platform
+import resource
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+SCENARIOS = ("straight", "curve", "n_shape")
+CONTROLLERS = ("paper", "improved", "pure_pursuit", "stanley")
+
+# Targets of the improved mode (issue 4), all with feasible blends.
+TARGET_PATH_AFTER_10S = 0.010  # [m]
+TARGET_TIME_AFTER_10S = 0.020  # [m]
+TARGET_RTF_RECORDED = 500.0
+TARGET_RTF_UNRECORDED = 2000.0
+TARGET_FUZZY_SPEEDUP = 1000.0
+
+
+@dataclass(frozen=True)
+class Target:
+    name: str
+    value: float | None
+    limit: str
+    met: bool
+
+
+def machine() -> dict[str, Any]:
+    import numpy
+
+    return {
+        "python": platform.python_version(),
+        "numpy": numpy.__version__,
+        "platform": platform.platform(),
+        "processor": platform.processor() or platform.machine(),
+        "cpus": os.cpu_count(),
+        "date": datetime.datetime.now().isoformat(timespec="seconds"),
+    }
+
+
+def accuracy(scenarios: tuple[str, ...], blend_modes: tuple[bool, ...], log: Callable[[str], None]) -> list[dict[str, Any]]:
+    from tractor_sil.session import run_scenario
+
+    rows = []
+    for scenario in scenarios:
+        for feasible in blend_modes:
+            for controller in CONTROLLERS:
+                m = run_scenario(scenario, controller=controller, feasible_blends=feasible, record=False, plots=False).metrics
+                rows.append(
+                    {
+                        "scenario": scenario,
+                        "controller": controller,
+                        "feasible_blends": feasible,
+                        "path_error": m["path_error"],
+                        "time_error": m["time_error"],
+                        "reached_goal": m["reached_goal"],
+                        "time_to_goal_s": m["time_to_goal_s"],
+                        "max_steer_rate_used": m["max_steer_rate_used"],
+                    }
+                )
+                log(
+                    f"  {scenario:9s} {'feasible' if feasible else 'default ':8s} {controller:12s} "
+                    f"path max {m['path_error']['max']:.4f} >10s {m['path_error']['max_after_10s']:.4f} m, "
+                    f"time >10s {m['time_error']['max_after_10s']:.4f} m"
+                )
+    return rows
+
+
+def _runner_rtf(scenario: str, record: bool) -> float:
+    from tractor_sil.session import run_scenario
+
+    with tempfile.TemporaryDirectory() as folder:
+        outcome = run_scenario(scenario, out_dir=Path(folder) / "run" if record else None, record=record, plots=False)
+    return float(outcome.metrics["realtime_factor"])
+
+
+def fuzzy_cost(evaluations: int) -> tuple[float, float | None, str]:
+    """Microseconds per inference: ours, scikit-fuzzy's ControlSystem (None if not installed)."""
+    import numpy as np
+
+    from tractor_fuzzy_pid.fuzzy import infer
+
+    rng = np.random.default_rng(0)
+    inputs = [tuple(map(float, p)) for p in rng.uniform(-3.0, 3.0, size=(evaluations, 2))]
+    start = time.perf_counter()
+    for e, de in inputs:
+        infer(e, de)
+    ours = (time.perf_counter() - start) / evaluations * 1e6
+    try:
+        from tractor_fuzzy_pid.skfuzzy_reference import skfuzzy_infer, skfuzzy_tuner
+    except ImportError as exc:  # pragma: no cover - scikit-fuzzy is a test dependency
+        return ours, None, f"scikit-fuzzy not installed ({exc})"
+    simulation = skfuzzy_tuner()
+    sample = inputs[: max(20, evaluations // 500)]
+    start = time.perf_counter()
+    for e, de in sample:
+        skfuzzy_infer(simulation, e, de)
+    theirs = (time.perf_counter() - start) / len(sample) * 1e6
+    return ours, theirs, ""
+
+
+def peak_rss_mb() -> float:
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
+    return peak / 1024.0 if sys.platform != "darwin" else peak / 1024.0 / 1024.0
+
+
+def check_targets(rows: list[dict[str, Any]], speed: dict[str, Any]) -> list[Target]:
+    targets: list[Target] = []
+    feasible = [r for r in rows if r["feasible_blends"]]
+    for scenario in sorted({r["scenario"] for r in feasible}):
+        by = {r["controller"]: r for r in feasible if r["scenario"] == scenario}
+        improved = by["improved"]
+        path = improved["path_error"]["max_after_10s"]
+        timing = improved["time_error"]["max_after_10s"]
+        targets.append(Target(f"{scenario}: improved max path error after 10 s", path, f"<= {TARGET_PATH_AFTER_10S} m", path <= TARGET_PATH_AFTER_10S))
+        targets.append(Target(f"{scenario}: improved max time error after 10 s", timing, f"<= {TARGET_TIME_AFTER_10S} m", timing <= TARGET_TIME_AFTER_10S))
+        for baseline in ("pure_pursuit", "stanley", "paper"):
+            for stat in ("max", "rms"):
+                ours, theirs = improved["path_error"][stat], by[baseline]["path_error"][stat]
+                targets.append(Target(f"{scenario}: improved whole-run {stat} path error below {baseline} ({theirs:.4f} m)", ours, f"< {theirs:.4f} m", ours < theirs))
+    targets.append(Target("runner RTF, n_shape recorded", speed["rtf_recorded"], f">= {TARGET_RTF_RECORDED:g}x", speed["rtf_recorded"] >= TARGET_RTF_RECORDED))
+    targets.append(Target("runner RTF, n_shape unrecorded", speed["rtf_unrecorded"], f">= {TARGET_RTF_UNRECORDED:g}x", speed["rtf_unrecorded"] >= TARGET_RTF_UNRECORDED))
+    ratio = speed.get("fuzzy_speedup")
+    targets.append(Target("fuzzy inference speed-up over scikit-fuzzy", ratio, f">= {TARGET_FUZZY_SPEEDUP:g}x", ratio is not None and ratio >= TARGET_FUZZY_SPEEDUP))
+    return targets
+
+
+def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[str, Any]:
+    started = time.perf_counter()
+    log("accuracy (dynamic model; every scenario x controller x blend mode):")
+    rows = accuracy(SCENARIOS, (True,) if quick else (False, True), log)
+    log("speed:")
+    speed_scenario = "curve" if quick else "n_shape"
+    rtf_unrecorded = _runner_rtf(speed_scenario, record=False)
+    rtf_recorded = _runner_rtf(speed_scenario, record=True)
+    ours, theirs, note = fuzzy_cost(5000 if quick else 50000)
+    speed = {
+        "scenario": speed_scenario,
+        "rtf_recorded": rtf_recorded,
+        "rtf_unrecorded": rtf_unrecorded,
+        "recording_cost": rtf_unrecorded / rtf_recorded,
+        "fuzzy_us_per_eval": ours,
+        "skfuzzy_us_per_eval": theirs,
+        "fuzzy_speedup": (theirs / ours) if theirs else None,
+        "peak_rss_mb": peak_rss_mb(),
+        "note": note,
+    }
+    log(
+        f"  runner ({speed_scenario}): {rtf_unrecorded:.0f}x real time unrecorded, {rtf_recorded:.0f}x recorded; "
+        f"fuzzy inference {ours:.1f} us (scikit-fuzzy {theirs or float('nan'):.0f} us, "
+        f"{speed['fuzzy_speedup'] or float('nan'):.0f}x); peak RSS {speed['peak_rss_mb']:.0f} MB"
+    )
+    targets = check_targets(rows, speed)
+    result = {
+        "machine": machine(),
+        "quick": quick,
+        "accuracy": rows,
+        "speed": speed,
+        "targets": [t.__dict__ for t in targets],
+        "bench_wall_time_s": time.perf_counter() - started,
+    }
+    return result
+
+
+def markdown(result: dict[str, Any]) -> str:
+    m, speed = result["machine"], result["speed"]
+
+    def f(x: Any, digits: int = 4) -> str:
+        return "-" if x is None else f"{x:.{digits}f}"
+
+    lines = [
+        "# Benchmarks",
+        "",
+        "Regenerated by `tractor-sil bench --json bench.json` (this file is overwritten; `--quick` runs fewer cases).",
+        f"Machine: Python {m['python']}, numpy {m['numpy']}, {m['platform']}, {m['cpus']} CPUs; run {m['date']}"
+        f"{' (quick)' if result['quick'] else ''}; the bench took {result['bench_wall_time_s']:.0f} s.",
+        "",
+        "## Accuracy (dynamic model, 100 Hz physics, 50 Hz control)",
+        "",
+        "Path error: distance to the geometric path; time error: distance to the reference of the same instant [m].",
+        "",
+        "| scenario | blends | controller | path max | path RMS | path max >10 s | path RMS >10 s | time max | time max >10 s | goal | time to goal [s] | max steer rate [rad/s] |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in result["accuracy"]:
+        p, t = r["path_error"], r["time_error"]
+        lines.append(
+            f"| {r['scenario']} | {'feasible' if r['feasible_blends'] else 'default'} | {r['controller']} | {f(p['max'])} | "
+            f"{f(p['rms'])} | {f(p['max_after_10s'])} | {f(p['rms_after_10s'])} | {f(t['max'])} | {f(t['max_after_10s'])} | "
+            f"{'yes' if r['reached_goal'] else 'no'} | {f(r['time_to_goal_s'], 1)} | {f(r['max_steer_rate_used'], 2)} |"
+        )
+    lines += [
+        "",
+        "## Speed",
+        "",
+        "| figure | value |",
+        "|---|---|",
+        f"| runner real-time factor, {speed['scenario']}, unrecorded | {speed['rtf_unrecorded']:.0f}x |",
+        f"| runner real-time factor, {speed['scenario']}, all topics recorded | {speed['rtf_recorded']:.0f}x |",
+        f"| cost of recording (unrecorded / recorded RTF) | {speed['recording_cost']:.2f} |",
+        f"| fuzzy inference, ours | {speed['fuzzy_us_per_eval']:.1f} us |",
+        f"| fuzzy inference, scikit-fuzzy ControlSystem, same rules | {f(speed['skfuzzy_us_per_eval'], 0)} us |",
+        f"| speed-up | {f(speed['fuzzy_speedup'], 0)}x |",
+        f"| peak RSS of the bench process | {speed['peak_rss_mb']:.0f} MB |",
+        "",
+        "## Targets",
+        "",
+        "| target | measured | limit | met |",
+        "|---|---|---|---|",
+    ]
+    for t in result["targets"]:
+        lines.append(f"| {t['name']} | {f(t['value'])} | {t['limit']} | {'yes' if t['met'] else '**no**'} |")
+    lines.append("")
+    return "\n".join(lines)
