@@ -49,3 +49,28 @@ def test_n_shape_with_the_default_blends_reaches_the_goal():
 
 def test_defaults_come_from_the_parameter_file():
     assert load_parameters()["dynamics_node"]["physics_dt"] == 0.01
+
+
+IMPROVED_MAX_PATH_AFTER_10S = 0.010  # [m] issue 4 target: a quarter of RTK autosteer's 2.5 cm
+IMPROVED_MAX_TIME_AFTER_10S = 0.020  # [m]
+
+
+def run_metrics(name: str, controller: str) -> dict:
+    path = scenario_path(name)
+    parameters = prepare_parameters(None, path, controller=controller, feasible_blends=True)
+    scenario = load_scenario(path)
+    return compute_metrics(Simulation(parameters, scenario).run().trace_builder.build(), goal=scenario.waypoints[-1])
+
+
+@pytest.mark.parametrize("name", ["straight", "curve", "n_shape"])
+def test_improved_mode_holds_its_accuracy_targets_and_beats_the_baselines(name):
+    improved = run_metrics(name, "improved")
+    print(f"{name}: improved path >10 s {improved['path_error']['max_after_10s']:.4f} m, "
+          f"time >10 s {improved['time_error']['max_after_10s']:.4f} m")
+    assert improved["reached_goal"]
+    assert improved["path_error"]["max_after_10s"] <= IMPROVED_MAX_PATH_AFTER_10S
+    assert improved["time_error"]["max_after_10s"] <= IMPROVED_MAX_TIME_AFTER_10S
+    for baseline in ("pure_pursuit", "stanley"):
+        other = run_metrics(name, baseline)
+        for stat in ("max", "rms"):
+            assert improved["path_error"][stat] < other["path_error"][stat], (baseline, stat)

@@ -92,6 +92,13 @@ def validate_geometry(waypoints: Sequence[Point], blend_half_length: float, wher
         )
     lengths = [math.dist(a, b) for a, b in zip(waypoints, waypoints[1:])]
     for corner in range(1, len(waypoints) - 1):
+        (ax, ay), (bx, by), (cx, cy) = waypoints[corner - 1], waypoints[corner], waypoints[corner + 1]
+        turn = abs(math.atan2((bx - ax) * (cy - by) - (by - ay) * (cx - bx), (bx - ax) * (cx - bx) + (by - ay) * (cy - by)))
+        if turn > math.radians(179.0):
+            raise ScenarioError(
+                f"{where}: 'waypoints[{corner}]': the path turns back on itself there "
+                f"({math.degrees(turn):.1f} deg); a blend cannot join opposite directions"
+            )
         before, after = lengths[corner - 1], lengths[corner]
         room_before = before if corner == 1 else before / 2
         room_after = after if corner == len(waypoints) - 2 else after / 2

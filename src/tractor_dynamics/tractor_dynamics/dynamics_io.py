@@ -6,6 +6,8 @@ and the runner so that both feed the logic the same way.
 
 from __future__ import annotations
 
+import random
+from dataclasses import replace
 from typing import Any
 
 from tractor_common.messages import (
@@ -15,6 +17,7 @@ from tractor_common.messages import (
     joint_state_to_msg,
     odometry_to_msg,
 )
+from tractor_common.samples import OdometrySample
 from tractor_dynamics.dynamics_logic import DynamicsLogic
 
 
@@ -35,6 +38,17 @@ def on_steer_msg(logic: DynamicsLogic, msg: Any, now_ns: int) -> None:
 SUBSCRIPTIONS = {"cmd_drive": on_drive_msg, "cmd_steer": on_steer_msg}
 
 
-def state_msgs(logic: DynamicsLogic, types: MessageTypes) -> tuple[Any, Any]:
-    """The /tractor/odom and /tractor/joint_states messages of the current state."""
-    return odometry_to_msg(logic.odometry(), types), joint_state_to_msg(logic.joints(), types)
+def noisy_odometry(sample: OdometrySample, rng: random.Random, position_sigma: float, yaw_sigma: float) -> OdometrySample:
+    """The sample with Gaussian noise on x, y [m] and yaw [rad] (fault injection)."""
+    return replace(
+        sample,
+        x=sample.x + rng.gauss(0.0, position_sigma),
+        y=sample.y + rng.gauss(0.0, position_sigma),
+        yaw=sample.yaw + rng.gauss(0.0, yaw_sigma),
+    )
+
+
+def state_msgs(logic: DynamicsLogic, types: MessageTypes, odometry: OdometrySample | None = None) -> tuple[Any, Any]:
+    """The /tractor/odom and /tractor/joint_states messages of the current state (``odometry``
+    replaces the true odometry, e.g. with noise)."""
+    return odometry_to_msg(odometry or logic.odometry(), types), joint_state_to_msg(logic.joints(), types)

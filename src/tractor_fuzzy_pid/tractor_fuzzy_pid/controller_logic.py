@@ -217,10 +217,15 @@ class ControllerLogic:
         if not sample.is_finite():
             self.rejected.non_finite += 1
             return False
-        if self.odometry is not None and sample.stamp_ns < self.odometry.stamp_ns:
+        previous = self.odometry
+        if previous is not None and sample.stamp_ns < previous.stamp_ns:
             self.rejected.stamp_backwards += 1
             return False
-        self.odometry, self.odom_received_ns = sample, now_ns
+        # Freshness is the stamp moving on: a hung driver that republishes its last message
+        # (same stamp) goes stale like one that has gone silent.
+        if previous is None or sample.stamp_ns > previous.stamp_ns:
+            self.odom_received_ns = now_ns
+        self.odometry = sample
         return True
 
     def on_joints(self, sample: JointSample, now_ns: int) -> bool:
@@ -245,7 +250,9 @@ class ControllerLogic:
             if math.hypot(sample.x - previous.x, sample.y - previous.y) > allowed:
                 self.rejected.reference_jump += 1
                 return False
-        self.reference, self.reference_received_ns = sample, now_ns
+        if previous is None or sample.stamp_ns > previous.stamp_ns:
+            self.reference_received_ns = now_ns
+        self.reference = sample
         return True
 
     def on_reference_twist(self, speed: float, yaw_rate: float, stamp_ns: int, now_ns: int) -> bool:

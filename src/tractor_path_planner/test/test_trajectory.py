@@ -144,6 +144,7 @@ BAD_SCENARIOS = {
     ),
     "missing_key": ("waypoints: [[0, 0], [5, 5]]\nv_max: 1.0\n", "missing key 'a_max'"),
     "unknown_key": ("waypoints: [[0, 0], [5, 5]]\nv_max: 1.0\na_max: 1.0\nvmax: 2\n", "unknown key 'vmax'"),
+    "u_turn": ("waypoints: [[0, 0], [10, 0], [0, 0]]\nv_max: 1.0\na_max: 1.0\n", "'waypoints[1]': the path turns back on itself"),
     "not_yaml": ("waypoints: [[0, 0\n", "not valid YAML"),
 }
 

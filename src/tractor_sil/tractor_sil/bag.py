@@ -7,6 +7,7 @@ Foxglove read it.
 
 from __future__ import annotations
 
+import struct
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -106,20 +107,157 @@ class BagMessage:
 
 @dataclass
 class OpenBag:
-    """A bag opened for reading: its topics and types, metadata custom data, and messages."""
+    """A bag opened for reading: its topics and types, metadata custom data, and messages.
+
+    ``notes`` says what was repaired or could not be read (a reindexed bag, a truncated file).
+    """
 
     path: Path
     topic_types: dict[str, str]
     custom_data: dict[str, str]
     messages: Iterator[BagMessage]
+    notes: list[str]
+
+
+@dataclass
+class McapScan:
+    """What a sequential scan of an MCAP file found (the complete records only)."""
+
+    topic_types: dict[str, str]
+    counts: dict[str, int]
+    hashes: dict[str, str]
+    start_ns: int
+    end_ns: int
+    complete: bool  # the scan reached the footer
+    problem: str
+
+
+def _mcap_records(path: Path) -> Iterator[tuple[str, Any]]:
+    """Schemas, channels and messages of an MCAP file in file order; a truncated or corrupt
+    tail ends the iteration with ("error", reason) instead of raising."""
+    from mcap.exceptions import McapError
+    from mcap.records import Channel, Footer, Message, Schema
+    from mcap.stream_reader import StreamReader
+
+    with open(path, "rb") as stream:
+        try:
+            for record in StreamReader(stream, record_size_limit=1 << 30).records:
+                if isinstance(record, Schema):
+                    yield "schema", record
+                elif isinstance(record, Channel):
+                    yield "channel", record
+                elif isinstance(record, Message):
+                    yield "message", record
+                elif isinstance(record, Footer):
+                    yield "footer", record
+        except (McapError, EOFError, struct.error, ValueError, OSError) as exc:
+            yield "error", f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+
+
+def scan_mcap(path: Path) -> McapScan:
+    schemas: dict[int, str] = {}
+    hashes: dict[str, str] = {}
+    channels: dict[int, tuple[str, str]] = {}
+    counts: dict[str, int] = {}
+    start, end, complete, problem = 2**63 - 1, 0, False, ""
+    for kind, record in _mcap_records(path):
+        if kind == "schema":
+            schemas[record.id] = record.name
+        elif kind == "channel":
+            topic = record.topic
+            channels[record.id] = (topic, schemas.get(record.schema_id, ""))
+            counts.setdefault(topic, 0)
+            hashes[topic] = record.metadata.get("type_description_hash", "") if record.metadata else ""
+        elif kind == "message" and record.channel_id in channels:
+            counts[channels[record.channel_id][0]] += 1
+            start, end = min(start, record.log_time), max(end, record.log_time)
+        elif kind == "footer":
+            complete = True
+        elif kind == "error":
+            problem = record
+    return McapScan({t: m for t, m in channels.values()}, counts, hashes, start if counts else 0, end, complete, problem)
+
+
+def reindex_bag(path: Path) -> McapScan:
+    """Write ``metadata.yaml`` for a bag directory that has only its ``.mcap`` (what
+    ``ros2 bag reindex`` does), from the complete records of the file."""
+    import yaml
+
+    files = sorted(Path(path).glob("*.mcap"))
+    if not files:
+        raise BagError(f"{path}: not a rosbag2 bag: no metadata.yaml and no .mcap file")
+    scan = scan_mcap(files[0])
+    total = sum(scan.counts.values())
+    duration = scan.end_ns - scan.start_ns if total else 0
+    topics = [
+        {
+            "topic_metadata": {
+                "name": topic,
+                "type": msgtype,
+                "serialization_format": "cdr",
+                "offered_qos_profiles": [],
+                "type_description_hash": scan.hashes.get(topic, ""),
+            },
+            "message_count": scan.counts[topic],
+        }
+        for topic, msgtype in scan.topic_types.items()
+    ]
+    info = {
+        "rosbag2_bagfile_information": {
+            "version": BAG_VERSION,
+            "storage_identifier": "mcap",
+            "duration": {"nanoseconds": duration},
+            "starting_time": {"nanoseconds_since_epoch": scan.start_ns},
+            "message_count": total,
+            "topics_with_message_count": topics,
+            "compression_format": "",
+            "compression_mode": "",
+            "relative_file_paths": [files[0].name],
+            "files": [
+                {
+                    "path": files[0].name,
+                    "starting_time": {"nanoseconds_since_epoch": scan.start_ns},
+                    "duration": {"nanoseconds": duration},
+                    "message_count": total,
+                }
+            ],
+            "custom_data": {"tractor_sil.reindexed": "true"},
+            "ros_distro": "jazzy",
+        }
+    }
+    (Path(path) / "metadata.yaml").write_text(yaml.safe_dump(info, sort_keys=False), encoding="utf-8")
+    return scan
+
+
+def _stream_messages(path: Path, store: Any, wanted: set[str] | None) -> Iterator[BagMessage]:
+    """Messages of the complete records of an MCAP file, in file order (no index needed)."""
+    schemas: dict[int, str] = {}
+    channels: dict[int, tuple[str, str]] = {}
+    for kind, record in _mcap_records(path):
+        if kind == "schema":
+            schemas[record.id] = record.name
+        elif kind == "channel":
+            channels[record.id] = (record.topic, schemas.get(record.schema_id, ""))
+        elif kind == "message" and record.channel_id in channels:
+            topic, msgtype = channels[record.channel_id]
+            if wanted is None or topic in wanted:
+                try:
+                    message = store.deserialize_cdr(record.data, msgtype)
+                except Exception as exc:  # noqa: BLE001 - a damaged payload ends the readable part
+                    raise BagError(f"{path}: message on {topic} cannot be decoded: {exc}") from exc
+                yield BagMessage(topic, msgtype, record.log_time, message)
 
 
 def read_bag(path: Path, topics: Iterable[str] | None = None) -> OpenBag:
-    """Open a rosbag2 bag for reading (messages are deserialised lazily, in log-time order).
+    """Open a rosbag2 bag for reading (messages are deserialised lazily).
+
+    A bag without ``metadata.yaml`` is reindexed first, and a ``.mcap`` without its summary
+    (a recorder killed mid-run) is read record by record up to its last complete chunk; both
+    are said in ``notes``.
 
     Raises:
-        BagError: The directory is missing, has no ``metadata.yaml``, or cannot be read; also,
-            while iterating, if a damaged file ends the messages early.
+        BagError: The directory is missing or holds no bag; also, while iterating, if a damaged
+            message cannot be decoded.
     """
     from rosbags.rosbag2 import Reader
     from rosbags.rosbag2.errors import ReaderError
@@ -129,16 +267,29 @@ def read_bag(path: Path, topics: Iterable[str] | None = None) -> OpenBag:
         raise BagError(f"{path}: no such bag directory")
     if path.is_file():
         raise BagError(f"{path}: expected a rosbag2 bag directory (with metadata.yaml), got a file")
+    notes: list[str] = []
     if not (path / "metadata.yaml").exists():
-        raise BagError(f"{path}: not a rosbag2 bag: metadata.yaml is missing")
+        scan = reindex_bag(path)
+        notes.append(f"{path}: metadata.yaml was missing; reindexed {sum(scan.counts.values())} messages")
     store = typestore()
+    wanted = set(topics) if topics is not None else None
     try:
         reader = Reader(path)
         reader.open()
     except (ReaderError, OSError, ValueError, KeyError) as exc:
-        raise BagError(f"{path}: cannot open bag: {exc}") from exc
+        files = sorted(path.glob("*.mcap"))
+        if not files:
+            raise BagError(f"{path}: cannot open bag: {exc}") from exc
+        scan = scan_mcap(files[0])
+        if not scan.counts or not sum(scan.counts.values()):
+            raise BagError(f"{path}: cannot open bag and no complete message in {files[0].name}: {exc}") from exc
+        if not scan.complete:
+            notes.append(
+                f"{files[0]}: file ends early ({scan.problem or 'no footer'}); read the "
+                f"{sum(scan.counts.values())} messages of its complete chunks"
+            )
+        return OpenBag(path, scan.topic_types, _custom_data(path), _stream_messages(files[0], store, wanted), notes)
     topic_types = {c.topic: c.msgtype for c in reader.connections}
-    wanted = set(topics) if topics is not None else None
     connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
 
     def messages() -> Iterator[BagMessage]:
@@ -155,7 +306,7 @@ def read_bag(path: Path, topics: Iterable[str] | None = None) -> OpenBag:
         finally:
             reader.close()
 
-    return OpenBag(path, topic_types, _custom_data(path), messages())
+    return OpenBag(path, topic_types, _custom_data(path), messages(), notes)
 
 
 def _custom_data(path: Path) -> dict[str, str]:

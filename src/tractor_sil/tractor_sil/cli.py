@@ -49,6 +49,12 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--no-bag", action="store_true", help="do not record a bag (metrics and plots only)")
     run.add_argument("--no-plots", action="store_true", help="do not draw path.png and errors.png")
     run.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    faults = run.add_argument_group("fault injection")
+    faults.add_argument("--drop", action="append", metavar="TOPIC:FRACTION", help="drop a fraction of a topic's messages (e.g. odom:0.2)")
+    faults.add_argument("--delay", action="append", metavar="TOPIC:SECONDS", help="deliver a topic's messages late (e.g. cmd_drive:0.1)")
+    faults.add_argument("--freeze-odom", metavar="START:DURATION", help="odometry repeats its last message from START for DURATION seconds")
+    faults.add_argument("--odom-noise", metavar="SIGMA_M[:SIGMA_RAD]", help="Gaussian noise on odometry position [m] and yaw [rad]")
+    faults.add_argument("--seed", type=int, default=0, help="seed of the injected faults (default 0)")
     run.set_defaults(func=cmd_run)
 
     report = sub.add_parser("report", help="metrics and plots from any bag that follows the topic contract")
@@ -109,6 +115,7 @@ class ProgressBar:
 def cmd_run(args: argparse.Namespace) -> int:
     from tractor_sil.session import run_scenario
 
+    faults = fault_plan(args)
     out = args.out or _new_run_dir(Path(args.scenario).stem)
     progress = ProgressBar(f"{Path(args.scenario).stem}", not args.quiet)
     try:
@@ -123,6 +130,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             record=not args.no_bag,
             plots=not args.no_plots,
             progress=progress,
+            faults=faults,
         )
     finally:
         progress.close()
@@ -132,6 +140,29 @@ def cmd_run(args: argparse.Namespace) -> int:
         print(summary_table(outcome.metrics))
         print(f"wrote {out}")
     return EXIT_INTERRUPTED if outcome.metrics.get("interrupted") else EXIT_OK
+
+
+def fault_plan(args: argparse.Namespace) -> Any:
+    from tractor_common.errors import ConfigError
+    from tractor_sil.faults import FaultPlan, parse_interval, parse_topic_values
+
+    start, duration = parse_interval(args.freeze_odom, "--freeze-odom")
+    position = yaw = 0.0
+    if args.odom_noise:
+        first, _, second = args.odom_noise.partition(":")
+        try:
+            position, yaw = float(first), float(second or 0.0)
+        except ValueError as exc:
+            raise ConfigError(f"--odom-noise {args.odom_noise}: expected SIGMA_M[:SIGMA_RAD], e.g. 0.02:0.005") from exc
+    return FaultPlan(
+        drop=parse_topic_values(args.drop, "--drop"),
+        delay=parse_topic_values(args.delay, "--delay"),
+        freeze_start=start,
+        freeze_duration=duration,
+        odom_position_noise=position,
+        odom_yaw_noise=yaw,
+        seed=args.seed,
+    )
 
 
 def summary_table(metrics: dict[str, Any]) -> str:

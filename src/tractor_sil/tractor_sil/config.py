@@ -44,7 +44,23 @@ def default_parameter_file() -> Path:
 
 def load_parameters(path: Path | None = None) -> Parameters:
     """Every node's parameters from ``path`` (default ``config/tractor.yaml``), validated."""
-    return load_parameter_file(path or default_parameter_file(), NODE_PARAMETERS)
+    path = path or default_parameter_file()
+    parameters = load_parameter_file(path, NODE_PARAMETERS)
+    check_consistency(parameters, str(path))
+    return parameters
+
+
+def check_consistency(parameters: Parameters, where: str) -> None:
+    """Checks across nodes: the physics step may not be longer than any node's period."""
+    dt = float(parameters["dynamics_node"]["physics_dt"])
+    for node, key in (("dynamics_node", "publish_rate"), ("planner_node", "publish_rate"),
+                      ("controller_node", "control_rate"), ("controller_node", "status_rate")):
+        period = 1.0 / float(parameters[node][key])
+        if dt > period + 1e-12:
+            raise ConfigError(
+                f"{where}: dynamics_node.physics_dt: {dt:g} s is longer than the period of "
+                f"{node}.{key} ({period:g} s); expected physics_dt <= 1/{key}"
+            )
 
 
 def scenario_path(name_or_path: str) -> Path:

@@ -12,7 +12,9 @@ controller ticks and publishes commands (and status) -> the dynamics integrates 
 
 from __future__ import annotations
 
+import heapq
 import json
+import random
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -20,7 +22,6 @@ from pathlib import Path
 from typing import Any
 
 from tractor_common.angles import NS_PER_S, seconds_to_ns
-from tractor_common.errors import ConfigError
 from tractor_common.messages import clock_to_msg
 from tractor_common.scenario import Scenario
 from tractor_common.topics import TOPIC_BY_KEY, TOPICS, TopicSpec
@@ -31,7 +32,8 @@ from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
 from tractor_path_planner import planner_io
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
 from tractor_sil.bag import BagRecorder, typestore
-from tractor_sil.config import Parameters
+from tractor_sil.config import Parameters, check_consistency
+from tractor_sil.faults import FaultPlan
 from tractor_sil.metrics import TraceBuilder
 
 SETTLE_SECONDS = 10.0  # run on after the trajectory ends, so the tractor can arrive and stop
@@ -49,6 +51,7 @@ class RunResult:
     interrupted: bool
     warnings: list[str]
     counts: dict[str, int] = field(default_factory=dict)
+    dropped: int = 0
 
     @property
     def realtime_factor(self) -> float:
@@ -56,46 +59,66 @@ class RunResult:
 
 
 class Bus:
-    """Topic traffic in one process: record, then deliver to the subscribers, in publish order."""
+    """Topic traffic in one process: record, then deliver to the subscribers, in publish order.
 
-    def __init__(self, recorder: BagRecorder | None, tracer: TraceBuilder) -> None:
+    With a :class:`FaultPlan`, messages of a topic may be dropped (for every subscriber, the
+    recorder included) or delayed (delivered, and recorded, when they arrive).
+    """
+
+    def __init__(self, recorder: BagRecorder | None, tracer: TraceBuilder, faults: FaultPlan | None = None) -> None:
         self.recorder = recorder
         self.tracer = tracer
         self.subscribers: dict[str, list[Handler]] = {}
         self.counts: dict[str, int] = {topic.name: 0 for topic in TOPICS}
+        self.faults = faults or FaultPlan()
+        self._rng = self.faults.rng()
+        self._drop = {TOPIC_BY_KEY[k].name: v for k, v in self.faults.drop.items()}
+        self._delay_ns = {TOPIC_BY_KEY[k].name: seconds_to_ns(v) for k, v in self.faults.delay.items()}
+        self._in_flight: list[tuple[int, int, TopicSpec, Any]] = []  # (due, order, topic, message)
+        self._order = 0
+        self.dropped = 0
 
     def subscribe(self, topic: TopicSpec, handler: Handler) -> None:
         self.subscribers.setdefault(topic.name, []).append(handler)
 
     def publish(self, topic: TopicSpec, stamp_ns: int, message: Any) -> None:
+        fraction = self._drop.get(topic.name)
+        if fraction is not None and self._rng.random() < fraction:
+            self.dropped += 1
+            return
+        delay = self._delay_ns.get(topic.name)
+        if delay:
+            self._order += 1
+            heapq.heappush(self._in_flight, (stamp_ns + delay, self._order, topic, message))
+            return
+        self._deliver(topic, stamp_ns, message)
+
+    def release(self, now_ns: int) -> None:
+        """Deliver the delayed messages that have arrived by ``now_ns``."""
+        while self._in_flight and self._in_flight[0][0] <= now_ns:
+            due, _, topic, message = heapq.heappop(self._in_flight)
+            self._deliver(topic, due, message)
+
+    def _deliver(self, topic: TopicSpec, now_ns: int, message: Any) -> None:
         self.counts[topic.name] += 1
         if self.recorder is not None:
-            self.recorder.write(topic, stamp_ns, message)
-        self.tracer.add(topic.name, stamp_ns, message)
+            self.recorder.write(topic, now_ns, message)
+        self.tracer.add(topic.name, now_ns, message)
         for handler in self.subscribers.get(topic.name, ()):
-            handler(message, stamp_ns)
+            handler(message, now_ns)
 
 
 class Simulation:
     """The closed loop: dynamics, planner and controller logic wired over a :class:`Bus`."""
 
-    def __init__(self, parameters: Parameters, scenario: Scenario) -> None:
+    def __init__(self, parameters: Parameters, scenario: Scenario, faults: FaultPlan | None = None) -> None:
         self.parameters = parameters
+        self.faults = faults or FaultPlan()
         self.scenario = scenario
         self.dynamics_config = DynamicsConfig.from_parameters(parameters["dynamics_node"])
         self.planner_config = PlannerConfig.from_parameters(parameters["planner_node"])
         self.controller_config = ControllerConfig.from_parameters(parameters["controller_node"])
-        dt = self.dynamics_config.physics_dt
-        for node, rate_key, rate in (
-            ("dynamics_node", "publish_rate", self.dynamics_config.publish_rate),
-            ("planner_node", "publish_rate", self.planner_config.publish_rate),
-            ("controller_node", "control_rate", self.controller_config.control_rate),
-        ):
-            if dt > 1.0 / rate + 1e-12:
-                raise ConfigError(
-                    f"dynamics_node.physics_dt: {dt:g} s is longer than the period of "
-                    f"{node}.{rate_key} ({1.0 / rate:g} s); expected physics_dt <= 1/{rate_key}"
-                )
+        check_consistency(parameters, "parameters")
         self.dynamics = DynamicsLogic(self.dynamics_config, scenario.initial_pose)
         self.planner = PlannerLogic(scenario, self.planner_config)
         self.controller = ControllerLogic(self.controller_config)
@@ -111,11 +134,14 @@ class Simulation:
         bag_path: Path | None = None,
         duration: float | None = None,
         progress: Callable[[float], None] | None = None,
+        stop_requested: Callable[[], bool] | None = None,
     ) -> RunResult:
         """Run for ``duration`` simulated seconds (default :attr:`default_duration`).
 
-        With ``bag_path`` every topic is recorded there; Ctrl-C ends the run early with the
-        bag closed and ``interrupted`` set.
+        With ``bag_path`` every topic is recorded there. ``stop_requested`` is polled once per
+        physics step (a signal handler sets it), so a run ends between two steps, never in the
+        middle of writing a message; a ``KeyboardInterrupt`` ends it too. Either way the bag is
+        closed and ``interrupted`` is set.
         """
         duration = self.default_duration if duration is None else duration
         tracer = TraceBuilder()
@@ -126,11 +152,13 @@ class Simulation:
             with recorder:
                 recorder.set_custom_data("tractor_sil.parameters", json.dumps(self.parameters, sort_keys=True))
                 recorder.set_custom_data("tractor_sil.scenario", self.scenario.name)
-                bus = Bus(recorder, tracer)
-                interrupted = self._loop(bus, duration, progress)
+                if self.faults.active:
+                    recorder.set_custom_data("tractor_sil.faults", json.dumps(self.faults.__dict__, sort_keys=True))
+                bus = Bus(recorder, tracer, self.faults)
+                interrupted = self._loop(bus, duration, progress, stop_requested)
         else:
-            bus = Bus(None, tracer)
-            interrupted = self._loop(bus, duration, progress)
+            bus = Bus(None, tracer, self.faults)
+            interrupted = self._loop(bus, duration, progress, stop_requested)
         wall = time.perf_counter() - start
         return RunResult(
             trace_builder=tracer,
@@ -139,9 +167,16 @@ class Simulation:
             interrupted=interrupted,
             warnings=self.planner.warnings,
             counts=dict(bus.counts),
+            dropped=bus.dropped,
         )
 
-    def _loop(self, bus: Bus, duration: float, progress: Callable[[float], None] | None) -> bool:
+    def _loop(
+        self,
+        bus: Bus,
+        duration: float,
+        progress: Callable[[float], None] | None,
+        stop_requested: Callable[[], bool] | None,
+    ) -> bool:
         types = self.types
         topic = TOPIC_BY_KEY
         dynamics, planner, controller = self.dynamics, self.planner, self.controller
@@ -165,13 +200,23 @@ class Simulation:
         now = dynamics.time_ns
         planner.start(now)
         bus.publish(topic["planned_path"], now, planner_io.planned_path_msg(planner, now, types))
+        faults = self.faults
+        noise = random.Random(faults.seed + 1) if (faults.odom_position_noise or faults.odom_yaw_noise) else None
+        last_odom: Any = None
         try:
             while True:
+                bus.release(now)
                 if publish_clock:
                     bus.publish(topic["clock"], now, clock_to_msg(now, types))
                 if now >= due["state"]:
                     due["state"] += periods["state"]
-                    odom, joints = dynamics_io.state_msgs(dynamics, types)
+                    sample = dynamics.odometry()
+                    if noise is not None:
+                        sample = dynamics_io.noisy_odometry(sample, noise, faults.odom_position_noise, faults.odom_yaw_noise)
+                    odom, joints = dynamics_io.state_msgs(dynamics, types, sample)
+                    if faults.frozen(now / NS_PER_S) and last_odom is not None:
+                        odom = last_odom  # a hung driver republishes its last message
+                    last_odom = odom
                     bus.publish(topic["odom"], now, odom)
                     bus.publish(topic["joint_states"], now, joints)
                 if now >= due["reference"]:
@@ -189,6 +234,8 @@ class Simulation:
                     bus.publish(topic["status"], now, controller_io.status_msg(controller, now, types))
                 if now >= end_ns:
                     break
+                if stop_requested is not None and stop_requested():
+                    return True
                 now = dynamics.step()
                 step += 1
                 if progress is not None and step % progress_every == 0:

@@ -21,6 +21,7 @@ from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
 from tractor_sil.bag import read_bag
 from tractor_sil.config import NODE_PARAMETERS, Parameters, load_parameters, scenario_path
+from tractor_sil.faults import FaultPlan
 from tractor_sil.metrics import TraceBuilder, compute_metrics
 from tractor_sil.plots import write_plots
 from tractor_sil.runner import Simulation
@@ -63,22 +64,35 @@ def prepare_parameters(
     return parameters
 
 
+class StopRequest:
+    """Set by SIGINT or SIGTERM while a run is in progress; the runner polls it between steps."""
+
+    def __init__(self) -> None:
+        self.signal: int | None = None
+
+    def __call__(self) -> bool:
+        return self.signal is not None
+
+
 @contextmanager
-def sigterm_as_interrupt() -> Iterator[None]:
-    """Treat SIGTERM like Ctrl-C for the duration, so a terminated run still closes its bag."""
+def stop_on_signals() -> Iterator[StopRequest]:
+    """Turn Ctrl-C and SIGTERM into a stop request, so a stopped run still closes its bag and
+    writes its metrics (the previous handlers come back afterwards)."""
+    request = StopRequest()
 
     def handler(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt
+        request.signal = signum
 
     try:
-        previous = signal.signal(signal.SIGTERM, handler)
+        previous = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
     except ValueError:  # not the main thread: leave signals alone
-        yield
+        yield request
         return
     try:
-        yield
+        yield request
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, old in previous.items():
+            signal.signal(sig, old)
 
 
 def run_scenario(
@@ -93,6 +107,7 @@ def run_scenario(
     record: bool = True,
     plots: bool = True,
     progress: Callable[[float], None] | None = None,
+    faults: FaultPlan | None = None,
 ) -> RunOutcome:
     """Simulate one scenario; write ``bag/``, ``metrics.json`` and the plots to ``out_dir``."""
     scenario_file = scenario_path(scenario)
@@ -100,15 +115,15 @@ def run_scenario(
         config, scenario_file, model=model, controller=controller, feasible_blends=feasible_blends
     )
     loaded = load_scenario(scenario_file)
-    simulation = Simulation(parameters, loaded)
+    simulation = Simulation(parameters, loaded, faults)
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
         if record and (out_dir / "bag").exists():
             raise ConfigError(f"{out_dir / 'bag'}: exists already; choose another --out")
     bag_path = out_dir / "bag" if (record and out_dir is not None) else None
-    with sigterm_as_interrupt():
-        result = simulation.run(bag_path, duration, progress)
+    with stop_on_signals() as stop:
+        result = simulation.run(bag_path, duration, progress, stop)
     trace = result.trace_builder.build()
     metrics: dict[str, Any] = {
         "scenario": loaded.name,
@@ -124,6 +139,12 @@ def run_scenario(
         interrupted=result.interrupted,
         recorded=bag_path is not None,
         planner_warnings=result.warnings,
+        faults=simulation.faults.__dict__ if simulation.faults.active else None,
+        dropped_messages=result.dropped,
+        controller_stale_events=simulation.controller.stale_events,
+        controller_rejected_inputs=simulation.controller.rejected.total,
+        dynamics_watchdog_trips=simulation.dynamics.watchdog_trips,
+        dynamics_rejected_commands=simulation.dynamics.rejected,
     )
     if out_dir is not None:
         (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
@@ -147,7 +168,7 @@ def report_bag(
 ) -> tuple[dict[str, Any], list[str]]:
     """Metrics and plots from a bag; returns the metrics and notes on what was missing."""
     opened = read_bag(bag)
-    notes: list[str] = []
+    notes: list[str] = list(opened.notes)
     for topic, msgtype in opened.topic_types.items():
         spec = TOPIC_BY_NAME.get(topic)
         if spec is not None and spec.msgtype != msgtype:

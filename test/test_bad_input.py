@@ -1,0 +1,140 @@
+"""Bad configuration, scenario files and bags: one clear line, exit status 2, no traceback."""
+
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from rosbags.rosbag2 import StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
+
+from tractor_common.messages import odometry_to_msg, reference_to_msg
+from tractor_common.samples import OdometrySample, ReferenceSample
+from tractor_sil.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+STORE = get_typestore(Stores.ROS2_JAZZY)
+GOOD_SCENARIO = "waypoints: [[0, 0], [20, 0]]\nv_max: 1.0\na_max: 1.0\n"
+
+# (name, parameter file text, scenario text, what the message must say)
+BAD_INPUTS = [
+    ("unknown parameter", "controller_node:\n  ros__parameters:\n    controler: paper\n", None, "unknown parameter 'controler'"),
+    ("unknown node", "controllers_node:\n  ros__parameters: {}\n", None, "unknown node 'controllers_node'"),
+    ("wrong type", "planner_node:\n  ros__parameters:\n    publish_rate: fast\n", None, "parameter 'publish_rate': expected a number"),
+    ("non-finite", "dynamics_node:\n  ros__parameters:\n    m_p: .nan\n", None, "parameter 'm_p'"),
+    ("negative mass", "dynamics_node:\n  ros__parameters:\n    m_w: -90.0\n", None, "parameter 'm_w': expected a number in (0, 10000] kg"),
+    ("steering limit >= 90 deg", "dynamics_node:\n  ros__parameters:\n    max_steer_angle: 1.6\n", None, "parameter 'max_steer_angle'"),
+    ("dt <= 0", "dynamics_node:\n  ros__parameters:\n    physics_dt: 0.0\n", None, "parameter 'physics_dt'"),
+    ("dt above the control period", "dynamics_node:\n  ros__parameters:\n    physics_dt: 0.05\n", None, "physics_dt: 0.05 s is longer than the period"),
+    ("rate <= 0", "controller_node:\n  ros__parameters:\n    control_rate: 0.0\n", None, "parameter 'control_rate'"),
+    ("bad choice", "dynamics_node:\n  ros__parameters:\n    model: bicycle\n", None, "expected one of 'dynamic', 'kinematic'"),
+    ("boolean as string", "planner_node:\n  ros__parameters:\n    feasible_blends: 'yes'\n", None, "expected a boolean"),
+    ("unreadable YAML", "controller_node:\n  ros__parameters:\n    control_rate: [50\n", None, "not valid YAML"),
+    ("no ros__parameters", "controller_node:\n  control_rate: 50.0\n", None, "expected exactly one key 'ros__parameters'"),
+    ("v_max <= 0", None, "waypoints: [[0, 0], [20, 0]]\nv_max: 0.0\na_max: 1.0\n", "'v_max': expected a number > 0"),
+    ("too few waypoints", None, "waypoints: [[0, 0]]\nv_max: 1.0\na_max: 1.0\n", "expected at least 2 points"),
+    ("duplicate waypoints", None, "waypoints: [[0, 0], [0, 0], [5, 5]]\nv_max: 1.0\na_max: 1.0\n", "repeats waypoint 0"),
+    ("missing scenario key", None, "waypoints: [[0, 0], [20, 0]]\nv_max: 1.0\n", "missing key 'a_max'"),
+    ("unknown scenario key", None, GOOD_SCENARIO + "speed: 3\n", "unknown key 'speed'"),
+    ("non-finite waypoint", None, "waypoints: [[0, 0], [.inf, 0]]\nv_max: 1.0\na_max: 1.0\n", "'waypoints[1]'"),
+    ("scenario not a mapping", None, "- [0, 0]\n", "expected a mapping"),
+]
+
+
+@pytest.mark.parametrize(("name", "params", "scenario", "expected"), BAD_INPUTS, ids=[b[0] for b in BAD_INPUTS])
+def test_bad_input_is_one_line_and_exit_2(tmp_path, name, params, scenario, expected):
+    args = [sys.executable, "-m", "tractor_sil.cli", "run", "--quiet", "--no-bag", "--no-plots", "--duration", "1",
+            "--out", str(tmp_path / "out")]
+    path = tmp_path / "scenario.yaml"
+    path.write_text(scenario if scenario is not None else GOOD_SCENARIO)
+    args += ["--scenario", str(path)]
+    if params is not None:
+        config = tmp_path / "tractor.yaml"
+        config.write_text(params)
+        args += ["--config", str(config)]
+    result = subprocess.run(args, capture_output=True, text=True, check=False, cwd=ROOT)
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("tractor-sil: error: ")
+    assert expected in lines[0]
+    assert str(config if params is not None else path) in lines[0]
+
+
+def test_at_least_15_distinct_bad_inputs():
+    assert len({b[0] for b in BAD_INPUTS}) >= 15
+
+
+def write_bag(path: Path, topics: dict[str, str], count: int = 20) -> None:
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connections = {t: writer.add_connection(t, m, typestore=STORE) for t, m in topics.items()}
+        for k in range(count):
+            stamp = k * 20_000_000
+            for topic, msgtype in topics.items():
+                if msgtype == "nav_msgs/msg/Odometry":
+                    msg = odometry_to_msg(OdometrySample(stamp, 0.02 * k, 0.0, 0.0, 1.0, 0.0), STORE.types)
+                elif msgtype == "geometry_msgs/msg/PoseStamped":
+                    msg = reference_to_msg(ReferenceSample(stamp, 0.02 * k + 0.1, 0.0, 0.0), STORE.types)
+                else:
+                    msg = STORE.types["std_msgs/msg/Float64"](data=1.0)
+                writer.write(connections[topic], stamp, STORE.serialize_cdr(msg, msgtype))
+
+
+def report(tmp_path, bag) -> tuple[int, str]:
+    code = main(["report", str(bag), "--out", str(tmp_path / "report")])
+    return code
+
+
+def test_report_on_a_folder_that_is_not_a_bag(tmp_path, capsys):
+    (tmp_path / "empty").mkdir()
+    assert report(tmp_path, tmp_path / "empty") == 2
+    assert "no metadata.yaml and no .mcap" in capsys.readouterr().err
+
+
+def test_report_on_a_corrupt_mcap(tmp_path, capsys):
+    bag = tmp_path / "bag"
+    write_bag(bag, {"/tractor/odom": "nav_msgs/msg/Odometry", "/tractor/reference": "geometry_msgs/msg/PoseStamped"})
+    (bag / "bag.mcap").write_bytes(b"\x89MCAP0\r\n" + bytes(np.random.default_rng(1).integers(0, 255, 4096, dtype=np.uint8)))
+    assert report(tmp_path, bag) == 2
+    err = capsys.readouterr().err
+    assert "tractor-sil: error:" in err and str(bag) in err
+
+
+def test_report_on_a_bag_without_odometry(tmp_path, capsys):
+    bag = tmp_path / "bag"
+    write_bag(bag, {"/tractor/reference": "geometry_msgs/msg/PoseStamped"})
+    assert report(tmp_path, bag) == 2
+    assert "topic /tractor/odom is missing" in capsys.readouterr().err
+
+
+def test_report_on_a_bag_with_a_wrong_type(tmp_path, capsys):
+    bag = tmp_path / "bag"
+    write_bag(bag, {"/tractor/odom": "std_msgs/msg/Float64", "/tractor/reference": "geometry_msgs/msg/PoseStamped"})
+    assert report(tmp_path, bag) == 2
+    assert "/tractor/odom has type std_msgs/msg/Float64, expected nav_msgs/msg/Odometry" in capsys.readouterr().err
+
+
+def test_report_on_a_partial_bag_says_what_is_missing(tmp_path, capsys):
+    bag = tmp_path / "bag"
+    write_bag(bag, {"/tractor/odom": "nav_msgs/msg/Odometry", "/tractor/reference": "geometry_msgs/msg/PoseStamped"})
+    assert report(tmp_path, bag) == 0
+    err = capsys.readouterr().err
+    assert "topic /tractor/cmd/drive is not in the bag" in err
+    assert "no /tractor/planned_path" in err
+
+
+def test_replay_without_commands_exits_2(tmp_path, capsys):
+    bag = tmp_path / "bag"
+    write_bag(bag, {"/tractor/odom": "nav_msgs/msg/Odometry", "/tractor/reference": "geometry_msgs/msg/PoseStamped"})
+    assert main(["replay", str(bag)]) == 2
+    assert "no /tractor/cmd/drive messages" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "args",
+    [["--drop", "odom:2"], ["--drop", "nowhere:0.1"], ["--delay", "odom"], ["--freeze-odom", "10"], ["--odom-noise", "x"]],
+)
+def test_bad_fault_flags(args, capsys):
+    assert main(["run", "--scenario", "straight", "--no-bag", "--quiet", "--duration", "1", *args]) == 2
+    assert "tractor-sil: error: --" in capsys.readouterr().err
