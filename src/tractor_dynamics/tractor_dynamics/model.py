@@ -286,13 +286,13 @@ def rk4_step(rhs: Rhs, t: float, state: State, command: Input, dt: float, params
     """One classical Runge-Kutta step of ``dt`` [s] with the command held constant."""
     h2 = 0.5 * dt
     k1 = rhs(t, state, command, params)
-    k2 = rhs(t + h2, tuple(s + h2 * k for s, k in zip(state, k1)), command, params)
-    k3 = rhs(t + h2, tuple(s + h2 * k for s, k in zip(state, k2)), command, params)
-    k4 = rhs(t + dt, tuple(s + dt * k for s, k in zip(state, k3)), command, params)
+    k2 = rhs(t + h2, [s + h2 * k for s, k in zip(state, k1)], command, params)  # type: ignore[arg-type]
+    k3 = rhs(t + h2, [s + h2 * k for s, k in zip(state, k2)], command, params)  # type: ignore[arg-type]
+    k4 = rhs(t + dt, [s + dt * k for s, k in zip(state, k3)], command, params)  # type: ignore[arg-type]
     h6 = dt / 6.0
-    return tuple(
-        s + h6 * (a + 2.0 * b + 2.0 * c + d) for s, a, b, c, d in zip(state, k1, k2, k3, k4)
-    )  # type: ignore[return-value]
+    return tuple(  # type: ignore[return-value]
+        [s + h6 * (a + 2.0 * b + 2.0 * c + d) for s, a, b, c, d in zip(state, k1, k2, k3, k4)]
+    )
 
 
 def enforce_limits(state: State, command: Input, params: PlantParams) -> State:

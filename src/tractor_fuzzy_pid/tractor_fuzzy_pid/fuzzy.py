@@ -125,15 +125,20 @@ class GainCorrection:
     kd: float
 
 
-def infer(e: float, e_dot: float) -> GainCorrection:
-    """Mamdani inference of Table 1 for normalised inputs, centroid defuzzification."""
+def infer(e: float, e_dot: float, outputs: tuple[bool, bool, bool] = (True, True, True)) -> GainCorrection:
+    """Mamdani inference of Table 1 for normalised inputs, centroid defuzzification.
+
+    ``outputs`` selects which of dKp, dKi, dKd to defuzzify (the others are 0): a loop whose
+    fuzzy range for a gain is zero need not pay for it.
+    """
     clips = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]  # [output][N, Z, P]
-    kp_rules, ki_rules, kd_rules = RULES["kp"], RULES["ki"], RULES["kd"]
+    tables = [(out, RULES[name]) for out, name in enumerate(OUTPUTS) if outputs[out]]
     for i, mu_e in fuzzify(e):
         for j, mu_de in fuzzify(e_dot):
             strength = mu_e if mu_e < mu_de else mu_de  # AND = min
-            for out, rules in enumerate((kp_rules, ki_rules, kd_rules)):
+            for out, rules in tables:
                 k = rules[j][i]  # rows by e', columns by e
                 if strength > clips[out][k]:
                     clips[out][k] = strength  # aggregation = max
-    return GainCorrection(centroid(*clips[0]), centroid(*clips[1]), centroid(*clips[2]))
+    kp, ki, kd = (centroid(*clips[out]) if outputs[out] else 0.0 for out in range(3))
+    return GainCorrection(kp, ki, kd)

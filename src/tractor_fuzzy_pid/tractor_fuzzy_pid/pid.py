@@ -70,6 +70,7 @@ class SelfTuningFuzzyPid:
     def __init__(self, params: FuzzyPidParams, use_fuzzy: bool = True) -> None:
         self.params = params
         self.use_fuzzy = use_fuzzy
+        self._tuned = (params.kp_scale > 0.0, params.ki_scale > 0.0, params.kd_scale > 0.0)
         self.reset()
 
     def reset(self) -> None:
@@ -87,7 +88,9 @@ class SelfTuningFuzzyPid:
         self.previous_error = error
         if self.use_fuzzy:
             scale = INPUT_LIMIT
-            correction = infer(scale * error / p.error_range, scale * self.error_rate / p.error_rate_range)
+            correction = infer(
+                scale * error / p.error_range, scale * self.error_rate / p.error_rate_range, self._tuned
+            )
             kp = max(0.0, p.kp0 + p.kp_scale * correction.kp)
             ki = max(0.0, p.ki0 + p.ki_scale * correction.ki)
             kd = max(0.0, p.kd0 + p.kd_scale * correction.kd)

@@ -15,6 +15,7 @@ from typing import Any
 
 from tractor_common.errors import BagError
 from tractor_common.topics import TOPICS, TopicSpec, qos_of
+from tractor_sil.cdr import serializer
 
 BAG_VERSION = 9
 
@@ -64,7 +65,7 @@ class BagRecorder:
         self._topics = tuple(topics)
         self._connections: dict[str, Any] = {}
         self.counts: dict[str, int] = {}
-        self._serialize = types.serialize_cdr
+        self._serialize = serializer(types)
 
     def __enter__(self) -> BagRecorder:
         self._writer.open()
