@@ -28,6 +28,20 @@ Input = tuple[float, float]
 MODELS = ("dynamic", "kinematic")
 
 
+def require_finite(params: object, zero_allowed: tuple[str, ...] = (), skip: tuple[str, ...] = ()) -> None:
+    """Raise ``ValueError`` naming the field unless every numeric field is finite and > 0
+    (>= 0 for the fields in ``zero_allowed``)."""
+    for f in fields(params):  # type: ignore[arg-type]
+        if f.name in skip:
+            continue
+        value = getattr(params, f.name)
+        allow_zero = f.name in zero_allowed
+        number = not isinstance(value, bool) and isinstance(value, (int, float))
+        if not (number and math.isfinite(value) and (value >= 0.0 if allow_zero else value > 0.0)):
+            bound = ">= 0" if allow_zero else "> 0"
+            raise ValueError(f"{type(params).__name__}.{f.name}: expected a finite number {bound}, got {value!r}")
+
+
 @dataclass(frozen=True)
 class TractorParams:
     """Physical parameters (Table 2 of the paper) and actuator limits.
@@ -61,14 +75,7 @@ class TractorParams:
     inertia_from_formula: bool = False
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            if f.name == "inertia_from_formula":
-                continue
-            if isinstance(value, bool) or not isinstance(value, (int, float)):
-                raise ValueError(f"TractorParams.{f.name}: expected a number, got {value!r}")
-            if not (math.isfinite(value) and value > 0.0):
-                raise ValueError(f"TractorParams.{f.name}: expected a finite number > 0, got {value!r}")
+        require_finite(self, skip=("inertia_from_formula",))
         if self.max_steer_angle >= math.pi / 2:
             raise ValueError(
                 f"TractorParams.max_steer_angle: expected < pi/2 rad (90 deg), got {self.max_steer_angle!r}"
@@ -119,12 +126,7 @@ class ServoParams:
     steer_limit_gain: float = 10.0
 
     def __post_init__(self) -> None:
-        for f in fields(self):
-            value = getattr(self, f.name)
-            lower_ok = value >= 0.0 if f.name.startswith("ki") else value > 0.0
-            if not (isinstance(value, (int, float)) and math.isfinite(value) and lower_ok):
-                bound = ">= 0" if f.name.startswith("ki") else "> 0"
-                raise ValueError(f"ServoParams.{f.name}: expected a finite number {bound}, got {value!r}")
+        require_finite(self, zero_allowed=("ki_v", "ki_sigma"))
 
 
 @dataclass(frozen=True)

@@ -281,30 +281,27 @@ class Trajectory:
         limit = 1.0 / min_turning_radius
         issues = []
         for corner in self.corners:
-            if corner.entry_curvature > curvature_step * (1.0 + 1e-9) and corner.max_curvature <= limit * (1.0 + 1e-9):
-                needed = required_half_length(corner.turn_angle, limit, curvature_step)
-                issues.append(
-                    FeasibilityIssue(
-                        corner,
-                        min_turning_radius,
-                        f"corner {corner.index} at ({corner.point[0]:g}, {corner.point[1]:g}): "
-                        f"the blend starts with curvature {corner.entry_curvature:.3f} 1/m, more than the "
-                        f"steering reaches in time ({curvature_step:.3f} 1/m) "
-                        f"(needs blend_half_length >= {needed:.2f} m, has {corner.half_length:g} m)",
-                    )
-                )
             if corner.max_curvature > limit * (1.0 + 1e-9):
-                needed = required_half_length(corner.turn_angle, limit, curvature_step)
-                issues.append(
-                    FeasibilityIssue(
-                        corner,
-                        min_turning_radius,
-                        f"corner {corner.index} at ({corner.point[0]:g}, {corner.point[1]:g}): "
-                        f"blend radius {1.0 / corner.max_curvature:.2f} m is tighter than the "
-                        f"tractor's minimum turning radius {min_turning_radius:.2f} m "
-                        f"(needs blend_half_length >= {needed:.2f} m, has {corner.half_length:g} m)",
-                    )
+                problem = (
+                    f"blend radius {1.0 / corner.max_curvature:.2f} m is tighter than the "
+                    f"tractor's minimum turning radius {min_turning_radius:.2f} m"
                 )
+            elif corner.entry_curvature > curvature_step * (1.0 + 1e-9):
+                problem = (
+                    f"the blend starts with curvature {corner.entry_curvature:.3f} 1/m, more than the "
+                    f"steering reaches in time ({curvature_step:.3f} 1/m)"
+                )
+            else:
+                continue
+            needed = required_half_length(corner.turn_angle, limit, curvature_step)
+            issues.append(
+                FeasibilityIssue(
+                    corner,
+                    min_turning_radius,
+                    f"corner {corner.index} at ({corner.point[0]:g}, {corner.point[1]:g}): {problem} "
+                    f"(needs blend_half_length >= {needed:.2f} m, has {corner.half_length:g} m)",
+                )
+            )
         return issues
 
 

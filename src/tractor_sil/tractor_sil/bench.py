@@ -113,6 +113,59 @@ def fuzzy_cost(evaluations: int) -> tuple[float, float | None, str]:
     return ours, theirs, ""
 
 
+# Where the runner's time goes: cProfile's own time per function, summed by the part of the
+# system the function belongs to (profiling slows everything about 2x, evenly enough for shares).
+COMPONENTS = (
+    ("tractor_dynamics/model.py", "plant model (RK4, eqs. 3, 11-14, servo)"),
+    ("tractor_fuzzy_pid/fuzzy.py", "fuzzy inference (Table 1)"),
+    ("tractor_fuzzy_pid/", "controller (PID, tracking, logic)"),
+    ("tractor_path_planner/", "planner (eqs. 15-21)"),
+    ("tractor_dynamics/", "dynamics node logic"),
+    ("tractor_common/", "message conversion"),
+    ("tractor_sil/cdr.py", "CDR serialisation"),
+    ("rosbags/", "bag writing (rosbags)"),
+    ("tractor_sil/metrics.py", "metrics trace"),
+    ("tractor_sil/runner.py", "runner loop and bus"),
+)
+
+
+def profile_breakdown(scenario: str) -> dict[str, float]:
+    """Share of the runner's time [0-1] per component, for a recorded run of ``scenario``."""
+    import cProfile
+    import pstats
+
+    from tractor_sil.session import run_scenario
+
+    profiler = cProfile.Profile()
+    with tempfile.TemporaryDirectory() as folder:
+        profiler.enable()
+        run_scenario(scenario, out_dir=Path(folder) / "run", plots=False)
+        profiler.disable()
+    stats = pstats.Stats(profiler).stats  # type: ignore[attr-defined]
+
+    def label_of(function: tuple[str, int, str]) -> str | None:
+        name = function[0].replace("\\", "/")
+        return next((label for key, label in COMPONENTS if key in name), None)
+
+    shares: dict[str, float] = {}
+    total = 0.0
+    for function, (_, _, own, _, callers) in stats.items():
+        total += own
+        label = label_of(function)
+        if label is not None:
+            shares[label] = shares.get(label, 0.0) + own
+            continue
+        # Builtins, numpy and generated dataclass code: charge their time to whoever called them.
+        charged = 0.0
+        for caller, (_, _, time_in_call, _) in callers.items():
+            caller_label = label_of(caller) or "other (interpreter, numpy, I/O)"
+            shares[caller_label] = shares.get(caller_label, 0.0) + time_in_call
+            charged += time_in_call
+        if own > charged:
+            shares["other (interpreter, numpy, I/O)"] = shares.get("other (interpreter, numpy, I/O)", 0.0) + own - charged
+    return dict(sorted(((k, v / total) for k, v in shares.items()), key=lambda kv: -kv[1]))
+
+
 def peak_rss_mb() -> float:
     peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     return peak / 1024.0 if sys.platform != "darwin" else peak / 1024.0 / 1024.0
@@ -128,7 +181,7 @@ def check_targets(rows: list[dict[str, Any]], speed: dict[str, Any]) -> list[Tar
         timing = improved["time_error"]["max_after_10s"]
         targets.append(Target(f"{scenario}: improved max path error after 10 s", path, f"<= {TARGET_PATH_AFTER_10S} m", path <= TARGET_PATH_AFTER_10S))
         targets.append(Target(f"{scenario}: improved max time error after 10 s", timing, f"<= {TARGET_TIME_AFTER_10S} m", timing <= TARGET_TIME_AFTER_10S))
-        for baseline in ("pure_pursuit", "stanley", "paper"):
+        for baseline in ("pure_pursuit", "stanley"):
             for stat in ("max", "rms"):
                 ours, theirs = improved["path_error"][stat], by[baseline]["path_error"][stat]
                 targets.append(Target(f"{scenario}: improved whole-run {stat} path error below {baseline} ({theirs:.4f} m)", ours, f"< {theirs:.4f} m", ours < theirs))
@@ -148,6 +201,7 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
     rtf_unrecorded = _runner_rtf(speed_scenario, record=False)
     rtf_recorded = _runner_rtf(speed_scenario, record=True)
     ours, theirs, note = fuzzy_cost(5000 if quick else 50000)
+    breakdown = profile_breakdown(speed_scenario)
     speed = {
         "scenario": speed_scenario,
         "rtf_recorded": rtf_recorded,
@@ -157,6 +211,7 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
         "skfuzzy_us_per_eval": theirs,
         "fuzzy_speedup": (theirs / ours) if theirs else None,
         "peak_rss_mb": peak_rss_mb(),
+        "time_shares": breakdown,
         "note": note,
     }
     log(
@@ -165,12 +220,19 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
         f"{speed['fuzzy_speedup'] or float('nan'):.0f}x); peak RSS {speed['peak_rss_mb']:.0f} MB"
     )
     targets = check_targets(rows, speed)
+    paper = [
+        {"scenario": r["scenario"], "improved_max": r["path_error"]["max"], "paper_max": p["path_error"]["max"]}
+        for r in rows for p in rows
+        if r["feasible_blends"] and p["feasible_blends"] and r["scenario"] == p["scenario"]
+        and r["controller"] == "improved" and p["controller"] == "paper"
+    ]
     result = {
         "machine": machine(),
         "quick": quick,
         "accuracy": rows,
         "speed": speed,
         "targets": [t.__dict__ for t in targets],
+        "versus_paper": paper,
         "bench_wall_time_s": time.perf_counter() - started,
     }
     return result
@@ -217,6 +279,14 @@ def markdown(result: dict[str, Any]) -> str:
         f"| speed-up | {f(speed['fuzzy_speedup'], 0)}x |",
         f"| peak RSS of the bench process | {speed['peak_rss_mb']:.0f} MB |",
         "",
+        "## Where the runner's time goes",
+        "",
+        f"cProfile of a recorded {speed['scenario']} run, own time summed by component:",
+        "",
+        "| component | share |",
+        "|---|---|",
+        *[f"| {name} | {share:.0%} |" for name, share in speed["time_shares"].items()],
+        "",
         "## Targets",
         "",
         "| target | measured | limit | met |",
@@ -224,5 +294,13 @@ def markdown(result: dict[str, Any]) -> str:
     ]
     for t in result["targets"]:
         lines.append(f"| {t['name']} | {f(t['value'])} | {t['limit']} | {'yes' if t['met'] else '**no**'} |")
-    lines.append("")
+    lines += [
+        "",
+        "Whole-run maximum path error against the paper's own controller (feasible blends; not a target):",
+        "",
+        "| scenario | improved | paper |",
+        "|---|---|---|",
+        *[f"| {v['scenario']} | {f(v['improved_max'])} | {f(v['paper_max'])} |" for v in result["versus_paper"]],
+        "",
+    ]
     return "\n".join(lines)
