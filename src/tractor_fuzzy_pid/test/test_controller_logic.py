@@ -96,3 +96,14 @@ def test_outputs_are_saturated():
     command = logic.tick(0)
     assert command.drive == pytest.approx(defaults(PARAMETERS)["distance_output_limit"])
     assert abs(command.steer) <= defaults(PARAMETERS)["heading_output_limit"]
+
+
+def test_a_reference_pose_keeps_the_last_twist_until_its_own_arrives():
+    logic = make_logic()
+    logic.on_reference(ReferenceSample(0, 0.0, 0.0, 0.0, 1.0, 0.1), 0)
+    logic.on_reference_pose(ReferenceSample(20 * MS, 0.02, 0.0, 0.0), 20 * MS)
+    assert (logic.reference.speed, logic.reference.curvature) == (1.0, 0.1)
+    logic.on_reference_twist(0.9, 0.9 * 0.2, 20 * MS, 20 * MS)
+    assert logic.reference.speed == 0.9 and logic.reference.curvature == pytest.approx(0.2)
+    logic.on_reference_twist(5.0, 0.0, 0, 20 * MS)  # a twist for another stamp is ignored
+    assert logic.reference.speed == 0.9

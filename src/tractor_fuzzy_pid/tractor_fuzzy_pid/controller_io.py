@@ -47,7 +47,7 @@ def on_reference_msg(logic: ControllerLogic, msg: Any, now_ns: int) -> None:
     except MessageError:
         logic.on_malformed()
         return
-    logic.on_reference(sample, now_ns)
+    logic.on_reference_pose(sample, now_ns)
 
 
 def on_reference_twist_msg(logic: ControllerLogic, msg: Any, now_ns: int) -> None:

@@ -255,6 +255,13 @@ class ControllerLogic:
         self.reference = sample
         return True
 
+    def on_reference_pose(self, sample: ReferenceSample, now_ns: int) -> bool:
+        """A ``/tractor/reference`` pose whose twist comes separately: until it does, the last
+        reference speed and curvature stand (a one-sample-old twist beats none at all)."""
+        if self.reference is not None:
+            sample = replace(sample, speed=self.reference.speed, curvature=self.reference.curvature)
+        return self.on_reference(sample, now_ns)
+
     def on_reference_twist(self, speed: float, yaw_rate: float, stamp_ns: int, now_ns: int) -> bool:
         """The reference's speed [m/s] and yaw rate [rad/s] (``/tractor/reference_twist``)."""
         if not (math.isfinite(speed) and math.isfinite(yaw_rate)):
