@@ -243,13 +243,13 @@ def cmd_scenarios(args: argparse.Namespace) -> int:
     from tractor_path_planner.trajectory import build_trajectory
     from tractor_sil.config import config_dir, list_scenarios
 
+    root = config_dir().resolve().parent
     print(f"{'name':12s} {'waypoints':>9s} {'length [m]':>10s} {'duration [s]':>12s}  file")
     for scenario in list_scenarios():
         trajectory, _ = build_trajectory(scenario)
-        print(
-            f"{scenario.name:12s} {len(scenario.waypoints):9d} {scenario.length:10.1f} "
-            f"{trajectory.duration:12.1f}  {Path(scenario.source).relative_to(config_dir().parent) if Path(scenario.source).is_relative_to(config_dir().parent) else scenario.source}"
-        )
+        source = Path(scenario.source).resolve()
+        shown = source.relative_to(root) if source.is_relative_to(root) else source
+        print(f"{scenario.name:12s} {len(scenario.waypoints):9d} {scenario.length:10.1f} {trajectory.duration:12.1f}  {shown}")
     return EXIT_OK
 
 

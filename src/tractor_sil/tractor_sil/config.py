@@ -32,7 +32,7 @@ def config_dir() -> Path:
     candidates.append(Path(sys.prefix) / "share" / "tractor_sil" / "config")
     for candidate in candidates:
         if (candidate / "tractor.yaml").is_file() and (candidate / "scenarios").is_dir():
-            return candidate
+            return candidate.resolve()  # src/tractor_sil/config is a link to the repo's config/
     raise ConfigError(
         f"cannot find the config folder (tractor.yaml and scenarios/); set {CONFIG_ENV}"
     )

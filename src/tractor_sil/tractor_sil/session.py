@@ -39,7 +39,9 @@ class RunOutcome:
 
 def set_parameter(parameters: Parameters, node: str, key: str, value: Any, where: str) -> None:
     """Override one parameter, validated like the file's values."""
-    spec = next(s for s in NODE_PARAMETERS[node] if s.name == key)
+    spec = next((s for s in NODE_PARAMETERS[node] if s.name == key), None)
+    if spec is None:
+        raise ConfigError(f"{where}: unknown parameter '{key}' of {node}")
     parameters[node][key] = spec.check(value, where)
 
 
