@@ -14,11 +14,15 @@ bootstrap_venv() {
   touch "$VENV/COLCON_IGNORE"
   local stamp="$VENV/.installed-$(basename "$requirements")"
   if [[ ! -f "$stamp" || "$root/$requirements" -nt "$stamp" || -n "${TRACTOR_SIL_REINSTALL:-}" ]]; then
-    "$VENV/bin/python" -m pip install --quiet --upgrade pip
-    "$VENV/bin/python" -m pip install --quiet -r "$root/$requirements"
-    "$VENV/bin/python" -m pip install --quiet --no-deps \
-      -e "$root/src/tractor_common" -e "$root/src/tractor_dynamics" -e "$root/src/tractor_path_planner" \
-      -e "$root/src/tractor_fuzzy_pid" -e "$root/src/tractor_sil"
+    echo "setting up $VENV ($requirements)..." >&2
+    local log="$VENV/pip-install.log"
+    {
+      "$VENV/bin/python" -m pip install --upgrade pip &&
+      "$VENV/bin/python" -m pip install -r "$root/$requirements" &&
+      "$VENV/bin/python" -m pip install --no-deps \
+        -e "$root/src/tractor_common" -e "$root/src/tractor_dynamics" -e "$root/src/tractor_path_planner" \
+        -e "$root/src/tractor_fuzzy_pid" -e "$root/src/tractor_sil"
+    } >"$log" 2>&1 || { tail -n 40 "$log" >&2; echo "pip install failed (full log: $log)" >&2; return 1; }
     touch "$stamp"
   fi
   export PATH="$VENV/bin:$PATH"

@@ -61,3 +61,13 @@ def test_bad_input_exits_2_with_one_line_and_no_traceback():
 def test_report_on_a_missing_bag_exits_2(tmp_path, capsys):
     assert main(["report", str(tmp_path / "nothing")]) == 2
     assert "no such bag directory" in capsys.readouterr().err
+
+
+def test_the_parameter_file_documents_every_declared_parameter():
+    from pathlib import Path
+
+    from tractor_sil.config import render_parameter_file
+
+    committed = (Path(__file__).resolve().parents[1] / "config" / "tractor.yaml").read_text()
+    # The committed file is the generated one: no parameter undocumented, no default drifted.
+    assert committed == render_parameter_file()

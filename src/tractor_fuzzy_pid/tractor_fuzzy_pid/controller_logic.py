@@ -57,11 +57,14 @@ _FIELD_DOC = {
     "stanley_gain": ("Stanley cross-track gain", "1/s"),
     "stanley_softening": ("Stanley speed softening", "m/s"),
 }
+_GAIN_UNITS = {"kp0": "1/s", "kp_scale": "1/s", "ki0": "1/s^2", "ki_scale": "1/s^2", "kd0": "", "kd_scale": ""}
 _LOOP_UNITS = {
-    "distance": {"error_range": "m", "error_rate_range": "m/s", "output_limit": "m/s", "integral_limit": "m s"},
-    "heading": {"error_range": "rad", "error_rate_range": "rad/s", "output_limit": "rad/s", "integral_limit": "rad s"},
-    "along": {"error_range": "m", "error_rate_range": "m/s", "output_limit": "m/s", "integral_limit": "m s"},
-    "lateral": {"error_range": "m", "error_rate_range": "m/s", "output_limit": "1/s^2", "integral_limit": "m s"},
+    "distance": {**_GAIN_UNITS, "error_range": "m", "error_rate_range": "m/s", "output_limit": "m/s", "integral_limit": "m s"},
+    "heading": {**_GAIN_UNITS, "error_range": "rad", "error_rate_range": "rad/s", "output_limit": "rad/s", "integral_limit": "rad s"},
+    "along": {**_GAIN_UNITS, "error_range": "m", "error_rate_range": "m/s", "output_limit": "m/s", "integral_limit": "m s"},
+    # The lateral loop's output is a curvature times v^2, so its gains carry one more 1/s.
+    "lateral": {"kp0": "1/s^2", "kp_scale": "1/s^2", "ki0": "1/s^3", "ki_scale": "1/s^3", "kd0": "1/s", "kd_scale": "1/s",
+                "error_range": "m", "error_rate_range": "m/s", "output_limit": "1/s^2", "integral_limit": "m s"},
 }
 _SHARED_GEOMETRY = ("wheelbase", "max_steer_angle", "max_steer_rate")  # declared once, below
 _POSITIVE = {"error_range", "error_rate_range", "output_limit", "integral_limit", "steer_gain", "min_speed",

@@ -76,6 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--markdown", type=Path, default=None, help="results table (default: docs/benchmarks.md of the source tree)")
     bench.set_defaults(func=cmd_bench)
 
+    params = sub.add_parser("params", help="print every node's parameters with defaults, units and ranges (ROS 2 YAML)")
+    params.set_defaults(func=cmd_params)
+
     scenarios = sub.add_parser("scenarios", help="list the scenario files with their length and duration")
     scenarios.set_defaults(func=cmd_scenarios)
     return parser
@@ -233,6 +236,13 @@ def cmd_bench(args: argparse.Namespace) -> int:
     for target in result["targets"]:
         value = "-" if target["value"] is None else f"{target['value']:.4g}"
         print(f"  {'MET    ' if target['met'] else 'NOT MET'} {target['name']}: {value} (target {target['limit']})")
+    return EXIT_OK
+
+
+def cmd_params(args: argparse.Namespace) -> int:
+    from tractor_sil.config import render_parameter_file
+
+    print(render_parameter_file(), end="")
     return EXIT_OK
 
 
