@@ -139,8 +139,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         progress.close()
     for warning in outcome.warnings:
         print(f"tractor-sil: warning: {warning}", file=sys.stderr)
-    if not args.quiet:
+    if not args.quiet and "path_error" in outcome.metrics:
         print(summary_table(outcome.metrics))
+    if not args.quiet:
         print(f"wrote {out}")
     return EXIT_INTERRUPTED if outcome.metrics.get("interrupted") else EXIT_OK
 

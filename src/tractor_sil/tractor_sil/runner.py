@@ -12,6 +12,7 @@ controller ticks and publishes commands (and status) -> the dynamics integrates 
 
 from __future__ import annotations
 
+import contextlib
 import heapq
 import json
 import random
@@ -147,17 +148,13 @@ class Simulation:
         tracer = TraceBuilder()
         recorder = BagRecorder(bag_path, typestore()) if bag_path is not None else None
         start = time.perf_counter()
-        interrupted = False
-        if recorder is not None:
-            with recorder:
+        with recorder if recorder is not None else contextlib.nullcontext():
+            if recorder is not None:
                 recorder.set_custom_data("tractor_sil.parameters", json.dumps(self.parameters, sort_keys=True))
                 recorder.set_custom_data("tractor_sil.scenario", self.scenario.name)
                 if self.faults.active:
                     recorder.set_custom_data("tractor_sil.faults", json.dumps(self.faults.__dict__, sort_keys=True))
-                bus = Bus(recorder, tracer, self.faults)
-                interrupted = self._loop(bus, duration, progress, stop_requested)
-        else:
-            bus = Bus(None, tracer, self.faults)
+            bus = Bus(recorder, tracer, self.faults)
             interrupted = self._loop(bus, duration, progress, stop_requested)
         wall = time.perf_counter() - start
         return RunResult(

@@ -133,7 +133,8 @@ def run_scenario(
         "model": simulation.dynamics_config.plant.model,
         "feasible_blends": simulation.planner_config.feasible_blends,
     }
-    metrics.update(compute_metrics(trace, goal=loaded.waypoints[-1]))
+    if trace.t.size:  # a run stopped before its first odometry has nothing to measure
+        metrics.update(compute_metrics(trace, goal=loaded.waypoints[-1]))
     metrics.update(
         sim_time_s=result.sim_time_s,
         wall_time_s=result.wall_time_s,
@@ -150,7 +151,7 @@ def run_scenario(
     )
     if out_dir is not None:
         (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
-        if plots:
+        if plots and trace.t.size:
             write_plots(trace, out_dir, f"{loaded.name}: {metrics['controller']} controller, {metrics['model']} model")
     return RunOutcome(metrics, result.warnings, out_dir or Path("."))
 
