@@ -29,11 +29,6 @@ def seconds_to_ns(seconds: float) -> int:
     return round(seconds * NS_PER_S)
 
 
-def ns_to_seconds(ns: int) -> float:
-    """Integer nanoseconds to seconds."""
-    return ns / NS_PER_S
-
-
 def split_ns(ns: int) -> tuple[int, int]:
     """Nanoseconds to the (sec, nanosec) pair of builtin_interfaces/Time."""
     sec, nanosec = divmod(ns, NS_PER_S)

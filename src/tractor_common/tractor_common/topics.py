@@ -17,8 +17,6 @@ class TopicSpec:
     latched: bool = False
 
 
-NAMESPACE = "/tractor"
-
 TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec("odom", "/tractor/odom", "nav_msgs/msg/Odometry", "dynamics_node", 50.0),
     TopicSpec("joint_states", "/tractor/joint_states", "sensor_msgs/msg/JointState", "dynamics_node", 50.0),

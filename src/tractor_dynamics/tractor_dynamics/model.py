@@ -11,7 +11,7 @@ State (one tuple, in this order; :class:`TractorState` names the fields)::
 
 Inputs are what the controller publishes: the commanded rear-wheel speed v1 [m/s] and the
 commanded front-wheel steering rate v2 [rad/s]. The dynamic model of the paper takes torques
-(eq. 10), so :func:`servo_torque` adds the low-level velocity servo a real tractor has: a
+(eq. 10), so the plant adds the low-level velocity servo a real tractor has (:func:`_servo`): a
 computed-torque PI loop on V = [v1, sigma_dot] with torque limits and conditional-integration
 anti-windup. The dynamics are pure functions ``f(t, x, u, params) -> dx`` integrated by a
 fixed-step RK4 (:func:`rk4_step`).
@@ -163,11 +163,6 @@ class TractorState:
         return cls(*state)
 
 
-def curvature_of(phi: float, wheelbase: float) -> float:
-    """sigma = tan(phi) / L (eq. 2) [1/m]."""
-    return math.tan(phi) / wheelbase
-
-
 def limited_inputs(state: State, command: Input, p: TractorParams, servo: ServoParams) -> Input:
     """The commands the actuators accept: speed and rate saturated, steering cut near its limit.
 
@@ -214,15 +209,6 @@ def reduced_dynamics(sigma: float, sigma_dot: float, p: TractorParams) -> tuple[
     z11 = (1.0 + 2.0 * L * L * sigma * sigma) / g  # eq. 14
     z22 = L / g
     return (s11, s12, s22), (v11, v12, v21, v22), (z11, z22)
-
-
-def servo_torque(state: State, command: Input, params: PlantParams) -> tuple[float, float, bool, bool]:
-    """Torques tau = [tau_v, tau_sigma] (eq. 10) of the velocity servo, and which ones saturate."""
-    p = params.tractor
-    v1_cmd, v2_cmd = limited_inputs(state, command, p, params.servo)
-    sigma = math.tan(state[3]) / p.L
-    matrices = reduced_dynamics(sigma, state[5], p)
-    return _servo(state, v1_cmd, v2_cmd, sigma, matrices, params.servo, p.L)[:4]
 
 
 def _servo(

@@ -14,7 +14,6 @@ from tractor_common.samples import ReferenceSample
 from tractor_common.scenario import Scenario
 from tractor_path_planner.trajectory import (
     DEFAULT_FEASIBILITY_MARGIN,
-    FeasibilityIssue,
     Trajectory,
     build_trajectory,
     max_curvature_step,
@@ -89,10 +88,6 @@ class PlannerLogic:
         """One sentence per corner the tractor cannot follow (empty when feasible)."""
         return [f"{self.scenario.source}: {issue.message}" for issue in self.issues]
 
-    @property
-    def feasibility_issues(self) -> list[FeasibilityIssue]:
-        return list(self.issues)
-
     def start(self, now_ns: int) -> None:
         """Fix the trajectory's time origin (called by the first tick, or explicitly)."""
         if self.origin_ns is None:
@@ -108,9 +103,6 @@ class PlannerLogic:
         """The reference sample stamped ``now_ns``."""
         point = self.trajectory.reference_at(self.trajectory_time(now_ns))
         return ReferenceSample(now_ns, point.x, point.y, point.yaw, point.speed, point.curvature)
-
-    def finished(self, now_ns: int) -> bool:
-        return self.trajectory_time(now_ns) >= self.trajectory.duration
 
     def planned_path(self) -> np.ndarray:
         """(N, 3) rows of x, y, yaw for /tractor/planned_path."""
