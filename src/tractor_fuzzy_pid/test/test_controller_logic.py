@@ -107,3 +107,17 @@ def test_a_reference_pose_keeps_the_last_twist_until_its_own_arrives():
     assert logic.reference.speed == 0.9 and logic.reference.curvature == pytest.approx(0.2)
     logic.on_reference_twist(5.0, 0.0, 0, 20 * MS)  # a twist for another stamp is ignored
     assert logic.reference.speed == 0.9
+
+
+def test_malformed_messages_are_counted_and_never_raise():
+    from rosbags.typesys import Stores, get_typestore
+
+    from tractor_fuzzy_pid.controller_io import SUBSCRIPTIONS
+
+    wrong = get_typestore(Stores.ROS2_JAZZY).types["std_msgs/msg/Float64"](data=1.0)
+    logic = make_logic()
+    for handler in SUBSCRIPTIONS.values():
+        handler(logic, wrong, 0)  # a Float64 where an Odometry, a Path, ... is expected
+        handler(logic, None, 0)
+    assert logic.rejected.malformed == 2 * len(SUBSCRIPTIONS)
+    assert logic.tick(0).drive == 0.0  # still running, still waiting for real inputs

@@ -6,6 +6,7 @@ reaches the tracker and never stops the node.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 from tractor_common.messages import (
@@ -22,59 +23,42 @@ from tractor_common.messages import (
 from tractor_common.samples import DriveCommand
 from tractor_fuzzy_pid.controller_logic import ControllerLogic
 
+Handler = Callable[[ControllerLogic, Any, int], None]
 
-def on_odometry_msg(logic: ControllerLogic, msg: Any, now_ns: int) -> None:
+
+def _subscription(convert: Callable[[Any], Any], accept: Callable[[ControllerLogic, Any, int], Any]) -> Handler:
+    """A callback body: convert the message, hand it to the logic; a malformed one is counted."""
+
+    def handle(logic: ControllerLogic, msg: Any, now_ns: int) -> None:
+        try:
+            value = convert(msg)
+        except MessageError:
+            logic.on_malformed()
+            return
+        accept(logic, value, now_ns)
+
+    return handle
+
+
+def _reference_twist(msg: Any) -> tuple[float, float, int]:
     try:
-        sample = odometry_from_msg(msg)
-    except MessageError:
-        logic.on_malformed()
-        return
-    logic.on_odometry(sample, now_ns)
+        return float(msg.twist.linear.x), float(msg.twist.angular.z), stamp_from_msg(msg.header.stamp)
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise MessageError(f"/tractor/reference_twist: not a geometry_msgs/msg/TwistStamped: {exc}") from exc
 
 
-def on_joint_state_msg(logic: ControllerLogic, msg: Any, now_ns: int) -> None:
-    try:
-        sample = joint_state_from_msg(msg)
-    except MessageError:
-        logic.on_malformed()
-        return
-    logic.on_joints(sample, now_ns)
+def _path_points(msg: Any) -> list[tuple[float, float]]:
+    return [(float(x), float(y)) for x, y in path_from_msg(msg)]
 
 
-def on_reference_msg(logic: ControllerLogic, msg: Any, now_ns: int) -> None:
-    try:
-        sample = reference_from_msgs(msg)
-    except MessageError:
-        logic.on_malformed()
-        return
-    logic.on_reference_pose(sample, now_ns)
-
-
-def on_reference_twist_msg(logic: ControllerLogic, msg: Any, now_ns: int) -> None:
-    try:
-        speed, yaw_rate = float(msg.twist.linear.x), float(msg.twist.angular.z)
-        stamp = stamp_from_msg(msg.header.stamp)
-    except (AttributeError, TypeError, ValueError):
-        logic.on_malformed()
-        return
-    logic.on_reference_twist(speed, yaw_rate, stamp, now_ns)
-
-
-def on_planned_path_msg(logic: ControllerLogic, msg: Any, now_ns: int) -> None:
-    try:
-        points = path_from_msg(msg)
-    except MessageError:
-        logic.on_malformed()
-        return
-    logic.on_planned_path([(float(x), float(y)) for x, y in points])
-
-
-SUBSCRIPTIONS = {
-    "odom": on_odometry_msg,
-    "joint_states": on_joint_state_msg,
-    "reference": on_reference_msg,
-    "reference_twist": on_reference_twist_msg,
-    "planned_path": on_planned_path_msg,
+SUBSCRIPTIONS: dict[str, Handler] = {
+    "odom": _subscription(odometry_from_msg, ControllerLogic.on_odometry),
+    "joint_states": _subscription(joint_state_from_msg, ControllerLogic.on_joints),
+    "reference": _subscription(reference_from_msgs, ControllerLogic.on_reference_pose),
+    "reference_twist": _subscription(
+        _reference_twist, lambda logic, twist, now_ns: logic.on_reference_twist(*twist, now_ns)
+    ),
+    "planned_path": _subscription(_path_points, lambda logic, points, now_ns: logic.on_planned_path(points)),
 }
 
 
