@@ -64,25 +64,42 @@ class TraceBuilder:
         self._path: np.ndarray | None = None
         self.counts: dict[str, int] = {}
         self.malformed = 0
+        # What each topic the metrics need contributes; every other topic is only counted.
+        self._readers = {
+            TOPIC_BY_KEY["odom"].name: self._add_odometry,
+            TOPIC_BY_KEY["reference"].name: self._add_reference,
+            TOPIC_BY_KEY["joint_states"].name: self._add_joints,
+            TOPIC_BY_KEY["cmd_steer"].name: self._add_steer_command,
+            TOPIC_BY_KEY["planned_path"].name: self._add_path,
+        }
 
     def add(self, topic: str, log_time_ns: int, msg: Any) -> None:
         self.counts[topic] = self.counts.get(topic, 0) + 1
-        try:
-            if topic == TOPIC_BY_KEY["odom"].name:
-                o = odometry_from_msg(msg)
-                self._odom.append((o.stamp_ns / NS_PER_S, o.x, o.y, o.yaw))
-            elif topic == TOPIC_BY_KEY["reference"].name:
-                r = reference_from_msgs(msg)
-                self._ref.append((r.stamp_ns / NS_PER_S, r.x, r.y))
-            elif topic == TOPIC_BY_KEY["joint_states"].name:
-                j = joint_state_from_msg(msg)
-                self._joints.append((j.stamp_ns / NS_PER_S, j.steer_angle))
-            elif topic == TOPIC_BY_KEY["cmd_steer"].name:
-                self._steer_cmd.append(float64_from_msg(msg, topic))
-            elif topic == TOPIC_BY_KEY["planned_path"].name and self._path is None:
-                self._path = path_from_msg(msg)
-        except MessageError:
-            self.malformed += 1
+        reader = self._readers.get(topic)
+        if reader is not None:
+            try:
+                reader(msg)
+            except MessageError:
+                self.malformed += 1
+
+    def _add_odometry(self, msg: Any) -> None:
+        o = odometry_from_msg(msg)
+        self._odom.append((o.stamp_ns / NS_PER_S, o.x, o.y, o.yaw))
+
+    def _add_reference(self, msg: Any) -> None:
+        r = reference_from_msgs(msg)
+        self._ref.append((r.stamp_ns / NS_PER_S, r.x, r.y))
+
+    def _add_joints(self, msg: Any) -> None:
+        j = joint_state_from_msg(msg)
+        self._joints.append((j.stamp_ns / NS_PER_S, j.steer_angle))
+
+    def _add_steer_command(self, msg: Any) -> None:
+        self._steer_cmd.append(float64_from_msg(msg, TOPIC_BY_KEY["cmd_steer"].name))
+
+    def _add_path(self, msg: Any) -> None:
+        if self._path is None:
+            self._path = path_from_msg(msg)
 
     def build(self) -> Trace:
         odom = np.array(self._odom, dtype=np.float64).reshape(-1, 4)
