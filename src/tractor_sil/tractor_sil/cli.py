@@ -1,4 +1,4 @@
-"""``tractor-sil``: run a scenario, report on a bag, replay a bag, list scenarios.
+"""``tractor-sil``: run a scenario, report on or replay a bag, benchmark, list scenarios and parameters.
 
 Exit status: 0 success, 1 a check failed (``replay`` found a difference), 2 bad input (the
 message names the file, key or topic), 130 interrupted (the bag and metrics are still written).
