@@ -269,6 +269,7 @@ def read_bag(path: Path, topics: Iterable[str] | None = None) -> OpenBag:
     if path.is_file():
         raise BagError(f"{path}: expected a rosbag2 bag directory (with metadata.yaml), got a file")
     notes: list[str] = []
+    scan: McapScan | None = None
     if not (path / "metadata.yaml").exists():
         scan = reindex_bag(path)
         notes.append(f"{path}: metadata.yaml was missing; reindexed {sum(scan.counts.values())} messages")
@@ -281,7 +282,8 @@ def read_bag(path: Path, topics: Iterable[str] | None = None) -> OpenBag:
         files = sorted(path.glob("*.mcap"))
         if not files:
             raise BagError(f"{path}: cannot open bag: {exc}") from exc
-        scan = scan_mcap(files[0])
+        if scan is None:  # a reindexed bag was scanned already
+            scan = scan_mcap(files[0])
         if not scan.counts or not sum(scan.counts.values()):
             raise BagError(f"{path}: cannot open bag and no complete message in {files[0].name}: {exc}") from exc
         if not scan.complete:
