@@ -2,50 +2,135 @@
 # Start the tractor SIL as real ROS 2 nodes and record every contract topic to an MCAP bag.
 #
 #   source /opt/ros/jazzy/setup.bash && source install/setup.bash
-#   scripts/launch_sil.sh [SCENARIO] [BAG_DIR]     # defaults: n_shape, runs/ros-<time>/bag
+#   scripts/launch_sil.sh [--rtf X] [--duration S] [--until-stopped] [SCENARIO] [BAG_DIR]
+#       SCENARIO   name in config/scenarios or a YAML path (default n_shape)
+#       BAG_DIR    bag to create (default runs/ros-<time>/bag)
+#       --rtf X    simulated seconds per wall second (default 1; 5 runs a 400 s scenario in 80 s)
+#       --duration S   stop after S simulated seconds (default: when the scenario is done:
+#                      trajectory + settle_time, as `tractor-sil run` does)
+#       --until-stopped  run until Ctrl-C instead
+#   Environment: TRACTOR_SIL_PARAMS=FILE (default config/tractor.yaml).
 #
-# Ctrl-C (or SIGTERM) stops the nodes and the recorder with SIGINT, so the bag is closed and
-# playable. Each process runs in its own process group: background jobs of a non-interactive
-# script ignore SIGINT, so the signal is sent to the group (see shared/ROS2_NOTES.md).
+# Exit status: 0 the run finished (or Ctrl-C) and the bag is closed; 1 a node failed (named);
+# 2 bad arguments or parameter file (checked before anything starts).
+#
+# Each process runs in its own process group: background jobs of a non-interactive script
+# ignore SIGINT, so the stop sends SIGINT to each group (the recorder needs SIGINT to close
+# the bag), waits, then escalates to SIGTERM and SIGKILL. Further Ctrl-C during the stop are
+# ignored, so a second Ctrl-C cannot leave the recorder or a node running.
 set -euo pipefail
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
-scenario="${1:-n_shape}"
-bag="${2:-runs/ros-$(date +%Y%m%d-%H%M%S)/bag}"
+rtf=1.0
+duration=0
+self_stop=true
+positional=()
+while [[ $# -gt 0 ]]; do
+  case "$1" in
+    --rtf) rtf="${2:?--rtf needs a value}"; shift 2 ;;
+    --duration) duration="${2:?--duration needs a value}"; shift 2 ;;
+    --until-stopped) self_stop=false; shift ;;
+    -h|--help) sed -n '2,17p' "${BASH_SOURCE[0]}"; exit 0 ;;
+    -*) echo "launch_sil.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
+    *) positional+=("$1"); shift ;;
+  esac
+done
+scenario="${positional[0]:-n_shape}"
+bag="${positional[1]:-runs/ros-$(date +%Y%m%d-%H%M%S)/bag}"
 params="${TRACTOR_SIL_PARAMS:-$here/config/tractor.yaml}"
 scenario_file="$scenario"
-[[ "$scenario_file" == *.yaml ]] || scenario_file="$here/config/scenarios/$scenario.yaml"
+[[ "$scenario_file" == *.yaml || "$scenario_file" == *.yml ]] || scenario_file="$here/config/scenarios/$scenario.yaml"
 
 command -v ros2 >/dev/null || { echo "launch_sil.sh: ros2 not found: source /opt/ros/jazzy/setup.bash and install/setup.bash" >&2; exit 2; }
 [[ -f "$params" ]] || { echo "launch_sil.sh: parameter file $params not found" >&2; exit 2; }
 [[ -f "$scenario_file" ]] || { echo "launch_sil.sh: scenario file $scenario_file not found" >&2; exit 2; }
+[[ ! -e "$bag" ]] || { echo "launch_sil.sh: $bag exists already; give another BAG_DIR" >&2; exit 2; }
+# The same checks as `tractor-sil run` (one line naming the file and key), before anything starts.
+python3 -m tractor_sil.config check "$params" "$scenario_file" --real-time-factor "$rtf" --duration "$duration" || exit 2
 mkdir -p "$(dirname "$bag")"
 
-topics=(/tractor/odom /tractor/joint_states /tractor/reference /tractor/reference_twist
-        /tractor/planned_path /tractor/cmd/drive /tractor/cmd/steer /tractor/controller/status /clock)
+topics=($(python3 -m tractor_sil.config topics))
+names=()
 pids=()
-start() { setsid "$@" & pids+=("$!"); }
+start() { local name="$1"; shift; setsid "$@" & pids+=("$!"); names+=("$name"); }
 
-start ros2 bag record -s mcap -o "$bag" "${topics[@]}"
-sleep 1  # let the recorder discover the topics before the latched path is published
-start ros2 run tractor_dynamics dynamics_node --ros-args --params-file "$params" \
-  -p scenario_file:="$scenario_file" -p use_sim_time:=false
-start ros2 run tractor_path_planner planner_node --ros-args --params-file "$params" \
-  -p scenario_file:="$scenario_file" -p use_sim_time:=true
-start ros2 run tractor_fuzzy_pid controller_node --ros-args --params-file "$params" -p use_sim_time:=true
+start recorder ros2 bag record -s mcap -o "$bag" "${topics[@]}"
+# Wait until the recorder has subscribed (it prints this once its subscriptions exist), so the
+# latched topics published at start-up are in the bag; bounded, and the recorder must live.
+for _ in $(seq 100); do
+  kill -0 "${pids[0]}" 2>/dev/null || { echo "launch_sil.sh: ros2 bag record exited at start" >&2; exit 1; }
+  [[ -f "$bag/metadata.yaml" || -n "$(ls "$bag" 2>/dev/null)" ]] && break
+  sleep 0.1
+done
+# Per-node values go in a second parameter file: ROS gives a node's own block in a file
+# precedence over -p on the command line, so -p could not override the shared file.
+overrides="$(dirname "$bag")/launch_overrides.yaml"
+cat >"$overrides" <<EOF
+dynamics_node:
+  ros__parameters: {scenario_file: "$scenario_file", use_sim_time: false, real_time_factor: $rtf, wait_for_subscribers: 2}
+planner_node:
+  ros__parameters: {scenario_file: "$scenario_file", use_sim_time: true, exit_when_done: $self_stop, run_duration: $duration, wait_for_subscribers: 2}
+controller_node:
+  ros__parameters: {use_sim_time: true}
+EOF
+# The dynamics starts last and holds the clock until the controller and the recorder subscribe.
+for node in controller_node planner_node dynamics_node; do
+  case "$node" in
+    dynamics_node) package=tractor_dynamics ;;
+    planner_node) package=tractor_path_planner ;;
+    *) package=tractor_fuzzy_pid ;;
+  esac
+  start "$node" ros2 run "$package" "$node" --ros-args --params-file "$params" --params-file "$overrides"
+done
 
+stopping=false
 stop() {
-  trap - INT TERM
+  trap '' INT TERM  # a second Ctrl-C must not cut the stop short
+  stopping=true
   echo "launch_sil.sh: stopping (bag: $bag)" >&2
-  for ((i=${#pids[@]}-1; i>=0; i--)); do kill -INT -- "-${pids[i]}" 2>/dev/null || true; done
-  for pid in "${pids[@]}"; do
-    for _ in $(seq 50); do kill -0 "$pid" 2>/dev/null || break; sleep 0.2; done  # 10 s each
-    kill -TERM -- "-$pid" 2>/dev/null || true
-  done
-  wait 2>/dev/null || true
-  echo "launch_sil.sh: bag closed: $bag (inspect: ros2 bag info $bag; report: tractor-sil report $bag)" >&2
+  local i pid
+  # The dynamics (started last) first, so no odometry is left unanswered, then the others.
+  for ((i=${#pids[@]}-1; i>=1; i--)); do kill -INT -- "-${pids[i]}" 2>/dev/null || true; stop_one "${pids[i]}"; done
+  kill -INT -- "-${pids[0]}" 2>/dev/null || true  # the recorder last: it closes the bag
+  stop_one "${pids[0]}"
 }
-trap stop INT TERM
-echo "launch_sil.sh: running $scenario, recording to $bag; Ctrl-C to stop" >&2
-wait -n "${pids[@]}" || true
+stop_one() {  # wait up to 10 s after SIGINT, then SIGTERM, then SIGKILL the process group
+  local pid="$1" k
+  for k in $(seq 100); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
+  if kill -0 "$pid" 2>/dev/null; then
+    kill -TERM -- "-$pid" 2>/dev/null || true
+    for k in $(seq 30); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
+    kill -KILL -- "-$pid" 2>/dev/null || true
+  fi
+  wait "$pid" 2>/dev/null || true
+}
+trap 'stop; summary; exit 0' INT TERM
+
+summary() {
+  local count
+  count="$(sed -n 's/^  message_count: //p' "$bag/metadata.yaml" 2>/dev/null | head -n 1)"
+  echo "launch_sil.sh: $scenario: bag closed: $bag (${count:-?} messages); inspect: ros2 bag info $bag; report: tractor-sil report $bag" >&2
+}
+
+echo "launch_sil.sh: running $scenario at ${rtf}x real time, recording to $bag; Ctrl-C to stop" >&2
+# Wait for the first process to end: the planner ending with status 0 is the run being done;
+# anything else is a failure, named.
+status=0
+ended_pid=""
+set +e
+wait -n -p ended_pid "${pids[@]}"
+first=$?
+set -e
+ended=""
+for i in "${!pids[@]}"; do
+  [[ "${pids[i]}" == "$ended_pid" ]] && ended="${names[i]}"
+done
+if [[ "$ended" == planner_node && $first -eq 0 ]]; then
+  echo "launch_sil.sh: $scenario done" >&2
+else
+  echo "launch_sil.sh: ${ended:-a process} exited with status $first; stopping the others" >&2
+  status=1
+fi
 stop
+summary
+exit "$status"

@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # The tests, from a fresh clone: set up .venv with the test dependencies, lint, prove the
-# packages build with colcon, then run every test.   scripts/test.sh [pytest options]
+# packages build with colcon, then run every test; where ROS 2 Jazzy is installed
+# (/opt/ros/jazzy), also the ROS tests against a colcon overlay (scripts/test_ros.sh).
+#   scripts/test.sh [pytest options]
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 source scripts/bootstrap.sh
@@ -19,3 +21,8 @@ for pkg in tractor_dynamics tractor_path_planner tractor_fuzzy_pid tractor_sil; 
 done
 echo "== pytest"
 python -m pytest "$@"
+if [[ -f /opt/ros/jazzy/setup.bash ]]; then
+  bash scripts/test_ros.sh
+else
+  echo "== ROS 2 tests: skipped, no ROS 2 Jazzy at /opt/ros/jazzy (the tests above skipped theirs with the reason)"
+fi

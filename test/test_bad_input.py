@@ -24,7 +24,16 @@ BAD_INPUTS = [
     ("wrong type", "planner_node:\n  ros__parameters:\n    publish_rate: fast\n", None, "parameter 'publish_rate': expected a number"),
     ("non-finite", "dynamics_node:\n  ros__parameters:\n    m_p: .nan\n", None, "parameter 'm_p'"),
     ("negative mass", "dynamics_node:\n  ros__parameters:\n    m_w: -90.0\n", None, "parameter 'm_w': expected a number in (0, 10000] kg"),
-    ("steering limit >= 90 deg", "dynamics_node:\n  ros__parameters:\n    max_steer_angle: 1.6\n", None, "parameter 'max_steer_angle'"),
+    ("steering limit >= 90 deg", "/**:\n  ros__parameters:\n    max_steer_angle: 1.6\n", None, "parameter 'max_steer_angle'"),
+    ("tractor parameter for one node only", "dynamics_node:\n  ros__parameters:\n    wheelbase: 3.0\n", None,
+     "'wheelbase' is a tractor parameter shared by dynamics_node, planner_node, controller_node"),
+    ("tractor parameters that disagree", "/**:\n  ros__parameters:\n    wheelbase: 3.0\nplanner_node:\n  ros__parameters:\n    wheelbase: 2.0\n",
+     None, "2.0 under planner_node, 3.0 under /**"),
+    ("misspelt parameter", "controller_node:\n  ros__parameters:\n    distance_kp: 0.5\n", None, "did you mean 'distance_kp0'?"),
+    ("unknown wildcard parameter", "/**:\n  ros__parameters:\n    wheel_base: 2.0\n", None, "/**: unknown parameter 'wheel_base'; did you mean 'wheelbase'?"),
+    ("YAML syntax error names file and line", "controller_node:\n  ros__parameters:\n    control_rate: [50\n", None, "tractor.yaml:4:1: not valid YAML"),
+    ("scenario YAML syntax error names file and line", None, "waypoints: [[0, 0], [20, 0]\nv_max: 1.0\n", "scenario.yaml:2:"),
+    ("scenario faster than the tractor", None, "waypoints: [[0, 0], [20, 0]]\nv_max: 5.0\na_max: 1.0\n", "faster than the tractor's max_speed 3 m/s"),
     ("dt <= 0", "dynamics_node:\n  ros__parameters:\n    physics_dt: 0.0\n", None, "parameter 'physics_dt'"),
     ("dt above the control period", "dynamics_node:\n  ros__parameters:\n    physics_dt: 0.05\n", None, "physics_dt: 0.05 s is longer than the period"),
     ("rate <= 0", "controller_node:\n  ros__parameters:\n    control_rate: 0.0\n", None, "parameter 'control_rate'"),
@@ -60,6 +69,40 @@ def test_bad_input_is_one_line_and_exit_2(tmp_path, name, params, scenario, expe
     assert len(lines) == 1 and lines[0].startswith("tractor-sil: error: ")
     assert expected in lines[0]
     assert str(config if params is not None else path) in lines[0]
+    assert not (tmp_path / "out").exists()  # nothing written
+
+
+BAD_OPTIONS = [
+    (["--duration", "nan"], "--duration: expected a finite number > 0"),
+    (["--duration", "inf"], "--duration: expected a finite number > 0"),
+    (["--duration", "0"], "--duration: expected a finite number > 0"),
+    (["--duration", "-5"], "--duration: expected a finite number > 0"),
+    (["--duration", "ten"], "--duration: expected a number, got 'ten'"),
+    (["--seed", "-1"], "--seed: expected an integer >= 0"),
+    (["--seed", "1.5"], "--seed: expected an integer >= 0"),
+    (["--max-path-error", "-0.1"], "--max-path-error: expected a finite number > 0"),
+    (["--max-time-error", "nan"], "--max-time-error: expected a finite number > 0"),
+    (["--odom-noise", "nan"], "odom_position_noise"),
+    (["--drop", "odom:1.5"], "--drop odom: expected a fraction in [0, 1]"),
+    (["--delay", "odom:inf"], "--delay odom: expected seconds >= 0"),
+    (["--freeze-odom", "10:nan"], "--freeze-odom 10:nan: expected START:DURATION"),
+    (["--controller", "pid"], "--controller: parameter 'controller': expected one of 'paper', 'improved'"),
+]
+
+
+@pytest.mark.parametrize(("options", "expected"), BAD_OPTIONS, ids=[" ".join(o) for o, _ in BAD_OPTIONS])
+def test_bad_numeric_options_are_one_line_exit_2_and_write_nothing(tmp_path, capsys, options, expected):
+    out = tmp_path / "out"
+    code = main(["run", "--scenario", "straight", "--quiet", "--out", str(out), *options])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2
+    assert len(err) == 1 and expected in err[0], err
+    assert not out.exists()
+
+
+def test_replay_tolerance_is_checked(tmp_path, capsys):
+    assert main(["replay", str(tmp_path), "--tolerance", "nan"]) == 2
+    assert "--tolerance: expected a finite number >= 0" in capsys.readouterr().err
 
 
 def test_at_least_15_distinct_bad_inputs():
@@ -128,7 +171,7 @@ def test_replay_without_commands_exits_2(tmp_path, capsys):
     bag = tmp_path / "bag"
     write_bag(bag, {"/tractor/odom": "nav_msgs/msg/Odometry", "/tractor/reference": "geometry_msgs/msg/PoseStamped"})
     assert main(["replay", str(bag)]) == 2
-    assert "no /tractor/cmd/drive messages" in capsys.readouterr().err
+    assert "topic /tractor/controller/command_log is missing" in capsys.readouterr().err
 
 
 @pytest.mark.parametrize(
@@ -138,3 +181,32 @@ def test_replay_without_commands_exits_2(tmp_path, capsys):
 def test_bad_fault_flags(args, capsys):
     assert main(["run", "--scenario", "straight", "--no-bag", "--quiet", "--duration", "1", *args]) == 2
     assert "tractor-sil: error: --" in capsys.readouterr().err
+
+
+def test_a_file_written_by_ros2_param_dump_is_accepted(tmp_path):
+    """Leading slashes, ROS's own parameters, the tractor parameters repeated under every node
+    (as a dump of the three nodes writes them), integers for floats."""
+    from tractor_sil.config import load_parameters
+
+    dump = tmp_path / "dump.yaml"
+    dump.write_text(
+        "/dynamics_node:\n  ros__parameters:\n    model: kinematic\n    wheelbase: 2.5\n    max_speed: 3\n"
+        "    use_sim_time: false\n    start_type_description_service: true\n"
+        "    qos_overrides:\n      /parameter_events:\n        publisher:\n          depth: 1000\n"
+        "/planner_node:\n  ros__parameters:\n    wheelbase: 2.5\n    max_speed: 3.0\n    publish_rate: 50\n"
+        "/controller_node:\n  ros__parameters:\n    wheelbase: 2.5\n    control_rate: 50\n"
+    )
+    values = load_parameters(dump)
+    assert values["dynamics_node"]["model"] == "kinematic"
+    assert {node: values[node]["wheelbase"] for node in values} == dict.fromkeys(values, 2.5)
+    assert values["controller_node"]["control_rate"] == 50.0 and isinstance(values["controller_node"]["control_rate"], float)
+
+
+def test_a_wildcard_block_reaches_every_node_that_declares_the_parameter(tmp_path):
+    from tractor_sil.config import load_parameters
+
+    path = tmp_path / "p.yaml"
+    path.write_text("/**:\n  ros__parameters:\n    wheelbase: 3.0\n    use_sim_time: true\n")
+    values = load_parameters(path)
+    assert [values[node]["wheelbase"] for node in ("dynamics_node", "planner_node", "controller_node")] == [3.0] * 3
+    assert "max_speed" not in values["controller_node"]

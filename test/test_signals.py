@@ -37,6 +37,8 @@ def wait_for_bytes(path: Path, size: int, process: subprocess.Popen, timeout: fl
 
 
 def complete_chunk_bytes(path: Path) -> int:
+    import struct
+
     from mcap.exceptions import McapError
     from mcap.records import Chunk
     from mcap.stream_reader import StreamReader
@@ -47,8 +49,8 @@ def complete_chunk_bytes(path: Path) -> int:
             for record in StreamReader(stream, emit_chunks=True).records:
                 if isinstance(record, Chunk):
                     total += len(record.data)
-        except (McapError, EOFError, ValueError):
-            pass
+        except (McapError, EOFError, ValueError, struct.error):
+            pass  # the chunk being written when the run was killed: expected to be partial
     return total
 
 
@@ -93,3 +95,5 @@ def test_killed_run_keeps_its_complete_chunks_and_report_reindexes_it(tmp_path, 
     assert (out / "bag" / "metadata.yaml").exists()
     report = json.loads((tmp_path / "report" / "metrics.json").read_text())
     assert report["message_counts"]["/tractor/odom"] == scan.counts["/tractor/odom"]
+    # The run's identity is in the bag itself (/tractor/parameters), not only in metadata.yaml.
+    assert (report["scenario"], report["controller"], report["model"]) == ("n_shape", "paper", "dynamic")

@@ -22,6 +22,8 @@ import numpy as np
 from tractor_common.angles import quaternion_to_yaw, split_ns, yaw_to_quaternion
 from tractor_common.errors import TractorSilError
 from tractor_common.samples import (
+    CommandRecord,
+    DriveCommand,
     JointSample,
     OdometrySample,
     ReferenceSample,
@@ -33,6 +35,7 @@ MessageTypes = Mapping[str, Any]
 
 _ZERO_COVARIANCE = np.zeros(36, dtype=np.float64)
 STATUS_NAME = "tractor_fuzzy_pid: tracking"
+COMMAND_NAME = "tractor_fuzzy_pid: command"
 _LEVELS = ("ok", "warn", "error")
 
 
@@ -56,6 +59,8 @@ def ros_message_types() -> dict[str, Any]:
         "geometry_msgs/msg/TwistWithCovariance",
         "diagnostic_msgs/msg/DiagnosticStatus",
         "diagnostic_msgs/msg/KeyValue",
+        "geometry_msgs/msg/TransformStamped",
+        "geometry_msgs/msg/Transform",
     }
     types = {}
     for name in names:
@@ -129,6 +134,20 @@ def odometry_from_msg(msg: Any) -> OdometrySample:
         )
     except (AttributeError, TypeError, ValueError) as exc:
         raise MessageError(f"/tractor/odom: not a nav_msgs/msg/Odometry: {exc}") from exc
+
+
+def tf_to_msg(sample: OdometrySample, types: MessageTypes) -> Any:
+    """/tf: the odom -> base_link transform of an odometry sample (REP-105)."""
+    qx, qy, qz, qw = yaw_to_quaternion(sample.yaw)
+    transform = types["geometry_msgs/msg/TransformStamped"](
+        header=header_to_msg(sample.stamp_ns, ODOM_FRAME, types),
+        child_frame_id=BASE_FRAME,
+        transform=types["geometry_msgs/msg/Transform"](
+            translation=_vector3(sample.x, sample.y, 0.0, types),
+            rotation=types["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw),
+        ),
+    )
+    return types["tf2_msgs/msg/TFMessage"](transforms=[transform])
 
 
 # --- /tractor/joint_states ------------------------------------------------------------------
@@ -246,14 +265,14 @@ def _format_value(value: float | int | str) -> str:
     return str(value)
 
 
-def status_to_msg(report: StatusReport, types: MessageTypes) -> Any:
+def status_to_msg(report: StatusReport, types: MessageTypes, name: str = STATUS_NAME) -> Any:
     status_cls = types["diagnostic_msgs/msg/DiagnosticStatus"]
     # rclpy's byte fields take bytes, rosbags' take int: the class constants are right for each.
     level = (status_cls.OK, status_cls.WARN, status_cls.ERROR)[_LEVELS.index(report.level)]
     key_value = types["diagnostic_msgs/msg/KeyValue"]
     status = status_cls(
         level=level,
-        name=STATUS_NAME,
+        name=name,
         message=report.message,
         hardware_id="tractor",
         values=[key_value(key=k, value=_format_value(v)) for k, v in report.values.items()],
@@ -263,7 +282,7 @@ def status_to_msg(report: StatusReport, types: MessageTypes) -> Any:
     )
 
 
-def status_from_msg(msg: Any) -> StatusReport:
+def status_from_msg(msg: Any, topic: str = "/tractor/controller/status") -> StatusReport:
     try:
         status = msg.status[0]
         level = status.level
@@ -278,9 +297,55 @@ def status_from_msg(msg: Any) -> StatusReport:
             values=values,
         )
     except (AttributeError, TypeError, ValueError, IndexError) as exc:
-        raise MessageError(
-            f"/tractor/controller/status: not a diagnostic_msgs/msg/DiagnosticArray: {exc}"
-        ) from exc
+        raise MessageError(f"{topic}: not a diagnostic_msgs/msg/DiagnosticArray: {exc}") from exc
+
+
+# --- /tractor/controller/command_log (extension) --------------------------------------------
+
+_RECORD_STAMPS = ("receive_ns", "odom_stamp_ns", "joints_stamp_ns", "reference_stamp_ns", "twist_stamp_ns")
+
+
+def command_record_to_msg(record: CommandRecord, types: MessageTypes) -> Any:
+    """One command and the stamps of its inputs; floats in their exact round-trip form."""
+    values: dict[str, float | int | str] = {"drive": float(record.command.drive), "steer": float(record.command.steer)}
+    values.update((key, int(getattr(record, key))) for key in _RECORD_STAMPS)
+    return status_to_msg(StatusReport(record.stamp_ns, "ok", record.source, values), types, COMMAND_NAME)
+
+
+def command_record_from_msg(msg: Any) -> CommandRecord:
+    topic = "/tractor/controller/command_log"
+    report = status_from_msg(msg, topic)
+    try:
+        command = DriveCommand(float(report.values["drive"]), float(report.values["steer"]))
+        stamps = {key: int(report.values[key]) for key in _RECORD_STAMPS}
+    except (KeyError, TypeError, ValueError) as exc:
+        raise MessageError(f"{topic}: expected keys drive, steer, {', '.join(_RECORD_STAMPS)}: {exc}") from exc
+    if report.message not in ("odometry", "watchdog"):
+        raise MessageError(f"{topic}: expected message 'odometry' or 'watchdog', got {report.message!r}")
+    return CommandRecord(command, report.message, **stamps)
+
+
+# --- /tractor/parameters (extension) --------------------------------------------------------
+
+
+def parameters_to_msg(node: str, parameters: Mapping[str, Any], types: MessageTypes, **extra: Any) -> Any:
+    """A node's parameters as one JSON document: ``{"node": ..., "parameters": {...}, ...}``."""
+    import json
+
+    document = {"node": node, "parameters": dict(parameters), **extra}
+    return types["std_msgs/msg/String"](data=json.dumps(document, sort_keys=True))
+
+
+def parameters_from_msg(msg: Any) -> dict[str, Any]:
+    import json
+
+    try:
+        document = json.loads(str(msg.data))
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise MessageError(f"/tractor/parameters: not a std_msgs/msg/String with JSON: {exc}") from exc
+    if not isinstance(document, dict) or not isinstance(document.get("node"), str) or not isinstance(document.get("parameters"), dict):
+        raise MessageError("/tractor/parameters: expected JSON with 'node' and 'parameters'")
+    return document
 
 
 def _parse_value(text: str) -> float | int | str:

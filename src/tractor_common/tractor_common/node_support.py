@@ -30,6 +30,10 @@ def descriptor(spec: ParamSpec) -> Any:
         type=kinds[spec.kind],
         description=spec.full_description(),
         additional_constraints=f"expected {spec.expected()}",
+        # A float parameter written as an integer (control_rate: 50) is what users write and
+        # what the runner accepts; rclpy refuses it unless the type may vary. The value is
+        # then checked and converted by the same ParamSpec.check as in the runner.
+        dynamic_typing=spec.kind is float,
     )
     if spec.kind is float and (spec.min_value is not None or spec.max_value is not None):
         low = -math.inf if spec.min_value is None else spec.min_value
@@ -45,12 +49,21 @@ def declare_parameters(node: Any, specs: Sequence[ParamSpec]) -> dict[str, Param
     range stops the node at start-up with a message naming the parameter. Changing a parameter
     while the node runs is refused with a reason, because the node reads them once.
     """
+    import rclpy.exceptions
     from rcl_interfaces.msg import SetParametersResult
 
     values: dict[str, ParamValue] = {}
     where = f"node '{node.get_name()}'"
+    refused = (rclpy.exceptions.InvalidParameterValueException, rclpy.exceptions.InvalidParameterTypeException)
     for spec in specs:
-        parameter = node.declare_parameter(spec.name, spec.default, descriptor(spec))
+        try:
+            parameter = node.declare_parameter(spec.name, spec.default, descriptor(spec))
+        except refused:
+            # Give the runner's message for the same value (rclpy's own names no range).
+            override = getattr(node, "_parameter_overrides", {}).get(spec.name)
+            if override is not None:
+                spec.check(override.value, where)
+            raise
         values[spec.name] = spec.check(parameter.value, where)
 
     names = {spec.name for spec in specs}
@@ -66,6 +79,18 @@ def declare_parameters(node: Any, specs: Sequence[ParamSpec]) -> dict[str, Param
 
     node.add_on_set_parameters_callback(refuse_changes)
     return values
+
+
+def publish_parameters(node: Any, values: dict[str, ParamValue], types: Any, **extra: Any) -> Any:
+    """Publish the node's parameters once on the latched /tractor/parameters (the bag's record
+    of what ran); returns the publisher, which the node must keep."""
+    from tractor_common.messages import parameters_to_msg
+    from tractor_common.topics import TOPIC_BY_KEY
+
+    topic = TOPIC_BY_KEY["parameters"]
+    publisher = node.create_publisher(types[topic.msgtype], topic.name, qos_profile(topic))
+    publisher.publish(parameters_to_msg(node.get_name(), values, types, **extra))
+    return publisher
 
 
 def qos_profile(topic: TopicSpec) -> Any:
@@ -109,7 +134,11 @@ def spin_node(node_factory: Callable[[], Any], args: Sequence[str] | None = None
     node = None
     try:
         node = node_factory()
-        rclpy.spin(node)
+        if hasattr(node, "finished"):  # a node that may end the run by itself (the planner)
+            while rclpy.ok() and not node.finished:
+                rclpy.spin_once(node, timeout_sec=0.1)
+        else:
+            rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except bad_start as exc:  # bad parameters or scenario: one clear line, no traceback

@@ -106,6 +106,37 @@ def defaults(specs: Sequence[ParamSpec]) -> dict[str, ParamValue]:
     return {spec.name: spec.default for spec in specs}
 
 
+# Parameters every ROS 2 node has or that ``ros2 param dump`` writes; the nodes leave them to
+# rclpy and the runner ignores them.
+ROS_BUILTIN_PARAMETERS = ("use_sim_time", "start_type_description_service", "qos_overrides")
+
+# The tractor's geometry and limits: one value for every node that declares them. A parameter
+# file sets them once under ``/**`` (or identically under every node, as ``ros2 param dump``
+# writes them).
+TRACTOR_PARAMETERS = ("wheelbase", "max_steer_angle", "max_steer_rate", "max_speed")
+WILDCARD = "/**"
+
+
+def tractor_parameter(name: str) -> ParamSpec:
+    """The one declaration of a tractor parameter (Table 2's wheelbase, the actuator limits)."""
+    rows = {
+        "wheelbase": ParamSpec("wheelbase", 2.0, "Tractor wheelbase L, front to rear axle (Table 2)", "m", 0.0, 20.0, min_exclusive=True),
+        "max_steer_angle": ParamSpec("max_steer_angle", math.radians(35.0), "Steering-angle limit |phi| (35 deg)", "rad", 0.0, 1.5, min_exclusive=True),
+        "max_steer_rate": ParamSpec("max_steer_rate", 1.0, "Steering-rate limit |phi'| of the steering cylinder", "rad/s", 0.0, 20.0, min_exclusive=True),
+        "max_speed": ParamSpec("max_speed", 3.0, "Speed limit |v1| of the drive", "m/s", 0.0, 30.0, min_exclusive=True),
+    }
+    return rows[name]
+
+
+def unknown_parameter(key: str, known: Sequence[str], where: str) -> ConfigError:
+    """The error for an unknown parameter, with the closest known name when there is one."""
+    import difflib
+
+    close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
+    hint = f"; did you mean '{close[0]}'?" if close else f" ({len(known)} known: `tractor-sil params` lists them)"
+    return ConfigError(f"{where}: unknown parameter '{key}'{hint}")
+
+
 def resolve(
     specs: Sequence[ParamSpec], overrides: Mapping[str, Any], where: str
 ) -> dict[str, ParamValue]:
@@ -113,20 +144,32 @@ def resolve(
     by_name = {spec.name: spec for spec in specs}
     values = defaults(specs)
     for key, value in overrides.items():
-        if key in ("use_sim_time",):  # every ROS node has it; the runner always uses sim time
+        if key in ROS_BUILTIN_PARAMETERS:
             continue
         spec = by_name.get(key)
         if spec is None:
-            known = ", ".join(sorted(by_name))
-            raise ConfigError(f"{where}: unknown parameter '{key}' (known: {known})")
+            raise unknown_parameter(key, sorted(by_name), where)
         values[key] = spec.check(value, where)
     return values
+
+
+def _parameter_block(block: Any, where: str) -> dict[str, Any]:
+    if not isinstance(block, dict) or set(block) != {"ros__parameters"}:
+        raise ConfigError(f"{where}: expected exactly one key 'ros__parameters'")
+    params = block["ros__parameters"] or {}
+    if not isinstance(params, dict):
+        raise ConfigError(f"{where}.ros__parameters: expected a mapping")
+    return params
 
 
 def load_parameter_file(
     path: Path, node_specs: Mapping[str, Sequence[ParamSpec]]
 ) -> dict[str, dict[str, ParamValue]]:
     """Read and validate a ROS 2 parameter file for the given nodes.
+
+    Accepts what ROS 2 accepts and writes: ``node_name:`` or ``/node_name:`` blocks (``ros2
+    param dump`` writes the leading slash), a ``/**:`` block that applies to every node that
+    declares the parameter, and integers for floating-point parameters.
 
     Args:
         path: The YAML file (``node_name: ros__parameters: {...}`` per node).
@@ -136,52 +179,72 @@ def load_parameter_file(
         Every node's complete parameter values (defaults where the file says nothing).
 
     Raises:
-        ConfigError: Unreadable YAML, unknown node or parameter, wrong type or range.
+        ConfigError: Unreadable YAML, unknown node or parameter, wrong type or range, or a
+        tractor parameter (:data:`TRACTOR_PARAMETERS`) given differently to two nodes.
     """
-    import yaml  # local: only the parameter-file readers need PyYAML
+    from tractor_common.yaml_file import read_yaml
 
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ConfigError(f"{path}: cannot read parameter file: {exc.strerror or exc}") from exc
-    try:
-        document = yaml.safe_load(text)
-    except yaml.YAMLError as exc:
-        raise ConfigError(f"{path}: not valid YAML: {_yaml_problem(exc)}") from exc
+    document = read_yaml(path, "parameter file", ConfigError)
     if document is None:
         document = {}
     if not isinstance(document, dict):
         raise ConfigError(f"{path}: expected a mapping of node names, got {type(document).__name__}")
-    wildcard_block = document.get("/**") or {}
-    wildcard = wildcard_block.get("ros__parameters") or {} if isinstance(wildcard_block, dict) else {}
-    if not isinstance(wildcard, dict):
-        raise ConfigError(f"{path}: /**.ros__parameters: expected a mapping")
-    result: dict[str, dict[str, ParamValue]] = {}
-    for node, block in document.items():
-        if node == "/**":  # ROS 2 wildcard block: applies to every node
+    wildcard: dict[str, Any] = {}
+    blocks: dict[str, dict[str, Any]] = {}
+    for key, block in document.items():
+        name = str(key)
+        if name == WILDCARD:
+            wildcard = _parameter_block(block, f"{path}: {WILDCARD}")
             continue
+        node = name[1:] if name.startswith("/") else name
         if node not in node_specs:
-            raise ConfigError(
-                f"{path}: unknown node '{node}' (expected one of: {', '.join(node_specs)})"
-            )
-        if not isinstance(block, dict) or set(block) != {"ros__parameters"}:
-            raise ConfigError(f"{path}: {node}: expected exactly one key 'ros__parameters'")
-        params = block["ros__parameters"] or {}
-        if not isinstance(params, dict):
-            raise ConfigError(f"{path}: {node}.ros__parameters: expected a mapping")
-        # As in ROS, a wildcard value applies to the nodes that declare that parameter.
-        declared = {spec.name for spec in node_specs[node]}
-        merged = {k: v for k, v in wildcard.items() if k in declared}
-        merged.update(params)
-        result[node] = resolve(node_specs[node], merged, f"{path}: {node}")
+            raise ConfigError(f"{path}: unknown node '{name}' (expected one of: {', '.join(node_specs)})")
+        if node in blocks:
+            raise ConfigError(f"{path}: node '{node}' appears twice")
+        blocks[node] = _parameter_block(block, f"{path}: {name}")
+    declared_anywhere = {spec.name for specs in node_specs.values() for spec in specs}
+    for key in wildcard:
+        if key not in declared_anywhere and key not in ROS_BUILTIN_PARAMETERS:
+            raise unknown_parameter(key, sorted(declared_anywhere), f"{path}: {WILDCARD}")
+    _check_tractor_parameters(path, wildcard, blocks, node_specs)
+    result: dict[str, dict[str, ParamValue]] = {}
     for node, specs in node_specs.items():
-        result.setdefault(node, defaults(specs))
+        # As in ROS, a wildcard value applies to the nodes that declare that parameter.
+        declared = {spec.name for spec in specs}
+        merged = {k: v for k, v in wildcard.items() if k in declared}
+        merged.update(blocks.get(node, {}))
+        result[node] = resolve(specs, merged, f"{path}: {node}")
     return result
 
 
-def _yaml_problem(exc: Exception) -> str:
-    mark = getattr(exc, "problem_mark", None)
-    problem = getattr(exc, "problem", None) or str(exc)
-    if mark is not None:
-        return f"{problem} at line {mark.line + 1}, column {mark.column + 1}"
-    return str(problem)
+def _check_tractor_parameters(
+    path: Path, wildcard: Mapping[str, Any], blocks: Mapping[str, Mapping[str, Any]],
+    node_specs: Mapping[str, Sequence[ParamSpec]],
+) -> None:
+    """A tractor parameter set for one node must reach every node that declares it."""
+    for key in TRACTOR_PARAMETERS:
+        declaring = [node for node, specs in node_specs.items() if any(s.name == key for s in specs)]
+        given = {node: blocks[node][key] for node in declaring if key in blocks.get(node, {})}
+        if not given:
+            continue
+        values = {_same_number(v) for v in given.values()}
+        if key in wildcard:
+            values.add(_same_number(wildcard[key]))
+        missing = [node for node in declaring if node not in given]
+        if len(values) > 1 or (missing and key not in wildcard):
+            said = ", ".join(f"{v!r} under {n}" for n, v in given.items())
+            if key in wildcard:
+                said += f", {wildcard[key]!r} under {WILDCARD}"
+            if missing and key not in wildcard:
+                said += ", nothing under " + " and ".join(missing)
+            raise ConfigError(
+                f"{path}: '{key}' is a tractor parameter shared by {', '.join(declaring)} and must be "
+                f"the same for all of them ({said}); set it once under {WILDCARD}"
+            )
+
+
+def _same_number(value: Any) -> Any:
+    """2 and 2.0 are one value; anything else compares as written."""
+    if isinstance(value, (int, float)) and not isinstance(value, bool):
+        return float(value)
+    return repr(value)

@@ -66,3 +66,27 @@ class StatusReport:
     level: str  # "ok", "warn" or "error"
     message: str
     values: dict[str, float | int | str] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class CommandRecord:
+    """One command the controller published and what it was computed from
+    (``/tractor/controller/command_log``): enough to recompute it exactly from a bag.
+
+    ``source`` is ``"odometry"`` for the command that answers the odometry message stamped
+    ``odom_stamp_ns``, or ``"watchdog"`` for a zero command sent while odometry is stale.
+    A stamp of -1 means that input had not arrived.
+    """
+
+    command: DriveCommand
+    source: str  # "odometry" | "watchdog"
+    receive_ns: int  # controller clock when it was computed
+    odom_stamp_ns: int = -1
+    joints_stamp_ns: int = -1
+    reference_stamp_ns: int = -1
+    twist_stamp_ns: int = -1
+
+    @property
+    def stamp_ns(self) -> int:
+        """The header stamp: the odometry answered, or the controller clock for the watchdog."""
+        return self.odom_stamp_ns if self.source == "odometry" else self.receive_ns

@@ -111,16 +111,20 @@ def validate_geometry(waypoints: Sequence[Point], blend_half_length: float, wher
 
 def load_scenario(path: Path | str) -> Scenario:
     """Read and validate one scenario file; every problem names the file and the field."""
-    import yaml
+    from tractor_common.yaml_file import read_yaml
 
     path = Path(path)
-    where = str(path)
-    try:
-        document = yaml.safe_load(path.read_text(encoding="utf-8"))
-    except OSError as exc:
-        raise ScenarioError(f"{where}: cannot read scenario file: {exc.strerror or exc}") from exc
-    except yaml.YAMLError as exc:
-        raise ScenarioError(f"{where}: not valid YAML: {exc}") from exc
+    return _scenario_from_document(read_yaml(path, "scenario file", ScenarioError), str(path), path.stem)
+
+
+def scenario_from_text(text: str, where: str, default_name: str = "scenario") -> Scenario:
+    """A scenario from the text of a scenario file (e.g. the copy a bag carries)."""
+    from tractor_common.yaml_file import parse_yaml
+
+    return _scenario_from_document(parse_yaml(text, where, ScenarioError), where, default_name)
+
+
+def _scenario_from_document(document: Any, where: str, default_name: str) -> Scenario:
     if not isinstance(document, dict):
         raise ScenarioError(f"{where}: expected a mapping with keys {', '.join(_REQUIRED)}")
     unknown = sorted(set(document) - set(_REQUIRED) - set(_OPTIONAL))
@@ -140,7 +144,7 @@ def load_scenario(path: Path | str) -> Scenario:
             raise ScenarioError(f"{where}: 'waypoints[{index}]': expected [x, y], got {point!r}")
         points.append(tuple(point))
     return Scenario(
-        name=_string(document.get("name", path.stem), "name", where),
+        name=_string(document.get("name", default_name), "name", where),
         waypoints=tuple(points),  # type: ignore[arg-type]  # checked in __post_init__
         v_max=_number(document["v_max"], "v_max", where),
         a_max=_number(document["a_max"], "a_max", where),

@@ -1,4 +1,4 @@
-"""The topic contract of ``shared/INTERFACES.md`` in one table, for nodes, runner and bag tools."""
+"""The topic contract of ``docs/interfaces.md`` in one table, for nodes, runner and bag tools."""
 
 from __future__ import annotations
 
@@ -15,6 +15,7 @@ class TopicSpec:
     publisher: str  # node that publishes it
     rate_hz: float | None  # default rate, None for latched or per-step topics
     latched: bool = False
+    extension: bool = False  # added by this project to the paper's contract
 
 
 TOPICS: tuple[TopicSpec, ...] = (
@@ -23,12 +24,22 @@ TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec("reference", "/tractor/reference", "geometry_msgs/msg/PoseStamped", "planner_node", 50.0),
     # Extension of the contract: reference speed (linear.x) and yaw rate (angular.z) at the same
     # stamps as /tractor/reference, so a controller can feed forward without differentiating.
-    TopicSpec("reference_twist", "/tractor/reference_twist", "geometry_msgs/msg/TwistStamped", "planner_node", 50.0),
+    TopicSpec("reference_twist", "/tractor/reference_twist", "geometry_msgs/msg/TwistStamped", "planner_node", 50.0, extension=True),
     TopicSpec("planned_path", "/tractor/planned_path", "nav_msgs/msg/Path", "planner_node", None, latched=True),
     TopicSpec("cmd_drive", "/tractor/cmd/drive", "std_msgs/msg/Float64", "controller_node", 50.0),
     TopicSpec("cmd_steer", "/tractor/cmd/steer", "std_msgs/msg/Float64", "controller_node", 50.0),
     TopicSpec("status", "/tractor/controller/status", "diagnostic_msgs/msg/DiagnosticArray", "controller_node", 10.0),
     TopicSpec("clock", "/clock", "rosgraph_msgs/msg/Clock", "dynamics_node", None),
+    # Extension: the odom -> base_link transform, as every ROS odometry source publishes it.
+    TopicSpec("tf", "/tf", "tf2_msgs/msg/TFMessage", "dynamics_node", 50.0, extension=True),
+    # Extension: every command with the stamps of the inputs it was computed from (one
+    # DiagnosticArray per command), so that `tractor-sil replay` recomputes it exactly.
+    TopicSpec("command_log", "/tractor/controller/command_log", "diagnostic_msgs/msg/DiagnosticArray",
+              "controller_node", 50.0, extension=True),
+    # Extension: each node's parameters (and the planner's scenario) as JSON, latched, so a bag
+    # says what run it is, whoever recorded it.
+    TopicSpec("parameters", "/tractor/parameters", "std_msgs/msg/String", "every node", None, latched=True,
+              extension=True),
 )
 
 TOPIC_BY_KEY = {topic.key: topic for topic in TOPICS}
@@ -61,5 +72,10 @@ DEFAULT_QOS = QosSpec(depth=10)
 LATCHED_QOS = QosSpec(depth=1, transient_local=True)
 
 
+PARAMETERS_QOS = QosSpec(depth=4, transient_local=True)  # one message per node (and the runner's)
+
+
 def qos_of(topic: TopicSpec) -> QosSpec:
+    if topic.key == "parameters":
+        return PARAMETERS_QOS
     return LATCHED_QOS if topic.latched else DEFAULT_QOS

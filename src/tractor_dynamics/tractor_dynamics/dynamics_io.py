@@ -16,6 +16,7 @@ from tractor_common.messages import (
     float64_from_msg,
     joint_state_to_msg,
     odometry_to_msg,
+    tf_to_msg,
 )
 from tractor_common.samples import OdometrySample
 from tractor_dynamics.dynamics_logic import DynamicsLogic
@@ -48,7 +49,15 @@ def noisy_odometry(sample: OdometrySample, rng: random.Random, position_sigma: f
     )
 
 
-def state_msgs(logic: DynamicsLogic, types: MessageTypes, odometry: OdometrySample | None = None) -> tuple[Any, Any]:
-    """The /tractor/odom and /tractor/joint_states messages of the current state (``odometry``
-    replaces the true odometry, e.g. with noise)."""
-    return odometry_to_msg(odometry or logic.odometry(), types), joint_state_to_msg(logic.joints(), types)
+def state_msgs(
+    logic: DynamicsLogic, types: MessageTypes, odometry: OdometrySample | None = None
+) -> tuple[tuple[str, Any], ...]:
+    """(topic key, message) of the current state, in publishing order: joints and /tf first,
+    odometry last, because each odometry message triggers a command that uses the joints.
+    ``odometry`` replaces the true odometry (e.g. with noise)."""
+    sample = odometry or logic.odometry()
+    return (
+        ("joint_states", joint_state_to_msg(logic.joints(), types)),
+        ("tf", tf_to_msg(sample, types)),
+        ("odom", odometry_to_msg(sample, types)),
+    )

@@ -11,7 +11,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from tractor_common.angles import NS_PER_S, seconds_to_ns
-from tractor_common.params import ParamSpec, ParamValue
+from tractor_common.params import ParamSpec, ParamValue, tractor_parameter
 from tractor_common.samples import JointSample, OdometrySample
 from tractor_common.scenario import Pose2D
 from tractor_dynamics.model import (
@@ -37,6 +37,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("publish_rate", 50.0, "Rate of /tractor/odom and /tractor/joint_states", "Hz", 0.0, 1000.0, min_exclusive=True),
     ParamSpec("real_time_factor", 1.0, "Simulated seconds per wall-clock second (ROS node only)", "", 0.0, 1000.0, min_exclusive=True),
     ParamSpec("publish_clock", True, "Publish /clock every physics step (the node owns simulated time)"),
+    ParamSpec("wait_for_subscribers", 0, "ROS node: hold simulated time at its start until /tractor/odom, /tractor/joint_states and /tractor/reference each have this many subscribers (the controller, a recorder), so a bag misses nothing", "", 0, 100),
     ParamSpec("command_timeout", 0.5, "Commands older than this stop the tractor (watchdog)", "s", 0.0, 60.0, min_exclusive=True),
     ParamSpec("m_p", _TRACTOR.m_p, "Mass of the tractor (Table 2)", "kg", 0.0, 1e5, min_exclusive=True),
     ParamSpec("m_w", _TRACTOR.m_w, "Mass of one wheel (Table 2)", "kg", 0.0, 1e4, min_exclusive=True),
@@ -45,11 +46,11 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("inertia_from_formula", False, "Use the formula under eq. 5 for I_theta instead of Table 2"),
     ParamSpec("L_r", _TRACTOR.L_r, "Rear axle to centre of mass (Table 2)", "m", 0.0, 20.0, min_exclusive=True),
     ParamSpec("R", _TRACTOR.R, "Distance between the wheels of an axle (Table 2)", "m", 0.0, 20.0, min_exclusive=True),
-    ParamSpec("wheelbase", _TRACTOR.L, "L, front to rear axle (Table 2)", "m", 0.0, 20.0, min_exclusive=True),
+    tractor_parameter("wheelbase"),
     ParamSpec("wheel_radius", _TRACTOR.wheel_radius, "Rear-wheel radius (eq. 3's a)", "m", 0.0, 5.0, min_exclusive=True),
-    ParamSpec("max_steer_angle", _TRACTOR.max_steer_angle, "Steering-angle limit |phi|", "rad", 0.0, 1.5, min_exclusive=True),
-    ParamSpec("max_steer_rate", _TRACTOR.max_steer_rate, "Steering-rate limit |v2|", "rad/s", 0.0, 20.0, min_exclusive=True),
-    ParamSpec("max_speed", _TRACTOR.max_speed, "Speed-command limit |v1|", "m/s", 0.0, 30.0, min_exclusive=True),
+    tractor_parameter("max_steer_angle"),
+    tractor_parameter("max_steer_rate"),
+    tractor_parameter("max_speed"),
     ParamSpec("servo_k_v", _SERVO.k_v, "Speed servo proportional gain", "1/s", 0.0, 1e4, min_exclusive=True),
     ParamSpec("servo_ki_v", _SERVO.ki_v, "Speed servo integral gain", "1/s^2", 0.0, 1e6),
     ParamSpec("servo_k_sigma", _SERVO.k_sigma, "Curvature-rate servo proportional gain", "1/s", 0.0, 1e4, min_exclusive=True),
@@ -70,6 +71,7 @@ class DynamicsConfig:
     publish_clock: bool
     command_timeout: float  # [s]
     scenario_file: str
+    wait_for_subscribers: int = 0
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, ParamValue]) -> DynamicsConfig:
@@ -92,6 +94,7 @@ class DynamicsConfig:
             publish_clock=bool(v["publish_clock"]),
             command_timeout=float(v["command_timeout"]),
             scenario_file=str(v["scenario_file"]),
+            wait_for_subscribers=int(v["wait_for_subscribers"]),
         )
 
     @property

@@ -1,4 +1,4 @@
-"""ROS 2 node: the simulated tractor. Subscribes the commands, publishes odometry, joints, /clock.
+"""ROS 2 node: the simulated tractor. Subscribes the commands, publishes odometry, joints, /tf, /clock.
 
 With ``publish_clock`` (default) the node owns simulated time: a steady wall-clock timer
 advances the plant by ``physics_dt`` every ``physics_dt / real_time_factor`` seconds and
@@ -9,9 +9,10 @@ publishes ``/clock``; the other nodes run with ``use_sim_time:=true``. Leave thi
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 from tractor_common.messages import clock_to_msg, ros_message_types
-from tractor_common.node_support import declare_parameters, guarded, qos_profile, spin_node
+from tractor_common.node_support import declare_parameters, guarded, publish_parameters, qos_profile, spin_node
 from tractor_common.scenario import Pose2D, load_scenario
 from tractor_common.topics import TOPIC_BY_KEY
 from tractor_dynamics import dynamics_io
@@ -25,7 +26,8 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
     class DynamicsNode(Node):
         def __init__(self) -> None:
             super().__init__("dynamics_node")
-            self.config = DynamicsConfig.from_parameters(declare_parameters(self, PARAMETERS))
+            values = declare_parameters(self, PARAMETERS)
+            self.config = DynamicsConfig.from_parameters(values)
             pose = Pose2D(0.0, 0.0, 1.5707963267948966)
             if self.config.scenario_file:
                 pose = load_scenario(self.config.scenario_file).initial_pose
@@ -33,10 +35,11 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             self.logic = DynamicsLogic(self.config, pose, start_ns)
             self.types = ros_message_types()
             topic = TOPIC_BY_KEY
-            self.odom_pub = self.create_publisher(self.types[topic["odom"].msgtype], topic["odom"].name, qos_profile(topic["odom"]))
-            self.joint_pub = self.create_publisher(
-                self.types[topic["joint_states"].msgtype], topic["joint_states"].name, qos_profile(topic["joint_states"])
-            )
+            self.state_pubs = {
+                key: self.create_publisher(self.types[topic[key].msgtype], topic[key].name, qos_profile(topic[key]))
+                for key in ("joint_states", "tf", "odom")
+            }
+            self.parameters_pub = publish_parameters(self, values, self.types)
             self.clock_pub = (
                 self.create_publisher(self.types[topic["clock"].msgtype], topic["clock"].name, 10)
                 if self.config.publish_clock
@@ -58,15 +61,28 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 f"real-time factor {self.config.real_time_factor:g}, start pose {pose}"
             )
 
+        def subscribers_ready(self) -> bool:
+            needed = self.config.wait_for_subscribers
+            if needed <= 0:
+                return True
+            ready = all(self.state_pubs[k].get_subscription_count() >= needed for k in ("odom", "joint_states"))
+            # ... and the planner's reference has its subscribers too, so it starts with the clock.
+            ready = ready and self.count_subscribers(TOPIC_BY_KEY["reference"].name) >= needed
+            if ready:
+                self.get_logger().info(f"{needed} subscribers on /tractor/odom, /tractor/joint_states, /tractor/reference: starting")
+                self.config = replace(self.config, wait_for_subscribers=0)
+            return ready
+
         def on_physics_tick(self) -> None:
+            if not self.subscribers_ready():
+                return
             now = self.logic.time_ns
             if self.clock_pub is not None:
                 self.clock_pub.publish(clock_to_msg(now, self.types))
             if now >= self.next_publish_ns:
                 self.next_publish_ns += self.config.publish_period_ns
-                odom, joints = dynamics_io.state_msgs(self.logic, self.types)
-                self.odom_pub.publish(odom)
-                self.joint_pub.publish(joints)
+                for key, message in dynamics_io.state_msgs(self.logic, self.types):
+                    self.state_pubs[key].publish(message)
             self.logic.step()
 
     return DynamicsNode()

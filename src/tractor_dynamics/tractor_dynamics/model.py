@@ -248,6 +248,8 @@ def dynamic_rhs(t: float, state: State, command: Input, params: PlantParams) -> 
     matrices = reduced_dynamics(sigma, sigma_dot, p)
     tau_v, tau_s, sat_v, sat_s, e_v, e_s = _servo(state, v1_cmd, v2_cmd, sigma, matrices, params.servo, p.L)
     (s11, s12, s22), (v11, v12, v21, v22), (z11, z22) = matrices
+    # The steering cylinder cannot move faster than its rated speed, whatever the servo asks.
+    phi_dot = min(max(p.L * sigma_dot / g, -p.max_steer_rate), p.max_steer_rate)
     rhs1 = z11 * tau_v - (v11 * v1 + v12 * sigma_dot)
     rhs2 = z22 * tau_s - (v21 * v1 + v22 * sigma_dot)
     det = s11 * s22 - s12 * s12
@@ -255,7 +257,7 @@ def dynamic_rhs(t: float, state: State, command: Input, params: PlantParams) -> 
         math.cos(theta) * v1,  # eq. 3, rows 1-3
         math.sin(theta) * v1,
         sigma * v1,
-        p.L * sigma_dot / g,  # eq. 3, row 4
+        phi_dot,  # eq. 3, row 4, rate-limited
         (s22 * rhs1 - s12 * rhs2) / det,  # v1'
         (s11 * rhs2 - s12 * rhs1) / det,  # sigma''
         0.0 if sat_v else e_v,  # servo integrators, held while the torque saturates (anti-windup)
@@ -284,7 +286,8 @@ def rk4_step(rhs: Rhs, t: float, state: State, command: Input, dt: float, params
 
 
 def enforce_limits(state: State, command: Input, params: PlantParams) -> State:
-    """Hard end stops after a step: the steering angle never exceeds its limit.
+    """Hard limits after a step: the steering angle never exceeds its end stops and the
+    steering rate never exceeds ``max_steer_rate`` (the curvature rate is cut to match).
 
     For the kinematic model the algebraic states v1 and sigma_dot are set from the inputs.
     """
@@ -293,6 +296,8 @@ def enforce_limits(state: State, command: Input, params: PlantParams) -> State:
     if params.model == "kinematic":
         v1, v2 = limited_inputs(state, command, p, params.servo)
         sigma_dot = v2 * (1.0 + math.tan(phi) ** 2) / p.L
+    sigma_dot_limit = p.max_steer_rate * (1.0 + math.tan(phi) ** 2) / p.L  # phi' = L sigma' / (1 + L^2 sigma^2)
+    sigma_dot = min(max(sigma_dot, -sigma_dot_limit), sigma_dot_limit)
     if phi > p.max_steer_angle:
         phi, sigma_dot = p.max_steer_angle, min(sigma_dot, 0.0)
     elif phi < -p.max_steer_angle:

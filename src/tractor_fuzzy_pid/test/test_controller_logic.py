@@ -121,3 +121,54 @@ def test_malformed_messages_are_counted_and_never_raise():
         handler(logic, None, 0)
     assert logic.rejected.malformed == 2 * len(SUBSCRIPTIONS)
     assert logic.tick(0).drive == 0.0  # still running, still waiting for real inputs
+
+
+def test_each_accepted_odometry_is_answered_by_one_command_computed_from_it():
+    logic = make_logic()
+    logic.on_reference(ref(0), 0)
+    answers = [logic.answer_odometry(odom(t), t * MS) for t in range(0, 200, 20)]
+    assert all(a is not None and a.source == "odometry" for a in answers)
+    assert [a.odom_stamp_ns for a in answers] == [t * MS for t in range(0, 200, 20)]
+    assert all(a.reference_stamp_ns == 0 and a.joints_stamp_ns == -1 for a in answers)
+    assert answers[-1].command.drive > 0.0
+    # A rejected message gets no command.
+    assert logic.answer_odometry(OdometrySample(300 * MS, math.nan, 0.0, 0.0, 0.0, 0.0), 300 * MS) is None
+    assert logic.answer_odometry(odom(100), 300 * MS) is None  # stamp backwards
+
+
+def test_the_step_is_the_odometry_interval_not_the_arrival_interval():
+    """Two controllers fed the same stamps at different arrival times command the same."""
+    a, b = make_logic(), make_logic()
+    for logic in (a, b):
+        logic.on_reference(ref(0, y=3.0), 0)
+    for k, t in enumerate(range(0, 400, 20)):
+        first = a.answer_odometry(odom(t, y=0.001 * t), t * MS)
+        second = b.answer_odometry(odom(t, y=0.001 * t), t * MS + (7 * MS if k % 2 else 0))  # jittered arrival
+        assert first.command == second.command
+
+
+def test_the_watchdog_sends_zero_only_while_odometry_is_stale_and_never_twice_in_a_period():
+    logic = make_logic(odom_timeout=0.2, control_rate=50.0)
+    assert logic.watchdog(0).source == "watchdog"  # nothing yet: zero commands keep the topic alive
+    logic.on_reference(ref(0), 0)
+    for t in range(0, 200, 20):
+        logic.answer_odometry(odom(t), t * MS)
+        assert logic.watchdog(t * MS + MS) is None  # fresh odometry: the commands answer it
+    sent = [logic.watchdog(t * MS) for t in range(200, 600, 10)]  # a 100 Hz timer, odometry gone
+    zeros = [s for s in sent if s is not None]
+    assert zeros and all((z.command.drive, z.command.steer) == (0.0, 0.0) for z in zeros)
+    assert zeros[0].receive_ns > 380 * MS  # stale only after odom_timeout past the last odometry
+    assert len(zeros) <= len(range(380, 600, 20)) + 1  # at most one per control period
+    assert logic.mode == "stale_odometry"
+    # A hung driver republishing its last message: answered with zeros, and no watchdog extra.
+    record = logic.answer_odometry(odom(180), 610 * MS)
+    assert record is not None and (record.command.drive, record.command.steer) == (0.0, 0.0)
+    assert logic.watchdog(615 * MS) is None
+
+
+def test_stale_reference_is_judged_by_stamps():
+    logic = make_logic(reference_timeout=0.5)
+    logic.on_reference(ref(0), 0)
+    assert logic.answer_odometry(odom(400), 0).command.drive > 0.0  # 0.4 s apart, however it arrives
+    assert logic.answer_odometry(odom(600), 0).command == logic.answer_odometry(odom(620), 0).command
+    assert logic.mode == "stale_reference"

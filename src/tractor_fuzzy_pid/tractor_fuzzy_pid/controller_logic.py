@@ -1,8 +1,12 @@
-"""What the controller node does, without ROS: keep the latest inputs, check them, and on each
-tick turn them into drive and steer commands with the selected tracker.
+"""What the controller node does, without ROS: keep the latest inputs, check them, and answer
+each accepted odometry message with one drive and one steer command from the selected tracker.
 
-Watchdogs live here, not in callbacks: odometry or reference older than their timeouts give a
-zero command (no drive, no steering motion) and a status saying why, until fresh input returns.
+Control is event-driven: a command is computed from the odometry message it answers, the
+moment it arrives (no timer phase between sensing and acting). A timer remains only as the
+watchdog: while odometry is missing or stale it sends zero commands (no drive, no steering
+motion) at ``control_rate``, and the status says why, until fresh odometry returns.
+A reference older than ``reference_timeout`` (by its stamp, against the odometry's) gives a
+zero command too.
 """
 
 from __future__ import annotations
@@ -13,8 +17,15 @@ from dataclasses import dataclass, fields, replace
 from typing import Any
 
 from tractor_common.angles import NS_PER_S, seconds_to_ns
-from tractor_common.params import ParamSpec, ParamValue
-from tractor_common.samples import DriveCommand, JointSample, OdometrySample, ReferenceSample, StatusReport
+from tractor_common.params import ParamSpec, ParamValue, tractor_parameter
+from tractor_common.samples import (
+    CommandRecord,
+    DriveCommand,
+    JointSample,
+    OdometrySample,
+    ReferenceSample,
+    StatusReport,
+)
 from tractor_fuzzy_pid.baselines import BaselineParams, PurePursuit, Stanley
 from tractor_fuzzy_pid.pid import FuzzyPidParams
 from tractor_fuzzy_pid.tracking import (
@@ -92,7 +103,7 @@ def _from_prefixed(cls: Any, prefix: str, values: Mapping[str, ParamValue], **ex
 
 PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("controller", "paper", "Tracking controller", choices=CONTROLLERS),
-    ParamSpec("control_rate", 50.0, "Rate of the control loop and of /tractor/cmd/*", "Hz", 0.0, 1000.0, min_exclusive=True),
+    ParamSpec("control_rate", 50.0, "Nominal control rate: the watchdog's rate of zero commands while odometry is stale (commands otherwise answer each odometry message)", "Hz", 0.0, 1000.0, min_exclusive=True),
     ParamSpec("status_rate", 10.0, "Rate of /tractor/controller/status", "Hz", 0.0, 1000.0, min_exclusive=True),
     ParamSpec("odom_timeout", 0.2, "Odometry older than this stops the tractor", "s", 0.0, 60.0, min_exclusive=True),
     ParamSpec("reference_timeout", 0.5, "A reference older than this stops the tractor", "s", 0.0, 60.0, min_exclusive=True),
@@ -100,9 +111,9 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("use_fuzzy", True, "Self-tune the gains with Table 1 (false: plain PID at K0)"),
     ParamSpec("signed_distance", True, "paper: give eq. 22 a sign (negative when the reference is behind)"),
     ParamSpec("near_radius", 0.5, "paper: within this distance eq. 23 uses the reference yaw", "m", 0.0, 100.0),
-    ParamSpec("wheelbase", 2.0, "Tractor wheelbase L (improved and baselines)", "m", 0.0, 20.0, min_exclusive=True),
-    ParamSpec("max_steer_angle", math.radians(35.0), "Steering-angle limit the controller respects", "rad", 0.0, 1.5, min_exclusive=True),
-    ParamSpec("max_steer_rate", 1.0, "Steering-rate limit the controller respects", "rad/s", 0.0, 20.0, min_exclusive=True),
+    tractor_parameter("wheelbase"),
+    tractor_parameter("max_steer_angle"),
+    tractor_parameter("max_steer_rate"),
 ) + (
     _dataclass_specs("distance", PAPER_DISTANCE_LOOP, "paper distance loop")
     + _dataclass_specs("heading", PAPER_HEADING_LOOP, "paper heading loop")
@@ -204,8 +215,10 @@ class ControllerLogic:
         self.joints: JointSample | None = None
         self.reference: ReferenceSample | None = None
         self.odom_received_ns: int | None = None
-        self.reference_received_ns: int | None = None
         self.last_tick_ns: int | None = None
+        self.last_answered_stamp_ns: int | None = None
+        self.last_command_ns: int | None = None
+        self.twist_stamp_ns = -1  # stamp of the twist in self.reference (-1: none yet)
         self.rejected = RejectCounts()
         self.mode = "waiting"  # waiting | tracking | stale_odometry | stale_reference
         self.reason = "waiting for odometry and reference"
@@ -253,8 +266,6 @@ class ControllerLogic:
             if math.hypot(sample.x - previous.x, sample.y - previous.y) > allowed:
                 self.rejected.reference_jump += 1
                 return False
-        if previous is None or sample.stamp_ns > previous.stamp_ns:
-            self.reference_received_ns = now_ns
         self.reference = sample
         return True
 
@@ -273,6 +284,7 @@ class ControllerLogic:
         if self.reference is not None and self.reference.stamp_ns == stamp_ns:
             curvature = yaw_rate / speed if abs(speed) > 1e-9 else 0.0
             self.reference = replace(self.reference, speed=speed, curvature=curvature)
+            self.twist_stamp_ns = stamp_ns
         return True
 
     def on_planned_path(self, points: Sequence[tuple[float, float]]) -> bool:
@@ -299,12 +311,13 @@ class ControllerLogic:
         if missing:
             self.reason = "waiting for " + " and ".join(missing)
             return "waiting"
-        assert self.odom_received_ns is not None and self.reference_received_ns is not None
-        odom_age = (now_ns - self.odom_received_ns) / NS_PER_S
-        if odom_age > self.config.odom_timeout:
+        assert self.odometry is not None and self.reference is not None and self.odom_received_ns is not None
+        if self._odometry_stale(now_ns):
+            odom_age = (now_ns - self.odom_received_ns) / NS_PER_S
             self.reason = f"odometry is {odom_age:.3f} s old (timeout {self.config.odom_timeout:g} s): stopped"
             return "stale_odometry"
-        reference_age = (now_ns - self.reference_received_ns) / NS_PER_S
+        # By stamps, so that the same bag gives the same decision whatever its receive times.
+        reference_age = (self.odometry.stamp_ns - self.reference.stamp_ns) / NS_PER_S
         if reference_age > self.config.reference_timeout:
             self.reason = (
                 f"reference is {reference_age:.3f} s old (timeout {self.config.reference_timeout:g} s): stopped"
@@ -312,14 +325,44 @@ class ControllerLogic:
             return "stale_reference"
         return None
 
+    def _odometry_stale(self, now_ns: int) -> bool:
+        """No odometry yet, or none with a new stamp for longer than ``odom_timeout``."""
+        if self.odom_received_ns is None:
+            return True
+        return now_ns - self.odom_received_ns > seconds_to_ns(self.config.odom_timeout)
+
+    def answer_odometry(self, sample: OdometrySample, now_ns: int) -> CommandRecord | None:
+        """Take an odometry message and answer it with a command computed from it; ``None``
+        (no command) if the message is rejected."""
+        if not self.on_odometry(sample, now_ns):
+            return None
+        command = self.tick(now_ns)
+        return CommandRecord(
+            command, "odometry", now_ns, sample.stamp_ns,
+            self.joints.stamp_ns if self.joints is not None else -1,
+            self.reference.stamp_ns if self.reference is not None else -1,
+            self.twist_stamp_ns,
+        )
+
+    def watchdog(self, now_ns: int) -> CommandRecord | None:
+        """The watchdog timer: a zero command while odometry is missing or stale and no other
+        command went out within the last control period; ``None`` otherwise."""
+        if not self._odometry_stale(now_ns):
+            return None
+        if self.last_command_ns is not None and now_ns - self.last_command_ns < self.config.control_period_ns:
+            return None
+        return CommandRecord(self.tick(now_ns), "watchdog", now_ns)
+
     def tick(self, now_ns: int) -> DriveCommand:
-        """One control step at ``now_ns``; always returns a command (zero when inputs are stale)."""
+        """One control step at ``now_ns`` on the latest inputs; always returns a command (zero
+        when inputs are stale). The step length is the odometry stamps' interval."""
         period = 1.0 / self.config.control_rate
         dt = period
-        if self.last_tick_ns is not None:
-            elapsed = (now_ns - self.last_tick_ns) / NS_PER_S
+        self.last_tick_ns = self.last_command_ns = now_ns
+        stamp = self.odometry.stamp_ns if self.odometry is not None else None
+        if stamp is not None and self.last_answered_stamp_ns is not None:
+            elapsed = (stamp - self.last_answered_stamp_ns) / NS_PER_S
             dt = elapsed if 0.0 < elapsed < 5.0 * period else period
-        self.last_tick_ns = now_ns
         problem = self._check_inputs(now_ns)
         if problem is not None:
             if self.mode == "tracking":
@@ -329,6 +372,7 @@ class ControllerLogic:
             return DriveCommand(0.0, 0.0)
         self.mode, self.reason = "tracking", "tracking the reference"
         odom, ref = self.odometry, self.reference
+        self.last_answered_stamp_ns = stamp
         assert odom is not None and ref is not None
         steer_angle = self.joints.steer_angle if self.joints is not None else 0.0
         out = self.tracker.step(

@@ -85,9 +85,13 @@ class Tracker(Protocol):
 
 # Defaults of the paper's two loops (the paper gives no gains; these were tuned on the dynamic
 # model so that its figures are met, see docs/paper_notes.md).
+# The distance loop's error-rate range keeps e * dKp/de' below 1 at the steady lag (about
+# 2.1 m): Table 1 raises Kp as a large error starts to fall, which acts as a negative
+# derivative gain; at 1 m/s that gain was -2.2 and the cruise equilibrium unstable (a
+# spontaneous surge after about a minute; docs/paper_notes.md, "the distance-loop surge").
 PAPER_DISTANCE_LOOP = FuzzyPidParams(
     kp0=0.6, ki0=0.0, kd0=0.0, kp_scale=0.18, ki_scale=0.0, kd_scale=0.0,
-    error_range=3.0, error_rate_range=1.0, output_limit=2.0, integral_limit=20.0,
+    error_range=3.0, error_rate_range=5.0, output_limit=2.0, integral_limit=20.0,
 )
 PAPER_HEADING_LOOP = FuzzyPidParams(
     kp0=4.0, ki0=0.0, kd0=3.0, kp_scale=1.2, ki_scale=0.0, kd_scale=0.9,

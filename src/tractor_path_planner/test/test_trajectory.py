@@ -158,3 +158,46 @@ def test_bad_scenarios_name_the_file_and_field(tmp_path, case):
         load_scenario(path)
     assert str(path) in str(error.value)
     assert expected in str(error.value)
+
+
+def _planner(waypoints, blend, feasible):
+    import math as _math
+
+    from tractor_common.params import defaults
+    from tractor_common.scenario import Pose2D, Scenario
+    from tractor_path_planner.planner_logic import PARAMETERS, PlannerConfig, PlannerLogic
+
+    scenario = Scenario(name="t", waypoints=tuple(waypoints), v_max=1.0, a_max=1.0, blend_half_length=blend,
+                        initial_pose=Pose2D(0.0, 0.0, _math.pi / 2), description="", source="t.yaml")
+    values = defaults(PARAMETERS)
+    values["feasible_blends"] = feasible
+    return PlannerLogic(scenario, PlannerConfig.from_parameters(values))
+
+
+def test_a_corner_warning_names_the_limit_that_asks_for_the_length():
+    # A gentle 90 deg corner with 6 m blends: round enough for the turning radius (needs 4.04 m),
+    # too abrupt for the steering rate to reach its entry curvature in blend_entry_time.
+    (warning,) = _planner([(0, 0), (0, 30), (30, 30)], 6.0, False).warnings
+    assert "turning radius" not in warning
+    assert "more than the steering reaches within blend_entry_time at max_steer_rate" in warning
+    assert "set blend_half_length >= 9.97 m or use feasible blends" in warning
+
+
+def test_a_corner_feasible_blends_cannot_fix_says_so_and_what_would():
+    warnings = _planner([(0, 0), (0, 20), (6, 20), (6, 0)], 2.0, True).warnings  # a 6 m U-turn
+    assert len(warnings) == 2
+    assert all("feasible_blends could not make it feasible" in w and "room for 3.00 m of the 9.97 m" in w
+               and "lengthen them or make the corner less sharp" in w for w in warnings)
+    assert _planner([(0, 0), (0, 30), (30, 30)], 6.0, True).warnings == []
+
+
+def test_a_scenario_faster_than_the_tractor_is_refused():
+    from tractor_common.errors import ScenarioError
+    from tractor_common.params import defaults
+    from tractor_common.scenario import Pose2D, Scenario
+    from tractor_path_planner.planner_logic import PARAMETERS, PlannerConfig, PlannerLogic
+
+    scenario = Scenario(name="fast", waypoints=((0.0, 0.0), (50.0, 0.0)), v_max=5.0, a_max=1.0, blend_half_length=2.0,
+                        initial_pose=Pose2D(0.0, 0.0, 0.0), description="", source="fast.yaml")
+    with pytest.raises(ScenarioError, match="'v_max': 5 m/s is faster than the tractor's max_speed 3 m/s"):
+        PlannerLogic(scenario, PlannerConfig.from_parameters(defaults(PARAMETERS)))

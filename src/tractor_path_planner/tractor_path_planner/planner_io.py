@@ -16,3 +16,15 @@ def reference_msgs(logic: PlannerLogic, now_ns: int, types: MessageTypes) -> tup
 
 def planned_path_msg(logic: PlannerLogic, now_ns: int, types: MessageTypes) -> Any:
     return path_to_msg(now_ns, [tuple(row) for row in logic.planned_path()], types)
+
+
+def identity(logic: PlannerLogic) -> dict[str, str]:
+    """What the planner adds to its /tractor/parameters message: the scenario it plans, by
+    name and as the text of its file, so that a bag can be re-planned without the file."""
+    from pathlib import Path
+
+    try:
+        text = Path(logic.scenario.source).read_text(encoding="utf-8")
+    except OSError:
+        text = ""
+    return {"scenario_name": logic.scenario.name, "scenario_yaml": text}

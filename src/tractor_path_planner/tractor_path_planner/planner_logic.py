@@ -9,7 +9,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from tractor_common.angles import NS_PER_S, seconds_to_ns
-from tractor_common.params import ParamSpec, ParamValue
+from tractor_common.errors import ScenarioError
+from tractor_common.params import ParamSpec, ParamValue, tractor_parameter
 from tractor_common.samples import ReferenceSample
 from tractor_common.scenario import Scenario
 from tractor_path_planner.trajectory import (
@@ -25,12 +26,17 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("start_delay", 0.0, "Time from the planner's first tick to the trajectory's start", "s", 0.0, 3600.0),
     ParamSpec("feasible_blends", False, "Lengthen every blend until the tractor can follow it"),
     ParamSpec("feasibility_margin", DEFAULT_FEASIBILITY_MARGIN, "Share of the curvature limit feasible blends may use", "", 0.0, 1.0, min_exclusive=True),
-    ParamSpec("wheelbase", 2.0, "Tractor wheelbase L, for the turning radius", "m", 0.0, 20.0, min_exclusive=True),
-    ParamSpec("max_steer_angle", math.radians(35.0), "Tractor steering limit, for the turning radius", "rad", 0.0, 1.5, min_exclusive=True),
-    ParamSpec("max_steer_rate", 1.0, "Tractor steering-rate limit, for the blend's entry curvature", "rad/s", 0.0, 20.0, min_exclusive=True),
+    tractor_parameter("wheelbase"),
+    tractor_parameter("max_steer_angle"),
+    tractor_parameter("max_steer_rate"),
+    tractor_parameter("max_speed"),
     ParamSpec("blend_entry_time", 0.1, "Time the steering may take to reach a blend's entry curvature (0: no limit)", "s", 0.0, 10.0),
     ParamSpec("path_spacing", 0.5, "Spacing of /tractor/planned_path on straight parts", "m", 0.0, 100.0, min_exclusive=True),
     ParamSpec("blend_spacing", 0.02, "Spacing of /tractor/planned_path in blends", "m", 0.0, 10.0, min_exclusive=True),
+    ParamSpec("settle_time", 10.0, "Time after the trajectory's end for the tractor to arrive and stop (the run's end)", "s", 0.0, 3600.0),
+    ParamSpec("run_duration", 0.0, "Length of the run from the planner's start (0: trajectory + settle_time)", "s", 0.0, 1e6),
+    ParamSpec("wait_for_subscribers", 0, "ROS node: publish nothing (and start no trajectory) until /tractor/reference and /tractor/reference_twist each have this many subscribers", "", 0, 100),
+    ParamSpec("exit_when_done", False, "ROS node: exit (status 0) when the run is over, so a launcher can stop and close the bag"),
 )
 
 
@@ -45,6 +51,11 @@ class PlannerConfig:
     path_spacing: float  # [m]
     blend_spacing: float  # [m]
     scenario_file: str
+    max_speed: float = 3.0  # [m/s] the tractor's, to refuse a faster scenario
+    settle_time: float = 10.0  # [s]
+    run_duration: float = 0.0  # [s], 0: trajectory + settle_time
+    exit_when_done: bool = False
+    wait_for_subscribers: int = 0
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, ParamValue]) -> PlannerConfig:
@@ -60,6 +71,11 @@ class PlannerConfig:
             path_spacing=float(values["path_spacing"]),
             blend_spacing=float(values["blend_spacing"]),
             scenario_file=str(values["scenario_file"]),
+            max_speed=float(values["max_speed"]),
+            settle_time=float(values["settle_time"]),
+            run_duration=float(values["run_duration"]),
+            exit_when_done=bool(values["exit_when_done"]),
+            wait_for_subscribers=int(values["wait_for_subscribers"]),
         )
 
     @property
@@ -71,6 +87,11 @@ class PlannerLogic:
     """Publishes the reference of the trajectory, whose clock starts at the first tick."""
 
     def __init__(self, scenario: Scenario, config: PlannerConfig) -> None:
+        if scenario.v_max > config.max_speed:
+            raise ScenarioError(
+                f"{scenario.source}: 'v_max': {scenario.v_max:g} m/s is faster than the tractor's max_speed "
+                f"{config.max_speed:g} m/s; lower v_max or raise max_speed (under /** in the parameter file)"
+            )
         self.scenario = scenario
         self.config = config
         self.trajectory: Trajectory
@@ -82,6 +103,12 @@ class PlannerLogic:
             curvature_step=config.max_curvature_step,
         )
         self.origin_ns: int | None = None
+        self.started_ns: int | None = None
+
+    @property
+    def blend_half_lengths(self) -> list[float]:
+        """The half-length of every corner's blend [m], as planned."""
+        return [corner.half_length for corner in self.trajectory.corners]
 
     @property
     def warnings(self) -> list[str]:
@@ -91,7 +118,22 @@ class PlannerLogic:
     def start(self, now_ns: int) -> None:
         """Fix the trajectory's time origin (called by the first tick, or explicitly)."""
         if self.origin_ns is None:
+            self.started_ns = now_ns
             self.origin_ns = now_ns + seconds_to_ns(self.config.start_delay)
+
+    @property
+    def run_duration(self) -> float:
+        """How long a run lasts from the planner's start [s]: ``run_duration``, or the start
+        delay, the trajectory and ``settle_time`` for the tractor to arrive and stop."""
+        if self.config.run_duration > 0.0:
+            return self.config.run_duration
+        return self.config.start_delay + self.trajectory.duration + self.config.settle_time
+
+    def done(self, now_ns: int) -> bool:
+        """True once the run is over (see :attr:`run_duration`)."""
+        self.start(now_ns)
+        assert self.started_ns is not None
+        return now_ns - self.started_ns >= seconds_to_ns(self.run_duration)
 
     def trajectory_time(self, now_ns: int) -> float:
         """Seconds since the trajectory started (negative before)."""

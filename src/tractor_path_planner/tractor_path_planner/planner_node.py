@@ -3,10 +3,11 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import replace
 
 from tractor_common.errors import ScenarioError
 from tractor_common.messages import ros_message_types
-from tractor_common.node_support import declare_parameters, qos_profile, spin_node
+from tractor_common.node_support import declare_parameters, publish_parameters, qos_profile, spin_node
 from tractor_common.scenario import load_scenario
 from tractor_common.topics import TOPIC_BY_KEY
 from tractor_path_planner import planner_io
@@ -14,12 +15,14 @@ from tractor_path_planner.planner_logic import PARAMETERS, PlannerConfig, Planne
 
 
 def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
+    from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
 
     class PlannerNode(Node):
         def __init__(self) -> None:
             super().__init__("planner_node")
-            self.config = PlannerConfig.from_parameters(declare_parameters(self, PARAMETERS))
+            values = declare_parameters(self, PARAMETERS)
+            self.config = PlannerConfig.from_parameters(values)
             if not self.config.scenario_file:
                 raise ScenarioError("planner_node: parameter 'scenario_file' is empty; expected a scenario YAML path")
             self.logic = PlannerLogic(load_scenario(self.config.scenario_file), self.config)
@@ -31,13 +34,31 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 key: self.create_publisher(self.types[topic[key].msgtype], topic[key].name, qos_profile(topic[key]))
                 for key in ("reference", "reference_twist", "planned_path")
             }
+            self.parameters_pub = publish_parameters(self, values, self.types, **planner_io.identity(self.logic))
             self.path_sent = False
+            self.finished = False  # spin_node returns when True
             self.create_timer(1.0 / self.config.publish_rate, self.on_tick)
+            self.ready_timer = self.create_timer(0.01, self.check_subscribers, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+        def check_subscribers(self) -> None:
+            """On a wall-clock timer, so the planner is ready before simulated time starts."""
+            needed = self.config.wait_for_subscribers
+            keys = ("reference", "reference_twist")
+            if needed > 0 and all(self.publishers_by_key[k].get_subscription_count() >= needed for k in keys):
+                self.get_logger().info(f"{needed} subscribers on /tractor/reference(_twist): ready")
+                self.config = replace(self.config, wait_for_subscribers=0)
+            if self.config.wait_for_subscribers <= 0:
+                self.ready_timer.cancel()
 
         def on_tick(self) -> None:
             now = self.get_clock().now().nanoseconds
-            if now == 0:
-                return  # use_sim_time and no /clock yet
+            if now == 0 or self.config.wait_for_subscribers > 0:
+                return  # use_sim_time and no /clock yet, or the subscribers are not there yet
+            if self.config.exit_when_done and self.logic.done(now):
+                if not self.finished:
+                    self.get_logger().info(f"run done after {self.logic.run_duration:.1f} s: exiting")
+                self.finished = True
+                return
             if not self.path_sent:
                 self.publishers_by_key["planned_path"].publish(planner_io.planned_path_msg(self.logic, now, self.types))
                 self.path_sent = True

@@ -275,31 +275,46 @@ class Trajectory:
             rows.append((px, py, math.atan2(ty, tx)))
         return np.array(rows, dtype=np.float64)
 
-    def feasibility(self, min_turning_radius: float, curvature_step: float = math.inf) -> list[FeasibilityIssue]:
+    def feasibility(
+        self, min_turning_radius: float, curvature_step: float = math.inf, *, after_feasible_blends: bool = False
+    ) -> list[FeasibilityIssue]:
         """Every corner whose blend is sharper than a turning radius of ``min_turning_radius``,
-        or starts with a curvature step larger than ``curvature_step`` [1/m]."""
+        or starts with a curvature step larger than ``curvature_step`` [1/m]; each message says
+        which limit, the blend length each limit needs, and what would fix it
+        (``after_feasible_blends``: the blends were already lengthened as far as they fit)."""
         limit = 1.0 / min_turning_radius
         issues = []
         for corner in self.corners:
+            problems = []
+            radius_needs = required_half_length(corner.turn_angle, limit)
+            step_needs = required_half_length(corner.turn_angle, math.inf, curvature_step)
             if corner.max_curvature > limit * (1.0 + 1e-9):
-                problem = (
-                    f"blend radius {1.0 / corner.max_curvature:.2f} m is tighter than the "
-                    f"tractor's minimum turning radius {min_turning_radius:.2f} m"
+                problems.append(
+                    f"blend radius {1.0 / corner.max_curvature:.2f} m is tighter than the tractor's minimum "
+                    f"turning radius {min_turning_radius:.2f} m (which needs blend_half_length >= {radius_needs:.2f} m)"
                 )
-            elif corner.entry_curvature > curvature_step * (1.0 + 1e-9):
-                problem = (
-                    f"the blend starts with curvature {corner.entry_curvature:.3f} 1/m, more than the "
-                    f"steering reaches in time ({curvature_step:.3f} 1/m)"
+            if corner.entry_curvature > curvature_step * (1.0 + 1e-9):
+                problems.append(
+                    f"the blend starts with curvature {corner.entry_curvature:.3f} 1/m, more than the steering "
+                    f"reaches within blend_entry_time at max_steer_rate ({curvature_step:.3f} 1/m; which needs "
+                    f"blend_half_length >= {step_needs:.2f} m)"
+                )
+            if not problems:
+                continue
+            needed = max(radius_needs, step_needs)
+            if after_feasible_blends:
+                fix = (
+                    f"feasible_blends could not make it feasible: the neighbouring segments leave room for "
+                    f"{corner.half_length:.2f} m of the {needed:.2f} m it needs; lengthen them or make the corner less sharp"
                 )
             else:
-                continue
-            needed = required_half_length(corner.turn_angle, limit, curvature_step)
+                fix = f"has {corner.half_length:g} m; set blend_half_length >= {needed:.2f} m or use feasible blends"
             issues.append(
                 FeasibilityIssue(
                     corner,
                     min_turning_radius,
-                    f"corner {corner.index} at ({corner.point[0]:g}, {corner.point[1]:g}): {problem} "
-                    f"(needs blend_half_length >= {needed:.2f} m, has {corner.half_length:g} m)",
+                    f"corner {corner.index} at ({corner.point[0]:g}, {corner.point[1]:g}): "
+                    + "; and ".join(problems) + f" -- {fix}",
                 )
             )
         return issues
@@ -355,5 +370,9 @@ def build_trajectory(
             scenario.waypoints, scenario.blend_half_length, min_turning_radius, margin, curvature_step
         )
     trajectory = Trajectory(scenario.waypoints, scenario.v_max, scenario.a_max, halves, scenario.source)
-    issues = trajectory.feasibility(min_turning_radius, curvature_step) if min_turning_radius else []
+    issues = (
+        trajectory.feasibility(min_turning_radius, curvature_step, after_feasible_blends=feasible_blends)
+        if min_turning_radius
+        else []
+    )
     return trajectory, issues

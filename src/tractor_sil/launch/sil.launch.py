@@ -1,35 +1,99 @@
-"""ros2 launch tractor_sil sil.launch.py [scenario:=n_shape] [params_file:=...] [record:=true] [bag:=DIR]
+"""ros2 launch tractor_sil sil.launch.py [scenario:=n_shape] [params_file:=FILE] [record:=true]
+    [bag:=DIR] [rtf:=1.0] [duration:=0] [until_stopped:=false]
 
-Starts the three nodes of the closed loop on simulated time (the dynamics node publishes
-/clock) and, with record:=true, `ros2 bag record -s mcap` of every contract topic.
+Starts the closed loop on simulated time (the dynamics node publishes /clock, the others use
+it) and, with record:=true, `ros2 bag record -s mcap` of every contract topic into a new bag
+(default runs/ros-<time>/bag). The launch ends by itself when the scenario is done
+(trajectory + settle_time, or `duration` simulated seconds), with the bag closed; a node that
+fails ends it too, named, and `ros2 launch` then exits non-zero. The parameter file and the
+scenario are checked first, with the same messages as `tractor-sil run`.
 """
 
+import datetime
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, ExecuteProcess, OpaqueFunction
-from launch.conditions import IfCondition
+from launch.actions import (
+    DeclareLaunchArgument,
+    EmitEvent,
+    ExecuteProcess,
+    LogInfo,
+    OpaqueFunction,
+    RegisterEventHandler,
+)
+from launch.event_handlers import OnProcessExit
+from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from tractor_common.topics import TOPICS
+from tractor_sil.config import check_launch
+
+PACKAGES = {"dynamics_node": "tractor_dynamics", "planner_node": "tractor_path_planner", "controller_node": "tractor_fuzzy_pid"}
 
 
-def _nodes(context, *args, **kwargs):
+class NodeFailed(RuntimeError):
+    """Raised from the exit handler so that `ros2 launch` exits non-zero."""
+
+
+def _on_exit(event, context):
+    name = event.action.name
+    if context.is_shutdown:
+        return None
+    if event.returncode == 0 and name.startswith("planner_node"):
+        return [LogInfo(msg="tractor_sil: the run is done; stopping"), EmitEvent(event=Shutdown(reason="run done"))]
+    if event.returncode != 0:
+        # An exception in an event handler makes the launch service shut everything down and
+        # return 1 (a Shutdown event alone would end with 0).
+        raise NodeFailed(f"{name} exited with status {event.returncode}")
+    return None
+
+
+def _node_parameter_file(node: str, values: dict, folder: str) -> str:
+    """A parameter file for one node: a node's own block beats the shared file's, while
+    launch_ros writes parameter dictionaries under /**, which would not."""
+    import yaml
+
+    path = os.path.join(folder, f"{node}.launch.yaml")
+    with open(path, "w", encoding="utf-8") as stream:
+        yaml.safe_dump({node: {"ros__parameters": values}}, stream)
+    return path
+
+
+def _graph(context, *args, **kwargs):
     share = get_package_share_directory("tractor_sil")
-    scenario = LaunchConfiguration("scenario").perform(context)
+    get = lambda name: LaunchConfiguration(name).perform(context)  # noqa: E731
+    scenario = get("scenario")
     scenario_file = scenario if scenario.endswith((".yaml", ".yml")) else os.path.join(share, "config", "scenarios", f"{scenario}.yaml")
-    params_file = LaunchConfiguration("params_file").perform(context) or os.path.join(share, "config", "tractor.yaml")
-    common = {"scenario_file": scenario_file}
-    return [
-        Node(package="tractor_dynamics", executable="dynamics_node", name="dynamics_node", output="screen",
-             parameters=[params_file, common, {"use_sim_time": False}]),
-        Node(package="tractor_path_planner", executable="planner_node", name="planner_node", output="screen",
-             parameters=[params_file, common, {"use_sim_time": True}]),
-        Node(package="tractor_fuzzy_pid", executable="controller_node", name="controller_node", output="screen",
-             parameters=[params_file, {"use_sim_time": True}]),
-    ]
+    params_file = get("params_file") or os.path.join(share, "config", "tractor.yaml")
+    rtf, duration = get("rtf"), get("duration")
+    for warning in check_launch(params_file, scenario_file, rtf, duration):  # raises on a bad file
+        print(f"[tractor_sil] warning: {warning}")
+    record = get("record").lower() in ("true", "1", "yes")
+    bag = get("bag") or os.path.join("runs", f"ros-{datetime.datetime.now():%Y%m%d-%H%M%S}", "bag")
+    waiting = 2 if record else 1  # the controller, and the recorder when there is one
+    node_values = {
+        "dynamics_node": {"scenario_file": scenario_file, "use_sim_time": False, "real_time_factor": float(rtf),
+                          "wait_for_subscribers": waiting},
+        "planner_node": {"scenario_file": scenario_file, "use_sim_time": True, "run_duration": float(duration),
+                         "exit_when_done": get("until_stopped").lower() not in ("true", "1", "yes"),
+                         "wait_for_subscribers": waiting},
+        "controller_node": {"use_sim_time": True},
+    }
+    import tempfile
+
+    folder = tempfile.mkdtemp(prefix="tractor_sil_launch_")
+    actions = []
+    if record:
+        os.makedirs(os.path.dirname(os.path.abspath(bag)), exist_ok=True)
+        actions.append(ExecuteProcess(cmd=["ros2", "bag", "record", "-s", "mcap", "-o", bag, *[t.name for t in TOPICS]],
+                                      output="screen", name="recorder"))
+        actions.append(LogInfo(msg=f"tractor_sil: recording to {bag}"))
+    for node in ("controller_node", "planner_node", "dynamics_node"):
+        actions.append(Node(package=PACKAGES[node], executable=node, name=node, output="screen",
+                            parameters=[params_file, _node_parameter_file(node, node_values[node], folder)]))
+    return actions
 
 
 def generate_launch_description():
@@ -37,11 +101,10 @@ def generate_launch_description():
         DeclareLaunchArgument("scenario", default_value="n_shape", description="scenario name or YAML path"),
         DeclareLaunchArgument("params_file", default_value="", description="ROS 2 parameter file (default: the installed config/tractor.yaml)"),
         DeclareLaunchArgument("record", default_value="true", description="record every contract topic to an MCAP bag"),
-        DeclareLaunchArgument("bag", default_value="tractor_sil_bag", description="bag directory to create"),
-        OpaqueFunction(function=_nodes),
-        ExecuteProcess(
-            cmd=["ros2", "bag", "record", "-s", "mcap", "-o", LaunchConfiguration("bag"), *[t.name for t in TOPICS]],
-            output="screen",
-            condition=IfCondition(LaunchConfiguration("record")),
-        ),
+        DeclareLaunchArgument("bag", default_value="", description="bag directory to create (default: runs/ros-<time>/bag, new per launch)"),
+        DeclareLaunchArgument("rtf", default_value="1.0", description="real-time factor: simulated seconds per wall second"),
+        DeclareLaunchArgument("duration", default_value="0", description="simulated seconds to run (0: until the scenario is done)"),
+        DeclareLaunchArgument("until_stopped", default_value="false", description="true: run until Ctrl-C"),
+        RegisterEventHandler(OnProcessExit(on_exit=_on_exit)),
+        OpaqueFunction(function=_graph),
     ])

@@ -24,6 +24,7 @@ def samples(count=50):
             m.reference_twist_to_msg(ReferenceSample(stamp, a, b, c, d, e / 100), TYPES),
             m.float64_to_msg(a, TYPES),
             m.clock_to_msg(stamp, TYPES),
+            m.tf_to_msg(OdometrySample(stamp, a, b, c, d, e), TYPES),
         )
 
 

@@ -42,3 +42,27 @@ def test_goal_reached_and_time_to_goal():
     metrics = compute_metrics(trace)
     assert metrics["reached_goal"] is True
     assert metrics["time_to_goal_s"] == pytest.approx(5.0)  # first sample within 0.5 m: x = 5 at t = 5
+
+
+def brute_force_distance(points, polyline):
+    """The reference: every point against every segment (O(points x segments))."""
+    start, delta = polyline[:-1], np.diff(polyline, axis=0)
+    length2 = np.maximum(np.einsum("ij,ij->i", delta, delta), 1e-300)
+    rel = points[:, None, :] - start[None, :, :]
+    u = np.clip(np.einsum("mnk,nk->mn", rel, delta) / length2, 0.0, 1.0)
+    nearest = start[None, :, :] + u[:, :, None] * delta[None, :, :]
+    return np.sqrt(((points[:, None, :] - nearest) ** 2).sum(-1)).min(1)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_distance_to_polyline_matches_the_brute_force_on_random_paths(seed):
+    rng = np.random.default_rng(seed)
+    polyline = np.cumsum(rng.normal(0.0, 5.0, size=(rng.integers(2, 300), 2)), axis=0)
+    polyline[rng.integers(0, len(polyline))] = polyline[0]  # a repeated vertex, a closed loop
+    points = rng.uniform(polyline.min() - 10.0, polyline.max() + 10.0, size=(500, 2))
+    assert distance_to_polyline(points, polyline) == pytest.approx(brute_force_distance(points, polyline), abs=1e-9)
+
+
+def test_distance_to_polyline_keeps_non_finite_points_as_nan():
+    got = distance_to_polyline(np.array([[np.nan, 0.0], [1.0, 1.0]]), np.array([[0.0, 0.0], [2.0, 0.0]]))
+    assert np.isnan(got[0]) and got[1] == pytest.approx(1.0)

@@ -270,11 +270,14 @@ def read_bag(path: Path, topics: Iterable[str] | None = None) -> OpenBag:
         raise BagError(f"{path}: expected a rosbag2 bag directory (with metadata.yaml), got a file")
     notes: list[str] = []
     scan: McapScan | None = None
+    store = typestore()
+    wanted = set(topics) if topics is not None else None
     if not (path / "metadata.yaml").exists():
         scan = reindex_bag(path)
         notes.append(f"{path}: metadata.yaml was missing; reindexed {sum(scan.counts.values())} messages")
-    store = typestore()
-    wanted = set(topics) if topics is not None else None
+        if scan.complete:  # read it record by record: the index rosbags wants is not rebuilt
+            files = sorted(path.glob("*.mcap"))
+            return OpenBag(path, scan.topic_types, _custom_data(path), _stream_messages(files[0], store, wanted), notes)
     try:
         reader = Reader(path)
         reader.open()

@@ -30,6 +30,9 @@ _TWIST_STAMPED = struct.Struct("<4siII10s2x6d")
 # JointState in "base_link", joints front_steer and rear_wheel, 2 positions, 2 velocities, no effort
 _JOINT_STATE = struct.Struct("<4siII10s2xII12sI11sxI2dI4x2dI")
 
+# TFMessage with one odom -> base_link transform: count, stamp, frame, child frame, 7 doubles
+_TF = struct.Struct("<4sIiII5s3xI10s2x7d")
+
 _ODOM = (len(ODOM_FRAME) + 1, ODOM_FRAME.encode() + b"\0")
 _BASE = (len(BASE_FRAME) + 1, BASE_FRAME.encode() + b"\0")
 _STEER = (len(STEER_JOINT) + 1, STEER_JOINT.encode() + b"\0")
@@ -94,7 +97,19 @@ def _joint_state(msg: Any) -> bytes | None:
     )
 
 
+def _tf(msg: Any) -> bytes | None:
+    if len(msg.transforms) != 1:
+        return None
+    transform = msg.transforms[0]
+    header = transform.header
+    if header.frame_id != ODOM_FRAME or transform.child_frame_id != BASE_FRAME:
+        return None
+    t, q = transform.transform.translation, transform.transform.rotation
+    return _TF.pack(HEADER, 1, header.stamp.sec, header.stamp.nanosec, *_ODOM, *_BASE, t.x, t.y, t.z, q.x, q.y, q.z, q.w)
+
+
 ENCODERS: dict[str, Callable[[Any], bytes | None]] = {
+    "tf2_msgs/msg/TFMessage": _tf,
     "std_msgs/msg/Float64": _float64,
     "rosgraph_msgs/msg/Clock": _clock,
     "nav_msgs/msg/Odometry": _odometry,

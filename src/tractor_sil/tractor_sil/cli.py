@@ -14,7 +14,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from tractor_common.errors import TractorSilError
+from tractor_common.errors import ConfigError, TractorSilError
+from tractor_fuzzy_pid.controller_logic import CONTROLLERS
 
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -43,9 +44,14 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--config", type=Path, default=None, help="ROS 2 parameter file (default: config/tractor.yaml)")
     run.add_argument("--out", type=Path, default=None, help="output folder (default: a new folder under runs/)")
     run.add_argument("--model", choices=("dynamic", "kinematic"), default=None, help="plant model (default: from the config)")
-    run.add_argument("--controller", default=None, help="tracking controller (default: from the config)")
+    run.add_argument("--controller", default=None, metavar="NAME",
+                     help=f"tracking controller: {', '.join(CONTROLLERS)} (default: from the config)")
     run.add_argument("--feasible-blends", action="store_true", help="size every corner blend so the tractor can follow it")
-    run.add_argument("--duration", type=float, default=None, help="simulated seconds (default: trajectory + 10 s)")
+    run.add_argument("--duration", default=None, metavar="S", help="simulated seconds (default: trajectory + 10 s)")
+    run.add_argument("--max-path-error", default=None, metavar="M",
+                     help="fail (exit 1) if the max path error after the first 10 s exceeds M metres")
+    run.add_argument("--max-time-error", default=None, metavar="M",
+                     help="fail (exit 1) if the max time error after the first 10 s exceeds M metres")
     run.add_argument("--no-bag", action="store_true", help="do not record a bag (metrics and plots only)")
     run.add_argument("--no-plots", action="store_true", help="do not draw path.png and errors.png")
     run.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
@@ -54,29 +60,35 @@ def build_parser() -> argparse.ArgumentParser:
     faults.add_argument("--delay", action="append", metavar="TOPIC:SECONDS", help="deliver a topic's messages late (e.g. cmd_drive:0.1)")
     faults.add_argument("--freeze-odom", metavar="START:DURATION", help="odometry repeats its last message from START for DURATION seconds")
     faults.add_argument("--odom-noise", metavar="SIGMA_M[:SIGMA_RAD]", help="Gaussian noise on odometry position [m] and yaw [rad]")
-    faults.add_argument("--seed", type=int, default=0, help="seed of the injected faults (default 0)")
+    faults.add_argument("--seed", default="0", metavar="N", help="seed of the injected faults, an integer >= 0 (default 0)")
     run.set_defaults(func=cmd_run)
 
     report = sub.add_parser("report", help="metrics and plots from any bag that follows the topic contract")
-    report.add_argument("bag", type=Path)
-    report.add_argument("--scenario", default=None, help="measure path error against this scenario instead of the bag's /tractor/planned_path")
-    report.add_argument("--config", type=Path, default=None, help="parameter file for the scenario's planner settings")
+    report.add_argument("bag", type=Path, help="a rosbag2 bag directory, a run folder (with bag/) or the bag's .mcap file")
+    report.add_argument("--scenario", default=None,
+                        help="measure path error against this scenario (re-planned with the bag's planner settings) "
+                             "instead of the bag's /tractor/planned_path")
+    report.add_argument("--config", type=Path, default=None, help="re-plan with this parameter file's planner settings instead of the bag's")
     report.add_argument("--out", type=Path, default=None, help="output folder (default: <bag>_report)")
     report.set_defaults(func=cmd_report)
 
     replay = sub.add_parser("replay", help="re-run the controller open loop on a bag and compare its commands")
-    replay.add_argument("bag", type=Path)
-    replay.add_argument("--config", type=Path, default=None, help="controller parameters (default: those stored in the bag)")
-    replay.add_argument("--tolerance", type=float, default=1e-9, help="largest accepted difference (default 1e-9)")
+    replay.add_argument("bag", type=Path, help="a rosbag2 bag directory, a run folder (with bag/) or the bag's .mcap file")
+    replay.add_argument("--config", type=Path, default=None, help="controller parameters (default: those the bag carries)")
+    replay.add_argument("--tolerance", default="1e-9", metavar="X", help="largest accepted difference (default 1e-9)")
     replay.set_defaults(func=cmd_replay)
 
     bench = sub.add_parser("bench", help="accuracy of every controller on every scenario, and the speed figures")
     bench.add_argument("--json", type=Path, default=None, help="write the results as JSON to this file")
-    bench.add_argument("--quick", action="store_true", help="feasible blends only, RTF on the curve scenario")
-    bench.add_argument("--markdown", type=Path, default=None, help="results table (default: docs/benchmarks.md of the source tree)")
+    bench.add_argument("--quick", action="store_true", help="feasible blends only, RTF on the curve scenario (never writes the docs)")
+    bench.add_argument("--write-docs", action="store_true", help="rewrite docs/benchmarks.md of the source tree (full bench only)")
+    bench.add_argument("--markdown", type=Path, default=None, help="write the results table to this file")
+    bench.add_argument("--check", action="store_true", help="exit 1 if a target is not met")
     bench.set_defaults(func=cmd_bench)
 
     params = sub.add_parser("params", help="print every node's parameters with defaults, units and ranges (ROS 2 YAML)")
+    params.add_argument("--config", type=Path, default=None,
+                        help="check this parameter file and print the values it gives every node")
     params.set_defaults(func=cmd_params)
 
     scenarios = sub.add_parser("scenarios", help="list the scenario files with their length and duration")
@@ -97,30 +109,68 @@ def _new_run_dir(scenario: str) -> Path:
     return candidate
 
 
+def number(text: str | None, option: str) -> float | None:
+    """A numeric option's value (range checks are the job's, so they are the same for every caller)."""
+    if text is None:
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        raise ConfigError(f"{option}: expected a number, got {text!r}") from None
+
+
+def integer(text: str, option: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise ConfigError(f"{option}: expected an integer >= 0, got {text!r}")
+    return value
+
+
 class ProgressBar:
-    """A one-line progress bar on stderr (shown only on a terminal)."""
+    """Simulated time and ETA on stderr with tqdm, only on a terminal (never in logs)."""
 
     def __init__(self, label: str, enabled: bool) -> None:
         self.label = label
         self.enabled = enabled and sys.stderr.isatty()
+        self.bar: Any = None
+
+    def start(self, total_s: float) -> None:
+        if self.enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=round(total_s, 1), desc=self.label, unit="sim s", leave=False,
+                            bar_format="{desc} {bar} {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}]")
 
     def __call__(self, fraction: float) -> None:
-        if self.enabled:
-            filled = int(30 * min(fraction, 1.0))
-            sys.stderr.write(f"\r{self.label} [{'#' * filled}{'.' * (30 - filled)}] {fraction:4.0%}")
-            sys.stderr.flush()
+        if self.bar is not None:
+            self.bar.n = round(min(fraction, 1.0) * self.bar.total, 1)
+            self.bar.refresh()
 
     def close(self) -> None:
-        if self.enabled:
-            sys.stderr.write("\n")
+        if self.bar is not None:
+            self.bar.close()
 
 
 def cmd_run(args: argparse.Namespace) -> int:
-    from tractor_sil.session import run_scenario
+    from tractor_sil.session import Thresholds, run_scenario
 
     faults = fault_plan(args)
+    thresholds = Thresholds(number(args.max_path_error, "--max-path-error"), number(args.max_time_error, "--max-time-error"))
+    duration = number(args.duration, "--duration")
     out = args.out or _new_run_dir(Path(args.scenario).stem)
     progress = ProgressBar(f"{Path(args.scenario).stem}", not args.quiet)
+
+    def announce(simulation: Any, total_s: float) -> None:
+        for warning in simulation.planner.warnings:
+            print(f"tractor-sil: warning: {warning}", file=sys.stderr)
+        if simulation.planner_config.feasible_blends and not args.quiet:
+            lengths = ", ".join(f"{h:.2f}" for h in simulation.planner.blend_half_lengths)
+            print(f"feasible blends: half-lengths {lengths or '(no corners)'} m", file=sys.stderr)
+        progress.start(total_s)
+
     try:
         outcome = run_scenario(
             args.scenario,
@@ -129,25 +179,29 @@ def cmd_run(args: argparse.Namespace) -> int:
             model=args.model,
             controller=args.controller,
             feasible_blends=args.feasible_blends,
-            duration=args.duration,
+            duration=duration,
             record=not args.no_bag,
             plots=not args.no_plots,
             progress=progress,
             faults=faults,
+            thresholds=thresholds,
+            announce=announce,
         )
     finally:
         progress.close()
-    for warning in outcome.warnings:
-        print(f"tractor-sil: warning: {warning}", file=sys.stderr)
+    interrupted = bool(outcome.metrics.get("interrupted"))
     if not args.quiet and "path_error" in outcome.metrics:
         print(summary_table(outcome.metrics))
     if not args.quiet:
-        print(f"wrote {out}")
-    return EXIT_INTERRUPTED if outcome.metrics.get("interrupted") else EXIT_OK
+        print(f"{'interrupted: ' if interrupted else ''}wrote {out}")
+    for failure in outcome.failed_checks:
+        print(f"tractor-sil: check failed: {failure}", file=sys.stderr)
+    if interrupted:
+        return EXIT_INTERRUPTED
+    return EXIT_CHECK_FAILED if outcome.failed_checks else EXIT_OK
 
 
 def fault_plan(args: argparse.Namespace) -> Any:
-    from tractor_common.errors import ConfigError
     from tractor_sil.faults import FaultPlan, parse_interval, parse_topic_values
 
     start, duration = parse_interval(args.freeze_odom, "--freeze-odom")
@@ -165,7 +219,7 @@ def fault_plan(args: argparse.Namespace) -> Any:
         freeze_duration=duration,
         odom_position_noise=position,
         odom_yaw_noise=yaw,
-        seed=args.seed,
+        seed=integer(args.seed, "--seed"),
     )
 
 
@@ -206,15 +260,29 @@ def cmd_report(args: argparse.Namespace) -> int:
 
 
 def cmd_replay(args: argparse.Namespace) -> int:
-    from tractor_sil.session import replay_bag
+    from tractor_sil.session import check_number, replay_bag
 
+    tolerance = number(args.tolerance, "--tolerance")
+    check_number(tolerance, "--tolerance", inclusive=True)
     result = replay_bag(args.bag, config=args.config)
+    for note in result.notes:
+        print(f"tractor-sil: note: {note}", file=sys.stderr)
     print(
-        f"replayed {result.ticks} controller ticks: largest difference drive {result.max_drive_diff:.3g} m/s, "
-        f"steer {result.max_steer_diff:.3g} rad/s"
+        f"recomputed {result.compared} commands (and {result.watchdog} watchdog stops): largest difference "
+        f"drive {result.max_drive_diff:.3g} m/s, steer {result.max_steer_diff:.3g} rad/s"
     )
-    ok = max(result.max_drive_diff, result.max_steer_diff) <= args.tolerance
-    print("replay matches the recorded commands" if ok else f"replay differs by more than {args.tolerance:g}")
+    for reason, count in sorted(result.unpaired.items()):
+        print(f"not compared: {count} commands: {reason}")
+    if result.cut_off:
+        print(f"not compared: {result.cut_off} commands at the end: their odometry reached the controller "
+              "but not the bag, which had stopped recording")
+    ok = max(result.max_drive_diff, result.max_steer_diff) <= tolerance and not result.unpaired
+    if ok:
+        print("replay matches the recorded commands")
+    elif result.unpaired:
+        print(f"replay could not compare {sum(result.unpaired.values())} commands")
+    else:
+        print(f"replay differs by more than {tolerance:g}")
     return EXIT_OK if ok else EXIT_CHECK_FAILED
 
 
@@ -225,25 +293,41 @@ def cmd_bench(args: argparse.Namespace) -> int:
     from tractor_sil.bench import markdown, run_bench
     from tractor_sil.config import config_dir
 
+    if args.write_docs and args.quick:
+        raise ConfigError("--write-docs: only a full bench may rewrite docs/benchmarks.md; drop --quick")
     result = run_bench(quick=args.quick)
     if args.json is not None:
         write_json(args.json, result)
         print(f"wrote {args.json}")
-    table = args.markdown or config_dir().resolve().parent / "docs" / "benchmarks.md"
-    if table.parent.is_dir():
+    tables = [args.markdown] if args.markdown is not None else []
+    if args.write_docs:
+        tables.append(config_dir().resolve().parent / "docs" / "benchmarks.md")
+    for table in tables:
         table.write_text(markdown(result), encoding="utf-8")
         print(f"wrote {table}")
     print("targets:")
     for target in result["targets"]:
         value = "-" if target["value"] is None else f"{target['value']:.4g}"
         print(f"  {'MET    ' if target['met'] else 'NOT MET'} {target['name']}: {value} (target {target['limit']})")
+    missed = [t for t in result["targets"] if not t["met"]]
+    if args.check and missed:
+        print(f"tractor-sil: check failed: {len(missed)} of {len(result['targets'])} targets not met", file=sys.stderr)
+        return EXIT_CHECK_FAILED
     return EXIT_OK
 
 
 def cmd_params(args: argparse.Namespace) -> int:
-    from tractor_sil.config import render_parameter_file
+    from tractor_sil.config import load_parameters, render_parameter_file
 
-    print(render_parameter_file(), end="")
+    if args.config is None:
+        print(render_parameter_file(), end="")
+        return EXIT_OK
+    import yaml
+
+    values = load_parameters(args.config)  # raises, naming the file and key, if it is refused
+    document = {node: {"ros__parameters": params} for node, params in values.items()}
+    print(f"# {args.config}: accepted; every node's values (defaults where the file says nothing)")
+    print(yaml.safe_dump(document, sort_keys=False), end="")
     return EXIT_OK
 
 

@@ -16,11 +16,14 @@ import numpy as np
 from tractor_common.angles import NS_PER_S
 from tractor_common.messages import (
     MessageError,
+    command_record_from_msg,
     float64_from_msg,
     joint_state_from_msg,
     odometry_from_msg,
+    parameters_from_msg,
     path_from_msg,
     reference_from_msgs,
+    status_from_msg,
 )
 from tractor_common.topics import TOPIC_BY_KEY
 
@@ -45,6 +48,10 @@ class Trace:
     steer_cmd: np.ndarray
     counts: dict[str, int] = field(default_factory=dict)
     malformed: int = 0
+    speed: np.ndarray = field(default_factory=lambda: np.zeros(0))  # odometry v1 [m/s], at t
+    steer_rate: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [rad/s], at steer_angle_t
+    status_t: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [s]
+    status: dict[str, np.ndarray] = field(default_factory=dict)  # numeric status values, at status_t
 
     def reference_at_odometry(self) -> tuple[np.ndarray, np.ndarray]:
         """The reference position at each odometry stamp (linear interpolation)."""
@@ -57,13 +64,18 @@ class TraceBuilder:
     """Collects the messages of a run into a :class:`Trace`."""
 
     def __init__(self) -> None:
-        self._odom: list[tuple[float, float, float, float]] = []
+        self._odom: list[tuple[float, float, float, float, float]] = []
         self._ref: list[tuple[float, float, float]] = []
-        self._joints: list[tuple[float, float]] = []
+        self._joints: list[tuple[float, float, float]] = []
+        self._status: list[tuple[float, dict[str, float]]] = []
+        self._odom_log_ns: dict[int, int] = {}  # odometry stamp -> when the bag got it
+        self._answered: list[int] = []  # odometry stamp each command answers (-1: watchdog), in order
+        self._steer_log_ns: list[int] = []  # when the bag got each /tractor/cmd/steer, in order
         self._steer_cmd: list[float] = []
         self._path: np.ndarray | None = None
         self.counts: dict[str, int] = {}
         self.malformed = 0
+        self.identity: dict[str, dict[str, Any]] = {}  # /tractor/parameters, by node
         # What each topic the metrics need contributes; every other topic is only counted.
         self._readers = {
             TOPIC_BY_KEY["odom"].name: self._add_odometry,
@@ -71,6 +83,9 @@ class TraceBuilder:
             TOPIC_BY_KEY["joint_states"].name: self._add_joints,
             TOPIC_BY_KEY["cmd_steer"].name: self._add_steer_command,
             TOPIC_BY_KEY["planned_path"].name: self._add_path,
+            TOPIC_BY_KEY["parameters"].name: self._add_parameters,
+            TOPIC_BY_KEY["status"].name: self._add_status,
+            TOPIC_BY_KEY["command_log"].name: self._add_command_record,
         }
 
     def add(self, topic: str, log_time_ns: int, msg: Any) -> None:
@@ -81,10 +96,34 @@ class TraceBuilder:
                 reader(msg)
             except MessageError:
                 self.malformed += 1
+                return
+            if topic == TOPIC_BY_KEY["odom"].name:
+                self._odom_log_ns.setdefault(self._odom[-1][5], log_time_ns)
+            elif topic == TOPIC_BY_KEY["cmd_steer"].name:
+                self._steer_log_ns.append(log_time_ns)
+
+    def _add_command_record(self, msg: Any) -> None:
+        record = command_record_from_msg(msg)
+        self._answered.append(record.odom_stamp_ns if record.source == "odometry" else -1)
+
+    def command_latency_ms(self) -> dict[str, float | int | None]:
+        """Odometry -> command latency from the bag's receive times [ms] (p50, p99, max, n): when
+        a recorder got each steer command (published after the drive command) minus when it got
+        the odometry that command answers (the k-th command-log entry is the k-th command: one
+        publisher, in order)."""
+        latencies = np.array(
+            [(logged - self._odom_log_ns[stamp]) / 1e6 for stamp, logged in zip(self._answered, self._steer_log_ns)
+             if stamp in self._odom_log_ns],
+            dtype=np.float64,
+        )
+        if latencies.size == 0:
+            return {"n": 0, "p50": None, "p99": None, "max": None}
+        return {"n": int(latencies.size), "p50": float(np.percentile(latencies, 50)),
+                "p99": float(np.percentile(latencies, 99)), "max": float(latencies.max())}
 
     def _add_odometry(self, msg: Any) -> None:
         o = odometry_from_msg(msg)
-        self._odom.append((o.stamp_ns / NS_PER_S, o.x, o.y, o.yaw))
+        self._odom.append((o.stamp_ns / NS_PER_S, o.x, o.y, o.yaw, o.speed, o.stamp_ns))
 
     def _add_reference(self, msg: Any) -> None:
         r = reference_from_msgs(msg)
@@ -92,7 +131,7 @@ class TraceBuilder:
 
     def _add_joints(self, msg: Any) -> None:
         j = joint_state_from_msg(msg)
-        self._joints.append((j.stamp_ns / NS_PER_S, j.steer_angle))
+        self._joints.append((j.stamp_ns / NS_PER_S, j.steer_angle, j.steer_rate))
 
     def _add_steer_command(self, msg: Any) -> None:
         self._steer_cmd.append(float64_from_msg(msg, TOPIC_BY_KEY["cmd_steer"].name))
@@ -101,10 +140,21 @@ class TraceBuilder:
         if self._path is None:
             self._path = path_from_msg(msg)
 
+    def _add_status(self, msg: Any) -> None:
+        report = status_from_msg(msg)
+        numbers = {k: float(v) for k, v in report.values.items() if isinstance(v, (int, float))}
+        self._status.append((report.stamp_ns / NS_PER_S, numbers))
+
+    def _add_parameters(self, msg: Any) -> None:
+        document = parameters_from_msg(msg)
+        self.identity.setdefault(document["node"], document)
+
     def build(self) -> Trace:
-        odom = np.array(self._odom, dtype=np.float64).reshape(-1, 4)
+        odom = np.array([row[:5] for row in self._odom], dtype=np.float64).reshape(-1, 5)
         ref = np.array(self._ref, dtype=np.float64).reshape(-1, 3)
-        joints = np.array(self._joints, dtype=np.float64).reshape(-1, 2)
+        joints = np.array(self._joints, dtype=np.float64).reshape(-1, 3)
+        keys = sorted({k for _, values in self._status for k in values})
+        status = {k: np.array([values.get(k, np.nan) for _, values in self._status]) for k in keys}
         if ref.size:
             ref = ref[np.argsort(ref[:, 0], kind="stable")]
         path = self._path if self._path is not None and len(self._path) >= 2 else ref[:, 1:3]
@@ -115,27 +165,31 @@ class TraceBuilder:
             steer_angle_t=joints[:, 0], steer_angle=joints[:, 1],
             steer_cmd=np.array(self._steer_cmd, dtype=np.float64),
             counts=dict(self.counts), malformed=self.malformed,
+            speed=odom[:, 4], steer_rate=joints[:, 2],
+            status_t=np.array([t for t, _ in self._status], dtype=np.float64), status=status,
         )
 
 
-def distance_to_polyline(points: np.ndarray, polyline: np.ndarray, chunk: int = 2048) -> np.ndarray:
-    """Distance of each of ``points`` (M, 2) to the nearest point of ``polyline`` (N, 2) [m]."""
+def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """Distance of each of ``points`` (M, 2) to the nearest point of ``polyline`` (N, 2) [m].
+
+    Exact point-to-segment distances by GEOS (shapely 2's vectorised ``distance``): about
+    O(M log N) where a brute force over every segment is O(M N), which for a 400 s run took
+    longer than the run itself.
+    """
+    import shapely
+
     points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     polyline = np.asarray(polyline, dtype=np.float64).reshape(-1, 2)
     if len(polyline) == 0:
         return np.full(len(points), np.nan)
     if len(polyline) == 1:
         return np.hypot(*(points - polyline[0]).T)
-    start, delta = polyline[:-1], np.diff(polyline, axis=0)
-    length2 = np.einsum("ij,ij->i", delta, delta)
-    length2[length2 == 0.0] = 1.0  # a repeated vertex: its segment is the vertex itself
-    result = np.empty(len(points))
-    for first in range(0, len(points), chunk):
-        block = points[first : first + chunk]
-        rel = block[:, None, :] - start[None, :, :]
-        u = np.clip(np.einsum("mnk,nk->mn", rel, delta) / length2, 0.0, 1.0)
-        nearest = start[None, :, :] + u[:, :, None] * delta[None, :, :]
-        result[first : first + chunk] = np.sqrt(((block[:, None, :] - nearest) ** 2).sum(-1)).min(1)
+    line = shapely.linestrings(polyline)
+    shapely.prepare(line)
+    result = np.full(len(points), np.nan)
+    finite = np.isfinite(points).all(axis=1)
+    result[finite] = shapely.distance(shapely.points(points[finite]), line)
     return result
 
 
@@ -155,6 +209,28 @@ def _summary(values: np.ndarray, t: np.ndarray) -> dict[str, float | None]:
     }
 
 
+def signed_cross_track(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+    """Signed distance of ``points`` to ``polyline`` [m]: positive left of the path (REP-103)."""
+    import shapely
+
+    distance = distance_to_polyline(points, polyline)
+    polyline = np.asarray(polyline, dtype=np.float64).reshape(-1, 2)
+    if len(polyline) < 2:
+        return distance
+    line = shapely.linestrings(polyline)
+    finite = np.isfinite(points).all(axis=1)
+    along = shapely.line_locate_point(line, shapely.points(points[finite]))
+    eps = 1e-3
+    ahead = shapely.get_coordinates(shapely.line_interpolate_point(line, np.minimum(along + eps, line.length)))
+    behind = shapely.get_coordinates(shapely.line_interpolate_point(line, np.maximum(along - eps, 0.0)))
+    tangent = ahead - behind
+    offset = points[finite] - 0.5 * (ahead + behind)
+    side = np.sign(tangent[:, 0] * offset[:, 1] - tangent[:, 1] * offset[:, 0])
+    result = distance.copy()
+    result[finite] = np.where(side < 0.0, -distance[finite], distance[finite])
+    return result
+
+
 @dataclass(frozen=True)
 class ErrorSeries:
     """Per-odometry-sample errors [m]."""
@@ -167,6 +243,17 @@ class ErrorSeries:
 
 
 def error_series(trace: Trace) -> ErrorSeries:
+    """Per-sample errors of ``trace``, computed once per path (metrics and plots share them)."""
+    key = (id(trace.path), trace.path.shape, trace.t.size)
+    cached = trace.__dict__.get("_errors")
+    if cached is not None and cached[0] == key:
+        return cached[1]
+    series = _error_series(trace)
+    trace.__dict__["_errors"] = (key, series)
+    return series
+
+
+def _error_series(trace: Trace) -> ErrorSeries:
     ref_x, ref_y = trace.reference_at_odometry()
     xy = np.column_stack([trace.x, trace.y])
     return ErrorSeries(

@@ -6,8 +6,9 @@ with the same conversion code, as rosbags typestore instances), every message re
 bag. Nothing depends on the wall clock, so the same inputs give byte-identical messages.
 
 Order of events at each physics step ``t`` (the ROS graph with zero transport latency):
-``/clock`` -> dynamics publishes odometry and joints -> planner publishes the reference ->
-controller ticks and publishes commands (and status) -> the dynamics integrates to ``t + dt``.
+``/clock`` -> planner publishes the reference -> dynamics publishes joints, ``/tf`` and
+odometry -> the controller answers the odometry with its commands (event-driven) -> status
+and watchdog timers -> the dynamics integrates to ``t + dt``.
 """
 
 from __future__ import annotations
@@ -23,7 +24,8 @@ from pathlib import Path
 from typing import Any
 
 from tractor_common.angles import NS_PER_S, seconds_to_ns
-from tractor_common.messages import clock_to_msg
+from tractor_common.messages import clock_to_msg, parameters_to_msg
+from tractor_common.samples import CommandRecord
 from tractor_common.scenario import Scenario
 from tractor_common.topics import TOPIC_BY_KEY, TOPICS, TopicSpec
 from tractor_dynamics import dynamics_io
@@ -36,8 +38,6 @@ from tractor_sil.bag import BagRecorder, typestore
 from tractor_sil.config import Parameters, check_consistency
 from tractor_sil.faults import FaultPlan
 from tractor_sil.metrics import TraceBuilder
-
-SETTLE_SECONDS = 10.0  # run on after the trajectory ends, so the tractor can arrive and stop
 
 Handler = Callable[[Any, int], None]
 
@@ -127,8 +127,8 @@ class Simulation:
 
     @property
     def default_duration(self) -> float:
-        """Trajectory duration + start delay + settling time [s]."""
-        return self.planner.trajectory.duration + self.planner_config.start_delay + SETTLE_SECONDS
+        """The planner's run: start delay + trajectory + settle_time, or its run_duration [s]."""
+        return self.planner.run_duration
 
     def run(
         self,
@@ -155,6 +155,7 @@ class Simulation:
                 if self.faults.active:
                     recorder.set_custom_data("tractor_sil.faults", json.dumps(self.faults.__dict__, sort_keys=True))
             bus = Bus(recorder, tracer, self.faults)
+            self._publish_identity(bus)
             interrupted = self._loop(bus, duration, progress, stop_requested)
         wall = time.perf_counter() - start
         return RunResult(
@@ -167,6 +168,15 @@ class Simulation:
             dropped=bus.dropped,
         )
 
+    def _publish_identity(self, bus: Bus) -> None:
+        """/tractor/parameters: what each node publishes at start-up, and the runner's own."""
+        now, types, topic = self.dynamics.time_ns, self.types, TOPIC_BY_KEY["parameters"]
+        extras = {"planner_node": planner_io.identity(self.planner)}
+        for node, values in self.parameters.items():
+            bus.publish(topic, now, parameters_to_msg(node, values, types, **extras.get(node, {})))
+        runner = {"faults": self.faults.__dict__ if self.faults.active else None}
+        bus.publish(topic, now, parameters_to_msg("tractor_sil", runner, types))
+
     def _loop(
         self,
         bus: Bus,
@@ -177,8 +187,14 @@ class Simulation:
         types = self.types
         topic = TOPIC_BY_KEY
         dynamics, planner, controller = self.dynamics, self.planner, self.controller
+
+        def publish_commands(record: CommandRecord | None, now: int) -> None:
+            if record is not None:
+                for key, message in controller_io.command_msgs(record, types):
+                    bus.publish(topic[key], now, message)
+
         for key, handler in controller_io.SUBSCRIPTIONS.items():
-            bus.subscribe(topic[key], lambda msg, now, h=handler: h(controller, msg, now))
+            bus.subscribe(topic[key], lambda msg, now, h=handler: publish_commands(h(controller, msg, now), now))
         for key, handler in dynamics_io.SUBSCRIPTIONS.items():
             bus.subscribe(topic[key], lambda msg, now, h=handler: h(dynamics, msg, now))
 
@@ -205,30 +221,28 @@ class Simulation:
                 bus.release(now)
                 if publish_clock:
                     bus.publish(topic["clock"], now, clock_to_msg(now, types))
-                if now >= due["state"]:
-                    due["state"] += periods["state"]
-                    sample = dynamics.odometry()
-                    if noise is not None:
-                        sample = dynamics_io.noisy_odometry(sample, noise, faults.odom_position_noise, faults.odom_yaw_noise)
-                    odom, joints = dynamics_io.state_msgs(dynamics, types, sample)
-                    if faults.frozen(now / NS_PER_S) and last_odom is not None:
-                        odom = last_odom  # a hung driver republishes its last message
-                    last_odom = odom
-                    bus.publish(topic["odom"], now, odom)
-                    bus.publish(topic["joint_states"], now, joints)
                 if now >= due["reference"]:
                     due["reference"] += periods["reference"]
                     reference, twist = planner_io.reference_msgs(planner, now, types)
                     bus.publish(topic["reference"], now, reference)
                     bus.publish(topic["reference_twist"], now, twist)
-                if now >= due["control"]:
-                    due["control"] += periods["control"]
-                    drive, steer = controller_io.command_msgs(controller.tick(now), types)
-                    bus.publish(topic["cmd_drive"], now, drive)
-                    bus.publish(topic["cmd_steer"], now, steer)
+                if now >= due["state"]:
+                    due["state"] += periods["state"]
+                    sample = dynamics.odometry()
+                    if noise is not None:
+                        sample = dynamics_io.noisy_odometry(sample, noise, faults.odom_position_noise, faults.odom_yaw_noise)
+                    for key, message in dynamics_io.state_msgs(dynamics, types, sample):
+                        if key == "odom":
+                            if faults.frozen(now / NS_PER_S) and last_odom is not None:
+                                message = last_odom  # a hung driver republishes its last message
+                            last_odom = message
+                        bus.publish(topic[key], now, message)
                 if now >= due["status"]:
                     due["status"] += periods["status"]
                     bus.publish(topic["status"], now, controller_io.status_msg(controller, now, types))
+                if now >= due["control"]:
+                    due["control"] += periods["control"]
+                    publish_commands(controller.watchdog(now), now)
                 if now >= end_ns:
                     break
                 if stop_requested is not None and stop_requested():

@@ -6,23 +6,36 @@ Each returns data (and writes files); the CLI only parses arguments and prints.
 from __future__ import annotations
 
 import json
+import math
 import signal
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from tractor_common.errors import BagError, ConfigError
-from tractor_common.scenario import load_scenario
+import numpy as np
+
+from tractor_common.errors import BagError, ConfigError, ScenarioError
+from tractor_common.messages import (
+    MessageError,
+    command_record_from_msg,
+    joint_state_from_msg,
+    odometry_from_msg,
+    parameters_from_msg,
+    path_from_msg,
+    reference_from_msgs,
+    stamp_from_msg,
+)
+from tractor_common.samples import CommandRecord, JointSample, OdometrySample, ReferenceSample
+from tractor_common.scenario import Scenario, load_scenario, scenario_from_text
 from tractor_common.topics import REQUIRED_FOR_REPORT, TOPIC_BY_KEY, TOPIC_BY_NAME
-from tractor_fuzzy_pid import controller_io
 from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
 from tractor_sil.bag import read_bag
 from tractor_sil.config import NODE_PARAMETERS, Parameters, load_parameters, scenario_path
 from tractor_sil.faults import FaultPlan
-from tractor_sil.metrics import TraceBuilder, compute_metrics
+from tractor_sil.metrics import GOAL_TOLERANCE, TraceBuilder, compute_metrics
 from tractor_sil.plots import write_plots
 from tractor_sil.runner import Simulation
 
@@ -35,6 +48,46 @@ class RunOutcome:
     metrics: dict[str, Any]
     warnings: list[str]
     out_dir: Path
+
+    @property
+    def failed_checks(self) -> list[str]:
+        return list(self.metrics.get("failed_checks", []))
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """Pass/fail limits a user sets for a run (after the first 10 s) [m]; None: not checked."""
+
+    max_path_error: float | None = None
+    max_time_error: float | None = None
+
+
+def check_number(value: float | None, option: str, *, minimum: float = 0.0, inclusive: bool = False) -> None:
+    """A numeric option must be finite and above ``minimum`` (or equal, with ``inclusive``)."""
+    if value is None:
+        return
+    ok = math.isfinite(value) and (value >= minimum if inclusive else value > minimum)
+    if not ok:
+        bound = f">= {minimum:g}" if inclusive else f"> {minimum:g}"
+        raise ConfigError(f"{option}: expected a finite number {bound}, got {value!r}")
+
+
+def failed_checks(metrics: dict[str, Any], thresholds: Thresholds, full_run: bool) -> list[str]:
+    """One sentence per check the run failed: the goal (when the run lasted the whole
+    scenario) and the user's thresholds."""
+    failures = []
+    if "path_error" not in metrics:
+        return failures
+    if full_run and not metrics["reached_goal"] and not metrics.get("interrupted"):
+        failures.append(
+            f"did not reach the goal: ended {metrics['final_distance_to_goal_m']:.3f} m from it "
+            f"(tolerance {GOAL_TOLERANCE:g} m)"
+        )
+    for key, limit in (("path_error", thresholds.max_path_error), ("time_error", thresholds.max_time_error)):
+        value = metrics[key]["max_after_10s"]
+        if limit is not None and value is not None and value > limit:
+            failures.append(f"max {key.replace('_', ' ')} after 10 s is {value:.4f} m, above --max-{key.replace('_', '-')} {limit:g} m")
+    return failures
 
 
 def set_parameter(parameters: Parameters, node: str, key: str, value: Any, where: str) -> None:
@@ -110,8 +163,18 @@ def run_scenario(
     plots: bool = True,
     progress: Callable[[float], None] | None = None,
     faults: FaultPlan | None = None,
+    thresholds: Thresholds = Thresholds(),
+    announce: Callable[[Simulation, float], None] | None = None,
 ) -> RunOutcome:
-    """Simulate one scenario; write ``bag/``, ``metrics.json`` and the plots to ``out_dir``."""
+    """Simulate one scenario; write ``bag/``, ``metrics.json`` and the plots to ``out_dir``.
+
+    Everything is checked before anything is written. ``announce(simulation, duration)`` is
+    called once the run is set up and before it starts (the CLI prints the planner's warnings
+    there); ``progress(fraction)`` during the run.
+    """
+    check_number(duration, "--duration")
+    check_number(thresholds.max_path_error, "--max-path-error")
+    check_number(thresholds.max_time_error, "--max-time-error")
     scenario_file = scenario_path(scenario)
     parameters = prepare_parameters(
         config, scenario_file, model=model, controller=controller, feasible_blends=feasible_blends
@@ -124,8 +187,11 @@ def run_scenario(
         if record and (out_dir / "bag").exists():
             raise ConfigError(f"{out_dir / 'bag'}: exists already; choose another --out")
     bag_path = out_dir / "bag" if (record and out_dir is not None) else None
+    run_duration = simulation.default_duration if duration is None else duration
+    if announce is not None:
+        announce(simulation, run_duration)
     with stop_on_signals() as stop:
-        result = simulation.run(bag_path, duration, progress, stop)
+        result = simulation.run(bag_path, run_duration, progress, stop)
     trace = result.trace_builder.build()
     metrics: dict[str, Any] = {
         "scenario": loaded.name,
@@ -135,6 +201,7 @@ def run_scenario(
     }
     if trace.t.size:  # a run stopped before its first odometry has nothing to measure
         metrics.update(compute_metrics(trace, goal=loaded.waypoints[-1]))
+        metrics["odometry_to_command_latency_ms"] = result.trace_builder.command_latency_ms()
     metrics.update(
         sim_time_s=result.sim_time_s,
         wall_time_s=result.wall_time_s,
@@ -149,6 +216,7 @@ def run_scenario(
         dynamics_watchdog_trips=simulation.dynamics.watchdog_trips,
         dynamics_rejected_commands=simulation.dynamics.rejected,
     )
+    metrics["failed_checks"] = failed_checks(metrics, thresholds, run_duration >= simulation.default_duration)
     if out_dir is not None:
         (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
         if plots and trace.t.size:
@@ -166,10 +234,65 @@ def _stored_parameters(custom: dict[str, str], where: Path) -> Parameters | None
         raise BagError(f"{where}: metadata custom_data '{PARAMETERS_KEY}' is not JSON: {exc}") from exc
 
 
+@dataclass
+class BagIdentity:
+    """What a bag says it is: each node's parameters (``/tractor/parameters``, else the runner's
+    metadata) and the scenario the planner planned."""
+
+    parameters: dict[str, dict[str, Any]]
+    scenario_name: str
+    scenario: Scenario | None  # re-read from the copy the planner published
+
+    def value(self, node: str, key: str, default: str = "unknown") -> Any:
+        return self.parameters.get(node, {}).get(key, default)
+
+
+def bag_identity(documents: dict[str, dict[str, Any]], custom: dict[str, str], where: Path) -> BagIdentity:
+    parameters = {node: doc["parameters"] for node, doc in documents.items()}
+    for node, values in (_stored_parameters(custom, where) or {}).items():
+        parameters.setdefault(node, values)
+    planner = documents.get("planner_node", {})
+    scenario = None
+    if planner.get("scenario_yaml"):
+        try:
+            scenario = scenario_from_text(planner["scenario_yaml"], f"{where}: /tractor/parameters scenario_yaml")
+        except ScenarioError:
+            scenario = None
+    name = planner.get("scenario_name") or custom.get(SCENARIO_KEY) or "unknown"
+    return BagIdentity(parameters, str(name), scenario)
+
+
+def resolve_bag(path: Path) -> Path:
+    """The bag directory for what a user points at: the bag, a run folder holding ``bag/``, or
+    the bag's ``.mcap`` file."""
+    path = Path(path)
+    if path.is_file() and path.suffix == ".mcap":
+        return path.parent
+    if path.is_dir() and not (path / "metadata.yaml").exists() and not any(path.glob("*.mcap")):
+        if (path / "bag").is_dir():
+            return path / "bag"
+    if path.is_file():
+        raise BagError(f"{path}: expected a rosbag2 bag directory, a run folder or a .mcap file")
+    return path
+
+
+def _offset_from(points: np.ndarray, path: np.ndarray) -> float:
+    """Largest distance of ``points`` from ``path`` [m] (how far a bag's reference strays)."""
+    from tractor_sil.metrics import distance_to_polyline
+
+    if points.size == 0 or path.size == 0:
+        return 0.0
+    step = max(1, len(points) // 500)
+    return float(np.nanmax(distance_to_polyline(points[::step], path)))
+
+
 def report_bag(
     bag: Path, out_dir: Path, *, scenario: str | None = None, config: Path | None = None
 ) -> tuple[dict[str, Any], list[str]]:
-    """Metrics and plots from a bag; returns the metrics and notes on what was missing."""
+    """Metrics and plots from a bag; returns the metrics and notes on what was missing or
+    overridden. The path, goal and identity come from the bag itself unless ``scenario`` or
+    ``config`` override them (which the notes and ``metrics["overrides"]`` then say)."""
+    bag = resolve_bag(bag)
     opened = read_bag(bag)
     notes: list[str] = list(opened.notes)
     for topic, msgtype in opened.topic_types.items():
@@ -191,25 +314,51 @@ def report_bag(
     trace = builder.build()
     if trace.t.size == 0:
         raise BagError(f"{bag}: no /tractor/odom messages could be read")
-    stored = _stored_parameters(opened.custom_data, bag) or {}
-    goal = None
-    scenario_name = opened.custom_data.get(SCENARIO_KEY, "unknown")
-    if scenario is not None:
-        loaded = load_scenario(scenario_path(scenario))
-        planner_values = load_parameters(config)["planner_node"]
+    identity = bag_identity(builder.identity, opened.custom_data, bag)
+    overrides: dict[str, str] = {}
+    scenario_name = identity.scenario_name
+    goal = identity.scenario.waypoints[-1] if identity.scenario is not None else None
+    if scenario is not None or config is not None:
+        loaded = load_scenario(scenario_path(scenario)) if scenario is not None else identity.scenario
+        if loaded is None:
+            raise BagError(f"{bag}: the bag does not carry its scenario; give --scenario with --config")
+        if config is not None:
+            planner_values = load_parameters(config)["planner_node"]
+            overrides["config"] = str(config)
+            notes.append(f"planner settings from {config} (--config), not the bag's")
+        elif "planner_node" in identity.parameters:
+            planner_values = identity.parameters["planner_node"]
+        else:
+            planner_values = load_parameters(None)["planner_node"]
+            notes.append(f"{bag}: no planner parameters in the bag; re-planned with the default parameter file")
         planner = PlannerLogic(loaded, PlannerConfig.from_parameters(planner_values))
         trace.path = planner.planned_path()[:, :2]
         goal = loaded.waypoints[-1]
+        if scenario is not None:
+            overrides["scenario"] = str(scenario)
+            notes.append(
+                f"path error measured against scenario '{loaded.name}' (--scenario), "
+                f"not the bag's {'planned path' if identity.scenario_name == 'unknown' else repr(identity.scenario_name)}"
+            )
+        offset = _offset_from(np.column_stack([trace.ref_x, trace.ref_y]), trace.path)
+        if offset > 0.5:
+            notes.append(
+                f"the bag's reference lies up to {offset:.2f} m from scenario '{loaded.name}''s path: "
+                "is that the scenario this bag was recorded with?"
+            )
         scenario_name = loaded.name
     elif TOPIC_BY_KEY["planned_path"].name not in builder.counts:
         notes.append(f"{bag}: no /tractor/planned_path; path error is measured against the reference positions")
     metrics: dict[str, Any] = {
         "scenario": scenario_name,
-        "controller": stored.get("controller_node", {}).get("controller", "unknown"),
-        "model": stored.get("dynamics_node", {}).get("model", "unknown"),
+        "controller": identity.value("controller_node", "controller"),
+        "model": identity.value("dynamics_node", "model"),
+        "feasible_blends": identity.value("planner_node", "feasible_blends", None),
         "bag": str(bag),
+        "overrides": overrides,
     }
     metrics.update(compute_metrics(trace, goal=goal))
+    metrics["odometry_to_command_latency_ms"] = builder.command_latency_ms()
     metrics["report_notes"] = notes
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -220,40 +369,142 @@ def report_bag(
 
 @dataclass(frozen=True)
 class ReplayResult:
-    ticks: int
+    """What ``replay`` compared: commands recomputed, the largest differences, and every
+    command that could not be recomputed, by reason."""
+
+    compared: int
+    watchdog: int
     max_drive_diff: float
     max_steer_diff: float
+    unpaired: dict[str, int]
+    notes: list[str]
+    cut_off: int = 0  # commands whose odometry came after the bag's last one (the recording stopped)
 
 
 def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
-    """Feed a bag's inputs to a fresh controller and compare its commands with the recorded ones.
+    """Recompute every command of a bag from the inputs it was computed from, and compare.
 
-    The controller ticks at each recorded ``/tractor/cmd/drive`` with the inputs recorded before
-    it, as the runner (and a ROS graph with negligible latency) orders them.
+    Each ``/tractor/controller/command_log`` entry names the odometry it answers and the
+    joints, reference and reference twist (by stamp) the controller had, so the replay does not
+    depend on the order or times at which a recorder received the messages: a ``ros2 bag
+    record`` bag of the live graph replays as exactly as the runner's own.
     """
+    bag = resolve_bag(bag)
     opened = read_bag(bag)
-    stored = _stored_parameters(opened.custom_data, bag)
-    if config is not None or stored is None:
-        values = load_parameters(config)["controller_node"]
-    else:
-        values = stored["controller_node"]
-    logic = ControllerLogic(ControllerConfig.from_parameters(values))
-    drive_topic, steer_topic = TOPIC_BY_KEY["cmd_drive"].name, TOPIC_BY_KEY["cmd_steer"].name
-    handlers = {TOPIC_BY_KEY[key].name: handler for key, handler in controller_io.SUBSCRIPTIONS.items()}
-    ticks, max_drive, max_steer = 0, 0.0, 0.0
-    pending_steer: float | None = None
+    topic = {key: spec.name for key, spec in TOPIC_BY_KEY.items()}
+    if topic["command_log"] not in opened.topic_types:
+        raise BagError(
+            f"{bag}: topic {topic['command_log']} is missing; replay pairs each command with its inputs through it"
+        )
+    odometry: dict[int, OdometrySample] = {}
+    joints: dict[int, JointSample] = {}
+    poses: dict[int, ReferenceSample] = {}
+    twists: dict[int, tuple[float, float]] = {}
+    records: list[CommandRecord] = []
+    path: list[tuple[float, float]] | None = None
+    documents: dict[str, dict[str, Any]] = {}
+    drive_count = 0
+    malformed = 0
     for message in opened.messages:
-        handler = handlers.get(message.topic)
-        if handler is not None:
-            handler(logic, message.message, message.log_time_ns)
-        elif message.topic == drive_topic:
-            command = logic.tick(message.log_time_ns)
-            ticks += 1
-            max_drive = max(max_drive, abs(command.drive - float(message.message.data)))
-            pending_steer = command.steer
-        elif message.topic == steer_topic and pending_steer is not None:
-            max_steer = max(max_steer, abs(pending_steer - float(message.message.data)))
-            pending_steer = None
-    if ticks == 0:
-        raise BagError(f"{bag}: no {drive_topic} messages to compare with")
-    return ReplayResult(ticks, max_drive, max_steer)
+        name, msg = message.topic, message.message
+        try:
+            if name == topic["odom"]:
+                sample = odometry_from_msg(msg)
+                odometry.setdefault(sample.stamp_ns, sample)
+            elif name == topic["joint_states"]:
+                j = joint_state_from_msg(msg)
+                joints[j.stamp_ns] = j
+            elif name == topic["reference"]:
+                r = reference_from_msgs(msg)
+                poses[r.stamp_ns] = r
+            elif name == topic["reference_twist"]:
+                twists[stamp_from_msg(msg.header.stamp)] = (float(msg.twist.linear.x), float(msg.twist.angular.z))
+            elif name == topic["command_log"]:
+                records.append(command_record_from_msg(msg))
+            elif name == topic["cmd_drive"]:
+                drive_count += 1
+            elif name == topic["planned_path"] and path is None:
+                path = [(float(x), float(y)) for x, y in path_from_msg(msg)]
+            elif name == topic["parameters"]:
+                document = parameters_from_msg(msg)
+                documents.setdefault(document["node"], document)
+        except MessageError:
+            malformed += 1
+    identity = bag_identity(documents, opened.custom_data, bag)
+    notes: list[str] = list(opened.notes)
+    if config is not None:
+        values = load_parameters(config)["controller_node"]
+        notes.append(f"controller parameters from {config} (--config), not the bag's")
+    elif "controller_node" in identity.parameters:
+        values = load_parameters(None)["controller_node"] | identity.parameters["controller_node"]
+    else:
+        values = load_parameters(None)["controller_node"]
+        notes.append(f"{bag}: no controller parameters in the bag; replayed with the default parameter file")
+    logic = ControllerLogic(ControllerConfig.from_parameters(values))
+    if path is not None:
+        logic.on_planned_path(path)
+    unpaired: dict[str, int] = {}
+    compared = watchdog = 0
+    max_drive = max_steer = 0.0
+    last_odometry = max(odometry, default=-1)
+    cut_off = 0
+    for record in records:
+        if record.source == "odometry" and record.odom_stamp_ns > last_odometry:
+            cut_off += 1  # answered odometry the recorder did not get before it stopped
+            continue
+        missing = _set_recorded_inputs(logic, record, joints, poses, twists)
+        if record.source == "odometry":
+            sample = odometry.get(record.odom_stamp_ns)
+            if sample is None:
+                missing = missing or "its odometry message is not in the bag"
+            if missing:
+                unpaired[missing] = unpaired.get(missing, 0) + 1
+                if sample is not None:
+                    logic.answer_odometry(sample, record.receive_ns)  # keep the controller's state in step
+                continue
+            answer = logic.answer_odometry(sample, record.receive_ns)
+            command = answer.command if answer is not None else None
+            compared += 1
+        else:
+            command = logic.tick(record.receive_ns)
+            watchdog += 1
+        if command is None:
+            unpaired["the controller now rejects its odometry"] = unpaired.get("the controller now rejects its odometry", 0) + 1
+            continue
+        max_drive = max(max_drive, abs(command.drive - record.command.drive))
+        max_steer = max(max_steer, abs(command.steer - record.command.steer))
+    if not records:
+        raise BagError(f"{bag}: no {topic['command_log']} messages to compare with")
+    if drive_count != len(records):
+        notes.append(f"{bag}: {drive_count} {topic['cmd_drive']} messages but {len(records)} command-log entries")
+    if malformed:
+        notes.append(f"{bag}: {malformed} messages could not be read and were left out")
+    return ReplayResult(compared, watchdog, max_drive, max_steer, unpaired, notes, cut_off)
+
+
+def _set_recorded_inputs(
+    logic: ControllerLogic,
+    record: CommandRecord,
+    joints: dict[int, JointSample],
+    poses: dict[int, ReferenceSample],
+    twists: dict[int, tuple[float, float]],
+) -> str:
+    """Give the controller the joints and reference the record says it had; returns what is
+    missing from the bag ('' if nothing)."""
+    if record.joints_stamp_ns >= 0:
+        if record.joints_stamp_ns not in joints:
+            return "its joint_states message is not in the bag"
+        logic.joints = joints[record.joints_stamp_ns]
+    if record.reference_stamp_ns >= 0:
+        pose = poses.get(record.reference_stamp_ns)
+        if pose is None:
+            return "its reference message is not in the bag"
+        speed, curvature = 0.0, 0.0
+        if record.twist_stamp_ns >= 0:
+            if record.twist_stamp_ns not in twists:
+                return "its reference_twist message is not in the bag"
+            speed, yaw_rate = twists[record.twist_stamp_ns]
+            curvature = yaw_rate / speed if abs(speed) > 1e-9 else 0.0
+        logic.reference = replace(pose, speed=speed, curvature=curvature)
+        logic.twist_stamp_ns = record.twist_stamp_ns
+    return ""

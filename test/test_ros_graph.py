@@ -1,0 +1,208 @@
+"""The graph as a ROS user starts it: `scripts/launch_sil.sh` and `ros2 launch tractor_sil
+sil.launch.py` on a real ROS 2 Jazzy install, against a colcon overlay of src/ (as
+`scripts/test.sh` builds it). Skipped, with the reason, where ROS 2 is not there.
+
+Every wait is on a condition (a line in the launcher's output, a process ending), bounded in
+time; nothing sleeps for a fixed time. Report and replay run through the `tractor-sil` CLI of
+the project's venv ($TRACTOR_SIL_CLI), since the ROS Python need not have rosbags.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+LAUNCHER = ROOT / "scripts" / "launch_sil.sh"
+
+pytest.importorskip("rclpy", reason="rclpy is not installed (needs a ROS 2 Jazzy install); the graph is covered without ROS")
+if shutil.which("ros2") is None:
+    pytest.skip("ros2 is not on PATH (source /opt/ros/jazzy/setup.bash)", allow_module_level=True)
+if subprocess.run(["ros2", "pkg", "prefix", "tractor_sil"], capture_output=True, check=False).returncode != 0:
+    pytest.skip("the tractor_sil packages are not in the ROS environment (colcon build, source install/setup.bash)",
+                allow_module_level=True)
+CLI = os.environ.get("TRACTOR_SIL_CLI") or str(ROOT / ".venv" / "bin" / "tractor-sil")
+if not Path(CLI).exists():
+    pytest.skip(f"no tractor-sil CLI with rosbags at {CLI} (set TRACTOR_SIL_CLI)", allow_module_level=True)
+
+TOPICS = ["/tractor/odom", "/tractor/joint_states", "/tractor/reference", "/tractor/reference_twist",
+          "/tractor/planned_path", "/tractor/cmd/drive", "/tractor/cmd/steer", "/tractor/controller/status",
+          "/clock", "/tf", "/tractor/controller/command_log", "/tractor/parameters"]
+
+
+class Launched:
+    """A launcher process whose output is collected line by line, to wait on."""
+
+    def __init__(self, command: list[str], cwd: Path) -> None:
+        self.lines: list[str] = []
+        self.process = subprocess.Popen(command, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                                        stdin=subprocess.DEVNULL, text=True)
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        assert self.process.stdout is not None
+        for line in self.process.stdout:
+            self.lines.append(line.rstrip("\n"))
+
+    def wait_for(self, text: str, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if any(text in line for line in self.lines):
+                return
+            if self.process.poll() is not None:
+                break
+            time.sleep(0.05)
+        self.kill()
+        pytest.fail(f"no line with {text!r} within {timeout} s; output:\n" + "\n".join(self.lines[-40:]))
+
+    def finish(self, timeout: float) -> int:
+        try:
+            code = self.process.wait(timeout=timeout)
+        except subprocess.TimeoutExpired:
+            self.kill()
+            pytest.fail(f"did not end within {timeout} s; output:\n" + "\n".join(self.lines[-40:]))
+        self._reader.join(timeout=5)
+        return code
+
+    def kill(self) -> None:
+        if self.process.poll() is None:
+            self.process.kill()
+        subprocess.run(["pkill", "-KILL", "-f", "tractor_sil_test_graph"], check=False)
+
+    @property
+    def text(self) -> str:
+        return "\n".join(self.lines)
+
+
+def still_running(pattern: str) -> list[str]:
+    found = subprocess.run(["pgrep", "-af", pattern], capture_output=True, text=True, check=False).stdout
+    return [line for line in found.splitlines() if "pgrep" not in line]
+
+
+def cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([CLI, *args], capture_output=True, text=True, check=False, timeout=300)
+
+
+@pytest.fixture
+def workdir(tmp_path):
+    # The path names every process of the test (bag and parameter files), so that leftovers
+    # can be found by name, and so that a failing test can clean up after itself.
+    folder = tmp_path / "tractor_sil_test_graph"
+    folder.mkdir()
+    yield folder
+    for line in still_running(str(folder)):
+        os.kill(int(line.split()[0]), signal.SIGKILL)
+
+
+def test_launcher_runs_the_scenario_stops_by_itself_and_the_bag_reports_and_replays(workdir):
+    bag = workdir / "run" / "bag"
+    launched = Launched(["bash", str(LAUNCHER), "--duration", "20", "straight", str(bag)], ROOT)
+    code = launched.finish(timeout=180)
+    assert code == 0, launched.text
+    assert "straight done" in launched.text and "bag closed" in launched.text
+    assert not still_running(str(workdir)), "a node or the recorder outlived the launcher"
+    info = subprocess.run(["ros2", "bag", "info", str(bag)], capture_output=True, text=True, check=False, timeout=60)
+    assert info.returncode == 0, info.stderr
+    for topic in TOPICS:
+        assert topic in info.stdout, f"{topic} not in the bag:\n{info.stdout}"
+
+    report = cli("report", str(bag), "--out", str(workdir / "report"))
+    assert report.returncode == 0, report.stderr
+    metrics = json.loads((workdir / "report" / "metrics.json").read_text())
+    # The bag says what it is (/tractor/parameters), recorded from the live graph.
+    assert (metrics["scenario"], metrics["controller"], metrics["model"]) == ("straight", "paper", "dynamic")
+    sim = metrics["sim_time_s"]
+    assert 19.5 < sim < 30.0
+    counts = metrics["message_counts"]
+    for topic in ("/tractor/odom", "/tractor/joint_states", "/tractor/cmd/drive", "/tractor/cmd/steer", "/tf"):
+        assert counts[topic] / sim == pytest.approx(50.0, rel=0.03), topic
+    # The planner ends the run at 20 s; the others run on until the launcher stops them.
+    assert counts["/tractor/reference"] / 20.0 == pytest.approx(50.0, rel=0.03)
+    assert counts["/tractor/controller/status"] / sim == pytest.approx(10.0, rel=0.05)
+    assert counts["/tractor/parameters"] == 3 and counts["/tractor/planned_path"] == 1
+    latency = metrics["odometry_to_command_latency_ms"]
+    print(f"odometry -> command latency at 50 Hz: p50 {latency['p50']:.2f} ms, p99 {latency['p99']:.2f} ms, n {latency['n']}")
+    # Every command-log entry is paired with its odometry (messages in flight at the stop aside).
+    assert counts["/tractor/controller/command_log"] - 2 <= latency["n"] <= counts["/tractor/controller/command_log"]
+    # Event-driven: a command follows its odometry at once. A controller on its own 50 Hz timer
+    # answers up to a period (20 ms) late; the 5 ms target itself is a figure for the bench.
+    assert latency["p99"] < 10.0
+
+    replay = cli("replay", str(bag), "--tolerance", "1e-6")
+    print(replay.stdout)
+    assert replay.returncode == 0, replay.stdout + replay.stderr
+    compared = int(replay.stdout.split("recomputed ")[1].split()[0])
+    assert counts["/tractor/controller/command_log"] - 2 <= compared <= counts["/tractor/controller/command_log"]
+
+
+def test_ctrl_c_twice_while_stopping_closes_the_bag_and_leaves_nothing_running(workdir):
+    bag = workdir / "run" / "bag"
+    launched = Launched(["bash", str(LAUNCHER), "--until-stopped", "curve", str(bag)], ROOT)
+    launched.wait_for("starting", timeout=60)
+    # While it runs: a `ros2 param dump` of the three nodes is a parameter file the runner accepts.
+    dumped = [subprocess.run(["ros2", "param", "dump", f"/{node}"], capture_output=True, text=True, check=False, timeout=60)
+              for node in ("dynamics_node", "planner_node", "controller_node")]
+    assert all(d.returncode == 0 for d in dumped), [d.stderr for d in dumped]
+    dump = workdir / "dump.yaml"
+    dump.write_text("".join(d.stdout for d in dumped))
+    checked = cli("params", "--config", str(dump))
+    assert checked.returncode == 0, checked.stderr
+    launched.process.send_signal(signal.SIGINT)
+    launched.wait_for("stopping", timeout=30)
+    launched.process.send_signal(signal.SIGINT)  # the second Ctrl-C, while the stop is under way
+    launched.process.send_signal(signal.SIGINT)
+    assert launched.finish(timeout=90) == 0, launched.text
+    assert (bag / "metadata.yaml").exists()
+    assert not still_running(str(workdir)), "a node or the recorder outlived the launcher"
+    info = subprocess.run(["ros2", "bag", "info", str(bag)], capture_output=True, text=True, check=False, timeout=60)
+    assert info.returncode == 0 and "/tractor/odom" in info.stdout
+
+
+def test_a_node_that_dies_stops_the_launcher_which_names_it_and_exits_non_zero(workdir):
+    bag = workdir / "run" / "bag"
+    launched = Launched(["bash", str(LAUNCHER), "--until-stopped", "straight", str(bag)], ROOT)
+    launched.wait_for("starting", timeout=60)
+    victims = [line for line in still_running(str(workdir)) if "controller_node" in line and "ros2 run" not in line]
+    assert victims, still_running(str(workdir))
+    for line in victims:
+        os.kill(int(line.split()[0]), signal.SIGKILL)
+    assert launched.finish(timeout=90) == 1, launched.text
+    assert "controller_node exited with status" in launched.text
+    assert (bag / "metadata.yaml").exists()
+    assert not still_running(str(workdir))
+
+
+def test_a_refused_parameter_file_stops_the_launcher_before_anything_starts(workdir):
+    params = workdir / "bad.yaml"
+    params.write_text("controller_node:\n  ros__parameters:\n    control_rate: 0\n")
+    result = subprocess.run(["bash", str(LAUNCHER), "straight", str(workdir / "bag")], cwd=ROOT, capture_output=True,
+                            text=True, check=False, timeout=60, env={**os.environ, "TRACTOR_SIL_PARAMS": str(params)})
+    assert result.returncode == 2
+    assert f"{params}: controller_node: parameter 'control_rate'" in result.stderr
+    assert not (workdir / "bag").exists()
+
+
+def test_launch_file_at_5x_stops_by_itself_and_its_bag_replays_exactly(workdir):
+    bag = workdir / "launch" / "bag"
+    launched = Launched(["ros2", "launch", "tractor_sil", "sil.launch.py", "scenario:=curve", "rtf:=5",
+                         "duration:=20", f"bag:={bag}"], workdir)
+    assert launched.finish(timeout=120) == 0, launched.text
+    assert "the run is done" in launched.text
+    assert (bag / "metadata.yaml").exists()
+    assert not still_running(str(workdir))
+    report = cli("report", str(bag), "--out", str(workdir / "report"))
+    assert report.returncode == 0, report.stderr
+    assert "scenario curve  controller paper  model dynamic" in report.stdout
+    replay = cli("replay", str(bag), "--tolerance", "1e-6")
+    print(replay.stdout)
+    assert replay.returncode == 0, replay.stdout + replay.stderr
+    assert int(replay.stdout.split("recomputed ")[1].split()[0]) > 900
