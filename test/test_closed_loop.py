@@ -51,7 +51,7 @@ def test_defaults_come_from_the_parameter_file():
     assert load_parameters()["dynamics_node"]["physics_dt"] == 0.01
 
 
-IMPROVED_MAX_PATH_AFTER_10S = 0.010  # [m] issue 4 target: a quarter of RTK autosteer's 2.5 cm
+IMPROVED_MAX_PATH_AFTER_10S = 0.010  # [m] the improved mode's target in a perfect world (docs/controller.md)
 IMPROVED_MAX_TIME_AFTER_10S = 0.020  # [m]
 
 

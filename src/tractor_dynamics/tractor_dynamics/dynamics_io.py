@@ -50,14 +50,13 @@ def noisy_odometry(sample: OdometrySample, rng: random.Random, position_sigma: f
 
 
 def state_msgs(
-    logic: DynamicsLogic, types: MessageTypes, odometry: OdometrySample | None = None
+    logic: DynamicsLogic, types: MessageTypes, odometry: OdometrySample | None = None, with_tf: bool = True
 ) -> tuple[tuple[str, Any], ...]:
     """(topic key, message) of the current state, in publishing order: joints and /tf first,
     odometry last, because each odometry message triggers a command that uses the joints.
-    ``odometry`` replaces the true odometry (e.g. with noise)."""
+    ``odometry`` replaces the true odometry (e.g. with noise); ``with_tf`` False leaves out
+    /tf (an unrecorded run, where nobody listens to it)."""
     sample = odometry or logic.odometry()
-    return (
-        ("joint_states", joint_state_to_msg(logic.joints(), types)),
-        ("tf", tf_to_msg(sample, types)),
-        ("odom", odometry_to_msg(sample, types)),
-    )
+    joints = ("joint_states", joint_state_to_msg(logic.joints(), types))
+    odom = ("odom", odometry_to_msg(sample, types))
+    return (joints, ("tf", tf_to_msg(sample, types)), odom) if with_tf else (joints, odom)

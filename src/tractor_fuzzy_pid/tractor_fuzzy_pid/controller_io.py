@@ -66,14 +66,15 @@ SUBSCRIPTIONS: dict[str, Handler] = {
 }
 
 
-def command_msgs(record: CommandRecord, types: MessageTypes) -> tuple[tuple[str, Any], ...]:
+def command_msgs(record: CommandRecord, types: MessageTypes, with_log: bool = True) -> tuple[tuple[str, Any], ...]:
     """(topic key, message) of one command: /tractor/cmd/drive, /tractor/cmd/steer and its
-    /tractor/controller/command_log entry, in publishing order."""
-    return (
+    /tractor/controller/command_log entry, in publishing order (``with_log`` False: without
+    the log entry, for an unrecorded run where nobody reads it)."""
+    commands = (
         ("cmd_drive", float64_to_msg(record.command.drive, types)),
         ("cmd_steer", float64_to_msg(record.command.steer, types)),
-        ("command_log", command_record_to_msg(record, types)),
     )
+    return commands + (("command_log", command_record_to_msg(record, types)),) if with_log else commands
 
 
 def status_msg(logic: ControllerLogic, now_ns: int, types: MessageTypes) -> Any:

@@ -5,7 +5,7 @@ import pytest
 from rosbags.typesys import Stores, get_typestore
 
 from tractor_common import messages as m
-from tractor_common.samples import JointSample, OdometrySample, ReferenceSample
+from tractor_common.samples import CommandRecord, DriveCommand, JointSample, OdometrySample, ReferenceSample, StatusReport
 from tractor_sil.cdr import ENCODERS, serializer
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
@@ -25,6 +25,9 @@ def samples(count=50):
             m.float64_to_msg(a, TYPES),
             m.clock_to_msg(stamp, TYPES),
             m.tf_to_msg(OdometrySample(stamp, a, b, c, d, e), TYPES),
+            m.status_to_msg(StatusReport(stamp, ("ok", "warn", "error")[stamp % 3], "tracking the reference" * (stamp % 2),
+                                         {"distance_kp": a, "mode": "tracking", "n": stamp % 7, "e": ""}), TYPES),
+            m.command_record_to_msg(CommandRecord(DriveCommand(a, b), "odometry", stamp, stamp, stamp, -1, stamp), TYPES),
         )
 
 
@@ -50,6 +53,6 @@ def test_other_frames_fall_back_to_rosbags():
     assert serialize(msg, "nav_msgs/msg/Odometry") == bytes(STORE.serialize_cdr(msg, "nav_msgs/msg/Odometry"))
 
 
-@pytest.mark.parametrize("msgtype", ["nav_msgs/msg/Path", "diagnostic_msgs/msg/DiagnosticArray"])
+@pytest.mark.parametrize("msgtype", ["nav_msgs/msg/Path"])
 def test_variable_messages_use_rosbags(msgtype):
     assert msgtype not in ENCODERS

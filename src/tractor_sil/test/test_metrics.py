@@ -1,4 +1,4 @@
-"""Tests of the metrics (INTERFACES.md) on hand-made traces with known answers."""
+"""Tests of the metrics (docs/interfaces.md) on hand-made traces with known answers."""
 
 import numpy as np
 import pytest

@@ -23,7 +23,7 @@ from typing import Any
 SCENARIOS = ("straight", "curve", "n_shape")
 CONTROLLERS = ("paper", "improved", "pure_pursuit", "stanley")
 
-# Targets of the improved mode (issue 4), all with feasible blends.
+# Targets of the improved mode (docs/controller.md), all with feasible blends.
 TARGET_PATH_AFTER_10S = 0.010  # [m]
 TARGET_TIME_AFTER_10S = 0.020  # [m]
 TARGET_RTF_RECORDED = 500.0

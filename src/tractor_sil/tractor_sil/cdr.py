@@ -108,7 +108,45 @@ def _tf(msg: Any) -> bytes | None:
     return _TF.pack(HEADER, 1, header.stamp.sec, header.stamp.nanosec, *_ODOM, *_BASE, t.x, t.y, t.z, q.x, q.y, q.z, q.w)
 
 
+_U32 = struct.Struct("<I")
+_STAMP = struct.Struct("<iI")
+
+
+def _diagnostic_array(msg: Any) -> bytes | None:
+    """DiagnosticArray (the status and the command log, 10-60 a second): strings and sequences
+    packed in order, each aligned to its size from the end of the encapsulation header."""
+    out = bytearray()
+
+    def string(text: str) -> None:
+        data = text.encode()
+        out.extend(b"\0" * (-len(out) % 4))
+        out.extend(_U32.pack(len(data) + 1))
+        out.extend(data)
+        out.append(0)
+
+    def count(n: int) -> None:
+        out.extend(b"\0" * (-len(out) % 4))
+        out.extend(_U32.pack(n))
+
+    header = msg.header
+    out.extend(_STAMP.pack(header.stamp.sec, header.stamp.nanosec))
+    string(header.frame_id)
+    count(len(msg.status))
+    for status in msg.status:
+        level = status.level
+        out.append(level[0] if isinstance(level, (bytes, bytearray)) else int(level))
+        string(status.name)
+        string(status.message)
+        string(status.hardware_id)
+        count(len(status.values))
+        for item in status.values:
+            string(item.key)
+            string(item.value)
+    return HEADER + bytes(out)
+
+
 ENCODERS: dict[str, Callable[[Any], bytes | None]] = {
+    "diagnostic_msgs/msg/DiagnosticArray": _diagnostic_array,
     "tf2_msgs/msg/TFMessage": _tf,
     "std_msgs/msg/Float64": _float64,
     "rosgraph_msgs/msg/Clock": _clock,

@@ -1,4 +1,4 @@
-"""The figures of merit of INTERFACES.md, computed in one place from topic traffic.
+"""The figures of merit of docs/interfaces.md, computed in one place from topic traffic.
 
 :class:`TraceBuilder` takes ``(topic, log time, message)`` as the runner publishes them or as a
 bag yields them, so ``tractor-sil run``, ``report`` and ``bench`` compute their metrics from
@@ -27,7 +27,7 @@ from tractor_common.messages import (
 )
 from tractor_common.topics import TOPIC_BY_KEY
 
-SKIP_SECONDS = 10.0  # "excluding the first 10 s" (INTERFACES.md)
+SKIP_SECONDS = 10.0  # "excluding the first 10 s" (docs/interfaces.md)
 GOAL_TOLERANCE = 0.5  # [m] reached_goal: within this of the last waypoint at the end
 
 

@@ -188,9 +188,11 @@ class Simulation:
         topic = TOPIC_BY_KEY
         dynamics, planner, controller = self.dynamics, self.planner, self.controller
 
+        recording = bus.recorder is not None  # unrecorded, /tf and the command log have no reader
+
         def publish_commands(record: CommandRecord | None, now: int) -> None:
             if record is not None:
-                for key, message in controller_io.command_msgs(record, types):
+                for key, message in controller_io.command_msgs(record, types, with_log=recording):
                     bus.publish(topic[key], now, message)
 
         for key, handler in controller_io.SUBSCRIPTIONS.items():
@@ -231,7 +233,7 @@ class Simulation:
                     sample = dynamics.odometry()
                     if noise is not None:
                         sample = dynamics_io.noisy_odometry(sample, noise, faults.odom_position_noise, faults.odom_yaw_noise)
-                    for key, message in dynamics_io.state_msgs(dynamics, types, sample):
+                    for key, message in dynamics_io.state_msgs(dynamics, types, sample, with_tf=recording):
                         if key == "odom":
                             if faults.frozen(now / NS_PER_S) and last_odom is not None:
                                 message = last_odom  # a hung driver republishes its last message
