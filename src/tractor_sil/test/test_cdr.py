@@ -5,7 +5,14 @@ import pytest
 from rosbags.typesys import Stores, get_typestore
 
 from tractor_common import messages as m
-from tractor_common.samples import CommandRecord, DriveCommand, JointSample, OdometrySample, ReferenceSample, StatusReport
+from tractor_common.samples import (
+    CommandRecord,
+    DriveCommand,
+    JointSample,
+    OdometrySample,
+    ReferenceSample,
+    StatusReport,
+)
 from tractor_sil.cdr import ENCODERS, serializer
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
