@@ -36,6 +36,30 @@ dynamics_node:
     servo_ki_sigma: 400.0  # Curvature-rate servo integral gain; a number in [0, 1e+06] 1/s^2
     tau_v_max: 2000.0  # Drive torque limit; a number in (0, 1e+06] N m
     tau_sigma_max: 5000.0  # Steering torque limit; a number in (0, 1e+06] N m
+    sensor_position_noise: 0.0  # Localisation: white noise on x and y (1 sigma); a number in [0, 10] m
+    sensor_heading_noise: 0.0  # Localisation: white noise on yaw (1 sigma); a number in [0, 1] rad
+    sensor_position_bias_walk: 0.0  # Localisation: random walk of the position bias; a number in [0, 1] m/sqrt(s)
+    sensor_heading_bias_walk: 0.0  # Localisation: random walk of the heading bias; a number in [0, 1] rad/sqrt(s)
+    sensor_bias_time_constant: 60.0  # Localisation: the biases decay to zero with this time constant; a number in (0, 1e+06] s
+    sensor_speed_noise: 0.0  # Localisation: white noise on the speed (1 sigma); a number in [0, 10] m/s
+    sensor_yaw_rate_noise: 0.0  # Localisation: white noise on the yaw rate (1 sigma); a number in [0, 10] rad/s
+    sensor_latency: 0.0  # Localisation: delivery delay after the instant a message describes; a number in [0, 5] s
+    sensor_float_start: -1.0  # Localisation: start of an RTK-float episode (negative: none); a number in [-1, 1e+06] s
+    sensor_float_duration: 0.0  # Localisation: length of the RTK-float episode; a number in [0, 1e+06] s
+    sensor_float_position_noise: 0.0  # Localisation: white position noise during the RTK-float episode; a number in [0, 10] m
+    sensor_seed: 0  # Seed of the localisation's noise (tractor-sil run --seed sets it); an integer in [0, 2.14748e+09]
+    steer_dead_time: 0.0  # Steering actuator: dead time of the rate command; a number in [0, 2] s
+    steer_lag: 0.0  # Steering actuator: first-order time constant; a number in [0, 5] s
+    steer_backlash: 0.0  # Steering linkage play (total); a number in [0, 0.2] rad
+    steer_offset: 0.0  # Steering calibration error: the wheels stand at the measured angle plus this; a number in [-0.2, 0.2] rad
+    drive_lag: 0.0  # Drive: first-order time constant of the speed command; a number in [0, 5] s
+    slope: 0.0  # Terrain: inclination of the field; a number in [0, 0.6] rad
+    slope_downhill_azimuth: 0.0  # Terrain: direction in which the field falls, in odom; a number in [-6.3, 6.3] rad
+    cornering_stiffness_front: 0.0  # Tyres: front-axle cornering stiffness (0: no slip); a number in [0, 1e+07] N/rad
+    cornering_stiffness_rear: 0.0  # Tyres: rear-axle cornering stiffness (0: no slip); a number in [0, 1e+07] N/rad
+    plant_mass_scale: 1.0  # Model mismatch: the plant's true masses over the configured ones; a number in [0.1, 10]
+    plant_inertia_scale: 1.0  # Model mismatch: the plant's true yaw inertia over the configured one; a number in [0.1, 10]
+    plant_wheelbase_scale: 1.0  # Model mismatch: the plant's true wheelbase over the configured one; a number in [0.5, 2]
 
 planner_node:
   ros__parameters:
@@ -89,6 +113,10 @@ controller_node:
     improved_preview: 0.05  # improved: look-ahead on the reference curvature; a number in [0, 1e+06] s
     improved_speed_lead: 0.04  # improved: look-ahead on the reference speed; a number in [0, 1e+06] s
     improved_min_speed: 0.3  # improved: speed floor of the 1/v^2 gain scheduling; a number in (0, 1e+06] m/s
+    improved_position_process_noise: 0.01  # improved: pose observer: trust in the kinematic prediction, position; a number in (0, 1e+06] m/sqrt(s)
+    improved_heading_process_noise: 0.005  # improved: pose observer: trust in the kinematic prediction, heading; a number in (0, 1e+06] rad/sqrt(s)
+    improved_degraded_sigma: 0.05  # improved: reported position sigma above which localisation is degraded; a number in (0, 1e+06] m
+    improved_actuation_delay: 0.0  # improved: the steering's dead time plus lag, identified on the tractor (0: ideal); a number in [0, 1e+06] s
     along_kp0: 4.0  # improved along-track loop: base proportional gain; a number in [0, 1e+06] 1/s
     along_ki0: 0.1  # improved along-track loop: base integral gain; a number in [0, 1e+06] 1/s^2
     along_kd0: 0.5  # improved along-track loop: base derivative gain; a number in [0, 1e+06]

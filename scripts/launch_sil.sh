@@ -2,12 +2,13 @@
 # Start the tractor SIL as real ROS 2 nodes and record every contract topic to an MCAP bag.
 #
 #   source /opt/ros/jazzy/setup.bash && source install/setup.bash
-#   scripts/launch_sil.sh [--rtf X] [--duration S] [--until-stopped] [SCENARIO] [BAG_DIR]
+#   scripts/launch_sil.sh [--rtf X] [--duration S] [--realism NAME|FILE] [--until-stopped] [SCENARIO] [BAG_DIR]
 #       SCENARIO   name in config/scenarios or a YAML path (default n_shape)
 #       BAG_DIR    bag to create (default runs/ros-<time>/bag)
 #       --rtf X    simulated seconds per wall second (default 1; 5 runs a 400 s scenario in 80 s)
 #       --duration S   stop after S simulated seconds (default: when the scenario is done:
 #                      trajectory + settle_time, as `tractor-sil run` does)
+#       --realism NAME|FILE  the world's imperfections: config/realism/NAME.yaml (ideal, rtk, field)
 #       --until-stopped  run until Ctrl-C instead
 #   Environment: TRACTOR_SIL_PARAMS=FILE (default config/tractor.yaml).
 #
@@ -23,6 +24,7 @@ set -euo pipefail
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 rtf=1.0
 duration=0
+realism=ideal
 self_stop=true
 positional=()
 while [[ $# -gt 0 ]]; do
@@ -30,7 +32,8 @@ while [[ $# -gt 0 ]]; do
     --rtf) rtf="${2:?--rtf needs a value}"; shift 2 ;;
     --duration) duration="${2:?--duration needs a value}"; shift 2 ;;
     --until-stopped) self_stop=false; shift ;;
-    -h|--help) sed -n '2,17p' "${BASH_SOURCE[0]}"; exit 0 ;;
+    --realism) realism="${2:?--realism needs a value}"; shift 2 ;;
+    -h|--help) sed -n '2,18p' "${BASH_SOURCE[0]}"; exit 0 ;;
     -*) echo "launch_sil.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
     *) positional+=("$1"); shift ;;
   esac
@@ -44,9 +47,13 @@ scenario_file="$scenario"
 command -v ros2 >/dev/null || { echo "launch_sil.sh: ros2 not found: source /opt/ros/jazzy/setup.bash and install/setup.bash" >&2; exit 2; }
 [[ -f "$params" ]] || { echo "launch_sil.sh: parameter file $params not found" >&2; exit 2; }
 [[ -f "$scenario_file" ]] || { echo "launch_sil.sh: scenario file $scenario_file not found" >&2; exit 2; }
+realism_file="$realism"
+[[ "$realism_file" == *.yaml || "$realism_file" == *.yml ]] || realism_file="$here/config/realism/$realism.yaml"
+[[ -f "$realism_file" ]] || { echo "launch_sil.sh: realism profile $realism_file not found" >&2; exit 2; }
 [[ ! -e "$bag" ]] || { echo "launch_sil.sh: $bag exists already; give another BAG_DIR" >&2; exit 2; }
 # The same checks as `tractor-sil run` (one line naming the file and key), before anything starts.
-python3 -m tractor_sil.config check "$params" "$scenario_file" --real-time-factor "$rtf" --duration "$duration" || exit 2
+python3 -m tractor_sil.config check "$params" "$scenario_file" --real-time-factor "$rtf" --duration "$duration" \
+  --realism "$realism_file" || exit 2
 mkdir -p "$(dirname "$bag")"
 
 topics=($(python3 -m tractor_sil.config topics))
@@ -80,7 +87,8 @@ for node in controller_node planner_node dynamics_node; do
     planner_node) package=tractor_path_planner ;;
     *) package=tractor_fuzzy_pid ;;
   esac
-  start "$node" ros2 run "$package" "$node" --ros-args --params-file "$params" --params-file "$overrides"
+  start "$node" ros2 run "$package" "$node" --ros-args --params-file "$params" --params-file "$realism_file" \
+    --params-file "$overrides"
 done
 
 stopping=false

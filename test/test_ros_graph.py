@@ -35,7 +35,7 @@ if not Path(CLI).exists():
 
 TOPICS = ["/tractor/odom", "/tractor/joint_states", "/tractor/reference", "/tractor/reference_twist",
           "/tractor/planned_path", "/tractor/cmd/drive", "/tractor/cmd/steer", "/tractor/controller/status",
-          "/clock", "/tf", "/tractor/controller/command_log", "/tractor/parameters"]
+          "/clock", "/tf", "/tractor/controller/command_log", "/tractor/parameters", "/tractor/ground_truth/odom"]
 
 
 class Launched:
@@ -89,7 +89,9 @@ def still_running(pattern: str) -> list[str]:
 
 
 def cli(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([CLI, *args], capture_output=True, text=True, check=False, timeout=300)
+    """The venv's tractor-sil, on its own code: without the ROS environment's PYTHONPATH."""
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "AMENT_PREFIX_PATH")}
+    return subprocess.run([CLI, *args], capture_output=True, text=True, check=False, timeout=300, env=env)
 
 
 @pytest.fixture
@@ -123,7 +125,8 @@ def test_launcher_runs_the_scenario_stops_by_itself_and_the_bag_reports_and_repl
     sim = metrics["sim_time_s"]
     assert 19.5 < sim < 30.0
     counts = metrics["message_counts"]
-    for topic in ("/tractor/odom", "/tractor/joint_states", "/tractor/cmd/drive", "/tractor/cmd/steer", "/tf"):
+    for topic in ("/tractor/odom", "/tractor/joint_states", "/tractor/cmd/drive", "/tractor/cmd/steer", "/tf",
+                  "/tractor/ground_truth/odom"):
         assert counts[topic] / sim == pytest.approx(50.0, rel=0.03), topic
     # The planner ends the run at 20 s; the others run on until the launcher stops them.
     assert counts["/tractor/reference"] / 20.0 == pytest.approx(50.0, rel=0.03)
@@ -191,10 +194,10 @@ def test_a_refused_parameter_file_stops_the_launcher_before_anything_starts(work
     assert not (workdir / "bag").exists()
 
 
-def test_launch_file_at_5x_stops_by_itself_and_its_bag_replays_exactly(workdir):
+def test_launch_file_at_5x_in_the_field_stops_by_itself_and_its_bag_replays_exactly(workdir):
     bag = workdir / "launch" / "bag"
     launched = Launched(["ros2", "launch", "tractor_sil", "sil.launch.py", "scenario:=curve", "rtf:=5",
-                         "duration:=20", f"bag:={bag}"], workdir)
+                         "duration:=20", "realism:=field", f"bag:={bag}"], workdir)
     assert launched.finish(timeout=120) == 0, launched.text
     assert "the run is done" in launched.text
     assert (bag / "metadata.yaml").exists()
@@ -202,6 +205,10 @@ def test_launch_file_at_5x_stops_by_itself_and_its_bag_replays_exactly(workdir):
     report = cli("report", str(bag), "--out", str(workdir / "report"))
     assert report.returncode == 0, report.stderr
     assert "scenario curve  controller paper  model dynamic" in report.stdout
+    metrics = json.loads((workdir / "report" / "metrics.json").read_text())
+    assert metrics["measured_against"] == "ground_truth"
+    # The field's localisation: noisy, 50 ms late (the bag's odometry lags the ground truth).
+    assert metrics["sensed"]["path_error"]["rms"] != metrics["path_error"]["rms"]
     replay = cli("replay", str(bag), "--tolerance", "1e-6")
     print(replay.stdout)
     assert replay.returncode == 0, replay.stdout + replay.stderr

@@ -107,12 +107,21 @@ def _twist(linear_x: float, angular_z: float, types: MessageTypes) -> Any:
 # --- /tractor/odom --------------------------------------------------------------------------
 
 
+def _pose_covariance(sample: OdometrySample) -> np.ndarray:
+    """Row-major 6x6 (x, y, z, roll, pitch, yaw): the reported x, y and yaw variances."""
+    covariance = _ZERO_COVARIANCE.copy()
+    if sample.position_variance or sample.yaw_variance:
+        covariance[0] = covariance[7] = sample.position_variance
+        covariance[35] = sample.yaw_variance
+    return covariance
+
+
 def odometry_to_msg(sample: OdometrySample, types: MessageTypes) -> Any:
     return types["nav_msgs/msg/Odometry"](
         header=header_to_msg(sample.stamp_ns, ODOM_FRAME, types),
         child_frame_id=BASE_FRAME,
         pose=types["geometry_msgs/msg/PoseWithCovariance"](
-            pose=_pose(sample.x, sample.y, sample.yaw, types), covariance=_ZERO_COVARIANCE.copy()
+            pose=_pose(sample.x, sample.y, sample.yaw, types), covariance=_pose_covariance(sample)
         ),
         twist=types["geometry_msgs/msg/TwistWithCovariance"](
             twist=_twist(sample.speed, sample.yaw_rate, types), covariance=_ZERO_COVARIANCE.copy()
@@ -124,6 +133,7 @@ def odometry_from_msg(msg: Any) -> OdometrySample:
     try:
         pose = msg.pose.pose
         twist = msg.twist.twist
+        covariance = msg.pose.covariance
         return OdometrySample(
             stamp_ns=stamp_from_msg(msg.header.stamp),
             x=float(pose.position.x),
@@ -131,6 +141,8 @@ def odometry_from_msg(msg: Any) -> OdometrySample:
             yaw=_yaw_of(pose.orientation),
             speed=float(twist.linear.x),
             yaw_rate=float(twist.angular.z),
+            position_variance=float(covariance[0]) if len(covariance) == 36 else 0.0,
+            yaw_variance=float(covariance[35]) if len(covariance) == 36 else 0.0,
         )
     except (AttributeError, TypeError, ValueError) as exc:
         raise MessageError(f"/tractor/odom: not a nav_msgs/msg/Odometry: {exc}") from exc

@@ -20,6 +20,8 @@ class OdometrySample:
     yaw: float  # [rad]
     speed: float  # rear-wheel speed v1 [m/s]
     yaw_rate: float  # [rad/s]
+    position_variance: float = 0.0  # of x and of y, as the localisation reports it [m^2]
+    yaw_variance: float = 0.0  # [rad^2]
 
     def is_finite(self) -> bool:
         return all(math.isfinite(v) for v in (self.x, self.y, self.yaw, self.speed, self.yaw_rate))

@@ -20,6 +20,9 @@ class TopicSpec:
 
 TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec("odom", "/tractor/odom", "nav_msgs/msg/Odometry", "dynamics_node", 50.0),
+    # Extension: the plant's true state, apart from what the localisation says (/tractor/odom);
+    # the metrics measure against it. A real tractor's bag simply lacks it.
+    TopicSpec("ground_truth", "/tractor/ground_truth/odom", "nav_msgs/msg/Odometry", "dynamics_node", 50.0, extension=True),
     TopicSpec("joint_states", "/tractor/joint_states", "sensor_msgs/msg/JointState", "dynamics_node", 50.0),
     TopicSpec("reference", "/tractor/reference", "geometry_msgs/msg/PoseStamped", "planner_node", 50.0),
     # Extension of the contract: reference speed (linear.x) and yaw rate (angular.z) at the same

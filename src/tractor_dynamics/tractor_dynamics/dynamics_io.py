@@ -49,14 +49,19 @@ def noisy_odometry(sample: OdometrySample, rng: random.Random, position_sigma: f
     )
 
 
-def state_msgs(
-    logic: DynamicsLogic, types: MessageTypes, odometry: OdometrySample | None = None, with_tf: bool = True
-) -> tuple[tuple[str, Any], ...]:
-    """(topic key, message) of the current state, in publishing order: joints and /tf first,
-    odometry last, because each odometry message triggers a command that uses the joints.
-    ``odometry`` replaces the true odometry (e.g. with noise); ``with_tf`` False leaves out
-    /tf (an unrecorded run, where nobody listens to it)."""
-    sample = odometry or logic.odometry()
-    joints = ("joint_states", joint_state_to_msg(logic.joints(), types))
+def truth_msgs(logic: DynamicsLogic, types: MessageTypes) -> tuple[tuple[str, Any], ...]:
+    """(topic key, message) at each publish tick, in publishing order: the joints (the steering
+    encoder is read at once) and the plant's true state; the true state is handed to the
+    localisation sensor, whose output :func:`localisation_msgs` publishes when it is due."""
+    truth = logic.sample_localisation()
+    return (
+        ("joint_states", joint_state_to_msg(logic.joints(), types)),
+        ("ground_truth", odometry_to_msg(truth, types)),
+    )
+
+
+def localisation_msgs(sample: OdometrySample, types: MessageTypes, with_tf: bool = True) -> tuple[tuple[str, Any], ...]:
+    """/tf and /tractor/odom of one localisation output, odometry last (each odometry message
+    triggers a command). ``with_tf`` False leaves out /tf (an unrecorded run: nobody reads it)."""
     odom = ("odom", odometry_to_msg(sample, types))
-    return (joints, ("tf", tf_to_msg(sample, types)), odom) if with_tf else (joints, odom)
+    return (("tf", tf_to_msg(sample, types)), odom) if with_tf else (odom,)

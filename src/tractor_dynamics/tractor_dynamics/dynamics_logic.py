@@ -19,16 +19,47 @@ from tractor_dynamics.model import (
     PlantParams,
     ServoParams,
     State,
+    TerrainParams,
     TractorParams,
     TractorState,
+    planar_rates,
     steering_rate,
     step,
     wheel_speed,
-    yaw_rate,
 )
+from tractor_dynamics.realism import ActuatorParams, Actuators, LocalisationSensor, SensorParams
 
 _TRACTOR = TractorParams()
 _SERVO = ServoParams()
+
+# The real world's imperfections (docs/plant.md); a realism profile in config/realism/ sets
+# them. Every default is the paper's perfect world.
+REALISM_PARAMETERS: tuple[ParamSpec, ...] = (
+    ParamSpec("sensor_position_noise", 0.0, "Localisation: white noise on x and y (1 sigma)", "m", 0.0, 10.0),
+    ParamSpec("sensor_heading_noise", 0.0, "Localisation: white noise on yaw (1 sigma)", "rad", 0.0, 1.0),
+    ParamSpec("sensor_position_bias_walk", 0.0, "Localisation: random walk of the position bias", "m/sqrt(s)", 0.0, 1.0),
+    ParamSpec("sensor_heading_bias_walk", 0.0, "Localisation: random walk of the heading bias", "rad/sqrt(s)", 0.0, 1.0),
+    ParamSpec("sensor_bias_time_constant", 60.0, "Localisation: the biases decay to zero with this time constant", "s", 0.0, 1e6, min_exclusive=True),
+    ParamSpec("sensor_speed_noise", 0.0, "Localisation: white noise on the speed (1 sigma)", "m/s", 0.0, 10.0),
+    ParamSpec("sensor_yaw_rate_noise", 0.0, "Localisation: white noise on the yaw rate (1 sigma)", "rad/s", 0.0, 10.0),
+    ParamSpec("sensor_latency", 0.0, "Localisation: delivery delay after the instant a message describes", "s", 0.0, 5.0),
+    ParamSpec("sensor_float_start", -1.0, "Localisation: start of an RTK-float episode (negative: none)", "s", -1.0, 1e6),
+    ParamSpec("sensor_float_duration", 0.0, "Localisation: length of the RTK-float episode", "s", 0.0, 1e6),
+    ParamSpec("sensor_float_position_noise", 0.0, "Localisation: white position noise during the RTK-float episode", "m", 0.0, 10.0),
+    ParamSpec("sensor_seed", 0, "Seed of the localisation's noise (tractor-sil run --seed sets it)", "", 0, 2**31 - 1),
+    ParamSpec("steer_dead_time", 0.0, "Steering actuator: dead time of the rate command", "s", 0.0, 2.0),
+    ParamSpec("steer_lag", 0.0, "Steering actuator: first-order time constant", "s", 0.0, 5.0),
+    ParamSpec("steer_backlash", 0.0, "Steering linkage play (total)", "rad", 0.0, 0.2),
+    ParamSpec("steer_offset", 0.0, "Steering calibration error: the wheels stand at the measured angle plus this", "rad", -0.2, 0.2),
+    ParamSpec("drive_lag", 0.0, "Drive: first-order time constant of the speed command", "s", 0.0, 5.0),
+    ParamSpec("slope", 0.0, "Terrain: inclination of the field", "rad", 0.0, 0.6),
+    ParamSpec("slope_downhill_azimuth", 0.0, "Terrain: direction in which the field falls, in odom", "rad", -6.3, 6.3),
+    ParamSpec("cornering_stiffness_front", 0.0, "Tyres: front-axle cornering stiffness (0: no slip)", "N/rad", 0.0, 1e7),
+    ParamSpec("cornering_stiffness_rear", 0.0, "Tyres: rear-axle cornering stiffness (0: no slip)", "N/rad", 0.0, 1e7),
+    ParamSpec("plant_mass_scale", 1.0, "Model mismatch: the plant's true masses over the configured ones", "", 0.1, 10.0),
+    ParamSpec("plant_inertia_scale", 1.0, "Model mismatch: the plant's true yaw inertia over the configured one", "", 0.1, 10.0),
+    ParamSpec("plant_wheelbase_scale", 1.0, "Model mismatch: the plant's true wheelbase over the configured one", "", 0.5, 2.0),
+)
 
 PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("scenario_file", "", "Scenario YAML whose initial_pose starts the tractor; empty: (0, 0), yaw pi/2"),
@@ -57,7 +88,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("servo_ki_sigma", _SERVO.ki_sigma, "Curvature-rate servo integral gain", "1/s^2", 0.0, 1e6),
     ParamSpec("tau_v_max", _SERVO.tau_v_max, "Drive torque limit", "N m", 0.0, 1e6, min_exclusive=True),
     ParamSpec("tau_sigma_max", _SERVO.tau_sigma_max, "Steering torque limit", "N m", 0.0, 1e6, min_exclusive=True),
-)
+) + REALISM_PARAMETERS
 
 
 @dataclass(frozen=True)
@@ -72,22 +103,33 @@ class DynamicsConfig:
     command_timeout: float  # [s]
     scenario_file: str
     wait_for_subscribers: int = 0
+    sensor: SensorParams = SensorParams()
+    actuators: ActuatorParams = ActuatorParams()
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, ParamValue]) -> DynamicsConfig:
         v = dict(values)
+        # The plant is the true tractor: the configured one, scaled by the model mismatch.
+        mass, inertia, length = (float(v[k]) for k in ("plant_mass_scale", "plant_inertia_scale", "plant_wheelbase_scale"))
         tractor = TractorParams(
-            m_p=v["m_p"], m_w=v["m_w"], I_w=v["I_w"], I_theta=v["I_theta"], L_r=v["L_r"], R=v["R"],
-            L=v["wheelbase"], wheel_radius=v["wheel_radius"], max_steer_angle=v["max_steer_angle"],
+            m_p=v["m_p"] * mass, m_w=v["m_w"] * mass, I_w=v["I_w"], I_theta=v["I_theta"] * inertia, L_r=v["L_r"] * length,
+            R=v["R"], L=v["wheelbase"] * length, wheel_radius=v["wheel_radius"], max_steer_angle=v["max_steer_angle"],
             max_steer_rate=v["max_steer_rate"], max_speed=v["max_speed"],
             inertia_from_formula=v["inertia_from_formula"],
         )  # type: ignore[arg-type]
+        terrain = TerrainParams(float(v["slope"]), float(v["slope_downhill_azimuth"]),
+                                float(v["cornering_stiffness_front"]), float(v["cornering_stiffness_rear"]))
+        sensor = SensorParams(**{f: v[f"sensor_{f}"] for f in (
+            "position_noise", "heading_noise", "position_bias_walk", "heading_bias_walk", "bias_time_constant",
+            "speed_noise", "yaw_rate_noise", "latency", "float_start", "float_duration", "float_position_noise", "seed")})
+        actuators = ActuatorParams(float(v["steer_dead_time"]), float(v["steer_lag"]), float(v["steer_backlash"]),
+                                   float(v["drive_lag"]))
         servo = ServoParams(
             k_v=v["servo_k_v"], ki_v=v["servo_ki_v"], k_sigma=v["servo_k_sigma"],
             ki_sigma=v["servo_ki_sigma"], tau_v_max=v["tau_v_max"], tau_sigma_max=v["tau_sigma_max"],
         )  # type: ignore[arg-type]
         return cls(
-            plant=PlantParams(tractor, servo, str(v["model"])),
+            plant=PlantParams(tractor, servo, str(v["model"]), terrain, float(v["steer_offset"])),
             physics_dt=float(v["physics_dt"]),
             publish_rate=float(v["publish_rate"]),
             real_time_factor=float(v["real_time_factor"]),
@@ -95,6 +137,8 @@ class DynamicsConfig:
             command_timeout=float(v["command_timeout"]),
             scenario_file=str(v["scenario_file"]),
             wait_for_subscribers=int(v["wait_for_subscribers"]),
+            sensor=sensor,  # type: ignore[arg-type]
+            actuators=actuators,
         )
 
     @property
@@ -120,6 +164,8 @@ class DynamicsLogic:
         self.rejected = 0
         self.watchdog_trips = 0
         self._stopped_by_watchdog = False
+        self.sensor = LocalisationSensor(config.sensor)
+        self.actuators = Actuators(config.actuators, config.physics_dt)
 
     def on_drive(self, value: float, now_ns: int) -> bool:
         """A new /tractor/cmd/drive value [m/s]; non-finite values are counted and ignored."""
@@ -159,15 +205,27 @@ class DynamicsLogic:
 
     def step(self) -> int:
         """Advance the plant by one physics step; returns the new time [ns]."""
-        command = self.effective_command(self.time_ns)
+        command = self.actuators.apply(self.effective_command(self.time_ns))
         dt = self.config.physics_dt
         self.state = step(self.state, command, dt, self.config.plant, self.time_ns / NS_PER_S)
         self.time_ns += self.config.physics_dt_ns
         return self.time_ns
 
     def odometry(self) -> OdometrySample:
-        s, p = self.state, self.config.plant.tractor
-        return OdometrySample(self.time_ns, s[0], s[1], s[2], s[4], yaw_rate(s, p))
+        """The plant's true state now (``/tractor/ground_truth/odom``)."""
+        s = self.state
+        return OdometrySample(self.time_ns, s[0], s[1], s[2], s[4], planar_rates(s[2], s[3], s[4], self.config.plant)[2])
+
+    def sample_localisation(self) -> OdometrySample:
+        """The true state now, handed to the localisation sensor (delivered by :meth:`localisation`)."""
+        truth = self.odometry()
+        self.sensor.push(truth)
+        return truth
+
+    def localisation(self) -> list[OdometrySample]:
+        """What the localisation delivers by now (``/tractor/odom``), stamped with the instants
+        the measurements describe."""
+        return self.sensor.due(self.time_ns)
 
     def joints(self) -> JointSample:
         s, p = self.state, self.config.plant.tractor

@@ -37,7 +37,7 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             topic = TOPIC_BY_KEY
             self.state_pubs = {
                 key: self.create_publisher(self.types[topic[key].msgtype], topic[key].name, qos_profile(topic[key]))
-                for key in ("joint_states", "tf", "odom")
+                for key in ("joint_states", "ground_truth", "tf", "odom")
             }
             self.parameters_pub = publish_parameters(self, values, self.types)
             self.clock_pub = (
@@ -81,7 +81,10 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 self.clock_pub.publish(clock_to_msg(now, self.types))
             if now >= self.next_publish_ns:
                 self.next_publish_ns += self.config.publish_period_ns
-                for key, message in dynamics_io.state_msgs(self.logic, self.types):
+                for key, message in dynamics_io.truth_msgs(self.logic, self.types):
+                    self.state_pubs[key].publish(message)
+            for sample in self.logic.localisation():  # delivered after the sensor's latency
+                for key, message in dynamics_io.localisation_msgs(sample, self.types):
                     self.state_pubs[key].publish(message)
             self.logic.step()
 

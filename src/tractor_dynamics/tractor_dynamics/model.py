@@ -129,17 +129,79 @@ class ServoParams:
         require_finite(self, zero_allowed=("ki_v", "ki_sigma"))
 
 
+GRAVITY = 9.81  # [m/s^2]
+
+
+@dataclass(frozen=True)
+class TerrainParams:
+    """The ground: a side slope and the tyres' cornering stiffness (docs/plant.md).
+
+    Attributes:
+        slope: Inclination of the field plane [rad] (0: flat).
+        downhill_azimuth: Direction in which the plane falls, in odom [rad].
+        cornering_stiffness_front: Lateral force per rad of slip of the front axle [N/rad];
+            0: the tyres do not slip (rolling without sliding, the paper's assumption).
+        cornering_stiffness_rear: The same for the rear axle [N/rad].
+    """
+
+    slope: float = 0.0
+    downhill_azimuth: float = 0.0
+    cornering_stiffness_front: float = 0.0
+    cornering_stiffness_rear: float = 0.0
+
+    @property
+    def slips(self) -> bool:
+        return self.cornering_stiffness_front > 0.0 or self.cornering_stiffness_rear > 0.0
+
+
 @dataclass(frozen=True)
 class PlantParams:
-    """Everything the plant's right-hand side needs."""
+    """Everything the plant's right-hand side needs.
+
+    ``steer_offset`` [rad] is a calibration error: the wheels stand at the measured steering
+    angle plus this (the joint reports the measured angle).
+    """
 
     tractor: TractorParams = TractorParams()
     servo: ServoParams = ServoParams()
     model: str = "dynamic"
+    terrain: TerrainParams = TerrainParams()
+    steer_offset: float = 0.0
 
     def __post_init__(self) -> None:
         if self.model not in MODELS:
             raise ValueError(f"PlantParams.model: expected one of {MODELS}, got {self.model!r}")
+
+
+def sideslip_angles(theta: float, phi: float, v1: float, params: PlantParams) -> tuple[float, float]:
+    """Front and rear sideslip angles (beta_F, beta_R) [rad], quasi-static (docs/plant.md).
+
+    The tyres must supply the centripetal force of the turn and hold the tractor against the
+    slope's pull: F = M (v^2 kappa - g sin(slope) sin(psi_down - theta)), shared between the
+    axles as their loads (front L_r / L); each axle slips by beta = -F_axle / C_axle.
+    """
+    terrain, p = params.terrain, params.tractor
+    mass = p.m_p + 4.0 * p.m_w
+    curvature = math.tan(phi + params.steer_offset) / p.L
+    lateral = mass * (v1 * v1 * curvature - GRAVITY * math.sin(terrain.slope) * math.sin(terrain.downhill_azimuth - theta))
+    front_share = p.L_r / p.L
+    beta_f = -front_share * lateral / terrain.cornering_stiffness_front if terrain.cornering_stiffness_front > 0.0 else 0.0
+    beta_r = -(1.0 - front_share) * lateral / terrain.cornering_stiffness_rear if terrain.cornering_stiffness_rear > 0.0 else 0.0
+    return beta_f, beta_r
+
+
+def planar_rates(theta: float, phi: float, v1: float, params: PlantParams) -> tuple[float, float, float]:
+    """x', y', theta' of the rear-axle centre: eq. 1 (rolling without sliding), or with slip the
+    kinematic model extended by the sideslip angles (Lenain et al.):
+    x' = v cos(theta + beta_R), y' = v sin(theta + beta_R),
+    theta' = v cos(beta_R) (tan(phi + beta_F) - tan(beta_R)) / L."""
+    p = params.tractor
+    if not params.terrain.slips:
+        return math.cos(theta) * v1, math.sin(theta) * v1, math.tan(phi + params.steer_offset) / p.L * v1
+    beta_f, beta_r = sideslip_angles(theta, phi, v1, params)
+    heading = theta + beta_r
+    turn = math.cos(beta_r) * (math.tan(phi + params.steer_offset + beta_f) - math.tan(beta_r)) / p.L
+    return math.cos(heading) * v1, math.sin(heading) * v1, turn * v1
 
 
 @dataclass(frozen=True)
@@ -183,10 +245,11 @@ def kinematic_rhs(t: float, state: State, command: Input, params: PlantParams) -
     p = params.tractor
     v1, v2 = limited_inputs(state, command, p, params.servo)
     theta, phi = state[2], state[3]
+    x_dot, y_dot, theta_dot = planar_rates(theta, phi, v1, params)
     return (
-        math.cos(theta) * v1,
-        math.sin(theta) * v1,
-        math.tan(phi) / p.L * v1,
+        x_dot,
+        y_dot,
+        theta_dot,
         v2,
         0.0,
         0.0,
@@ -253,10 +316,11 @@ def dynamic_rhs(t: float, state: State, command: Input, params: PlantParams) -> 
     rhs1 = z11 * tau_v - (v11 * v1 + v12 * sigma_dot)
     rhs2 = z22 * tau_s - (v21 * v1 + v22 * sigma_dot)
     det = s11 * s22 - s12 * s12
+    x_dot, y_dot, theta_dot = planar_rates(theta, phi, v1, params)
     return (
-        math.cos(theta) * v1,  # eq. 3, rows 1-3
-        math.sin(theta) * v1,
-        sigma * v1,
+        x_dot,  # eq. 3, rows 1-3 (with slip: the extended kinematic model)
+        y_dot,
+        theta_dot,
         phi_dot,  # eq. 3, row 4, rate-limited
         (s22 * rhs1 - s12 * rhs2) / det,  # v1'
         (s11 * rhs2 - s12 * rhs1) / det,  # sigma''

@@ -61,6 +61,10 @@ _FIELD_DOC = {
     "preview": ("look-ahead on the reference curvature", "s"),
     "speed_lead": ("look-ahead on the reference speed", "s"),
     "min_speed": ("speed floor of the 1/v^2 gain scheduling", "m/s"),
+    "position_process_noise": ("pose observer: trust in the kinematic prediction, position", "m/sqrt(s)"),
+    "heading_process_noise": ("pose observer: trust in the kinematic prediction, heading", "rad/sqrt(s)"),
+    "degraded_sigma": ("reported position sigma above which localisation is degraded", "m"),
+    "actuation_delay": ("the steering's dead time plus lag, identified on the tractor (0: ideal)", "s"),
     # BaselineParams
     "speed_gain": ("along-track feedback gain", "1/s"),
     "lookahead_min": ("pure pursuit look-ahead at standstill", "m"),
@@ -79,6 +83,7 @@ _LOOP_UNITS = {
 }
 _SHARED_GEOMETRY = ("wheelbase", "max_steer_angle", "max_steer_rate")  # declared once, below
 _POSITIVE = {"error_range", "error_rate_range", "output_limit", "integral_limit", "steer_gain", "min_speed",
+             "position_process_noise", "heading_process_noise", "degraded_sigma",
              "lookahead_min", "stanley_softening"}
 
 
@@ -376,16 +381,25 @@ class ControllerLogic:
         assert odom is not None and ref is not None
         steer_angle = self.joints.steer_angle if self.joints is not None else 0.0
         out = self.tracker.step(
-            VehicleState(odom.x, odom.y, odom.yaw, odom.speed, steer_angle),
+            VehicleState(odom.x, odom.y, odom.yaw, odom.speed, steer_angle, odom.stamp_ns / NS_PER_S,
+                         odom.position_variance, odom.yaw_variance),
             Reference(ref.x, ref.y, ref.yaw, ref.speed, ref.curvature, ref.stamp_ns / NS_PER_S),
             dt,
         )
         self.last_values = out.values
+        if out.values.get("localisation_degraded"):
+            # Keep tracking (the observer dead-reckons through it), and say so.
+            self.reason = (
+                f"tracking; localisation degraded (position sigma {out.values['position_sigma']:.3f} m, "
+                "e.g. RTK float): weighing it by its covariance"
+            )
         return DriveCommand(out.drive, out.steer)
 
     def status(self, now_ns: int) -> StatusReport:
         """The /tractor/controller/status content at ``now_ns``."""
         level = "ok" if self.mode == "tracking" else ("warn" if self.mode == "waiting" else "error")
+        if self.mode == "tracking" and self.last_values.get("localisation_degraded"):
+            level = "warn"
         values: dict[str, float | int | str] = {"controller": self.tracker.name, "mode": self.mode}
         values.update(self.last_values)
         values.update(

@@ -5,11 +5,13 @@ into two self-tuning fuzzy PID loops, distance -> drive speed v1, heading -> ste
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Protocol
 
 from tractor_common.angles import wrap_angle
+from tractor_fuzzy_pid.observer import ObserverParams, Pose, PoseObserver, predict
 from tractor_fuzzy_pid.pid import FuzzyPidParams, SelfTuningFuzzyPid
 
 
@@ -22,6 +24,9 @@ class VehicleState:
     yaw: float  # [rad]
     speed: float = 0.0  # [m/s]
     steer_angle: float = 0.0  # [rad]
+    stamp: float = 0.0  # [s] the instant the pose describes (the odometry's stamp)
+    position_variance: float = 0.0  # [m^2] as the localisation reports it
+    yaw_variance: float = 0.0  # [rad^2]
 
 
 @dataclass(frozen=True)
@@ -179,6 +184,17 @@ class ImprovedParams:
         preview: Look-ahead on the reference curvature that cancels the steering lag [s].
         speed_lead: Look-ahead on the reference speed that cancels the speed servo lag [s].
         min_speed: Speed below which the lateral gains stop growing as 1/v^2 [m/s].
+        position_process_noise, heading_process_noise: How far the pose observer trusts its
+            kinematic prediction (observer.py) [m/sqrt(s), rad/sqrt(s)].
+        degraded_sigma: Reported position sigma above which localisation counts as degraded
+            (an RTK-float episode): the status says so [m].
+        actuation_delay: The steering's dead time plus its lag time constant, as identified on
+            the tractor (a steering step) [s]. The errors are taken that far ahead (tractor and
+            reference predicted, the steering angle expected once the rates already commanded
+            have acted: a Smith predictor), and the steering-angle loop's gain is held below
+            3 / delay, so a slow steering does not make the loops oscillate. 0 (the default):
+            an ideal actuator, the paper's world; a hydraulic steering needs 0.1-0.3 s
+            (docs/plant.md; the realism profiles give the value identified for their tractor).
     """
 
     wheelbase: float = 2.0
@@ -188,6 +204,10 @@ class ImprovedParams:
     preview: float = 0.05
     speed_lead: float = 0.04
     min_speed: float = 0.3
+    position_process_noise: float = 0.01
+    heading_process_noise: float = 0.005
+    degraded_sigma: float = 0.05
+    actuation_delay: float = 0.0
 
 
 # Along-track loop: e_s [m] -> speed correction [m/s]. Lateral loop: the composite lateral
@@ -205,6 +225,7 @@ IMPROVED_LATERAL_LOOP = FuzzyPidParams(
 LATERAL_DAMPING = 1.0  # zeta of the lateral error dynamics
 STEER_GAP_FREE = 0.05  # [rad] steering-angle gap below which the speed is not reduced
 STEER_GAP_STOP = 0.25  # [rad] further gap at which the tractor waits for its steering
+STEER_GAIN_DELAY = 3.0  # steering-angle loop gain x actuation delay, at most (phase margin with the delay)
 SPEED_POWER = 2  # v1 ~ cos^2(e_psi): slow while the heading is far off (see step)
 
 
@@ -231,6 +252,7 @@ class ImprovedTracker:
         use_fuzzy: bool = True,
     ) -> None:
         self.params = params
+        self.observer = PoseObserver(ObserverParams(params.position_process_noise, params.heading_process_noise))
         self.along_pid = SelfTuningFuzzyPid(along_loop, use_fuzzy)
         self.lateral_pid = SelfTuningFuzzyPid(lateral_loop, use_fuzzy)
         self.omega = math.sqrt(lateral_loop.kp0) if lateral_loop.kp0 > 0 else 1.0
@@ -239,6 +261,8 @@ class ImprovedTracker:
     def reset(self) -> None:
         self.along_pid.reset()
         self.lateral_pid.reset()
+        self.observer.reset()
+        self._sent: deque[float] = deque()  # steering rates commanded within the actuation delay
         self._previous: Reference | None = None
         self._curvature_rate = 0.0
         self._acceleration = 0.0
@@ -255,9 +279,33 @@ class ImprovedTracker:
         if previous is None or ref.stamp != previous.stamp:
             self._previous = ref
 
+    def estimate(self, state: VehicleState, ref: Reference) -> VehicleState:
+        """The pose the errors are taken from: the observer's estimate at the odometry's stamp,
+        weighed by the reported covariance, predicted to the reference's stamp (the latency)."""
+        curvature = math.tan(state.steer_angle) / self.params.wheelbase
+        self.observer.update(Pose(state.x, state.y, state.yaw), state.stamp, state.position_variance,
+                             state.yaw_variance, state.speed, curvature)
+        pose = self.observer.at(ref.stamp)
+        return replace(state, x=pose.x, y=pose.y, yaw=pose.yaw)
+
     def step(self, state: VehicleState, ref: Reference, dt: float) -> TrackerOutput:
         p = self.params
         self._update_reference_rates(ref)
+        sigma = math.sqrt(max(state.position_variance, 0.0))
+        state = self.estimate(state, ref)
+        steer_gain = p.steer_gain
+        if p.actuation_delay > 0.0:
+            # A Smith predictor for the steering: the angle it will have once the rate
+            # commands already sent have acted (their sum over the delay), and the tractor and
+            # reference where they will be by then; the loops close on those, not on the past.
+            in_flight = sum(self._sent) * dt
+            expected = state.steer_angle + in_flight
+            ahead = predict(Pose(state.x, state.y, state.yaw), state.speed, math.tan(expected) / p.wheelbase,
+                            p.actuation_delay)
+            state = replace(state, x=ahead.x, y=ahead.y, yaw=ahead.yaw, steer_angle=expected)
+            target = predict(Pose(ref.x, ref.y, ref.yaw), ref.speed, ref.curvature, p.actuation_delay)
+            ref = replace(ref, x=target.x, y=target.y, yaw=target.yaw)
+            steer_gain = min(steer_gain, STEER_GAIN_DELAY / p.actuation_delay)
         errors = tracking_errors(state, ref)
         e_s, e_y = errors.along_track, errors.cross_track
         e_psi = -errors.heading_to_path  # tractor yaw - reference yaw
@@ -283,8 +331,12 @@ class ImprovedTracker:
         phi_target = min(max(phi_target, -p.max_steer_angle), p.max_steer_angle)
         L = p.wheelbase
         phi_rate_ff = L * self._curvature_rate / (1.0 + (L * ref.curvature) ** 2)
-        steer = phi_rate_ff + p.steer_gain * (phi_target - state.steer_angle)
+        steer = phi_rate_ff + steer_gain * (phi_target - state.steer_angle)
         steer = min(max(steer, -p.max_steer_rate), p.max_steer_rate)
+        if p.actuation_delay > 0.0:
+            self._sent.append(steer)
+            while len(self._sent) * dt > p.actuation_delay + 1e-9:
+                self._sent.popleft()
         # Do not outrun the steering: while the wheels are far from the angle the path needs
         # (start-up, a large correction), slow down; in normal tracking the gap is far below
         # STEER_GAP_FREE and the speed is untouched.
@@ -305,5 +357,7 @@ class ImprovedTracker:
                 "lateral_kp": lateral.kp,
                 "lateral_ki": lateral.ki,
                 "lateral_kd": lateral.kd,
+                "position_sigma": sigma,
+                "localisation_degraded": int(sigma > p.degraded_sigma),
             },
         )

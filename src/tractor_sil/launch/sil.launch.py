@@ -1,5 +1,5 @@
 """ros2 launch tractor_sil sil.launch.py [scenario:=n_shape] [params_file:=FILE] [record:=true]
-    [bag:=DIR] [rtf:=1.0] [duration:=0] [until_stopped:=false]
+    [bag:=DIR] [rtf:=1.0] [duration:=0] [realism:=ideal] [until_stopped:=false]
 
 Starts the closed loop on simulated time (the dynamics node publishes /clock, the others use
 it) and, with record:=true, `ros2 bag record -s mcap` of every contract topic into a new bag
@@ -68,7 +68,9 @@ def _graph(context, *args, **kwargs):
     scenario_file = scenario if scenario.endswith((".yaml", ".yml")) else os.path.join(share, "config", "scenarios", f"{scenario}.yaml")
     params_file = get("params_file") or os.path.join(share, "config", "tractor.yaml")
     rtf, duration = get("rtf"), get("duration")
-    for warning in check_launch(params_file, scenario_file, rtf, duration):  # raises on a bad file
+    realism = get("realism")
+    realism_file = realism if realism.endswith((".yaml", ".yml")) else os.path.join(share, "config", "realism", f"{realism}.yaml")
+    for warning in check_launch(params_file, scenario_file, rtf, duration, realism_file):  # raises on a bad file
         print(f"[tractor_sil] warning: {warning}")
     record = get("record").lower() in ("true", "1", "yes")
     bag = get("bag") or os.path.join("runs", f"ros-{datetime.datetime.now():%Y%m%d-%H%M%S}", "bag")
@@ -92,7 +94,7 @@ def _graph(context, *args, **kwargs):
         actions.append(LogInfo(msg=f"tractor_sil: recording to {bag}"))
     for node in ("controller_node", "planner_node", "dynamics_node"):
         actions.append(Node(package=PACKAGES[node], executable=node, name=node, output="screen",
-                            parameters=[params_file, _node_parameter_file(node, node_values[node], folder)]))
+                            parameters=[params_file, realism_file, _node_parameter_file(node, node_values[node], folder)]))
     return actions
 
 
@@ -104,6 +106,7 @@ def generate_launch_description():
         DeclareLaunchArgument("bag", default_value="", description="bag directory to create (default: runs/ros-<time>/bag, new per launch)"),
         DeclareLaunchArgument("rtf", default_value="1.0", description="real-time factor: simulated seconds per wall second"),
         DeclareLaunchArgument("duration", default_value="0", description="simulated seconds to run (0: until the scenario is done)"),
+        DeclareLaunchArgument("realism", default_value="ideal", description="realism profile: name in config/realism or a YAML path"),
         DeclareLaunchArgument("until_stopped", default_value="false", description="true: run until Ctrl-C"),
         RegisterEventHandler(OnProcessExit(on_exit=_on_exit)),
         OpaqueFunction(function=_graph),

@@ -81,6 +81,31 @@ def accuracy(scenarios: tuple[str, ...], blend_modes: tuple[bool, ...], log: Cal
     return rows
 
 
+REALISM_PROFILES = ("rtk", "field")
+# The improved mode's targets under the realism profiles (ground truth, after the first 10 s).
+REALISM_TARGETS = {"rtk": (0.05, 0.02), "field": (0.15, 0.05)}
+
+
+def realism(scenarios: tuple[str, ...], log: Callable[[str], None]) -> list[dict[str, Any]]:
+    """Every controller on every scenario under each realism profile (feasible blends, seed 1):
+    the true tractor's errors (ground truth) and what its localisation said."""
+    from tractor_sil.session import run_scenario
+
+    rows = []
+    for profile in REALISM_PROFILES:
+        for scenario in scenarios:
+            for controller in CONTROLLERS:
+                m = run_scenario(scenario, controller=controller, feasible_blends=True, record=False, plots=False,
+                                 realism=profile, seed=1).metrics
+                rows.append({"realism": profile, "scenario": scenario, "controller": controller,
+                             "path_error": m["path_error"], "sensed_path_error": m["sensed"]["path_error"],
+                             "reached_goal": m["reached_goal"], "stale_events": m["controller_stale_events"]})
+                log(f"  {profile:5s} {scenario:9s} {controller:12s} path >10s max {m['path_error']['max_after_10s']:.4f} "
+                    f"rms {m['path_error']['rms_after_10s']:.4f} m (sensed rms {m['sensed']['path_error']['rms_after_10s']:.4f}),"
+                    f" goal {m['reached_goal']}")
+    return rows
+
+
 def _runner_rtf(scenario: str, record: bool) -> float:
     from tractor_sil.session import run_scenario
 
@@ -217,10 +242,33 @@ def check_targets(rows: list[dict[str, Any]], speed: dict[str, Any]) -> list[Tar
     return targets
 
 
+def realism_targets(rows: list[dict[str, Any]]) -> list[Target]:
+    targets = []
+    for row in rows:
+        if row["controller"] != "improved":
+            continue
+        top, rms = REALISM_TARGETS[row["realism"]]
+        e = row["path_error"]
+        where = f"{row['realism']} {row['scenario']}: improved"
+        targets.append(Target(f"{where} max path error after 10 s", e["max_after_10s"], f"<= {top} m", e["max_after_10s"] <= top))
+        targets.append(Target(f"{where} RMS path error after 10 s", e["rms_after_10s"], f"<= {rms} m", e["rms_after_10s"] <= rms))
+        targets.append(Target(f"{where} reaches the goal, never stops", float(row["stale_events"]), "goal, 0 stops",
+                              row["reached_goal"] and row["stale_events"] == 0))
+        if row["realism"] == "rtk":
+            for baseline in ("pure_pursuit", "stanley"):
+                other = next(r for r in rows if r["realism"] == "rtk" and r["scenario"] == row["scenario"] and r["controller"] == baseline)
+                theirs = other["path_error"]["rms_after_10s"]
+                targets.append(Target(f"{where} RMS below {baseline} ({theirs:.4f} m)", e["rms_after_10s"], f"< {theirs:.4f} m",
+                                      e["rms_after_10s"] < theirs))
+    return targets
+
+
 def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[str, Any]:
     started = time.perf_counter()
     log("accuracy (dynamic model; every scenario x controller x blend mode):")
     rows = accuracy(SCENARIOS, (True,) if quick else (False, True), log)
+    log("realism profiles (feasible blends, ground truth):")
+    realism_rows = realism(("curve",) if quick else SCENARIOS, log)
     log("speed:")
     speed_scenario = "curve" if quick else "n_shape"
     rtf_unrecorded = _runner_rtf(speed_scenario, record=False)
@@ -251,7 +299,7 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
         f"fuzzy inference {ours:.1f} us (scikit-fuzzy {theirs or float('nan'):.0f} us, "
         f"{speed['fuzzy_speedup'] or float('nan'):.0f}x); peak RSS {speed['peak_rss_mb']:.0f} MB"
     )
-    targets = check_targets(rows, speed)
+    targets = check_targets(rows, speed) + realism_targets(realism_rows)
     paper = [
         {"scenario": r["scenario"], "improved_max": r["path_error"]["max"], "paper_max": p["path_error"]["max"]}
         for r in rows for p in rows
@@ -262,6 +310,7 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
         "machine": machine(),
         "quick": quick,
         "accuracy": rows,
+        "realism": realism_rows,
         "speed": speed,
         "targets": [t.__dict__ for t in targets],
         "versus_paper": paper,
@@ -298,6 +347,20 @@ def markdown(result: dict[str, Any]) -> str:
             f"{f(p['rms'])} | {f(p['max_after_10s'])} | {f(p['rms_after_10s'])} | {f(t['max'])} | {f(t['max_after_10s'])} | "
             f"{'yes' if r['reached_goal'] else 'no'} | {f(r['time_to_goal_s'], 1)} | {f(r['max_steer_rate_used'], 2)} |"
         )
+    lines += [
+        "",
+        "## Realism profiles (`--realism`, feasible blends, seed 1; docs/plant.md)",
+        "",
+        "Errors of the true tractor (`/tractor/ground_truth/odom`) after the first 10 s, and in brackets",
+        "what its localisation (`/tractor/odom`) said. `ideal` is the accuracy table above.",
+        "",
+        "| profile | scenario | controller | path max | path RMS | (sensed RMS) | goal |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in result.get("realism", []):
+        p, sensed = r["path_error"], r["sensed_path_error"]
+        lines.append(f"| {r['realism']} | {r['scenario']} | {r['controller']} | {f(p['max_after_10s'])} | {f(p['rms_after_10s'])} | "
+                     f"({f(sensed['rms_after_10s'])}) | {'yes' if r['reached_goal'] else 'no'} |")
     lines += [
         "",
         "## Speed",

@@ -52,6 +52,9 @@ def build_parser() -> argparse.ArgumentParser:
                      help="fail (exit 1) if the max path error after the first 10 s exceeds M metres")
     run.add_argument("--max-time-error", default=None, metavar="M",
                      help="fail (exit 1) if the max time error after the first 10 s exceeds M metres")
+    run.add_argument("--realism", default=None, metavar="NAME|FILE",
+                     help="the world's imperfections: a profile in config/realism (ideal, rtk, field) or a YAML path "
+                          "(default: ideal, the perfect world)")
     run.add_argument("--no-bag", action="store_true", help="do not record a bag (metrics and plots only)")
     run.add_argument("--no-plots", action="store_true", help="do not draw path.png and errors.png")
     run.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
@@ -60,7 +63,8 @@ def build_parser() -> argparse.ArgumentParser:
     faults.add_argument("--delay", action="append", metavar="TOPIC:SECONDS", help="deliver a topic's messages late (e.g. cmd_drive:0.1)")
     faults.add_argument("--freeze-odom", metavar="START:DURATION", help="odometry repeats its last message from START for DURATION seconds")
     faults.add_argument("--odom-noise", metavar="SIGMA_M[:SIGMA_RAD]", help="Gaussian noise on odometry position [m] and yaw [rad]")
-    faults.add_argument("--seed", default="0", metavar="N", help="seed of the injected faults, an integer >= 0 (default 0)")
+    faults.add_argument("--seed", default=None, metavar="N",
+                        help="seed of the injected faults and the realism profile's noise, an integer >= 0 (default 0)")
     run.set_defaults(func=cmd_run)
 
     report = sub.add_parser("report", help="metrics and plots from any bag that follows the topic contract")
@@ -186,6 +190,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             faults=faults,
             thresholds=thresholds,
             announce=announce,
+            realism=args.realism,
+            seed=integer(args.seed, "--seed") if args.seed is not None else None,
         )
     finally:
         progress.close()
@@ -219,7 +225,7 @@ def fault_plan(args: argparse.Namespace) -> Any:
         freeze_duration=duration,
         odom_position_noise=position,
         odom_yaw_noise=yaw,
-        seed=integer(args.seed, "--seed"),
+        seed=integer(args.seed or "0", "--seed"),
     )
 
 
@@ -228,12 +234,18 @@ def summary_table(metrics: dict[str, Any]) -> str:
         return "-" if value is None else f"{value:.3f}"
 
     rows = [
-        f"scenario {metrics.get('scenario')}  controller {metrics.get('controller')}  model {metrics.get('model')}",
+        f"scenario {metrics.get('scenario')}  controller {metrics.get('controller')}  model {metrics.get('model')}"
+        + (f"  realism {metrics['realism']}" if metrics.get("realism", "ideal") != "ideal" else ""),
         f"{'':12s} {'max':>8s} {'rms':>8s} {'max>10s':>8s} {'rms>10s':>8s}   [m]",
     ]
     for key in ("path_error", "time_error"):
         e = metrics[key]
         rows.append(f"{key:12s} {f(e['max']):>8s} {f(e['rms']):>8s} {f(e['max_after_10s']):>8s} {f(e['rms_after_10s']):>8s}")
+    sensed = metrics.get("sensed")
+    if sensed:
+        e = sensed["path_error"]
+        rows.append(f"(measured against ground truth; /tractor/odom said path_error max>10s {f(e['max_after_10s'])} "
+                    f"rms>10s {f(e['rms_after_10s'])})")
     rows.append(
         f"reached goal {metrics['reached_goal']}  sim {metrics['sim_time_s']:.1f} s"
         + (f"  wall {metrics['wall_time_s']:.2f} s  RTF {metrics['realtime_factor']:.0f}x" if "wall_time_s" in metrics else "")

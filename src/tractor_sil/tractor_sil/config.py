@@ -37,6 +37,9 @@ def config_dir() -> Path:
         return Path(os.environ[CONFIG_ENV])
     here = Path(__file__).resolve()
     candidates = [parent / "config" for parent in here.parents]
+    # Installed: <prefix>/lib/pythonX/site-packages/tractor_sil/ and <prefix>/share/tractor_sil/config
+    # (a colcon install's prefix is install/tractor_sil; pip's is sys.prefix).
+    candidates += [parent / "share" / "tractor_sil" / "config" for parent in here.parents]
     candidates.append(Path(sys.prefix) / "share" / "tractor_sil" / "config")
     for candidate in candidates:
         if (candidate / "tractor.yaml").is_file() and (candidate / "scenarios").is_dir():
@@ -86,6 +89,60 @@ def scenario_path(name_or_path: str) -> Path:
     return path
 
 
+def realism_path(name_or_path: str) -> Path:
+    """A realism profile from its name (``field``) or a path to a YAML file."""
+    candidate = Path(name_or_path)
+    if candidate.suffix in (".yaml", ".yml"):
+        if not candidate.is_file():
+            raise ConfigError(f"{candidate}: no such realism profile")
+        return candidate
+    folder = config_dir() / "realism"
+    path = folder / f"{name_or_path}.yaml"
+    if not path.is_file():
+        known = ", ".join(p.stem for p in sorted(folder.glob("*.yaml")))
+        raise ConfigError(f"unknown realism profile '{name_or_path}' (in {folder}: {known})")
+    return path
+
+
+# What a realism profile may tell the controller: only what a user identifies on the tractor
+# (a steering step gives its delay); the world itself (noise, slip, mass) it must not be told.
+IDENTIFIED_CONTROLLER_PARAMETERS = ("improved_actuation_delay",)
+
+
+def load_realism(path: Path) -> dict[str, dict[str, ParamValue]]:
+    """A realism profile, validated: a ROS 2 parameter file whose ``dynamics_node`` block holds
+    realism parameters (the simulated world) and whose optional ``controller_node`` block holds
+    what a user identified on that tractor (:data:`IDENTIFIED_CONTROLLER_PARAMETERS`). The
+    launchers pass the same file to the nodes with --params-file."""
+    from tractor_common.params import unknown_parameter
+    from tractor_common.yaml_file import read_yaml
+    from tractor_dynamics.dynamics_logic import REALISM_PARAMETERS
+
+    allowed = {
+        "dynamics_node": {spec.name: spec for spec in REALISM_PARAMETERS},
+        "controller_node": {spec.name: spec for spec in CONTROLLER_PARAMETERS if spec.name in IDENTIFIED_CONTROLLER_PARAMETERS},
+    }
+    document = read_yaml(path, "realism profile", ConfigError) or {}
+    if not isinstance(document, dict):
+        raise ConfigError(f"{path}: expected dynamics_node: ros__parameters: {{...}} (and optionally controller_node)")
+    result: dict[str, dict[str, ParamValue]] = {"dynamics_node": {}, "controller_node": {}}
+    for name, block in document.items():
+        node = str(name).lstrip("/")
+        if node not in allowed:
+            raise ConfigError(f"{path}: unknown block '{name}' (a realism profile has dynamics_node and controller_node)")
+        if not isinstance(block, dict) or set(block) != {"ros__parameters"}:
+            raise ConfigError(f"{path}: {node}: expected exactly one key 'ros__parameters'")
+        values = block["ros__parameters"] or {}
+        if not isinstance(values, dict):
+            raise ConfigError(f"{path}: {node}.ros__parameters: expected a mapping")
+        specs = allowed[node]
+        for key, value in values.items():
+            if key not in specs:
+                raise unknown_parameter(key, sorted(specs), f"{path}: {node} (a realism profile)")
+            result[node][key] = specs[key].check(value, f"{path}: {node}")
+    return result
+
+
 def resolve_scenario(name_or_path: str) -> Scenario:
     return load_scenario(scenario_path(name_or_path))
 
@@ -126,13 +183,16 @@ def render_parameter_file() -> str:
     return "\n".join(lines)
 
 
-def check_launch(params_file: Path, scenario_file: Path, real_time_factor: str, duration: str) -> list[str]:
+def check_launch(params_file: Path, scenario_file: Path, real_time_factor: str, duration: str,
+                 realism_file: Path | None = None) -> list[str]:
     """What the launchers check before starting any node: the parameter file, the scenario and
     the launcher's own arguments, exactly as ``tractor-sil run`` checks them. Returns the
     planner's warnings; raises :class:`ConfigError` / ``ScenarioError`` naming the file and key."""
     from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
 
     parameters = load_parameters(params_file)
+    if realism_file is not None:
+        load_realism(Path(realism_file))
     arguments = (("dynamics_node", "real_time_factor", "--rtf", real_time_factor),
                  ("planner_node", "run_duration", "--duration", duration))
     for node, key, option, text in arguments:
@@ -161,13 +221,14 @@ def main(argv: list[str] | None = None) -> int:
     check.add_argument("scenario", type=Path)
     check.add_argument("--real-time-factor", default="1.0")
     check.add_argument("--duration", default="0")
+    check.add_argument("--realism", type=Path, default=None)
     sub.add_parser("topics")
     args = parser.parse_args(argv)
     if args.command == "topics":
         print(" ".join(topic.name for topic in TOPICS))
         return 0
     try:
-        for warning in check_launch(args.params, args.scenario, args.real_time_factor, args.duration):
+        for warning in check_launch(args.params, args.scenario, args.real_time_factor, args.duration, args.realism):
             print(f"warning: {warning}", file=sys.stderr)
     except TractorSilError as exc:
         print(f"error: {exc}", file=sys.stderr)

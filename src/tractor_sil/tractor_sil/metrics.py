@@ -52,6 +52,7 @@ class Trace:
     steer_rate: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [rad/s], at steer_angle_t
     status_t: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [s]
     status: dict[str, np.ndarray] = field(default_factory=dict)  # numeric status values, at status_t
+    measured_against: str = "odom"  # where x, y come from: "ground_truth" or "odom"
 
     def reference_at_odometry(self) -> tuple[np.ndarray, np.ndarray]:
         """The reference position at each odometry stamp (linear interpolation)."""
@@ -68,6 +69,7 @@ class TraceBuilder:
         self._ref: list[tuple[float, float, float]] = []
         self._joints: list[tuple[float, float, float]] = []
         self._status: list[tuple[float, dict[str, float]]] = []
+        self._truth: list[tuple[float, float, float, float, float]] = []
         self._odom_log_ns: dict[int, int] = {}  # odometry stamp -> when the bag got it
         self._answered: list[int] = []  # odometry stamp each command answers (-1: watchdog), in order
         self._steer_log_ns: list[int] = []  # when the bag got each /tractor/cmd/steer, in order
@@ -79,6 +81,7 @@ class TraceBuilder:
         # What each topic the metrics need contributes; every other topic is only counted.
         self._readers = {
             TOPIC_BY_KEY["odom"].name: self._add_odometry,
+            TOPIC_BY_KEY["ground_truth"].name: self._add_ground_truth,
             TOPIC_BY_KEY["reference"].name: self._add_reference,
             TOPIC_BY_KEY["joint_states"].name: self._add_joints,
             TOPIC_BY_KEY["cmd_steer"].name: self._add_steer_command,
@@ -121,6 +124,14 @@ class TraceBuilder:
         return {"n": int(latencies.size), "p50": float(np.percentile(latencies, 50)),
                 "p99": float(np.percentile(latencies, 99)), "max": float(latencies.max())}
 
+    def _add_ground_truth(self, msg: Any) -> None:
+        o = odometry_from_msg(msg)
+        self._truth.append((o.stamp_ns / NS_PER_S, o.x, o.y, o.yaw, o.speed))
+
+    @property
+    def has_ground_truth(self) -> bool:
+        return bool(self._truth)
+
     def _add_odometry(self, msg: Any) -> None:
         o = odometry_from_msg(msg)
         self._odom.append((o.stamp_ns / NS_PER_S, o.x, o.y, o.yaw, o.speed, o.stamp_ns))
@@ -149,8 +160,14 @@ class TraceBuilder:
         document = parameters_from_msg(msg)
         self.identity.setdefault(document["node"], document)
 
-    def build(self) -> Trace:
-        odom = np.array([row[:5] for row in self._odom], dtype=np.float64).reshape(-1, 5)
+    def build(self, measured_against: str | None = None) -> Trace:
+        """The trace of the tractor's position from ``/tractor/ground_truth/odom`` when the bag
+        has it (the default), or from ``/tractor/odom`` (``measured_against="odom"``: what the
+        localisation said, which is all a real tractor's bag has)."""
+        if measured_against is None:
+            measured_against = "ground_truth" if self._truth else "odom"
+        rows = self._truth if measured_against == "ground_truth" else [row[:5] for row in self._odom]
+        odom = np.array(rows, dtype=np.float64).reshape(-1, 5)
         ref = np.array(self._ref, dtype=np.float64).reshape(-1, 3)
         joints = np.array(self._joints, dtype=np.float64).reshape(-1, 3)
         keys = sorted({k for _, values in self._status for k in values})
@@ -167,6 +184,7 @@ class TraceBuilder:
             counts=dict(self.counts), malformed=self.malformed,
             speed=odom[:, 4], steer_rate=joints[:, 2],
             status_t=np.array([t for t, _ in self._status], dtype=np.float64), status=status,
+            measured_against=measured_against,
         )
 
 
@@ -282,6 +300,7 @@ def compute_metrics(trace: Trace, goal: tuple[float, float] | None = None) -> di
     else:
         max_steer_rate = float(steer_rate.max()) if steer_rate.size else 0.0
     return {
+        "measured_against": trace.measured_against,
         "sim_time_s": float(trace.t[-1] - trace.t[0]),
         "reached_goal": bool(final_distance is not None and final_distance <= GOAL_TOLERANCE),
         "final_distance_to_goal_m": final_distance,

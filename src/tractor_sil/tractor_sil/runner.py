@@ -230,10 +230,12 @@ class Simulation:
                     bus.publish(topic["reference_twist"], now, twist)
                 if now >= due["state"]:
                     due["state"] += periods["state"]
-                    sample = dynamics.odometry()
+                    for key, message in dynamics_io.truth_msgs(dynamics, types):
+                        bus.publish(topic[key], now, message)
+                for sample in dynamics.localisation():
                     if noise is not None:
                         sample = dynamics_io.noisy_odometry(sample, noise, faults.odom_position_noise, faults.odom_yaw_noise)
-                    for key, message in dynamics_io.state_msgs(dynamics, types, sample, with_tf=recording):
+                    for key, message in dynamics_io.localisation_msgs(sample, types, with_tf=recording):
                         if key == "odom":
                             if faults.frozen(now / NS_PER_S) and last_odom is not None:
                                 message = last_odom  # a hung driver republishes its last message

@@ -33,9 +33,9 @@ from tractor_common.topics import REQUIRED_FOR_REPORT, TOPIC_BY_KEY, TOPIC_BY_NA
 from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
 from tractor_sil.bag import read_bag
-from tractor_sil.config import NODE_PARAMETERS, Parameters, load_parameters, scenario_path
+from tractor_sil.config import NODE_PARAMETERS, Parameters, load_parameters, load_realism, realism_path, scenario_path
 from tractor_sil.faults import FaultPlan
-from tractor_sil.metrics import GOAL_TOLERANCE, TraceBuilder, compute_metrics
+from tractor_sil.metrics import GOAL_TOLERANCE, Trace, TraceBuilder, compute_metrics
 from tractor_sil.plots import write_plots
 from tractor_sil.runner import Simulation
 
@@ -105,9 +105,17 @@ def prepare_parameters(
     model: str | None = None,
     controller: str | None = None,
     feasible_blends: bool = False,
+    realism: str | None = None,
+    seed: int | None = None,
 ) -> Parameters:
-    """The run's parameters: the file's, the scenario, and the command-line overrides."""
+    """The run's parameters: the file's, the realism profile's, the scenario, and the
+    command-line overrides (``seed`` seeds the localisation's noise)."""
     parameters = load_parameters(config)
+    if realism is not None:
+        for node, values in load_realism(realism_path(realism)).items():
+            parameters[node].update(values)
+    if seed is not None:
+        set_parameter(parameters, "dynamics_node", "sensor_seed", seed, "--seed")
     for node in ("dynamics_node", "planner_node"):
         parameters[node]["scenario_file"] = str(scenario_file)
     if model is not None:
@@ -165,6 +173,8 @@ def run_scenario(
     faults: FaultPlan | None = None,
     thresholds: Thresholds = Thresholds(),
     announce: Callable[[Simulation, float], None] | None = None,
+    realism: str | None = None,
+    seed: int | None = None,
 ) -> RunOutcome:
     """Simulate one scenario; write ``bag/``, ``metrics.json`` and the plots to ``out_dir``.
 
@@ -177,7 +187,8 @@ def run_scenario(
     check_number(thresholds.max_time_error, "--max-time-error")
     scenario_file = scenario_path(scenario)
     parameters = prepare_parameters(
-        config, scenario_file, model=model, controller=controller, feasible_blends=feasible_blends
+        config, scenario_file, model=model, controller=controller, feasible_blends=feasible_blends,
+        realism=realism, seed=seed,
     )
     loaded = load_scenario(scenario_file)
     simulation = Simulation(parameters, loaded, faults)
@@ -198,9 +209,11 @@ def run_scenario(
         "controller": simulation.controller_config.controller,
         "model": simulation.dynamics_config.plant.model,
         "feasible_blends": simulation.planner_config.feasible_blends,
+        "realism": Path(realism).stem if realism is not None else "ideal",
     }
     if trace.t.size:  # a run stopped before its first odometry has nothing to measure
         metrics.update(compute_metrics(trace, goal=loaded.waypoints[-1]))
+        metrics["sensed"] = sensed_metrics(result.trace_builder, trace)
         metrics["odometry_to_command_latency_ms"] = result.trace_builder.command_latency_ms()
     metrics.update(
         sim_time_s=result.sim_time_s,
@@ -222,6 +235,19 @@ def run_scenario(
         if plots and trace.t.size:
             write_plots(trace, out_dir, f"{loaded.name}: {metrics['controller']} controller, {metrics['model']} model")
     return RunOutcome(metrics, result.warnings, out_dir or Path("."))
+
+
+def sensed_metrics(builder: TraceBuilder, truth: Trace) -> dict[str, Any] | None:
+    """Path and time error of what the localisation said (``/tractor/odom``), beside the true
+    ones, when the bag has ground truth; None otherwise (the metrics are then the sensed ones)."""
+    if truth.measured_against != "ground_truth":
+        return None
+    sensed = builder.build("odom")
+    if sensed.t.size == 0:
+        return None
+    sensed.path = truth.path
+    figures = compute_metrics(sensed)
+    return {key: figures[key] for key in ("path_error", "time_error")}
 
 
 def _stored_parameters(custom: dict[str, str], where: Path) -> Parameters | None:
@@ -358,6 +384,7 @@ def report_bag(
         "overrides": overrides,
     }
     metrics.update(compute_metrics(trace, goal=goal))
+    metrics["sensed"] = sensed_metrics(builder, trace)
     metrics["odometry_to_command_latency_ms"] = builder.command_latency_ms()
     metrics["report_notes"] = notes
     out_dir = Path(out_dir)

@@ -1,0 +1,174 @@
+"""The world between the plant and the controller: what a real tractor adds to the paper's
+perfect one (docs/plant.md).
+
+* :class:`LocalisationSensor` -- an RTK-GNSS/INS as the controller sees it: white noise and a
+  slowly wandering bias on position and heading, noise on speed and yaw rate, an RTK-float
+  episode (decimetre noise for some seconds), a latency (each message carries the stamp of the
+  instant it describes and is delivered later), and the covariance a real driver reports.
+* :class:`Actuators` -- steering dead time, first-order lag and backlash; drive-speed lag.
+  The rate and angle limits stay in the plant (model.py), which never exceeds them.
+* Terrain (side slope, tyre cornering stiffness) and model mismatch (the plant's true mass,
+  inertia, wheelbase, steering offset) are parameters of the plant itself
+  (:class:`tractor_dynamics.model.PlantParams`).
+
+Everything is seeded: the same parameters and seed give the same numbers. With every value at
+its default (the ``ideal`` profile) each piece is the identity, bit for bit.
+"""
+
+from __future__ import annotations
+
+import math
+import random
+from collections import deque
+from dataclasses import dataclass, replace
+
+from tractor_common.samples import OdometrySample
+
+
+@dataclass(frozen=True)
+class SensorParams:
+    """The localisation source (all standard deviations are 1 sigma).
+
+    Attributes:
+        position_noise: White noise on x and y [m].
+        heading_noise: White noise on yaw [rad].
+        position_bias_walk: Random walk of the position bias [m / sqrt(s)].
+        heading_bias_walk: Random walk of the heading bias [rad / sqrt(s)].
+        bias_time_constant: The biases return to zero with this time constant [s] (Gauss-Markov).
+        speed_noise: White noise on the speed v1 [m/s].
+        yaw_rate_noise: White noise on the yaw rate [rad/s].
+        latency: Delay from the instant a message describes to its delivery [s].
+        float_start: Start of an RTK-float episode [s of simulated time]; negative: none.
+        float_duration: Its length [s].
+        float_position_noise: White position noise during it [m].
+        seed: Seed of every random draw of the sensor.
+    """
+
+    position_noise: float = 0.0
+    heading_noise: float = 0.0
+    position_bias_walk: float = 0.0
+    heading_bias_walk: float = 0.0
+    bias_time_constant: float = 60.0
+    speed_noise: float = 0.0
+    yaw_rate_noise: float = 0.0
+    latency: float = 0.0
+    float_start: float = -1.0
+    float_duration: float = 0.0
+    float_position_noise: float = 0.0
+    seed: int = 0
+
+    @property
+    def ideal(self) -> bool:
+        return self == SensorParams(seed=self.seed)
+
+    def in_float(self, t: float) -> bool:
+        return self.float_start >= 0.0 and self.float_start <= t < self.float_start + self.float_duration
+
+
+class LocalisationSensor:
+    """Turns the plant's true odometry into what the localisation publishes, and delays it."""
+
+    def __init__(self, params: SensorParams) -> None:
+        self.params = params
+        self._rng = random.Random(params.seed)
+        self._bias = [0.0, 0.0, 0.0]  # x, y [m], yaw [rad]
+        self._last_t: float | None = None
+        self._queue: deque[tuple[int, OdometrySample]] = deque()
+
+    def measure(self, truth: OdometrySample) -> OdometrySample:
+        """The measurement of ``truth`` (same stamp), with noise, bias and covariance."""
+        p = self.params
+        if p.ideal:
+            return truth
+        t = truth.stamp_ns / 1e9
+        dt = 0.0 if self._last_t is None else max(0.0, t - self._last_t)
+        self._last_t = t
+        gauss = self._rng.gauss
+        decay = math.exp(-dt / p.bias_time_constant) if p.bias_time_constant > 0.0 else 1.0
+        walks = (p.position_bias_walk, p.position_bias_walk, p.heading_bias_walk)
+        self._bias = [b * decay + gauss(0.0, w * math.sqrt(dt)) if w > 0.0 else b * decay
+                      for b, w in zip(self._bias, walks)]
+        sigma = p.float_position_noise if p.in_float(t) else p.position_noise
+        noise = [gauss(0.0, s) if s > 0.0 else 0.0 for s in (sigma, sigma, p.heading_noise, p.speed_noise, p.yaw_rate_noise)]
+        # The covariance a driver would report: the white noise plus the bias' steady spread.
+        bias_var = p.position_bias_walk**2 * p.bias_time_constant / 2.0
+        heading_bias_var = p.heading_bias_walk**2 * p.bias_time_constant / 2.0
+        return replace(
+            truth,
+            x=truth.x + self._bias[0] + noise[0],
+            y=truth.y + self._bias[1] + noise[1],
+            yaw=truth.yaw + self._bias[2] + noise[2],
+            speed=truth.speed + noise[3],
+            yaw_rate=truth.yaw_rate + noise[4],
+            position_variance=sigma**2 + bias_var,
+            yaw_variance=p.heading_noise**2 + heading_bias_var,
+        )
+
+    def push(self, truth: OdometrySample) -> None:
+        """Measure ``truth`` now; it is delivered ``latency`` after its stamp."""
+        due = truth.stamp_ns + round(self.params.latency * 1e9)
+        self._queue.append((due, self.measure(truth)))
+
+    def due(self, now_ns: int) -> list[OdometrySample]:
+        """The measurements delivered by ``now_ns``, oldest first."""
+        out = []
+        while self._queue and self._queue[0][0] <= now_ns:
+            out.append(self._queue.popleft()[1])
+        return out
+
+
+@dataclass(frozen=True)
+class ActuatorParams:
+    """Steering and drive actuators between the commands and the plant.
+
+    Attributes:
+        steer_dead_time: Time before a steering-rate command starts to act [s].
+        steer_lag: First-order time constant of the steering-rate response [s].
+        steer_backlash: Play in the steering linkage [rad] (total): after a reversal the
+            actuator moves this far before the wheels follow.
+        drive_lag: First-order time constant of the drive-speed command [s].
+    """
+
+    steer_dead_time: float = 0.0
+    steer_lag: float = 0.0
+    steer_backlash: float = 0.0
+    drive_lag: float = 0.0
+
+    @property
+    def ideal(self) -> bool:
+        return self == ActuatorParams()
+
+
+class Actuators:
+    """Applied each physics step: the (v1, v2) command in, what reaches the plant out."""
+
+    def __init__(self, params: ActuatorParams, dt: float) -> None:
+        self.params = params
+        self.dt = dt
+        steps = max(0, round(params.steer_dead_time / dt))
+        self._pipeline: deque[float] = deque([0.0] * steps)
+        self._steer_rate = 0.0  # after the lag [rad/s]
+        self._drive = 0.0  # after the lag [m/s]
+        self._gap = 0.0  # position within the backlash, [-b/2, b/2] [rad]
+
+    def apply(self, command: tuple[float, float]) -> tuple[float, float]:
+        p = self.params
+        if p.ideal:
+            return command
+        drive, steer = command
+        if self._pipeline:  # dead time: the command of `steps` steps ago
+            self._pipeline.append(steer)
+            steer = self._pipeline.popleft()
+        if p.steer_lag > 0.0:
+            self._steer_rate += (steer - self._steer_rate) * (1.0 - math.exp(-self.dt / p.steer_lag))
+            steer = self._steer_rate
+        if p.drive_lag > 0.0:
+            self._drive += (drive - self._drive) * (1.0 - math.exp(-self.dt / p.drive_lag))
+            drive = self._drive
+        if p.steer_backlash > 0.0:
+            half = 0.5 * p.steer_backlash
+            moved = steer * self.dt
+            gap = min(max(self._gap + moved, -half), half)
+            steer = (moved - (gap - self._gap)) / self.dt  # what is left after the play is taken up
+            self._gap = gap
+        return drive, steer
