@@ -74,34 +74,29 @@ def check_consistency(parameters: Parameters, where: str) -> None:
             )
 
 
-def scenario_path(name_or_path: str) -> Path:
-    """A scenario file from its name (``n_shape``) or a path to a YAML file."""
+def _named_file(name_or_path: str, folder_name: str, what: str) -> Path:
+    """A YAML file of ``config/<folder_name>/`` from its name, or a path to a YAML file."""
     candidate = Path(name_or_path)
     if candidate.suffix in (".yaml", ".yml"):
         if not candidate.is_file():
-            raise ConfigError(f"{candidate}: no such scenario file")
+            raise ConfigError(f"{candidate}: no such {what}")
         return candidate
-    folder = config_dir() / "scenarios"
+    folder = config_dir() / folder_name
     path = folder / f"{name_or_path}.yaml"
     if not path.is_file():
         known = ", ".join(p.stem for p in sorted(folder.glob("*.yaml")))
-        raise ConfigError(f"unknown scenario '{name_or_path}' (in {folder}: {known})")
+        raise ConfigError(f"unknown {what.removesuffix(' file')} '{name_or_path}' (in {folder}: {known})")
     return path
+
+
+def scenario_path(name_or_path: str) -> Path:
+    """A scenario file from its name (``n_shape``) or a path to a YAML file."""
+    return _named_file(name_or_path, "scenarios", "scenario file")
 
 
 def realism_path(name_or_path: str) -> Path:
     """A realism profile from its name (``field``) or a path to a YAML file."""
-    candidate = Path(name_or_path)
-    if candidate.suffix in (".yaml", ".yml"):
-        if not candidate.is_file():
-            raise ConfigError(f"{candidate}: no such realism profile")
-        return candidate
-    folder = config_dir() / "realism"
-    path = folder / f"{name_or_path}.yaml"
-    if not path.is_file():
-        known = ", ".join(p.stem for p in sorted(folder.glob("*.yaml")))
-        raise ConfigError(f"unknown realism profile '{name_or_path}' (in {folder}: {known})")
-    return path
+    return _named_file(name_or_path, "realism", "realism profile")
 
 
 # What a realism profile may tell the controller: only what a user identifies on the tractor

@@ -245,8 +245,11 @@ def sensed_metrics(builder: TraceBuilder, truth: Trace) -> dict[str, Any] | None
     sensed = builder.build("odom")
     if sensed.t.size == 0:
         return None
-    sensed.path = truth.path
-    figures = compute_metrics(sensed)
+    if sensed.t.shape == truth.t.shape and np.array_equal(sensed.x, truth.x) and np.array_equal(sensed.y, truth.y):
+        figures = compute_metrics(truth)  # a perfect localisation: the same figures (errors cached)
+    else:
+        sensed.path = truth.path
+        figures = compute_metrics(sensed)
     return {key: figures[key] for key in ("path_error", "time_error")}
 
 
