@@ -106,6 +106,37 @@ def realism(scenarios: tuple[str, ...], log: Callable[[str], None]) -> list[dict
     return rows
 
 
+TARGET_SWEEP_SCALING = 1.7  # throughput of 2 local workers over 1
+TARGET_SWEEP_OVERHEAD = 0.05  # sweep wall time beyond the runs' own, over the runs' own (1 worker)
+TARGET_RTF_SWEEP_UNRECORDED = 400.0
+
+
+def sweep_figures(runs: int, log: Callable[[str], None]) -> dict[str, float]:
+    """A ``runs``-run sweep (curve and straight, 20 s each) with 1 and with 2 local workers:
+    the 2-worker throughput over the 1-worker one, and the 1-worker overhead (start, scheduling,
+    writing results) over the runs' own time."""
+    from tractor_sil.sweep import load_spec, run_sweep
+
+    with tempfile.TemporaryDirectory() as folder:
+        spec_path = Path(folder) / "bench.yaml"
+        spec_path.write_text(f"name: bench\nscenarios: [straight, curve]\ncontrollers: [paper, improved]\n"
+                             f"realism: [rtk]\nrepeats: {max(1, runs // 4)}\nduration: 20.0\n")
+        spec = load_spec(spec_path)
+        walls = {}
+        own = 0.0
+        for workers in (1, 2):
+            start = time.perf_counter()
+            outcome = run_sweep(spec, Path(folder) / f"w{workers}", workers=workers)
+            walls[workers] = time.perf_counter() - start
+            if workers == 1:
+                own = sum(float(r["run_wall_s"]) for r in outcome.rows)
+    figures = {"runs": float(len(outcome.rows)), "wall_1": walls[1], "wall_2": walls[2], "scaling": walls[1] / walls[2],
+               "overhead": (walls[1] - own) / own}
+    log(f"  sweep of {len(outcome.rows)} runs: 1 worker {walls[1]:.1f} s, 2 workers {walls[2]:.1f} s "
+        f"({figures['scaling']:.2f}x); overhead {figures['overhead']:.1%} of the runs' own {own:.1f} s")
+    return figures
+
+
 def _runner_rtf(scenario: str, record: bool) -> float:
     from tractor_sil.session import run_scenario
 
@@ -234,6 +265,13 @@ def check_targets(rows: list[dict[str, Any]], speed: dict[str, Any]) -> list[Tar
                 targets.append(Target(f"{scenario}: improved whole-run {stat} path error below {baseline} ({theirs:.4f} m)", ours, f"< {theirs:.4f} m", ours < theirs))
     targets.append(Target("runner RTF, n_shape recorded", speed["rtf_recorded"], f">= {TARGET_RTF_RECORDED:g}x", speed["rtf_recorded"] >= TARGET_RTF_RECORDED))
     targets.append(Target("runner RTF, n_shape unrecorded", speed["rtf_unrecorded"], f">= {TARGET_RTF_UNRECORDED:g}x", speed["rtf_unrecorded"] >= TARGET_RTF_UNRECORDED))
+    sweep = speed["sweep"]
+    targets.append(Target("sweep: 2 workers' throughput over 1 worker's", sweep["scaling"], f">= {TARGET_SWEEP_SCALING:g}x",
+                          sweep["scaling"] >= TARGET_SWEEP_SCALING))
+    targets.append(Target("sweep: overhead over the runs' own time (1 worker)", sweep["overhead"],
+                          f"<= {TARGET_SWEEP_OVERHEAD:.0%}", sweep["overhead"] <= TARGET_SWEEP_OVERHEAD))
+    targets.append(Target("unrecorded n_shape RTF (a sweep's run)", speed["rtf_unrecorded"], f">= {TARGET_RTF_SWEEP_UNRECORDED:g}x",
+                          speed["rtf_unrecorded"] >= TARGET_RTF_SWEEP_UNRECORDED))
     targets.append(Target("`tractor-sil run` process wall / loop wall", speed["process_over_loop"],
                           f"<= {TARGET_PROCESS_OVER_LOOP:g}", speed["process_over_loop"] <= TARGET_PROCESS_OVER_LOOP))
     ratio = speed.get("fuzzy_speedup")
@@ -275,6 +313,7 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
     rtf_recorded = _runner_rtf(speed_scenario, record=True)
     ours, theirs, note = fuzzy_cost(5000 if quick else 50000)
     process_s, loop_s, overhead = process_over_loop(speed_scenario)
+    sweep = sweep_figures(8 if quick else 40, log)
     breakdown = profile_breakdown(speed_scenario)
     speed = {
         "scenario": speed_scenario,
@@ -288,6 +327,7 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
         "process_wall_s": process_s,
         "loop_wall_s": loop_s,
         "process_over_loop": overhead,
+        "sweep": sweep,
         "time_shares": breakdown,
         "note": note,
     }
@@ -376,6 +416,8 @@ def markdown(result: dict[str, Any]) -> str:
         f"| peak RSS of the bench process | {speed['peak_rss_mb']:.0f} MB |",
         f"| `tractor-sil run --scenario {speed['scenario']}`: process wall / loop wall | {speed['process_wall_s']:.2f} s / "
         f"{speed['loop_wall_s']:.2f} s = {speed['process_over_loop']:.2f} |",
+        f"| sweep of {speed['sweep']['runs']:.0f} runs: 1 worker / 2 workers | {speed['sweep']['wall_1']:.1f} s / "
+        f"{speed['sweep']['wall_2']:.1f} s = {speed['sweep']['scaling']:.2f}x; overhead {speed['sweep']['overhead']:.1%} |",
         "",
         "## Where the runner's time goes",
         "",

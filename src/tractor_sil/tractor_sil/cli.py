@@ -90,6 +90,16 @@ def build_parser() -> argparse.ArgumentParser:
     bench.add_argument("--check", action="store_true", help="exit 1 if a target is not met")
     bench.set_defaults(func=cmd_bench)
 
+    sweep = sub.add_parser("sweep", help="grid and Monte-Carlo studies: many runs, one table, a summary (docs/sweeps.md)")
+    sweep.add_argument("spec", type=Path, help="the sweep's SPEC file (config/sweeps/*.yaml)")
+    sweep.add_argument("--workers", default="1", metavar="N", help="local worker processes (default 1)")
+    sweep.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help="a Dask distributed scheduler, e.g. tcp://HOST:8786, instead of local workers")
+    sweep.add_argument("--out", type=Path, default=None, help="output folder (default: runs/sweep-<name>-<time>)")
+    sweep.add_argument("--resume", action="store_true", help="run only what the folder's results.csv does not hold yet")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    sweep.set_defaults(func=cmd_sweep)
+
     params = sub.add_parser("params", help="print every node's parameters with defaults, units and ranges (ROS 2 YAML)")
     params.add_argument("--config", type=Path, default=None,
                         help="check this parameter file and print the values it gives every node")
@@ -326,6 +336,52 @@ def cmd_bench(args: argparse.Namespace) -> int:
         print(f"tractor-sil: check failed: {len(missed)} of {len(result['targets'])} targets not met", file=sys.stderr)
         return EXIT_CHECK_FAILED
     return EXIT_OK
+
+
+def cmd_sweep(args: argparse.Namespace) -> int:
+    from tractor_sil.session import stop_on_signals
+    from tractor_sil.sweep import STATUS_ERROR, STATUS_OK, load_spec, plan, run_sweep
+
+    workers = integer(args.workers, "--workers")
+    if workers < 1:
+        raise ConfigError(f"--workers: expected an integer >= 1, got {args.workers!r}")
+    spec = load_spec(args.spec)
+    out = args.out or _new_run_dir(f"sweep-{spec.name}")
+    total = len(plan(spec))
+    bar = None
+    if not args.quiet and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=total, desc=spec.name, unit="run", leave=False)
+    failed = 0
+
+    def progress(row: dict[str, Any]) -> None:
+        nonlocal failed
+        failed += row["status"] != STATUS_OK
+        if bar is not None:
+            bar.update(1)
+            bar.set_postfix(failed=failed)
+
+    with stop_on_signals() as stop:
+        def progress_or_stop(row: dict[str, Any]) -> None:
+            progress(row)
+            if stop():
+                raise KeyboardInterrupt
+        try:
+            outcome = run_sweep(spec, out, workers=workers, scheduler=args.scheduler, resume=args.resume,
+                                progress=progress_or_stop)
+        finally:
+            if bar is not None:
+                bar.close()
+    rows = outcome.rows
+    errors = sum(r["status"] == STATUS_ERROR for r in rows)
+    if not args.quiet:
+        if not outcome.interrupted:
+            print((out / "summary.md").read_text(encoding="utf-8"), end="")
+        print(f"{'interrupted: ' if outcome.interrupted else ''}{len(rows)} of {total} runs in {out / 'results.csv'} "
+              f"({outcome.ran} run now in {outcome.wall_s:.1f} s, {outcome.skipped} already there; "
+              f"{sum(r['status'] != STATUS_OK for r in rows)} not ok, {errors} errors)")
+    return EXIT_INTERRUPTED if outcome.interrupted else EXIT_OK
 
 
 def cmd_params(args: argparse.Namespace) -> int:
