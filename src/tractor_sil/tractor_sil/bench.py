@@ -112,7 +112,7 @@ TARGET_RTF_SWEEP_UNRECORDED = 400.0
 
 
 def sweep_figures(runs: int, log: Callable[[str], None]) -> dict[str, float]:
-    """A ``runs``-run sweep (curve and straight, 20 s each) with 1 and with 2 local workers:
+    """A ``runs``-run sweep (curve and straight, 40 s each) with 1 and with 2 local workers:
     the 2-worker throughput over the 1-worker one, and the 1-worker overhead (start, scheduling,
     writing results) over the runs' own time."""
     from tractor_sil.sweep import load_spec, run_sweep
@@ -120,7 +120,7 @@ def sweep_figures(runs: int, log: Callable[[str], None]) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as folder:
         spec_path = Path(folder) / "bench.yaml"
         spec_path.write_text(f"name: bench\nscenarios: [straight, curve]\ncontrollers: [paper, improved]\n"
-                             f"realism: [rtk]\nrepeats: {max(1, runs // 4)}\nduration: 20.0\n")
+                             f"realism: [rtk]\nrepeats: {max(1, runs // 4)}\nduration: 40.0\n")
         spec = load_spec(spec_path)
         walls = {}
         own = 0.0
