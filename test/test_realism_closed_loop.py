@@ -71,8 +71,7 @@ def test_improved_mode_under_rtk_beats_the_baselines_and_holds_its_rms_target(sc
     print(f"rtk {scenario}: improved max {error['max_after_10s']:.4f} rms {error['rms_after_10s']:.4f} m")
     assert improved["reached_goal"]
     assert error["rms_after_10s"] <= RTK_RMS
-    if scenario != "n_shape":  # n_shape: 0.053 m in the second corner, the target is not met (docs/plant.md)
-        assert error["max_after_10s"] <= RTK_MAX
+    assert error["max_after_10s"] <= RTK_MAX
     for baseline in ("pure_pursuit", "stanley"):
         other, _, _ = run(scenario, baseline, "rtk")
         assert error["rms_after_10s"] < other["path_error"]["rms_after_10s"], baseline

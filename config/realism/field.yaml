@@ -36,8 +36,10 @@ dynamics_node:
     cornering_stiffness_rear: 30000.0    # [N/rad]
     plant_mass_scale: 1.3
     plant_inertia_scale: 1.3
-# What the user identified on this tractor with a steering step (dead time + lag); the
-# controller is told nothing else about this world.
+# What the user identified on this tractor with a steering step (dead time + lag) and a speed
+# step (the drive's lag plus the 0.04 s of the speed servo); the controller is told nothing
+# else about this world.
 controller_node:
   ros__parameters:
     improved_actuation_delay: 0.3           # [s]
+    improved_speed_lead: 0.34               # [s] drive lag 0.3 s + servo 0.04 s

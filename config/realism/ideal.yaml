@@ -3,7 +3,7 @@
 # tyres roll without sliding on flat ground, and the plant is the tractor the controller was
 # configured for. Every realism parameter is listed here at that value, with its unit and range.
 # A realism profile is a ROS 2 parameter file: dynamics_node holds the simulated world;
-# controller_node (optional) only what a user identifies on the tractor (its steering delay).
+# controller_node (optional) only what a user identifies on the tractor (steering delay, drive lag).
 dynamics_node:
   ros__parameters:
     sensor_position_noise: 0.0  # Localisation: white noise on x and y (1 sigma); a number in [0, 10] m
@@ -33,3 +33,4 @@ dynamics_node:
 controller_node:
   ros__parameters:
     improved_actuation_delay: 0.0  # an ideal steering: no delay to compensate [s]
+    improved_speed_lead: 0.04  # the speed servo's lag only (the default) [s]

@@ -22,8 +22,10 @@ dynamics_node:
     drive_lag: 0.2                       # [s]
     cornering_stiffness_front: 60000.0   # [N/rad]
     cornering_stiffness_rear: 60000.0    # [N/rad]
-# What the user identified on this tractor with a steering step (dead time + lag); the
-# controller is told nothing else about this world.
+# What the user identified on this tractor with a steering step (dead time + lag) and a speed
+# step (the drive's lag plus the 0.04 s of the speed servo); the controller is told nothing
+# else about this world.
 controller_node:
   ros__parameters:
     improved_actuation_delay: 0.15           # [s]
+    improved_speed_lead: 0.24               # [s] drive lag 0.2 s + servo 0.04 s

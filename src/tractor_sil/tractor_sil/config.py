@@ -100,8 +100,9 @@ def realism_path(name_or_path: str) -> Path:
 
 
 # What a realism profile may tell the controller: only what a user identifies on the tractor
-# (a steering step gives its delay); the world itself (noise, slip, mass) it must not be told.
-IDENTIFIED_CONTROLLER_PARAMETERS = ("improved_actuation_delay",)
+# (a steering step gives its delay, a speed step the drive's lag); the world itself (noise,
+# latency, slip, slope, mass, offset) it must not be told.
+IDENTIFIED_CONTROLLER_PARAMETERS = ("improved_actuation_delay", "improved_speed_lead")
 
 
 def load_realism(path: Path) -> dict[str, dict[str, ParamValue]]:
