@@ -16,4 +16,5 @@ initial_pose:
   y: {uniform: [-0.3, 0.3]}                                  # [m]
   yaw: {normal: [0.0, 0.05]}                                 # [rad]
 thresholds: {max_path_error: 0.05, max_time_error: 0.5}      # [m], after the first 10 s
-record: failures          # re-run the failing ones with a bag, for a look in Foxglove
+record: none              # failures: re-run the failing ones with a bag (here: every paper run, its
+                          #   2 m lag fails the time threshold; ~10 MB a bag), for a look in Foxglove

@@ -391,13 +391,16 @@ def dask_engine(address: str, timeout: float = 10.0) -> Callable[[Sequence[RunSp
         raise ConfigError(f"--scheduler {address}: cannot reach the Dask scheduler within {timeout:g} s: {exc}") from exc
 
     def run_all(runs: Sequence[RunSpec]) -> Iterator[dict[str, Any]]:
+        if not runs:
+            return
+        futures = client.map(execute, list(runs), retries=2, pure=False)
         try:
-            futures = client.map(execute, list(runs), key=[f"tractor-sil-{r.run_id}" for r in runs], retries=2, pure=False)
             for future in as_completed(futures):
                 yield future.result()
         finally:
-            client.close()
+            client.cancel(futures)
 
+    run_all.close = client.close  # type: ignore[attr-defined]
     return run_all
 
 
@@ -480,13 +483,20 @@ def run_sweep(spec: SweepSpec, out_dir: Path, *, workers: int = 1, scheduler: st
             interrupted = True
     wall = time.perf_counter() - start
     rows = sorted((_parse(r) for r in read_results(results)), key=lambda r: r["index"])
-    if spec.record == "failures" and not interrupted:
-        failing = [run for run in runs if any(r["run_id"] == run.run_id and r["status"] != STATUS_OK for r in rows)]
-        for run in failing:  # deterministic: the recorded run is the same run
-            execute(_with_record(run, out_dir))
+    try:
+        if spec.record == "failures" and not interrupted:
+            failing_ids = {r["run_id"] for r in rows if r["status"] != STATUS_OK}
+            failing = [_with_record(run, out_dir) for run in runs if run.run_id in failing_ids
+                       and not (out_dir / "bags" / run.run_id / "bag" / "metadata.yaml").exists()]
+            for _ in engine(failing):  # the same engine; deterministic, so each bag is that run
+                pass
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        getattr(engine, "close", lambda: None)()
     if not interrupted:
         write_summary(spec, rows, out_dir)
-    return SweepOutcome(rows, len(todo), len(runs) - len(todo), wall, out_dir, interrupted)
+    return SweepOutcome(rows, len(rows) - len(done), len(done), wall, out_dir, interrupted)
 
 
 def _with_record(run: RunSpec, out_dir: Path) -> RunSpec:
@@ -573,10 +583,10 @@ def _plot_summary(rows: Sequence[Mapping[str, Any]], path: Path, title: str) -> 
     if not groups:
         return
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(max(6.0, 1.1 * len(groups)), 4.5))
+    fig, ax = plt.subplots(figsize=(min(16.0, max(6.0, 0.62 * len(groups))), 5.0))
     labels = sorted(groups)
     ax.boxplot([groups[k] for k in labels])
-    ax.set_xticks(range(1, len(labels) + 1), labels, fontsize="small")
+    ax.set_xticks(range(1, len(labels) + 1), [k.replace("_", "\n", 1) for k in labels], fontsize="x-small")
     ax.set_yscale("log")
     ax.set_ylabel("max path error after 10 s [m]")
     ax.set_title(f"Sweep {title}: {len(rows)} runs")
