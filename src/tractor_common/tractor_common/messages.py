@@ -231,6 +231,14 @@ def reference_from_msgs(pose_msg: Any, twist_msg: Any | None = None) -> Referenc
         raise MessageError(f"/tractor/reference: not a geometry_msgs/msg/PoseStamped: {exc}") from exc
 
 
+def reference_twist_from_msg(msg: Any) -> tuple[float, float, int]:
+    """``/tractor/reference_twist``: speed [m/s], yaw rate [rad/s] and the stamp [ns]."""
+    try:
+        return float(msg.twist.linear.x), float(msg.twist.angular.z), stamp_from_msg(msg.header.stamp)
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise MessageError(f"/tractor/reference_twist: not a geometry_msgs/msg/TwistStamped: {exc}") from exc
+
+
 # --- /tractor/planned_path ------------------------------------------------------------------
 
 
@@ -242,6 +250,11 @@ def path_to_msg(stamp_ns: int, poses: Sequence[tuple[float, float, float]], type
         header=header,
         poses=[stamped(header=header, pose=_pose(x, y, yaw, types)) for x, y, yaw in poses],
     )
+
+
+def path_points_from_msg(msg: Any) -> list[tuple[float, float]]:
+    """``/tractor/planned_path`` as (x, y) points [m]."""
+    return [(float(x), float(y)) for x, y in path_from_msg(msg)]
 
 
 def path_from_msg(msg: Any) -> np.ndarray:

@@ -70,6 +70,7 @@ class LocalisationSensor:
 
     def __init__(self, params: SensorParams) -> None:
         self.params = params
+        self._ideal = params.ideal  # once: measure() runs at every output
         self._rng = random.Random(params.seed)
         self._bias = [0.0, 0.0, 0.0]  # x, y [m], yaw [rad]
         self._last_t: float | None = None
@@ -78,7 +79,7 @@ class LocalisationSensor:
     def measure(self, truth: OdometrySample) -> OdometrySample:
         """The measurement of ``truth`` (same stamp), with noise, bias and covariance."""
         p = self.params
-        if p.ideal:
+        if self._ideal:
             return truth
         t = truth.stamp_ns / 1e9
         dt = 0.0 if self._last_t is None else max(0.0, t - self._last_t)
@@ -144,6 +145,7 @@ class Actuators:
 
     def __init__(self, params: ActuatorParams, dt: float) -> None:
         self.params = params
+        self._ideal = params.ideal  # once: apply() runs at every physics step
         self.dt = dt
         steps = max(0, round(params.steer_dead_time / dt))
         self._pipeline: deque[float] = deque([0.0] * steps)
@@ -153,7 +155,7 @@ class Actuators:
 
     def apply(self, command: tuple[float, float]) -> tuple[float, float]:
         p = self.params
-        if p.ideal:
+        if self._ideal:
             return command
         drive, steer = command
         if self._pipeline:  # dead time: the command of `steps` steps ago

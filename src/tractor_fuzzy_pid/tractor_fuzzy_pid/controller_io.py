@@ -17,9 +17,9 @@ from tractor_common.messages import (
     float64_to_msg,
     joint_state_from_msg,
     odometry_from_msg,
-    path_from_msg,
+    path_points_from_msg,
     reference_from_msgs,
-    stamp_from_msg,
+    reference_twist_from_msg,
     status_to_msg,
 )
 from tractor_common.samples import CommandRecord
@@ -44,25 +44,14 @@ def _subscription(convert: Callable[[Any], Any], accept: Callable[[ControllerLog
     return handle
 
 
-def _reference_twist(msg: Any) -> tuple[float, float, int]:
-    try:
-        return float(msg.twist.linear.x), float(msg.twist.angular.z), stamp_from_msg(msg.header.stamp)
-    except (AttributeError, TypeError, ValueError) as exc:
-        raise MessageError(f"/tractor/reference_twist: not a geometry_msgs/msg/TwistStamped: {exc}") from exc
-
-
-def _path_points(msg: Any) -> list[tuple[float, float]]:
-    return [(float(x), float(y)) for x, y in path_from_msg(msg)]
-
-
 SUBSCRIPTIONS: dict[str, Handler] = {
     "odom": _subscription(odometry_from_msg, ControllerLogic.answer_odometry),
     "joint_states": _subscription(joint_state_from_msg, ControllerLogic.on_joints),
     "reference": _subscription(reference_from_msgs, ControllerLogic.on_reference_pose),
     "reference_twist": _subscription(
-        _reference_twist, lambda logic, twist, now_ns: logic.on_reference_twist(*twist, now_ns)
+        reference_twist_from_msg, lambda logic, twist, now_ns: logic.on_reference_twist(*twist, now_ns)
     ),
-    "planned_path": _subscription(_path_points, lambda logic, points, now_ns: logic.on_planned_path(points)),
+    "planned_path": _subscription(path_points_from_msg, lambda logic, points, now_ns: logic.on_planned_path(points)),
 }
 
 

@@ -220,7 +220,6 @@ class ControllerLogic:
         self.joints: JointSample | None = None
         self.reference: ReferenceSample | None = None
         self.odom_received_ns: int | None = None
-        self.last_tick_ns: int | None = None
         self.last_answered_stamp_ns: int | None = None
         self.last_command_ns: int | None = None
         self.twist_stamp_ns = -1  # stamp of the twist in self.reference (-1: none yet)
@@ -363,7 +362,7 @@ class ControllerLogic:
         when inputs are stale). The step length is the odometry stamps' interval."""
         period = 1.0 / self.config.control_rate
         dt = period
-        self.last_tick_ns = self.last_command_ns = now_ns
+        self.last_command_ns = now_ns
         stamp = self.odometry.stamp_ns if self.odometry is not None else None
         if stamp is not None and self.last_answered_stamp_ns is not None:
             elapsed = (stamp - self.last_answered_stamp_ns) / NS_PER_S

@@ -96,16 +96,11 @@ class TraceBuilder:
         reader = self._readers.get(topic)
         if reader is not None:
             try:
-                reader(msg)
+                reader(msg, log_time_ns)
             except MessageError:
                 self.malformed += 1
-                return
-            if topic == TOPIC_BY_KEY["odom"].name:
-                self._odom_log_ns.setdefault(self._odom[-1][5], log_time_ns)
-            elif topic == TOPIC_BY_KEY["cmd_steer"].name:
-                self._steer_log_ns.append(log_time_ns)
 
-    def _add_command_record(self, msg: Any) -> None:
+    def _add_command_record(self, msg: Any, log_time_ns: int) -> None:
         record = command_record_from_msg(msg)
         self._answered.append(record.odom_stamp_ns if record.source == "odometry" else -1)
 
@@ -124,39 +119,37 @@ class TraceBuilder:
         return {"n": int(latencies.size), "p50": float(np.percentile(latencies, 50)),
                 "p99": float(np.percentile(latencies, 99)), "max": float(latencies.max())}
 
-    def _add_ground_truth(self, msg: Any) -> None:
+    def _add_ground_truth(self, msg: Any, log_time_ns: int) -> None:
         o = odometry_from_msg(msg)
         self._truth.append((o.stamp_ns / NS_PER_S, o.x, o.y, o.yaw, o.speed))
 
-    @property
-    def has_ground_truth(self) -> bool:
-        return bool(self._truth)
-
-    def _add_odometry(self, msg: Any) -> None:
+    def _add_odometry(self, msg: Any, log_time_ns: int) -> None:
         o = odometry_from_msg(msg)
-        self._odom.append((o.stamp_ns / NS_PER_S, o.x, o.y, o.yaw, o.speed, o.stamp_ns))
+        self._odom.append((o.stamp_ns / NS_PER_S, o.x, o.y, o.yaw, o.speed))
+        self._odom_log_ns.setdefault(o.stamp_ns, log_time_ns)
 
-    def _add_reference(self, msg: Any) -> None:
+    def _add_reference(self, msg: Any, log_time_ns: int) -> None:
         r = reference_from_msgs(msg)
         self._ref.append((r.stamp_ns / NS_PER_S, r.x, r.y))
 
-    def _add_joints(self, msg: Any) -> None:
+    def _add_joints(self, msg: Any, log_time_ns: int) -> None:
         j = joint_state_from_msg(msg)
         self._joints.append((j.stamp_ns / NS_PER_S, j.steer_angle, j.steer_rate))
 
-    def _add_steer_command(self, msg: Any) -> None:
+    def _add_steer_command(self, msg: Any, log_time_ns: int) -> None:
         self._steer_cmd.append(float64_from_msg(msg, TOPIC_BY_KEY["cmd_steer"].name))
+        self._steer_log_ns.append(log_time_ns)
 
-    def _add_path(self, msg: Any) -> None:
+    def _add_path(self, msg: Any, log_time_ns: int) -> None:
         if self._path is None:
             self._path = path_from_msg(msg)
 
-    def _add_status(self, msg: Any) -> None:
+    def _add_status(self, msg: Any, log_time_ns: int) -> None:
         report = status_from_msg(msg)
         numbers = {k: float(v) for k, v in report.values.items() if isinstance(v, (int, float))}
         self._status.append((report.stamp_ns / NS_PER_S, numbers))
 
-    def _add_parameters(self, msg: Any) -> None:
+    def _add_parameters(self, msg: Any, log_time_ns: int) -> None:
         document = parameters_from_msg(msg)
         self.identity.setdefault(document["node"], document)
 
@@ -166,7 +159,7 @@ class TraceBuilder:
         localisation said, which is all a real tractor's bag has)."""
         if measured_against is None:
             measured_against = "ground_truth" if self._truth else "odom"
-        rows = self._truth if measured_against == "ground_truth" else [row[:5] for row in self._odom]
+        rows = self._truth if measured_against == "ground_truth" else self._odom
         odom = np.array(rows, dtype=np.float64).reshape(-1, 5)
         ref = np.array(self._ref, dtype=np.float64).reshape(-1, 3)
         joints = np.array(self._joints, dtype=np.float64).reshape(-1, 3)

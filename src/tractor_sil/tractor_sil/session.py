@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 import math
 import signal
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Mapping
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -23,12 +23,12 @@ from tractor_common.messages import (
     joint_state_from_msg,
     odometry_from_msg,
     parameters_from_msg,
-    path_from_msg,
+    path_points_from_msg,
     reference_from_msgs,
-    stamp_from_msg,
+    reference_twist_from_msg,
 )
 from tractor_common.samples import CommandRecord, JointSample, OdometrySample, ReferenceSample
-from tractor_common.scenario import Scenario, load_scenario, scenario_from_text
+from tractor_common.scenario import Pose2D, Scenario, load_scenario, scenario_from_text
 from tractor_common.topics import REQUIRED_FOR_REPORT, TOPIC_BY_KEY, TOPIC_BY_NAME
 from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
@@ -158,6 +158,40 @@ def stop_on_signals() -> Iterator[StopRequest]:
             signal.signal(sig, old)
 
 
+def prepare_simulation(
+    scenario: str,
+    *,
+    config: Path | None = None,
+    model: str | None = None,
+    controller: str | None = None,
+    feasible_blends: bool = False,
+    realism: str | None = None,
+    seed: int | None = None,
+    overrides: Mapping[str, Any] | None = None,
+    start_offset: Pose2D | None = None,
+    faults: FaultPlan | None = None,
+) -> Simulation:
+    """The closed loop of one run, set up and validated: the parameters of :func:`prepare_parameters`,
+    then ``overrides`` (``"node.parameter": value``), the scenario with its start moved by
+    ``start_offset`` (x, y [m], yaw [rad])."""
+    scenario_file = scenario_path(scenario)
+    parameters = prepare_parameters(
+        config, scenario_file, model=model, controller=controller, feasible_blends=feasible_blends,
+        realism=realism, seed=seed,
+    )
+    for key, value in (overrides or {}).items():
+        node, _, name = key.partition(".")
+        if node not in parameters:
+            raise ConfigError(f"parameter {key}: expected NODE.PARAMETER, NODE one of {', '.join(parameters)}")
+        set_parameter(parameters, node, name, value, f"parameter {key}")
+    loaded = load_scenario(scenario_file)
+    if start_offset is not None:  # a perturbed start: the tractor is not placed exactly at the path's start
+        start = loaded.initial_pose
+        loaded = replace(loaded, initial_pose=Pose2D(
+            start.x + start_offset.x, start.y + start_offset.y, start.yaw + start_offset.yaw))
+    return Simulation(parameters, loaded, faults)
+
+
 def run_scenario(
     scenario: str,
     *,
@@ -185,13 +219,9 @@ def run_scenario(
     check_number(duration, "--duration")
     check_number(thresholds.max_path_error, "--max-path-error")
     check_number(thresholds.max_time_error, "--max-time-error")
-    scenario_file = scenario_path(scenario)
-    parameters = prepare_parameters(
-        config, scenario_file, model=model, controller=controller, feasible_blends=feasible_blends,
-        realism=realism, seed=seed,
-    )
-    loaded = load_scenario(scenario_file)
-    simulation = Simulation(parameters, loaded, faults)
+    simulation = prepare_simulation(scenario, config=config, model=model, controller=controller,
+                                    feasible_blends=feasible_blends, realism=realism, seed=seed, faults=faults)
+    loaded = simulation.scenario
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -448,13 +478,14 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
                 r = reference_from_msgs(msg)
                 poses[r.stamp_ns] = r
             elif name == topic["reference_twist"]:
-                twists[stamp_from_msg(msg.header.stamp)] = (float(msg.twist.linear.x), float(msg.twist.angular.z))
+                speed, yaw_rate, stamp = reference_twist_from_msg(msg)
+                twists[stamp] = (speed, yaw_rate)
             elif name == topic["command_log"]:
                 records.append(command_record_from_msg(msg))
             elif name == topic["cmd_drive"]:
                 drive_count += 1
             elif name == topic["planned_path"] and path is None:
-                path = [(float(x), float(y)) for x, y in path_from_msg(msg)]
+                path = path_points_from_msg(msg)
             elif name == topic["parameters"]:
                 document = parameters_from_msg(msg)
                 documents.setdefault(document["node"], document)

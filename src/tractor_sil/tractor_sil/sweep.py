@@ -307,36 +307,24 @@ def execute(run: RunSpec) -> dict[str, Any]:
 
 
 def _simulate(run: RunSpec) -> dict[str, Any]:
-    from tractor_common.scenario import Pose2D, load_scenario
-    from tractor_sil.config import NODE_PARAMETERS, scenario_path
+    from tractor_common.scenario import Pose2D
     from tractor_sil.metrics import compute_metrics
-    from tractor_sil.runner import Simulation
     from tractor_sil.session import Thresholds as RunThresholds
-    from tractor_sil.session import failed_checks, prepare_parameters, set_parameter
+    from tractor_sil.session import failed_checks, prepare_simulation
 
-    path = scenario_path(run.scenario)
-    parameters = prepare_parameters(None, path, model=run.model, controller=run.controller,
-                                    feasible_blends=run.feasible_blends, realism=run.realism, seed=run.seed)
-    pose: dict[str, float] = {}
-    for key, value in run.overrides.items():
-        node, _, name = key.partition(".")
-        if node == "initial_pose":
-            pose[name] = float(value)
-        elif node in NODE_PARAMETERS:
-            set_parameter(parameters, node, name, value, f"sweep parameter {key}")
-    scenario = load_scenario(path)
-    if pose:  # a perturbed start: the tractor is not placed exactly at the path's start
-        start = scenario.initial_pose
-        scenario = replace(scenario, initial_pose=Pose2D(
-            start.x + pose.get("x", 0.0), start.y + pose.get("y", 0.0), start.yaw + pose.get("yaw", 0.0)))
-    simulation = Simulation(parameters, scenario)
+    parameters = {k: v for k, v in run.overrides.items() if not k.startswith("initial_pose.")}
+    pose = {k.partition(".")[2]: float(v) for k, v in run.overrides.items() if k.startswith("initial_pose.")}
+    simulation = prepare_simulation(
+        run.scenario, model=run.model, controller=run.controller, feasible_blends=run.feasible_blends,
+        realism=run.realism, seed=run.seed, overrides=parameters,
+        start_offset=Pose2D(pose.get("x", 0.0), pose.get("y", 0.0), pose.get("yaw", 0.0)) if pose else None,
+    )
     duration = run.duration if run.duration is not None else simulation.default_duration
     bag = Path(run.record_dir) / run.run_id / "bag" if run.record_dir else None
     if bag is not None:
         bag.parent.mkdir(parents=True, exist_ok=True)
-    result = simulation.run(bag, duration)
-    trace = result.trace_builder.build()
-    metrics = compute_metrics(trace, goal=scenario.waypoints[-1])
+    trace = simulation.run(bag, duration).trace_builder.build()
+    metrics = compute_metrics(trace, goal=simulation.scenario.waypoints[-1])
     metrics["controller_stale_events"] = simulation.controller.stale_events
     thresholds = RunThresholds(run.thresholds.max_path_error, run.thresholds.max_time_error)
     metrics["failed_checks"] = failed_checks(metrics, thresholds, duration >= simulation.default_duration)
