@@ -1,17 +1,19 @@
-"""What travels on the topics, as small frozen dataclasses the node logic works with.
+"""What travels on the topics, as small immutable records the node logic works with.
 
 The message-conversion layer (:mod:`tractor_common.messages`) turns these into ROS messages
-and back; the node logic never sees a message class.
+and back; the node logic never sees a message class. The records made at every step are
+named tuples rather than frozen dataclasses: a run makes hundreds of thousands of them and a
+named tuple is built three times faster (``_replace`` gives a changed copy).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 
-@dataclass(frozen=True)
-class OdometrySample:
+class OdometrySample(NamedTuple):
     """Pose of the rear-axle centre in ``odom`` and its velocities (``/tractor/odom``)."""
 
     stamp_ns: int
@@ -27,8 +29,7 @@ class OdometrySample:
         return all(math.isfinite(v) for v in (self.x, self.y, self.yaw, self.speed, self.yaw_rate))
 
 
-@dataclass(frozen=True)
-class JointSample:
+class JointSample(NamedTuple):
     """Steering and wheel joints (``/tractor/joint_states``)."""
 
     stamp_ns: int
@@ -37,8 +38,7 @@ class JointSample:
     wheel_speed: float  # rear-wheel angular speed [rad/s]
 
 
-@dataclass(frozen=True)
-class ReferenceSample:
+class ReferenceSample(NamedTuple):
     """The timed reference of eqs. 15-21 at ``stamp_ns`` (``/tractor/reference`` and its twist)."""
 
     stamp_ns: int
@@ -52,8 +52,7 @@ class ReferenceSample:
         return all(math.isfinite(v) for v in (self.x, self.y, self.yaw, self.speed, self.curvature))
 
 
-@dataclass(frozen=True)
-class DriveCommand:
+class DriveCommand(NamedTuple):
     """The controller's two outputs: rear-wheel speed and front-wheel steering rate."""
 
     drive: float  # v1 [m/s]
@@ -70,8 +69,7 @@ class StatusReport:
     values: dict[str, float | int | str] = field(default_factory=dict)
 
 
-@dataclass(frozen=True)
-class CommandRecord:
+class CommandRecord(NamedTuple):
     """One command the controller published and what it was computed from
     (``/tractor/controller/command_log``): enough to recompute it exactly from a bag.
 

@@ -9,11 +9,13 @@ from scipy.integrate import solve_ivp
 from tractor_dynamics.model import (
     PlantParams,
     ServoParams,
+    TerrainParams,
     TractorParams,
     TractorState,
     dynamic_rhs,
+    enforce_limits,
     kinematic_rhs,
-    reduced_dynamics,
+    plant_stepper,
     rk4_step,
     step,
 )
@@ -69,12 +71,65 @@ def test_invalid_servo_and_model():
         PlantParams(model="bicycle")
 
 
-def test_reduced_inertia_matrix_is_symmetric_positive_definite():
-    p = TractorParams()
-    for sigma in np.linspace(-0.35, 0.35, 15):
-        (s11, s12, s22), _, (z11, z22) = reduced_dynamics(float(sigma), 0.1, p)
-        assert s11 > 0 and s22 > 0 and s11 * s22 - s12 * s12 > 0
-        assert z11 >= 1.0 and z22 > 0
+def matrix_form_rhs(state, command, params):
+    """Eqs. 11-14 and the servo written as matrices and solved by numpy: an oracle for the
+    folded right-hand side of the model."""
+    p, servo = params.tractor, params.servo
+    _, _, theta, phi, v1, sigma_dot, z_v, z_s = state
+    v1_cmd = float(np.clip(command[0], -p.max_speed, p.max_speed))
+    v2_cmd = float(np.clip(command[1], -p.max_steer_rate, p.max_steer_rate))
+    v2_cmd = min(v2_cmd, servo.steer_limit_gain * (p.max_steer_angle - phi))
+    v2_cmd = max(v2_cmd, servo.steer_limit_gain * (-p.max_steer_angle - phi))
+    L, I_w, I_th = p.L, p.I_w, p.inertia
+    sigma = math.tan(phi) / L
+    g = 1 + L**2 * sigma**2
+    S = np.array([[p.m + I_th * sigma**2, 2 * I_w * L * sigma / g], [2 * I_w * L * sigma / g, 2 * I_w * L**2 / g**2]])
+    Vm = np.array([[I_th * sigma * sigma_dot, -4 * I_w * L**3 * sigma**2 * sigma_dot / g**2],
+                   [2 * I_w * L * sigma_dot / g, -4 * I_w * L**4 * sigma * sigma_dot / g**3]])
+    Z = np.diag([(1 + 2 * L**2 * sigma**2) / g, L / g])
+    V = np.array([v1, sigma_dot])
+    error = np.array([v1_cmd, v2_cmd * g / L]) - V
+    a = np.array([servo.k_v, servo.k_sigma]) * error + np.array([servo.ki_v, servo.ki_sigma]) * [z_v, z_s]
+    tau = np.linalg.solve(Z, S @ a + Vm @ V)
+    limits = np.array([servo.tau_v_max, servo.tau_sigma_max])
+    saturated = np.abs(tau) > limits
+    V_dot = np.linalg.solve(S, Z @ np.clip(tau, -limits, limits) - Vm @ V)
+    phi_dot = float(np.clip(L * sigma_dot / g, -p.max_steer_rate, p.max_steer_rate))
+    integrators = np.where(saturated, 0.0, error)
+    kinematics = (math.cos(theta) * v1, math.sin(theta) * v1, math.tan(phi) / L * v1)
+    return np.array([*kinematics, phi_dot, *V_dot, *integrators])
+
+
+def test_dynamic_rhs_matches_the_matrix_form_of_eq_11():
+    rng = np.random.default_rng(3)
+    saturated = 0
+    for _ in range(400):
+        state = (0.0, 0.0, rng.uniform(-3, 3), rng.uniform(-0.6, 0.6), rng.uniform(-3, 3), rng.uniform(-0.1, 0.1),
+                 rng.uniform(-0.2, 0.2), rng.uniform(-0.05, 0.05))
+        command = (state[4] + rng.uniform(-1, 1), rng.uniform(-0.5, 0.5))
+        expected = matrix_form_rhs(state, command, DYNAMIC)
+        saturated += int(expected[6] == 0.0 or expected[7] == 0.0)
+        np.testing.assert_allclose(dynamic_rhs(0.0, state, command, DYNAMIC), expected, rtol=1e-9, atol=1e-9)
+    assert 40 < saturated < 360  # both regimes, servo within its torques and saturated, were exercised
+
+
+@pytest.mark.parametrize("params", [
+    DYNAMIC,
+    PlantParams(servo=ServoParams(tau_v_max=300.0, tau_sigma_max=800.0)),
+    PlantParams(terrain=TerrainParams(slope=0.2, downhill_azimuth=1.0, cornering_stiffness_front=6e4,
+                                      cornering_stiffness_rear=8e4), steer_offset=0.02),
+], ids=["paper", "weak servo", "slip, slope and steering offset"])
+def test_unrolled_step_is_the_generic_rk4_step_bit_for_bit(params):
+    rng = np.random.default_rng(5)
+    fast = plant_stepper(params, 0.01)
+    state = generic = TractorState(theta=1.0).as_tuple()
+    for k in range(3000):
+        if k % 40 == 0:
+            command = (float(rng.uniform(-4, 4)), float(rng.uniform(-3, 3)))
+        state = fast(state, command)
+        generic = enforce_limits(rk4_step(dynamic_rhs, 0.0, generic, command, 0.01, params), command, params)
+        assert state == generic
+    assert abs(state[3]) > 0.3 and abs(state[4]) > 0.5  # it steered and drove
 
 
 def test_rk4_is_fourth_order():

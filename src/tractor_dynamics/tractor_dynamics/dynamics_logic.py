@@ -10,7 +10,7 @@ import math
 from collections.abc import Mapping
 from dataclasses import dataclass
 
-from tractor_common.angles import NS_PER_S, seconds_to_ns
+from tractor_common.angles import seconds_to_ns
 from tractor_common.params import ParamSpec, ParamValue, tractor_parameter
 from tractor_common.samples import JointSample, OdometrySample
 from tractor_common.scenario import Pose2D
@@ -23,8 +23,8 @@ from tractor_dynamics.model import (
     TractorParams,
     TractorState,
     planar_rates,
+    plant_stepper,
     steering_rate,
-    step,
     wheel_speed,
 )
 from tractor_dynamics.realism import ActuatorParams, Actuators, LocalisationSensor, SensorParams
@@ -166,6 +166,9 @@ class DynamicsLogic:
         self._stopped_by_watchdog = False
         self.sensor = LocalisationSensor(config.sensor)
         self.actuators = Actuators(config.actuators, config.physics_dt)
+        self._step_plant = plant_stepper(config.plant, config.physics_dt)
+        self._dt_ns = config.physics_dt_ns
+        self._timeout_ns = seconds_to_ns(config.command_timeout)
 
     def on_drive(self, value: float, now_ns: int) -> bool:
         """A new /tractor/cmd/drive value [m/s]; non-finite values are counted and ignored."""
@@ -185,7 +188,7 @@ class DynamicsLogic:
 
     def commands_stale(self, now_ns: int) -> bool:
         """True until both commands have arrived, and whenever one is older than the timeout."""
-        limit = seconds_to_ns(self.config.command_timeout)
+        limit = self._timeout_ns
         return (
             self.last_drive_ns is None
             or self.last_steer_ns is None
@@ -205,10 +208,8 @@ class DynamicsLogic:
 
     def step(self) -> int:
         """Advance the plant by one physics step; returns the new time [ns]."""
-        command = self.actuators.apply(self.effective_command(self.time_ns))
-        dt = self.config.physics_dt
-        self.state = step(self.state, command, dt, self.config.plant, self.time_ns / NS_PER_S)
-        self.time_ns += self.config.physics_dt_ns
+        self.state = self._step_plant(self.state, self.actuators.apply(self.effective_command(self.time_ns)))
+        self.time_ns += self._dt_ns
         return self.time_ns
 
     def odometry(self) -> OdometrySample:

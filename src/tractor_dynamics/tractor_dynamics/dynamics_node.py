@@ -15,6 +15,7 @@ from tractor_common.messages import clock_to_msg, ros_message_types
 from tractor_common.node_support import declare_parameters, guarded, publish_parameters, qos_profile, spin_node
 from tractor_common.scenario import Pose2D, load_scenario
 from tractor_common.topics import TOPIC_BY_KEY
+from tractor_common.wire import encoded
 from tractor_dynamics import dynamics_io
 from tractor_dynamics.dynamics_logic import PARAMETERS, DynamicsConfig, DynamicsLogic
 
@@ -81,10 +82,10 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 self.clock_pub.publish(clock_to_msg(now, self.types))
             if now >= self.next_publish_ns:
                 self.next_publish_ns += self.config.publish_period_ns
-                for key, message in dynamics_io.truth_msgs(self.logic, self.types):
+                for key, message in encoded(dynamics_io.truth_samples(self.logic), self.types):
                     self.state_pubs[key].publish(message)
             for sample in self.logic.localisation():  # delivered after the sensor's latency
-                for key, message in dynamics_io.localisation_msgs(sample, self.types):
+                for key, message in encoded(dynamics_io.localisation_samples(sample), self.types):
                     self.state_pubs[key].publish(message)
             self.logic.step()
 

@@ -11,14 +11,15 @@ State (one tuple, in this order; :class:`TractorState` names the fields)::
 
 Inputs are what the controller publishes: the commanded rear-wheel speed v1 [m/s] and the
 commanded front-wheel steering rate v2 [rad/s]. The dynamic model of the paper takes torques
-(eq. 10), so the plant adds the low-level velocity servo a real tractor has (:func:`_servo`): a
+(eq. 10), so the plant adds the low-level velocity servo a real tractor has (in :func:`dynamic_derivatives`): a
 computed-torque PI loop on V = [v1, sigma_dot] with torque limits and conditional-integration
 anti-windup. The dynamics are pure functions ``f(t, x, u, params) -> dx`` integrated by a
-fixed-step RK4 (:func:`rk4_step`).
+fixed-step RK4 (:func:`rk4_step`; :func:`plant_stepper` is the same step unrolled for speed).
 """
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, fields
@@ -258,75 +259,102 @@ def kinematic_rhs(t: float, state: State, command: Input, params: PlantParams) -
     )
 
 
-def reduced_dynamics(sigma: float, sigma_dot: float, p: TractorParams) -> tuple[tuple[float, ...], ...]:
-    """S-bar (eq. 12), V-bar_m (eq. 13) and the diagonal of Z-bar (eq. 14) at curvature sigma."""
-    L, I_w, I_th = p.L, p.I_w, p.inertia
-    g = 1.0 + L * L * sigma * sigma
-    s11 = p.m + I_th * sigma * sigma  # eq. 12
-    s12 = 2.0 * I_w * L * sigma / g
-    s22 = 2.0 * I_w * L * L / (g * g)
-    v11 = I_th * sigma * sigma_dot  # eq. 13
-    v12 = -4.0 * I_w * L**3 * sigma * sigma * sigma_dot / (g * g)
-    v21 = 2.0 * I_w * L * sigma_dot / g
-    v22 = -4.0 * I_w * L**4 * sigma * sigma_dot / (g * g * g)
-    z11 = (1.0 + 2.0 * L * L * sigma * sigma) / g  # eq. 14
-    z22 = L / g
-    return (s11, s12, s22), (v11, v12, v21, v22), (z11, z22)
+def dynamic_derivatives(params: PlantParams) -> Callable[..., State]:
+    """The right-hand side of the dynamic model for ``params``, with its constants folded.
 
+    ``rhs(theta, phi, v1, sigma_dot, z_v, z_s, v1_cmd, v2_cmd)`` returns the state derivative;
+    the commands are already saturated (:func:`limited_inputs` without the cut near the angle
+    limit, which depends on the state and is applied here). This is eq. 11 solved for
+    V' = S-bar^-1 (Z-bar tau - V-bar_m V) under the servo's torques, with the kinematics of eq. 3.
+    It is the plant's hot loop (four calls per RK4 step), hence one flat function of locals.
+    """
+    p, servo, terrain = params.tractor, params.servo, params.terrain
+    L, I_w, I_th, m = p.L, p.I_w, p.inertia, p.m
+    L2, inv_L = L * L, 1.0 / L
+    k_v, ki_v, k_s, ki_s = servo.k_v, servo.ki_v, servo.k_sigma, servo.ki_sigma
+    tau_v_max, tau_s_max = servo.tau_v_max, servo.tau_sigma_max
+    limit_gain, phi_max, rate_max = servo.steer_limit_gain, p.max_steer_angle, p.max_steer_rate
+    offset, slips = params.steer_offset, terrain.slips
+    tan, cos, sin = math.tan, math.cos, math.sin
 
-def _servo(
-    state: State,
-    v1_cmd: float,
-    v2_cmd: float,
-    sigma: float,
-    matrices: tuple[tuple[float, ...], ...],
-    s: ServoParams,
-    L: float,
-) -> tuple[float, float, bool, bool, float, float]:
-    """The servo law on precomputed eq. 12-14 matrices; also returns the two velocity errors."""
-    v1, sigma_dot, z_v, z_s = state[4], state[5], state[6], state[7]
-    g = 1.0 + L * L * sigma * sigma
-    e_v = v1_cmd - v1
-    e_s = v2_cmd * g / L - sigma_dot  # inverse of eq. 3, row 4: phi' = L sigma' / (1 + L^2 sigma^2)
-    a_v = s.k_v * e_v + s.ki_v * z_v
-    a_s = s.k_sigma * e_s + s.ki_sigma * z_s
-    (s11, s12, s22), (v11, v12, v21, v22), (z11, z22) = matrices
-    # Inverse dynamics of eq. 11: tau = Z-bar^-1 (S-bar a + V-bar_m V).
-    tau_v = (s11 * a_v + s12 * a_s + v11 * v1 + v12 * sigma_dot) / z11
-    tau_s = (s12 * a_v + s22 * a_s + v21 * v1 + v22 * sigma_dot) / z22
-    sat_v = abs(tau_v) > s.tau_v_max
-    sat_s = abs(tau_s) > s.tau_sigma_max
-    tau_v = min(max(tau_v, -s.tau_v_max), s.tau_v_max)
-    tau_s = min(max(tau_s, -s.tau_sigma_max), s.tau_sigma_max)
-    return tau_v, tau_s, sat_v, sat_s, e_v, e_s
+    def rhs(theta: float, phi: float, v1: float, sigma_dot: float, z_v: float, z_s: float,
+            v1_cmd: float, v2_cmd: float) -> State:
+        # The steering rate is cut near the angle limit (limited_inputs).
+        v2 = v2_cmd
+        cut = limit_gain * (phi_max - phi)
+        if v2 > cut:
+            v2 = cut
+        cut = limit_gain * (-phi_max - phi)
+        if v2 < cut:
+            v2 = cut
+        tan_phi = tan(phi)
+        sigma = tan_phi * inv_L  # eq. 2
+        ss = sigma * sigma
+        g = 1.0 + L2 * ss
+        s11 = m + I_th * ss  # eq. 12
+        s12 = 2.0 * I_w * L * sigma / g
+        s22 = 2.0 * I_w * L2 / (g * g)
+        v11 = I_th * sigma * sigma_dot  # eq. 13
+        v12 = -4.0 * I_w * L2 * L * ss * sigma_dot / (g * g)
+        v21 = 2.0 * I_w * L * sigma_dot / g
+        v22 = -4.0 * I_w * L2 * L2 * sigma * sigma_dot / (g * g * g)
+        z11 = (1.0 + 2.0 * L2 * ss) / g  # eq. 14
+        z22 = L / g
+        # The servo: a computed-torque PI loop, tau = Z-bar^-1 (S-bar a + V-bar_m V).
+        e_v = v1_cmd - v1
+        e_s = v2 * g * inv_L - sigma_dot  # inverse of eq. 3, row 4: phi' = L sigma' / (1 + L^2 sigma^2)
+        a_v = k_v * e_v + ki_v * z_v
+        a_s = k_s * e_s + ki_s * z_s
+        coriolis_v = v11 * v1 + v12 * sigma_dot
+        coriolis_s = v21 * v1 + v22 * sigma_dot
+        tau_v = (s11 * a_v + s12 * a_s + coriolis_v) / z11
+        tau_s = (s12 * a_v + s22 * a_s + coriolis_s) / z22
+        sat_v = tau_v > tau_v_max or tau_v < -tau_v_max
+        sat_s = tau_s > tau_s_max or tau_s < -tau_s_max
+        if sat_v or sat_s:  # eq. 11 under the saturated torques
+            if sat_v:
+                tau_v = tau_v_max if tau_v > 0.0 else -tau_v_max
+            if sat_s:
+                tau_s = tau_s_max if tau_s > 0.0 else -tau_s_max
+            rhs1 = z11 * tau_v - coriolis_v
+            rhs2 = z22 * tau_s - coriolis_s
+            det = s11 * s22 - s12 * s12
+            v1_dot = (s22 * rhs1 - s12 * rhs2) / det
+            sigma_ddot = (s11 * rhs2 - s12 * rhs1) / det
+        else:  # the torques are what the servo asked for, so eq. 11 gives V' = a exactly
+            v1_dot, sigma_ddot = a_v, a_s
+        # The steering cylinder cannot move faster than its rated speed, whatever the servo asks.
+        phi_dot = L * sigma_dot / g  # eq. 3, row 4
+        if phi_dot > rate_max:
+            phi_dot = rate_max
+        elif phi_dot < -rate_max:
+            phi_dot = -rate_max
+        if slips:  # the kinematic model extended by the sideslip angles
+            x_dot, y_dot, theta_dot = planar_rates(theta, phi, v1, params)
+        else:  # eq. 3, rows 1-3
+            x_dot, y_dot = cos(theta) * v1, sin(theta) * v1
+            theta_dot = (tan_phi if offset == 0.0 else tan(phi + offset)) * inv_L * v1
+        # Servo integrators, held while the torque saturates (anti-windup).
+        return (x_dot, y_dot, theta_dot, phi_dot, v1_dot, sigma_ddot,
+                0.0 if sat_v else e_v, 0.0 if sat_s else e_s)
+
+    return rhs
 
 
 def dynamic_rhs(t: float, state: State, command: Input, params: PlantParams) -> State:
-    """Eq. 11 solved for V' = S-bar^-1 (Z-bar tau - V-bar_m V), with the kinematics of eq. 3."""
+    """Eq. 11 with the servo and the kinematics of eq. 3, as ``f(t, x, u, params)`` (see
+    :func:`dynamic_derivatives`)."""
+    v1_cmd, v2_cmd = command
     p = params.tractor
-    _, _, theta, phi, v1, sigma_dot, _, _ = state
-    v1_cmd, v2_cmd = limited_inputs(state, command, p, params.servo)
-    sigma = math.tan(phi) / p.L
-    g = 1.0 + p.L * p.L * sigma * sigma
-    matrices = reduced_dynamics(sigma, sigma_dot, p)
-    tau_v, tau_s, sat_v, sat_s, e_v, e_s = _servo(state, v1_cmd, v2_cmd, sigma, matrices, params.servo, p.L)
-    (s11, s12, s22), (v11, v12, v21, v22), (z11, z22) = matrices
-    # The steering cylinder cannot move faster than its rated speed, whatever the servo asks.
-    phi_dot = min(max(p.L * sigma_dot / g, -p.max_steer_rate), p.max_steer_rate)
-    rhs1 = z11 * tau_v - (v11 * v1 + v12 * sigma_dot)
-    rhs2 = z22 * tau_s - (v21 * v1 + v22 * sigma_dot)
-    det = s11 * s22 - s12 * s12
-    x_dot, y_dot, theta_dot = planar_rates(theta, phi, v1, params)
-    return (
-        x_dot,  # eq. 3, rows 1-3 (with slip: the extended kinematic model)
-        y_dot,
-        theta_dot,
-        phi_dot,  # eq. 3, row 4, rate-limited
-        (s22 * rhs1 - s12 * rhs2) / det,  # v1'
-        (s11 * rhs2 - s12 * rhs1) / det,  # sigma''
-        0.0 if sat_v else e_v,  # servo integrators, held while the torque saturates (anti-windup)
-        0.0 if sat_s else e_s,
-    )
+    v1_cmd = min(max(v1_cmd, -p.max_speed), p.max_speed)
+    v2_cmd = min(max(v2_cmd, -p.max_steer_rate), p.max_steer_rate)
+    _, _, theta, phi, v1, sigma_dot, z_v, z_s = state
+    return _folded_rhs(params)(theta, phi, v1, sigma_dot, z_v, z_s, v1_cmd, v2_cmd)
+
+
+@functools.lru_cache(maxsize=64)
+def _folded_rhs(params: PlantParams) -> Callable[..., State]:
+    return dynamic_derivatives(params)
 
 
 Rhs = Callable[[float, State, Input, PlantParams], State]
@@ -349,29 +377,79 @@ def rk4_step(rhs: Rhs, t: float, state: State, command: Input, dt: float, params
     )
 
 
-def enforce_limits(state: State, command: Input, params: PlantParams) -> State:
+def end_stops(phi: float, sigma_dot: float, p: TractorParams) -> tuple[float, float]:
     """Hard limits after a step: the steering angle never exceeds its end stops and the
-    steering rate never exceeds ``max_steer_rate`` (the curvature rate is cut to match).
+    steering rate never exceeds ``max_steer_rate`` (the curvature rate is cut to match)."""
+    sigma_dot_limit = p.max_steer_rate * (1.0 + math.tan(phi) ** 2) / p.L  # phi' = L sigma' / (1 + L^2 sigma^2)
+    sigma_dot = min(max(sigma_dot, -sigma_dot_limit), sigma_dot_limit)
+    if phi > p.max_steer_angle:
+        return p.max_steer_angle, min(sigma_dot, 0.0)
+    if phi < -p.max_steer_angle:
+        return -p.max_steer_angle, max(sigma_dot, 0.0)
+    return phi, sigma_dot
 
-    For the kinematic model the algebraic states v1 and sigma_dot are set from the inputs.
-    """
+
+def enforce_limits(state: State, command: Input, params: PlantParams) -> State:
+    """:func:`end_stops` on a state; for the kinematic model the algebraic states v1 and
+    sigma_dot are set from the inputs first."""
     p = params.tractor
     x, y, theta, phi, v1, sigma_dot, z_v, z_s = state
     if params.model == "kinematic":
         v1, v2 = limited_inputs(state, command, p, params.servo)
         sigma_dot = v2 * (1.0 + math.tan(phi) ** 2) / p.L
-    sigma_dot_limit = p.max_steer_rate * (1.0 + math.tan(phi) ** 2) / p.L  # phi' = L sigma' / (1 + L^2 sigma^2)
-    sigma_dot = min(max(sigma_dot, -sigma_dot_limit), sigma_dot_limit)
-    if phi > p.max_steer_angle:
-        phi, sigma_dot = p.max_steer_angle, min(sigma_dot, 0.0)
-    elif phi < -p.max_steer_angle:
-        phi, sigma_dot = -p.max_steer_angle, max(sigma_dot, 0.0)
+    phi, sigma_dot = end_stops(phi, sigma_dot, p)
     return (x, y, theta, phi, v1, sigma_dot, z_v, z_s)
+
+
+Stepper = Callable[[State, Input], State]
+
+
+def plant_stepper(params: PlantParams, dt: float) -> Stepper:
+    """``step(state, command)``: the plant advanced by ``dt`` [s] under a constant command
+    (RK4, then the end stops), for fixed ``params``. The dynamic model's RK4 is unrolled on
+    :func:`dynamic_derivatives` (x and y do not feed back, so the stages skip them): the same
+    arithmetic as :func:`rk4_step`, at a quarter of its cost."""
+    if params.model != "dynamic":
+        rhs = rhs_of(params)
+        return lambda state, command: enforce_limits(rk4_step(rhs, 0.0, state, command, dt, params), command, params)
+    p = params.tractor
+    rhs = dynamic_derivatives(params)
+    v_max, rate_max = p.max_speed, p.max_steer_rate
+    h2, h6 = 0.5 * dt, dt / 6.0
+
+    def step_dynamic(state: State, command: Input) -> State:
+        x, y, th, ph, v, sd, zv, zs = state
+        v1_cmd, v2_cmd = command
+        v1_cmd = -v_max if v1_cmd < -v_max else (v_max if v1_cmd > v_max else v1_cmd)
+        v2_cmd = -rate_max if v2_cmd < -rate_max else (rate_max if v2_cmd > rate_max else v2_cmd)
+        a = rhs(th, ph, v, sd, zv, zs, v1_cmd, v2_cmd)
+        b = rhs(th + h2 * a[2], ph + h2 * a[3], v + h2 * a[4], sd + h2 * a[5], zv + h2 * a[6], zs + h2 * a[7], v1_cmd, v2_cmd)
+        c = rhs(th + h2 * b[2], ph + h2 * b[3], v + h2 * b[4], sd + h2 * b[5], zv + h2 * b[6], zs + h2 * b[7], v1_cmd, v2_cmd)
+        d = rhs(th + dt * c[2], ph + dt * c[3], v + dt * c[4], sd + dt * c[5], zv + dt * c[6], zs + dt * c[7], v1_cmd, v2_cmd)
+        ph, sd = end_stops(ph + h6 * (a[3] + 2.0 * b[3] + 2.0 * c[3] + d[3]),
+                           sd + h6 * (a[5] + 2.0 * b[5] + 2.0 * c[5] + d[5]), p)
+        return (
+            x + h6 * (a[0] + 2.0 * b[0] + 2.0 * c[0] + d[0]),
+            y + h6 * (a[1] + 2.0 * b[1] + 2.0 * c[1] + d[1]),
+            th + h6 * (a[2] + 2.0 * b[2] + 2.0 * c[2] + d[2]),
+            ph,
+            v + h6 * (a[4] + 2.0 * b[4] + 2.0 * c[4] + d[4]),
+            sd,
+            zv + h6 * (a[6] + 2.0 * b[6] + 2.0 * c[6] + d[6]),
+            zs + h6 * (a[7] + 2.0 * b[7] + 2.0 * c[7] + d[7]),
+        )
+
+    return step_dynamic
 
 
 def step(state: State, command: Input, dt: float, params: PlantParams, t: float = 0.0) -> State:
     """Advance the plant by ``dt`` [s] under a constant command (RK4, then the end stops)."""
-    return enforce_limits(rk4_step(rhs_of(params), t, state, command, dt, params), command, params)
+    return _cached_stepper(params, dt)(state, command)
+
+
+@functools.lru_cache(maxsize=64)
+def _cached_stepper(params: PlantParams, dt: float) -> Stepper:
+    return plant_stepper(params, dt)
 
 
 def yaw_rate(state: State, p: TractorParams) -> float:

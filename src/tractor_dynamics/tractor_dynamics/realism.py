@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 import random
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from tractor_common.samples import OdometrySample
 
@@ -94,8 +94,7 @@ class LocalisationSensor:
         # The covariance a driver would report: the white noise plus the bias' steady spread.
         bias_var = p.position_bias_walk**2 * p.bias_time_constant / 2.0
         heading_bias_var = p.heading_bias_walk**2 * p.bias_time_constant / 2.0
-        return replace(
-            truth,
+        return truth._replace(
             x=truth.x + self._bias[0] + noise[0],
             y=truth.y + self._bias[1] + noise[1],
             yaw=truth.yaw + self._bias[2] + noise[2],

@@ -64,6 +64,27 @@ def test_centroid_is_exact():
     assert centroid(0.0, 1.0, 0.0) == pytest.approx(0.0)
 
 
+def exact_centroid_by_breakpoints(clips):
+    """The aggregate is linear between its breakpoints (where a set meets its clip level, or
+    two sets cross), so the trapezoid rule on them integrates it exactly."""
+    clip_n, clip_z, clip_p = clips
+    half = [0.0, 0.5, 1.0, clip_z, 1.0 - clip_z, clip_n, 1.0 - clip_n, clip_p, 1.0 - clip_p]
+    z = np.unique(np.clip(half + [-b for b in half], -1.0, 1.0))
+    m = np.maximum.reduce([np.minimum(c, [output_membership(k, v) for v in z]) for k, c in enumerate(clips)])
+    w = np.diff(z)
+    area = np.sum(w * (m[:-1] + m[1:]) / 2)
+    moment = np.sum(w / 6 * (z[:-1] * (2 * m[:-1] + m[1:]) + z[1:] * (m[:-1] + 2 * m[1:])))
+    return moment / area
+
+
+def test_closed_form_centroid_equals_the_breakpoint_integral():
+    rng = np.random.default_rng(8)
+    cases = list(rng.uniform(0.0, 1.0, size=(300, 3)))
+    cases += [(0.0, 0.3, 0.7), (0.8, 0.0, 0.0), (0.5, 0.5, 0.5), (0.2, 1.0, 0.0), (1.0, 1.0, 1.0), (0.0, 0.6, 0.6)]
+    for clips in cases:
+        assert centroid(*clips) == pytest.approx(exact_centroid_by_breakpoints(clips), abs=1e-12)
+
+
 def test_same_outputs_as_scikit_fuzzy_on_541_points():
     # scikit-fuzzy samples the output universe (here 2001 points, step h = 1e-3) and integrates
     # the sampled aggregate; our centroid is exact. A clip point falling between two samples

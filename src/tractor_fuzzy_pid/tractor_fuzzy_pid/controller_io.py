@@ -10,60 +10,64 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from tractor_common.messages import (
-    MessageError,
-    MessageTypes,
-    command_record_to_msg,
-    float64_to_msg,
-    joint_state_from_msg,
-    odometry_from_msg,
-    path_points_from_msg,
-    reference_from_msgs,
-    reference_twist_from_msg,
-    status_to_msg,
-)
+from tractor_common.messages import MessageError, MessageTypes, status_to_msg
 from tractor_common.samples import CommandRecord
+from tractor_common.wire import DECODE, encoded
 from tractor_fuzzy_pid.controller_logic import ControllerLogic
 
 Handler = Callable[[ControllerLogic, Any, int], "CommandRecord | None"]
 
 
-def _subscription(convert: Callable[[Any], Any], accept: Callable[[ControllerLogic, Any, int], Any]) -> Handler:
-    """A callback body: convert the message, hand it to the logic; a malformed one is counted.
+def _answer(accept: Callable[[ControllerLogic, Any, int], Any]) -> Handler:
+    """A logic call whose answer is the command to publish, if it is one."""
+
+    def answer(logic: ControllerLogic, value: Any, now_ns: int) -> CommandRecord | None:
+        result = accept(logic, value, now_ns)
+        return result if isinstance(result, CommandRecord) else None
+
+    return answer
+
+
+# What the controller does with each topic's decoded value (tractor_common.wire.DECODE).
+ACCEPT: dict[str, Handler] = {
+    "odom": _answer(ControllerLogic.answer_odometry),
+    "joint_states": _answer(ControllerLogic.on_joints),
+    "reference": _answer(ControllerLogic.on_reference_pose),
+    "reference_twist": _answer(lambda logic, twist, now_ns: logic.on_reference_twist(*twist, now_ns)),
+    "planned_path": _answer(lambda logic, points, now_ns: logic.on_planned_path(points)),
+}
+
+
+def _subscription(key: str) -> Handler:
+    """A callback body: decode the message, hand it to the logic; a malformed one is counted.
     Returns the command to publish, if the logic answers this message with one."""
+    decode, accept = DECODE[key], ACCEPT[key]
 
     def handle(logic: ControllerLogic, msg: Any, now_ns: int) -> CommandRecord | None:
         try:
-            value = convert(msg)
+            value = decode(msg)
         except MessageError:
             logic.on_malformed()
             return None
-        answer = accept(logic, value, now_ns)
-        return answer if isinstance(answer, CommandRecord) else None
+        return accept(logic, value, now_ns)
 
     return handle
 
 
-SUBSCRIPTIONS: dict[str, Handler] = {
-    "odom": _subscription(odometry_from_msg, ControllerLogic.answer_odometry),
-    "joint_states": _subscription(joint_state_from_msg, ControllerLogic.on_joints),
-    "reference": _subscription(reference_from_msgs, ControllerLogic.on_reference_pose),
-    "reference_twist": _subscription(
-        reference_twist_from_msg, lambda logic, twist, now_ns: logic.on_reference_twist(*twist, now_ns)
-    ),
-    "planned_path": _subscription(path_points_from_msg, lambda logic, points, now_ns: logic.on_planned_path(points)),
-}
+SUBSCRIPTIONS: dict[str, Handler] = {key: _subscription(key) for key in ACCEPT}
 
 
 def command_msgs(record: CommandRecord, types: MessageTypes, with_log: bool = True) -> tuple[tuple[str, Any], ...]:
     """(topic key, message) of one command: /tractor/cmd/drive, /tractor/cmd/steer and its
     /tractor/controller/command_log entry, in publishing order (``with_log`` False: without
     the log entry, for an unrecorded run where nobody reads it)."""
-    commands = (
-        ("cmd_drive", float64_to_msg(record.command.drive, types)),
-        ("cmd_steer", float64_to_msg(record.command.steer, types)),
-    )
-    return commands + (("command_log", command_record_to_msg(record, types)),) if with_log else commands
+    return encoded(command_samples(record, with_log), types)
+
+
+def command_samples(record: CommandRecord, with_log: bool = True) -> tuple[tuple[str, Any], ...]:
+    """(topic key, sample) of one command, as :func:`command_msgs` publishes them."""
+    commands = (("cmd_drive", record.command.drive), ("cmd_steer", record.command.steer))
+    return commands + (("command_log", record),) if with_log else commands
 
 
 def status_msg(logic: ControllerLogic, now_ns: int, types: MessageTypes) -> Any:

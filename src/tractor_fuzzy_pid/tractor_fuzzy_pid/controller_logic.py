@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 from typing import Any
 
 from tractor_common.angles import NS_PER_S, seconds_to_ns
@@ -277,7 +277,7 @@ class ControllerLogic:
         """A ``/tractor/reference`` pose whose twist comes separately: until it does, the last
         reference speed and curvature stand (a one-sample-old twist beats none at all)."""
         if self.reference is not None:
-            sample = replace(sample, speed=self.reference.speed, curvature=self.reference.curvature)
+            sample = sample._replace(speed=self.reference.speed, curvature=self.reference.curvature)
         return self.on_reference(sample, now_ns)
 
     def on_reference_twist(self, speed: float, yaw_rate: float, stamp_ns: int, now_ns: int) -> bool:
@@ -287,7 +287,7 @@ class ControllerLogic:
             return False
         if self.reference is not None and self.reference.stamp_ns == stamp_ns:
             curvature = yaw_rate / speed if abs(speed) > 1e-9 else 0.0
-            self.reference = replace(self.reference, speed=speed, curvature=curvature)
+            self.reference = self.reference._replace(speed=speed, curvature=curvature)
             self.twist_stamp_ns = stamp_ns
         return True
 

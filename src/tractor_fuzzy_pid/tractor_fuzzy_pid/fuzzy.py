@@ -11,8 +11,7 @@ linear, so integrating it between its breakpoints needs no sampling).
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 INPUT_SETS = ("NB", "NM", "NS", "ZE", "PS", "PM", "PB")
 OUTPUT_SETS = ("N", "Z", "P")
@@ -50,6 +49,7 @@ def parse_rule_table(text: str) -> dict[str, tuple[tuple[int, ...], ...]]:
 
 
 RULES = parse_rule_table(TABLE_1)
+_RULE_TABLES = tuple(RULES[name] for name in OUTPUTS)
 
 
 def fuzzify(value: float) -> tuple[tuple[int, float], ...]:
@@ -57,8 +57,12 @@ def fuzzify(value: float) -> tuple[tuple[int, float], ...]:
 
     The triangles overlap pairwise, so at most two sets are active and their degrees sum to 1.
     """
-    x = min(max(value, -INPUT_LIMIT), INPUT_LIMIT) + INPUT_LIMIT  # 0 .. 6: centre of set i is i
-    low = min(int(math.floor(x)), 5)
+    x = value + INPUT_LIMIT  # 0 .. 6 inside the universe: the centre of set i is i
+    if x <= 0.0:
+        return ((0, 1.0),)
+    if x >= 6.0:
+        return ((6, 1.0),)
+    low = int(x)  # floor, x > 0
     upper = x - low
     if upper <= 0.0:
         return ((low, 1.0),)
@@ -84,24 +88,20 @@ def _half_moments(clip_center: float, clip_outer: float) -> tuple[float, float]:
     """Area and first moment over [0, 1] of max(min(a_c, 1 - z), min(a_o, z)).
 
     That is the right half of the aggregate (Z's falling edge and P); the left half is its
-    mirror with N as the outer set. Between the breakpoints (where a set meets its clip level
-    or the two cross) the function is linear, so the trapezoid rule for the area and the
-    matching rule for the moment are exact.
+    mirror with N as the outer set. With max(f, g) = f + g - min(f, g), each of the three
+    pieces is a clipped triangle with a closed-form area and moment:
+    min(a_c, 1 - z): area a_c - a_c^2 / 2, moment (1 - (1 - a_c)^3) / 6;
+    min(a_o, z): area a_o - a_o^2 / 2, moment a_o / 2 - a_o^3 / 6;
+    their minimum, min(k, z, 1 - z) with k = min(a_c, a_o, 1/2): area k (1 - k), symmetric
+    about z = 1/2 (moment area / 2).
     """
-    points = sorted((1.0 - clip_center, clip_outer, 0.5, clip_center, 1.0 - clip_outer))
-    area = moment = 0.0
-    z0 = 0.0
-    m0 = clip_center  # at z = 0: min(a_c, 1) = a_c, min(a_o, 0) = 0
-    for z1 in points + [1.0]:
-        c = 1.0 - z1
-        center = clip_center if clip_center < c else c
-        outer = clip_outer if clip_outer < z1 else z1
-        m1 = center if center > outer else outer
-        width = z1 - z0
-        if width > 0.0:
-            area += 0.5 * width * (m0 + m1)
-            moment += width / 6.0 * (z0 * (2.0 * m0 + m1) + z1 * (m0 + 2.0 * m1))
-        z0, m0 = z1, m1
+    rest = 1.0 - clip_center
+    k = clip_center if clip_center < clip_outer else clip_outer
+    if k > 0.5:
+        k = 0.5
+    overlap = k * (1.0 - k)
+    area = clip_center - 0.5 * clip_center * clip_center + clip_outer - 0.5 * clip_outer * clip_outer - overlap
+    moment = (1.0 - rest * rest * rest) / 6.0 + 0.5 * clip_outer - clip_outer * clip_outer * clip_outer / 6.0 - 0.5 * overlap
     return area, moment
 
 
@@ -116,8 +116,7 @@ def centroid(clip_n: float, clip_z: float, clip_p: float) -> float:
     return (moment_right - moment_left) / area if area > 0.0 else 0.0
 
 
-@dataclass(frozen=True)
-class GainCorrection:
+class GainCorrection(NamedTuple):
     """Crisp outputs of the tuner: dKp, dKi, dKd, each in [-1, 1]."""
 
     kp: float
@@ -131,14 +130,18 @@ def infer(e: float, e_dot: float, outputs: tuple[bool, bool, bool] = (True, True
     ``outputs`` selects which of dKp, dKi, dKd to defuzzify (the others are 0): a loop whose
     fuzzy range for a gain is zero need not pay for it.
     """
-    clips = [[0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]]  # [output][N, Z, P]
-    tables = [(out, RULES[name]) for out, name in enumerate(OUTPUTS) if outputs[out]]
-    for i, mu_e in fuzzify(e):
-        for j, mu_de in fuzzify(e_dot):
-            strength = mu_e if mu_e < mu_de else mu_de  # AND = min
-            for out, rules in tables:
-                k = rules[j][i]  # rows by e', columns by e
-                if strength > clips[out][k]:
-                    clips[out][k] = strength  # aggregation = max
-    kp, ki, kd = (centroid(*clips[out]) if outputs[out] else 0.0 for out in range(3))
-    return GainCorrection(kp, ki, kd)
+    active_e, active_de = fuzzify(e), fuzzify(e_dot)
+    crisp = [0.0, 0.0, 0.0]
+    for out, rules in enumerate(_RULE_TABLES):
+        if not outputs[out]:
+            continue
+        clips = [0.0, 0.0, 0.0]  # N, Z, P
+        for j, mu_de in active_de:
+            row = rules[j]  # rows by e', columns by e
+            for i, mu_e in active_e:
+                strength = mu_e if mu_e < mu_de else mu_de  # AND = min
+                k = row[i]
+                if strength > clips[k]:
+                    clips[k] = strength  # aggregation = max
+        crisp[out] = centroid(clips[0], clips[1], clips[2])
+    return GainCorrection(crisp[0], crisp[1], crisp[2])

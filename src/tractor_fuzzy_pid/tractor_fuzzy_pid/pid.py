@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import NamedTuple
 
 from tractor_fuzzy_pid.fuzzy import INPUT_LIMIT, infer
 
@@ -47,8 +48,7 @@ class FuzzyPidParams:
             raise ValueError("FuzzyPidParams: error_range and error_rate_range must be finite")
 
 
-@dataclass(frozen=True)
-class PidOutput:
+class PidOutput(NamedTuple):
     """One step of the loop: the saturated output and the gains that produced it."""
 
     u: float

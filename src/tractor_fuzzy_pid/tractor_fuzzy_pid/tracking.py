@@ -7,16 +7,15 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass, field, replace
-from typing import Protocol
+from dataclasses import dataclass, field
+from typing import NamedTuple, Protocol
 
 from tractor_common.angles import wrap_angle
 from tractor_fuzzy_pid.observer import ObserverParams, Pose, PoseObserver, predict
 from tractor_fuzzy_pid.pid import FuzzyPidParams, SelfTuningFuzzyPid
 
 
-@dataclass(frozen=True)
-class VehicleState:
+class VehicleState(NamedTuple):
     """What the controller knows of the tractor: odometry plus the steering joint."""
 
     x: float  # [m]
@@ -29,8 +28,7 @@ class VehicleState:
     yaw_variance: float = 0.0  # [rad^2]
 
 
-@dataclass(frozen=True)
-class Reference:
+class Reference(NamedTuple):
     """The reference the controller tracks at this instant."""
 
     x: float  # [m]
@@ -41,8 +39,7 @@ class Reference:
     stamp: float = 0.0  # [s] time the reference is for
 
 
-@dataclass(frozen=True)
-class TrackingErrors:
+class TrackingErrors(NamedTuple):
     """The errors of eqs. 22-23 and their path-relative decomposition."""
 
     distance: float  # eq. 22, >= 0 [m]
@@ -286,7 +283,7 @@ class ImprovedTracker:
         self.observer.update(Pose(state.x, state.y, state.yaw), state.stamp, state.position_variance,
                              state.yaw_variance, state.speed, curvature)
         pose = self.observer.at(ref.stamp)
-        return replace(state, x=pose.x, y=pose.y, yaw=pose.yaw)
+        return state._replace(x=pose.x, y=pose.y, yaw=pose.yaw)
 
     def step(self, state: VehicleState, ref: Reference, dt: float) -> TrackerOutput:
         p = self.params
@@ -302,9 +299,9 @@ class ImprovedTracker:
             expected = state.steer_angle + in_flight
             ahead = predict(Pose(state.x, state.y, state.yaw), state.speed, math.tan(expected) / p.wheelbase,
                             p.actuation_delay)
-            state = replace(state, x=ahead.x, y=ahead.y, yaw=ahead.yaw, steer_angle=expected)
+            state = state._replace(x=ahead.x, y=ahead.y, yaw=ahead.yaw, steer_angle=expected)
             target = predict(Pose(ref.x, ref.y, ref.yaw), ref.speed, ref.curvature, p.actuation_delay)
-            ref = replace(ref, x=target.x, y=target.y, yaw=target.yaw)
+            ref = ref._replace(x=target.x, y=target.y, yaw=target.yaw)
             steer_gain = min(steer_gain, STEER_GAIN_DELAY / p.actuation_delay)
         errors = tracking_errors(state, ref)
         e_s, e_y = errors.along_track, errors.cross_track

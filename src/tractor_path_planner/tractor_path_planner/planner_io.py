@@ -4,14 +4,14 @@ from __future__ import annotations
 
 from typing import Any
 
-from tractor_common.messages import MessageTypes, path_to_msg, reference_to_msg, reference_twist_to_msg
+from tractor_common.messages import MessageTypes, path_to_msg
 from tractor_path_planner.planner_logic import PlannerLogic
 
 
-def reference_msgs(logic: PlannerLogic, now_ns: int, types: MessageTypes) -> tuple[Any, Any]:
-    """/tractor/reference and /tractor/reference_twist stamped ``now_ns``."""
+def reference_samples(logic: PlannerLogic, now_ns: int) -> tuple[tuple[str, Any], ...]:
+    """(topic key, sample) of /tractor/reference and /tractor/reference_twist stamped ``now_ns``."""
     sample = logic.reference(now_ns)
-    return reference_to_msg(sample, types), reference_twist_to_msg(sample, types)
+    return (("reference", sample), ("reference_twist", sample))
 
 
 def planned_path_msg(logic: PlannerLogic, now_ns: int, types: MessageTypes) -> Any:

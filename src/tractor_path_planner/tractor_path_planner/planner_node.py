@@ -10,6 +10,7 @@ from tractor_common.messages import ros_message_types
 from tractor_common.node_support import declare_parameters, publish_parameters, qos_profile, spin_node
 from tractor_common.scenario import load_scenario
 from tractor_common.topics import TOPIC_BY_KEY
+from tractor_common.wire import encoded
 from tractor_path_planner import planner_io
 from tractor_path_planner.planner_logic import PARAMETERS, PlannerConfig, PlannerLogic
 
@@ -62,9 +63,8 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             if not self.path_sent:
                 self.publishers_by_key["planned_path"].publish(planner_io.planned_path_msg(self.logic, now, self.types))
                 self.path_sent = True
-            reference, twist = planner_io.reference_msgs(self.logic, now, self.types)
-            self.publishers_by_key["reference"].publish(reference)
-            self.publishers_by_key["reference_twist"].publish(twist)
+            for key, message in encoded(planner_io.reference_samples(self.logic, now), self.types):
+                self.publishers_by_key[key].publish(message)
 
     return PlannerNode()
 

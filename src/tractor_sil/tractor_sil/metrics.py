@@ -14,18 +14,10 @@ from typing import Any
 import numpy as np
 
 from tractor_common.angles import NS_PER_S
-from tractor_common.messages import (
-    MessageError,
-    command_record_from_msg,
-    float64_from_msg,
-    joint_state_from_msg,
-    odometry_from_msg,
-    parameters_from_msg,
-    path_from_msg,
-    reference_from_msgs,
-    status_from_msg,
-)
+from tractor_common.messages import MessageError
+from tractor_common.samples import CommandRecord, JointSample, OdometrySample, ReferenceSample, StatusReport
 from tractor_common.topics import TOPIC_BY_KEY
+from tractor_common.wire import DECODE
 
 SKIP_SECONDS = 10.0  # "excluding the first 10 s" (docs/interfaces.md)
 GOAL_TOLERANCE = 0.5  # [m] reached_goal: within this of the last waypoint at the end
@@ -79,29 +71,46 @@ class TraceBuilder:
         self.malformed = 0
         self.identity: dict[str, dict[str, Any]] = {}  # /tractor/parameters, by node
         # What each topic the metrics need contributes; every other topic is only counted.
-        self._readers = {
-            TOPIC_BY_KEY["odom"].name: self._add_odometry,
-            TOPIC_BY_KEY["ground_truth"].name: self._add_ground_truth,
-            TOPIC_BY_KEY["reference"].name: self._add_reference,
-            TOPIC_BY_KEY["joint_states"].name: self._add_joints,
-            TOPIC_BY_KEY["cmd_steer"].name: self._add_steer_command,
-            TOPIC_BY_KEY["planned_path"].name: self._add_path,
-            TOPIC_BY_KEY["parameters"].name: self._add_parameters,
-            TOPIC_BY_KEY["status"].name: self._add_status,
-            TOPIC_BY_KEY["command_log"].name: self._add_command_record,
+        readers = {
+            "odom": self._add_odometry,
+            "ground_truth": self._add_ground_truth,
+            "reference": self._add_reference,
+            "joint_states": self._add_joints,
+            "cmd_steer": self._add_steer_command,
+            "planned_path": self._add_path,
+            "parameters": self._add_parameters,
+            "status": self._add_status,
+            "command_log": self._add_command_record,
         }
+        self._readers = {TOPIC_BY_KEY[key].name: (DECODE[key], reader) for key, reader in readers.items()}
 
     def add(self, topic: str, log_time_ns: int, msg: Any) -> None:
+        """A message of ``topic`` (full name) that a recorder got at ``log_time_ns``."""
         self.counts[topic] = self.counts.get(topic, 0) + 1
-        reader = self._readers.get(topic)
-        if reader is not None:
+        entry = self._readers.get(topic)
+        if entry is not None:
             try:
-                reader(msg, log_time_ns)
+                value = entry[0](msg)
             except MessageError:
                 self.malformed += 1
+                return
+            entry[1](value, log_time_ns)
 
-    def _add_command_record(self, msg: Any, log_time_ns: int) -> None:
-        record = command_record_from_msg(msg)
+    def reads(self, topic: str) -> bool:
+        """Whether the metrics read ``topic`` (the others are only counted)."""
+        return topic in self._readers
+
+    def count(self, topic: str) -> None:
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+
+    def add_value(self, topic: str, log_time_ns: int, value: Any) -> None:
+        """What a subscriber of ``topic`` made of its message (``tractor_common.wire.DECODE``)."""
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+        entry = self._readers.get(topic)
+        if entry is not None:
+            entry[1](value, log_time_ns)
+
+    def _add_command_record(self, record: CommandRecord, log_time_ns: int) -> None:
         self._answered.append(record.odom_stamp_ns if record.source == "odometry" else -1)
 
     def command_latency_ms(self) -> dict[str, float | int | None]:
@@ -119,38 +128,32 @@ class TraceBuilder:
         return {"n": int(latencies.size), "p50": float(np.percentile(latencies, 50)),
                 "p99": float(np.percentile(latencies, 99)), "max": float(latencies.max())}
 
-    def _add_ground_truth(self, msg: Any, log_time_ns: int) -> None:
-        o = odometry_from_msg(msg)
+    def _add_ground_truth(self, o: OdometrySample, log_time_ns: int) -> None:
         self._truth.append((o.stamp_ns / NS_PER_S, o.x, o.y, o.yaw, o.speed))
 
-    def _add_odometry(self, msg: Any, log_time_ns: int) -> None:
-        o = odometry_from_msg(msg)
+    def _add_odometry(self, o: OdometrySample, log_time_ns: int) -> None:
         self._odom.append((o.stamp_ns / NS_PER_S, o.x, o.y, o.yaw, o.speed))
         self._odom_log_ns.setdefault(o.stamp_ns, log_time_ns)
 
-    def _add_reference(self, msg: Any, log_time_ns: int) -> None:
-        r = reference_from_msgs(msg)
+    def _add_reference(self, r: ReferenceSample, log_time_ns: int) -> None:
         self._ref.append((r.stamp_ns / NS_PER_S, r.x, r.y))
 
-    def _add_joints(self, msg: Any, log_time_ns: int) -> None:
-        j = joint_state_from_msg(msg)
+    def _add_joints(self, j: JointSample, log_time_ns: int) -> None:
         self._joints.append((j.stamp_ns / NS_PER_S, j.steer_angle, j.steer_rate))
 
-    def _add_steer_command(self, msg: Any, log_time_ns: int) -> None:
-        self._steer_cmd.append(float64_from_msg(msg, TOPIC_BY_KEY["cmd_steer"].name))
+    def _add_steer_command(self, steer: float, log_time_ns: int) -> None:
+        self._steer_cmd.append(steer)
         self._steer_log_ns.append(log_time_ns)
 
-    def _add_path(self, msg: Any, log_time_ns: int) -> None:
+    def _add_path(self, points: list[tuple[float, float]], log_time_ns: int) -> None:
         if self._path is None:
-            self._path = path_from_msg(msg)
+            self._path = np.array(points, dtype=np.float64).reshape(-1, 2)
 
-    def _add_status(self, msg: Any, log_time_ns: int) -> None:
-        report = status_from_msg(msg)
+    def _add_status(self, report: StatusReport, log_time_ns: int) -> None:
         numbers = {k: float(v) for k, v in report.values.items() if isinstance(v, (int, float))}
         self._status.append((report.stamp_ns / NS_PER_S, numbers))
 
-    def _add_parameters(self, msg: Any, log_time_ns: int) -> None:
-        document = parameters_from_msg(msg)
+    def _add_parameters(self, document: dict[str, Any], log_time_ns: int) -> None:
         self.identity.setdefault(document["node"], document)
 
     def build(self, measured_against: str | None = None) -> Trace:

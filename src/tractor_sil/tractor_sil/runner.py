@@ -24,10 +24,11 @@ from pathlib import Path
 from typing import Any
 
 from tractor_common.angles import NS_PER_S, seconds_to_ns
-from tractor_common.messages import clock_to_msg, parameters_to_msg
+from tractor_common.messages import MessageError, parameters_to_msg
 from tractor_common.samples import CommandRecord
 from tractor_common.scenario import Scenario
 from tractor_common.topics import TOPIC_BY_KEY, TOPICS, TopicSpec
+from tractor_common.wire import AS_RECEIVED, DECODE, ENCODE
 from tractor_dynamics import dynamics_io
 from tractor_dynamics.dynamics_logic import DynamicsConfig, DynamicsLogic
 from tractor_fuzzy_pid import controller_io
@@ -59,30 +60,61 @@ class RunResult:
         return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else float("inf")
 
 
+WIRES = ("messages", "samples")
+
+
 class Bus:
     """Topic traffic in one process: record, then deliver to the subscribers, in publish order.
+
+    Publishers hand over samples; subscribers (and the metrics' tracer) get what a ROS
+    subscriber makes of the message (``tractor_common.wire.DECODE``). On the ``"messages"``
+    wire each sample becomes its message (recorded, if there is a recorder) and is decoded
+    again, as between ROS nodes; on the ``"samples"`` wire (unrecorded runs) no message is
+    built: the value comes from ``AS_RECEIVED``, equal to the decoded message (tested), and
+    nothing is computed for a topic nobody reads.
 
     With a :class:`FaultPlan`, messages of a topic may be dropped (for every subscriber, the
     recorder included) or delayed (delivered, and recorded, when they arrive).
     """
 
-    def __init__(self, recorder: BagRecorder | None, tracer: TraceBuilder, faults: FaultPlan | None = None) -> None:
+    def __init__(self, recorder: BagRecorder | None, tracer: TraceBuilder, faults: FaultPlan | None = None,
+                 wire: str = "messages") -> None:
+        if wire not in WIRES:
+            raise ValueError(f"wire: expected one of {', '.join(WIRES)}, got {wire!r}")
+        if wire == "samples" and recorder is not None:
+            raise ValueError("wire: a recorded run needs the messages wire")
         self.recorder = recorder
         self.tracer = tracer
+        self.on_samples = wire == "samples"
+        self.types = typestore().types
         self.subscribers: dict[str, list[Handler]] = {}
         self.counts: dict[str, int] = {topic.name: 0 for topic in TOPICS}
         self.faults = faults or FaultPlan()
         self._rng = self.faults.rng()
         self._drop = {TOPIC_BY_KEY[k].name: v for k, v in self.faults.drop.items()}
         self._delay_ns = {TOPIC_BY_KEY[k].name: seconds_to_ns(v) for k, v in self.faults.delay.items()}
-        self._in_flight: list[tuple[int, int, TopicSpec, Any]] = []  # (due, order, topic, message)
+        self._in_flight: list[tuple[int, int, TopicSpec, Any, bool]] = []  # (due, order, topic, payload, encoded)
         self._order = 0
         self.dropped = 0
 
     def subscribe(self, topic: TopicSpec, handler: Handler) -> None:
         self.subscribers.setdefault(topic.name, []).append(handler)
 
-    def publish(self, topic: TopicSpec, stamp_ns: int, message: Any) -> None:
+    def publish(self, topic: TopicSpec, stamp_ns: int, sample: Any) -> None:
+        """Publish a sample of ``topic`` (one ``tractor_common.wire.ENCODE`` takes)."""
+        self._send(topic, stamp_ns, sample, False)
+
+    def publish_message(self, topic: TopicSpec, stamp_ns: int, message: Any) -> None:
+        """Publish a message built by the publisher itself (the planned path, the parameters)."""
+        self._send(topic, stamp_ns, message, True)
+
+    def release(self, now_ns: int) -> None:
+        """Deliver the delayed messages that have arrived by ``now_ns``."""
+        while self._in_flight and self._in_flight[0][0] <= now_ns:
+            due, _, topic, payload, encoded = heapq.heappop(self._in_flight)
+            self._deliver(topic, due, payload, encoded)
+
+    def _send(self, topic: TopicSpec, stamp_ns: int, payload: Any, encoded: bool) -> None:
         fraction = self._drop.get(topic.name)
         if fraction is not None and self._rng.random() < fraction:
             self.dropped += 1
@@ -90,23 +122,36 @@ class Bus:
         delay = self._delay_ns.get(topic.name)
         if delay:
             self._order += 1
-            heapq.heappush(self._in_flight, (stamp_ns + delay, self._order, topic, message))
+            heapq.heappush(self._in_flight, (stamp_ns + delay, self._order, topic, payload, encoded))
             return
-        self._deliver(topic, stamp_ns, message)
+        self._deliver(topic, stamp_ns, payload, encoded)
 
-    def release(self, now_ns: int) -> None:
-        """Deliver the delayed messages that have arrived by ``now_ns``."""
-        while self._in_flight and self._in_flight[0][0] <= now_ns:
-            due, _, topic, message = heapq.heappop(self._in_flight)
-            self._deliver(topic, due, message)
-
-    def _deliver(self, topic: TopicSpec, now_ns: int, message: Any) -> None:
-        self.counts[topic.name] += 1
-        if self.recorder is not None:
-            self.recorder.write(topic, now_ns, message)
-        self.tracer.add(topic.name, now_ns, message)
-        for handler in self.subscribers.get(topic.name, ()):
-            handler(message, now_ns)
+    def _deliver(self, topic: TopicSpec, now_ns: int, payload: Any, encoded: bool) -> None:
+        name, key = topic.name, topic.key
+        self.counts[name] += 1
+        handlers = self.subscribers.get(name, ())
+        decode = DECODE.get(key)
+        if self.on_samples and not encoded:
+            if not handlers and not self.tracer.reads(name):
+                self.tracer.count(name)  # nobody reads it
+                return
+            as_received = AS_RECEIVED.get(key)
+            value = as_received(payload) if as_received is not None else decode(ENCODE[key](payload, self.types))  # type: ignore[misc]
+        else:
+            message = payload if encoded else ENCODE[key](payload, self.types)
+            if self.recorder is not None:
+                self.recorder.write(topic, now_ns, message)
+            if decode is None:  # /clock, /tf: recorded and counted, read by nobody here
+                self.tracer.count(name)
+                return
+            try:
+                value = decode(message)
+            except MessageError:  # the runner builds its messages, but a subscriber never crashes
+                self.tracer.malformed += 1
+                return
+        self.tracer.add_value(name, now_ns, value)
+        for handler in handlers:
+            handler(value, now_ns)
 
 
 class Simulation:
@@ -136,10 +181,13 @@ class Simulation:
         duration: float | None = None,
         progress: Callable[[float], None] | None = None,
         stop_requested: Callable[[], bool] | None = None,
+        wire: str | None = None,
     ) -> RunResult:
         """Run for ``duration`` simulated seconds (default :attr:`default_duration`).
 
-        With ``bag_path`` every topic is recorded there. ``stop_requested`` is polled once per
+        With ``bag_path`` every topic is recorded there. ``wire`` is how the nodes' traffic
+        travels (:class:`Bus`): ``"messages"`` (always when recording) or ``"samples"`` (the
+        default of an unrecorded run: the same commands and metrics, without the messages). ``stop_requested`` is polled once per
         physics step (a signal handler sets it), so a run ends between two steps, never in the
         middle of writing a message; a ``KeyboardInterrupt`` ends it too. Either way the bag is
         closed and ``interrupted`` is set.
@@ -154,7 +202,9 @@ class Simulation:
                 recorder.set_custom_data("tractor_sil.scenario", self.scenario.name)
                 if self.faults.active:
                     recorder.set_custom_data("tractor_sil.faults", json.dumps(self.faults.__dict__, sort_keys=True))
-            bus = Bus(recorder, tracer, self.faults)
+            if wire is None:
+                wire = "messages" if recorder is not None else "samples"
+            bus = Bus(recorder, tracer, self.faults, wire)
             self._publish_identity(bus)
             interrupted = self._loop(bus, duration, progress, stop_requested)
         wall = time.perf_counter() - start
@@ -173,9 +223,9 @@ class Simulation:
         now, types, topic = self.dynamics.time_ns, self.types, TOPIC_BY_KEY["parameters"]
         extras = {"planner_node": planner_io.identity(self.planner)}
         for node, values in self.parameters.items():
-            bus.publish(topic, now, parameters_to_msg(node, values, types, **extras.get(node, {})))
+            bus.publish_message(topic, now, parameters_to_msg(node, values, types, **extras.get(node, {})))
         runner = {"faults": self.faults.__dict__ if self.faults.active else None}
-        bus.publish(topic, now, parameters_to_msg("tractor_sil", runner, types))
+        bus.publish_message(topic, now, parameters_to_msg("tractor_sil", runner, types))
 
     def _loop(
         self,
@@ -184,7 +234,6 @@ class Simulation:
         progress: Callable[[float], None] | None,
         stop_requested: Callable[[], bool] | None,
     ) -> bool:
-        types = self.types
         topic = TOPIC_BY_KEY
         dynamics, planner, controller = self.dynamics, self.planner, self.controller
 
@@ -192,13 +241,13 @@ class Simulation:
 
         def publish_commands(record: CommandRecord | None, now: int) -> None:
             if record is not None:
-                for key, message in controller_io.command_msgs(record, types, with_log=recording):
-                    bus.publish(topic[key], now, message)
+                for key, value in controller_io.command_samples(record, with_log=recording):
+                    bus.publish(topic[key], now, value)
 
-        for key, handler in controller_io.SUBSCRIPTIONS.items():
-            bus.subscribe(topic[key], lambda msg, now, h=handler: publish_commands(h(controller, msg, now), now))
-        for key, handler in dynamics_io.SUBSCRIPTIONS.items():
-            bus.subscribe(topic[key], lambda msg, now, h=handler: h(dynamics, msg, now))
+        for key, accept in controller_io.ACCEPT.items():
+            bus.subscribe(topic[key], lambda value, now, a=accept: publish_commands(a(controller, value, now), now))
+        for key, accept in dynamics_io.ACCEPT.items():
+            bus.subscribe(topic[key], lambda value, now, a=accept: a(dynamics, value, now))
 
         end_ns = seconds_to_ns(duration)
         dt_ns = self.dynamics_config.physics_dt_ns
@@ -214,7 +263,7 @@ class Simulation:
         step = 0
         now = dynamics.time_ns
         planner.start(now)
-        bus.publish(topic["planned_path"], now, planner_io.planned_path_msg(planner, now, types))
+        bus.publish_message(topic["planned_path"], now, planner_io.planned_path_msg(planner, now, self.types))
         faults = self.faults
         noise = random.Random(faults.seed + 1) if (faults.odom_position_noise or faults.odom_yaw_noise) else None
         last_odom: Any = None
@@ -222,28 +271,27 @@ class Simulation:
             while True:
                 bus.release(now)
                 if publish_clock:
-                    bus.publish(topic["clock"], now, clock_to_msg(now, types))
+                    bus.publish(topic["clock"], now, now)
                 if now >= due["reference"]:
                     due["reference"] += periods["reference"]
-                    reference, twist = planner_io.reference_msgs(planner, now, types)
-                    bus.publish(topic["reference"], now, reference)
-                    bus.publish(topic["reference_twist"], now, twist)
+                    for key, sample in planner_io.reference_samples(planner, now):
+                        bus.publish(topic[key], now, sample)
                 if now >= due["state"]:
                     due["state"] += periods["state"]
-                    for key, message in dynamics_io.truth_msgs(dynamics, types):
-                        bus.publish(topic[key], now, message)
+                    for key, sample in dynamics_io.truth_samples(dynamics):
+                        bus.publish(topic[key], now, sample)
                 for sample in dynamics.localisation():
                     if noise is not None:
                         sample = dynamics_io.noisy_odometry(sample, noise, faults.odom_position_noise, faults.odom_yaw_noise)
-                    for key, message in dynamics_io.localisation_msgs(sample, types, with_tf=recording):
+                    for key, value in dynamics_io.localisation_samples(sample, with_tf=recording):
                         if key == "odom":
                             if faults.frozen(now / NS_PER_S) and last_odom is not None:
-                                message = last_odom  # a hung driver republishes its last message
-                            last_odom = message
-                        bus.publish(topic[key], now, message)
+                                value = last_odom  # a hung driver republishes its last message
+                            last_odom = value
+                        bus.publish(topic[key], now, value)
                 if now >= due["status"]:
                     due["status"] += periods["status"]
-                    bus.publish(topic["status"], now, controller_io.status_msg(controller, now, types))
+                    bus.publish(topic["status"], now, controller.status(now))
                 if now >= due["control"]:
                     due["control"] += periods["control"]
                     publish_commands(controller.watchdog(now), now)

@@ -566,6 +566,6 @@ def _set_recorded_inputs(
                 return "its reference_twist message is not in the bag"
             speed, yaw_rate = twists[record.twist_stamp_ns]
             curvature = yaw_rate / speed if abs(speed) > 1e-9 else 0.0
-        logic.reference = replace(pose, speed=speed, curvature=curvature)
+        logic.reference = pose._replace(speed=speed, curvature=curvature)
         logic.twist_stamp_ns = record.twist_stamp_ns
     return ""

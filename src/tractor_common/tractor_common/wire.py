@@ -1,0 +1,117 @@
+"""Each topic's payload between publisher and subscriber, by topic key (``topics.py``).
+
+* ``ENCODE[key](sample, types)`` builds the message a node publishes from its sample.
+* ``DECODE[key](msg)`` is what every subscriber of the topic makes of a message (the nodes,
+  the runner and the bag tools alike): the value the node logic is handed. It raises
+  :class:`~tractor_common.messages.MessageError` on a malformed message.
+* ``AS_RECEIVED[key](sample)`` is, for the topics published at every step, the value
+  ``DECODE[key](ENCODE[key](sample, types))`` without building the message: a message carries
+  a yaw as a quaternion, and the reference's curvature as a yaw rate, so the subscriber gets
+  those back rounded, and this rounds them the same way. An unrecorded run hands these
+  values from node to node instead of messages (the runner's sample wire), which is what makes
+  a sweep's runs fast; the tests hold it equal to the round trip and a whole run on it equal
+  to the run on messages.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+from tractor_common.angles import quaternion_to_yaw, yaw_to_quaternion
+from tractor_common.messages import (
+    clock_to_msg,
+    command_record_from_msg,
+    command_record_to_msg,
+    float64_from_msg,
+    float64_to_msg,
+    joint_state_from_msg,
+    joint_state_to_msg,
+    odometry_from_msg,
+    odometry_to_msg,
+    parameters_from_msg,
+    path_points_from_msg,
+    reference_from_msgs,
+    reference_to_msg,
+    reference_twist_from_msg,
+    reference_twist_to_msg,
+    status_from_msg,
+    status_to_msg,
+    tf_to_msg,
+)
+from tractor_common.samples import JointSample, OdometrySample, ReferenceSample
+from tractor_common.topics import TOPIC_BY_KEY
+
+
+def yaw_as_received(yaw: float) -> float:
+    """A yaw [rad] after its trip through a quaternion (rounded, and wrapped to (-pi, pi])."""
+    return quaternion_to_yaw(*yaw_to_quaternion(yaw))
+
+
+def odometry_as_received(sample: OdometrySample) -> OdometrySample:
+    return OdometrySample(sample.stamp_ns, float(sample.x), float(sample.y), yaw_as_received(sample.yaw),
+                          float(sample.speed), float(sample.yaw_rate), float(sample.position_variance),
+                          float(sample.yaw_variance))
+
+
+def joints_as_received(sample: JointSample) -> JointSample:
+    return JointSample(sample.stamp_ns, float(sample.steer_angle), float(sample.steer_rate), float(sample.wheel_speed))
+
+
+def reference_pose_as_received(sample: ReferenceSample) -> ReferenceSample:
+    """The pose part (``/tractor/reference``); speed and curvature travel on the twist."""
+    return ReferenceSample(sample.stamp_ns, float(sample.x), float(sample.y), yaw_as_received(sample.yaw))
+
+
+def reference_twist_as_received(sample: ReferenceSample) -> tuple[float, float, int]:
+    """``/tractor/reference_twist``: speed [m/s], yaw rate = speed x curvature [rad/s], stamp."""
+    return float(sample.speed), float(sample.speed * sample.curvature), sample.stamp_ns
+
+
+def _float64(key: str) -> Callable[[Any], float]:
+    name = TOPIC_BY_KEY[key].name
+    return lambda msg: float64_from_msg(msg, name)
+
+
+ENCODE: dict[str, Callable[[Any, Any], Any]] = {
+    "odom": odometry_to_msg,
+    "ground_truth": odometry_to_msg,
+    "tf": tf_to_msg,
+    "joint_states": joint_state_to_msg,
+    "reference": reference_to_msg,
+    "reference_twist": reference_twist_to_msg,
+    "cmd_drive": float64_to_msg,
+    "cmd_steer": float64_to_msg,
+    "command_log": command_record_to_msg,
+    "status": status_to_msg,
+    "clock": clock_to_msg,
+}
+
+DECODE: dict[str, Callable[[Any], Any]] = {
+    "odom": odometry_from_msg,
+    "ground_truth": odometry_from_msg,
+    "joint_states": joint_state_from_msg,
+    "reference": reference_from_msgs,
+    "reference_twist": reference_twist_from_msg,
+    "planned_path": path_points_from_msg,
+    "cmd_drive": _float64("cmd_drive"),
+    "cmd_steer": _float64("cmd_steer"),
+    "command_log": command_record_from_msg,
+    "status": status_from_msg,
+    "parameters": parameters_from_msg,
+}
+
+AS_RECEIVED: dict[str, Callable[[Any], Any]] = {
+    "odom": odometry_as_received,
+    "ground_truth": odometry_as_received,
+    "joint_states": joints_as_received,
+    "reference": reference_pose_as_received,
+    "reference_twist": reference_twist_as_received,
+    "cmd_drive": float,
+    "cmd_steer": float,
+}
+
+
+def encoded(samples: tuple[tuple[str, Any], ...], types: Any) -> tuple[tuple[str, Any], ...]:
+    """The (topic key, message) pairs of (topic key, sample) pairs."""
+    return tuple((key, ENCODE[key](sample, types)) for key, sample in samples)
