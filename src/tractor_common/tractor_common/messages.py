@@ -284,7 +284,7 @@ def float64_from_msg(msg: Any, topic: str) -> float:
 # --- /tractor/controller/status -------------------------------------------------------------
 
 
-def _format_value(value: float | int | str) -> str:
+def format_status_value(value: float | int | str) -> str:
     if isinstance(value, float):
         return repr(value)  # shortest round-trip form: deterministic and lossless
     return str(value)
@@ -300,7 +300,7 @@ def status_to_msg(report: StatusReport, types: MessageTypes, name: str = STATUS_
         name=name,
         message=report.message,
         hardware_id="tractor",
-        values=[key_value(key=k, value=_format_value(v)) for k, v in report.values.items()],
+        values=[key_value(key=k, value=format_status_value(v)) for k, v in report.values.items()],
     )
     return types["diagnostic_msgs/msg/DiagnosticArray"](
         header=header_to_msg(report.stamp_ns, "", types), status=[status]
@@ -314,7 +314,7 @@ def status_from_msg(msg: Any, topic: str = "/tractor/controller/status") -> Stat
         level_index = level[0] if isinstance(level, (bytes, bytearray)) else int(level)
         values: dict[str, float | int | str] = {}
         for item in status.values:
-            values[item.key] = _parse_value(item.value)
+            values[item.key] = parse_status_value(item.value)
         return StatusReport(
             stamp_ns=stamp_from_msg(msg.header.stamp),
             level=_LEVELS[min(level_index, 2)],
@@ -373,7 +373,7 @@ def parameters_from_msg(msg: Any) -> dict[str, Any]:
     return document
 
 
-def _parse_value(text: str) -> float | int | str:
+def parse_status_value(text: str) -> float | int | str:
     for kind in (int, float):
         try:
             return kind(text)

@@ -26,7 +26,8 @@ class OdometrySample(NamedTuple):
     yaw_variance: float = 0.0  # [rad^2]
 
     def is_finite(self) -> bool:
-        return all(math.isfinite(v) for v in (self.x, self.y, self.yaw, self.speed, self.yaw_rate))
+        isfinite = math.isfinite
+        return isfinite(self.x) and isfinite(self.y) and isfinite(self.yaw) and isfinite(self.speed) and isfinite(self.yaw_rate)
 
 
 class JointSample(NamedTuple):
@@ -49,7 +50,8 @@ class ReferenceSample(NamedTuple):
     curvature: float = 0.0  # [1/m], positive turning left
 
     def is_finite(self) -> bool:
-        return all(math.isfinite(v) for v in (self.x, self.y, self.yaw, self.speed, self.curvature))
+        isfinite = math.isfinite
+        return isfinite(self.x) and isfinite(self.y) and isfinite(self.yaw) and isfinite(self.speed) and isfinite(self.curvature)
 
 
 class DriveCommand(NamedTuple):

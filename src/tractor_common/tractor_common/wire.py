@@ -15,6 +15,7 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Callable
 from typing import Any
 
@@ -25,11 +26,13 @@ from tractor_common.messages import (
     command_record_to_msg,
     float64_from_msg,
     float64_to_msg,
+    format_status_value,
     joint_state_from_msg,
     joint_state_to_msg,
     odometry_from_msg,
     odometry_to_msg,
     parameters_from_msg,
+    parse_status_value,
     path_points_from_msg,
     reference_from_msgs,
     reference_to_msg,
@@ -39,7 +42,7 @@ from tractor_common.messages import (
     status_to_msg,
     tf_to_msg,
 )
-from tractor_common.samples import JointSample, OdometrySample, ReferenceSample
+from tractor_common.samples import JointSample, OdometrySample, ReferenceSample, StatusReport
 from tractor_common.topics import TOPIC_BY_KEY
 
 
@@ -66,6 +69,19 @@ def reference_pose_as_received(sample: ReferenceSample) -> ReferenceSample:
 def reference_twist_as_received(sample: ReferenceSample) -> tuple[float, float, int]:
     """``/tractor/reference_twist``: speed [m/s], yaw rate = speed x curvature [rad/s], stamp."""
     return float(sample.speed), float(sample.speed * sample.curvature), sample.stamp_ns
+
+
+def status_as_received(report: StatusReport) -> StatusReport:
+    """A status after its trip through a DiagnosticArray: the values travel as text (floats in
+    their exact round-trip form), so a float or an int comes back as itself and anything
+    else as what its text parses to."""
+    values = {k: v if type(v) in (float, int) else _word_as_received(v) for k, v in report.values.items()}
+    return StatusReport(report.stamp_ns, report.level, str(report.message), values)
+
+
+@functools.lru_cache(maxsize=256, typed=True)  # the same words (modes, controller names) every time
+def _word_as_received(value: Any) -> float | int | str:
+    return parse_status_value(format_status_value(value))
 
 
 def _float64(key: str) -> Callable[[Any], float]:
@@ -109,6 +125,7 @@ AS_RECEIVED: dict[str, Callable[[Any], Any]] = {
     "reference_twist": reference_twist_as_received,
     "cmd_drive": float,
     "cmd_steer": float,
+    "status": status_as_received,
 }
 
 

@@ -271,6 +271,8 @@ def dynamic_derivatives(params: PlantParams) -> Callable[..., State]:
     p, servo, terrain = params.tractor, params.servo, params.terrain
     L, I_w, I_th, m = p.L, p.I_w, p.inertia, p.m
     L2, inv_L = L * L, 1.0 / L
+    # Constants of eqs. 12-13, folded once.
+    c12, c22, c_v12, c_v22 = 2.0 * I_w * L, 2.0 * I_w * L2, 4.0 * I_w * L2 * L, 4.0 * I_w * L2 * L2
     k_v, ki_v, k_s, ki_s = servo.k_v, servo.ki_v, servo.k_sigma, servo.ki_sigma
     tau_v_max, tau_s_max = servo.tau_v_max, servo.tau_sigma_max
     limit_gain, phi_max, rate_max = servo.steer_limit_gain, p.max_steer_angle, p.max_steer_rate
@@ -287,19 +289,20 @@ def dynamic_derivatives(params: PlantParams) -> Callable[..., State]:
         cut = limit_gain * (-phi_max - phi)
         if v2 < cut:
             v2 = cut
-        tan_phi = tan(phi)
-        sigma = tan_phi * inv_L  # eq. 2
+        sigma = tan(phi) * inv_L  # eq. 2
         ss = sigma * sigma
         g = 1.0 + L2 * ss
+        inv_g = 1.0 / g
+        rate_g = sigma_dot * inv_g
         s11 = m + I_th * ss  # eq. 12
-        s12 = 2.0 * I_w * L * sigma / g
-        s22 = 2.0 * I_w * L2 / (g * g)
+        s12 = c12 * sigma * inv_g
+        s22 = c22 * inv_g * inv_g
         v11 = I_th * sigma * sigma_dot  # eq. 13
-        v12 = -4.0 * I_w * L2 * L * ss * sigma_dot / (g * g)
-        v21 = 2.0 * I_w * L * sigma_dot / g
-        v22 = -4.0 * I_w * L2 * L2 * sigma * sigma_dot / (g * g * g)
-        z11 = (1.0 + 2.0 * L2 * ss) / g  # eq. 14
-        z22 = L / g
+        v12 = -c_v12 * ss * rate_g * inv_g
+        v21 = c12 * rate_g
+        v22 = -c_v22 * sigma * rate_g * inv_g * inv_g
+        z11 = 1.0 + L2 * ss * inv_g  # eq. 14: (1 + 2 L^2 sigma^2) / (1 + L^2 sigma^2)
+        z22 = L * inv_g
         # The servo: a computed-torque PI loop, tau = Z-bar^-1 (S-bar a + V-bar_m V).
         e_v = v1_cmd - v1
         e_s = v2 * g * inv_L - sigma_dot  # inverse of eq. 3, row 4: phi' = L sigma' / (1 + L^2 sigma^2)
@@ -324,7 +327,7 @@ def dynamic_derivatives(params: PlantParams) -> Callable[..., State]:
         else:  # the torques are what the servo asked for, so eq. 11 gives V' = a exactly
             v1_dot, sigma_ddot = a_v, a_s
         # The steering cylinder cannot move faster than its rated speed, whatever the servo asks.
-        phi_dot = L * sigma_dot / g  # eq. 3, row 4
+        phi_dot = L * rate_g  # eq. 3, row 4
         if phi_dot > rate_max:
             phi_dot = rate_max
         elif phi_dot < -rate_max:
@@ -333,7 +336,7 @@ def dynamic_derivatives(params: PlantParams) -> Callable[..., State]:
             x_dot, y_dot, theta_dot = planar_rates(theta, phi, v1, params)
         else:  # eq. 3, rows 1-3
             x_dot, y_dot = cos(theta) * v1, sin(theta) * v1
-            theta_dot = (tan_phi if offset == 0.0 else tan(phi + offset)) * inv_L * v1
+            theta_dot = (sigma if offset == 0.0 else tan(phi + offset) * inv_L) * v1
         # Servo integrators, held while the torque saturates (anti-windup).
         return (x_dot, y_dot, theta_dot, phi_dot, v1_dot, sigma_ddot,
                 0.0 if sat_v else e_v, 0.0 if sat_s else e_s)

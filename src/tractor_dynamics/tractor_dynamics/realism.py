@@ -75,6 +75,7 @@ class LocalisationSensor:
         self._bias = [0.0, 0.0, 0.0]  # x, y [m], yaw [rad]
         self._last_t: float | None = None
         self._queue: deque[tuple[int, OdometrySample]] = deque()
+        self._latency_ns = round(params.latency * 1e9)
 
     def measure(self, truth: OdometrySample) -> OdometrySample:
         """The measurement of ``truth`` (same stamp), with noise, bias and covariance."""
@@ -106,8 +107,7 @@ class LocalisationSensor:
 
     def push(self, truth: OdometrySample) -> None:
         """Measure ``truth`` now; it is delivered ``latency`` after its stamp."""
-        due = truth.stamp_ns + round(self.params.latency * 1e9)
-        self._queue.append((due, self.measure(truth)))
+        self._queue.append((truth.stamp_ns + self._latency_ns, self.measure(truth)))
 
     def due(self, now_ns: int) -> list[OdometrySample]:
         """The measurements delivered by ``now_ns``, oldest first."""

@@ -18,23 +18,14 @@ from tractor_fuzzy_pid.controller_logic import ControllerLogic
 Handler = Callable[[ControllerLogic, Any, int], "CommandRecord | None"]
 
 
-def _answer(accept: Callable[[ControllerLogic, Any, int], Any]) -> Handler:
-    """A logic call whose answer is the command to publish, if it is one."""
-
-    def answer(logic: ControllerLogic, value: Any, now_ns: int) -> CommandRecord | None:
-        result = accept(logic, value, now_ns)
-        return result if isinstance(result, CommandRecord) else None
-
-    return answer
-
-
-# What the controller does with each topic's decoded value (tractor_common.wire.DECODE).
-ACCEPT: dict[str, Handler] = {
-    "odom": _answer(ControllerLogic.answer_odometry),
-    "joint_states": _answer(ControllerLogic.on_joints),
-    "reference": _answer(ControllerLogic.on_reference_pose),
-    "reference_twist": _answer(lambda logic, twist, now_ns: logic.on_reference_twist(*twist, now_ns)),
-    "planned_path": _answer(lambda logic, points, now_ns: logic.on_planned_path(points)),
+# What the controller does with each topic's decoded value (tractor_common.wire.DECODE); a
+# result that is a CommandRecord is the command that answers it (the odometry's).
+ACCEPT: dict[str, Callable[[ControllerLogic, Any, int], Any]] = {
+    "odom": ControllerLogic.answer_odometry,
+    "joint_states": ControllerLogic.on_joints,
+    "reference": ControllerLogic.on_reference_pose,
+    "reference_twist": lambda logic, twist, now_ns: logic.on_reference_twist(*twist, now_ns),
+    "planned_path": lambda logic, points, now_ns: logic.on_planned_path(points),
 }
 
 
@@ -49,7 +40,8 @@ def _subscription(key: str) -> Handler:
         except MessageError:
             logic.on_malformed()
             return None
-        return accept(logic, value, now_ns)
+        result = accept(logic, value, now_ns)
+        return result if isinstance(result, CommandRecord) else None
 
     return handle
 

@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, fields
+from math import isfinite
 from typing import Any
 
 from tractor_common.angles import NS_PER_S, seconds_to_ns
@@ -229,6 +230,7 @@ class ControllerLogic:
         self.last_values: dict[str, float] = {}
         self.stale_events = 0
         self.has_path = False
+        self._odom_timeout_ns = seconds_to_ns(config.odom_timeout)
 
     # --- inputs -----------------------------------------------------------------------------
 
@@ -249,7 +251,7 @@ class ControllerLogic:
         return True
 
     def on_joints(self, sample: JointSample, now_ns: int) -> bool:
-        if not all(math.isfinite(v) for v in (sample.steer_angle, sample.steer_rate, sample.wheel_speed)):
+        if not (isfinite(sample.steer_angle) and isfinite(sample.steer_rate) and isfinite(sample.wheel_speed)):
             self.rejected.non_finite += 1
             return False
         self.joints = sample
@@ -276,18 +278,20 @@ class ControllerLogic:
     def on_reference_pose(self, sample: ReferenceSample, now_ns: int) -> bool:
         """A ``/tractor/reference`` pose whose twist comes separately: until it does, the last
         reference speed and curvature stand (a one-sample-old twist beats none at all)."""
-        if self.reference is not None:
-            sample = sample._replace(speed=self.reference.speed, curvature=self.reference.curvature)
+        last = self.reference
+        if last is not None:
+            sample = ReferenceSample(sample.stamp_ns, sample.x, sample.y, sample.yaw, last.speed, last.curvature)
         return self.on_reference(sample, now_ns)
 
     def on_reference_twist(self, speed: float, yaw_rate: float, stamp_ns: int, now_ns: int) -> bool:
         """The reference's speed [m/s] and yaw rate [rad/s] (``/tractor/reference_twist``)."""
-        if not (math.isfinite(speed) and math.isfinite(yaw_rate)):
+        if not (isfinite(speed) and isfinite(yaw_rate)):
             self.rejected.non_finite += 1
             return False
         if self.reference is not None and self.reference.stamp_ns == stamp_ns:
             curvature = yaw_rate / speed if abs(speed) > 1e-9 else 0.0
-            self.reference = self.reference._replace(speed=speed, curvature=curvature)
+            pose = self.reference
+            self.reference = ReferenceSample(pose.stamp_ns, pose.x, pose.y, pose.yaw, speed, curvature)
             self.twist_stamp_ns = stamp_ns
         return True
 
@@ -333,7 +337,7 @@ class ControllerLogic:
         """No odometry yet, or none with a new stamp for longer than ``odom_timeout``."""
         if self.odom_received_ns is None:
             return True
-        return now_ns - self.odom_received_ns > seconds_to_ns(self.config.odom_timeout)
+        return now_ns - self.odom_received_ns > self._odom_timeout_ns
 
     def answer_odometry(self, sample: OdometrySample, now_ns: int) -> CommandRecord | None:
         """Take an odometry message and answer it with a command computed from it; ``None``

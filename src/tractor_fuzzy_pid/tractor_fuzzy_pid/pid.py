@@ -81,27 +81,29 @@ class SelfTuningFuzzyPid:
     def step(self, error: float, dt: float, feedforward: float = 0.0) -> PidOutput:
         """Advance by ``dt`` [s] with the new ``error``; ``feedforward`` is added before saturation."""
         p = self.params
+        rate = self.error_rate
         if self.previous_error is not None and dt > 0.0:
             raw_rate = (error - self.previous_error) / dt
             alpha = dt / (p.derivative_tau + dt)
-            self.error_rate += alpha * (raw_rate - self.error_rate)
+            rate += alpha * (raw_rate - rate)
+            self.error_rate = rate
         self.previous_error = error
         if self.use_fuzzy:
             scale = INPUT_LIMIT
-            correction = infer(
-                scale * error / p.error_range, scale * self.error_rate / p.error_rate_range, self._tuned
-            )
-            kp = max(0.0, p.kp0 + p.kp_scale * correction.kp)
-            ki = max(0.0, p.ki0 + p.ki_scale * correction.ki)
-            kd = max(0.0, p.kd0 + p.kd_scale * correction.kd)
+            correction = infer(scale * error / p.error_range, scale * rate / p.error_rate_range, self._tuned)
+            kp = p.kp0 + p.kp_scale * correction.kp
+            ki = p.ki0 + p.ki_scale * correction.ki
+            kd = p.kd0 + p.kd_scale * correction.kd
+            kp, ki, kd = (kp if kp > 0.0 else 0.0), (ki if ki > 0.0 else 0.0), (kd if kd > 0.0 else 0.0)
         else:
             kp, ki, kd = p.kp0, p.ki0, p.kd0
+        limit, output_limit = p.integral_limit, p.output_limit
         candidate = self.integral + error * dt
-        candidate = min(max(candidate, -p.integral_limit), p.integral_limit)
-        unsaturated = feedforward + kp * error + ki * candidate + kd * self.error_rate
-        saturated = abs(unsaturated) > p.output_limit
+        candidate = -limit if candidate < -limit else (limit if candidate > limit else candidate)
+        unsaturated = feedforward + kp * error + ki * candidate + kd * rate
+        saturated = unsaturated > output_limit or unsaturated < -output_limit
         if not saturated or (unsaturated > 0.0) != (error > 0.0):
             self.integral = candidate  # conditional integration (anti-windup)
-        u = feedforward + kp * error + ki * self.integral + kd * self.error_rate
-        u = min(max(u, -p.output_limit), p.output_limit)
-        return PidOutput(u, kp, ki, kd, self.error_rate, saturated)
+        u = feedforward + kp * error + ki * self.integral + kd * rate
+        u = -output_limit if u < -output_limit else (output_limit if u > output_limit else u)
+        return PidOutput(u, kp, ki, kd, rate, saturated)

@@ -15,9 +15,11 @@ and keeps position and velocity continuous when the blend falls in an accelerati
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -27,9 +29,8 @@ from tractor_common.scenario import Point, Scenario, validate_geometry
 DEFAULT_FEASIBILITY_MARGIN = 0.9  # blends are sized for 90 % of the tractor's curvature limit
 
 
-@dataclass(frozen=True)
-class TrajectoryPoint:
-    """The reference at one instant."""
+class TrajectoryPoint(NamedTuple):
+    """The reference at one instant (a named tuple: one is made per reference message)."""
 
     t: float  # [s] since the start of the trajectory
     x: float  # [m]
@@ -102,17 +103,17 @@ class SpeedProfile:
     v_max: float  # [m/s]
     a_max: float  # [m/s^2]
 
-    @property
+    @functools.cached_property  # at() reads these at every reference
     def peak_speed(self) -> float:
         # A path shorter than v_max^2 / a_max never reaches v_max: triangular profile.
         return min(self.v_max, math.sqrt(self.length * self.a_max))
 
-    @property
+    @functools.cached_property
     def ramp_time(self) -> float:
         """T_s, the duration of the acceleration phase [s]."""
         return self.peak_speed / self.a_max
 
-    @property
+    @functools.cached_property
     def duration(self) -> float:
         """T = l / v + v / a [s] (with v the peak speed)."""
         return self.length / self.peak_speed + self.peak_speed / self.a_max

@@ -8,6 +8,7 @@ the same messages the same way.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -96,19 +97,14 @@ class TraceBuilder:
                 return
             entry[1](value, log_time_ns)
 
-    def reads(self, topic: str) -> bool:
-        """Whether the metrics read ``topic`` (the others are only counted)."""
-        return topic in self._readers
-
-    def count(self, topic: str) -> None:
-        self.counts[topic] = self.counts.get(topic, 0) + 1
-
-    def add_value(self, topic: str, log_time_ns: int, value: Any) -> None:
-        """What a subscriber of ``topic`` made of its message (``tractor_common.wire.DECODE``)."""
-        self.counts[topic] = self.counts.get(topic, 0) + 1
+    def reader(self, topic: str) -> Callable[[Any, int], None] | None:
+        """What the metrics do with a decoded value of ``topic`` (``tractor_common.wire.DECODE``)
+        and its log time, or None for a topic they only count. The caller counts (:meth:`count`)."""
         entry = self._readers.get(topic)
-        if entry is not None:
-            entry[1](value, log_time_ns)
+        return entry[1] if entry is not None else None
+
+    def count(self, topic: str, n: int = 1) -> None:
+        self.counts[topic] = self.counts.get(topic, 0) + n
 
     def _add_command_record(self, record: CommandRecord, log_time_ns: int) -> None:
         self._answered.append(record.odom_stamp_ns if record.source == "odometry" else -1)

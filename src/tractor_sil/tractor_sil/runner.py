@@ -93,16 +93,30 @@ class Bus:
         self._rng = self.faults.rng()
         self._drop = {TOPIC_BY_KEY[k].name: v for k, v in self.faults.drop.items()}
         self._delay_ns = {TOPIC_BY_KEY[k].name: seconds_to_ns(v) for k, v in self.faults.delay.items()}
-        self._in_flight: list[tuple[int, int, TopicSpec, Any, bool]] = []  # (due, order, topic, payload, encoded)
+        self._faulty = bool(self._drop or self._delay_ns)
+        self.in_flight: list[tuple[int, int, TopicSpec, Any, bool]] = []  # (due, order, topic, payload, encoded)
         self._order = 0
+        self._routes: dict[str, tuple[Callable[[Any], Any], list[Handler]]] = {}  # see _route
         self.dropped = 0
 
     def subscribe(self, topic: TopicSpec, handler: Handler) -> None:
         self.subscribers.setdefault(topic.name, []).append(handler)
+        self._routes.clear()
 
     def publish(self, topic: TopicSpec, stamp_ns: int, sample: Any) -> None:
         """Publish a sample of ``topic`` (one ``tractor_common.wire.ENCODE`` takes)."""
-        self._send(topic, stamp_ns, sample, False)
+        if self._faulty:
+            self._send(topic, stamp_ns, sample, False)
+        elif self.on_samples:  # the hot path of a sweep's runs: no message, one value for all
+            name = topic.name
+            self.counts[name] += 1
+            as_received, sinks = self._routes.get(name) or self._route(topic)
+            if sinks:
+                value = as_received(sample)
+                for sink in sinks:
+                    sink(value, stamp_ns)
+        else:
+            self._deliver(topic, stamp_ns, sample, False)
 
     def publish_message(self, topic: TopicSpec, stamp_ns: int, message: Any) -> None:
         """Publish a message built by the publisher itself (the planned path, the parameters)."""
@@ -110,8 +124,8 @@ class Bus:
 
     def release(self, now_ns: int) -> None:
         """Deliver the delayed messages that have arrived by ``now_ns``."""
-        while self._in_flight and self._in_flight[0][0] <= now_ns:
-            due, _, topic, payload, encoded = heapq.heappop(self._in_flight)
+        while self.in_flight and self.in_flight[0][0] <= now_ns:
+            due, _, topic, payload, encoded = heapq.heappop(self.in_flight)
             self._deliver(topic, due, payload, encoded)
 
     def _send(self, topic: TopicSpec, stamp_ns: int, payload: Any, encoded: bool) -> None:
@@ -122,36 +136,43 @@ class Bus:
         delay = self._delay_ns.get(topic.name)
         if delay:
             self._order += 1
-            heapq.heappush(self._in_flight, (stamp_ns + delay, self._order, topic, payload, encoded))
+            heapq.heappush(self.in_flight, (stamp_ns + delay, self._order, topic, payload, encoded))
             return
         self._deliver(topic, stamp_ns, payload, encoded)
 
+    def _route(self, topic: TopicSpec) -> tuple[Callable[[Any], Any], list[Handler]]:
+        """How a sample of ``topic`` reaches its readers on the sample wire (its value as
+        received: ``AS_RECEIVED``, else the message round trip), and who reads it: the
+        tracer's reader, then the subscribers."""
+        key, types = topic.key, self.types
+        as_received = AS_RECEIVED.get(key)
+        if as_received is None:
+            as_received = lambda sample: DECODE[key](ENCODE[key](sample, types))  # noqa: E731
+        reader = self.tracer.reader(topic.name)
+        sinks = ([reader] if reader is not None else []) + self.subscribers.get(topic.name, [])
+        route = self._routes[topic.name] = (as_received, sinks)
+        return route
+
     def _deliver(self, topic: TopicSpec, now_ns: int, payload: Any, encoded: bool) -> None:
-        name, key = topic.name, topic.key
-        self.counts[name] += 1
-        handlers = self.subscribers.get(name, ())
-        decode = DECODE.get(key)
+        self.counts[topic.name] += 1
+        as_received, sinks = self._routes.get(topic.name) or self._route(topic)
         if self.on_samples and not encoded:
-            if not handlers and not self.tracer.reads(name):
-                self.tracer.count(name)  # nobody reads it
-                return
-            as_received = AS_RECEIVED.get(key)
-            value = as_received(payload) if as_received is not None else decode(ENCODE[key](payload, self.types))  # type: ignore[misc]
+            if not sinks:
+                return  # nobody reads it
+            value = as_received(payload)
         else:
-            message = payload if encoded else ENCODE[key](payload, self.types)
+            message = payload if encoded else ENCODE[topic.key](payload, self.types)
             if self.recorder is not None:
                 self.recorder.write(topic, now_ns, message)
-            if decode is None:  # /clock, /tf: recorded and counted, read by nobody here
-                self.tracer.count(name)
+            if not sinks:
                 return
             try:
-                value = decode(message)
+                value = DECODE[topic.key](message)
             except MessageError:  # the runner builds its messages, but a subscriber never crashes
                 self.tracer.malformed += 1
                 return
-        self.tracer.add_value(name, now_ns, value)
-        for handler in handlers:
-            handler(value, now_ns)
+        for sink in sinks:
+            sink(value, now_ns)
 
 
 class Simulation:
@@ -207,6 +228,9 @@ class Simulation:
             bus = Bus(recorder, tracer, self.faults, wire)
             self._publish_identity(bus)
             interrupted = self._loop(bus, duration, progress, stop_requested)
+        for name, n in bus.counts.items():  # the bus counts what the tracer was handed
+            if n:
+                tracer.count(name, n)
         wall = time.perf_counter() - start
         return RunResult(
             trace_builder=tracer,
@@ -214,7 +238,7 @@ class Simulation:
             wall_time_s=wall,
             interrupted=interrupted,
             warnings=self.planner.warnings,
-            counts=dict(bus.counts),
+            counts=dict(tracer.counts),
             dropped=bus.dropped,
         )
 
@@ -239,8 +263,8 @@ class Simulation:
 
         recording = bus.recorder is not None  # unrecorded, /tf and the command log have no reader
 
-        def publish_commands(record: CommandRecord | None, now: int) -> None:
-            if record is not None:
+        def publish_commands(record: Any, now: int) -> None:
+            if type(record) is CommandRecord:  # the controller's answer to an odometry message
                 for key, value in controller_io.command_samples(record, with_log=recording):
                     bus.publish(topic[key], now, value)
 
@@ -251,14 +275,11 @@ class Simulation:
 
         end_ns = seconds_to_ns(duration)
         dt_ns = self.dynamics_config.physics_dt_ns
-        periods = {
-            "state": self.dynamics_config.publish_period_ns,
-            "reference": self.planner_config.publish_period_ns,
-            "control": self.controller_config.control_period_ns,
-            "status": self.controller_config.status_period_ns,
-        }
-        due = dict.fromkeys(periods, 0)
-        publish_clock = self.dynamics_config.publish_clock
+        state_period, reference_period = self.dynamics_config.publish_period_ns, self.planner_config.publish_period_ns
+        control_period, status_period = self.controller_config.control_period_ns, self.controller_config.status_period_ns
+        state_due = reference_due = control_due = status_due = 0
+        clock_topic = topic["clock"] if self.dynamics_config.publish_clock else None
+        status_topic = topic["status"]
         progress_every = max(1, (end_ns // dt_ns) // 100)
         step = 0
         now = dynamics.time_ns
@@ -266,34 +287,36 @@ class Simulation:
         bus.publish_message(topic["planned_path"], now, planner_io.planned_path_msg(planner, now, self.types))
         faults = self.faults
         noise = random.Random(faults.seed + 1) if (faults.odom_position_noise or faults.odom_yaw_noise) else None
+        freezes = faults.freeze_start is not None
         last_odom: Any = None
         try:
             while True:
-                bus.release(now)
-                if publish_clock:
-                    bus.publish(topic["clock"], now, now)
-                if now >= due["reference"]:
-                    due["reference"] += periods["reference"]
+                if bus.in_flight:
+                    bus.release(now)
+                if clock_topic is not None:
+                    bus.publish(clock_topic, now, now)
+                if now >= reference_due:
+                    reference_due += reference_period
                     for key, sample in planner_io.reference_samples(planner, now):
                         bus.publish(topic[key], now, sample)
-                if now >= due["state"]:
-                    due["state"] += periods["state"]
+                if now >= state_due:
+                    state_due += state_period
                     for key, sample in dynamics_io.truth_samples(dynamics):
                         bus.publish(topic[key], now, sample)
                 for sample in dynamics.localisation():
                     if noise is not None:
                         sample = dynamics_io.noisy_odometry(sample, noise, faults.odom_position_noise, faults.odom_yaw_noise)
                     for key, value in dynamics_io.localisation_samples(sample, with_tf=recording):
-                        if key == "odom":
+                        if freezes and key == "odom":
                             if faults.frozen(now / NS_PER_S) and last_odom is not None:
                                 value = last_odom  # a hung driver republishes its last message
                             last_odom = value
                         bus.publish(topic[key], now, value)
-                if now >= due["status"]:
-                    due["status"] += periods["status"]
-                    bus.publish(topic["status"], now, controller.status(now))
-                if now >= due["control"]:
-                    due["control"] += periods["control"]
+                if now >= status_due:
+                    status_due += status_period
+                    bus.publish(status_topic, now, controller.status(now))
+                if now >= control_due:
+                    control_due += control_period
                     publish_commands(controller.watchdog(now), now)
                 if now >= end_ns:
                     break
