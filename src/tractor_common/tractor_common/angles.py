@@ -24,6 +24,14 @@ def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
 
+def yaw_through_quaternion(yaw: float) -> float:
+    """``quaternion_to_yaw(*yaw_to_quaternion(yaw))`` in one step, bit for bit: a yaw as a
+    subscriber gets it back from a message (rounded, wrapped to (-pi, pi])."""
+    half = 0.5 * yaw
+    z, w = math.sin(half), math.cos(half)
+    return math.atan2(2.0 * (w * z + 0.0), 1.0 - 2.0 * (0.0 + z * z))
+
+
 def seconds_to_ns(seconds: float) -> int:
     """Seconds to integer nanoseconds, rounded to the nearest nanosecond."""
     return round(seconds * NS_PER_S)

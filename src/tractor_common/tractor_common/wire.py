@@ -19,7 +19,7 @@ import functools
 from collections.abc import Callable
 from typing import Any
 
-from tractor_common.angles import quaternion_to_yaw, yaw_to_quaternion
+from tractor_common.angles import yaw_through_quaternion
 from tractor_common.messages import (
     clock_to_msg,
     command_record_from_msg,
@@ -46,24 +46,21 @@ from tractor_common.samples import JointSample, OdometrySample, ReferenceSample,
 from tractor_common.topics import TOPIC_BY_KEY
 
 
-def yaw_as_received(yaw: float) -> float:
-    """A yaw [rad] after its trip through a quaternion (rounded, and wrapped to (-pi, pi])."""
-    return quaternion_to_yaw(*yaw_to_quaternion(yaw))
-
-
 def odometry_as_received(sample: OdometrySample) -> OdometrySample:
-    return OdometrySample(sample.stamp_ns, float(sample.x), float(sample.y), yaw_as_received(sample.yaw),
+    return OdometrySample(sample.stamp_ns, float(sample.x), float(sample.y), yaw_through_quaternion(sample.yaw),
                           float(sample.speed), float(sample.yaw_rate), float(sample.position_variance),
                           float(sample.yaw_variance))
 
 
 def joints_as_received(sample: JointSample) -> JointSample:
+    if type(sample.steer_angle) is float and type(sample.steer_rate) is float and type(sample.wheel_speed) is float:
+        return sample  # float64 arrays give back exactly these floats
     return JointSample(sample.stamp_ns, float(sample.steer_angle), float(sample.steer_rate), float(sample.wheel_speed))
 
 
 def reference_pose_as_received(sample: ReferenceSample) -> ReferenceSample:
     """The pose part (``/tractor/reference``); speed and curvature travel on the twist."""
-    return ReferenceSample(sample.stamp_ns, float(sample.x), float(sample.y), yaw_as_received(sample.yaw))
+    return ReferenceSample(sample.stamp_ns, float(sample.x), float(sample.y), yaw_through_quaternion(sample.yaw))
 
 
 def reference_twist_as_received(sample: ReferenceSample) -> tuple[float, float, int]:

@@ -167,6 +167,7 @@ class DynamicsLogic:
         self.sensor = LocalisationSensor(config.sensor)
         self.actuators = Actuators(config.actuators, config.physics_dt)
         self._step_plant = plant_stepper(config.plant, config.physics_dt)
+        self._actuated = not config.actuators.ideal  # ideal actuators pass the command through
         self._dt_ns = config.physics_dt_ns
         self._timeout_ns = seconds_to_ns(config.command_timeout)
 
@@ -198,6 +199,10 @@ class DynamicsLogic:
 
     def effective_command(self, now_ns: int) -> tuple[float, float]:
         """The command the actuators get: the latest one, or a stop when the watchdog trips."""
+        drive_ns, steer_ns, limit = self.last_drive_ns, self.last_steer_ns, self._timeout_ns
+        if drive_ns is not None and steer_ns is not None and now_ns - drive_ns <= limit and now_ns - steer_ns <= limit:
+            self._stopped_by_watchdog = False  # fresh: the common case, without commands_stale's call
+            return self.drive, self.steer
         if self.commands_stale(now_ns):
             if not self._stopped_by_watchdog and self.last_drive_ns is not None:
                 self.watchdog_trips += 1
@@ -208,7 +213,10 @@ class DynamicsLogic:
 
     def step(self) -> int:
         """Advance the plant by one physics step; returns the new time [ns]."""
-        self.state = self._step_plant(self.state, self.actuators.apply(self.effective_command(self.time_ns)))
+        command = self.effective_command(self.time_ns)
+        if self._actuated:
+            command = self.actuators.apply(command)
+        self.state = self._step_plant(self.state, command)
         self.time_ns += self._dt_ns
         return self.time_ns
 
@@ -223,7 +231,7 @@ class DynamicsLogic:
         self.sensor.push(truth)
         return truth
 
-    def localisation(self) -> list[OdometrySample]:
+    def localisation(self) -> tuple[OdometrySample, ...]:
         """What the localisation delivers by now (``/tractor/odom``), stamped with the instants
         the measurements describe."""
         return self.sensor.due(self.time_ns)

@@ -380,16 +380,26 @@ def rk4_step(rhs: Rhs, t: float, state: State, command: Input, dt: float, params
     )
 
 
-def end_stops(phi: float, sigma_dot: float, p: TractorParams) -> tuple[float, float]:
-    """Hard limits after a step: the steering angle never exceeds its end stops and the
-    steering rate never exceeds ``max_steer_rate`` (the curvature rate is cut to match)."""
-    sigma_dot_limit = p.max_steer_rate * (1.0 + math.tan(phi) ** 2) / p.L  # phi' = L sigma' / (1 + L^2 sigma^2)
-    sigma_dot = min(max(sigma_dot, -sigma_dot_limit), sigma_dot_limit)
-    if phi > p.max_steer_angle:
-        return p.max_steer_angle, min(sigma_dot, 0.0)
-    if phi < -p.max_steer_angle:
-        return -p.max_steer_angle, max(sigma_dot, 0.0)
-    return phi, sigma_dot
+def end_stops(p: TractorParams) -> Callable[[float, float], tuple[float, float]]:
+    """``stops(phi, sigma_dot) -> (phi, sigma_dot)``, the hard limits after a step: the steering
+    angle never exceeds its end stops and the steering rate never exceeds ``max_steer_rate``
+    (the curvature rate is cut to match)."""
+    rate_over_L, phi_max, tan = p.max_steer_rate / p.L, p.max_steer_angle, math.tan
+
+    def stops(phi: float, sigma_dot: float) -> tuple[float, float]:
+        t = tan(phi)
+        limit = rate_over_L * (1.0 + t * t)  # phi' = L sigma' / (1 + L^2 sigma^2)
+        if sigma_dot > limit:
+            sigma_dot = limit
+        elif sigma_dot < -limit:
+            sigma_dot = -limit
+        if phi > phi_max:
+            return phi_max, (sigma_dot if sigma_dot < 0.0 else 0.0)
+        if phi < -phi_max:
+            return -phi_max, (sigma_dot if sigma_dot > 0.0 else 0.0)
+        return phi, sigma_dot
+
+    return stops
 
 
 def enforce_limits(state: State, command: Input, params: PlantParams) -> State:
@@ -400,7 +410,7 @@ def enforce_limits(state: State, command: Input, params: PlantParams) -> State:
     if params.model == "kinematic":
         v1, v2 = limited_inputs(state, command, p, params.servo)
         sigma_dot = v2 * (1.0 + math.tan(phi) ** 2) / p.L
-    phi, sigma_dot = end_stops(phi, sigma_dot, p)
+    phi, sigma_dot = end_stops(p)(phi, sigma_dot)
     return (x, y, theta, phi, v1, sigma_dot, z_v, z_s)
 
 
@@ -416,7 +426,7 @@ def plant_stepper(params: PlantParams, dt: float) -> Stepper:
         rhs = rhs_of(params)
         return lambda state, command: enforce_limits(rk4_step(rhs, 0.0, state, command, dt, params), command, params)
     p = params.tractor
-    rhs = dynamic_derivatives(params)
+    rhs, stops = dynamic_derivatives(params), end_stops(p)
     v_max, rate_max = p.max_speed, p.max_steer_rate
     h2, h6 = 0.5 * dt, dt / 6.0
 
@@ -429,8 +439,7 @@ def plant_stepper(params: PlantParams, dt: float) -> Stepper:
         b = rhs(th + h2 * a[2], ph + h2 * a[3], v + h2 * a[4], sd + h2 * a[5], zv + h2 * a[6], zs + h2 * a[7], v1_cmd, v2_cmd)
         c = rhs(th + h2 * b[2], ph + h2 * b[3], v + h2 * b[4], sd + h2 * b[5], zv + h2 * b[6], zs + h2 * b[7], v1_cmd, v2_cmd)
         d = rhs(th + dt * c[2], ph + dt * c[3], v + dt * c[4], sd + dt * c[5], zv + dt * c[6], zs + dt * c[7], v1_cmd, v2_cmd)
-        ph, sd = end_stops(ph + h6 * (a[3] + 2.0 * b[3] + 2.0 * c[3] + d[3]),
-                           sd + h6 * (a[5] + 2.0 * b[5] + 2.0 * c[5] + d[5]), p)
+        ph, sd = stops(ph + h6 * (a[3] + 2.0 * b[3] + 2.0 * c[3] + d[3]), sd + h6 * (a[5] + 2.0 * b[5] + 2.0 * c[5] + d[5]))
         return (
             x + h6 * (a[0] + 2.0 * b[0] + 2.0 * c[0] + d[0]),
             y + h6 * (a[1] + 2.0 * b[1] + 2.0 * c[1] + d[1]),

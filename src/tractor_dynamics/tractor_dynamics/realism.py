@@ -109,12 +109,15 @@ class LocalisationSensor:
         """Measure ``truth`` now; it is delivered ``latency`` after its stamp."""
         self._queue.append((truth.stamp_ns + self._latency_ns, self.measure(truth)))
 
-    def due(self, now_ns: int) -> list[OdometrySample]:
+    def due(self, now_ns: int) -> tuple[OdometrySample, ...]:
         """The measurements delivered by ``now_ns``, oldest first."""
+        queue = self._queue
+        if not queue or queue[0][0] > now_ns:
+            return ()  # most physics steps
         out = []
-        while self._queue and self._queue[0][0] <= now_ns:
-            out.append(self._queue.popleft()[1])
-        return out
+        while queue and queue[0][0] <= now_ns:
+            out.append(queue.popleft()[1])
+        return tuple(out)
 
 
 @dataclass(frozen=True)

@@ -18,8 +18,9 @@ from tractor_fuzzy_pid.controller_logic import ControllerLogic
 Handler = Callable[[ControllerLogic, Any, int], "CommandRecord | None"]
 
 
-# What the controller does with each topic's decoded value (tractor_common.wire.DECODE); a
-# result that is a CommandRecord is the command that answers it (the odometry's).
+# What the controller does with each topic's decoded value (tractor_common.wire.DECODE). The
+# topics in ANSWERED are answered: the call returns the command to publish, or None.
+ANSWERED = ("odom",)
 ACCEPT: dict[str, Callable[[ControllerLogic, Any, int], Any]] = {
     "odom": ControllerLogic.answer_odometry,
     "joint_states": ControllerLogic.on_joints,

@@ -231,6 +231,7 @@ class ControllerLogic:
         self.stale_events = 0
         self.has_path = False
         self._odom_timeout_ns = seconds_to_ns(config.odom_timeout)
+        self._control_period = 1.0 / config.control_rate  # [s]
 
     # --- inputs -----------------------------------------------------------------------------
 
@@ -313,13 +314,13 @@ class ControllerLogic:
 
     def _check_inputs(self, now_ns: int) -> str | None:
         """None if the inputs are fresh, else the mode that says what is missing."""
-        missing = [name for name, value in (("odometry", self.odometry), ("reference", self.reference)) if value is None]
-        if self.tracker.needs_path and not self.has_path:
-            missing.append("planned path")
-        if missing:
+        if self.odometry is None or self.reference is None or (self.tracker.needs_path and not self.has_path):
+            missing = [name for name, value in (("odometry", self.odometry), ("reference", self.reference)) if value is None]
+            if self.tracker.needs_path and not self.has_path:
+                missing.append("planned path")
             self.reason = "waiting for " + " and ".join(missing)
             return "waiting"
-        assert self.odometry is not None and self.reference is not None and self.odom_received_ns is not None
+        assert self.odom_received_ns is not None
         if self._odometry_stale(now_ns):
             odom_age = (now_ns - self.odom_received_ns) / NS_PER_S
             self.reason = f"odometry is {odom_age:.3f} s old (timeout {self.config.odom_timeout:g} s): stopped"
@@ -364,8 +365,7 @@ class ControllerLogic:
     def tick(self, now_ns: int) -> DriveCommand:
         """One control step at ``now_ns`` on the latest inputs; always returns a command (zero
         when inputs are stale). The step length is the odometry stamps' interval."""
-        period = 1.0 / self.config.control_rate
-        dt = period
+        period = dt = self._control_period
         self.last_command_ns = now_ns
         stamp = self.odometry.stamp_ns if self.odometry is not None else None
         if stamp is not None and self.last_answered_stamp_ns is not None:

@@ -5,8 +5,8 @@ triangular sets NB, NM, NS, ZE, PS, PM, PB centred at -3 .. 3 (Fig. 6; the outer
 shoulders, so an input beyond the universe is fully NB or PB). Outputs: the gain corrections
 dKp, dKi, dKd on [-1, 1] with the three triangular sets N, Z, P centred at -1, 0, 1 (Fig. 7).
 Inference is Mamdani (AND = min, rule aggregation = max, implication = clipping); the crisp
-output is the centroid of the aggregated set, computed exactly (the aggregate is piecewise
-linear, so integrating it between its breakpoints needs no sampling).
+output is the centroid of the aggregated set, computed exactly: the aggregate is made of clipped
+triangles, whose areas and moments have closed forms (:func:`centroid`), so nothing is sampled.
 """
 
 from __future__ import annotations
@@ -52,23 +52,28 @@ RULES = parse_rule_table(TABLE_1)
 _RULE_TABLES = tuple(RULES[name] for name in OUTPUTS)
 
 
+def _neighbours(value: float) -> tuple[int, float, float]:
+    """The two adjacent input sets a normalised input falls between (Fig. 6): the index
+    ``low`` of the lower one and the degrees of ``low`` and ``low + 1`` (they sum to 1)."""
+    x = value + INPUT_LIMIT  # 0 .. 6 inside the universe: the centre of set i is i
+    if x <= 0.0:
+        return 0, 1.0, 0.0
+    if x >= 6.0:
+        return 5, 0.0, 1.0
+    low = int(x)  # floor, x > 0
+    if low > 5:
+        low = 5
+    upper = x - low
+    return low, 1.0 - upper, upper
+
+
 def fuzzify(value: float) -> tuple[tuple[int, float], ...]:
     """Memberships of a normalised input in NB .. PB (Fig. 6), as (set index, degree) pairs.
 
     The triangles overlap pairwise, so at most two sets are active and their degrees sum to 1.
     """
-    x = value + INPUT_LIMIT  # 0 .. 6 inside the universe: the centre of set i is i
-    if x <= 0.0:
-        return ((0, 1.0),)
-    if x >= 6.0:
-        return ((6, 1.0),)
-    low = int(x)  # floor, x > 0
-    upper = x - low
-    if upper <= 0.0:
-        return ((low, 1.0),)
-    if upper >= 1.0:
-        return ((low + 1, 1.0),)
-    return ((low, 1.0 - upper), (low + 1, upper))
+    low, mu_low, mu_high = _neighbours(value)
+    return tuple((index, mu) for index, mu in ((low, mu_low), (low + 1, mu_high)) if mu > 0.0)
 
 
 def input_membership(set_index: int, value: float) -> float:
@@ -84,36 +89,28 @@ def output_membership(set_index: int, z: float) -> float:
     return max(0.0, 1.0 - abs(z - (set_index - 1)))
 
 
-def _half_moments(clip_center: float, clip_outer: float) -> tuple[float, float]:
-    """Area and first moment over [0, 1] of max(min(a_c, 1 - z), min(a_o, z)).
-
-    That is the right half of the aggregate (Z's falling edge and P); the left half is its
-    mirror with N as the outer set. With max(f, g) = f + g - min(f, g), each of the three
-    pieces is a clipped triangle with a closed-form area and moment:
-    min(a_c, 1 - z): area a_c - a_c^2 / 2, moment (1 - (1 - a_c)^3) / 6;
-    min(a_o, z): area a_o - a_o^2 / 2, moment a_o / 2 - a_o^3 / 6;
-    their minimum, min(k, z, 1 - z) with k = min(a_c, a_o, 1/2): area k (1 - k), symmetric
-    about z = 1/2 (moment area / 2).
-    """
-    rest = 1.0 - clip_center
-    k = clip_center if clip_center < clip_outer else clip_outer
-    if k > 0.5:
-        k = 0.5
-    overlap = k * (1.0 - k)
-    area = clip_center - 0.5 * clip_center * clip_center + clip_outer - 0.5 * clip_outer * clip_outer - overlap
-    moment = (1.0 - rest * rest * rest) / 6.0 + 0.5 * clip_outer - clip_outer * clip_outer * clip_outer / 6.0 - 0.5 * overlap
-    return area, moment
-
-
 def centroid(clip_n: float, clip_z: float, clip_p: float) -> float:
     """Exact centroid of max(min(a_N, N), min(a_Z, Z), min(a_P, P)) over [-1, 1].
 
-    N and P never overlap, so the aggregate splits at z = 0 into two halves of the same form.
+    N and P never overlap, so each half of [-1, 1] holds Z's edge and one outer set, and
+    max(f, g) = f + g - min(f, g) splits it into clipped triangles with closed-form integrals:
+    Z's edge min(a_Z, 1 - |z|): area a_Z - a_Z^2 / 2 on each side (its moments cancel);
+    the outer set min(a, |z|): area a - a^2 / 2, moment +-(a / 2 - a^3 / 6);
+    their overlap min(k, |z|, 1 - |z|) with k = min(a_Z, a, 1/2): area k (1 - k), symmetric
+    about |z| = 1/2 (moment +-area / 2).
     """
-    area_right, moment_right = _half_moments(clip_z, clip_p)
-    area_left, moment_left = _half_moments(clip_z, clip_n)  # mirrored: z -> -z
-    area = area_right + area_left
-    return (moment_right - moment_left) / area if area > 0.0 else 0.0
+    k_p = clip_z if clip_z < clip_p else clip_p
+    if k_p > 0.5:
+        k_p = 0.5
+    k_n = clip_z if clip_z < clip_n else clip_n
+    if k_n > 0.5:
+        k_n = 0.5
+    overlap_p, overlap_n = k_p * (1.0 - k_p), k_n * (1.0 - k_n)
+    area = (2.0 * clip_z - clip_z * clip_z + clip_p - 0.5 * clip_p * clip_p + clip_n - 0.5 * clip_n * clip_n
+            - overlap_p - overlap_n)
+    moment = (0.5 * clip_p - clip_p * clip_p * clip_p / 6.0) - (0.5 * clip_n - clip_n * clip_n * clip_n / 6.0) \
+        - 0.5 * (overlap_p - overlap_n)
+    return moment / area if area > 0.0 else 0.0
 
 
 class GainCorrection(NamedTuple):
@@ -130,18 +127,31 @@ def infer(e: float, e_dot: float, outputs: tuple[bool, bool, bool] = (True, True
     ``outputs`` selects which of dKp, dKi, dKd to defuzzify (the others are 0): a loop whose
     fuzzy range for a gain is zero need not pay for it.
     """
-    active_e, active_de = fuzzify(e), fuzzify(e_dot)
+    # The four rules that can fire: e in sets i, i + 1 and e' in sets j, j + 1 (a rule whose
+    # strength is 0 changes no clip).
+    i, e_low, e_high = _neighbours(e)
+    j, de_low, de_high = _neighbours(e_dot)
+    s00 = e_low if e_low < de_low else de_low  # AND = min
+    s10 = e_high if e_high < de_low else de_low
+    s01 = e_low if e_low < de_high else de_high
+    s11 = e_high if e_high < de_high else de_high
     crisp = [0.0, 0.0, 0.0]
     for out, rules in enumerate(_RULE_TABLES):
         if not outputs[out]:
             continue
-        clips = [0.0, 0.0, 0.0]  # N, Z, P
-        for j, mu_de in active_de:
-            row = rules[j]  # rows by e', columns by e
-            for i, mu_e in active_e:
-                strength = mu_e if mu_e < mu_de else mu_de  # AND = min
-                k = row[i]
-                if strength > clips[k]:
-                    clips[k] = strength  # aggregation = max
+        row0, row1 = rules[j], rules[j + 1]  # rows by e', columns by e
+        clips = [0.0, 0.0, 0.0]  # N, Z, P; aggregation = max
+        k = row0[i]
+        if s00 > clips[k]:
+            clips[k] = s00
+        k = row0[i + 1]
+        if s10 > clips[k]:
+            clips[k] = s10
+        k = row1[i]
+        if s01 > clips[k]:
+            clips[k] = s01
+        k = row1[i + 1]
+        if s11 > clips[k]:
+            clips[k] = s11
         crisp[out] = centroid(clips[0], clips[1], clips[2])
     return GainCorrection(crisp[0], crisp[1], crisp[2])

@@ -7,7 +7,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import NamedTuple, Protocol
 
 from tractor_common.angles import wrap_angle
@@ -54,22 +54,16 @@ def tracking_errors(state: VehicleState, ref: Reference) -> TrackingErrors:
     distance = math.hypot(dx, dy)  # eq. 22
     heading = wrap_angle(math.atan2(dy, dx) - state.yaw)  # eq. 23
     c, s = math.cos(ref.yaw), math.sin(ref.yaw)
-    return TrackingErrors(
-        distance=distance,
-        heading=heading,
-        along_track=c * dx + s * dy,
-        cross_track=-(-s * dx + c * dy),
-        heading_to_path=wrap_angle(ref.yaw - state.yaw),
-    )
+    # distance, heading, along_track, cross_track, heading_to_path (positional: made every tick)
+    return TrackingErrors(distance, heading, c * dx + s * dy, -(-s * dx + c * dy), wrap_angle(ref.yaw - state.yaw))
 
 
-@dataclass(frozen=True)
-class TrackerOutput:
+class TrackerOutput(NamedTuple):
     """The two commands and what a status message should say about them."""
 
     drive: float  # v1 [m/s]
     steer: float  # v2 [rad/s]
-    values: dict[str, float] = field(default_factory=dict)
+    values: dict[str, float]
 
 
 class Tracker(Protocol):

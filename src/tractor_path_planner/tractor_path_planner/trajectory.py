@@ -238,18 +238,9 @@ class Trajectory:
         px, py, tx, ty, cx, cy = self._geometry(d)
         tangent = math.hypot(tx, ty)
         curvature = (tx * cy - ty * cx) / tangent**3
-        return TrajectoryPoint(
-            t=t,
-            x=px,
-            y=py,
-            yaw=math.atan2(ty, tx),
-            speed=tangent * d_dot,
-            curvature=curvature,
-            vx=tx * d_dot,
-            vy=ty * d_dot,
-            ax=cx * d_dot * d_dot + tx * d_ddot,
-            ay=cy * d_dot * d_dot + ty * d_ddot,
-            distance=d,
+        return TrajectoryPoint(  # t, x, y, yaw, speed, curvature, vx, vy, ax, ay, distance
+            t, px, py, math.atan2(ty, tx), tangent * d_dot, curvature, tx * d_dot, ty * d_dot,
+            cx * d_dot * d_dot + tx * d_ddot, cy * d_dot * d_dot + ty * d_ddot, d,
         )
 
     def geometric_path(self, spacing: float = 0.5, blend_spacing: float = 0.02) -> np.ndarray:

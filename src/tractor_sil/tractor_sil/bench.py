@@ -137,12 +137,17 @@ def sweep_figures(runs: int, log: Callable[[str], None]) -> dict[str, float]:
     return figures
 
 
-def _runner_rtf(scenario: str, record: bool) -> float:
+def _runner_rtf(scenario: str, record: bool, repeats: int = 1) -> float:
+    """The run's simulated over its loop's wall time, the best of ``repeats`` runs (a shared
+    machine's noise only ever slows a run down)."""
     from tractor_sil.session import run_scenario
 
-    with tempfile.TemporaryDirectory() as folder:
-        outcome = run_scenario(scenario, out_dir=Path(folder) / "run" if record else None, record=record, plots=False)
-    return float(outcome.metrics["realtime_factor"])
+    best = 0.0
+    for _ in range(repeats):
+        with tempfile.TemporaryDirectory() as folder:
+            outcome = run_scenario(scenario, out_dir=Path(folder) / "run" if record else None, record=record, plots=False)
+        best = max(best, float(outcome.metrics["realtime_factor"]))
+    return best
 
 
 def process_over_loop(scenario: str) -> tuple[float, float, float]:
@@ -199,6 +204,7 @@ COMPONENTS = (
     ("tractor_fuzzy_pid/", "controller (PID, tracking, logic)"),
     ("tractor_path_planner/", "planner (eqs. 15-21)"),
     ("tractor_dynamics/", "dynamics node logic"),
+    ("tractor_common/wire.py", "sample wire (values as received)"),
     ("tractor_common/", "message conversion"),
     ("tractor_sil/cdr.py", "CDR serialisation"),
     ("rosbags/", "bag writing (rosbags)"),
@@ -207,8 +213,9 @@ COMPONENTS = (
 )
 
 
-def profile_breakdown(scenario: str) -> dict[str, float]:
-    """Share of the runner's time [0-1] per component, for a recorded run of ``scenario``."""
+def profile_breakdown(scenario: str, record: bool = True) -> dict[str, float]:
+    """Share of the runner's time [0-1] per component, for a recorded (or unrecorded: the
+    sample wire) run of ``scenario``."""
     import cProfile
     import pstats
 
@@ -217,7 +224,7 @@ def profile_breakdown(scenario: str) -> dict[str, float]:
     profiler = cProfile.Profile()
     with tempfile.TemporaryDirectory() as folder:
         profiler.enable()
-        run_scenario(scenario, out_dir=Path(folder) / "run", plots=False)
+        run_scenario(scenario, out_dir=Path(folder) / "run" if record else None, record=record, plots=False)
         profiler.disable()
     stats = pstats.Stats(profiler).stats  # type: ignore[attr-defined]
 
@@ -309,12 +316,13 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
     realism_rows = realism(("curve",) if quick else SCENARIOS, log)
     log("speed:")
     speed_scenario = "curve" if quick else "n_shape"
-    rtf_unrecorded = _runner_rtf(speed_scenario, record=False)
+    rtf_unrecorded = _runner_rtf(speed_scenario, record=False, repeats=3)
     rtf_recorded = _runner_rtf(speed_scenario, record=True)
     ours, theirs, note = fuzzy_cost(5000 if quick else 50000)
     process_s, loop_s, overhead = process_over_loop(speed_scenario)
     sweep = sweep_figures(8 if quick else 40, log)
     breakdown = profile_breakdown(speed_scenario)
+    breakdown_unrecorded = profile_breakdown(speed_scenario, record=False)
     speed = {
         "scenario": speed_scenario,
         "rtf_recorded": rtf_recorded,
@@ -329,6 +337,7 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
         "process_over_loop": overhead,
         "sweep": sweep,
         "time_shares": breakdown,
+        "time_shares_unrecorded": breakdown_unrecorded,
         "note": note,
     }
     if note:
@@ -421,11 +430,13 @@ def markdown(result: dict[str, Any]) -> str:
         "",
         "## Where the runner's time goes",
         "",
-        f"cProfile of a recorded {speed['scenario']} run, own time summed by component:",
+        f"cProfile of a {speed['scenario']} run, own time summed by component, recorded (every topic "
+        "built as a message, serialised and written) and unrecorded (a sweep's run: the sample wire):",
         "",
-        "| component | share |",
-        "|---|---|",
-        *[f"| {name} | {share:.0%} |" for name, share in speed["time_shares"].items()],
+        "| component | recorded | unrecorded |",
+        "|---|---|---|",
+        *[f"| {name} | {share:.0%} | {speed['time_shares_unrecorded'].get(name, 0.0):.0%} |"
+          for name, share in speed["time_shares"].items()],
         "",
         "## Targets",
         "",

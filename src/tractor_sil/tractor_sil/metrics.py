@@ -57,7 +57,9 @@ class Trace:
 class TraceBuilder:
     """Collects the messages of a run into a :class:`Trace`."""
 
-    def __init__(self) -> None:
+    def __init__(self, status: bool = True) -> None:
+        """``status`` False: leave out the controller's status series (the gain plots' data;
+        no metric uses it), so that a run without plots need not produce it."""
         self._odom: list[tuple[float, float, float, float, float]] = []
         self._ref: list[tuple[float, float, float]] = []
         self._joints: list[tuple[float, float, float]] = []
@@ -83,6 +85,8 @@ class TraceBuilder:
             "status": self._add_status,
             "command_log": self._add_command_record,
         }
+        if not status:
+            del readers["status"]
         self._readers = {TOPIC_BY_KEY[key].name: (DECODE[key], reader) for key, reader in readers.items()}
 
     def add(self, topic: str, log_time_ns: int, msg: Any) -> None:

@@ -14,11 +14,13 @@ and watchdog timers -> the dynamics integrates to ``t + dt``.
 from __future__ import annotations
 
 import contextlib
+import functools
+import gc
 import heapq
 import json
 import random
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -118,6 +120,11 @@ class Bus:
         else:
             self._deliver(topic, stamp_ns, sample, False)
 
+    def reads(self, topic: TopicSpec) -> bool:
+        """Whether a sample of ``topic`` is needed: always on the messages wire (it becomes a
+        message), on the samples wire only if the tracer or a subscriber reads the topic."""
+        return not self.on_samples or bool((self._routes.get(topic.name) or self._route(topic))[1])
+
     def publish_message(self, topic: TopicSpec, stamp_ns: int, message: Any) -> None:
         """Publish a message built by the publisher itself (the planned path, the parameters)."""
         self._send(topic, stamp_ns, message, True)
@@ -175,6 +182,22 @@ class Bus:
             sink(value, now_ns)
 
 
+@contextlib.contextmanager
+def _collector_skips_setup() -> Iterator[None]:
+    """During the loop, Python's cyclic garbage collector no longer walks the objects that
+    exist before it (the typestore, numpy, shapely: the bulk of the heap) at each of its
+    collections (``gc.freeze``); the loop's own garbage is collected as usual. About 5 %
+    of an unrecorded run. Left alone if the program has frozen objects of its own."""
+    if gc.get_freeze_count():
+        yield
+        return
+    gc.freeze()
+    try:
+        yield
+    finally:
+        gc.unfreeze()
+
+
 class Simulation:
     """The closed loop: dynamics, planner and controller logic wired over a :class:`Bus`."""
 
@@ -203,18 +226,21 @@ class Simulation:
         progress: Callable[[float], None] | None = None,
         stop_requested: Callable[[], bool] | None = None,
         wire: str | None = None,
+        status_trace: bool = True,
     ) -> RunResult:
         """Run for ``duration`` simulated seconds (default :attr:`default_duration`).
 
         With ``bag_path`` every topic is recorded there. ``wire`` is how the nodes' traffic
         travels (:class:`Bus`): ``"messages"`` (always when recording) or ``"samples"`` (the
-        default of an unrecorded run: the same commands and metrics, without the messages). ``stop_requested`` is polled once per
+        default of an unrecorded run: the same commands and metrics, without the messages).
+        ``status_trace`` False leaves the controller's status out of the trace (it feeds only
+        the gain plots); on the samples wire the status is then not even produced. ``stop_requested`` is polled once per
         physics step (a signal handler sets it), so a run ends between two steps, never in the
         middle of writing a message; a ``KeyboardInterrupt`` ends it too. Either way the bag is
         closed and ``interrupted`` is set.
         """
         duration = self.default_duration if duration is None else duration
-        tracer = TraceBuilder()
+        tracer = TraceBuilder(status=status_trace)
         recorder = BagRecorder(bag_path, typestore()) if bag_path is not None else None
         start = time.perf_counter()
         with recorder if recorder is not None else contextlib.nullcontext():
@@ -227,7 +253,8 @@ class Simulation:
                 wire = "messages" if recorder is not None else "samples"
             bus = Bus(recorder, tracer, self.faults, wire)
             self._publish_identity(bus)
-            interrupted = self._loop(bus, duration, progress, stop_requested)
+            with _collector_skips_setup():
+                interrupted = self._loop(bus, duration, progress, stop_requested)
         for name, n in bus.counts.items():  # the bus counts what the tracer was handed
             if n:
                 tracer.count(name, n)
@@ -263,15 +290,18 @@ class Simulation:
 
         recording = bus.recorder is not None  # unrecorded, /tf and the command log have no reader
 
-        def publish_commands(record: Any, now: int) -> None:
-            if type(record) is CommandRecord:  # the controller's answer to an odometry message
+        def publish_commands(record: CommandRecord | None, now: int) -> None:
+            if record is not None:
                 for key, value in controller_io.command_samples(record, with_log=recording):
                     bus.publish(topic[key], now, value)
 
         for key, accept in controller_io.ACCEPT.items():
-            bus.subscribe(topic[key], lambda value, now, a=accept: publish_commands(a(controller, value, now), now))
+            if key in controller_io.ANSWERED:
+                bus.subscribe(topic[key], lambda value, now, a=accept: publish_commands(a(controller, value, now), now))
+            else:
+                bus.subscribe(topic[key], functools.partial(accept, controller))
         for key, accept in dynamics_io.ACCEPT.items():
-            bus.subscribe(topic[key], lambda value, now, a=accept: a(dynamics, value, now))
+            bus.subscribe(topic[key], functools.partial(accept, dynamics))
 
         end_ns = seconds_to_ns(duration)
         dt_ns = self.dynamics_config.physics_dt_ns
@@ -314,7 +344,7 @@ class Simulation:
                         bus.publish(topic[key], now, value)
                 if now >= status_due:
                     status_due += status_period
-                    bus.publish(status_topic, now, controller.status(now))
+                    bus.publish(status_topic, now, controller.status(now) if bus.reads(status_topic) else None)
                 if now >= control_due:
                     control_due += control_period
                     publish_commands(controller.watchdog(now), now)

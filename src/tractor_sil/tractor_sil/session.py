@@ -232,7 +232,7 @@ def run_scenario(
     if announce is not None:
         announce(simulation, run_duration)
     with stop_on_signals() as stop:
-        result = simulation.run(bag_path, run_duration, progress, stop)
+        result = simulation.run(bag_path, run_duration, progress, stop, status_trace=plots and out_dir is not None)
     trace = result.trace_builder.build()
     metrics: dict[str, Any] = {
         "scenario": loaded.name,

@@ -323,7 +323,7 @@ def _simulate(run: RunSpec) -> dict[str, Any]:
     bag = Path(run.record_dir) / run.run_id / "bag" if run.record_dir else None
     if bag is not None:
         bag.parent.mkdir(parents=True, exist_ok=True)
-    trace = simulation.run(bag, duration).trace_builder.build()
+    trace = simulation.run(bag, duration, status_trace=False).trace_builder.build()
     metrics = compute_metrics(trace, goal=simulation.scenario.waypoints[-1])
     metrics["controller_stale_events"] = simulation.controller.stale_events
     thresholds = RunThresholds(run.thresholds.max_path_error, run.thresholds.max_time_error)
