@@ -11,6 +11,8 @@ triangles, whose areas and moments have closed forms (:func:`centroid`), so noth
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
 from typing import NamedTuple
 
 INPUT_SETS = ("NB", "NM", "NS", "ZE", "PS", "PM", "PB")
@@ -127,31 +129,41 @@ def infer(e: float, e_dot: float, outputs: tuple[bool, bool, bool] = (True, True
     ``outputs`` selects which of dKp, dKi, dKd to defuzzify (the others are 0): a loop whose
     fuzzy range for a gain is zero need not pay for it.
     """
-    # The four rules that can fire: e in sets i, i + 1 and e' in sets j, j + 1 (a rule whose
-    # strength is 0 changes no clip).
-    i, e_low, e_high = _neighbours(e)
-    j, de_low, de_high = _neighbours(e_dot)
-    s00 = e_low if e_low < de_low else de_low  # AND = min
-    s10 = e_high if e_high < de_low else de_low
-    s01 = e_low if e_low < de_high else de_high
-    s11 = e_high if e_high < de_high else de_high
-    crisp = [0.0, 0.0, 0.0]
-    for out, rules in enumerate(_RULE_TABLES):
-        if not outputs[out]:
-            continue
-        row0, row1 = rules[j], rules[j + 1]  # rows by e', columns by e
-        clips = [0.0, 0.0, 0.0]  # N, Z, P; aggregation = max
-        k = row0[i]
-        if s00 > clips[k]:
-            clips[k] = s00
-        k = row0[i + 1]
-        if s10 > clips[k]:
-            clips[k] = s10
-        k = row1[i]
-        if s01 > clips[k]:
-            clips[k] = s01
-        k = row1[i + 1]
-        if s11 > clips[k]:
-            clips[k] = s11
-        crisp[out] = centroid(clips[0], clips[1], clips[2])
-    return GainCorrection(crisp[0], crisp[1], crisp[2])
+    return GainCorrection(*gain_tuner(outputs)(e, e_dot))
+
+
+@functools.lru_cache(maxsize=8)
+def gain_tuner(outputs: tuple[bool, bool, bool] = (True, True, True)) -> Callable[[float, float], list[float]]:
+    """:func:`infer` for one selection of outputs, as ``tune(e, e_dot) -> [dKp, dKi, dKd]``
+    (each PID loop holds one: it runs at every control step)."""
+    tables = tuple((out, _RULE_TABLES[out]) for out in range(3) if outputs[out])
+
+    def tune(e: float, e_dot: float) -> list[float]:
+        # The four rules that can fire: e in sets i, i + 1 and e' in sets j, j + 1 (a rule
+        # whose strength is 0 changes no clip).
+        i, e_low, e_high = _neighbours(e)
+        j, de_low, de_high = _neighbours(e_dot)
+        s00 = e_low if e_low < de_low else de_low  # AND = min
+        s10 = e_high if e_high < de_low else de_low
+        s01 = e_low if e_low < de_high else de_high
+        s11 = e_high if e_high < de_high else de_high
+        crisp = [0.0, 0.0, 0.0]
+        for out, rules in tables:
+            row0, row1 = rules[j], rules[j + 1]  # rows by e', columns by e
+            clips = [0.0, 0.0, 0.0]  # N, Z, P; aggregation = max
+            k = row0[i]
+            if s00 > clips[k]:
+                clips[k] = s00
+            k = row0[i + 1]
+            if s10 > clips[k]:
+                clips[k] = s10
+            k = row1[i]
+            if s01 > clips[k]:
+                clips[k] = s01
+            k = row1[i + 1]
+            if s11 > clips[k]:
+                clips[k] = s11
+            crisp[out] = centroid(clips[0], clips[1], clips[2])
+        return crisp
+
+    return tune

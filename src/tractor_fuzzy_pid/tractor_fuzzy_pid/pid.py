@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass, fields
 from typing import NamedTuple
 
-from tractor_fuzzy_pid.fuzzy import INPUT_LIMIT, infer
+from tractor_fuzzy_pid.fuzzy import INPUT_LIMIT, gain_tuner
 
 
 @dataclass(frozen=True)
@@ -70,7 +70,7 @@ class SelfTuningFuzzyPid:
     def __init__(self, params: FuzzyPidParams, use_fuzzy: bool = True) -> None:
         self.params = params
         self.use_fuzzy = use_fuzzy
-        self._tuned = (params.kp_scale > 0.0, params.ki_scale > 0.0, params.kd_scale > 0.0)
+        self._tune = gain_tuner((params.kp_scale > 0.0, params.ki_scale > 0.0, params.kd_scale > 0.0))
         self.reset()
 
     def reset(self) -> None:
@@ -90,10 +90,10 @@ class SelfTuningFuzzyPid:
         self.previous_error = error
         if self.use_fuzzy:
             scale = INPUT_LIMIT
-            correction = infer(scale * error / p.error_range, scale * rate / p.error_rate_range, self._tuned)
-            kp = p.kp0 + p.kp_scale * correction.kp
-            ki = p.ki0 + p.ki_scale * correction.ki
-            kd = p.kd0 + p.kd_scale * correction.kd
+            d_kp, d_ki, d_kd = self._tune(scale * error / p.error_range, scale * rate / p.error_rate_range)
+            kp = p.kp0 + p.kp_scale * d_kp
+            ki = p.ki0 + p.ki_scale * d_ki
+            kd = p.kd0 + p.kd_scale * d_kd
             kp, ki, kd = (kp if kp > 0.0 else 0.0), (ki if ki > 0.0 else 0.0), (kd if kd > 0.0 else 0.0)
         else:
             kp, ki, kd = p.kp0, p.ki0, p.kd0

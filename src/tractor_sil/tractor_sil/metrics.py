@@ -60,11 +60,12 @@ class TraceBuilder:
     def __init__(self, status: bool = True) -> None:
         """``status`` False: leave out the controller's status series (the gain plots' data;
         no metric uses it), so that a run without plots need not produce it."""
-        self._odom: list[tuple[float, float, float, float, float]] = []
-        self._ref: list[tuple[float, float, float]] = []
-        self._joints: list[tuple[float, float, float]] = []
+        # The samples themselves: columns are made once, in build().
+        self._odom: list[OdometrySample] = []
+        self._ref: list[ReferenceSample] = []
+        self._joints: list[JointSample] = []
         self._status: list[tuple[float, dict[str, float]]] = []
-        self._truth: list[tuple[float, float, float, float, float]] = []
+        self._truth: list[OdometrySample] = []
         self._odom_log_ns: dict[int, int] = {}  # odometry stamp -> when the bag got it
         self._answered: list[int] = []  # odometry stamp each command answers (-1: watchdog), in order
         self._steer_log_ns: list[int] = []  # when the bag got each /tractor/cmd/steer, in order
@@ -129,17 +130,17 @@ class TraceBuilder:
                 "p99": float(np.percentile(latencies, 99)), "max": float(latencies.max())}
 
     def _add_ground_truth(self, o: OdometrySample, log_time_ns: int) -> None:
-        self._truth.append((o.stamp_ns / NS_PER_S, o.x, o.y, o.yaw, o.speed))
+        self._truth.append(o)
 
     def _add_odometry(self, o: OdometrySample, log_time_ns: int) -> None:
-        self._odom.append((o.stamp_ns / NS_PER_S, o.x, o.y, o.yaw, o.speed))
+        self._odom.append(o)
         self._odom_log_ns.setdefault(o.stamp_ns, log_time_ns)
 
     def _add_reference(self, r: ReferenceSample, log_time_ns: int) -> None:
-        self._ref.append((r.stamp_ns / NS_PER_S, r.x, r.y))
+        self._ref.append(r)
 
     def _add_joints(self, j: JointSample, log_time_ns: int) -> None:
-        self._joints.append((j.stamp_ns / NS_PER_S, j.steer_angle, j.steer_rate))
+        self._joints.append(j)
 
     def _add_steer_command(self, steer: float, log_time_ns: int) -> None:
         self._steer_cmd.append(steer)
@@ -163,9 +164,9 @@ class TraceBuilder:
         if measured_against is None:
             measured_against = "ground_truth" if self._truth else "odom"
         rows = self._truth if measured_against == "ground_truth" else self._odom
-        odom = np.array(rows, dtype=np.float64).reshape(-1, 5)
-        ref = np.array(self._ref, dtype=np.float64).reshape(-1, 3)
-        joints = np.array(self._joints, dtype=np.float64).reshape(-1, 3)
+        odom = _columns(rows, ("x", "y", "yaw", "speed"))
+        ref = _columns(self._ref, ("x", "y"))
+        joints = _columns(self._joints, ("steer_angle", "steer_rate"))
         keys = sorted({k for _, values in self._status for k in values})
         status = {k: np.array([values.get(k, np.nan) for _, values in self._status]) for k in keys}
         if ref.size:
@@ -182,6 +183,16 @@ class TraceBuilder:
             status_t=np.array([t for t, _ in self._status], dtype=np.float64), status=status,
             measured_against=measured_against,
         )
+
+
+def _columns(samples: list[Any], names: tuple[str, ...]) -> np.ndarray:
+    """(N, 1 + len(names)): each sample's stamp [s] (exact from its integer ns, also for
+    wall-clock stamps beyond 2^53 ns) and the named fields."""
+    out = np.empty((len(samples), 1 + len(names)), dtype=np.float64)
+    out[:, 0] = [s.stamp_ns / NS_PER_S for s in samples]
+    for column, name in enumerate(names, start=1):
+        out[:, column] = [getattr(s, name) for s in samples]
+    return out
 
 
 def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
