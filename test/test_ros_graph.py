@@ -152,7 +152,9 @@ def test_ctrl_c_twice_while_stopping_closes_the_bag_and_leaves_nothing_running(w
     launched = Launched(["bash", str(LAUNCHER), "--until-stopped", "curve", str(bag)], ROOT)
     launched.wait_for("starting", timeout=60)
     # While it runs: a `ros2 param dump` of the three nodes is a parameter file the runner accepts.
-    dumped = [subprocess.run(["ros2", "param", "dump", f"/{node}"], capture_output=True, text=True, check=False, timeout=60)
+    # Without the ros2 daemon (it would outlive the test): each dump discovers the node itself.
+    dumped = [subprocess.run(["ros2", "param", "dump", "--no-daemon", "--timeout", "30", f"/{node}"], capture_output=True,
+                             text=True, check=False, timeout=60)
               for node in ("dynamics_node", "planner_node", "controller_node")]
     assert all(d.returncode == 0 for d in dumped), [d.stderr for d in dumped]
     dump = workdir / "dump.yaml"

@@ -142,6 +142,28 @@ def test_an_unreachable_scheduler_is_one_line_exit_2_within_seconds(tmp_path, ca
 LONGER = SMALL.replace("repeats: 3", "repeats: 10").replace("duration: 12.0", "duration: 25.0")
 
 
+def children_of(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (Linux /proc; none elsewhere)."""
+    children = []
+    for stat in Path("/proc").glob("[0-9]*/stat"):
+        try:
+            fields = stat.read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            children.append(int(stat.parent.name))
+    return children
+
+
+def alive(pid: int) -> bool:
+    """Running (not gone, and not a zombie waiting for its parent to reap it)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except OSError:
+        return False
+    return state != "Z"
+
+
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
 def test_a_killed_sweep_resumes_and_every_run_is_there_exactly_once(tmp_path, signum):
     spec = spec_file(tmp_path, LONGER)
@@ -154,9 +176,15 @@ def test_a_killed_sweep_resumes_and_every_run_is_there_exactly_once(tmp_path, si
         assert process.poll() is None, process.stderr.read()
         assert time.monotonic() < deadline, "no runs finished in time"
         time.sleep(0.1)
+    workers = children_of(process.pid)
+    assert len(workers) >= 2 or not Path("/proc").is_dir()  # the two worker processes
     process.send_signal(signum)
     code = process.wait(timeout=120)
     assert code == (130 if signum == signal.SIGINT else -signal.SIGKILL)
+    deadline = time.monotonic() + 30
+    while any(alive(pid) for pid in workers):  # a killed sweep leaves no workers behind
+        assert time.monotonic() < deadline, f"workers {[pid for pid in workers if alive(pid)]} outlived the sweep"
+        time.sleep(0.1)
     kept = read_results(out / "results.csv")
     assert 4 <= len(kept) < 40
     assert main(["sweep", str(spec), "--workers", "2", "--out", str(out), "--resume", "--quiet"]) == 0

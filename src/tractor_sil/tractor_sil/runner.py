@@ -319,21 +319,22 @@ class Simulation:
         noise = random.Random(faults.seed + 1) if (faults.odom_position_noise or faults.odom_yaw_noise) else None
         freezes = faults.freeze_start is not None
         last_odom: Any = None
+        publish, localisation, step_plant = bus.publish, dynamics.localisation, dynamics.step  # the hot calls
         try:
             while True:
                 if bus.in_flight:
                     bus.release(now)
                 if clock_topic is not None:
-                    bus.publish(clock_topic, now, now)
+                    publish(clock_topic, now, now)
                 if now >= reference_due:
                     reference_due += reference_period
                     for key, sample in planner_io.reference_samples(planner, now):
-                        bus.publish(topic[key], now, sample)
+                        publish(topic[key], now, sample)
                 if now >= state_due:
                     state_due += state_period
                     for key, sample in dynamics_io.truth_samples(dynamics):
-                        bus.publish(topic[key], now, sample)
-                for sample in dynamics.localisation():
+                        publish(topic[key], now, sample)
+                for sample in localisation():
                     if noise is not None:
                         sample = dynamics_io.noisy_odometry(sample, noise, faults.odom_position_noise, faults.odom_yaw_noise)
                     for key, value in dynamics_io.localisation_samples(sample, with_tf=recording):
@@ -341,7 +342,7 @@ class Simulation:
                             if faults.frozen(now / NS_PER_S) and last_odom is not None:
                                 value = last_odom  # a hung driver republishes its last message
                             last_odom = value
-                        bus.publish(topic[key], now, value)
+                        publish(topic[key], now, value)
                 if now >= status_due:
                     status_due += status_period
                     bus.publish(status_topic, now, controller.status(now) if bus.reads(status_topic) else None)
@@ -352,7 +353,7 @@ class Simulation:
                     break
                 if stop_requested is not None and stop_requested():
                     return True
-                now = dynamics.step()
+                now = step_plant()
                 step += 1
                 if progress is not None and step % progress_every == 0:
                     progress(now / end_ns)

@@ -347,7 +347,7 @@ def local_engine(workers: int) -> Callable[[Sequence[RunSpec]], Iterator[dict[st
 
         # spawn: workers start clean (no inherited threads or signal handlers), at ~0.5 s each.
         context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_leave_signals_to_the_parent) as pool:
+        with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_start_worker) as pool:
             futures = [pool.submit(execute, run) for run in runs]
             try:
                 for future in as_completed(futures):
@@ -359,11 +359,26 @@ def local_engine(workers: int) -> Callable[[Sequence[RunSpec]], Iterator[dict[st
     return run_all
 
 
-def _leave_signals_to_the_parent() -> None:
-    """Workers ignore Ctrl-C: the sweep process decides, and its finished rows are kept."""
+def _start_worker() -> None:
+    """Workers ignore Ctrl-C (the sweep process decides, and its finished rows are kept), and
+    end with the sweep process however it ends: killed, it leaves no workers behind (they
+    would otherwise wait for work forever)."""
+    import multiprocessing
     import signal
+    import threading
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    parent = multiprocessing.parent_process()
+    if parent is not None:
+        threading.Thread(target=_exit_when_gone, args=(parent.sentinel,), name="exit with the sweep", daemon=True).start()
+
+
+def _exit_when_gone(parent_sentinel: int) -> None:
+    import multiprocessing.connection
+    import os
+
+    multiprocessing.connection.wait([parent_sentinel])  # ready once the sweep process has ended
+    os._exit(1)
 
 
 def dask_engine(address: str, timeout: float = 10.0) -> Callable[[Sequence[RunSpec]], Iterator[dict[str, Any]]]:
