@@ -316,7 +316,7 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
     realism_rows = realism(("curve",) if quick else SCENARIOS, log)
     log("speed:")
     speed_scenario = "curve" if quick else "n_shape"
-    rtf_unrecorded = _runner_rtf(speed_scenario, record=False, repeats=3)
+    rtf_unrecorded = _runner_rtf(speed_scenario, record=False, repeats=5)
     rtf_recorded = _runner_rtf(speed_scenario, record=True)
     ours, theirs, note = fuzzy_cost(5000 if quick else 50000)
     process_s, loop_s, overhead = process_over_loop(speed_scenario)
