@@ -9,6 +9,7 @@ mean something on a shared, noisy machine. Nothing here is a timed test.
 from __future__ import annotations
 
 import datetime
+import math
 import os
 import platform
 import resource
@@ -109,31 +110,47 @@ def realism(scenarios: tuple[str, ...], log: Callable[[str], None]) -> list[dict
 TARGET_SWEEP_SCALING = 1.7  # throughput of 2 local workers over 1
 TARGET_SWEEP_OVERHEAD = 0.05  # sweep wall time beyond the runs' own, over the runs' own (1 worker)
 TARGET_RTF_SWEEP_UNRECORDED = 400.0
+SETTLED = 4  # finished runs before a sweep's throughput is counted (both workers have started)
 
 
-def sweep_figures(runs: int, log: Callable[[str], None]) -> dict[str, float]:
-    """A ``runs``-run sweep (curve and straight, 40 s each) with 1 and with 2 local workers:
-    the 2-worker throughput over the 1-worker one, and the 1-worker overhead (start, scheduling,
-    writing results) over the runs' own time."""
+def sweep_figures(runs: int, log: Callable[[str], None], repeats: int = 3) -> dict[str, float]:
+    """A ``runs``-run sweep (curve and straight, 40 s each) with 1 and with 2 local workers, each
+    the best of ``repeats`` (a shared machine's noise only ever slows a sweep down).
+
+    Scaling is the steady throughput, runs per second from the ``SETTLED``-th finished run to
+    the last, with 2 workers over 1: what a study of thousands of runs gets. The whole sweep's
+    wall times are reported too; with 2 workers theirs includes the workers' start-up (a fresh
+    interpreter each, about half a second). Overhead: the fastest 1-worker sweep's wall time
+    beyond its runs' own (start, scheduling, writing results and the summary), over the runs' own."""
     from tractor_sil.sweep import load_spec, run_sweep
 
+    walls: dict[int, float] = {}
+    throughput: dict[int, float] = {}
+    own = 0.0
     with tempfile.TemporaryDirectory() as folder:
         spec_path = Path(folder) / "bench.yaml"
         spec_path.write_text(f"name: bench\nscenarios: [straight, curve]\ncontrollers: [paper, improved]\n"
                              f"realism: [rtk]\nrepeats: {max(1, runs // 4)}\nduration: 40.0\n")
         spec = load_spec(spec_path)
-        walls = {}
-        own = 0.0
-        for workers in (1, 2):
-            start = time.perf_counter()
-            outcome = run_sweep(spec, Path(folder) / f"w{workers}", workers=workers)
-            walls[workers] = time.perf_counter() - start
-            if workers == 1:
-                own = sum(float(r["run_wall_s"]) for r in outcome.rows)
-    figures = {"runs": float(len(outcome.rows)), "wall_1": walls[1], "wall_2": walls[2], "scaling": walls[1] / walls[2],
+        for attempt in range(repeats):
+            for workers in (1, 2):
+                finished: list[float] = []
+                start = time.perf_counter()
+                outcome = run_sweep(spec, Path(folder) / f"w{workers}-{attempt}", workers=workers,
+                                    progress=lambda row, finished=finished: finished.append(time.perf_counter()))
+                wall = time.perf_counter() - start
+                settled = finished[SETTLED:]
+                throughput[workers] = max(throughput.get(workers, 0.0), (len(settled) - 1) / (settled[-1] - settled[0]))
+                if wall < walls.get(workers, math.inf):
+                    walls[workers] = wall
+                    if workers == 1:
+                        own = sum(float(r["run_wall_s"]) for r in outcome.rows)
+    figures = {"runs": float(len(outcome.rows)), "wall_1": walls[1], "wall_2": walls[2], "wall_scaling": walls[1] / walls[2],
+               "throughput_1": throughput[1], "throughput_2": throughput[2], "scaling": throughput[2] / throughput[1],
                "overhead": (walls[1] - own) / own}
-    log(f"  sweep of {len(outcome.rows)} runs: 1 worker {walls[1]:.1f} s, 2 workers {walls[2]:.1f} s "
-        f"({figures['scaling']:.2f}x); overhead {figures['overhead']:.1%} of the runs' own {own:.1f} s")
+    log(f"  sweep of {len(outcome.rows)} runs: {throughput[1]:.2f} runs/s with 1 worker, {throughput[2]:.2f} with 2 "
+        f"({figures['scaling']:.2f}x); whole sweep {walls[1]:.1f} s / {walls[2]:.1f} s ({figures['wall_scaling']:.2f}x, "
+        f"start-up included); overhead {figures['overhead']:.1%} of the runs' own {own:.1f} s")
     return figures
 
 
@@ -425,8 +442,11 @@ def markdown(result: dict[str, Any]) -> str:
         f"| peak RSS of the bench process | {speed['peak_rss_mb']:.0f} MB |",
         f"| `tractor-sil run --scenario {speed['scenario']}`: process wall / loop wall | {speed['process_wall_s']:.2f} s / "
         f"{speed['loop_wall_s']:.2f} s = {speed['process_over_loop']:.2f} |",
-        f"| sweep of {speed['sweep']['runs']:.0f} runs: 1 worker / 2 workers | {speed['sweep']['wall_1']:.1f} s / "
-        f"{speed['sweep']['wall_2']:.1f} s = {speed['sweep']['scaling']:.2f}x; overhead {speed['sweep']['overhead']:.1%} |",
+        f"| sweep of {speed['sweep']['runs']:.0f} runs, steady throughput: 1 worker / 2 workers | "
+        f"{speed['sweep']['throughput_1']:.2f} / {speed['sweep']['throughput_2']:.2f} runs/s = {speed['sweep']['scaling']:.2f}x |",
+        f"| the same sweeps' wall time (2 workers: their start-up included); overhead of 1 worker | "
+        f"{speed['sweep']['wall_1']:.1f} s / {speed['sweep']['wall_2']:.1f} s = {speed['sweep']['wall_scaling']:.2f}x; "
+        f"{speed['sweep']['overhead']:.1%} |",
         "",
         "## Where the runner's time goes",
         "",
