@@ -22,7 +22,7 @@ from tractor_dynamics.model import (
     TerrainParams,
     TractorParams,
     TractorState,
-    planar_rates,
+    planar_rates_of,
     plant_stepper,
     steering_rate,
     wheel_speed,
@@ -168,6 +168,7 @@ class DynamicsLogic:
         self.actuators = Actuators(config.actuators, config.physics_dt)
         self._step_plant = plant_stepper(config.plant, config.physics_dt)
         self._actuated = not config.actuators.ideal  # ideal actuators pass the command through
+        self._planar_rates = planar_rates_of(config.plant)
         self._dt_ns = config.physics_dt_ns
         self._timeout_ns = seconds_to_ns(config.command_timeout)
 
@@ -223,7 +224,7 @@ class DynamicsLogic:
     def odometry(self) -> OdometrySample:
         """The plant's true state now (``/tractor/ground_truth/odom``)."""
         s = self.state
-        return OdometrySample(self.time_ns, s[0], s[1], s[2], s[4], planar_rates(s[2], s[3], s[4], self.config.plant)[2])
+        return OdometrySample(self.time_ns, s[0], s[1], s[2], s[4], self._planar_rates(s[2], s[3], s[4])[2])
 
     def sample_localisation(self) -> OdometrySample:
         """The true state now, handed to the localisation sensor (delivered by :meth:`localisation`)."""

@@ -174,35 +174,57 @@ class PlantParams:
             raise ValueError(f"PlantParams.model: expected one of {MODELS}, got {self.model!r}")
 
 
-def sideslip_angles(theta: float, phi: float, v1: float, params: PlantParams) -> tuple[float, float]:
-    """Front and rear sideslip angles (beta_F, beta_R) [rad], quasi-static (docs/plant.md).
+def sideslip_of(params: PlantParams) -> Callable[[float, float, float], tuple[float, float]]:
+    """``beta(theta, phi, v1) -> (beta_F, beta_R)``: the front and rear sideslip angles [rad],
+    quasi-static (docs/plant.md), for fixed ``params``.
 
     The tyres must supply the centripetal force of the turn and hold the tractor against the
     slope's pull: F = M (v^2 kappa - g sin(slope) sin(psi_down - theta)), shared between the
     axles as their loads (front L_r / L); each axle slips by beta = -F_axle / C_axle.
     """
     terrain, p = params.terrain, params.tractor
-    mass = p.m_p + 4.0 * p.m_w
-    curvature = math.tan(phi + params.steer_offset) / p.L
-    lateral = mass * (v1 * v1 * curvature - GRAVITY * math.sin(terrain.slope) * math.sin(terrain.downhill_azimuth - theta))
+    mass, inv_L, offset = p.m_p + 4.0 * p.m_w, 1.0 / p.L, params.steer_offset
+    pull, downhill = GRAVITY * math.sin(terrain.slope), terrain.downhill_azimuth
     front_share = p.L_r / p.L
-    beta_f = -front_share * lateral / terrain.cornering_stiffness_front if terrain.cornering_stiffness_front > 0.0 else 0.0
-    beta_r = -(1.0 - front_share) * lateral / terrain.cornering_stiffness_rear if terrain.cornering_stiffness_rear > 0.0 else 0.0
-    return beta_f, beta_r
+    c_f, c_r = terrain.cornering_stiffness_front, terrain.cornering_stiffness_rear
+    tan, sin = math.tan, math.sin
+
+    def beta(theta: float, phi: float, v1: float) -> tuple[float, float]:
+        curvature = tan(phi + offset) * inv_L
+        lateral = mass * (v1 * v1 * curvature - pull * sin(downhill - theta))
+        beta_f = -front_share * lateral / c_f if c_f > 0.0 else 0.0
+        beta_r = -(1.0 - front_share) * lateral / c_r if c_r > 0.0 else 0.0
+        return beta_f, beta_r
+
+    return beta
 
 
-def planar_rates(theta: float, phi: float, v1: float, params: PlantParams) -> tuple[float, float, float]:
-    """x', y', theta' of the rear-axle centre: eq. 1 (rolling without sliding), or with slip the
-    kinematic model extended by the sideslip angles (Lenain et al.):
-    x' = v cos(theta + beta_R), y' = v sin(theta + beta_R),
+def sideslip_angles(theta: float, phi: float, v1: float, params: PlantParams) -> tuple[float, float]:
+    """:func:`sideslip_of` at one state."""
+    return sideslip_of(params)(theta, phi, v1)
+
+
+def planar_rates_of(params: PlantParams) -> Callable[[float, float, float], tuple[float, float, float]]:
+    """``rates(theta, phi, v1) -> (x', y', theta')`` of the rear-axle centre for fixed ``params``:
+    eq. 1 (rolling without sliding), or with slip the kinematic model extended by the sideslip
+    angles (Lenain et al.): x' = v cos(theta + beta_R), y' = v sin(theta + beta_R),
     theta' = v cos(beta_R) (tan(phi + beta_F) - tan(beta_R)) / L."""
-    p = params.tractor
+    inv_L, offset = 1.0 / params.tractor.L, params.steer_offset
+    tan, cos, sin = math.tan, math.cos, math.sin
     if not params.terrain.slips:
-        return math.cos(theta) * v1, math.sin(theta) * v1, math.tan(phi + params.steer_offset) / p.L * v1
-    beta_f, beta_r = sideslip_angles(theta, phi, v1, params)
-    heading = theta + beta_r
-    turn = math.cos(beta_r) * (math.tan(phi + params.steer_offset + beta_f) - math.tan(beta_r)) / p.L
-    return math.cos(heading) * v1, math.sin(heading) * v1, turn * v1
+        def rates(theta: float, phi: float, v1: float) -> tuple[float, float, float]:
+            return cos(theta) * v1, sin(theta) * v1, tan(phi + offset) * inv_L * v1
+
+        return rates
+    beta = sideslip_of(params)
+
+    def rates_with_slip(theta: float, phi: float, v1: float) -> tuple[float, float, float]:
+        beta_f, beta_r = beta(theta, phi, v1)
+        heading = theta + beta_r
+        turn = cos(beta_r) * (tan(phi + offset + beta_f) - tan(beta_r)) * inv_L
+        return cos(heading) * v1, sin(heading) * v1, turn * v1
+
+    return rates_with_slip
 
 
 @dataclass(frozen=True)
@@ -241,22 +263,22 @@ def limited_inputs(state: State, command: Input, p: TractorParams, servo: ServoP
     return v1, v2
 
 
+def kinematic_derivatives(params: PlantParams) -> Callable[[State, Input], State]:
+    """``rhs(state, command)`` of eq. 1 for fixed ``params``: x' = cos(theta) v1,
+    y' = sin(theta) v1, theta' = tan(phi)/L v1 (with slip: :func:`planar_rates_of`), phi' = v2."""
+    p, servo, rates = params.tractor, params.servo, planar_rates_of(params)
+
+    def rhs(state: State, command: Input) -> State:
+        v1, v2 = limited_inputs(state, command, p, servo)
+        x_dot, y_dot, theta_dot = rates(state[2], state[3], v1)
+        return (x_dot, y_dot, theta_dot, v2, 0.0, 0.0, 0.0, 0.0)
+
+    return rhs
+
+
 def kinematic_rhs(t: float, state: State, command: Input, params: PlantParams) -> State:
-    """Eq. 1: x' = cos(theta) v1, y' = sin(theta) v1, theta' = tan(phi)/L v1, phi' = v2."""
-    p = params.tractor
-    v1, v2 = limited_inputs(state, command, p, params.servo)
-    theta, phi = state[2], state[3]
-    x_dot, y_dot, theta_dot = planar_rates(theta, phi, v1, params)
-    return (
-        x_dot,
-        y_dot,
-        theta_dot,
-        v2,
-        0.0,
-        0.0,
-        0.0,
-        0.0,
-    )
+    """:func:`kinematic_derivatives` as ``f(t, x, u, params)``."""
+    return kinematic_derivatives(params)(state, command)
 
 
 def dynamic_derivatives(params: PlantParams) -> Callable[..., State]:
@@ -277,6 +299,7 @@ def dynamic_derivatives(params: PlantParams) -> Callable[..., State]:
     tau_v_max, tau_s_max = servo.tau_v_max, servo.tau_sigma_max
     limit_gain, phi_max, rate_max = servo.steer_limit_gain, p.max_steer_angle, p.max_steer_rate
     offset, slips = params.steer_offset, terrain.slips
+    slip_rates = planar_rates_of(params)
     tan, cos, sin = math.tan, math.cos, math.sin
 
     def rhs(theta: float, phi: float, v1: float, sigma_dot: float, z_v: float, z_s: float,
@@ -333,7 +356,7 @@ def dynamic_derivatives(params: PlantParams) -> Callable[..., State]:
         elif phi_dot < -rate_max:
             phi_dot = -rate_max
         if slips:  # the kinematic model extended by the sideslip angles
-            x_dot, y_dot, theta_dot = planar_rates(theta, phi, v1, params)
+            x_dot, y_dot, theta_dot = slip_rates(theta, phi, v1)
         else:  # eq. 3, rows 1-3
             x_dot, y_dot = cos(theta) * v1, sin(theta) * v1
             theta_dot = (sigma if offset == 0.0 else tan(phi + offset) * inv_L) * v1
@@ -361,10 +384,6 @@ def _folded_rhs(params: PlantParams) -> Callable[..., State]:
 
 
 Rhs = Callable[[float, State, Input, PlantParams], State]
-
-
-def rhs_of(params: PlantParams) -> Rhs:
-    return dynamic_rhs if params.model == "dynamic" else kinematic_rhs
 
 
 def rk4_step(rhs: Rhs, t: float, state: State, command: Input, dt: float, params: PlantParams) -> State:
@@ -423,8 +442,12 @@ def plant_stepper(params: PlantParams, dt: float) -> Stepper:
     :func:`dynamic_derivatives` (x and y do not feed back, so the stages skip them): the same
     arithmetic as :func:`rk4_step`, at a quarter of its cost."""
     if params.model != "dynamic":
-        rhs = rhs_of(params)
-        return lambda state, command: enforce_limits(rk4_step(rhs, 0.0, state, command, dt, params), command, params)
+        kinematic = kinematic_derivatives(params)
+
+        def rhs_k(t: float, state: State, command: Input, _: PlantParams) -> State:
+            return kinematic(state, command)
+
+        return lambda state, command: enforce_limits(rk4_step(rhs_k, 0.0, state, command, dt, params), command, params)
     p = params.tractor
     rhs, stops = dynamic_derivatives(params), end_stops(p)
     v_max, rate_max = p.max_speed, p.max_steer_rate

@@ -95,14 +95,15 @@ class LocalisationSensor:
         # The covariance a driver would report: the white noise plus the bias' steady spread.
         bias_var = p.position_bias_walk**2 * p.bias_time_constant / 2.0
         heading_bias_var = p.heading_bias_walk**2 * p.bias_time_constant / 2.0
-        return truth._replace(
-            x=truth.x + self._bias[0] + noise[0],
-            y=truth.y + self._bias[1] + noise[1],
-            yaw=truth.yaw + self._bias[2] + noise[2],
-            speed=truth.speed + noise[3],
-            yaw_rate=truth.yaw_rate + noise[4],
-            position_variance=sigma**2 + bias_var,
-            yaw_variance=p.heading_noise**2 + heading_bias_var,
+        return OdometrySample(
+            truth.stamp_ns,
+            truth.x + self._bias[0] + noise[0],
+            truth.y + self._bias[1] + noise[1],
+            truth.yaw + self._bias[2] + noise[2],
+            truth.speed + noise[3],
+            truth.yaw_rate + noise[4],
+            sigma**2 + bias_var,  # position variance
+            p.heading_noise**2 + heading_bias_var,  # yaw variance
         )
 
     def push(self, truth: OdometrySample) -> None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from tractor_common.angles import wrap_angle
 
@@ -34,8 +35,9 @@ class ObserverParams:
     max_prediction: float = 0.5
 
 
-@dataclass(frozen=True)
-class Pose:
+class Pose(NamedTuple):
+    """A planar pose (a named tuple: several are made at every control step)."""
+
     x: float  # [m]
     y: float  # [m]
     yaw: float  # [rad]
