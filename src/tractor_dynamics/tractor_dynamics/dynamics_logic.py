@@ -200,10 +200,6 @@ class DynamicsLogic:
 
     def effective_command(self, now_ns: int) -> tuple[float, float]:
         """The command the actuators get: the latest one, or a stop when the watchdog trips."""
-        drive_ns, steer_ns, limit = self.last_drive_ns, self.last_steer_ns, self._timeout_ns
-        if drive_ns is not None and steer_ns is not None and now_ns - drive_ns <= limit and now_ns - steer_ns <= limit:
-            self._stopped_by_watchdog = False  # fresh: the common case, without commands_stale's call
-            return self.drive, self.steer
         if self.commands_stale(now_ns):
             if not self._stopped_by_watchdog and self.last_drive_ns is not None:
                 self.watchdog_trips += 1

@@ -290,7 +290,7 @@ def dynamic_derivatives(params: PlantParams) -> Callable[..., State]:
     V' = S-bar^-1 (Z-bar tau - V-bar_m V) under the servo's torques, with the kinematics of eq. 3.
     It is the plant's hot loop (four calls per RK4 step), hence one flat function of locals.
     """
-    p, servo, terrain = params.tractor, params.servo, params.terrain
+    p, servo = params.tractor, params.servo
     L, I_w, I_th, m = p.L, p.I_w, p.inertia, p.m
     L2, inv_L = L * L, 1.0 / L
     # Constants of eqs. 12-13, folded once.
@@ -298,7 +298,7 @@ def dynamic_derivatives(params: PlantParams) -> Callable[..., State]:
     k_v, ki_v, k_s, ki_s = servo.k_v, servo.ki_v, servo.k_sigma, servo.ki_sigma
     tau_v_max, tau_s_max = servo.tau_v_max, servo.tau_sigma_max
     limit_gain, phi_max, rate_max = servo.steer_limit_gain, p.max_steer_angle, p.max_steer_rate
-    offset, slips = params.steer_offset, terrain.slips
+    offset, slips = params.steer_offset, params.terrain.slips
     slip_rates = planar_rates_of(params)
     tan, cos, sin = math.tan, math.cos, math.sin
 
@@ -357,7 +357,7 @@ def dynamic_derivatives(params: PlantParams) -> Callable[..., State]:
             phi_dot = -rate_max
         if slips:  # the kinematic model extended by the sideslip angles
             x_dot, y_dot, theta_dot = slip_rates(theta, phi, v1)
-        else:  # eq. 3, rows 1-3
+        else:  # eq. 3, rows 1-3: planar_rates_of's, inline with sigma at hand (4 % of a run)
             x_dot, y_dot = cos(theta) * v1, sin(theta) * v1
             theta_dot = (sigma if offset == 0.0 else tan(phi + offset) * inv_L) * v1
         # Servo integrators, held while the torque saturates (anti-windup).

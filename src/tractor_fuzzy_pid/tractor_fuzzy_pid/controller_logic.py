@@ -314,13 +314,13 @@ class ControllerLogic:
 
     def _check_inputs(self, now_ns: int) -> str | None:
         """None if the inputs are fresh, else the mode that says what is missing."""
-        if self.odometry is None or self.reference is None or (self.tracker.needs_path and not self.has_path):
-            missing = [name for name, value in (("odometry", self.odometry), ("reference", self.reference)) if value is None]
-            if self.tracker.needs_path and not self.has_path:
-                missing.append("planned path")
+        missing = [name for name, value in (("odometry", self.odometry), ("reference", self.reference)) if value is None]
+        if self.tracker.needs_path and not self.has_path:
+            missing.append("planned path")
+        if missing:
             self.reason = "waiting for " + " and ".join(missing)
             return "waiting"
-        assert self.odom_received_ns is not None
+        assert self.odometry is not None and self.reference is not None and self.odom_received_ns is not None
         if self._odometry_stale(now_ns):
             odom_age = (now_ns - self.odom_received_ns) / NS_PER_S
             self.reason = f"odometry is {odom_age:.3f} s old (timeout {self.config.odom_timeout:g} s): stopped"

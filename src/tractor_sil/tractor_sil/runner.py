@@ -109,7 +109,7 @@ class Bus:
         """Publish a sample of ``topic`` (one ``tractor_common.wire.ENCODE`` takes)."""
         if self._faulty:
             self._send(topic, stamp_ns, sample, False)
-        elif self.on_samples:  # the hot path of a sweep's runs: no message, one value for all
+        elif self.on_samples:  # the hot path: _deliver's sample branch, inline (about 3 % of a run)
             name = topic.name
             self.counts[name] += 1
             as_received, sinks = self._routes.get(name) or self._route(topic)
@@ -163,7 +163,7 @@ class Bus:
     def _deliver(self, topic: TopicSpec, now_ns: int, payload: Any, encoded: bool) -> None:
         self.counts[topic.name] += 1
         as_received, sinks = self._routes.get(topic.name) or self._route(topic)
-        if self.on_samples and not encoded:
+        if self.on_samples and not encoded:  # a sweep's runs: no message, one value for all readers
             if not sinks:
                 return  # nobody reads it
             value = as_received(payload)
