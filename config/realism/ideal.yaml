@@ -18,11 +18,14 @@ dynamics_node:
     sensor_float_duration: 0.0  # Localisation: length of the RTK-float episode; a number in [0, 1e+06] s
     sensor_float_position_noise: 0.0  # Localisation: white position noise during the RTK-float episode; a number in [0, 10] m
     sensor_seed: 0  # Seed of the localisation's noise (tractor-sil run --seed sets it); an integer in [0, 2.14748e+09]
+    steer_sensor_noise: 0.0  # Steering-angle sensor: white noise on the angle in /tractor/joint_states (1 sigma); a number in [0, 0.1] rad
+    steer_sensor_resolution: 0.0  # Steering-angle sensor: the smallest step it reports (0: continuous); a number in [0, 0.1] rad
     steer_dead_time: 0.0  # Steering actuator: dead time of the rate command; a number in [0, 2] s
     steer_lag: 0.0  # Steering actuator: first-order time constant; a number in [0, 5] s
     steer_backlash: 0.0  # Steering linkage play (total); a number in [0, 0.2] rad
     steer_offset: 0.0  # Steering calibration error: the wheels stand at the measured angle plus this; a number in [-0.2, 0.2] rad
     drive_lag: 0.0  # Drive: first-order time constant of the speed command; a number in [0, 5] s
+    drive_dead_time: 0.0  # Drive: dead time of the speed command; a number in [0, 2] s
     slope: 0.0  # Terrain: inclination of the field; a number in [0, 0.6] rad
     slope_downhill_azimuth: 0.0  # Terrain: direction in which the field falls, in odom; a number in [-6.3, 6.3] rad
     cornering_stiffness_front: 0.0  # Tyres: front-axle cornering stiffness (0: no slip); a number in [0, 1e+07] N/rad

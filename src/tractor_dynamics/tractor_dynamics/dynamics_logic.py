@@ -27,7 +27,14 @@ from tractor_dynamics.model import (
     steering_rate,
     wheel_speed,
 )
-from tractor_dynamics.realism import ActuatorParams, Actuators, LocalisationSensor, SensorParams
+from tractor_dynamics.realism import (
+    ActuatorParams,
+    Actuators,
+    LocalisationSensor,
+    SensorParams,
+    SteeringAngleSensor,
+    SteeringSensorParams,
+)
 
 _TRACTOR = TractorParams()
 _SERVO = ServoParams()
@@ -47,11 +54,14 @@ REALISM_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("sensor_float_duration", 0.0, "Localisation: length of the RTK-float episode", "s", 0.0, 1e6),
     ParamSpec("sensor_float_position_noise", 0.0, "Localisation: white position noise during the RTK-float episode", "m", 0.0, 10.0),
     ParamSpec("sensor_seed", 0, "Seed of the localisation's noise (tractor-sil run --seed sets it)", "", 0, 2**31 - 1),
+    ParamSpec("steer_sensor_noise", 0.0, "Steering-angle sensor: white noise on the angle in /tractor/joint_states (1 sigma)", "rad", 0.0, 0.1),
+    ParamSpec("steer_sensor_resolution", 0.0, "Steering-angle sensor: the smallest step it reports (0: continuous)", "rad", 0.0, 0.1),
     ParamSpec("steer_dead_time", 0.0, "Steering actuator: dead time of the rate command", "s", 0.0, 2.0),
     ParamSpec("steer_lag", 0.0, "Steering actuator: first-order time constant", "s", 0.0, 5.0),
     ParamSpec("steer_backlash", 0.0, "Steering linkage play (total)", "rad", 0.0, 0.2),
     ParamSpec("steer_offset", 0.0, "Steering calibration error: the wheels stand at the measured angle plus this", "rad", -0.2, 0.2),
     ParamSpec("drive_lag", 0.0, "Drive: first-order time constant of the speed command", "s", 0.0, 5.0),
+    ParamSpec("drive_dead_time", 0.0, "Drive: dead time of the speed command", "s", 0.0, 2.0),
     ParamSpec("slope", 0.0, "Terrain: inclination of the field", "rad", 0.0, 0.6),
     ParamSpec("slope_downhill_azimuth", 0.0, "Terrain: direction in which the field falls, in odom", "rad", -6.3, 6.3),
     ParamSpec("cornering_stiffness_front", 0.0, "Tyres: front-axle cornering stiffness (0: no slip)", "N/rad", 0.0, 1e7),
@@ -105,6 +115,7 @@ class DynamicsConfig:
     wait_for_subscribers: int = 0
     sensor: SensorParams = SensorParams()
     actuators: ActuatorParams = ActuatorParams()
+    steering_sensor: SteeringSensorParams = SteeringSensorParams()
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, ParamValue]) -> DynamicsConfig:
@@ -123,7 +134,7 @@ class DynamicsConfig:
             "position_noise", "heading_noise", "position_bias_walk", "heading_bias_walk", "bias_time_constant",
             "speed_noise", "yaw_rate_noise", "latency", "float_start", "float_duration", "float_position_noise", "seed")})
         actuators = ActuatorParams(float(v["steer_dead_time"]), float(v["steer_lag"]), float(v["steer_backlash"]),
-                                   float(v["drive_lag"]))
+                                   float(v["drive_lag"]), float(v["drive_dead_time"]))
         servo = ServoParams(
             k_v=v["servo_k_v"], ki_v=v["servo_ki_v"], k_sigma=v["servo_k_sigma"],
             ki_sigma=v["servo_ki_sigma"], tau_v_max=v["tau_v_max"], tau_sigma_max=v["tau_sigma_max"],
@@ -139,6 +150,8 @@ class DynamicsConfig:
             wait_for_subscribers=int(v["wait_for_subscribers"]),
             sensor=sensor,  # type: ignore[arg-type]
             actuators=actuators,
+            steering_sensor=SteeringSensorParams(float(v["steer_sensor_noise"]), float(v["steer_sensor_resolution"]),
+                                                 int(v["sensor_seed"])),
         )
 
     @property
@@ -166,6 +179,7 @@ class DynamicsLogic:
         self._stopped_by_watchdog = False
         self.sensor = LocalisationSensor(config.sensor)
         self.actuators = Actuators(config.actuators, config.physics_dt)
+        self._steering_sensor = None if config.steering_sensor.ideal else SteeringAngleSensor(config.steering_sensor)
         self._step_plant = plant_stepper(config.plant, config.physics_dt)
         self._actuated = not config.actuators.ideal  # ideal actuators pass the command through
         self._planar_rates = planar_rates_of(config.plant)
@@ -234,5 +248,8 @@ class DynamicsLogic:
         return self.sensor.due(self.time_ns)
 
     def joints(self) -> JointSample:
+        """The joints now: the steering angle as its sensor reads it (noise, resolution), the
+        steering rate and the rear-wheel speed."""
         s, p = self.state, self.config.plant.tractor
-        return JointSample(self.time_ns, s[3], steering_rate(s, p), wheel_speed(s, p))
+        angle = s[3] if self._steering_sensor is None else self._steering_sensor.measure(s[3])
+        return JointSample(self.time_ns, angle, steering_rate(s, p), wheel_speed(s, p))

@@ -5,7 +5,10 @@ perfect one (docs/plant.md).
   slowly wandering bias on position and heading, noise on speed and yaw rate, an RTK-float
   episode (decimetre noise for some seconds), a latency (each message carries the stamp of the
   instant it describes and is delivered later), and the covariance a real driver reports.
-* :class:`Actuators` -- steering dead time, first-order lag and backlash; drive-speed lag.
+* :class:`SteeringAngleSensor` -- the steering angle as ``/tractor/joint_states`` reports it:
+  white noise and the sensor's resolution.
+* :class:`Actuators` -- steering dead time, first-order lag and backlash; drive-speed dead
+  time and lag.
   The rate and angle limits stay in the plant (model.py), which never exceeds them.
 * Terrain (side slope, tyre cornering stiffness) and model mismatch (the plant's true mass,
   inertia, wheelbase, steering offset) are parameters of the plant itself
@@ -131,12 +134,14 @@ class ActuatorParams:
         steer_backlash: Play in the steering linkage [rad] (total): after a reversal the
             actuator moves this far before the wheels follow.
         drive_lag: First-order time constant of the drive-speed command [s].
+        drive_dead_time: Time before a drive-speed command starts to act [s].
     """
 
     steer_dead_time: float = 0.0
     steer_lag: float = 0.0
     steer_backlash: float = 0.0
     drive_lag: float = 0.0
+    drive_dead_time: float = 0.0
 
     @property
     def ideal(self) -> bool:
@@ -152,6 +157,7 @@ class Actuators:
         self.dt = dt
         steps = max(0, round(params.steer_dead_time / dt))
         self._pipeline: deque[float] = deque([0.0] * steps)
+        self._drive_pipeline: deque[float] = deque([0.0] * max(0, round(params.drive_dead_time / dt)))
         self._steer_rate = 0.0  # after the lag [rad/s]
         self._drive = 0.0  # after the lag [m/s]
         self._gap = 0.0  # position within the backlash, [-b/2, b/2] [rad]
@@ -167,6 +173,9 @@ class Actuators:
         if p.steer_lag > 0.0:
             self._steer_rate += (steer - self._steer_rate) * (1.0 - math.exp(-self.dt / p.steer_lag))
             steer = self._steer_rate
+        if self._drive_pipeline:  # the drive's dead time, the same way
+            self._drive_pipeline.append(drive)
+            drive = self._drive_pipeline.popleft()
         if p.drive_lag > 0.0:
             self._drive += (drive - self._drive) * (1.0 - math.exp(-self.dt / p.drive_lag))
             drive = self._drive
@@ -177,3 +186,38 @@ class Actuators:
             steer = (moved - (gap - self._gap)) / self.dt  # what is left after the play is taken up
             self._gap = gap
         return drive, steer
+
+
+@dataclass(frozen=True)
+class SteeringSensorParams:
+    """The steering-angle sensor of ``/tractor/joint_states``.
+
+    Attributes:
+        noise: White noise on the angle (1 sigma) [rad].
+        resolution: The smallest step it reports [rad]; 0: continuous.
+        seed: Seed of its noise.
+    """
+
+    noise: float = 0.0
+    resolution: float = 0.0
+    seed: int = 0
+
+    @property
+    def ideal(self) -> bool:
+        return self.noise == 0.0 and self.resolution == 0.0
+
+
+class SteeringAngleSensor:
+    """phi_m = q round((phi + n) / q), n ~ N(0, noise^2), q the resolution (none if 0)."""
+
+    def __init__(self, params: SteeringSensorParams) -> None:
+        self.params = params
+        self._rng = random.Random(f"steering angle {params.seed}")  # its own stream: the localisation's is unchanged
+
+    def measure(self, angle: float) -> float:
+        p = self.params
+        if p.noise > 0.0:
+            angle += self._rng.gauss(0.0, p.noise)
+        if p.resolution > 0.0:
+            angle = p.resolution * round(angle / p.resolution)
+        return angle

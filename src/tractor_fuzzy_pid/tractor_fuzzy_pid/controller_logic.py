@@ -28,6 +28,7 @@ from tractor_common.samples import (
     StatusReport,
 )
 from tractor_fuzzy_pid.baselines import BaselineParams, PurePursuit, Stanley
+from tractor_fuzzy_pid.excitation import ExcitationTracker, load_programme
 from tractor_fuzzy_pid.pid import FuzzyPidParams
 from tractor_fuzzy_pid.tracking import (
     IMPROVED_ALONG_LOOP,
@@ -42,7 +43,10 @@ from tractor_fuzzy_pid.tracking import (
     VehicleState,
 )
 
-CONTROLLERS = ("paper", "improved", "pure_pursuit", "stanley")
+CONTROLLERS = ("paper", "improved", "pure_pursuit", "stanley")  # the trackers
+# Every mode of the controller node: a tracker, or the excitation programme that tracks nothing
+# (tractor_fuzzy_pid/excitation.py; docs/identification.md).
+CONTROLLER_MODES = CONTROLLERS + ("excitation",)
 
 _FIELD_DOC = {
     # FuzzyPidParams
@@ -108,7 +112,7 @@ def _from_prefixed(cls: Any, prefix: str, values: Mapping[str, ParamValue], **ex
 
 
 PARAMETERS: tuple[ParamSpec, ...] = (
-    ParamSpec("controller", "paper", "Tracking controller", choices=CONTROLLERS),
+    ParamSpec("controller", "paper", "Tracking controller, or excitation: play excitation_program", choices=CONTROLLER_MODES),
     ParamSpec("control_rate", 50.0, "Nominal control rate: the watchdog's rate of zero commands while odometry is stale (commands otherwise answer each odometry message)", "Hz", 0.0, 1000.0, min_exclusive=True),
     ParamSpec("status_rate", 10.0, "Rate of /tractor/controller/status", "Hz", 0.0, 1000.0, min_exclusive=True),
     ParamSpec("odom_timeout", 0.2, "Odometry older than this stops the tractor", "s", 0.0, 60.0, min_exclusive=True),
@@ -120,6 +124,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     tractor_parameter("wheelbase"),
     tractor_parameter("max_steer_angle"),
     tractor_parameter("max_steer_rate"),
+    ParamSpec("excitation_program", "", "excitation: the programme file (config/excitation/*.yaml) the excitation controller plays"),
 ) + (
     _dataclass_specs("distance", PAPER_DISTANCE_LOOP, "paper distance loop")
     + _dataclass_specs("heading", PAPER_HEADING_LOOP, "paper heading loop")
@@ -147,6 +152,9 @@ class ControllerConfig:
     along_loop: FuzzyPidParams
     lateral_loop: FuzzyPidParams
     baseline: BaselineParams
+    excitation_program: str = ""  # [path] the programme of the excitation controller
+    max_steer_angle: float = math.radians(35.0)  # [rad] the tractor's limits an excitation programme must keep
+    max_steer_rate: float = 1.0  # [rad/s]
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, ParamValue]) -> ControllerConfig:
@@ -167,6 +175,9 @@ class ControllerConfig:
             along_loop=_from_prefixed(FuzzyPidParams, "along", values),
             lateral_loop=_from_prefixed(FuzzyPidParams, "lateral", values),
             baseline=_from_prefixed(BaselineParams, "baseline", values, **geometry),
+            excitation_program=str(values.get("excitation_program", "")),
+            max_steer_angle=geometry["max_steer_angle"],
+            max_steer_rate=geometry["max_steer_rate"],
         )
 
     @property
@@ -194,7 +205,11 @@ def build_tracker(config: ControllerConfig) -> Tracker:
         return PurePursuit(config.baseline)
     if config.controller == "stanley":
         return Stanley(config.baseline)
-    raise ValueError(f"controller: expected one of {CONTROLLERS}, got {config.controller!r}")
+    if config.controller == "excitation":
+        programme = load_programme(config.excitation_program, max_steer_angle=config.max_steer_angle,
+                                   max_steer_rate=config.max_steer_rate)
+        return ExcitationTracker(programme)
+    raise ValueError(f"controller: expected one of {CONTROLLER_MODES}, got {config.controller!r}")
 
 
 @dataclass
@@ -314,17 +329,21 @@ class ControllerLogic:
 
     def _check_inputs(self, now_ns: int) -> str | None:
         """None if the inputs are fresh, else the mode that says what is missing."""
-        missing = [name for name, value in (("odometry", self.odometry), ("reference", self.reference)) if value is None]
+        needs_reference = getattr(self.tracker, "needs_reference", True)  # an excitation programme does not
+        missing = [name for name, value in (("odometry", self.odometry), ("reference", self.reference))
+                   if value is None and (needs_reference or name != "reference")]
         if self.tracker.needs_path and not self.has_path:
             missing.append("planned path")
         if missing:
             self.reason = "waiting for " + " and ".join(missing)
             return "waiting"
-        assert self.odometry is not None and self.reference is not None and self.odom_received_ns is not None
+        assert self.odometry is not None and self.odom_received_ns is not None
         if self._odometry_stale(now_ns):
             odom_age = (now_ns - self.odom_received_ns) / NS_PER_S
             self.reason = f"odometry is {odom_age:.3f} s old (timeout {self.config.odom_timeout:g} s): stopped"
             return "stale_odometry"
+        if self.reference is None or not needs_reference:  # a programme plays whatever the planner says
+            return None
         # By stamps, so that the same bag gives the same decision whatever its receive times.
         reference_age = (self.odometry.stamp_ns - self.reference.stamp_ns) / NS_PER_S
         if reference_age > self.config.reference_timeout:
@@ -379,9 +398,9 @@ class ControllerLogic:
             self.mode = problem
             return DriveCommand(0.0, 0.0)
         self.mode, self.reason = "tracking", "tracking the reference"
-        odom, ref = self.odometry, self.reference
+        odom, ref = self.odometry, self.reference or ReferenceSample(0, 0.0, 0.0, 0.0)  # excitation: none needed
         self.last_answered_stamp_ns = stamp
-        assert odom is not None and ref is not None
+        assert odom is not None
         steer_angle = self.joints.steer_angle if self.joints is not None else 0.0
         out = self.tracker.step(
             VehicleState(odom.x, odom.y, odom.yaw, odom.speed, steer_angle, odom.stamp_ns / NS_PER_S,

@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from tractor_common.errors import ConfigError, TractorSilError
-from tractor_fuzzy_pid.controller_logic import CONTROLLERS
+from tractor_fuzzy_pid.controller_logic import CONTROLLER_MODES
 
 EXIT_OK, EXIT_CHECK_FAILED, EXIT_BAD_INPUT, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -45,7 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--out", type=Path, default=None, help="output folder (default: a new folder under runs/)")
     run.add_argument("--model", choices=("dynamic", "kinematic"), default=None, help="plant model (default: from the config)")
     run.add_argument("--controller", default=None, metavar="NAME",
-                     help=f"tracking controller: {', '.join(CONTROLLERS)} (default: from the config)")
+                     help=f"tracking controller: {', '.join(CONTROLLER_MODES)} (default: from the config)")
     run.add_argument("--feasible-blends", action="store_true", help="size every corner blend so the tractor can follow it")
     run.add_argument("--duration", default=None, metavar="S", help="simulated seconds (default: trajectory + 10 s)")
     run.add_argument("--max-path-error", default=None, metavar="M",
@@ -55,6 +55,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--realism", default=None, metavar="NAME|FILE",
                      help="the world's imperfections: a profile in config/realism (ideal, rtk, field) or a YAML path "
                           "(default: ideal, the perfect world)")
+    run.add_argument("--program", default=None, metavar="NAME|FILE",
+                     help="the excitation controller's programme: config/excitation/NAME.yaml (steering, drive) or a "
+                          "YAML path (with --controller excitation; docs/identification.md)")
     run.add_argument("--no-bag", action="store_true", help="do not record a bag (metrics and plots only)")
     run.add_argument("--no-plots", action="store_true", help="do not draw path.png and errors.png")
     run.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
@@ -202,6 +205,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             announce=announce,
             realism=args.realism,
             seed=integer(args.seed, "--seed") if args.seed is not None else None,
+            program=args.program,
         )
     finally:
         progress.close()

@@ -94,6 +94,11 @@ def scenario_path(name_or_path: str) -> Path:
     return _named_file(name_or_path, "scenarios", "scenario file")
 
 
+def excitation_path(name_or_path: str) -> Path:
+    """An excitation programme from its name (``steering``) or a path to a YAML file."""
+    return _named_file(name_or_path, "excitation", "excitation programme")
+
+
 def realism_path(name_or_path: str) -> Path:
     """A realism profile from its name (``field``) or a path to a YAML file."""
     return _named_file(name_or_path, "realism", "realism profile")

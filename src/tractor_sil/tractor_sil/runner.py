@@ -43,6 +43,7 @@ from tractor_sil.faults import FaultPlan
 from tractor_sil.metrics import TraceBuilder
 
 Handler = Callable[[Any, int], None]
+EXCITATION_STOP_TIME = 3.0  # [s] recorded after an excitation programme ends: the tractor comes to rest
 
 
 @dataclass
@@ -216,7 +217,11 @@ class Simulation:
 
     @property
     def default_duration(self) -> float:
-        """The planner's run: start delay + trajectory + settle_time, or its run_duration [s]."""
+        """The planner's run: start delay + trajectory + settle_time, or its run_duration [s];
+        an excitation programme's run: the programme and a few seconds to stop."""
+        programme = getattr(self.controller.tracker, "duration", None)
+        if programme is not None:
+            return programme + EXCITATION_STOP_TIME
         return self.planner.run_duration
 
     def run(

@@ -33,7 +33,15 @@ from tractor_common.topics import REQUIRED_FOR_REPORT, TOPIC_BY_KEY, TOPIC_BY_NA
 from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
 from tractor_sil.bag import read_bag
-from tractor_sil.config import NODE_PARAMETERS, Parameters, load_parameters, load_realism, realism_path, scenario_path
+from tractor_sil.config import (
+    NODE_PARAMETERS,
+    Parameters,
+    excitation_path,
+    load_parameters,
+    load_realism,
+    realism_path,
+    scenario_path,
+)
 from tractor_sil.faults import FaultPlan
 from tractor_sil.metrics import GOAL_TOLERANCE, Trace, TraceBuilder, compute_metrics
 from tractor_sil.plots import write_plots
@@ -107,9 +115,11 @@ def prepare_parameters(
     feasible_blends: bool = False,
     realism: str | None = None,
     seed: int | None = None,
+    program: str | None = None,
 ) -> Parameters:
     """The run's parameters: the file's, the realism profile's, the scenario, and the
-    command-line overrides (``seed`` seeds the localisation's noise)."""
+    command-line overrides (``seed`` seeds the localisation's noise; ``program`` is the
+    excitation controller's programme, a name in config/excitation or a YAML path)."""
     parameters = load_parameters(config)
     if realism is not None:
         for node, values in load_realism(realism_path(realism)).items():
@@ -124,6 +134,8 @@ def prepare_parameters(
         set_parameter(parameters, "controller_node", "controller", controller, "--controller")
     if feasible_blends:
         parameters["planner_node"]["feasible_blends"] = True
+    if program is not None:
+        set_parameter(parameters, "controller_node", "excitation_program", str(excitation_path(program)), "--program")
     return parameters
 
 
@@ -170,6 +182,7 @@ def prepare_simulation(
     overrides: Mapping[str, Any] | None = None,
     start_offset: Pose2D | None = None,
     faults: FaultPlan | None = None,
+    program: str | None = None,
 ) -> Simulation:
     """The closed loop of one run, set up and validated: the parameters of :func:`prepare_parameters`,
     then ``overrides`` (``"node.parameter": value``), the scenario with its start moved by
@@ -177,7 +190,7 @@ def prepare_simulation(
     scenario_file = scenario_path(scenario)
     parameters = prepare_parameters(
         config, scenario_file, model=model, controller=controller, feasible_blends=feasible_blends,
-        realism=realism, seed=seed,
+        realism=realism, seed=seed, program=program,
     )
     for key, value in (overrides or {}).items():
         node, _, name = key.partition(".")
@@ -209,6 +222,7 @@ def run_scenario(
     announce: Callable[[Simulation, float], None] | None = None,
     realism: str | None = None,
     seed: int | None = None,
+    program: str | None = None,
 ) -> RunOutcome:
     """Simulate one scenario; write ``bag/``, ``metrics.json`` and the plots to ``out_dir``.
 
@@ -220,7 +234,8 @@ def run_scenario(
     check_number(thresholds.max_path_error, "--max-path-error")
     check_number(thresholds.max_time_error, "--max-time-error")
     simulation = prepare_simulation(scenario, config=config, model=model, controller=controller,
-                                    feasible_blends=feasible_blends, realism=realism, seed=seed, faults=faults)
+                                    feasible_blends=feasible_blends, realism=realism, seed=seed, faults=faults,
+                                    program=program)
     loaded = simulation.scenario
     if out_dir is not None:
         out_dir = Path(out_dir)
@@ -259,7 +274,9 @@ def run_scenario(
         dynamics_watchdog_trips=simulation.dynamics.watchdog_trips,
         dynamics_rejected_commands=simulation.dynamics.rejected,
     )
-    metrics["failed_checks"] = failed_checks(metrics, thresholds, run_duration >= simulation.default_duration)
+    # An excitation programme drives no path to a goal: only the user's thresholds are checked.
+    full_run = run_duration >= simulation.default_duration and simulation.controller_config.controller != "excitation"
+    metrics["failed_checks"] = failed_checks(metrics, thresholds, full_run)
     if out_dir is not None:
         (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
         if plots and trace.t.size:
