@@ -23,8 +23,8 @@ segments:
   - {steer_deg: 0.0, hold: 2.5}
   - {steer_deg: -6.0, steer_rate: 1.0, hold: 2.5}   # at the tractor's full steering rate
   - {steer_deg: 0.0, hold: 2.5}
-  - {steer_deg: 15.0, hold: 15.0}   # a U-turn to the left
+  - {steer_deg: 15.0, hold: 17.0}   # a U-turn to the left (and a bit more)
   - {steer_deg: 0.0, hold: 1.5}
-  - {prbs: {amplitude_deg: 4.0, bit: 0.8, bits: 10, seed: 3}}
+  - {prbs: {amplitude_deg: 4.0, bit: 0.8, bits: 9, seed: 3}}
   - {steer_deg: 0.0, speed: 2.0, hold: 3.0}   # speed steps
   - {speed: 1.5, hold: 3.0}

@@ -7,6 +7,7 @@
 #   float solutions (typically 0.1-0.5 m); the covariance of /tractor/odom says so.
 # - 50 ms latency; hydraulic steering with 0.1 s dead time, 0.2 s lag, 0.5 deg play in the
 #   linkage and a 0.3 deg calibration offset; drive lag 0.3 s.
+# - Steering-angle sensor: 0.1 deg resolution, 0.1 deg noise (vibration).
 # - An 8 deg side slope (the field falls towards +x) on soil: cornering stiffness 30 kN/rad
 #   per axle, half the firm-ground value (published tractor tyre stiffnesses on soil are
 #   20-60 kN/rad); the extended kinematic model with sideslip angles (docs/plant.md).
@@ -25,6 +26,8 @@ dynamics_node:
     sensor_float_start: 30.0             # [s]
     sensor_float_duration: 5.0           # [s]
     sensor_float_position_noise: 0.15    # [m]
+    steer_sensor_noise: 0.0017            # [rad] 0.1 deg
+    steer_sensor_resolution: 0.0017      # [rad] 0.1 deg
     steer_dead_time: 0.1                 # [s]
     steer_lag: 0.2                       # [s]
     steer_backlash: 0.0087               # [rad] 0.5 deg

@@ -6,6 +6,7 @@
 #   error) and 0.05 deg on heading.
 # - Output latency of tens of milliseconds (position solution plus the CAN/ROS driver): 30 ms.
 # - Hydraulic steering valve: about 50 ms dead time, 0.1 s lag; drive: 0.2 s lag.
+# - Steering-angle sensor (a rotary encoder on the kingpin): 0.1 deg resolution, 0.05 deg noise.
 # - Tyres on firm ground still slip a little in turns: 60 kN/rad per axle.
 dynamics_node:
   ros__parameters:
@@ -17,6 +18,8 @@ dynamics_node:
     sensor_speed_noise: 0.02             # [m/s]
     sensor_yaw_rate_noise: 0.002         # [rad/s] a MEMS gyro, 0.1 deg/s
     sensor_latency: 0.03                 # [s]
+    steer_sensor_noise: 0.0009            # [rad] 0.05 deg
+    steer_sensor_resolution: 0.0017      # [rad] 0.1 deg
     steer_dead_time: 0.05                # [s]
     steer_lag: 0.1                       # [s]
     drive_lag: 0.2                       # [s]

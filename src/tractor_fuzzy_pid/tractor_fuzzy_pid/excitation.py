@@ -8,6 +8,7 @@ A programme is one YAML file in ``config/excitation/``::
     steer_rate: 0.3            # rate of each steering step [rad/s], at most the tractor's limit
     area: {ahead: 110, behind: 5, left: 40, right: 40}   # [m] in the start pose's frame
     stop_time: 1.5             # [s] look-ahead of the area check: v * stop_time before the edge
+    accel: 1.0                 # [m/s^2] speed changes are ramps this steep (default 1, at most 2)
     segments:
       - {hold: 4}                          # keep the steering, keep the speed [s]
       - {steer_deg: 4, hold: 3}            # steer to 4 deg (left) at steer_rate, then hold [s]
@@ -39,7 +40,9 @@ from tractor_fuzzy_pid.tracking import Reference, TrackerOutput, VehicleState
 
 MAX_WORKING_SPEED = 3.0  # [m/s] an excitation programme is driven at a working speed, never faster
 ANGLE_MARGIN = 0.8  # the programme's steering angles stay within this share of the angle limit
-CHIRP_STEP = 0.02  # [s] the chirp is played as rates held over this step (the control period)
+CHIRP_STEP = 0.02  # [s] chirps and speed ramps are played as commands held over this step (the control period)
+DEFAULT_ACCEL = 1.0  # [m/s^2] speed changes are ramps this steep: a step to the drive, gentle to the tractor
+MAX_ACCEL = 2.0  # [m/s^2]
 _AREA_SIDES = ("ahead", "behind", "left", "right")
 
 
@@ -128,8 +131,9 @@ def _mapping(value: Any, where: str, required: Sequence[str], optional: Sequence
 class _Builder:
     """Appends pieces and tracks the planned steering angle, checking the tractor's limits."""
 
-    def __init__(self, where: str, speed: float, steer_rate: float, max_angle: float, max_rate: float) -> None:
-        self.where, self.speed, self.steer_rate = where, speed, steer_rate
+    def __init__(self, where: str, speed: float, steer_rate: float, accel: float, max_angle: float,
+                 max_rate: float) -> None:
+        self.where, self.speed, self.steer_rate, self.accel = where, 0.0, steer_rate, accel
         self.max_angle, self.max_rate = max_angle, max_rate
         self.t, self.angle = 0.0, 0.0
         self.times: list[float] = []
@@ -158,6 +162,16 @@ class _Builder:
                               f"{ANGLE_MARGIN:g} x max_steer_angle ({math.degrees(limit):.2f} deg)")
         return angle
 
+    def speed_to(self, speed: float) -> None:
+        """Change the drive command at ``accel``: a ramp of CHIRP_STEP pieces (the steering held)."""
+        delta = speed - self.speed
+        n = math.ceil(abs(delta) / (self.accel * CHIRP_STEP) - 1e-9)
+        start = self.speed
+        for k in range(1, n + 1):
+            self.speed = start + delta * k / n
+            self.piece(CHIRP_STEP if k < n else abs(delta) / self.accel - (n - 1) * CHIRP_STEP, 0.0)
+        self.speed = speed
+
     def steer_to(self, angle: float, rate: float | None = None) -> float:
         """Ramp to ``angle`` at the step rate; returns the ramp's duration [s]."""
         rate = self.steer_rate if rate is None else rate
@@ -170,16 +184,19 @@ class _Builder:
 
 def compile_programme(document: Any, where: str, *, max_steer_angle: float, max_steer_rate: float) -> Programme:
     """A validated, compiled programme from a parsed YAML document; errors name ``where`` and the key."""
-    top = _mapping(document, where, ("speed", "steer_rate", "area", "segments"), ("name", "description", "stop_time"))
+    top = _mapping(document, where, ("speed", "steer_rate", "area", "segments"),
+                   ("name", "description", "stop_time", "accel"))
     speed = _number(top["speed"], f"{where}: speed", positive=True, maximum=MAX_WORKING_SPEED)
     steer_rate = _number(top["steer_rate"], f"{where}: steer_rate", positive=True, maximum=max_steer_rate)
     area_doc = _mapping(top["area"], f"{where}: area", _AREA_SIDES)
     area = Area(*(_number(area_doc[side], f"{where}: area.{side}", minimum=0.0) for side in _AREA_SIDES))
     stop_time = _number(top.get("stop_time", 1.5), f"{where}: stop_time", minimum=0.0)
+    accel = _number(top.get("accel", DEFAULT_ACCEL), f"{where}: accel", positive=True, maximum=MAX_ACCEL)
     segments = top["segments"]
     if not isinstance(segments, list) or not segments:
         raise ConfigError(f"{where}: segments: expected a non-empty list, got {segments!r}")
-    build = _Builder(where, speed, steer_rate, max_steer_angle, max_steer_rate)
+    build = _Builder(where, speed, steer_rate, accel, max_steer_angle, max_steer_rate)
+    build.speed_to(speed)  # from rest to the working speed
     for index, segment in enumerate(segments):
         at = f"{where}: segments[{index}]"
         build.segment = index
@@ -191,7 +208,7 @@ def compile_programme(document: Any, where: str, *, max_steer_angle: float, max_
         else:
             step = _mapping(segment, at, ("hold",), ("steer_deg", "steer_rate", "speed"))
             if "speed" in step:
-                build.speed = _number(step["speed"], f"{at}.speed", minimum=0.0, maximum=MAX_WORKING_SPEED)
+                build.speed_to(_number(step["speed"], f"{at}.speed", minimum=0.0, maximum=MAX_WORKING_SPEED))
             if "steer_deg" in step:
                 angle = math.radians(_number(step["steer_deg"], f"{at}.steer_deg"))
                 rate = (_number(step["steer_rate"], f"{at}.steer_rate", positive=True, maximum=max_steer_rate)
@@ -200,6 +217,8 @@ def compile_programme(document: Any, where: str, *, max_steer_angle: float, max_
             elif "steer_rate" in step:
                 raise ConfigError(f"{at}.steer_rate: only with steer_deg (the rate of that step)")
             build.piece(_number(step["hold"], f"{at}.hold", positive=True), 0.0)
+    build.segment = len(segments) - 1
+    build.speed_to(0.0)  # and to rest, as gently
     name = str(top.get("name") or Path(where).stem)
     return Programme(name, tuple(build.times), tuple(build.speeds), tuple(build.rates), build.t, area, stop_time,
                      tuple(build.segments))

@@ -475,3 +475,125 @@ def markdown(result: dict[str, Any]) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+# --- identify: recovery of known tractors from their excitation bags (docs/identification.md) ---
+
+# Tractors to recover: the field profile, and the field profile's world (noise, slope, mass) with
+# other actuators across the ranges a tractor has.
+IDENTIFY_CASES: dict[str, dict[str, float]] = {
+    "field": {},
+    "quick": {"steer_dead_time": 0.03, "steer_lag": 0.05, "steer_backlash": 0.0, "steer_offset": -math.radians(1.0),
+              "drive_lag": 0.1},
+    "slow": {"steer_dead_time": 0.25, "steer_lag": 0.4, "steer_backlash": math.radians(1.5),
+             "steer_offset": math.radians(1.0), "drive_lag": 0.6},
+    "worn": {"steer_dead_time": 0.17, "steer_lag": 0.3, "steer_backlash": math.radians(1.0),
+             "steer_offset": -math.radians(0.5), "drive_lag": 0.45},
+}
+# Tolerance of each recovered value: absolute [SI] or, for the lags, relative.
+IDENTIFY_TOLERANCE = {"steer_dead_time": (0.020, False), "steer_lag": (0.15, True),
+                      "steer_backlash": (math.radians(0.2), False), "steer_offset": (math.radians(0.1), False),
+                      "drive_lag": (0.15, True)}
+TARGET_IDENTIFY_WALL_S = 10.0  # identify of a 60 s bag
+TARGET_IDENTIFIED_LOOP = 0.10  # path RMS with the identified numbers over that with the true ones, minus 1
+
+
+def identify_profile(case: dict[str, float], folder: Path, name: str) -> tuple[Path, dict[str, float]]:
+    """A realism profile file: the field profile with ``case``'s actuators, and the controller's
+    true numbers; returns it and its true actuator values."""
+    import yaml
+
+    from tractor_sil.config import load_realism, realism_path
+
+    field = load_realism(realism_path("field"))
+    world = {**field["dynamics_node"], **case}
+    numbers = {"improved_actuation_delay": world["steer_dead_time"] + world["steer_lag"],
+               "improved_speed_lead": world["drive_lag"] + 0.04}
+    path = folder / f"{name}.yaml"
+    path.write_text(yaml.safe_dump({"dynamics_node": {"ros__parameters": world},
+                                    "controller_node": {"ros__parameters": numbers}}), encoding="utf-8")
+    return path, {k: float(world[k]) for k in IDENTIFY_TOLERANCE}
+
+
+def identify_recovery(cases: dict[str, dict[str, float]], folder: Path, log: Callable[[str], None],
+                      seed: int = 1) -> list[dict[str, Any]]:
+    """For each case: drive the steering programme under it, record, identify; the true and the
+    identified values, the intervals and whether each is within its tolerance."""
+    from tractor_sil.identify import identify_bag
+    from tractor_sil.session import run_scenario
+
+    rows = []
+    for name, case in cases.items():
+        profile, truth = identify_profile(case, folder, name)
+        run_scenario("straight", controller="excitation", program="steering", realism=str(profile), seed=seed,
+                     out_dir=folder / name, plots=False)
+        result = identify_bag(folder / name / "bag", folder / name / "identified", plots=False)
+        row: dict[str, Any] = {"case": name, "wall_time_s": result.wall_time_s, "duration_s": result.duration_s,
+                               "profile": str(profile), "identified": str(folder / name / "identified" / "identified.yaml"),
+                               "parameters": {}}
+        for key, (tolerance, relative) in IDENTIFY_TOLERANCE.items():
+            e, true = result.estimates[key], truth[key]
+            limit = tolerance * true if relative else tolerance
+            ok = e.identified and abs(e.value - true) <= limit and e.low <= true <= e.high
+            row["parameters"][key] = {"true": true, "value": e.value, "interval_95": [e.low, e.high],
+                                      "within": ok, "tolerance": limit, "reason": e.reason}
+        row["nrmse_held_out"] = {fit.name: fit.nrmse_held_out for fit in result.fits}
+        rows.append(row)
+        log(f"  {name:6s} " + "  ".join(
+            f"{k} {p['true']:.4g}->{'-' if p['value'] is None else format(p['value'], '.4g')}{'' if p['within'] else '!'}"
+            for k, p in row["parameters"].items()) + f"  ({result.wall_time_s:.1f} s)")
+    return rows
+
+
+def identified_closed_loop(identified: Path, truth: Path, log: Callable[[str], None]) -> list[dict[str, Any]]:
+    """The improved mode on the paper's scenarios under the true world (``truth``'s dynamics_node)
+    with the identified controller numbers, against the true numbers."""
+    import yaml
+
+    from tractor_sil.config import load_realism
+    from tractor_sil.session import run_scenario
+
+    world = load_realism(truth)
+    numbers = load_realism(identified)["controller_node"]
+    mixed = truth.with_name(truth.stem + "_with_identified_numbers.yaml")
+    mixed.write_text(yaml.safe_dump({"dynamics_node": {"ros__parameters": world["dynamics_node"]},
+                                     "controller_node": {"ros__parameters": numbers}}), encoding="utf-8")
+    rows = []
+    for scenario in SCENARIOS:
+        rms = {}
+        for label, profile in (("true", truth), ("identified", mixed)):
+            m = run_scenario(scenario, controller="improved", feasible_blends=True, record=False, plots=False,
+                             realism=str(profile), seed=1).metrics
+            rms[label] = m["path_error"]["rms_after_10s"]
+        ratio = rms["identified"] / rms["true"]
+        rows.append({"scenario": scenario, "rms_true_numbers": rms["true"], "rms_identified_numbers": rms["identified"],
+                     "ratio": ratio, "numbers": numbers})
+        log(f"  closed loop {scenario:9s} rms>10s true numbers {rms['true']:.4f} m, identified {rms['identified']:.4f} m "
+            f"({ratio:.3f}x)")
+    return rows
+
+
+def identify_section(log: Callable[[str], None], cases: dict[str, dict[str, float]] | None = None) -> dict[str, Any]:
+    """The bench's identify section: the recovery table, the closed loop on the field profile's
+    identified numbers, identify's wall time."""
+    with tempfile.TemporaryDirectory(prefix="tractor-sil-identify-") as tmp:
+        folder = Path(tmp)
+        recovery = identify_recovery(cases or IDENTIFY_CASES, folder, log)
+        field = next((r for r in recovery if r["case"] == "field"), recovery[0])
+        loop = identified_closed_loop(Path(field["identified"]), Path(field["profile"]), log)
+    return {"recovery": recovery, "closed_loop": loop}
+
+
+def identify_targets(section: dict[str, Any]) -> list[Target]:
+    targets = []
+    for row in section["recovery"]:
+        for key, p in row["parameters"].items():
+            targets.append(Target(f"identify {row['case']}: {key} within {p['tolerance']:.3g} and inside its 95 % interval",
+                                  p["value"], f"true {p['true']:.4g}", bool(p["within"])))
+        targets.append(Target(f"identify {row['case']}: wall time of a {row['duration_s']:.0f} s bag",
+                              row["wall_time_s"], f"<= {TARGET_IDENTIFY_WALL_S:g} s",
+                              row["wall_time_s"] <= TARGET_IDENTIFY_WALL_S))
+    for row in section["closed_loop"]:
+        targets.append(Target(f"identify: {row['scenario']} improved with identified numbers, RMS over true numbers'",
+                              row["ratio"], f"<= {1 + TARGET_IDENTIFIED_LOOP:g}", row["ratio"] <= 1 + TARGET_IDENTIFIED_LOOP))
+    return targets

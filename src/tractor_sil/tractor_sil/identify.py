@@ -1,0 +1,702 @@
+"""Identification of a tractor from its own bag (docs/identification.md): bag -> aligned signals
+-> grey-box fits -> a realism profile.
+
+Only what a real tractor's bag holds is used: the commands (``/tractor/cmd/drive`` [m/s],
+``/tractor/cmd/steer`` [rad/s], at the times they were recorded), ``/tractor/joint_states``
+(the measured steering angle and the rear-wheel speed) and ``/tractor/odom`` (yaw and yaw
+rate); never the ground truth. Three models, each fitted with ``scipy.optimize.least_squares``:
+
+* **steering** (output error on the measured angle): the rate command, delayed by the dead time
+  ``T_s`` (sub-sample: the command's average over each step, shifted), through the first-order
+  lag ``tau_s`` (exact discretisation), the linkage's play ``b`` (the wheels move once the play
+  is taken up), the rate limit, the simulator's steering servo (so that the profile, replayed
+  through it, gives back the response), integrated from a free initial angle:
+  ``phi(t) = phi_0 + int servo(limit(play(lag(u(t - T_s)))))``;
+* **drive** (output error on the wheel speed): ``v = servo(lag(u(t - T_d)))``;
+* **yaw** (equation error on the yaw rate, eq. 1 with slip, linearised):
+  ``r L / v = g (1 - K v^2) tan(phi + delta) + A cos(psi) + B sin(psi)`` -- ``g`` the yaw gain,
+  ``K`` the understeer gradient (tyre slip, needs several speeds in turns), ``delta`` the
+  steering offset, ``(A, B)`` the constant side slip of a slope (fixed in the field's frame;
+  needs headings over half a circle to be told from the offset).
+
+The 95 % intervals come from the fit's covariance ``s^2 (J^T J)^-1``, widened for the residuals'
+correlation (an AR(1) effective sample size). Every fifth block of 5 s is held out of the fits
+and the model's NRMSE on it is the fit quality. A parameter the bag does not constrain (its
+interval wider than :data:`USEFUL_HALF_WIDTH`, or no excitation at all) is reported with the
+reason instead of a number.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tractor_common.errors import BagError
+
+HOLD_OUT_BLOCK = 5.0  # [s] every fifth block of this length is held out of the fits
+HOLD_OUT_EVERY = 5
+GRID_STEP = 0.01  # [s] the models' step (the simulator's physics step)
+MIN_SPEED_STEP = 0.2  # [m/s] within a second: the least speed step that shows the drive's lag
+MIN_YAW_SPEED = 0.5  # [m/s] below this the yaw rate says little about the steering
+SERVO_SPEED_LEAD = 0.04  # [s] the speed servo's own share of improved_speed_lead (ImprovedParams' default)
+CONFIDENCE_Z = 1.959964  # two-sided 95 % of the normal distribution
+RESOLUTION = 1e-4  # the narrowest interval, as a share of USEFUL_HALF_WIDTH
+# Half-widths of a 95 % interval beyond which a parameter counts as not identified [SI units].
+USEFUL_HALF_WIDTH = {
+    "steer_dead_time": 0.05, "steer_lag": 0.1, "steer_backlash": math.radians(0.5), "steer_offset": math.radians(0.3),
+    "steer_rate_limit": 0.2, "drive_dead_time": 0.1, "drive_lag": 0.15, "yaw_gain": 0.1,
+    "understeer_gradient": 0.02, "side_slip": math.radians(0.5),
+}
+UNITS = {
+    "steer_dead_time": "s", "steer_lag": "s", "steer_backlash": "rad", "steer_offset": "rad", "steer_rate_limit": "rad/s",
+    "drive_dead_time": "s", "drive_lag": "s", "yaw_gain": "", "understeer_gradient": "s^2/m^2", "side_slip": "rad",
+    "side_slip_downhill_azimuth": "rad",
+}
+
+
+@dataclass(frozen=True)
+class Servo:
+    """The simulator's PI velocity servo between the actuator and the plant (model.py's
+    ServoParams): ``x' = k (u - x) + k_i z, z' = u - x``; None where the plant has none."""
+
+    k: float  # [1/s]
+    ki: float  # [1/s^2]
+
+
+@dataclass
+class Signals:
+    """What a bag says, as arrays on the bag's clock [s from its first command]."""
+
+    cmd_t: np.ndarray
+    drive_cmd: np.ndarray  # [m/s]
+    steer_cmd: np.ndarray  # [rad/s]
+    joint_t: np.ndarray
+    steer_angle: np.ndarray  # measured [rad]
+    speed: np.ndarray  # measured rear-wheel speed [m/s]
+    odom_t: np.ndarray
+    yaw: np.ndarray  # [rad]
+    yaw_rate: np.ndarray  # [rad/s]
+    wheelbase: float  # [m] the configured one
+    max_steer_rate: float  # [rad/s] the plant's configured limit
+    steer_servo: Servo | None
+    drive_servo: Servo | None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def duration(self) -> float:
+        return float(max(self.joint_t[-1], self.cmd_t[-1]) - min(self.joint_t[0], self.cmd_t[0]))
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """One identified parameter: its value and 95 % interval, or why it has none."""
+
+    name: str
+    value: float | None
+    low: float | None = None
+    high: float | None = None
+    reason: str = ""
+
+    @property
+    def identified(self) -> bool:
+        return self.value is not None
+
+    def as_json(self) -> dict[str, Any]:
+        if self.value is None:
+            return {"identified": False, "reason": self.reason, "unit": UNITS.get(self.name, "")}
+        out: dict[str, Any] = {"identified": True, "value": self.value, "interval_95": [self.low, self.high],
+                               "unit": UNITS.get(self.name, "")}
+        if self.reason:
+            out["note"] = self.reason
+        return out
+
+
+@dataclass
+class FitReport:
+    """One model's fit: its estimates, quality and the traces for the figure."""
+
+    name: str
+    estimates: list[Estimate]
+    nrmse_train: float | None = None
+    nrmse_held_out: float | None = None
+    samples: int = 0
+    t: np.ndarray | None = None
+    measured: np.ndarray | None = None
+    modelled: np.ndarray | None = None
+    held_out: np.ndarray | None = None
+    notes: list[str] = field(default_factory=list)
+
+    def as_json(self) -> dict[str, Any]:
+        return {"nrmse_train": self.nrmse_train, "nrmse_held_out": self.nrmse_held_out, "samples": self.samples,
+                "notes": self.notes}
+
+
+# --- reading a bag ---------------------------------------------------------------------------
+
+
+def signals_from_bag(bag: Path) -> Signals:
+    """The aligned signals of ``bag``; :class:`BagError` naming the topic if one is missing."""
+    from tractor_common.messages import MessageError, joint_state_from_msg, odometry_from_msg, parameters_from_msg
+    from tractor_common.topics import TOPIC_BY_KEY
+    from tractor_sil.bag import read_bag
+    from tractor_sil.config import load_parameters
+    from tractor_sil.session import bag_identity, resolve_bag
+
+    bag = resolve_bag(bag)
+    names = {key: TOPIC_BY_KEY[key].name for key in ("cmd_drive", "cmd_steer", "joint_states", "odom", "parameters")}
+    opened = read_bag(bag, names.values())
+    for key in ("joint_states", "cmd_steer", "cmd_drive", "odom"):
+        if names[key] not in opened.topic_types:
+            what = {"joint_states": "the measured steering angle and wheel speed",
+                    "cmd_steer": "the steering commands", "cmd_drive": "the drive commands",
+                    "odom": "the yaw rate and heading"}[key]
+            raise BagError(f"{bag}: topic {names[key]} is missing; identify needs it ({what})")
+    drive: list[tuple[int, float]] = []
+    steer: list[tuple[int, float]] = []
+    joints: list[tuple[int, float, float]] = []
+    odom: list[tuple[int, float, float]] = []
+    documents: dict[str, dict[str, Any]] = {}
+    malformed = 0
+    for message in opened.messages:
+        topic, msg = message.topic, message.message
+        try:
+            if topic == names["cmd_drive"]:
+                drive.append((message.log_time_ns, float(msg.data)))
+            elif topic == names["cmd_steer"]:
+                steer.append((message.log_time_ns, float(msg.data)))
+            elif topic == names["joint_states"]:
+                j = joint_state_from_msg(msg)
+                joints.append((j.stamp_ns, j.steer_angle, j.wheel_speed))
+            elif topic == names["odom"]:
+                o = odometry_from_msg(msg)
+                odom.append((o.stamp_ns, o.yaw, o.yaw_rate))
+            elif topic == names["parameters"]:
+                document = parameters_from_msg(msg)
+                documents.setdefault(document["node"], document)
+        except (MessageError, AttributeError, TypeError, ValueError):
+            malformed += 1
+    for key, rows in (("joint_states", joints), ("cmd_steer", steer), ("cmd_drive", drive), ("odom", odom)):
+        if len(rows) < 10:
+            raise BagError(f"{bag}: topic {names[key]} has {len(rows)} messages; identify needs a recorded run")
+    notes = list(opened.notes)
+    if malformed:
+        notes.append(f"{malformed} messages could not be read and were left out")
+    identity = bag_identity(documents, opened.custom_data, bag)
+    defaults = load_parameters(None)
+    dynamics = {**defaults["dynamics_node"], **identity.parameters.get("dynamics_node", {})}
+    if "dynamics_node" not in identity.parameters:
+        notes.append("the bag carries no dynamics_node parameters: wheel radius, wheelbase and the simulator's servos "
+                     "are the default parameter file's")
+    controller = {**defaults["controller_node"], **identity.parameters.get("controller_node", {})}
+    dynamic = str(dynamics.get("model", "dynamic")) == "dynamic"
+    t0 = min(drive[0][0], steer[0][0])
+
+    def seconds(values: Sequence[int]) -> np.ndarray:
+        return (np.asarray(values, dtype=np.int64) - t0) / 1e9
+
+    j = np.asarray(joints, dtype=float)
+    o = np.asarray(odom, dtype=float)
+    order_j, order_o = np.argsort(j[:, 0], kind="stable"), np.argsort(o[:, 0], kind="stable")
+    d, s = np.asarray(drive, dtype=float), np.asarray(steer, dtype=float)
+    return Signals(
+        cmd_t=seconds([int(t) for t, _ in steer]), drive_cmd=_align_commands(d, s), steer_cmd=s[:, 1],
+        joint_t=seconds([joints[i][0] for i in order_j]), steer_angle=j[order_j, 1],
+        speed=j[order_j, 2] * float(dynamics["wheel_radius"]),
+        odom_t=seconds([odom[i][0] for i in order_o]), yaw=np.unwrap(o[order_o, 1]), yaw_rate=o[order_o, 2],
+        wheelbase=float(controller.get("wheelbase", dynamics["wheelbase"])),
+        max_steer_rate=float(dynamics["max_steer_rate"]),
+        steer_servo=Servo(float(dynamics["servo_k_sigma"]), float(dynamics["servo_ki_sigma"])) if dynamic else None,
+        drive_servo=Servo(float(dynamics["servo_k_v"]), float(dynamics["servo_ki_v"])) if dynamic else None,
+        notes=notes,
+    )
+
+
+def _align_commands(drive: np.ndarray, steer: np.ndarray) -> np.ndarray:
+    """The drive command in force at each steering command's time (they are published in pairs)."""
+    index = np.searchsorted(drive[:, 0], steer[:, 0], side="right") - 1
+    return np.where(index >= 0, drive[np.clip(index, 0, None), 1], 0.0)
+
+
+# --- the models' building blocks --------------------------------------------------------------
+
+
+class Grid:
+    """The models' time grid and the commands on it."""
+
+    def __init__(self, cmd_t: np.ndarray, values: np.ndarray, t_end: float, h: float = GRID_STEP) -> None:
+        self.h = h
+        self.t0 = float(cmd_t[0])
+        self.n = int(math.ceil((t_end - self.t0) / h)) + 1
+        self.t = self.t0 + h * np.arange(self.n)
+        # The command's integral at each command time: U(t) is piecewise linear (ZOH command).
+        self._cmd_t = np.append(cmd_t, cmd_t[-1] + 1e3)
+        self._values = values
+        self._integral = np.concatenate([[0.0], np.cumsum(values * np.diff(self._cmd_t))])
+
+    def integral(self, t: np.ndarray) -> np.ndarray:
+        return np.interp(t, self._cmd_t, self._integral, left=0.0)
+
+    def delayed(self, delay: float) -> np.ndarray:
+        """The command's average over each step ``[t_k - delay, t_k - delay + h]``: a dead time
+        of any length, smooth in ``delay`` (whole steps give the FIFO's values exactly)."""
+        start = self.t - delay
+        return (self.integral(start + self.h) - self.integral(start)) / self.h
+
+
+def first_order_lag(u: np.ndarray, tau: float, h: float) -> np.ndarray:
+    """y_k = y_{k-1} + (u_k - y_{k-1}) (1 - exp(-h / tau)) (the actuator's exact step)."""
+    from scipy.signal import lfilter
+
+    if tau <= 0.0:
+        return u
+    alpha = 1.0 - math.exp(-h / tau)
+    return lfilter([alpha], [1.0, alpha - 1.0], u)
+
+
+def play(rate: np.ndarray, backlash: float, h: float, gap: float = 0.0) -> np.ndarray:
+    """The wheels' rate behind a linkage with ``backlash`` of play (realism.Actuators)."""
+    if backlash <= 0.0:
+        return rate
+    half = 0.5 * backlash
+    out = np.empty_like(rate)
+    moved_all = (rate * h).tolist()
+    for k, moved in enumerate(moved_all):
+        new = gap + moved
+        new = half if new > half else (-half if new < -half else new)
+        out[k] = moved - (new - gap)
+        gap = new
+    return out / h
+
+
+@functools.lru_cache(maxsize=16)
+def _servo_filter(servo: Servo, h: float, integrate: bool) -> tuple[np.ndarray, np.ndarray]:
+    """The servo's exact zero-order-hold discretisation as a transfer function from the held
+    input to its output x (or, with ``integrate``, to the integral of x)."""
+    from scipy.signal import cont2discrete, ss2tf
+
+    a = np.array([[-servo.k, servo.ki, 0.0], [-1.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    b = np.array([[servo.k], [1.0], [0.0]])
+    c = np.array([[0.0, 0.0, 1.0]]) if integrate else np.array([[1.0, 0.0, 0.0]])
+    ad, bd, cd, dd, _ = cont2discrete((a, b, c, np.zeros((1, 1))), h, method="zoh")
+    num, den = ss2tf(ad, bd, cd, dd)
+    return num[0], den
+
+
+def servo_response(u: np.ndarray, servo: Servo | None, h: float, integrate: bool = False) -> np.ndarray:
+    """x_k of the PI servo ``x' = k (u - x) + k_i z, z' = u - x`` at the grid's instants, from
+    rest, under ``u_k`` held over each step (exact); with ``integrate`` the integral of x.
+    Without a servo, x is ``u`` itself."""
+    from scipy.signal import lfilter
+
+    if servo is None:
+        return np.concatenate([[0.0], np.cumsum(u[:-1]) * h]) if integrate else u
+    num, den = _servo_filter(servo, h, integrate)
+    return lfilter(num, den, u)  # strictly proper: the output at k is the state entering step k
+
+
+def hold_out_mask(t: np.ndarray) -> np.ndarray:
+    """True where a sample is held out of the fits (every fifth block of HOLD_OUT_BLOCK s)."""
+    return (np.floor(t / HOLD_OUT_BLOCK).astype(int) % HOLD_OUT_EVERY) == HOLD_OUT_EVERY - 1
+
+
+def nrmse(measured: np.ndarray, modelled: np.ndarray, where: np.ndarray) -> float | None:
+    """RMS of the error on the samples ``where`` over the measured signal's standard deviation
+    on all of them (0: perfect; 1: no better than its mean)."""
+    spread = float(np.std(measured))
+    if not where.any() or spread <= 0.0:
+        return None
+    return float(np.sqrt(np.mean((measured[where] - modelled[where]) ** 2)) / spread)
+
+
+@dataclass(frozen=True)
+class _Fit:
+    x: np.ndarray
+    sigma: np.ndarray  # 1-sigma, widened for correlated residuals
+    residuals: np.ndarray
+
+
+def _least_squares(residuals: Callable[[np.ndarray], np.ndarray], x0: Sequence[float],
+                   bounds: tuple[Sequence[float], Sequence[float]], x_scale: Sequence[float],
+                   diff_step: Sequence[float] | None = None) -> _Fit:
+    """scipy's trust-region least squares, and the covariance of its solution."""
+    from scipy.optimize import least_squares
+
+    result = least_squares(residuals, np.asarray(x0, float), bounds=bounds, x_scale=np.asarray(x_scale, float),
+                           diff_step=None if diff_step is None else np.asarray(diff_step, float), method="trf")
+    r = result.fun
+    n, p = r.size, result.x.size
+    s2 = float(r @ r) / max(1, n - p)
+    # Residuals of a step response are correlated: the information is that of fewer samples.
+    rho = float(np.clip(np.corrcoef(r[:-1], r[1:])[0, 1], 0.0, 0.99)) if n > 3 and np.std(r) > 0 else 0.0
+    inflation = (1.0 + rho) / (1.0 - rho)
+    jtj = result.jac.T @ result.jac
+    try:
+        covariance = np.linalg.pinv(jtj) * s2 * inflation
+    except np.linalg.LinAlgError:
+        covariance = np.full((p, p), np.inf)
+    sigma = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
+    at_bound = result.active_mask != 0
+    sigma = np.where(at_bound & (sigma == 0.0), np.inf, sigma)
+    return _Fit(result.x, sigma, r)
+
+
+def _estimate(name: str, value: float, sigma: float, lower: float = -math.inf, reason_if_wide: str = "",
+              alternative: float | None = None) -> Estimate:
+    """The estimate with its 95 % interval; with ``alternative`` (the value a second, equally
+    plausible model structure gives) the interval spans both, each with its noise."""
+    # Never narrower than the optimiser's resolution (a noise-free bag fits to its tolerance only).
+    half = max(CONFIDENCE_Z * sigma, RESOLUTION * USEFUL_HALF_WIDTH[name])
+    other = value if alternative is None else float(alternative)
+    if not math.isfinite(half) or half + abs(value - other) > USEFUL_HALF_WIDTH[name]:
+        width = "unbounded" if not math.isfinite(half) else f"+-{half + abs(value - other):.3g} {UNITS[name]}".strip()
+        return Estimate(name, None, reason=f"the bag constrains it only to {width} (95 %){reason_if_wide}")
+    return Estimate(name, float(value), float(max(lower, min(value, other) - half)), float(max(value, other) + half))
+
+
+def _not_identified(names: Sequence[str], reason: str) -> list[Estimate]:
+    return [Estimate(name, None, reason=reason) for name in names]
+
+
+# --- steering ------------------------------------------------------------------------------------
+
+
+def steering_angle_model(grid: Grid, dead_time: float, lag: float, backlash: float, phi0: float,
+                         rate_limit: float, servo: Servo | None) -> np.ndarray:
+    """The modelled steering angle on ``grid`` [rad] (module docstring)."""
+    rate = first_order_lag(grid.delayed(dead_time), lag, grid.h)
+    rate = play(rate, backlash, grid.h)
+    rate = np.clip(rate, -rate_limit, rate_limit)
+    return phi0 + servo_response(rate, servo, grid.h, integrate=True)
+
+
+def fit_steering(signals: Signals) -> FitReport:
+    names = ("steer_dead_time", "steer_lag", "steer_backlash")
+    cmd = signals.steer_cmd
+    moving = np.abs(cmd) > 1e-4
+    travel = float(np.sum(np.abs(cmd[:-1]) * np.diff(signals.cmd_t)))
+    if not moving.any() or travel < math.radians(2.0):
+        reason = (f"the steering hardly moved (commanded travel {math.degrees(travel):.2f} deg): drive an "
+                  "excitation programme with steering steps (config/excitation/steering.yaml)")
+        return FitReport("steering", _not_identified((*names, "steer_rate_limit"), reason))
+    grid = Grid(signals.cmd_t, cmd, float(signals.joint_t[-1]))
+    index = np.clip(np.round((signals.joint_t - grid.t0) / grid.h).astype(int), 0, grid.n - 1)
+    # Scored from the end of the first steering move on: before it, where the play stood is unknown.
+    first_move_end = float(signals.cmd_t[np.argmax(moving)]) + 1.0
+    while first_move_end < signals.cmd_t[-1] and moving[np.searchsorted(signals.cmd_t, first_move_end)]:
+        first_move_end += 0.1
+    scored = signals.joint_t >= first_move_end
+    held = hold_out_mask(signals.joint_t)
+    train = scored & ~held
+    measured = signals.steer_angle
+    reversals = int(np.sum(np.diff(np.sign(cmd[moving])) != 0))
+    limit = signals.max_steer_rate
+
+    def model(x: np.ndarray) -> np.ndarray:
+        return steering_angle_model(grid, x[0], x[1], x[2], x[3], limit, signals.steer_servo)[index]
+
+    phi0 = float(measured[0])
+    fit = _least_squares(lambda x: (model(x) - measured)[train], (0.05, 0.1, math.radians(0.2), phi0),
+                         ((0.0, 0.0, 0.0, -1.0), (1.0, 2.0, 0.2, 1.0)), (0.05, 0.1, 0.005, 0.01),
+                         diff_step=(1e-3, 1e-3, 1e-2, 1e-3))
+    modelled = model(fit.x)
+    estimates = [
+        _estimate("steer_dead_time", fit.x[0], fit.sigma[0], 0.0),
+        _estimate("steer_lag", fit.x[1], fit.sigma[1], 0.0),
+        _estimate("steer_backlash", fit.x[2], fit.sigma[2], 0.0,
+                  "" if reversals >= 2 else f"; the steering reversed {reversals} times"),
+    ]
+    # The rate limit shows only where the actuator was asked for more than it gave.
+    asked = np.abs(play(first_order_lag(grid.delayed(fit.x[0]), fit.x[1], grid.h), fit.x[2], grid.h))
+    fastest = float(np.max(np.abs(np.diff(measured[scored]) / np.diff(signals.joint_t[scored])))) if scored.sum() > 2 else 0.0
+    estimates.append(Estimate("steer_rate_limit", None, reason=(
+        f"never reached: the actuator was asked for at most {asked.max():.3g} rad/s (below the configured limit "
+        f"{limit:g} rad/s, which the programme keeps), so the limit is at least that; the angle moved at up to "
+        f"{fastest:.3g} rad/s between samples")))
+    report = FitReport("steering", estimates, samples=int(train.sum()), t=signals.joint_t, measured=measured,
+                       modelled=modelled, held_out=held & scored)
+    report.nrmse_train = nrmse(measured, modelled, train)
+    report.nrmse_held_out = nrmse(measured, modelled, held & scored)
+    return report
+
+
+# --- drive ---------------------------------------------------------------------------------------
+
+
+def speed_model(grid: Grid, dead_time: float, lag: float, servo: Servo | None) -> np.ndarray:
+    """The modelled rear-wheel speed on ``grid`` [m/s] (module docstring)."""
+    return servo_response(first_order_lag(grid.delayed(dead_time), lag, grid.h), servo, grid.h)
+
+
+def fit_drive(signals: Signals) -> FitReport:
+    names = ("drive_dead_time", "drive_lag")
+    # A speed step (or a steep ramp): the command changing by MIN_SPEED_STEP within a second.
+    every = np.arange(signals.cmd_t[0], signals.cmd_t[-1], 0.1)
+    command = np.interp(every, signals.cmd_t, signals.drive_cmd)
+    change = float(np.abs(command[10:] - command[:-10]).max()) if command.size > 10 else 0.0
+    if change < MIN_SPEED_STEP:
+        return FitReport("drive", _not_identified(names, (
+            f"the drive command never stepped (largest change within 1 s: {change:.3g} m/s, needs {MIN_SPEED_STEP:g}): "
+            "drive a programme with speed steps (config/excitation/drive.yaml)")))
+    grid = Grid(signals.cmd_t, signals.drive_cmd, float(signals.joint_t[-1]))
+    index = np.clip(np.round((signals.joint_t - grid.t0) / grid.h).astype(int), 0, grid.n - 1)
+    held = hold_out_mask(signals.joint_t)
+    measured = signals.speed
+
+    def model(x: np.ndarray) -> np.ndarray:
+        return speed_model(grid, x[0], x[1], signals.drive_servo)[index]
+
+    fit = _least_squares(lambda x: (model(x) - measured)[~held], (0.05, 0.2), ((0.0, 0.0), (1.0, 5.0)),
+                         (0.05, 0.1), diff_step=(1e-3, 1e-3))
+    modelled = model(fit.x)
+    report = FitReport("drive", [_estimate("drive_dead_time", fit.x[0], fit.sigma[0], 0.0),
+                                 _estimate("drive_lag", fit.x[1], fit.sigma[1], 0.0)],
+                       samples=int((~held).sum()), t=signals.joint_t, measured=measured, modelled=modelled, held_out=held)
+    report.nrmse_train = nrmse(measured, modelled, ~held)
+    report.nrmse_held_out = nrmse(measured, modelled, held)
+    return report
+
+
+# --- yaw -------------------------------------------------------------------------------------------
+
+
+MIN_HEADING_SPAN = math.radians(120.0)  # headings needed to tell a slope's side slip from the offset
+MIN_SPEED_RATIO = 1.2  # fastest over slowest speed (95th / 5th percentile) to fit the understeer gradient
+
+
+def fit_yaw(signals: Signals) -> FitReport:
+    names = ("steer_offset", "yaw_gain", "understeer_gradient", "side_slip", "side_slip_downhill_azimuth")
+    phi = np.interp(signals.odom_t, signals.joint_t, signals.steer_angle)
+    v = np.interp(signals.odom_t, signals.joint_t, signals.speed)
+    psi, r, L = signals.yaw, signals.yaw_rate, signals.wheelbase
+    use = v > MIN_YAW_SPEED
+    if use.sum() < 50:
+        return FitReport("yaw", _not_identified(names, f"the tractor drove faster than {MIN_YAW_SPEED:g} m/s for "
+                                                       f"only {int(use.sum())} odometry samples"))
+    span = float(np.ptp(psi[use]))
+    with_slope = span >= MIN_HEADING_SPAN
+    # The understeer term is fitted wherever the speed varied (the offset's curvature alone shows it);
+    # it is reported only if turns at several speeds pin it down (its interval).
+    driven = v[use]
+    with_understeer = float(np.percentile(driven, 95) / max(np.percentile(driven, 5), 1e-3)) >= MIN_SPEED_RATIO
+    held = hold_out_mask(signals.odom_t)
+    train = use & ~held
+    notes = []
+
+    def curvature_term(x: np.ndarray, front: bool = True) -> np.ndarray:  # rL/v as the model says
+        """The slope's side slip acts at the front axle (inside the tangent, like the offset) or
+        at the rear (beside it); a tractor's lies between, so both are fitted."""
+        gain, offset, understeer, a, b = x
+        slope = a * np.cos(psi) + b * np.sin(psi)
+        steered = np.tan(phi + offset)
+        if front:  # the slip angle beside the steering angle: tan(phi + delta + beta)
+            return np.tan(phi + offset + (gain * (1.0 - understeer * v**2) - 1.0) * steered + slope)
+        return gain * (1.0 - understeer * v**2) * steered + slope
+
+    def unpack(x: np.ndarray) -> np.ndarray:
+        full = [x[0], x[1], 0.0, 0.0, 0.0]
+        i = 2
+        if with_understeer:
+            full[2] = x[i]
+            i += 1
+        if with_slope:
+            full[3], full[4] = x[i], x[i + 1]
+        return np.asarray(full)
+
+    x0 = [1.0, 0.0] + ([0.0] if with_understeer else []) + ([0.0, 0.0] if with_slope else [])
+    lower = [0.3, -0.2] + ([-0.5] if with_understeer else []) + ([-0.3, -0.3] if with_slope else [])
+    upper = [3.0, 0.2] + ([0.5] if with_understeer else []) + ([0.3, 0.3] if with_slope else [])
+    # Residual in yaw rate [rad/s]: the odometry's noise is in yaw rate.
+    scale = [0.1, 0.005] + ([0.01] if with_understeer else []) + ([0.01, 0.01] if with_slope else [])
+    fit = _least_squares(lambda x: (v * curvature_term(unpack(x)) / L - r)[train], x0, (lower, upper), scale)
+    x, sigma = unpack(fit.x), np.zeros(5)
+    rear = x
+    if True:
+        rear = unpack(_least_squares(lambda x: (v * curvature_term(unpack(x), front=False) / L - r)[train], fit.x,
+                                     (lower, upper), scale).x)
+    sigma[:2] = fit.sigma[:2]
+    estimates = [_estimate("steer_offset", x[1], sigma[1], alternative=rear[1]),
+                 _estimate("yaw_gain", x[0], sigma[0], alternative=rear[0])]
+    i = 2
+    if with_understeer:
+        sigma[2] = fit.sigma[i]
+        estimates.append(_estimate("understeer_gradient", x[2], sigma[2], alternative=rear[2]))
+        i += 1
+    else:
+        estimates.append(Estimate("understeer_gradient", None, reason=(
+            f"the tractor drove at one speed only (within a factor {MIN_SPEED_RATIO:g}): drive "
+            "config/excitation/drive.yaml; the yaw gain holds it at this speed")))
+    if with_slope:
+        a, b = x[3], x[4]
+        s = math.hypot(a, b)
+        # The (A, B) covariance, propagated to the magnitude and the azimuth (first order).
+        sa, sb = fit.sigma[i], fit.sigma[i + 1]
+        s_sigma = math.hypot(a * sa, b * sb) / s if s > 0 else max(sa, sb)
+        slip = _estimate("side_slip", s, s_sigma, 0.0, alternative=math.hypot(rear[3], rear[4]))
+        estimates.append(slip)
+        if slip.identified and s > CONFIDENCE_Z * s_sigma:
+            azimuth = math.atan2(a, -b)  # s sin(psi_d - psi) = A cos(psi) + B sin(psi)
+            az_sigma = math.hypot(b * sa, a * sb) / (s * s)
+            estimates.append(Estimate("side_slip_downhill_azimuth", azimuth, azimuth - CONFIDENCE_Z * az_sigma,
+                                      azimuth + CONFIDENCE_Z * az_sigma))
+        else:
+            estimates.append(Estimate("side_slip_downhill_azimuth", None, reason="no side slip to give a direction to"))
+    else:
+        reason = (f"the headings spanned only {math.degrees(span):.0f} deg (needs {math.degrees(MIN_HEADING_SPAN):.0f}, "
+                  "e.g. the programme's U-turn)")
+        estimates += _not_identified(("side_slip", "side_slip_downhill_azimuth"), reason)
+        notes.append(f"{reason}: the offset is taken on level ground and includes any constant side slip")
+    modelled = v * curvature_term(x) / L
+    report = FitReport("yaw", estimates, samples=int(train.sum()), t=signals.odom_t, measured=r, modelled=modelled,
+                       held_out=held & use, notes=notes)
+    report.nrmse_train = nrmse(r, modelled, train)
+    report.nrmse_held_out = nrmse(r, modelled, held & use)
+    return report
+
+
+# --- the whole ----------------------------------------------------------------------------------
+
+
+@dataclass
+class Identification:
+    """Everything ``identify`` found in one bag."""
+
+    bag: str
+    fits: list[FitReport]
+    notes: list[str]
+    duration_s: float
+    wall_time_s: float = 0.0
+
+    @property
+    def estimates(self) -> dict[str, Estimate]:
+        return {e.name: e for fit in self.fits for e in fit.estimates}
+
+    def value(self, name: str) -> float | None:
+        estimate = self.estimates.get(name)
+        return None if estimate is None else estimate.value
+
+    def controller_numbers(self) -> dict[str, float]:
+        """The improved controller's two numbers from what was identified (docs/plant.md): the
+        steering's delay (dead time plus lag) and the speed look-ahead (drive dead time plus lag
+        plus the servo's share)."""
+        out = {}
+        dead, lag = self.value("steer_dead_time"), self.value("steer_lag")
+        if dead is not None and lag is not None:
+            out["improved_actuation_delay"] = round(dead + lag, 4)
+        drive_dead, drive_lag = self.value("drive_dead_time"), self.value("drive_lag")
+        if drive_lag is not None:
+            out["improved_speed_lead"] = round((drive_dead or 0.0) + drive_lag + SERVO_SPEED_LEAD, 4)
+        return out
+
+    def profile_values(self) -> dict[str, float]:
+        """The realism parameters (dynamics_node) this identification gives."""
+        out = {}
+        for name in ("steer_dead_time", "steer_lag", "steer_backlash", "steer_offset", "drive_dead_time", "drive_lag"):
+            value = self.value(name)
+            if value is not None:
+                limit = 0.2 if name in ("steer_backlash", "steer_offset") else 2.0
+                out[name] = round(float(min(max(value, -limit if name == "steer_offset" else 0.0), limit)), 5)
+        return out
+
+    def as_json(self) -> dict[str, Any]:
+        return {
+            "bag": self.bag,
+            "duration_s": self.duration_s,
+            "wall_time_s": self.wall_time_s,
+            "parameters": {name: e.as_json() for name, e in self.estimates.items()},
+            "fits": {fit.name: fit.as_json() for fit in self.fits},
+            "controller_node": self.controller_numbers(),
+            "notes": self.notes,
+        }
+
+
+def identify_signals(signals: Signals, bag: str = "<signals>") -> Identification:
+    started = time.perf_counter()
+    fits = [fit_steering(signals), fit_drive(signals), fit_yaw(signals)]
+    notes = list(signals.notes) + [note for fit in fits for note in fit.notes]
+    result = Identification(bag, fits, notes, signals.duration)
+    result.wall_time_s = time.perf_counter() - started
+    return result
+
+
+def identify_bag(bag: Path, out_dir: Path | None = None, plots: bool = True) -> Identification:
+    """Identify the tractor of ``bag``; with ``out_dir`` write identified.yaml, identify.json and
+    identify.png there."""
+    started = time.perf_counter()
+    signals = signals_from_bag(bag)
+    result = identify_signals(signals, str(bag))
+    result.wall_time_s = time.perf_counter() - started
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "identified.yaml").write_text(profile_text(result), encoding="utf-8")
+        import json
+
+        (out_dir / "identify.json").write_text(json.dumps(result.as_json(), indent=2) + "\n", encoding="utf-8")
+        if plots:
+            write_figure(result, out_dir / "identify.png")
+    return result
+
+
+def profile_text(result: Identification) -> str:
+    """identified.yaml: a realism profile (config/realism format) of the identified tractor."""
+    values, numbers = result.profile_values(), result.controller_numbers()
+    lines = [
+        f"# Identified by `tractor-sil identify` from {result.bag}",
+        "# (docs/identification.md). Only the actuators and the steering offset are identified; the",
+        "# localisation's noise, the slope and the tyres are not (add them from your receiver's and",
+        "# field's figures: docs/plant.md).",
+    ]
+    for name, estimate in result.estimates.items():
+        if not estimate.identified:
+            lines.append(f"# {name}: not identified: {estimate.reason}")
+    lines += ["dynamics_node:", "  ros__parameters:"]
+    for name, value in values.items():
+        e = result.estimates[name]
+        lines.append(f"    {name}: {value!r}  # [{UNITS[name]}] 95 % interval [{e.low:.5g}, {e.high:.5g}]")
+    if not values:
+        lines[-1] = "  ros__parameters: {}"
+    lines += ["controller_node:", "  ros__parameters:"]
+    for name, value in numbers.items():
+        lines.append(f"    {name}: {value!r}  # [s]")
+    if not numbers:
+        lines[-1] = "  ros__parameters: {}"
+    return "\n".join(lines) + "\n"
+
+
+def write_figure(result: Identification, path: Path) -> None:
+    """identify.png: each model's measured and modelled response, and the residuals."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fits = [fit for fit in result.fits if fit.t is not None]
+    labels = {"steering": ("steering angle [deg]", math.degrees(1.0)), "drive": ("wheel speed [m/s]", 1.0),
+              "yaw": ("yaw rate [deg/s]", math.degrees(1.0))}
+    fig, axes = plt.subplots(max(1, len(fits)), 2, figsize=(13, 3.2 * max(1, len(fits))), squeeze=False,
+                             gridspec_kw={"width_ratios": [3, 1.4]})
+    for row, fit in zip(axes, fits):
+        assert fit.t is not None and fit.measured is not None and fit.modelled is not None
+        label, scale = labels[fit.name]
+        row[0].plot(fit.t, fit.measured * scale, lw=0.8, label="measured")
+        row[0].plot(fit.t, fit.modelled * scale, lw=0.8, label="model")
+        if fit.held_out is not None and fit.held_out.any():
+            row[0].fill_between(fit.t, 0, 1, where=fit.held_out, color="0.9", transform=row[0].get_xaxis_transform(),
+                                label="held out")
+        quality = f"NRMSE held out {fit.nrmse_held_out:.3f}" if fit.nrmse_held_out is not None else ""
+        row[0].set(ylabel=label, title=f"{fit.name}: {quality}")
+        row[0].legend(loc="upper right", fontsize=7)
+        row[1].plot(fit.t, (fit.measured - fit.modelled) * scale, lw=0.5, color="C3")
+        row[1].set(title="residual", ylabel=label)
+    axes[-1][0].set_xlabel("time [s]")
+    axes[-1][1].set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
