@@ -1,4 +1,5 @@
-"""``tractor-sil``: run a scenario, report on or replay a bag, benchmark, list scenarios and parameters.
+"""``tractor-sil``: run a scenario, report on, replay or identify from a bag, benchmark, list scenarios
+and parameters.
 
 Exit status: 0 success, 1 a check failed (``replay`` found a difference), 2 bad input (the
 message names the file, key or topic), 130 interrupted (the bag and metrics are still written).
@@ -84,6 +85,13 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--config", type=Path, default=None, help="controller parameters (default: those the bag carries)")
     replay.add_argument("--tolerance", default="1e-9", metavar="X", help="largest accepted difference (default 1e-9)")
     replay.set_defaults(func=cmd_replay)
+
+    identify = sub.add_parser("identify", help="identify the tractor from an (excitation) bag: a realism profile of it "
+                                                "(docs/identification.md)")
+    identify.add_argument("bag", type=Path, help="a rosbag2 bag directory, a run folder (with bag/) or the bag's .mcap file")
+    identify.add_argument("--out", type=Path, default=None, help="output folder (default: <bag>_identified)")
+    identify.add_argument("--no-plots", action="store_true", help="do not draw identify.png")
+    identify.set_defaults(func=cmd_identify)
 
     bench = sub.add_parser("bench", help="accuracy of every controller on every scenario, and the speed figures")
     bench.add_argument("--json", type=Path, default=None, help="write the results as JSON to this file")
@@ -310,6 +318,22 @@ def cmd_replay(args: argparse.Namespace) -> int:
     else:
         print(f"replay differs by more than {tolerance:g}")
     return EXIT_OK if ok else EXIT_CHECK_FAILED
+
+
+# --- identify -------------------------------------------------------------------------------
+
+
+def cmd_identify(args: argparse.Namespace) -> int:
+    from tractor_sil.identify import identify_bag, summary_lines
+
+    out = args.out or args.bag.with_name(args.bag.name + "_identified")
+    result = identify_bag(args.bag, out, plots=not args.no_plots)
+    for note in result.notes:
+        print(f"tractor-sil: note: {note}", file=sys.stderr)
+    print("\n".join(summary_lines(result)))
+    print(f"wrote {out / 'identified.yaml'} (tractor-sil run --realism {out / 'identified.yaml'}), identify.json"
+          + ("" if args.no_plots else ", identify.png"))
+    return EXIT_OK
 
 
 # --- bench ----------------------------------------------------------------------------------

@@ -336,14 +336,15 @@ def _least_squares(residuals: Callable[[np.ndarray], np.ndarray], x0: Sequence[f
     # Residuals of a step response are correlated: the information is that of fewer samples.
     rho = float(np.clip(np.corrcoef(r[:-1], r[1:])[0, 1], 0.0, 0.99)) if n > 3 and np.std(r) > 0 else 0.0
     inflation = (1.0 + rho) / (1.0 - rho)
-    jtj = result.jac.T @ result.jac
-    try:
-        covariance = np.linalg.pinv(jtj) * s2 * inflation
-    except np.linalg.LinAlgError:
-        covariance = np.full((p, p), np.inf)
-    sigma = np.sqrt(np.clip(np.diag(covariance), 0.0, None))
-    at_bound = result.active_mask != 0
-    sigma = np.where(at_bound & (sigma == 0.0), np.inf, sigma)
+    jac = np.asarray(result.jac, dtype=float)
+    norms = np.linalg.norm(jac, axis=0)
+    # A parameter the residuals do not depend on (no reversal for the play, say) is unconstrained.
+    free = norms > 1e-9 * max(float(norms.max()), 1e-300)
+    sigma = np.full(p, np.inf)
+    if free.any():
+        jtj = jac[:, free].T @ jac[:, free]
+        if np.linalg.cond(jtj) < 1e14:
+            sigma[free] = np.sqrt(np.clip(np.diag(np.linalg.inv(jtj)), 0.0, None) * s2 * inflation)
     return _Fit(result.x, sigma, r)
 
 
@@ -414,11 +415,9 @@ def fit_steering(signals: Signals) -> FitReport:
     ]
     # The rate limit shows only where the actuator was asked for more than it gave.
     asked = np.abs(play(first_order_lag(grid.delayed(fit.x[0]), fit.x[1], grid.h), fit.x[2], grid.h))
-    fastest = float(np.max(np.abs(np.diff(measured[scored]) / np.diff(signals.joint_t[scored])))) if scored.sum() > 2 else 0.0
     estimates.append(Estimate("steer_rate_limit", None, reason=(
-        f"never reached: the actuator was asked for at most {asked.max():.3g} rad/s (below the configured limit "
-        f"{limit:g} rad/s, which the programme keeps), so the limit is at least that; the angle moved at up to "
-        f"{fastest:.3g} rad/s between samples")))
+        f"never reached: the actuator was asked for at most {asked.max():.3g} rad/s, where the tractor followed "
+        f"(the configured limit is {limit:g} rad/s; a programme keeps within it), so its limit is at least that")))
     report = FitReport("steering", estimates, samples=int(train.sum()), t=signals.joint_t, measured=measured,
                        modelled=modelled, held_out=held & scored)
     report.nrmse_train = nrmse(measured, modelled, train)
@@ -642,6 +641,32 @@ def identify_bag(bag: Path, out_dir: Path | None = None, plots: bool = True) -> 
         if plots:
             write_figure(result, out_dir / "identify.png")
     return result
+
+
+DISPLAY = {"rad": ("deg", math.degrees(1.0)), "rad/s": ("deg/s", math.degrees(1.0))}
+
+
+def summary_lines(result: Identification) -> list[str]:
+    """The table ``tractor-sil identify`` prints: each parameter, its 95 % interval or why not."""
+    lines = [f"identified from {result.duration_s:.1f} s of bag in {result.wall_time_s:.1f} s",
+             f"{'parameter':28s} {'value':>10s} {'95 % interval':>23s}  unit"]
+    for name, e in result.estimates.items():
+        unit, scale = DISPLAY.get(UNITS.get(name, ""), (UNITS.get(name, ""), 1.0))
+        if name == "side_slip_downhill_azimuth":
+            unit, scale = "deg", math.degrees(1.0)
+        if e.identified:
+            assert e.value is not None and e.low is not None and e.high is not None
+            lines.append(f"{name:28s} {e.value * scale:10.4g} [{e.low * scale:10.4g}, {e.high * scale:10.4g}]  {unit}")
+        else:
+            lines.append(f"{name:28s} {'-':>10s} not identified: {e.reason}")
+    for fit in result.fits:
+        if fit.nrmse_held_out is not None:
+            lines.append(f"{fit.name} model: NRMSE {fit.nrmse_held_out:.4f} on the held-out blocks "
+                         f"({fit.nrmse_train:.4f} on the fitted ones)")
+    numbers = result.controller_numbers()
+    if numbers:
+        lines.append("controller: " + ", ".join(f"{k} {v:g} s" for k, v in numbers.items()))
+    return lines
 
 
 def profile_text(result: Identification) -> str:

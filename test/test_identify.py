@@ -1,0 +1,156 @@
+"""tractor-sil identify on simulated excitation bags of known tractors: the values within their
+tolerances and inside their 95 % intervals, what a bag cannot tell named with the reason, a bag
+without joint states refused naming the topic, and the identified profile simulating."""
+
+import json
+import math
+import shutil
+from pathlib import Path
+
+import pytest
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+
+from tractor_sil.bag import typestore
+from tractor_sil.bench import IDENTIFY_CASES, IDENTIFY_TOLERANCE, identify_profile
+from tractor_sil.cli import main
+from tractor_sil.config import load_realism
+from tractor_sil.identify import identify_bag
+from tractor_sil.session import run_scenario
+
+
+def excitation_bag(folder: Path, case: str, seed: int = 1) -> tuple[Path, dict[str, float]]:
+    profile, truth = identify_profile(IDENTIFY_CASES[case], folder, case)
+    run_scenario("straight", controller="excitation", program="steering", realism=str(profile), seed=seed,
+                 out_dir=folder / case, plots=False)
+    return folder / case / "bag", truth
+
+
+@pytest.fixture(scope="module")
+def bags(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("identify")
+    return {case: excitation_bag(folder, case) for case in ("field", "quick")}
+
+
+@pytest.mark.parametrize("case", ["field", "quick"])
+def test_the_actuators_of_a_known_tractor_are_recovered(bags, case, tmp_path):
+    bag, truth = bags[case]
+    result = identify_bag(bag, tmp_path / "out")
+    for name, (tolerance, relative) in IDENTIFY_TOLERANCE.items():
+        e = result.estimates[name]
+        limit = tolerance * truth[name] if relative else tolerance
+        assert e.identified, (name, e.reason)
+        assert abs(e.value - truth[name]) <= limit, (name, e.value, truth[name])
+        assert e.low <= truth[name] <= e.high, (name, e.low, truth[name], e.high)
+    for fit in result.fits:
+        assert fit.nrmse_held_out is not None and fit.nrmse_held_out < 0.1, fit.name
+    # The controller's two numbers, from what was identified.
+    numbers = result.controller_numbers()
+    assert numbers["improved_actuation_delay"] == pytest.approx(truth["steer_dead_time"] + truth["steer_lag"], abs=0.03)
+    assert numbers["improved_speed_lead"] == pytest.approx(truth["drive_lag"] + 0.04, rel=0.05)
+    written = json.loads((tmp_path / "out" / "identify.json").read_text())
+    assert written["parameters"]["steer_lag"]["interval_95"][0] <= truth["steer_lag"]
+    assert (tmp_path / "out" / "identify.png").stat().st_size > 10_000
+
+
+def test_the_field_slope_is_told_from_the_offset(bags, tmp_path):
+    """The field falls towards +x at 8 deg: over the U-turn's headings its side slip is told from
+    the 0.3 deg offset (docs/plant.md: (a_F - a_R) M g sin(slope) = 1.6 deg here)."""
+    result = identify_bag(bags["field"][0], None, plots=False)
+    slip, azimuth = result.estimates["side_slip"], result.estimates["side_slip_downhill_azimuth"]
+    expected = (0.75 / 30000 - 0.25 / 30000) * (595 + 4 * 90) * 1.3 * 9.81 * math.sin(0.1396)
+    assert slip.low <= expected <= slip.high
+    assert azimuth.identified and abs(azimuth.value) < math.radians(5.0)
+
+
+def test_the_identified_profile_is_a_realism_profile_that_runs(bags, tmp_path):
+    out = tmp_path / "identified"
+    assert main(["identify", str(bags["field"][0].parent), "--out", str(out), "--no-plots"]) == 0
+    profile = load_realism(out / "identified.yaml")
+    assert set(profile["controller_node"]) == {"improved_actuation_delay", "improved_speed_lead"}
+    assert profile["dynamics_node"]["steer_lag"] == pytest.approx(0.2, rel=0.15)
+    assert main(["run", "--scenario", "curve", "--controller", "improved", "--realism", str(out / "identified.yaml"),
+                 "--duration", "5", "--no-bag", "--no-plots", "--quiet", "--out", str(tmp_path / "run")]) == 0
+
+
+STRAIGHT_PROGRAMME = """
+speed: 1.5
+steer_rate: 0.3
+area: {ahead: 100, behind: 5, left: 10, right: 10}
+segments:
+  - {hold: 5.0}
+  - {speed: 2.0, hold: 5.0}
+  - {speed: 1.0, hold: 5.0}
+"""
+
+
+def test_a_bag_without_steering_steps_names_what_it_cannot_identify(tmp_path, capsys):
+    """A straight run with speed steps: the steering never moves and the heading never changes."""
+    programme = tmp_path / "straight.yaml"
+    programme.write_text(STRAIGHT_PROGRAMME)
+    run_scenario("straight", controller="excitation", program=str(programme), realism="rtk",
+                 out_dir=tmp_path / "straight", plots=False)
+    assert main(["identify", str(tmp_path / "straight"), "--out", str(tmp_path / "id"), "--no-plots"]) == 0
+    printed = capsys.readouterr().out
+    document = json.loads((tmp_path / "id" / "identify.json").read_text())["parameters"]
+    for name in ("steer_dead_time", "steer_lag", "steer_backlash", "steer_rate_limit", "side_slip"):
+        assert document[name]["identified"] is False and "value" not in document[name]
+        assert document[name]["reason"]
+    assert "steering hardly moved" in document["steer_lag"]["reason"]
+    assert "headings spanned only" in document["side_slip"]["reason"]
+    assert document["drive_lag"]["identified"] and document["drive_lag"]["value"] == pytest.approx(0.2, rel=0.15)
+    assert "steer_lag" in printed and "not identified" in printed
+    profile = (tmp_path / "id" / "identified.yaml").read_text()
+    assert "steer_lag: not identified" in profile and "\n    steer_lag:" not in profile
+    values = load_realism(tmp_path / "id" / "identified.yaml")  # still a valid profile
+    assert "improved_actuation_delay" not in values["controller_node"]
+    assert "improved_speed_lead" in values["controller_node"]
+
+
+def test_a_play_without_reversals_is_not_identified(tmp_path):
+    """The closed loop of a straight scenario steers one way only: no reversal shows the play."""
+    run_scenario("straight", controller="improved", realism="rtk", duration=25.0, out_dir=tmp_path / "run", plots=False)
+    result = identify_bag(tmp_path / "run", None, plots=False)
+    backlash = result.estimates["steer_backlash"]
+    assert not backlash.identified and "constrains it only to" in backlash.reason
+
+
+def copy_bag_without(source: Path, target: Path, topic: str) -> None:
+    with Reader(source) as reader, Writer(target, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connections = {}
+        for c in reader.connections:
+            if c.topic != topic:
+                connections[c.id] = writer.add_connection(c.topic, c.msgtype, typestore=typestore())
+        for c, stamp, raw in reader.messages():
+            if c.id in connections:
+                writer.write(connections[c.id], stamp, raw)
+
+
+def test_a_bag_without_joint_states_is_refused_naming_the_topic(bags, tmp_path, capsys):
+    target = tmp_path / "no_joints"
+    copy_bag_without(bags["field"][0], target, "/tractor/joint_states")
+    assert main(["identify", str(target), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err.startswith("tractor-sil: error:") and "\n" not in err
+    assert "topic /tractor/joint_states is missing" in err and "steering angle" in err
+    assert not (tmp_path / "out").exists()
+    shutil.rmtree(target)
+
+
+def test_the_excitation_run_stays_in_its_area(tmp_path):
+    """The programme's area bound in the closed loop: a field 25 m long stops the programme early."""
+    programme = tmp_path / "short_field.yaml"
+    text = (Path(__file__).resolve().parents[1] / "config" / "excitation" / "steering.yaml").read_text()
+    programme.write_text(text.replace("area: {ahead: 80.0", "area: {ahead: 25.0"))
+    outcome = run_scenario("straight", controller="excitation", program=str(programme), realism="field",
+                           out_dir=tmp_path / "run", record=False, plots=False)
+    assert outcome.failed_checks == []
+    from tractor_sil.session import prepare_simulation
+
+    simulation = prepare_simulation("straight", controller="excitation", program=str(programme), realism="field")
+    result = simulation.run(None)
+    trace = result.trace_builder.build()
+    start = simulation.scenario.initial_pose
+    forward = (trace.x - start.x) * math.cos(start.yaw) + (trace.y - start.y) * math.sin(start.yaw)
+    assert simulation.controller.tracker.ended == "area"
+    assert forward.max() <= 25.0
+    assert abs(trace.speed[-1]) < 0.05  # at rest at the end
