@@ -2,13 +2,17 @@
 # Start the tractor SIL as real ROS 2 nodes and record every contract topic to an MCAP bag.
 #
 #   source /opt/ros/jazzy/setup.bash && source install/setup.bash
-#   scripts/launch_sil.sh [--rtf X] [--duration S] [--realism NAME|FILE] [--until-stopped] [SCENARIO] [BAG_DIR]
+#   scripts/launch_sil.sh [--rtf X] [--duration S] [--realism NAME|FILE] [--program NAME|FILE] [--until-stopped]
+#                         [SCENARIO] [BAG_DIR]
 #       SCENARIO   name in config/scenarios or a YAML path (default n_shape)
 #       BAG_DIR    bag to create (default runs/ros-<time>/bag)
 #       --rtf X    simulated seconds per wall second (default 1; 5 runs a 400 s scenario in 80 s)
 #       --duration S   stop after S simulated seconds (default: when the scenario is done:
 #                      trajectory + settle_time, as `tractor-sil run` does)
 #       --realism NAME|FILE  the world's imperfections: config/realism/NAME.yaml (ideal, rtk, field)
+#       --program NAME|FILE  play the excitation programme config/excitation/NAME.yaml (steering, drive)
+#                      instead of tracking (controller: excitation; docs/identification.md); the run
+#                      lasts the programme (--duration, or Ctrl-C, to stop earlier)
 #       --until-stopped  run until Ctrl-C instead
 #   Environment: TRACTOR_SIL_PARAMS=FILE (default config/tractor.yaml).
 #
@@ -25,6 +29,7 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 rtf=1.0
 duration=0
 realism=ideal
+program=""
 self_stop=true
 positional=()
 while [[ $# -gt 0 ]]; do
@@ -33,7 +38,8 @@ while [[ $# -gt 0 ]]; do
     --duration) duration="${2:?--duration needs a value}"; shift 2 ;;
     --until-stopped) self_stop=false; shift ;;
     --realism) realism="${2:?--realism needs a value}"; shift 2 ;;
-    -h|--help) sed -n '2,18p' "${BASH_SOURCE[0]}"; exit 0 ;;
+    --program) program="${2:?--program needs a value}"; shift 2 ;;
+    -h|--help) sed -n '2,22p' "${BASH_SOURCE[0]}"; exit 0 ;;
     -*) echo "launch_sil.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
     *) positional+=("$1"); shift ;;
   esac
@@ -51,9 +57,20 @@ realism_file="$realism"
 [[ "$realism_file" == *.yaml || "$realism_file" == *.yml ]] || realism_file="$here/config/realism/$realism.yaml"
 [[ -f "$realism_file" ]] || { echo "launch_sil.sh: realism profile $realism_file not found" >&2; exit 2; }
 [[ ! -e "$bag" ]] || { echo "launch_sil.sh: $bag exists already; give another BAG_DIR" >&2; exit 2; }
+program_file=""
+if [[ -n "$program" ]]; then
+  program_file="$program"
+  [[ "$program_file" == *.yaml || "$program_file" == *.yml ]] || program_file="$here/config/excitation/$program.yaml"
+  [[ -f "$program_file" ]] || { echo "launch_sil.sh: excitation programme $program_file not found" >&2; exit 2; }
+  program_file="$(cd "$(dirname "$program_file")" && pwd)/$(basename "$program_file")"
+fi
 # The same checks as `tractor-sil run` (one line naming the file and key), before anything starts.
 python3 -m tractor_sil.config check "$params" "$scenario_file" --real-time-factor "$rtf" --duration "$duration" \
-  --realism "$realism_file" || exit 2
+  --realism "$realism_file" ${program_file:+--program "$program_file"} || exit 2
+# An excitation programme ends the run itself: it lasts the programme and the stop.
+if [[ -n "$program_file" && "$duration" == 0 ]]; then
+  duration="$(python3 -m tractor_sil.config duration "$params" "$program_file")"
+fi
 mkdir -p "$(dirname "$bag")"
 
 topics=($(python3 -m tractor_sil.config topics))
@@ -78,7 +95,7 @@ dynamics_node:
 planner_node:
   ros__parameters: {scenario_file: "$scenario_file", use_sim_time: true, exit_when_done: $self_stop, run_duration: $duration, wait_for_subscribers: 2}
 controller_node:
-  ros__parameters: {use_sim_time: true}
+  ros__parameters: {use_sim_time: true${program_file:+, controller: excitation, excitation_program: "$program_file"}}
 EOF
 # The dynamics starts last and holds the clock until the controller and the recorder subscribe.
 for node in controller_node planner_node dynamics_node; do

@@ -150,3 +150,35 @@ def test_realism_parameters_are_validated_like_every_other(tmp_path):
     path.write_text("controller_node:\n  ros__parameters:\n    lateral_kp0: 9.0\n")  # the world cannot retune the controller
     with pytest.raises(ConfigError, match="unknown parameter 'lateral_kp0'"):
         load_realism(path)
+
+
+def test_the_steering_angle_sensor_has_its_noise_and_resolution():
+    from tractor_dynamics.realism import SteeringAngleSensor, SteeringSensorParams
+
+    q = math.radians(0.1)
+    sensor = SteeringAngleSensor(SteeringSensorParams(noise=0.0017, resolution=q, seed=3))
+    true = 0.123456
+    readings = [sensor.measure(true) for _ in range(20000)]
+    assert all(abs(r / q - round(r / q)) < 1e-9 for r in readings)  # whole steps of 0.1 deg
+    assert statistics.fmean(readings) == pytest.approx(true, abs=0.0001)  # no bias
+    assert statistics.pstdev(readings) == pytest.approx(math.sqrt(0.0017**2 + q**2 / 12), rel=0.05)
+    coarse = SteeringAngleSensor(SteeringSensorParams(resolution=q))
+    assert coarse.measure(true) == pytest.approx(q * round(true / q)) and coarse.measure(true) != true
+
+
+def test_the_joint_reports_the_sensed_angle_and_the_ideal_sensor_the_true_one():
+    values = defaults(PARAMETERS)
+    ideal = DynamicsLogic(DynamicsConfig.from_parameters(values), Pose2D(0.0, 0.0, 0.0))
+    noisy = DynamicsLogic(DynamicsConfig.from_parameters({**values, "steer_sensor_noise": 0.01}), Pose2D(0.0, 0.0, 0.0))
+    for logic in (ideal, noisy):
+        logic.state = (0.0, 0.0, 0.0, 0.2) + logic.state[4:]
+    assert ideal.joints().steer_angle == 0.2
+    readings = [noisy.joints().steer_angle for _ in range(2000)]
+    assert statistics.pstdev(readings) == pytest.approx(0.01, rel=0.1)
+    assert noisy.state[3] == 0.2  # the plant is untouched
+
+
+def test_the_drive_dead_time_delays_the_speed_command_by_whole_steps():
+    actuators = Actuators(ActuatorParams(drive_dead_time=0.05), 0.01)
+    out = [actuators.apply((1.0, 0.0))[0] for _ in range(10)]
+    assert out == [0.0] * 5 + [1.0] * 5

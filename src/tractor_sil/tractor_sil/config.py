@@ -184,8 +184,17 @@ def render_parameter_file() -> str:
     return "\n".join(lines)
 
 
+def load_excitation(parameters: Parameters, program_file: Path | str) -> Any:
+    """The excitation programme ``program_file`` compiled within the tractor's limits of ``parameters``."""
+    from tractor_fuzzy_pid.excitation import load_programme
+
+    controller = parameters["controller_node"]
+    return load_programme(program_file, max_steer_angle=float(controller["max_steer_angle"]),
+                          max_steer_rate=float(controller["max_steer_rate"]))
+
+
 def check_launch(params_file: Path, scenario_file: Path, real_time_factor: str, duration: str,
-                 realism_file: Path | None = None) -> list[str]:
+                 realism_file: Path | None = None, program_file: Path | None = None) -> list[str]:
     """What the launchers check before starting any node: the parameter file, the scenario and
     the launcher's own arguments, exactly as ``tractor-sil run`` checks them. Returns the
     planner's warnings; raises :class:`ConfigError` / ``ScenarioError`` naming the file and key."""
@@ -194,6 +203,8 @@ def check_launch(params_file: Path, scenario_file: Path, real_time_factor: str, 
     parameters = load_parameters(params_file)
     if realism_file is not None:
         load_realism(Path(realism_file))
+    if program_file is not None:
+        load_excitation(parameters, program_file)
     arguments = (("dynamics_node", "real_time_factor", "--rtf", real_time_factor),
                  ("planner_node", "run_duration", "--duration", duration))
     for node, key, option, text in arguments:
@@ -223,13 +234,23 @@ def main(argv: list[str] | None = None) -> int:
     check.add_argument("--real-time-factor", default="1.0")
     check.add_argument("--duration", default="0")
     check.add_argument("--realism", type=Path, default=None)
+    check.add_argument("--program", type=Path, default=None)
+    duration = sub.add_parser("duration")  # an excitation programme's run [s], for the launchers
+    duration.add_argument("params", type=Path)
+    duration.add_argument("program", type=Path)
     sub.add_parser("topics")
     args = parser.parse_args(argv)
     if args.command == "topics":
         print(" ".join(topic.name for topic in TOPICS))
         return 0
     try:
-        for warning in check_launch(args.params, args.scenario, args.real_time_factor, args.duration, args.realism):
+        if args.command == "duration":
+            from tractor_sil.runner import EXCITATION_STOP_TIME
+
+            print(f"{load_excitation(load_parameters(args.params), args.program).duration + EXCITATION_STOP_TIME:.2f}")
+            return 0
+        for warning in check_launch(args.params, args.scenario, args.real_time_factor, args.duration, args.realism,
+                                    args.program):
             print(f"warning: {warning}", file=sys.stderr)
     except TractorSilError as exc:
         print(f"error: {exc}", file=sys.stderr)

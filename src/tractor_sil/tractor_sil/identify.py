@@ -570,7 +570,8 @@ class Identification:
     fits: list[FitReport]
     notes: list[str]
     duration_s: float
-    wall_time_s: float = 0.0
+    wall_time_s: float = 0.0  # reading the bag and fitting
+    cpu_time_s: float = 0.0  # the same in CPU time of this process
 
     @property
     def estimates(self) -> dict[str, Estimate]:
@@ -608,6 +609,7 @@ class Identification:
             "bag": self.bag,
             "duration_s": self.duration_s,
             "wall_time_s": self.wall_time_s,
+            "cpu_time_s": self.cpu_time_s,
             "parameters": {name: e.as_json() for name, e in self.estimates.items()},
             "fits": {fit.name: fit.as_json() for fit in self.fits},
             "controller_node": self.controller_numbers(),
@@ -627,10 +629,10 @@ def identify_signals(signals: Signals, bag: str = "<signals>") -> Identification
 def identify_bag(bag: Path, out_dir: Path | None = None, plots: bool = True) -> Identification:
     """Identify the tractor of ``bag``; with ``out_dir`` write identified.yaml, identify.json and
     identify.png there."""
-    started = time.perf_counter()
+    started, cpu = time.perf_counter(), time.process_time()
     signals = signals_from_bag(bag)
     result = identify_signals(signals, str(bag))
-    result.wall_time_s = time.perf_counter() - started
+    result.wall_time_s, result.cpu_time_s = time.perf_counter() - started, time.process_time() - cpu
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -648,7 +650,8 @@ DISPLAY = {"rad": ("deg", math.degrees(1.0)), "rad/s": ("deg/s", math.degrees(1.
 
 def summary_lines(result: Identification) -> list[str]:
     """The table ``tractor-sil identify`` prints: each parameter, its 95 % interval or why not."""
-    lines = [f"identified from {result.duration_s:.1f} s of bag in {result.wall_time_s:.1f} s",
+    lines = [f"identified from {result.duration_s:.1f} s of bag in {result.wall_time_s:.1f} s "
+             f"({result.cpu_time_s:.1f} s CPU)",
              f"{'parameter':28s} {'value':>10s} {'95 % interval':>23s}  unit"]
     for name, e in result.estimates.items():
         unit, scale = DISPLAY.get(UNITS.get(name, ""), (UNITS.get(name, ""), 1.0))
