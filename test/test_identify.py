@@ -154,3 +154,34 @@ def test_the_excitation_run_stays_in_its_area(tmp_path):
     assert simulation.controller.tracker.ended == "area"
     assert forward.max() <= 25.0
     assert abs(trace.speed[-1]) < 0.05  # at rest at the end
+
+
+def synthetic_steering(rate_limit: float, seed: int = 0):
+    """Signals whose measured angle is the steering model's own answer (plus a 0.1 deg sensor)
+    to rate pulses of 0.6 rad/s both ways."""
+    import numpy as np
+
+    from tractor_sil.identify import Grid, Servo, Signals, steering_angle_model
+
+    t = np.arange(0.0, 40.0, 0.02)
+    cmd = np.where((t % 4.0 > 1.0) & (t % 4.0 < 1.25), 0.6, 0.0) - np.where((t % 4.0 > 3.0) & (t % 4.0 < 3.25), 0.6, 0.0)
+    servo = Servo(40.0, 400.0)
+    grid = Grid(t, cmd, float(t[-1]))
+    angle = steering_angle_model(grid, 0.12, 0.08, math.radians(0.4), 0.01, rate_limit, servo)[::2][: t.size]
+    rng = np.random.default_rng(seed)
+    measured = np.round((angle + rng.normal(0.0, 0.0017, angle.size)) / 0.0017) * 0.0017
+    zeros = np.zeros_like(t)
+    return Signals(t, zeros + 1.5, cmd, t, measured, zeros + 1.5, t, zeros, zeros, 2.0, 1.0, servo, Servo(10.0, 25.0))
+
+
+def test_a_rate_limit_below_what_was_asked_is_identified():
+    from tractor_sil.identify import fit_steering
+
+    report = fit_steering(synthetic_steering(rate_limit=0.3))
+    e = {estimate.name: estimate for estimate in report.estimates}
+    assert e["steer_rate_limit"].identified and e["steer_rate_limit"].low <= 0.3 <= e["steer_rate_limit"].high
+    assert e["steer_rate_limit"].value == pytest.approx(0.3, abs=0.02)
+    assert e["steer_dead_time"].value == pytest.approx(0.12, abs=0.02) and e["steer_lag"].value == pytest.approx(0.08, rel=0.15)
+    # The same tractor with a limit it never reaches: a lower bound, no number.
+    free = {estimate.name: estimate for estimate in fit_steering(synthetic_steering(rate_limit=1.0)).estimates}
+    assert not free["steer_rate_limit"].identified and "at least" in free["steer_rate_limit"].reason

@@ -83,3 +83,37 @@ def test_a_value_out_of_range_gets_the_runners_message(tmp_path):
             make_controller()
     finally:
         rclpy.try_shutdown()
+
+
+def test_the_controller_node_plays_an_excitation_programme_without_a_planner(tmp_path):
+    """controller: excitation on the rclpy node: the programme's steering steps, both ways, on
+    the same command topic, with no reference at all."""
+    from rclpy.executors import SingleThreadedExecutor
+    from std_msgs.msg import Float64
+
+    from tractor_dynamics.dynamics_node import make_node as make_dynamics
+    from tractor_fuzzy_pid.controller_node import make_node as make_controller
+
+    programme = tmp_path / "short.yaml"
+    programme.write_text("speed: 0.5\nsteer_rate: 0.3\narea: {ahead: 50, behind: 5, left: 10, right: 10}\n"
+                         "segments:\n  - {steer_deg: 3.0, hold: 0.3}\n  - {steer_deg: -3.0, hold: 0.3}\n")
+    rclpy.init(args=["--ros-args", "-p", "publish_clock:=false", "-p", "controller:=excitation",
+                     "-p", f"excitation_program:={programme}"])
+    nodes = []
+    try:
+        nodes = [make_dynamics(), make_controller()]
+        probe = rclpy.create_node("probe")
+        nodes.append(probe)
+        steers = []
+        probe.create_subscription(Float64, "/tractor/cmd/steer", lambda msg: steers.append(msg.data), 10)
+        executor = SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and not (any(s > 0.2 for s in steers) and any(s < -0.2 for s in steers)):
+            executor.spin_once(timeout_sec=0.05)
+        assert any(s == pytest.approx(0.3) for s in steers) and any(s == pytest.approx(-0.3) for s in steers)
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()

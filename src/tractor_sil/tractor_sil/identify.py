@@ -43,6 +43,8 @@ from tractor_common.errors import BagError
 HOLD_OUT_BLOCK = 5.0  # [s] every fifth block of this length is held out of the fits
 HOLD_OUT_EVERY = 5
 GRID_STEP = 0.01  # [s] the models' step (the simulator's physics step)
+RATE_WINDOW = 0.1  # [s] the measured angle's rate is taken over this window (the sensor's steps average out)
+RATE_SHORTFALL = 0.9  # the rate limit is fitted where the wheels moved slower than this share of what was asked
 MIN_SPEED_STEP = 0.2  # [m/s] within a second: the least speed step that shows the drive's lag
 MIN_YAW_SPEED = 0.5  # [m/s] below this the yaw rate says little about the steering
 SERVO_SPEED_LEAD = 0.04  # [s] the speed servo's own share of improved_speed_lead (ImprovedParams' default)
@@ -413,11 +415,28 @@ def fit_steering(signals: Signals) -> FitReport:
         _estimate("steer_backlash", fit.x[2], fit.sigma[2], 0.0,
                   "" if reversals >= 2 else f"; the steering reversed {reversals} times"),
     ]
-    # The rate limit shows only where the actuator was asked for more than it gave.
-    asked = np.abs(play(first_order_lag(grid.delayed(fit.x[0]), fit.x[1], grid.h), fit.x[2], grid.h))
-    estimates.append(Estimate("steer_rate_limit", None, reason=(
-        f"never reached: the actuator was asked for at most {asked.max():.3g} rad/s, where the tractor followed "
-        f"(the configured limit is {limit:g} rad/s; a programme keeps within it), so its limit is at least that")))
+    # The rate limit shows only where the actuator was asked for more than it gave: then the
+    # angle's fastest motion falls short of what the unlimited model asks, and the limit is fitted.
+    asked = float(np.abs(play(first_order_lag(grid.delayed(fit.x[0]), fit.x[1], grid.h), fit.x[2], grid.h)).max())
+    window = max(1, round(RATE_WINDOW / float(np.median(np.diff(signals.joint_t)))))
+    moved = np.abs(measured[window:] - measured[:-window]) / (signals.joint_t[window:] - signals.joint_t[:-window])
+    fastest = float(moved[scored[window:]].max()) if scored[window:].any() else 0.0
+    rate_limit = None
+    if fastest < RATE_SHORTFALL * min(asked, limit):
+        limited = _least_squares(
+            lambda x: (steering_angle_model(grid, x[0], x[1], x[2], x[3], x[4], signals.steer_servo)[index] - measured)[train],
+            (*fit.x, fastest), ((0.0, 0.0, 0.0, -1.0, 0.01), (1.0, 2.0, 0.2, 1.0, min(asked, limit))),
+            (0.05, 0.1, 0.005, 0.01, 0.05), diff_step=(1e-3, 1e-3, 1e-2, 1e-3, 1e-3))
+        rate_limit = _estimate("steer_rate_limit", limited.x[4], limited.sigma[4], 0.0)
+        if rate_limit.identified:  # the limit acts: the other values are those of the limited model
+            fit = limited
+            modelled = steering_angle_model(grid, *fit.x, signals.steer_servo)[index]
+            estimates = [_estimate(name, fit.x[i], fit.sigma[i], 0.0) for i, name in enumerate(names)]
+    estimates.append(rate_limit if rate_limit is not None and rate_limit.identified else Estimate(
+        "steer_rate_limit", None, reason=(
+            f"never reached: the actuator was asked for at most {asked:.3g} rad/s and the wheels followed "
+            f"(up to {fastest:.3g} rad/s over {RATE_WINDOW:g} s; the configured limit is {limit:g} rad/s, which a "
+            "programme keeps), so the limit is at least that")))
     report = FitReport("steering", estimates, samples=int(train.sum()), t=signals.joint_t, measured=measured,
                        modelled=modelled, held_out=held & scored)
     report.nrmse_train = nrmse(measured, modelled, train)
