@@ -185,3 +185,20 @@ def test_a_rate_limit_below_what_was_asked_is_identified():
     # The same tractor with a limit it never reaches: a lower bound, no number.
     free = {estimate.name: estimate for estimate in fit_steering(synthetic_steering(rate_limit=1.0)).estimates}
     assert not free["steer_rate_limit"].identified and "at least" in free["steer_rate_limit"].reason
+
+
+@pytest.mark.parametrize("args, expected", [
+    (["--controller", "excitation"], "excitation_program: the excitation controller needs a programme file"),
+    (["--controller", "improved", "--program", "steering"], "--program: plays with --controller excitation only"),
+    (["--program", "nope"], "unknown excitation programme 'nope'"),
+    (["--program", "BAD"], "BAD.yaml: segments[1].steer_deg: steering angle 60.00 deg is beyond"),
+])
+def test_bad_excitation_options_are_one_line_and_exit_2(tmp_path, capsys, args, expected):
+    bad = tmp_path / "BAD.yaml"
+    bad.write_text("speed: 1.0\nsteer_rate: 0.3\narea: {ahead: 50, behind: 5, left: 10, right: 10}\n"
+                   "segments:\n  - {hold: 1.0}\n  - {steer_deg: 60.0, hold: 1.0}\n")
+    args = [str(bad) if a == "BAD" else a for a in args]
+    assert main(["run", *args, "--out", str(tmp_path / "run"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert expected in err and "\n" not in err
+    assert not (tmp_path / "run" / "bag").exists()

@@ -1,5 +1,5 @@
 """ros2 launch tractor_sil sil.launch.py [scenario:=n_shape] [params_file:=FILE] [record:=true]
-    [bag:=DIR] [rtf:=1.0] [duration:=0] [realism:=ideal] [until_stopped:=false]
+    [bag:=DIR] [rtf:=1.0] [duration:=0] [realism:=ideal] [program:=NAME|FILE] [until_stopped:=false]
 
 Starts the closed loop on simulated time (the dynamics node publishes /clock, the others use
 it) and, with record:=true, `ros2 bag record -s mcap` of every contract topic into a new bag
@@ -70,8 +70,17 @@ def _graph(context, *args, **kwargs):
     rtf, duration = get("rtf"), get("duration")
     realism = get("realism")
     realism_file = realism if realism.endswith((".yaml", ".yml")) else os.path.join(share, "config", "realism", f"{realism}.yaml")
-    for warning in check_launch(params_file, scenario_file, rtf, duration, realism_file):  # raises on a bad file
+    program = get("program")
+    program_file = None
+    if program:  # an excitation programme instead of tracking (docs/identification.md)
+        program_file = program if program.endswith((".yaml", ".yml")) else os.path.join(share, "config", "excitation", f"{program}.yaml")
+    for warning in check_launch(params_file, scenario_file, rtf, duration, realism_file, program_file):  # raises on a bad file
         print(f"[tractor_sil] warning: {warning}")
+    if program_file is not None and float(duration) == 0.0:
+        from tractor_sil.config import load_excitation, load_parameters
+        from tractor_sil.runner import EXCITATION_STOP_TIME
+
+        duration = str(load_excitation(load_parameters(params_file), program_file).duration + EXCITATION_STOP_TIME)
     record = get("record").lower() in ("true", "1", "yes")
     bag = get("bag") or os.path.join("runs", f"ros-{datetime.datetime.now():%Y%m%d-%H%M%S}", "bag")
     waiting = 2 if record else 1  # the controller, and the recorder when there is one
@@ -83,6 +92,8 @@ def _graph(context, *args, **kwargs):
                          "wait_for_subscribers": waiting},
         "controller_node": {"use_sim_time": True},
     }
+    if program_file is not None:
+        node_values["controller_node"].update(controller="excitation", excitation_program=os.path.abspath(program_file))
     import tempfile
 
     folder = tempfile.mkdtemp(prefix="tractor_sil_launch_")
@@ -107,6 +118,7 @@ def generate_launch_description():
         DeclareLaunchArgument("rtf", default_value="1.0", description="real-time factor: simulated seconds per wall second"),
         DeclareLaunchArgument("duration", default_value="0", description="simulated seconds to run (0: until the scenario is done)"),
         DeclareLaunchArgument("realism", default_value="ideal", description="realism profile: name in config/realism or a YAML path"),
+        DeclareLaunchArgument("program", default_value="", description="excitation programme (name in config/excitation or a YAML path) played instead of tracking"),
         DeclareLaunchArgument("until_stopped", default_value="false", description="true: run until Ctrl-C"),
         RegisterEventHandler(OnProcessExit(on_exit=_on_exit)),
         OpaqueFunction(function=_graph),

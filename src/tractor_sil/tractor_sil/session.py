@@ -135,6 +135,10 @@ def prepare_parameters(
     if feasible_blends:
         parameters["planner_node"]["feasible_blends"] = True
     if program is not None:
+        if controller is None:
+            set_parameter(parameters, "controller_node", "controller", "excitation", "--program")
+        elif controller != "excitation":
+            raise ConfigError(f"--program: plays with --controller excitation only, not with --controller {controller}")
         set_parameter(parameters, "controller_node", "excitation_program", str(excitation_path(program)), "--program")
     return parameters
 
