@@ -202,3 +202,13 @@ def test_bad_excitation_options_are_one_line_and_exit_2(tmp_path, capsys, args, 
     err = capsys.readouterr().err.strip()
     assert expected in err and "\n" not in err
     assert not (tmp_path / "run" / "bag").exists()
+
+
+def test_an_excitation_bag_replays_with_the_programme_it_was_recorded_with(tmp_path, capsys):
+    programme = tmp_path / "short.yaml"
+    programme.write_text(STRAIGHT_PROGRAMME.replace("  - {hold: 5.0}", "  - {steer_deg: 4.0, hold: 2.0}"))
+    assert main(["run", "--program", str(programme), "--realism", "rtk", "--out", str(tmp_path / "run"),
+                 "--no-plots", "--quiet"]) == 0
+    programme.write_text(STRAIGHT_PROGRAMME.replace("  - {hold: 5.0}", "  - {steer_deg: -4.0, hold: 2.0}"))
+    assert main(["replay", str(tmp_path / "run")]) == 0
+    assert "replay matches the recorded commands" in capsys.readouterr().out

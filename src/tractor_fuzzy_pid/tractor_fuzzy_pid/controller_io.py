@@ -65,3 +65,10 @@ def command_samples(record: CommandRecord, with_log: bool = True) -> tuple[tuple
 
 def status_msg(logic: ControllerLogic, now_ns: int, types: MessageTypes) -> Any:
     return status_to_msg(logic.status(now_ns), types)
+
+
+def identity(logic: ControllerLogic) -> dict[str, str]:
+    """What the controller adds to its /tractor/parameters message: an excitation programme's
+    text, so that a bag can be replayed without the file (docs/identification.md)."""
+    programme = getattr(logic.tracker, "programme", None)
+    return {"excitation_program_yaml": programme.text} if programme is not None else {}

@@ -29,7 +29,7 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 key: self.create_publisher(self.types[topic[key].msgtype], topic[key].name, qos_profile(topic[key]))
                 for key in ("cmd_drive", "cmd_steer", "command_log", "status")
             }
-            self.parameters_pub = publish_parameters(self, values, self.types)
+            self.parameters_pub = publish_parameters(self, values, self.types, **controller_io.identity(self.logic))
             for key, handler in controller_io.SUBSCRIPTIONS.items():
                 spec = topic[key]
                 self.create_subscription(

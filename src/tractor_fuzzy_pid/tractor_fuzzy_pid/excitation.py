@@ -83,6 +83,7 @@ class Programme:
     area: Area
     stop_time: float
     segment_of_piece: tuple[int, ...]
+    text: str = ""  # the file it was read from, as published in the bag's /tractor/parameters
 
     def command(self, t: float) -> tuple[float, float, int]:
         """(drive [m/s], steering rate [rad/s], segment index) at ``t`` s into the programme;
@@ -264,14 +265,26 @@ def _chirp(build: _Builder, spec: Any, at: str) -> None:
     build.angle = angle(duration)
 
 
+def programme_from_text(text: str, where: str, *, max_steer_angle: float, max_steer_rate: float) -> Programme:
+    """Compile a programme from its file's text (``where`` names it in the errors)."""
+    from dataclasses import replace
+
+    from tractor_common.yaml_file import parse_yaml
+
+    document = parse_yaml(text, where, ConfigError)
+    programme = compile_programme(document, where, max_steer_angle=max_steer_angle, max_steer_rate=max_steer_rate)
+    return replace(programme, text=text)
+
+
 def load_programme(path: Path | str, *, max_steer_angle: float, max_steer_rate: float) -> Programme:
     """Read and compile a programme file (errors name the file and the key)."""
-    from tractor_common.yaml_file import read_yaml
-
     if not str(path):
         raise ConfigError("excitation_program: the excitation controller needs a programme file (--program FILE)")
-    document = read_yaml(path, "excitation programme", ConfigError)
-    return compile_programme(document, str(path), max_steer_angle=max_steer_angle, max_steer_rate=max_steer_rate)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ConfigError(f"{path}: cannot read excitation programme: {exc.strerror or exc}") from exc
+    return programme_from_text(text, str(path), max_steer_angle=max_steer_angle, max_steer_rate=max_steer_rate)
 
 
 class ExcitationTracker:

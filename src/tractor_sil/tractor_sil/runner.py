@@ -277,7 +277,7 @@ class Simulation:
     def _publish_identity(self, bus: Bus) -> None:
         """/tractor/parameters: what each node publishes at start-up, and the runner's own."""
         now, types, topic = self.dynamics.time_ns, self.types, TOPIC_BY_KEY["parameters"]
-        extras = {"planner_node": planner_io.identity(self.planner)}
+        extras = {"planner_node": planner_io.identity(self.planner), "controller_node": controller_io.identity(self.controller)}
         for node, values in self.parameters.items():
             bus.publish_message(topic, now, parameters_to_msg(node, values, types, **extras.get(node, {})))
         runner = {"faults": self.faults.__dict__ if self.faults.active else None}

@@ -31,6 +31,7 @@ from tractor_common.samples import CommandRecord, JointSample, OdometrySample, R
 from tractor_common.scenario import Pose2D, Scenario, load_scenario, scenario_from_text
 from tractor_common.topics import REQUIRED_FOR_REPORT, TOPIC_BY_KEY, TOPIC_BY_NAME
 from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
+from tractor_fuzzy_pid.excitation import ExcitationTracker, programme_from_text
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
 from tractor_sil.bag import read_bag
 from tractor_sil.config import (
@@ -522,7 +523,16 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
     else:
         values = load_parameters(None)["controller_node"]
         notes.append(f"{bag}: no controller parameters in the bag; replayed with the default parameter file")
-    logic = ControllerLogic(ControllerConfig.from_parameters(values))
+    controller_config = ControllerConfig.from_parameters(values)
+    programme_text = documents.get("controller_node", {}).get("excitation_program_yaml")
+    if controller_config.controller == "excitation" and programme_text and config is None:
+        # The programme the bag was recorded with, not today's file of that name.
+        programme = programme_from_text(programme_text, f"{bag}: /tractor/parameters excitation_program_yaml",
+                                        max_steer_angle=controller_config.max_steer_angle,
+                                        max_steer_rate=controller_config.max_steer_rate)
+        logic = ControllerLogic(controller_config, ExcitationTracker(programme))
+    else:
+        logic = ControllerLogic(controller_config)
     if path is not None:
         logic.on_planned_path(path)
     unpaired: dict[str, int] = {}
