@@ -212,3 +212,16 @@ def test_an_excitation_bag_replays_with_the_programme_it_was_recorded_with(tmp_p
     programme.write_text(STRAIGHT_PROGRAMME.replace("  - {hold: 5.0}", "  - {steer_deg: -4.0, hold: 2.0}"))
     assert main(["replay", str(tmp_path / "run")]) == 0
     assert "replay matches the recorded commands" in capsys.readouterr().out
+
+
+def test_a_fit_the_optimiser_cannot_do_names_its_parameters_instead_of_crashing(monkeypatch):
+    import tractor_sil.identify as identify
+
+    def degenerate(signals):
+        raise ValueError("Residuals are not finite in the initial point.")
+
+    monkeypatch.setattr(identify, "fit_drive", degenerate)
+    result = identify.identify_signals(synthetic_steering(rate_limit=1.0))
+    drive = result.estimates["drive_lag"]
+    assert not drive.identified and "the drive fit failed on this bag: Residuals are not finite" in drive.reason
+    assert result.estimates["steer_lag"].identified

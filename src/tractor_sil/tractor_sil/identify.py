@@ -14,10 +14,11 @@ rate); never the ground truth. Three models, each fitted with ``scipy.optimize.l
   ``phi(t) = phi_0 + int servo(limit(play(lag(u(t - T_s)))))``;
 * **drive** (output error on the wheel speed): ``v = servo(lag(u(t - T_d)))``;
 * **yaw** (equation error on the yaw rate, eq. 1 with slip, linearised):
-  ``r L / v = g (1 - K v^2) tan(phi + delta) + A cos(psi) + B sin(psi)`` -- ``g`` the yaw gain,
-  ``K`` the understeer gradient (tyre slip, needs several speeds in turns), ``delta`` the
-  steering offset, ``(A, B)`` the constant side slip of a slope (fixed in the field's frame;
-  needs headings over half a circle to be told from the offset).
+  ``r L / v = g (1 - K v^2) tan(phi + delta) + A cos(psi) + B sin(psi)`` (slip at the rear
+  axle; also fitted with the slip inside the tangent, as at the front axle, and the intervals
+  span both) -- ``g`` the yaw gain, ``K`` the understeer gradient (tyre slip, needs several
+  speeds), ``delta`` the steering offset, ``(A, B)`` the constant side slip of a slope (fixed
+  in the field's frame; needs headings over a wide arc to be told from the offset).
 
 The 95 % intervals come from the fit's covariance ``s^2 (J^T J)^-1``, widened for the residuals'
 correlation (an AR(1) effective sample size). Every fifth block of 5 s is held out of the fits
@@ -45,6 +46,7 @@ HOLD_OUT_EVERY = 5
 GRID_STEP = 0.01  # [s] the models' step (the simulator's physics step)
 RATE_WINDOW = 0.1  # [s] the measured angle's rate is taken over this window (the sensor's steps average out)
 RATE_SHORTFALL = 0.9  # the rate limit is fitted where the wheels moved slower than this share of what was asked
+MIN_LIMITED_RATE = 0.02  # [rad/s] the slowest steering limit looked for
 MIN_SPEED_STEP = 0.2  # [m/s] within a second: the least speed step that shows the drive's lag
 MIN_YAW_SPEED = 0.5  # [m/s] below this the yaw rate says little about the steering
 SERVO_SPEED_LEAD = 0.04  # [s] the speed servo's own share of improved_speed_lead (ImprovedParams' default)
@@ -320,8 +322,7 @@ def nrmse(measured: np.ndarray, modelled: np.ndarray, where: np.ndarray) -> floa
 @dataclass(frozen=True)
 class _Fit:
     x: np.ndarray
-    sigma: np.ndarray  # 1-sigma, widened for correlated residuals
-    residuals: np.ndarray
+    sigma: np.ndarray  # 1-sigma, widened for correlated residuals; inf where unconstrained
 
 
 def _least_squares(residuals: Callable[[np.ndarray], np.ndarray], x0: Sequence[float],
@@ -347,7 +348,7 @@ def _least_squares(residuals: Callable[[np.ndarray], np.ndarray], x0: Sequence[f
         jtj = jac[:, free].T @ jac[:, free]
         if np.linalg.cond(jtj) < 1e14:
             sigma[free] = np.sqrt(np.clip(np.diag(np.linalg.inv(jtj)), 0.0, None) * s2 * inflation)
-    return _Fit(result.x, sigma, r)
+    return _Fit(result.x, sigma)
 
 
 def _estimate(name: str, value: float, sigma: float, lower: float = -math.inf, reason_if_wide: str = "",
@@ -417,15 +418,16 @@ def fit_steering(signals: Signals) -> FitReport:
     ]
     # The rate limit shows only where the actuator was asked for more than it gave: then the
     # angle's fastest motion falls short of what the unlimited model asks, and the limit is fitted.
-    asked = float(np.abs(play(first_order_lag(grid.delayed(fit.x[0]), fit.x[1], grid.h), fit.x[2], grid.h)).max())
+    asking = np.abs(play(first_order_lag(grid.delayed(fit.x[0]), fit.x[1], grid.h), fit.x[2], grid.h))
+    asked = float(asking[grid.t >= first_move_end].max()) if (grid.t >= first_move_end).any() else 0.0
     window = max(1, round(RATE_WINDOW / float(np.median(np.diff(signals.joint_t)))))
     moved = np.abs(measured[window:] - measured[:-window]) / (signals.joint_t[window:] - signals.joint_t[:-window])
     fastest = float(moved[scored[window:]].max()) if scored[window:].any() else 0.0
     rate_limit = None
-    if fastest < RATE_SHORTFALL * min(asked, limit):
+    if fastest < RATE_SHORTFALL * min(asked, limit) and fastest > MIN_LIMITED_RATE:
         limited = _least_squares(
             lambda x: (steering_angle_model(grid, x[0], x[1], x[2], x[3], x[4], signals.steer_servo)[index] - measured)[train],
-            (*fit.x, fastest), ((0.0, 0.0, 0.0, -1.0, 0.01), (1.0, 2.0, 0.2, 1.0, min(asked, limit))),
+            (*fit.x, fastest), ((0.0, 0.0, 0.0, -1.0, MIN_LIMITED_RATE), (1.0, 2.0, 0.2, 1.0, min(asked, limit))),
             (0.05, 0.1, 0.005, 0.01, 0.05), diff_step=(1e-3, 1e-3, 1e-2, 1e-3, 1e-3))
         rate_limit = _estimate("steer_rate_limit", limited.x[4], limited.sigma[4], 0.0)
         if rate_limit.identified:  # the limit acts: the other values are those of the limited model
@@ -534,10 +536,8 @@ def fit_yaw(signals: Signals) -> FitReport:
     scale = [0.1, 0.005] + ([0.01] if with_understeer else []) + ([0.01, 0.01] if with_slope else [])
     fit = _least_squares(lambda x: (v * curvature_term(unpack(x)) / L - r)[train], x0, (lower, upper), scale)
     x, sigma = unpack(fit.x), np.zeros(5)
-    rear = x
-    if True:
-        rear = unpack(_least_squares(lambda x: (v * curvature_term(unpack(x), front=False) / L - r)[train], fit.x,
-                                     (lower, upper), scale).x)
+    rear = unpack(_least_squares(lambda x: (v * curvature_term(unpack(x), front=False) / L - r)[train], fit.x,
+                                 (lower, upper), scale).x)
     sigma[:2] = fit.sigma[:2]
     estimates = [_estimate("steer_offset", x[1], sigma[1], alternative=rear[1]),
                  _estimate("yaw_gain", x[0], sigma[0], alternative=rear[0])]
@@ -636,9 +636,25 @@ class Identification:
         }
 
 
+FIT_PARAMETERS = {
+    "steering": ("steer_dead_time", "steer_lag", "steer_backlash", "steer_rate_limit"),
+    "drive": ("drive_dead_time", "drive_lag"),
+    "yaw": ("steer_offset", "yaw_gain", "understeer_gradient", "side_slip", "side_slip_downhill_azimuth"),
+}
+
+
+def _guarded(name: str, fit: Callable[[Signals], FitReport], signals: Signals) -> FitReport:
+    """One model's fit; a fit the optimiser cannot do (degenerate data) names its parameters
+    as not identified instead of ending the whole identification."""
+    try:
+        return fit(signals)
+    except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
+        return FitReport(name, _not_identified(FIT_PARAMETERS[name], f"the {name} fit failed on this bag: {exc}"))
+
+
 def identify_signals(signals: Signals, bag: str = "<signals>") -> Identification:
     started = time.perf_counter()
-    fits = [fit_steering(signals), fit_drive(signals), fit_yaw(signals)]
+    fits = [_guarded(name, fit, signals) for name, fit in (("steering", fit_steering), ("drive", fit_drive), ("yaw", fit_yaw))]
     notes = list(signals.notes) + [note for fit in fits for note in fit.notes]
     result = Identification(bag, fits, notes, signals.duration)
     result.wall_time_s = time.perf_counter() - started
