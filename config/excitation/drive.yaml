@@ -1,4 +1,4 @@
-# The drive programme (about 45 s): speed steps up and down, straight, then a steady turn at
+# The drive programme (about 51 s): speed steps up and down, straight, then a steady turn at
 # two speeds (the yaw gain's change with speed: understeer from tyre slip). Needs about 90 m
 # of straight free ground ahead of the start (docs/identification.md).
 name: drive

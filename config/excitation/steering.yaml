@@ -1,4 +1,4 @@
-# The steering programme (about 60 s): everything `tractor-sil identify` estimates from one bag.
+# The steering programme (about 64 s): everything `tractor-sil identify` estimates from one bag.
 # Drive it on open, level ground if you can (a slope is estimated too, but costs accuracy),
 # with the tractor's front pointing along the longest free direction; the area is measured
 # from where the programme starts (docs/identification.md).

@@ -33,7 +33,7 @@ import functools
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -570,6 +570,8 @@ def fit_yaw(signals: Signals) -> FitReport:
                   "e.g. the programme's U-turn)")
         estimates += _not_identified(("side_slip", "side_slip_downhill_azimuth"), reason)
         notes.append(f"{reason}: the offset is taken on level ground and includes any constant side slip")
+        if estimates[0].identified:  # say so beside the number too
+            estimates[0] = replace(estimates[0], reason="on level ground: includes any side slip of a slope")
     modelled = v * curvature_term(x) / L
     report = FitReport("yaw", estimates, samples=int(train.sum()), t=signals.odom_t, measured=r, modelled=modelled,
                        held_out=held & use, notes=notes)
@@ -694,7 +696,8 @@ def summary_lines(result: Identification) -> list[str]:
             unit, scale = "deg", math.degrees(1.0)
         if e.identified:
             assert e.value is not None and e.low is not None and e.high is not None
-            lines.append(f"{name:28s} {e.value * scale:10.4g} [{e.low * scale:10.4g}, {e.high * scale:10.4g}]  {unit}")
+            lines.append(f"{name:28s} {e.value * scale:10.4g} [{e.low * scale:10.4g}, {e.high * scale:10.4g}]  {unit}"
+                         + (f"  ({e.reason})" if e.reason else ""))
         else:
             lines.append(f"{name:28s} {'-':>10s} not identified: {e.reason}")
     for fit in result.fits:
@@ -722,7 +725,8 @@ def profile_text(result: Identification) -> str:
     lines += ["dynamics_node:", "  ros__parameters:"]
     for name, value in values.items():
         e = result.estimates[name]
-        lines.append(f"    {name}: {value!r}  # [{UNITS[name]}] 95 % interval [{e.low:.5g}, {e.high:.5g}]")
+        lines.append(f"    {name}: {value!r}  # [{UNITS[name]}] 95 % interval [{e.low:.5g}, {e.high:.5g}]"
+                     + (f"; {e.reason}" if e.reason else ""))
     if not values:
         lines[-1] = "  ros__parameters: {}"
     lines += ["controller_node:", "  ros__parameters:"]
