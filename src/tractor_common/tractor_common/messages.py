@@ -334,6 +334,12 @@ def command_record_to_msg(record: CommandRecord, types: MessageTypes) -> Any:
     """One command and the stamps of its inputs; floats in their exact round-trip form."""
     values: dict[str, float | int | str] = {"drive": float(record.command.drive), "steer": float(record.command.steer)}
     values.update((key, int(getattr(record, key))) for key in _RECORD_STAMPS)
+    # Only when they differ from the defaults, so an engaged controller on its start-up values
+    # logs what it always logged.
+    if not record.engaged:
+        values["engaged"] = 0
+    if record.parameters_revision:
+        values["parameters_revision"] = int(record.parameters_revision)
     return status_to_msg(StatusReport(record.stamp_ns, "ok", record.source, values), types, COMMAND_NAME)
 
 
@@ -343,11 +349,13 @@ def command_record_from_msg(msg: Any) -> CommandRecord:
     try:
         command = DriveCommand(float(report.values["drive"]), float(report.values["steer"]))
         stamps = {key: int(report.values[key]) for key in _RECORD_STAMPS}
+        engaged = bool(int(report.values.get("engaged", 1)))
+        revision = int(report.values.get("parameters_revision", 0))
     except (KeyError, TypeError, ValueError) as exc:
         raise MessageError(f"{topic}: expected keys drive, steer, {', '.join(_RECORD_STAMPS)}: {exc}") from exc
     if report.message not in ("odometry", "watchdog"):
         raise MessageError(f"{topic}: expected message 'odometry' or 'watchdog', got {report.message!r}")
-    return CommandRecord(command, report.message, **stamps)
+    return CommandRecord(command, report.message, **stamps, engaged=engaged, parameters_revision=revision)
 
 
 # --- /tractor/parameters (extension) --------------------------------------------------------
@@ -371,6 +379,23 @@ def parameters_from_msg(msg: Any) -> dict[str, Any]:
     if not isinstance(document, dict) or not isinstance(document.get("node"), str) or not isinstance(document.get("parameters"), dict):
         raise MessageError("/tractor/parameters: expected JSON with 'node' and 'parameters'")
     return document
+
+
+# --- /tractor/engaged (extension) -----------------------------------------------------------
+
+
+def bool_to_msg(value: bool, types: MessageTypes) -> Any:
+    return types["std_msgs/msg/Bool"](data=bool(value))
+
+
+def bool_from_msg(msg: Any, topic: str) -> bool:
+    try:
+        data = msg.data
+    except AttributeError as exc:
+        raise MessageError(f"{topic}: not a std_msgs/msg/Bool: {exc}") from exc
+    if not isinstance(data, (bool, int)):
+        raise MessageError(f"{topic}: not a std_msgs/msg/Bool: data is {type(data).__name__}")
+    return bool(data)
 
 
 def parse_status_value(text: str) -> float | int | str:

@@ -42,12 +42,16 @@ def descriptor(spec: ParamSpec) -> Any:
     return result
 
 
-def declare_parameters(node: Any, specs: Sequence[ParamSpec]) -> dict[str, ParamValue]:
+def declare_parameters(
+    node: Any, specs: Sequence[ParamSpec], on_change: Callable[[dict[str, Any]], str | None] | None = None
+) -> dict[str, ParamValue]:
     """Declare every parameter with its descriptor; return the values, validated.
 
     Values come from the parameter file (``--params-file``) or the defaults; a value out of
     range stops the node at start-up with a message naming the parameter. Changing a parameter
-    while the node runs is refused with a reason, because the node reads them once.
+    while the node runs (``ros2 param set``) goes to ``on_change({name: value})``, which applies
+    it and returns None, or returns the reason it is refused; without ``on_change`` every change
+    is refused, because the node reads its parameters once.
     """
     import rclpy.exceptions
     from rcl_interfaces.msg import SetParametersResult
@@ -68,16 +72,17 @@ def declare_parameters(node: Any, specs: Sequence[ParamSpec]) -> dict[str, Param
 
     names = {spec.name for spec in specs}
 
-    def refuse_changes(parameters: list[Any]) -> Any:
-        for parameter in parameters:
-            if parameter.name in names:
-                return SetParametersResult(
-                    successful=False,
-                    reason=f"{parameter.name} is read at start-up; restart the node to change it",
-                )
-        return SetParametersResult(successful=True)
+    def check_changes(parameters: list[Any]) -> Any:
+        changes = {parameter.name: parameter.value for parameter in parameters if parameter.name in names}
+        if not changes:
+            return SetParametersResult(successful=True)
+        if on_change is None:
+            reason: str | None = f"{next(iter(changes))} is read at start-up; restart the node to change it"
+        else:
+            reason = on_change(changes)
+        return SetParametersResult(successful=reason is None, reason=reason or "")
 
-    node.add_on_set_parameters_callback(refuse_changes)
+    node.add_on_set_parameters_callback(check_changes)
     return values
 
 

@@ -77,7 +77,8 @@ class CommandRecord(NamedTuple):
 
     ``source`` is ``"odometry"`` for the command that answers the odometry message stamped
     ``odom_stamp_ns``, or ``"watchdog"`` for a zero command sent while odometry is stale.
-    A stamp of -1 means that input had not arrived.
+    A stamp of -1 means that input had not arrived. ``engaged`` and ``parameters_revision``
+    say which state of the controller computed it (engage / disengage, live parameter changes).
     """
 
     command: DriveCommand
@@ -87,6 +88,8 @@ class CommandRecord(NamedTuple):
     joints_stamp_ns: int = -1
     reference_stamp_ns: int = -1
     twist_stamp_ns: int = -1
+    engaged: bool = True  # False: a zero command of the disengaged controller
+    parameters_revision: int = 0  # the live parameter change it was computed under (0: start-up values)
 
     @property
     def stamp_ns(self) -> int:

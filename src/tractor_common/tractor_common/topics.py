@@ -43,7 +43,15 @@ TOPICS: tuple[TopicSpec, ...] = (
     # says what run it is, whoever recorded it.
     TopicSpec("parameters", "/tractor/parameters", "std_msgs/msg/String", "every node", None, latched=True,
               extension=True),
+    # Extension: whether the controller is engaged (tracking) or disengaged (zero commands), at
+    # its start and at every engage / disengage; the planner starts the reference's clock on it.
+    TopicSpec("engaged", "/tractor/engaged", "std_msgs/msg/Bool", "controller_node", None, latched=True,
+              extension=True),
 )
+
+# Extension: std_srvs/srv/SetBool of the controller; true engages (tracking), false disengages
+# (zero commands). Published back on /tractor/engaged.
+ENGAGE_SERVICE = "/tractor/controller/engage"
 
 TOPIC_BY_KEY = {topic.key: topic for topic in TOPICS}
 TOPIC_BY_NAME = {topic.name: topic for topic in TOPICS}

@@ -21,6 +21,8 @@ from typing import Any
 
 from tractor_common.angles import yaw_through_quaternion
 from tractor_common.messages import (
+    bool_from_msg,
+    bool_to_msg,
     clock_to_msg,
     command_record_from_msg,
     command_record_to_msg,
@@ -98,6 +100,7 @@ ENCODE: dict[str, Callable[[Any, Any], Any]] = {
     "command_log": command_record_to_msg,
     "status": status_to_msg,
     "clock": clock_to_msg,
+    "engaged": bool_to_msg,
 }
 
 DECODE: dict[str, Callable[[Any], Any]] = {
@@ -112,6 +115,7 @@ DECODE: dict[str, Callable[[Any], Any]] = {
     "command_log": command_record_from_msg,
     "status": status_from_msg,
     "parameters": parameters_from_msg,
+    "engaged": lambda msg: bool_from_msg(msg, TOPIC_BY_KEY["engaged"].name),
 }
 
 AS_RECEIVED: dict[str, Callable[[Any], Any]] = {

@@ -117,6 +117,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("use_fuzzy", True, "Self-tune the gains with Table 1 (false: plain PID at K0)"),
     ParamSpec("signed_distance", True, "paper: give eq. 22 a sign (negative when the reference is behind)"),
     ParamSpec("near_radius", 0.5, "paper: within this distance eq. 23 uses the reference yaw", "m", 0.0, 100.0),
+    ParamSpec("engage_on_start", True, "Track from the start (false: zero commands until engaged with /tractor/controller/engage)"),
     tractor_parameter("wheelbase"),
     tractor_parameter("max_steer_angle"),
     tractor_parameter("max_steer_rate"),
@@ -147,6 +148,7 @@ class ControllerConfig:
     along_loop: FuzzyPidParams
     lateral_loop: FuzzyPidParams
     baseline: BaselineParams
+    engage_on_start: bool = True
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, ParamValue]) -> ControllerConfig:
@@ -167,6 +169,7 @@ class ControllerConfig:
             along_loop=_from_prefixed(FuzzyPidParams, "along", values),
             lateral_loop=_from_prefixed(FuzzyPidParams, "lateral", values),
             baseline=_from_prefixed(BaselineParams, "baseline", values, **geometry),
+            engage_on_start=bool(values.get("engage_on_start", True)),
         )
 
     @property
@@ -197,6 +200,36 @@ def build_tracker(config: ControllerConfig) -> Tracker:
     raise ValueError(f"controller: expected one of {CONTROLLERS}, got {config.controller!r}")
 
 
+# Attributes a tracker (or one of its parts: a PID loop, the pose observer) takes from its
+# parameters; every other attribute is state (integrals, filters, the observer's estimate).
+_PARAMETER_ATTRIBUTES = frozenset({"params", "use_fuzzy", "_tune", "omega", "signed_distance", "near_radius"})
+
+
+def retuned_tracker(running: Tracker, config: ControllerConfig) -> Tracker:
+    """The tracker of ``config`` (the same mode) carrying on from ``running``: its parameters
+    are the new ones, its state (integrals, filters, observer, the planned path) the running
+    one's, so a gain change is bumpless and takes effect at the next step."""
+    fresh = build_tracker(config)
+    if type(fresh) is not type(running):
+        raise ValueError(f"controller: a running '{running.name}' tracker cannot become '{fresh.name}'")
+    _carry_state(running, fresh)
+    return fresh
+
+
+def _carry_state(running: Any, fresh: Any) -> None:
+    for name, value in vars(running).items():
+        if name in _PARAMETER_ATTRIBUTES:
+            continue
+        own = getattr(fresh, name, None)
+        if own is not None and type(own) is type(value) and hasattr(own, "reset") and hasattr(own, "params"):
+            _carry_state(value, own)  # a part with parameters of its own (a PID loop, the observer)
+        else:
+            setattr(fresh, name, value)
+
+
+DISENGAGED = "disengaged: zero commands until engaged (/tractor/controller/engage)"
+
+
 @dataclass
 class RejectCounts:
     """Inputs the controller refused, by reason (reported in the status)."""
@@ -214,9 +247,15 @@ class RejectCounts:
 class ControllerLogic:
     """The controller: latest inputs in, one command per tick out, with watchdogs."""
 
-    def __init__(self, config: ControllerConfig, tracker: Tracker | None = None) -> None:
+    def __init__(self, config: ControllerConfig, tracker: Tracker | None = None,
+                 values: Mapping[str, ParamValue] | None = None) -> None:
         self.config = config
         self.tracker = tracker or build_tracker(config)
+        # The parameter values ``config`` was made from (for live changes, live_parameters.py),
+        # and how many live changes have been applied; engaged: tracking, else zero commands.
+        self.values: dict[str, ParamValue] | None = dict(values) if values is not None else None
+        self.parameters_revision = 0
+        self.engaged = config.engage_on_start
         self.odometry: OdometrySample | None = None
         self.joints: JointSample | None = None
         self.reference: ReferenceSample | None = None
@@ -225,11 +264,13 @@ class ControllerLogic:
         self.last_command_ns: int | None = None
         self.twist_stamp_ns = -1  # stamp of the twist in self.reference (-1: none yet)
         self.rejected = RejectCounts()
-        self.mode = "waiting"  # waiting | tracking | stale_odometry | stale_reference
+        self.mode = "waiting"  # waiting | tracking | stale_odometry | stale_reference | disengaged
         self.reason = "waiting for odometry and reference"
         self.last_values: dict[str, float] = {}
         self.stale_events = 0
         self.has_path = False
+        if not self.engaged:
+            self.mode, self.reason = "disengaged", DISENGAGED
         self._odom_timeout_ns = seconds_to_ns(config.odom_timeout)
         self._control_period = 1.0 / config.control_rate  # [s]
 
@@ -310,6 +351,31 @@ class ControllerLogic:
         """A message that could not be converted (counted, otherwise ignored)."""
         self.rejected.malformed += 1
 
+    # --- operator: engage / disengage, live parameter changes ----------------------------------
+
+    def engage(self, engaged: bool) -> bool:
+        """Start (True) or stop (False) tracking from the next control step; returns whether
+        the state changed. Disengaged, every command is zero (the tractor stops and holds
+        its steering); a new engagement starts the tracker afresh (no integral carried over)."""
+        if engaged == self.engaged:
+            return False
+        self.engaged = engaged
+        self.tracker.reset()
+        if engaged:
+            self.mode, self.reason = "waiting", "engaged: tracking from the next control step"
+        else:
+            self.mode, self.reason = "disengaged", DISENGAGED
+        return True
+
+    def reconfigure(self, config: ControllerConfig, values: Mapping[str, ParamValue], revision: int) -> None:
+        """Take new parameter values (checked already: live_parameters.check_change) from the
+        next control step on; the tracker keeps its state. ``revision`` numbers the change."""
+        self.tracker = retuned_tracker(self.tracker, config)
+        self.config = config
+        self.values = dict(values)
+        self.parameters_revision = revision
+        self._odom_timeout_ns = seconds_to_ns(config.odom_timeout)
+
     # --- tick -------------------------------------------------------------------------------
 
     def _check_inputs(self, now_ns: int) -> str | None:
@@ -350,7 +416,7 @@ class ControllerLogic:
             command, "odometry", now_ns, sample.stamp_ns,
             self.joints.stamp_ns if self.joints is not None else -1,
             self.reference.stamp_ns if self.reference is not None else -1,
-            self.twist_stamp_ns,
+            self.twist_stamp_ns, self.engaged, self.parameters_revision,
         )
 
     def watchdog(self, now_ns: int) -> CommandRecord | None:
@@ -360,7 +426,8 @@ class ControllerLogic:
             return None
         if self.last_command_ns is not None and now_ns - self.last_command_ns < self.config.control_period_ns:
             return None
-        return CommandRecord(self.tick(now_ns), "watchdog", now_ns)
+        command = self.tick(now_ns)
+        return CommandRecord(command, "watchdog", now_ns, engaged=self.engaged, parameters_revision=self.parameters_revision)
 
     def tick(self, now_ns: int) -> DriveCommand:
         """One control step at ``now_ns`` on the latest inputs; always returns a command (zero
@@ -371,6 +438,9 @@ class ControllerLogic:
         if stamp is not None and self.last_answered_stamp_ns is not None:
             elapsed = (stamp - self.last_answered_stamp_ns) / NS_PER_S
             dt = elapsed if 0.0 < elapsed < 5.0 * period else period
+        if not self.engaged:
+            self.mode, self.reason = "disengaged", DISENGAGED
+            return DriveCommand(0.0, 0.0)
         problem = self._check_inputs(now_ns)
         if problem is not None:
             if self.mode == "tracking":
@@ -400,7 +470,7 @@ class ControllerLogic:
 
     def status(self, now_ns: int) -> StatusReport:
         """The /tractor/controller/status content at ``now_ns``."""
-        level = "ok" if self.mode == "tracking" else ("warn" if self.mode == "waiting" else "error")
+        level = "ok" if self.mode in ("tracking", "disengaged") else ("warn" if self.mode == "waiting" else "error")
         if self.mode == "tracking" and self.last_values.get("localisation_degraded"):
             level = "warn"
         values: dict[str, float | int | str] = {"controller": self.tracker.name, "mode": self.mode}
@@ -413,4 +483,6 @@ class ControllerLogic:
             rejected_malformed=self.rejected.malformed,
             stale_events=self.stale_events,
         )
+        if self.parameters_revision:
+            values["parameters_revision"] = self.parameters_revision
         return StatusReport(now_ns, level, self.reason, values)

@@ -1,17 +1,22 @@
 """ROS 2 node: the tracking controller. Subscribes odometry, joints and the reference; answers
 each odometry message with one drive and one steer command (and its command-log entry), runs
-the watchdog at ``control_rate`` and publishes its status at ``status_rate``."""
+the watchdog at ``control_rate`` and publishes its status at ``status_rate``. Offers the
+``/tractor/controller/engage`` service (std_srvs/SetBool) and takes live gain changes
+(``ros2 param set``, live_parameters.py)."""
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 
-from tractor_common.messages import ros_message_types
+from tractor_common.errors import ConfigError
+from tractor_common.messages import parameters_to_msg, ros_message_types
 from tractor_common.node_support import declare_parameters, guarded, publish_parameters, qos_profile, spin_node
 from tractor_common.samples import CommandRecord
-from tractor_common.topics import TOPIC_BY_KEY
+from tractor_common.topics import ENGAGE_SERVICE, TOPIC_BY_KEY
+from tractor_common.wire import ENCODE
 from tractor_fuzzy_pid import controller_io
 from tractor_fuzzy_pid.controller_logic import PARAMETERS, ControllerConfig, ControllerLogic
+from tractor_fuzzy_pid.live_parameters import change_parameters
 
 
 def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
@@ -20,16 +25,20 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
     class ControllerNode(Node):
         def __init__(self) -> None:
             super().__init__("controller_node")
-            values = declare_parameters(self, PARAMETERS)
+            values = declare_parameters(self, PARAMETERS, on_change=self.on_parameter_change)
             self.config = ControllerConfig.from_parameters(values)
-            self.logic = ControllerLogic(self.config)
+            self.logic = ControllerLogic(self.config, values=values)
             self.types = ros_message_types()
             topic = TOPIC_BY_KEY
             self.pubs = {
                 key: self.create_publisher(self.types[topic[key].msgtype], topic[key].name, qos_profile(topic[key]))
-                for key in ("cmd_drive", "cmd_steer", "command_log", "status")
+                for key in ("cmd_drive", "cmd_steer", "command_log", "status", "engaged")
             }
             self.parameters_pub = publish_parameters(self, values, self.types)
+            self.pubs["engaged"].publish(ENCODE["engaged"](self.logic.engaged, self.types))
+            from std_srvs.srv import SetBool
+
+            self.create_service(SetBool, ENGAGE_SERVICE, self.on_engage)
             for key, handler in controller_io.SUBSCRIPTIONS.items():
                 spec = topic[key]
                 self.create_subscription(
@@ -42,8 +51,32 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             self.create_timer(1.0 / self.config.status_rate, self.on_status_tick)
             self.get_logger().info(
                 f"controller '{self.config.controller}': one command per odometry message, "
-                f"watchdog at {self.config.control_rate:g} Hz"
+                f"watchdog at {self.config.control_rate:g} Hz; {'engaged' if self.logic.engaged else 'disengaged'} "
+                f"(service {ENGAGE_SERVICE})"
             )
+
+        def on_parameter_change(self, changes: dict) -> str | None:
+            """``ros2 param set``: checked like the file, applied from the next control step,
+            and recorded on /tractor/parameters (the new revision); else the reason it is refused."""
+            now = self.now_ns()
+            try:
+                extras = change_parameters(self.logic, changes, now, f"node '{self.get_name()}'")
+            except ConfigError as exc:
+                return str(exc)
+            self.parameters_pub.publish(parameters_to_msg(self.get_name(), self.logic.values, self.types, **extras))
+            self.get_logger().info(f"parameters changed (revision {extras['parameters_revision']}): {extras['changed']}")
+            return None
+
+        def on_engage(self, request, response):  # noqa: ANN001, ANN202 - std_srvs/SetBool
+            """``/tractor/controller/engage`` (std_srvs/SetBool): true engages, false disengages."""
+            changed = self.logic.engage(bool(request.data))
+            if changed:
+                self.pubs["engaged"].publish(ENCODE["engaged"](self.logic.engaged, self.types))
+            state = "engaged" if self.logic.engaged else "disengaged"
+            response.success = True
+            response.message = f"{state}" if changed else f"already {state}"
+            self.get_logger().info(f"{ENGAGE_SERVICE}: {response.message}")
+            return response
 
         def now_ns(self) -> int:
             return self.get_clock().now().nanoseconds

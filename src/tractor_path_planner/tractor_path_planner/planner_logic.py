@@ -37,6 +37,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("run_duration", 0.0, "Length of the run from the planner's start (0: trajectory + settle_time)", "s", 0.0, 1e6),
     ParamSpec("wait_for_subscribers", 0, "ROS node: publish nothing (and start no trajectory) until /tractor/reference and /tractor/reference_twist each have this many subscribers", "", 0, 100),
     ParamSpec("exit_when_done", False, "ROS node: exit (status 0) when the run is over, so a launcher can stop and close the bag"),
+    ParamSpec("wait_for_engage", False, "Start the reference's clock when the controller is engaged (/tractor/engaged), not at the first tick; a disengagement holds the reference until the next engagement"),
 )
 
 
@@ -56,6 +57,7 @@ class PlannerConfig:
     run_duration: float = 0.0  # [s], 0: trajectory + settle_time
     exit_when_done: bool = False
     wait_for_subscribers: int = 0
+    wait_for_engage: bool = False
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, ParamValue]) -> PlannerConfig:
@@ -76,6 +78,7 @@ class PlannerConfig:
             run_duration=float(values["run_duration"]),
             exit_when_done=bool(values["exit_when_done"]),
             wait_for_subscribers=int(values["wait_for_subscribers"]),
+            wait_for_engage=bool(values.get("wait_for_engage", False)),
         )
 
     @property
@@ -104,6 +107,8 @@ class PlannerLogic:
         )
         self.origin_ns: int | None = None
         self.started_ns: int | None = None
+        self.engaged = False  # the controller's last /tractor/engaged (read with wait_for_engage)
+        self.paused_ns: int | None = None  # when a disengagement stopped the reference's clock
 
     @property
     def blend_half_lengths(self) -> list[float]:
@@ -116,10 +121,35 @@ class PlannerLogic:
         return [f"{self.scenario.source}: {issue.message}" for issue in self.issues]
 
     def start(self, now_ns: int) -> None:
-        """Fix the trajectory's time origin (called by the first tick, or explicitly)."""
+        """Fix the trajectory's time origin (called by the first tick, or explicitly). With
+        ``wait_for_engage`` the origin is the first tick after the controller is engaged, and
+        the clock stops while it is disengaged (the reference holds, at rest)."""
+        if not self.config.wait_for_engage:
+            if self.origin_ns is None:
+                self._begin(now_ns)
+            return
         if self.origin_ns is None:
-            self.started_ns = now_ns
-            self.origin_ns = now_ns + seconds_to_ns(self.config.start_delay)
+            if self.engaged:
+                self._begin(now_ns)
+        elif self.engaged and self.paused_ns is not None:  # resume where the clock stopped
+            self.origin_ns += now_ns - self.paused_ns
+            assert self.started_ns is not None
+            self.started_ns += now_ns - self.paused_ns
+            self.paused_ns = None
+        elif not self.engaged and self.paused_ns is None:
+            self.paused_ns = now_ns
+
+    def _begin(self, now_ns: int) -> None:
+        self.started_ns = now_ns
+        self.origin_ns = now_ns + seconds_to_ns(self.config.start_delay)
+
+    def on_engaged(self, engaged: bool) -> None:
+        """``/tractor/engaged``: the planner's next tick starts, stops or resumes the clock."""
+        self.engaged = bool(engaged)
+
+    def _clock_ns(self, now_ns: int) -> int:
+        """``now_ns`` on the reference's clock: held at the pause while disengaged."""
+        return now_ns if self.paused_ns is None else self.paused_ns
 
     @property
     def run_duration(self) -> float:
@@ -132,19 +162,22 @@ class PlannerLogic:
     def done(self, now_ns: int) -> bool:
         """True once the run is over (see :attr:`run_duration`)."""
         self.start(now_ns)
-        assert self.started_ns is not None
-        return now_ns - self.started_ns >= seconds_to_ns(self.run_duration)
+        if self.started_ns is None:
+            return False  # waiting for the engagement
+        return self._clock_ns(now_ns) - self.started_ns >= seconds_to_ns(self.run_duration)
 
     def trajectory_time(self, now_ns: int) -> float:
         """Seconds since the trajectory started (negative before)."""
         self.start(now_ns)
-        assert self.origin_ns is not None
-        return (now_ns - self.origin_ns) / NS_PER_S
+        if self.origin_ns is None:
+            return -self.config.start_delay  # waiting for the engagement: the start
+        return (self._clock_ns(now_ns) - self.origin_ns) / NS_PER_S
 
     def reference(self, now_ns: int) -> ReferenceSample:
         """The reference sample stamped ``now_ns``."""
         point = self.trajectory.reference_at(self.trajectory_time(now_ns))
-        return ReferenceSample(now_ns, point.x, point.y, point.yaw, point.speed, point.curvature)
+        speed = point.speed if self.paused_ns is None else 0.0  # held while disengaged
+        return ReferenceSample(now_ns, point.x, point.y, point.yaw, speed, point.curvature)
 
     def planned_path(self) -> np.ndarray:
         """(N, 3) rows of x, y, yaw for /tractor/planned_path."""

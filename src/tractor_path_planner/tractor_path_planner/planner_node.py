@@ -7,10 +7,10 @@ from dataclasses import replace
 
 from tractor_common.errors import ScenarioError
 from tractor_common.messages import ros_message_types
-from tractor_common.node_support import declare_parameters, publish_parameters, qos_profile, spin_node
+from tractor_common.node_support import declare_parameters, guarded, publish_parameters, qos_profile, spin_node
 from tractor_common.scenario import load_scenario
 from tractor_common.topics import TOPIC_BY_KEY
-from tractor_common.wire import encoded
+from tractor_common.wire import DECODE, encoded
 from tractor_path_planner import planner_io
 from tractor_path_planner.planner_logic import PARAMETERS, PlannerConfig, PlannerLogic
 
@@ -36,6 +36,12 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 for key in ("reference", "reference_twist", "planned_path")
             }
             self.parameters_pub = publish_parameters(self, values, self.types, **planner_io.identity(self.logic))
+            engaged = topic["engaged"]
+            self.create_subscription(
+                self.types[engaged.msgtype], engaged.name,
+                guarded(self, lambda msg: self.logic.on_engaged(DECODE["engaged"](msg)), engaged.name),
+                qos_profile(engaged),
+            )
             self.path_sent = False
             self.finished = False  # spin_node returns when True
             self.create_timer(1.0 / self.config.publish_rate, self.on_tick)

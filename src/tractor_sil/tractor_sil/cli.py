@@ -65,6 +65,13 @@ def build_parser() -> argparse.ArgumentParser:
     faults.add_argument("--odom-noise", metavar="SIGMA_M[:SIGMA_RAD]", help="Gaussian noise on odometry position [m] and yaw [rad]")
     faults.add_argument("--seed", default=None, metavar="N",
                         help="seed of the injected faults and the realism profile's noise, an integer >= 0 (default 0)")
+    operator = run.add_argument_group("operator actions (the engage service and `ros2 param set` of the ROS graph)")
+    operator.add_argument("--engage-at", action="append", metavar="SECONDS",
+                          help="engage the controller at this simulated time (it starts disengaged; the reference's clock starts then)")
+    operator.add_argument("--disengage-at", action="append", metavar="SECONDS",
+                          help="disengage the controller: zero commands, the reference holds until the next engagement")
+    operator.add_argument("--set-param-at", action="append", metavar="T:controller_node.NAME=VALUE",
+                          help="change a controller parameter while it runs (e.g. 30:controller_node.distance_kp0=0.8)")
     run.set_defaults(func=cmd_run)
 
     report = sub.add_parser("report", help="metrics and plots from any bag that follows the topic contract")
@@ -202,6 +209,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             announce=announce,
             realism=args.realism,
             seed=integer(args.seed, "--seed") if args.seed is not None else None,
+            actions=operator_actions(args),
         )
     finally:
         progress.close()
@@ -215,6 +223,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     if interrupted:
         return EXIT_INTERRUPTED
     return EXIT_CHECK_FAILED if outcome.failed_checks else EXIT_OK
+
+
+def operator_actions(args: argparse.Namespace) -> list[Any]:
+    from tractor_sil.actions import parse_set_param, parse_times
+
+    return (parse_times("engage", args.engage_at, "--engage-at") + parse_times("disengage", args.disengage_at, "--disengage-at")
+            + [parse_set_param(item) for item in args.set_param_at or []])
 
 
 def fault_plan(args: argparse.Namespace) -> Any:

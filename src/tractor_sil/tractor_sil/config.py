@@ -72,6 +72,13 @@ def check_consistency(parameters: Parameters, where: str) -> None:
                 f"{where}: dynamics_node.physics_dt: {dt:g} s is longer than the period of "
                 f"{node}.{key} ({period:g} s); expected physics_dt <= 1/{key}"
             )
+    # A controller that starts disengaged with a planner whose reference runs from the start:
+    # the reference would be far ahead by the engagement.
+    if not parameters["controller_node"].get("engage_on_start", True) and not parameters["planner_node"].get("wait_for_engage", False):
+        raise ConfigError(
+            f"{where}: controller_node.engage_on_start is false but planner_node.wait_for_engage is false: the "
+            "reference would start before the tractor is engaged; set planner_node.wait_for_engage: true"
+        )
 
 
 def _named_file(name_or_path: str, folder_name: str, what: str) -> Path:

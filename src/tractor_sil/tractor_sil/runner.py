@@ -18,14 +18,16 @@ import functools
 import gc
 import heapq
 import json
+import math
 import random
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from tractor_common.angles import NS_PER_S, seconds_to_ns
+from tractor_common.errors import ConfigError
 from tractor_common.messages import MessageError, parameters_to_msg
 from tractor_common.samples import CommandRecord
 from tractor_common.scenario import Scenario
@@ -35,8 +37,10 @@ from tractor_dynamics import dynamics_io
 from tractor_dynamics.dynamics_logic import DynamicsConfig, DynamicsLogic
 from tractor_fuzzy_pid import controller_io
 from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
+from tractor_fuzzy_pid.live_parameters import change_parameters
 from tractor_path_planner import planner_io
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
+from tractor_sil.actions import OperatorAction, check_actions, engaged_run_end, in_order
 from tractor_sil.bag import BagRecorder, typestore
 from tractor_sil.config import Parameters, check_consistency
 from tractor_sil.faults import FaultPlan
@@ -63,6 +67,8 @@ class RunResult:
 
 
 WIRES = ("messages", "samples")
+NEVER_ENGAGED = ("the controller is never engaged for the planner's run (controller_node.engage_on_start is false): "
+                 "give --engage-at SECONDS or --duration SECONDS")
 
 
 class Bus:
@@ -201,9 +207,11 @@ def _collector_skips_setup() -> Iterator[None]:
 class Simulation:
     """The closed loop: dynamics, planner and controller logic wired over a :class:`Bus`."""
 
-    def __init__(self, parameters: Parameters, scenario: Scenario, faults: FaultPlan | None = None) -> None:
+    def __init__(self, parameters: Parameters, scenario: Scenario, faults: FaultPlan | None = None,
+                 actions: Sequence[OperatorAction] = ()) -> None:
         self.parameters = parameters
         self.faults = faults or FaultPlan()
+        self.actions = in_order(actions)  # engage / disengage / parameter changes (actions.py)
         self.scenario = scenario
         self.dynamics_config = DynamicsConfig.from_parameters(parameters["dynamics_node"])
         self.planner_config = PlannerConfig.from_parameters(parameters["planner_node"])
@@ -211,13 +219,18 @@ class Simulation:
         check_consistency(parameters, "parameters")
         self.dynamics = DynamicsLogic(self.dynamics_config, scenario.initial_pose)
         self.planner = PlannerLogic(scenario, self.planner_config)
-        self.controller = ControllerLogic(self.controller_config)
+        self.controller = ControllerLogic(self.controller_config, values=parameters["controller_node"])
+        check_actions(self.actions, parameters["controller_node"])
         self.types = typestore().types
 
     @property
     def default_duration(self) -> float:
-        """The planner's run: start delay + trajectory + settle_time, or its run_duration [s]."""
-        return self.planner.run_duration
+        """The planner's run: start delay + trajectory + settle_time, or its run_duration [s];
+        with ``wait_for_engage``, counted while the controller is engaged."""
+        if not self.planner_config.wait_for_engage:
+            return self.planner.run_duration
+        end = engaged_run_end(self.actions, self.controller_config.engage_on_start, self.planner.run_duration)
+        return math.inf if end is None else end  # never engaged long enough: only a given duration ends it
 
     def run(
         self,
@@ -240,6 +253,8 @@ class Simulation:
         closed and ``interrupted`` is set.
         """
         duration = self.default_duration if duration is None else duration
+        if not math.isfinite(duration):
+            raise ConfigError(NEVER_ENGAGED)
         tracer = TraceBuilder(status=status_trace)
         recorder = BagRecorder(bag_path, typestore()) if bag_path is not None else None
         start = time.perf_counter()
@@ -275,7 +290,9 @@ class Simulation:
         extras = {"planner_node": planner_io.identity(self.planner)}
         for node, values in self.parameters.items():
             bus.publish_message(topic, now, parameters_to_msg(node, values, types, **extras.get(node, {})))
-        runner = {"faults": self.faults.__dict__ if self.faults.active else None}
+        runner: dict[str, Any] = {"faults": self.faults.__dict__ if self.faults.active else None}
+        if self.actions:
+            runner["actions"] = [{"time_s": a.time_s, "kind": a.kind, "changes": a.changes} for a in self.actions]
         bus.publish_message(topic, now, parameters_to_msg("tractor_sil", runner, types))
 
     def _loop(
@@ -311,8 +328,11 @@ class Simulation:
         clock_topic = topic["clock"] if self.dynamics_config.publish_clock else None
         status_topic = topic["status"]
         progress_every = max(1, (end_ns // dt_ns) // 100)
+        bus.subscribe(topic["engaged"], lambda engaged, now: planner.on_engaged(engaged))
+        actions = list(self.actions)
         step = 0
         now = dynamics.time_ns
+        bus.publish(topic["engaged"], now, controller.engaged)  # latched: the controller's state at start-up
         planner.start(now)
         bus.publish_message(topic["planned_path"], now, planner_io.planned_path_msg(planner, now, self.types))
         faults = self.faults
@@ -326,6 +346,8 @@ class Simulation:
                     bus.release(now)
                 if clock_topic is not None:
                     publish(clock_topic, now, now)
+                while actions and now >= actions[0].time_ns:
+                    self._act(actions.pop(0), bus, now)
                 if now >= reference_due:
                     reference_due += reference_period
                     for key, sample in planner_io.reference_samples(planner, now):
@@ -360,3 +382,14 @@ class Simulation:
         except KeyboardInterrupt:
             return True
         return False
+
+    def _act(self, action: OperatorAction, bus: Bus, now: int) -> None:
+        """An operator's action, as the rclpy node's service and parameter callbacks take it."""
+        controller, topic = self.controller, TOPIC_BY_KEY
+        if action.kind == "set":
+            extras = change_parameters(controller, action.changes, now, action.origin)
+            assert controller.values is not None
+            bus.publish_message(topic["parameters"], now,
+                                parameters_to_msg("controller_node", controller.values, self.types, **extras))
+        elif controller.engage(action.kind == "engage"):
+            bus.publish(topic["engaged"], now, controller.engaged)

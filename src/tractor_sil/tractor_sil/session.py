@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 import math
 import signal
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -32,12 +32,13 @@ from tractor_common.scenario import Pose2D, Scenario, load_scenario, scenario_fr
 from tractor_common.topics import REQUIRED_FOR_REPORT, TOPIC_BY_KEY, TOPIC_BY_NAME
 from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
+from tractor_sil.actions import OperatorAction, in_order
 from tractor_sil.bag import read_bag
 from tractor_sil.config import NODE_PARAMETERS, Parameters, load_parameters, load_realism, realism_path, scenario_path
 from tractor_sil.faults import FaultPlan
 from tractor_sil.metrics import GOAL_TOLERANCE, Trace, TraceBuilder, compute_metrics
 from tractor_sil.plots import write_plots
-from tractor_sil.runner import Simulation
+from tractor_sil.runner import NEVER_ENGAGED, Simulation
 
 PARAMETERS_KEY = "tractor_sil.parameters"
 SCENARIO_KEY = "tractor_sil.scenario"
@@ -170,15 +171,22 @@ def prepare_simulation(
     overrides: Mapping[str, Any] | None = None,
     start_offset: Pose2D | None = None,
     faults: FaultPlan | None = None,
+    actions: Sequence[OperatorAction] = (),
 ) -> Simulation:
     """The closed loop of one run, set up and validated: the parameters of :func:`prepare_parameters`,
     then ``overrides`` (``"node.parameter": value``), the scenario with its start moved by
-    ``start_offset`` (x, y [m], yaw [rad])."""
+    ``start_offset`` (x, y [m], yaw [rad]). ``actions`` (engage, disengage, parameter changes)
+    are scheduled in the run; with an engage or disengage among them the controller starts as the
+    first one implies and the planner's clock runs while it is engaged."""
     scenario_file = scenario_path(scenario)
     parameters = prepare_parameters(
         config, scenario_file, model=model, controller=controller, feasible_blends=feasible_blends,
         realism=realism, seed=seed,
     )
+    switches = [action for action in in_order(actions) if action.kind != "set"]
+    if switches:
+        parameters["controller_node"]["engage_on_start"] = switches[0].kind == "disengage"
+        parameters["planner_node"]["wait_for_engage"] = True
     for key, value in (overrides or {}).items():
         node, _, name = key.partition(".")
         if node not in parameters:
@@ -189,7 +197,7 @@ def prepare_simulation(
         start = loaded.initial_pose
         loaded = replace(loaded, initial_pose=Pose2D(
             start.x + start_offset.x, start.y + start_offset.y, start.yaw + start_offset.yaw))
-    return Simulation(parameters, loaded, faults)
+    return Simulation(parameters, loaded, faults, actions)
 
 
 def run_scenario(
@@ -209,6 +217,7 @@ def run_scenario(
     announce: Callable[[Simulation, float], None] | None = None,
     realism: str | None = None,
     seed: int | None = None,
+    actions: Sequence[OperatorAction] = (),
 ) -> RunOutcome:
     """Simulate one scenario; write ``bag/``, ``metrics.json`` and the plots to ``out_dir``.
 
@@ -220,8 +229,11 @@ def run_scenario(
     check_number(thresholds.max_path_error, "--max-path-error")
     check_number(thresholds.max_time_error, "--max-time-error")
     simulation = prepare_simulation(scenario, config=config, model=model, controller=controller,
-                                    feasible_blends=feasible_blends, realism=realism, seed=seed, faults=faults)
+                                    feasible_blends=feasible_blends, realism=realism, seed=seed, faults=faults,
+                                    actions=actions)
     loaded = simulation.scenario
+    if duration is None and not math.isfinite(simulation.default_duration):
+        raise ConfigError(NEVER_ENGAGED)
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -463,6 +475,7 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
     records: list[CommandRecord] = []
     path: list[tuple[float, float]] | None = None
     documents: dict[str, dict[str, Any]] = {}
+    revisions: dict[int, dict[str, Any]] = {}
     drive_count = 0
     malformed = 0
     for message in opened.messages:
@@ -489,7 +502,9 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
             elif name == topic["parameters"]:
                 document = parameters_from_msg(msg)
                 documents.setdefault(document["node"], document)
-        except MessageError:
+                if document["node"] == "controller_node" and "parameters_revision" in document:
+                    revisions[int(document["parameters_revision"])] = document  # a live change
+        except (MessageError, TypeError, ValueError):
             malformed += 1
     identity = bag_identity(documents, opened.custom_data, bag)
     notes: list[str] = list(opened.notes)
@@ -501,7 +516,8 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
     else:
         values = load_parameters(None)["controller_node"]
         notes.append(f"{bag}: no controller parameters in the bag; replayed with the default parameter file")
-    logic = ControllerLogic(ControllerConfig.from_parameters(values))
+    logic = ControllerLogic(ControllerConfig.from_parameters(values), values=values)
+    revision_values = _revision_values(values, revisions, replace_base=config is not None)
     if path is not None:
         logic.on_planned_path(path)
     unpaired: dict[str, int] = {}
@@ -513,7 +529,8 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
         if record.source == "odometry" and record.odom_stamp_ns > last_odometry:
             cut_off += 1  # answered odometry the recorder did not get before it stopped
             continue
-        missing = _set_recorded_inputs(logic, record, joints, poses, twists)
+        missing = _set_controller_state(logic, record, revision_values) or _set_recorded_inputs(
+            logic, record, joints, poses, twists)
         if record.source == "odometry":
             sample = odometry.get(record.odom_stamp_ns)
             if sample is None:
@@ -541,6 +558,36 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
     if malformed:
         notes.append(f"{bag}: {malformed} messages could not be read and were left out")
     return ReplayResult(compared, watchdog, max_drive, max_steer, unpaired, notes, cut_off)
+
+
+def _revision_values(
+    values: dict[str, Any], revisions: dict[int, dict[str, Any]], replace_base: bool
+) -> dict[int, dict[str, Any]]:
+    """The controller's parameter values under each live change (revision) the bag records:
+    the values it published, or with ``replace_base`` (``replay --config``) the changes made
+    on top of the given values."""
+    result = {0: values}
+    for number in sorted(revisions):
+        document = revisions[number]
+        if replace_base:
+            result[number] = result.get(number - 1, values) | dict(document.get("changed", {}))
+        else:
+            result[number] = load_parameters(None)["controller_node"] | document["parameters"]
+    return result
+
+
+def _set_controller_state(logic: ControllerLogic, record: CommandRecord, revision_values: dict[int, dict[str, Any]]) -> str:
+    """Put the controller in the state the record was computed in (engaged or not, the live
+    parameter revision), as the engage service and the parameter callback did; returns what is
+    missing from the bag ('' if nothing)."""
+    if record.parameters_revision != logic.parameters_revision:
+        values = revision_values.get(record.parameters_revision)
+        if values is None:
+            return f"its parameter revision {record.parameters_revision} is not in the bag (/tractor/parameters)"
+        logic.reconfigure(ControllerConfig.from_parameters(values), values, record.parameters_revision)
+    if record.engaged != logic.engaged:
+        logic.engage(record.engaged)
+    return ""
 
 
 def _set_recorded_inputs(
