@@ -75,6 +75,7 @@ planner_node:
     run_duration: 0.0  # Length of the run from the planner's start (0: trajectory + settle_time); a number in [0, 1e+06] s
     wait_for_subscribers: 0  # ROS node: publish nothing (and start no trajectory) until /tractor/reference and /tractor/reference_twist each have this many subscribers; an integer in [0, 100]
     exit_when_done: false  # ROS node: exit (status 0) when the run is over, so a launcher can stop and close the bag; a boolean
+    wait_for_engage: false  # Start the reference's clock when the controller is engaged (/tractor/engaged), not at the first tick; a disengagement holds the reference until the next engagement; a boolean
 
 controller_node:
   ros__parameters:
@@ -87,6 +88,7 @@ controller_node:
     use_fuzzy: true  # Self-tune the gains with Table 1 (false: plain PID at K0); a boolean
     signed_distance: true  # paper: give eq. 22 a sign (negative when the reference is behind); a boolean
     near_radius: 0.5  # paper: within this distance eq. 23 uses the reference yaw; a number in [0, 100] m
+    engage_on_start: true  # Track from the start (false: zero commands until engaged with /tractor/controller/engage); a boolean
     distance_kp0: 0.6  # paper distance loop: base proportional gain; a number in [0, 1e+06] 1/s
     distance_ki0: 0.0  # paper distance loop: base integral gain; a number in [0, 1e+06] 1/s^2
     distance_kd0: 0.0  # paper distance loop: base derivative gain; a number in [0, 1e+06]
