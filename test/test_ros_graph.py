@@ -41,10 +41,10 @@ TOPICS = ["/tractor/odom", "/tractor/joint_states", "/tractor/reference", "/trac
 class Launched:
     """A launcher process whose output is collected line by line, to wait on."""
 
-    def __init__(self, command: list[str], cwd: Path) -> None:
+    def __init__(self, command: list[str], cwd: Path, env: dict[str, str] | None = None) -> None:
         self.lines: list[str] = []
         self.process = subprocess.Popen(command, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                        stdin=subprocess.DEVNULL, text=True)
+                                        stdin=subprocess.DEVNULL, text=True, env=env)
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
 
@@ -215,3 +215,84 @@ def test_launch_file_at_5x_in_the_field_stops_by_itself_and_its_bag_replays_exac
     print(replay.stdout)
     assert replay.returncode == 0, replay.stdout + replay.stderr
     assert int(replay.stdout.split("recomputed ")[1].split()[0]) > 900
+
+
+def ros2(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
+    """A ``ros2`` command against the running graph (without the daemon, which would outlive the test)."""
+    return subprocess.run(["ros2", *args], capture_output=True, text=True, check=False, timeout=timeout)
+
+
+def bag_messages(bag: Path, topic: str, msgtype: type) -> list:
+    """The messages of one topic of a bag, read with the ROS install's rosbag2_py."""
+    import rosbag2_py
+    from rclpy.serialization import deserialize_message
+
+    reader = rosbag2_py.SequentialReader()
+    reader.open(rosbag2_py.StorageOptions(uri=str(bag), storage_id="mcap"), rosbag2_py.ConverterOptions("", ""))
+    reader.set_filter(rosbag2_py.StorageFilter(topics=[topic]))
+    messages = []
+    while reader.has_next():
+        _, data, _ = reader.read_next()
+        messages.append(deserialize_message(data, msgtype))
+    return messages
+
+
+def test_engage_service_and_ros2_param_set_on_a_live_graph_and_its_bag_replays_exactly(workdir):
+    """Started disengaged (zero commands, the reference held at the start), engaged with
+    `ros2 service call`, retuned with `ros2 param set` (a refused change says why); the bag
+    records both, and replay recomputes every command across them."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from std_msgs.msg import Bool
+
+    from tractor_common.messages import command_record_from_msg, status_from_msg
+
+    params = workdir / "engage.yaml"
+    params.write_text("controller_node:\n  ros__parameters:\n    engage_on_start: false\n"
+                      "planner_node:\n  ros__parameters:\n    wait_for_engage: true\n")
+    bag = workdir / "run" / "bag"
+    launched = Launched(["bash", str(LAUNCHER), "--until-stopped", "straight", str(bag)], ROOT,
+                        env={**os.environ, "TRACTOR_SIL_PARAMS": str(params)})
+    launched.wait_for("starting", timeout=60)
+    try:
+        # Disengaged: the controller answers odometry with zero commands.
+        waiting = ros2("topic", "echo", "--once", "--no-daemon", "/tractor/controller/status",
+                       "diagnostic_msgs/msg/DiagnosticArray", "--filter",
+                       "any(v.key == 'mode' and v.value == 'disengaged' for v in m.status[0].values)")
+        assert waiting.returncode == 0, waiting.stderr
+        call = ros2("service", "call", "/tractor/controller/engage", "std_srvs/srv/SetBool", "{data: true}")
+        assert call.returncode == 0 and "success=True" in call.stdout and "message='engaged'" in call.stdout, call.stdout + call.stderr
+        launched.wait_for("/tractor/controller/engage: engaged", timeout=30)
+        moving = ros2("topic", "echo", "--once", "--no-daemon", "/tractor/cmd/drive", "std_msgs/msg/Float64",
+                      "--filter", "m.data > 0.2")
+        assert moving.returncode == 0, moving.stderr
+        refused = ros2("param", "set", "--no-daemon", "/controller_node", "controller", "improved")
+        assert "parameter 'controller' cannot change while the controller runs" in refused.stdout + refused.stderr
+        changed = ros2("param", "set", "--no-daemon", "/controller_node", "distance_kp0", "1.5")
+        assert changed.returncode == 0 and "successful" in changed.stdout, changed.stdout + changed.stderr
+        launched.wait_for("parameters changed (revision 1)", timeout=30)
+        retuned = ros2("topic", "echo", "--once", "--no-daemon", "/tractor/controller/status",
+                       "diagnostic_msgs/msg/DiagnosticArray", "--filter",
+                       "any(v.key == 'parameters_revision' for v in m.status[0].values)")
+        assert retuned.returncode == 0, retuned.stderr
+    finally:
+        launched.process.send_signal(signal.SIGINT)
+    assert launched.finish(timeout=90) == 0, launched.text
+    assert not still_running(str(workdir))
+
+    records = [command_record_from_msg(msg) for msg in bag_messages(bag, "/tractor/controller/command_log", DiagnosticArray)]
+    first_engaged = next(i for i, r in enumerate(records) if r.engaged)
+    assert first_engaged > 0 and all(r.command == (0.0, 0.0) for r in records[:first_engaged])
+    assert all(r.engaged for r in records[first_engaged:])
+    assert any(r.command.drive > 0.2 for r in records[first_engaged:])
+    revised = [r for r in records if r.parameters_revision == 1]
+    assert revised and all(r.parameters_revision == 1 for r in records[records.index(revised[0]):])
+    assert [msg.data for msg in bag_messages(bag, "/tractor/engaged", Bool)] == [False, True]
+    # The retuned distance loop: Kp = Kp0 + 0.18 dKp, 0.42-0.78 before, 1.32-1.68 after.
+    gains = [status_from_msg(msg).values for msg in bag_messages(bag, "/tractor/controller/status", DiagnosticArray)]
+    assert max(v["distance_kp"] for v in gains if "distance_kp" in v and "parameters_revision" not in v) < 0.8
+    assert min(v["distance_kp"] for v in gains if "parameters_revision" in v) > 1.3
+
+    replay = cli("replay", str(bag), "--tolerance", "1e-9")
+    print(replay.stdout)
+    assert replay.returncode == 0, replay.stdout + replay.stderr
+    assert int(replay.stdout.split("recomputed ")[1].split()[0]) >= len(records) - 2

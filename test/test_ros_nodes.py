@@ -83,3 +83,57 @@ def test_a_value_out_of_range_gets_the_runners_message(tmp_path):
             make_controller()
     finally:
         rclpy.try_shutdown()
+
+
+def test_ros2_param_set_retunes_the_live_controller_and_the_engage_service_starts_and_stops_it():
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Bool, String
+    from std_srvs.srv import SetBool
+
+    from tractor_common.node_support import qos_profile
+    from tractor_common.topics import ENGAGE_SERVICE, TOPIC_BY_KEY
+    from tractor_fuzzy_pid.controller_node import make_node as make_controller
+
+    rclpy.init(args=["--ros-args", "-p", "engage_on_start:=false"])
+    nodes = []
+    try:
+        controller = make_controller()
+        probe = rclpy.create_node("probe")
+        nodes = [controller, probe]
+        engaged, identities = [], []
+        probe.create_subscription(Bool, "/tractor/engaged", lambda msg: engaged.append(msg.data), qos_profile(TOPIC_BY_KEY["engaged"]))
+        probe.create_subscription(String, "/tractor/parameters", lambda msg: identities.append(msg.data),
+                                  qos_profile(TOPIC_BY_KEY["parameters"]))
+        client = probe.create_client(SetBool, ENGAGE_SERVICE)
+        executor = SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+
+        def spin_until(condition, what):
+            deadline = time.monotonic() + 10.0
+            while time.monotonic() < deadline and not condition():
+                executor.spin_once(timeout_sec=0.05)
+            assert condition(), what
+
+        spin_until(lambda: engaged == [False] and client.service_is_ready(), "the latched /tractor/engaged and the service")
+        assert controller.logic.mode == "disengaged"
+        accepted = controller.set_parameters([Parameter("distance_kp0", value=1.2), Parameter("heading_kp0", value=5)])
+        assert all(result.successful for result in accepted)
+        assert controller.logic.config.distance_loop.kp0 == 1.2 and controller.logic.config.heading_loop.kp0 == 5.0
+        refused = controller.set_parameters([Parameter("controller", value="improved")])[0]
+        assert not refused.successful
+        assert "parameter 'controller' cannot change while the controller runs: the controller mode is chosen" in refused.reason
+        refused = controller.set_parameters([Parameter("heading_error_range", value=0.0)])[0]
+        assert not refused.successful and "expected a number in (0, 1e+06] rad, got 0.0" in refused.reason
+        assert controller.get_parameter("controller").value == "paper"
+        spin_until(lambda: sum('"parameters_revision"' in text for text in identities) == 2, "two revisions published")
+        future = client.call_async(SetBool.Request(data=True))
+        spin_until(future.done, "the engage service answers")
+        assert future.result().success and future.result().message == "engaged"
+        spin_until(lambda: engaged == [False, True], "/tractor/engaged true")
+        assert controller.logic.engaged
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
