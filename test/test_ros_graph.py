@@ -242,6 +242,7 @@ def test_engage_service_and_ros2_param_set_on_a_live_graph_and_its_bag_replays_e
     `ros2 service call`, retuned with `ros2 param set` (a refused change says why); the bag
     records both, and replay recomputes every command across them."""
     from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseStamped
     from std_msgs.msg import Bool
 
     from tractor_common.messages import command_record_from_msg, status_from_msg
@@ -287,6 +288,12 @@ def test_engage_service_and_ros2_param_set_on_a_live_graph_and_its_bag_replays_e
     revised = [r for r in records if r.parameters_revision == 1]
     assert revised and all(r.parameters_revision == 1 for r in records[records.index(revised[0]):])
     assert [msg.data for msg in bag_messages(bag, "/tractor/engaged", Bool)] == [False, True]
+    # The reference's clock starts at the engagement: until then it holds the start.
+    engaged_at = records[first_engaged].receive_ns
+    poses = [(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec, msg.pose.position.x, msg.pose.position.y)
+             for msg in bag_messages(bag, "/tractor/reference", PoseStamped)]
+    held = {(x, y) for stamp, x, y in poses if stamp < engaged_at}
+    assert held == {(0.0, 0.0)} and any((x, y) != (0.0, 0.0) for _, x, y in poses)
     # The retuned distance loop: Kp = Kp0 + 0.18 dKp, 0.42-0.78 before, 1.32-1.68 after.
     gains = [status_from_msg(msg).values for msg in bag_messages(bag, "/tractor/controller/status", DiagnosticArray)]
     assert max(v["distance_kp"] for v in gains if "distance_kp" in v and "parameters_revision" not in v) < 0.8
