@@ -87,7 +87,8 @@ class PlannerConfig:
 
 
 class PlannerLogic:
-    """Publishes the reference of the trajectory, whose clock starts at the first tick."""
+    """Publishes the reference of the trajectory, whose clock starts at the first tick (with
+    ``wait_for_engage``: at the first tick after the controller's engagement)."""
 
     def __init__(self, scenario: Scenario, config: PlannerConfig) -> None:
         if scenario.v_max > config.max_speed:
