@@ -132,3 +132,39 @@ def test_an_engagement_starts_the_tracker_afresh():
     late.engage(True)
     fresh = make_logic()
     assert [feed(late, s).command for s in range(10, 30)] == [feed(fresh, s).command for s in range(10, 30)]
+
+
+def _attributes(obj, prefix=""):
+    """Every attribute of a tracker and of its parts with parameters (PID loops, observer)."""
+    for name, value in vars(obj).items():
+        if hasattr(value, "reset") and hasattr(value, "params"):
+            yield from _attributes(value, f"{prefix}{name}.")
+        else:
+            yield f"{prefix}{name}", value
+
+
+def _other_value(spec):
+    if isinstance(spec.default, bool):
+        return not spec.default
+    return min(spec.default * 1.5 + 0.1, spec.max_value)
+
+
+@pytest.mark.parametrize("controller", ["paper", "improved", "pure_pursuit", "stanley"])
+def test_a_retuned_tracker_has_every_parameter_of_the_new_values(controller):
+    """Whatever a tracker derives from its parameters (an attribute that differs between a
+    tracker of the old and one of the new values) is the new tracker's after a live change:
+    a new parameter-derived attribute the state carry-over would keep stale fails here."""
+    from tractor_fuzzy_pid.controller_logic import build_tracker
+
+    logic = make_logic(controller=controller)
+    for step in range(20):
+        feed(logic, step)
+    changes = {spec.name: _other_value(spec) for spec in PARAMETERS if is_live(spec.name)}
+    old = dict(_attributes(build_tracker(logic.config)))
+    change_parameters(logic, changes, 0, "test")
+    new = dict(_attributes(build_tracker(logic.config)))
+    derived = [name for name in new if old.get(name) != new[name]]
+    assert derived  # the change did reach the tracker's parameters
+    retuned = dict(_attributes(logic.tracker))
+    for name in derived:
+        assert retuned[name] == new[name], name
