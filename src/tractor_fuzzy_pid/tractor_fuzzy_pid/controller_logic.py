@@ -169,7 +169,7 @@ class ControllerConfig:
             along_loop=_from_prefixed(FuzzyPidParams, "along", values),
             lateral_loop=_from_prefixed(FuzzyPidParams, "lateral", values),
             baseline=_from_prefixed(BaselineParams, "baseline", values, **geometry),
-            engage_on_start=bool(values.get("engage_on_start", True)),
+            engage_on_start=bool(values.get("engage_on_start", True)),  # absent from older bags' identity
         )
 
     @property

@@ -78,7 +78,7 @@ class PlannerConfig:
             run_duration=float(values["run_duration"]),
             exit_when_done=bool(values["exit_when_done"]),
             wait_for_subscribers=int(values["wait_for_subscribers"]),
-            wait_for_engage=bool(values.get("wait_for_engage", False)),
+            wait_for_engage=bool(values.get("wait_for_engage", False)),  # absent from older bags' identity
         )
 
     @property
@@ -168,7 +168,7 @@ class PlannerLogic:
         return self._clock_ns(now_ns) - self.started_ns >= seconds_to_ns(self.run_duration)
 
     def trajectory_time(self, now_ns: int) -> float:
-        """Seconds since the trajectory started (negative before)."""
+        """Seconds since the trajectory started (negative before), on the reference's clock."""
         self.start(now_ns)
         if self.origin_ns is None:
             return -self.config.start_delay  # waiting for the engagement: the start
