@@ -133,6 +133,12 @@ def test_ros2_param_set_retunes_the_live_controller_and_the_engage_service_start
         assert future.result().success and future.result().message == "engaged"
         spin_until(lambda: engaged == [False, True], "/tractor/engaged true")
         assert controller.logic.engaged
+        for data, message in ((True, "already engaged"), (False, "disengaged")):
+            future = client.call_async(SetBool.Request(data=data))
+            spin_until(future.done, "the engage service answers")
+            assert future.result().success and future.result().message == message
+        spin_until(lambda: engaged == [False, True, False], "/tractor/engaged false, once")
+        assert controller.logic.mode == "disengaged"
     finally:
         for node in nodes:
             node.destroy_node()
