@@ -416,7 +416,7 @@ class ControllerLogic:
             command, "odometry", now_ns, sample.stamp_ns,
             self.joints.stamp_ns if self.joints is not None else -1,
             self.reference.stamp_ns if self.reference is not None else -1,
-            self.twist_stamp_ns, self.engaged, self.parameters_revision,
+            self.twist_stamp_ns, engaged=self.engaged, parameters_revision=self.parameters_revision,
         )
 
     def watchdog(self, now_ns: int) -> CommandRecord | None:
