@@ -168,3 +168,13 @@ def test_a_retuned_tracker_has_every_parameter_of_the_new_values(controller):
     retuned = dict(_attributes(logic.tracker))
     for name in derived:
         assert retuned[name] == new[name], name
+
+
+def test_setting_a_parameter_to_the_value_it_has_changes_nothing_even_one_that_is_not_live():
+    """``ros2 param load`` of a dump sets every parameter: the unchanged ones pass."""
+    logic = make_logic()
+    tracker = logic.tracker
+    assert change_parameters(logic, {"controller": "paper", "wheelbase": 2, "distance_kp0": 0.6}, 0, "test") is None
+    assert logic.tracker is tracker and logic.parameters_revision == 0
+    extras = change_parameters(logic, {"controller": "paper", "distance_kp0": 0.7}, 5, "test")
+    assert extras == {"parameters_revision": 1, "changed": {"distance_kp0": 0.7}, "effective_ns": 5}

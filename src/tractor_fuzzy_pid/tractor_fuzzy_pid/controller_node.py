@@ -63,6 +63,8 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 extras = change_parameters(self.logic, changes, now, f"node '{self.get_name()}'")
             except ConfigError as exc:
                 return str(exc)
+            if extras is None:
+                return None  # the values it has already
             self.parameters_pub.publish(parameters_to_msg(self.get_name(), self.logic.values, self.types, **extras))
             self.get_logger().info(f"parameters changed (revision {extras['parameters_revision']}): {extras['changed']}")
             return None

@@ -65,9 +65,10 @@ def check_change(values: Mapping[str, ParamValue], changes: Mapping[str, Any], w
     for name, value in changes.items():
         if name not in _BY_NAME:
             raise unknown_parameter(name, sorted(_BY_NAME), where)
-        if not is_live(name):
+        checked = _BY_NAME[name].check(value, where)
+        if not is_live(name) and checked != values.get(name):
             raise ConfigError(f"{where}: parameter '{name}' cannot change while the controller runs: {refusal(name)}")
-        updated[name] = _BY_NAME[name].check(value, where)
+        updated[name] = checked
     try:
         ControllerConfig.from_parameters(updated)
     except ValueError as exc:  # a loop's own check (FuzzyPidParams)
@@ -75,17 +76,24 @@ def check_change(values: Mapping[str, ParamValue], changes: Mapping[str, Any], w
     return updated
 
 
-def change_parameters(logic: ControllerLogic, changes: Mapping[str, Any], now_ns: int, where: str) -> dict[str, Any]:
+def change_parameters(
+    logic: ControllerLogic, changes: Mapping[str, Any], now_ns: int, where: str
+) -> dict[str, Any] | None:
     """Check ``changes`` and apply them to ``logic`` from its next control step on; returns the
-    identity document's extras of the new revision (for ``/tractor/parameters``).
+    identity document's extras of the new revision (for ``/tractor/parameters``), or None if
+    no value differs from the running one (``ros2 param load`` of a dump sets every parameter:
+    the unchanged ones, even those that are not live, are accepted as they are).
 
     Raises:
         ConfigError: As :func:`check_change`; the logic is left as it was.
     """
     if logic.values is None:
         raise ConfigError(f"{where}: this controller was made without its parameter values; it cannot change them")
-    updated = check_change(logic.values, changes, where)
+    current = logic.values
+    updated = check_change(current, changes, where)
+    changed = {name: updated[name] for name in changes if updated[name] != current.get(name)}
+    if not changed:
+        return None
     revision = logic.parameters_revision + 1
     logic.reconfigure(ControllerConfig.from_parameters(updated), updated, revision)
-    changed = {name: updated[name] for name in changes}
     return {"parameters_revision": revision, "changed": changed, "effective_ns": int(now_ns)}

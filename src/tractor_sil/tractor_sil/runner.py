@@ -388,6 +388,8 @@ class Simulation:
         controller, topic = self.controller, TOPIC_BY_KEY
         if action.kind == "set":
             extras = change_parameters(controller, action.changes, now, action.origin)
+            if extras is None:
+                return  # the values it has already
             assert controller.values is not None
             bus.publish_message(topic["parameters"], now,
                                 parameters_to_msg("controller_node", controller.values, self.types, **extras))
