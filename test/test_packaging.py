@@ -12,8 +12,9 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = {
     "tractor_common": set(),
     "tractor_dynamics": {"rclpy", "nav_msgs", "sensor_msgs", "std_msgs", "rosgraph_msgs", "tractor_common"},
-    "tractor_path_planner": {"rclpy", "geometry_msgs", "nav_msgs", "tractor_common"},
-    "tractor_fuzzy_pid": {"rclpy", "nav_msgs", "sensor_msgs", "geometry_msgs", "std_msgs", "diagnostic_msgs", "tractor_common"},
+    "tractor_path_planner": {"rclpy", "geometry_msgs", "nav_msgs", "std_msgs", "tractor_common"},
+    "tractor_fuzzy_pid": {"rclpy", "nav_msgs", "sensor_msgs", "geometry_msgs", "std_msgs", "diagnostic_msgs", "std_srvs",
+                          "tractor_common"},
     "tractor_sil": {"tractor_dynamics", "tractor_path_planner", "tractor_fuzzy_pid", "ros2bag", "rosbag2_storage_mcap"},
 }
 
