@@ -255,10 +255,10 @@ def test_engage_service_and_ros2_param_set_on_a_live_graph_and_its_bag_replays_e
                         env={**os.environ, "TRACTOR_SIL_PARAMS": str(params)})
     launched.wait_for("starting", timeout=60)
     try:
-        # Disengaged: the controller answers odometry with zero commands.
-        waiting = ros2("topic", "echo", "--once", "--no-daemon", "/tractor/controller/status",
+        # Disengaged: the controller answers odometry with zero commands (logged with engaged 0).
+        waiting = ros2("topic", "echo", "--once", "--no-daemon", "/tractor/controller/command_log",
                        "diagnostic_msgs/msg/DiagnosticArray", "--filter",
-                       "any(v.key == 'mode' and v.value == 'disengaged' for v in m.status[0].values)")
+                       "any(v.key == 'engaged' and v.value == '0' for v in m.status[0].values)")
         assert waiting.returncode == 0, waiting.stderr
         call = ros2("service", "call", "/tractor/controller/engage", "std_srvs/srv/SetBool", "{data: true}")
         assert call.returncode == 0 and "success=True" in call.stdout and "message='engaged'" in call.stdout, call.stdout + call.stderr
