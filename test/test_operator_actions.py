@@ -73,6 +73,7 @@ def test_a_live_change_applies_from_its_time_is_recorded_and_replays_exactly(pla
         (1, {"distance_kp0": 1.2}, 12 * S), (2, {"heading_kd0": 1.5}, 20 * S)]
     assert revisions[1]["parameters"]["distance_kp0"] == 1.2  # the full values, both changes
     result = replay_bag(retuned)
+    assert any("followed the bag's 2 live parameter change(s) and 0 engage/disengage(s)" in n for n in result.notes)
     assert result.compared == len(after) and result.unpaired == {}
     assert result.max_drive_diff == 0.0 and result.max_steer_diff == 0.0
 
@@ -148,6 +149,7 @@ def test_disengaged_mid_run_the_tractor_stops_and_the_reference_holds_until_enga
     assert max(abs(o.speed) for o in stopped) < 0.01  # zero commands stop the tractor
     assert [msg.data for _, msg in read(bag, "/tractor/engaged")] == [True, False, True]
     result = replay_bag(bag)
+    assert any("0 live parameter change(s) and 2 engage/disengage(s)" in n for n in result.notes)
     assert result.unpaired == {} and result.max_drive_diff == 0.0 and result.max_steer_diff == 0.0
 
 

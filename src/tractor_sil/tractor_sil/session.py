@@ -557,6 +557,10 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
         notes.append(f"{bag}: {drive_count} {topic['cmd_drive']} messages but {len(records)} command-log entries")
     if malformed:
         notes.append(f"{bag}: {malformed} messages could not be read and were left out")
+    switches = sum(1 for before, after in zip(records, records[1:]) if before.engaged != after.engaged)
+    if revisions or switches:
+        notes.append(f"{bag}: the controller followed the bag's {len(revisions)} live parameter change(s) and "
+                     f"{switches} engage/disengage(s), each from the command that names it")
     return ReplayResult(compared, watchdog, max_drive, max_steer, unpaired, notes, cut_off)
 
 
