@@ -81,6 +81,7 @@ controller_node:
     controller: "paper"  # Tracking controller; one of 'paper', 'improved', 'pure_pursuit', 'stanley'
     control_rate: 50.0  # Nominal control rate: the watchdog's rate of zero commands while odometry is stale (commands otherwise answer each odometry message); a number in (0, 1000] Hz
     status_rate: 10.0  # Rate of /tractor/controller/status; a number in (0, 1000] Hz
+    wait_for_subscribers: 0  # ROS node: subscribe /tractor/odom (and so answer nothing) only once /tractor/controller/command_log has this many subscribers and /tractor/cmd/drive and /tractor/cmd/steer this many besides the tractor (a recorder: 1), so a bag misses no command; an integer in [0, 100]
     odom_timeout: 0.2  # Odometry older than this stops the tractor; a number in (0, 60] s
     reference_timeout: 0.5  # A reference older than this stops the tractor; a number in (0, 60] s
     max_reference_speed: 10.0  # A reference moving faster than this between samples is rejected; a number in (0, 1000] m/s

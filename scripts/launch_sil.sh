@@ -78,9 +78,10 @@ dynamics_node:
 planner_node:
   ros__parameters: {scenario_file: "$scenario_file", use_sim_time: true, exit_when_done: $self_stop, run_duration: $duration, wait_for_subscribers: 2}
 controller_node:
-  ros__parameters: {use_sim_time: true}
+  ros__parameters: {use_sim_time: true, wait_for_subscribers: 1}
 EOF
-# The dynamics starts last and holds the clock until the controller and the recorder subscribe.
+# The dynamics starts last and holds the clock until the controller and the recorder subscribe;
+# the controller subscribes its odometry once the recorder has its commands' topics.
 for node in controller_node planner_node dynamics_node; do
   case "$node" in
     dynamics_node) package=tractor_dynamics ;;

@@ -12,7 +12,10 @@ from rosbags.typesys import Stores, get_typestore
 
 from tractor_common import messages as m
 from tractor_common.samples import CommandRecord, DriveCommand, OdometrySample
+from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
+from tractor_sil.bag import read_bag
 from tractor_sil.cli import main
+from tractor_sil.config import load_parameters
 from tractor_sil.session import replay_bag, report_bag
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
@@ -85,6 +88,76 @@ def test_commands_after_the_recording_stopped_are_named_but_do_not_fail(curve_ru
     assert "not compared: 2 commands at the end" in out and "recomputed 1999 commands" in out
 
 
+def test_the_command_log_numbers_every_command_in_sending_order(curve_run):
+    with Reader(curve_run / "bag") as reader:
+        connections = [c for c in reader.connections if c.topic == "/tractor/controller/command_log"]
+        numbers = [m.command_record_from_msg(STORE.deserialize_cdr(raw, c.msgtype)).sequence
+                   for c, _, raw in reader.messages(connections=connections)]
+    assert numbers == list(range(len(numbers))) and len(numbers) == 2001
+
+
+def test_commands_the_recorder_missed_are_named_and_what_follows_them_is_not_compared(curve_run, tmp_path, capsys):
+    """A recorder that matched the controller late: its first commands (and the state they left
+    in the controller) are not in the bag. The numbered log says so; nothing is called a difference."""
+    late = rewrite(curve_run / "bag", tmp_path / "bag", keep=lambda topic, index: not (
+        topic in ("/tractor/controller/command_log", "/tractor/cmd/drive", "/tractor/cmd/steer") and index < 11))
+    assert main(["replay", str(late)]) == 1
+    captured = capsys.readouterr()
+    assert "the command log misses 11 of the controller's commands (11 before #11)" in captured.err
+    assert "not compared: 1990 commands: it follows commands of the controller that are not in the bag" in captured.out
+    assert "recomputed 0 commands" in captured.out
+
+
+FIXTURES = Path(__file__).parent / "fixtures"
+
+
+def test_the_live_bag_that_differed_lacks_the_controllers_first_commands_and_with_them_replays_exactly(tmp_path):
+    """A `ros2 launch ... realism:=field rtf:=5` bag (its first 0.4 s) whose recorder matched the
+    controller's topics late: replay found a drive difference of 0.000606 m/s. The controller had
+    answered odometry 0.02-0.22 s already; those commands, and the error rate they left in the
+    distance loop, are not in the bag. Put back as the controller computed them (from the
+    references it had then), every recorded command replays exactly."""
+    bag = FIXTURES / "live_bag_missing_first_commands"
+    as_recorded = replay_bag(bag)
+    assert as_recorded.max_drive_diff == pytest.approx(0.000606, abs=1e-6)
+    assert any("12 odometry messages precede the one the first recorded command answers (stamp 0.240 s)" in note
+               for note in as_recorded.notes)
+
+    opened = read_bag(bag)
+    odometry, poses, parameters = {}, {}, {}
+    for message in opened.messages:
+        if message.topic == "/tractor/odom":
+            sample = m.odometry_from_msg(message.message)
+            odometry.setdefault(sample.stamp_ns, sample)
+        elif message.topic == "/tractor/reference":
+            pose = m.reference_from_msgs(message.message)
+            poses[pose.stamp_ns] = pose
+        elif message.topic == "/tractor/parameters":
+            document = m.parameters_from_msg(message.message)
+            parameters[document["node"]] = document["parameters"]
+    logic = ControllerLogic(ControllerConfig.from_parameters(load_parameters(None)["controller_node"]
+                                                             | parameters["controller_node"]))
+    missing = []  # odometry stamp -> the reference the controller had (the paper's loops use its pose only)
+    for odom_ms, reference_ms in zip(range(20, 240, 20), (20, 60, 80, 100, 130, 150, 160, 180, 200, 220, 240)):
+        logic.reference = poses[reference_ms * MS]
+        record = logic.answer_odometry(odometry[odom_ms * MS], (odom_ms + 50) * MS)  # 50 ms localisation latency
+        missing.append(record._replace(joints_stamp_ns=-1, twist_stamp_ns=-1))
+
+    with Reader(bag) as reader, Writer(tmp_path / "bag", version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connections = {c.topic: writer.add_connection(c.topic, c.msgtype, typestore=STORE) for c in reader.connections}
+        log = connections["/tractor/controller/command_log"]
+        for connection, t, raw in reader.messages():
+            if connection.topic == "/tractor/controller/command_log" and missing:
+                for i, record in enumerate(missing):
+                    msg = m.command_record_to_msg(record._replace(sequence=-1), STORE.types)
+                    writer.write(log, t - len(missing) + i, STORE.serialize_cdr(msg, log.msgtype))
+                missing = []
+            writer.write(connections[connection.topic], t, raw)
+    completed = replay_bag(tmp_path / "bag")
+    assert completed.compared == as_recorded.compared + 11 and completed.unpaired == {}
+    assert completed.max_drive_diff == 0.0 and completed.max_steer_diff == 0.0
+
+
 def test_a_bag_carries_its_identity_even_without_metadata(curve_run, tmp_path):
     bag = tmp_path / "bag"
     shutil.copytree(curve_run / "bag", bag)
@@ -141,7 +214,7 @@ def test_the_parameters_topic_holds_every_nodes_parameters_and_the_scenario(curv
 
 
 def test_command_record_round_trips_exactly():
-    record = CommandRecord(DriveCommand(0.1 + 0.2, -1 / 3), "odometry", 123, 120, 119, 100, 80)
+    record = CommandRecord(DriveCommand(0.1 + 0.2, -1 / 3), "odometry", 123, 120, 119, 100, 80, 7)
     msg = m.command_record_to_msg(record, STORE.types)
     back = m.command_record_from_msg(STORE.deserialize_cdr(STORE.serialize_cdr(msg, msg.__msgtype__), msg.__msgtype__))
     assert back == record

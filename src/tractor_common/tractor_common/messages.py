@@ -334,6 +334,7 @@ def command_record_to_msg(record: CommandRecord, types: MessageTypes) -> Any:
     """One command and the stamps of its inputs; floats in their exact round-trip form."""
     values: dict[str, float | int | str] = {"drive": float(record.command.drive), "steer": float(record.command.steer)}
     values.update((key, int(getattr(record, key))) for key in _RECORD_STAMPS)
+    values["sequence"] = int(record.sequence)
     return status_to_msg(StatusReport(record.stamp_ns, "ok", record.source, values), types, COMMAND_NAME)
 
 
@@ -343,11 +344,12 @@ def command_record_from_msg(msg: Any) -> CommandRecord:
     try:
         command = DriveCommand(float(report.values["drive"]), float(report.values["steer"]))
         stamps = {key: int(report.values[key]) for key in _RECORD_STAMPS}
+        sequence = int(report.values.get("sequence", -1))  # absent from logs written before it
     except (KeyError, TypeError, ValueError) as exc:
         raise MessageError(f"{topic}: expected keys drive, steer, {', '.join(_RECORD_STAMPS)}: {exc}") from exc
     if report.message not in ("odometry", "watchdog"):
         raise MessageError(f"{topic}: expected message 'odometry' or 'watchdog', got {report.message!r}")
-    return CommandRecord(command, report.message, **stamps)
+    return CommandRecord(command, report.message, **stamps, sequence=sequence)
 
 
 # --- /tractor/parameters (extension) --------------------------------------------------------

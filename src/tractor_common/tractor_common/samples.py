@@ -77,7 +77,9 @@ class CommandRecord(NamedTuple):
 
     ``source`` is ``"odometry"`` for the command that answers the odometry message stamped
     ``odom_stamp_ns``, or ``"watchdog"`` for a zero command sent while odometry is stale.
-    A stamp of -1 means that input had not arrived.
+    A stamp of -1 means that input had not arrived. ``sequence`` counts the commands the
+    controller computed before this one (0: its first), so a bag that misses some says so
+    (-1: a log written before it was recorded).
     """
 
     command: DriveCommand
@@ -87,6 +89,7 @@ class CommandRecord(NamedTuple):
     joints_stamp_ns: int = -1
     reference_stamp_ns: int = -1
     twist_stamp_ns: int = -1
+    sequence: int = -1
 
     @property
     def stamp_ns(self) -> int:

@@ -111,6 +111,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("controller", "paper", "Tracking controller", choices=CONTROLLERS),
     ParamSpec("control_rate", 50.0, "Nominal control rate: the watchdog's rate of zero commands while odometry is stale (commands otherwise answer each odometry message)", "Hz", 0.0, 1000.0, min_exclusive=True),
     ParamSpec("status_rate", 10.0, "Rate of /tractor/controller/status", "Hz", 0.0, 1000.0, min_exclusive=True),
+    ParamSpec("wait_for_subscribers", 0, "ROS node: subscribe /tractor/odom (and so answer nothing) only once /tractor/controller/command_log has this many subscribers and /tractor/cmd/drive and /tractor/cmd/steer this many besides the tractor (a recorder: 1), so a bag misses no command", "", 0, 100),
     ParamSpec("odom_timeout", 0.2, "Odometry older than this stops the tractor", "s", 0.0, 60.0, min_exclusive=True),
     ParamSpec("reference_timeout", 0.5, "A reference older than this stops the tractor", "s", 0.0, 60.0, min_exclusive=True),
     ParamSpec("max_reference_speed", 10.0, "A reference moving faster than this between samples is rejected", "m/s", 0.0, 1000.0, min_exclusive=True),
@@ -135,6 +136,7 @@ class ControllerConfig:
     controller: str
     control_rate: float  # [Hz]
     status_rate: float  # [Hz]
+    wait_for_subscribers: int  # ROS node only
     odom_timeout: float  # [s]
     reference_timeout: float  # [s]
     max_reference_speed: float  # [m/s]
@@ -155,6 +157,7 @@ class ControllerConfig:
             controller=str(values["controller"]),
             control_rate=float(values["control_rate"]),
             status_rate=float(values["status_rate"]),
+            wait_for_subscribers=int(values["wait_for_subscribers"]),
             odom_timeout=float(values["odom_timeout"]),
             reference_timeout=float(values["reference_timeout"]),
             max_reference_speed=float(values["max_reference_speed"]),
@@ -223,6 +226,7 @@ class ControllerLogic:
         self.odom_received_ns: int | None = None
         self.last_answered_stamp_ns: int | None = None
         self.last_command_ns: int | None = None
+        self.commands_sent = 0  # numbers the command log, so a bag that misses a command says so
         self.twist_stamp_ns = -1  # stamp of the twist in self.reference (-1: none yet)
         self.rejected = RejectCounts()
         self.mode = "waiting"  # waiting | tracking | stale_odometry | stale_reference
@@ -346,11 +350,12 @@ class ControllerLogic:
         if not self.on_odometry(sample, now_ns):
             return None
         command = self.tick(now_ns)
+        self.commands_sent += 1
         return CommandRecord(
             command, "odometry", now_ns, sample.stamp_ns,
             self.joints.stamp_ns if self.joints is not None else -1,
             self.reference.stamp_ns if self.reference is not None else -1,
-            self.twist_stamp_ns,
+            self.twist_stamp_ns, self.commands_sent - 1,
         )
 
     def watchdog(self, now_ns: int) -> CommandRecord | None:
@@ -360,7 +365,9 @@ class ControllerLogic:
             return None
         if self.last_command_ns is not None and now_ns - self.last_command_ns < self.config.control_period_ns:
             return None
-        return CommandRecord(self.tick(now_ns), "watchdog", now_ns)
+        command = self.tick(now_ns)
+        self.commands_sent += 1
+        return CommandRecord(command, "watchdog", now_ns, sequence=self.commands_sent - 1)
 
     def tick(self, now_ns: int) -> DriveCommand:
         """One control step at ``now_ns`` on the latest inputs; always returns a command (zero

@@ -15,6 +15,7 @@ from tractor_fuzzy_pid.controller_logic import PARAMETERS, ControllerConfig, Con
 
 
 def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
+    from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
 
     class ControllerNode(Node):
@@ -30,20 +31,43 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 for key in ("cmd_drive", "cmd_steer", "command_log", "status")
             }
             self.parameters_pub = publish_parameters(self, values, self.types)
-            for key, handler in controller_io.SUBSCRIPTIONS.items():
-                spec = topic[key]
-                self.create_subscription(
-                    self.types[spec.msgtype],
-                    spec.name,
-                    guarded(self, lambda msg, h=handler: self.publish(h(self.logic, msg, self.now_ns())), spec.name),
-                    qos_profile(spec),
-                )
+            for key in controller_io.SUBSCRIPTIONS:
+                if key != "odom":
+                    self.subscribe(key)
+            self.answering = False  # odometry subscribed
+            self.ready_timer = self.create_timer(0.01, self.check_subscribers, clock=Clock(clock_type=ClockType.STEADY_TIME))
+            self.check_subscribers()
             self.create_timer(1.0 / self.config.control_rate, self.on_watchdog_tick)
             self.create_timer(1.0 / self.config.status_rate, self.on_status_tick)
             self.get_logger().info(
                 f"controller '{self.config.controller}': one command per odometry message, "
                 f"watchdog at {self.config.control_rate:g} Hz"
             )
+
+        def subscribe(self, key: str) -> None:
+            spec, handler = TOPIC_BY_KEY[key], controller_io.SUBSCRIPTIONS[key]
+            self.create_subscription(
+                self.types[spec.msgtype],
+                spec.name,
+                guarded(self, lambda msg, h=handler: self.publish(h(self.logic, msg, self.now_ns())), spec.name),
+                qos_profile(spec),
+            )
+
+        def check_subscribers(self) -> None:
+            """Odometry is subscribed once the recorder has the commands' topics: the dynamics
+            holds the clock until it has the controller's subscription, so every command
+            the controller computes (and the state it leaves) is in the bag."""
+            needed = self.config.wait_for_subscribers
+            counts = {key: self.pubs[key].get_subscription_count() for key in ("cmd_drive", "cmd_steer", "command_log")}
+            if needed > 0 and (counts["command_log"] < needed or min(counts["cmd_drive"], counts["cmd_steer"]) < needed + 1):
+                return
+            self.ready_timer.cancel()
+            if self.answering:
+                return
+            self.answering = True
+            self.subscribe("odom")
+            if needed > 0:
+                self.get_logger().info(f"{needed} subscribers on /tractor/controller/command_log: answering odometry")
 
         def now_ns(self) -> int:
             return self.get_clock().now().nanoseconds

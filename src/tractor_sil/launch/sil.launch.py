@@ -81,7 +81,7 @@ def _graph(context, *args, **kwargs):
         "planner_node": {"scenario_file": scenario_file, "use_sim_time": True, "run_duration": float(duration),
                          "exit_when_done": get("until_stopped").lower() not in ("true", "1", "yes"),
                          "wait_for_subscribers": waiting},
-        "controller_node": {"use_sim_time": True},
+        "controller_node": {"use_sim_time": True, "wait_for_subscribers": waiting - 1},
     }
     import tempfile
 

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from tractor_common.angles import NS_PER_S
 from tractor_common.errors import BagError, ConfigError, ScenarioError
 from tractor_common.messages import (
     MessageError,
@@ -509,11 +510,24 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
     max_drive = max_steer = 0.0
     last_odometry = max(odometry, default=-1)
     cut_off = 0
+    gaps = _numbering_gaps(records)
+    if gaps:
+        lost = sum(count for _, count in gaps)
+        where = ", ".join(f"{count} before #{sequence}" for sequence, count in gaps[:3])
+        notes.append(f"{bag}: the command log misses {lost} of the controller's commands ({where}): "
+                     "the controller's state after them is not the replay's")
+    elif records and records[0].sequence < 0:
+        notes.extend(_unanswered_before(bag, records, odometry))
+    gap_starts = {sequence for sequence, _ in gaps}
+    state_unknown = False
     for record in records:
         if record.source == "odometry" and record.odom_stamp_ns > last_odometry:
             cut_off += 1  # answered odometry the recorder did not get before it stopped
             continue
+        state_unknown = state_unknown or record.sequence in gap_starts
         missing = _set_recorded_inputs(logic, record, joints, poses, twists)
+        if state_unknown:
+            missing = missing or MISSED_COMMANDS
         if record.source == "odometry":
             sample = odometry.get(record.odom_stamp_ns)
             if sample is None:
@@ -528,6 +542,9 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
             compared += 1
         else:
             command = logic.tick(record.receive_ns)
+            if missing:
+                unpaired[missing] = unpaired.get(missing, 0) + 1
+                continue
             watchdog += 1
         if command is None:
             unpaired["the controller now rejects its odometry"] = unpaired.get("the controller now rejects its odometry", 0) + 1
@@ -541,6 +558,35 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
     if malformed:
         notes.append(f"{bag}: {malformed} messages could not be read and were left out")
     return ReplayResult(compared, watchdog, max_drive, max_steer, unpaired, notes, cut_off)
+
+
+MISSED_COMMANDS = "it follows commands of the controller that are not in the bag (its state is unknown)"
+
+
+def _numbering_gaps(records: list[CommandRecord]) -> list[tuple[int, int]]:
+    """(sequence number, commands missing before it) wherever the numbered command log skips:
+    commands the controller computed (and whose state it kept) but the recorder never got."""
+    gaps, expected = [], 0
+    for record in records:
+        if record.sequence < 0:
+            continue
+        if record.sequence > expected:
+            gaps.append((record.sequence, record.sequence - expected))
+        expected = max(expected, record.sequence + 1)
+    return gaps
+
+
+def _unanswered_before(bag: Path, records: list[CommandRecord], odometry: dict[int, OdometrySample]) -> list[str]:
+    """For a command log without numbers: the odometry older than the first answered one. A
+    controller answers every odometry message, so unless it started late, the bag misses its
+    first commands and the state they left."""
+    first = next((r.odom_stamp_ns for r in records if r.source == "odometry"), None)
+    older = sum(1 for stamp in odometry if first is not None and stamp < first)
+    if not older:
+        return []
+    return [f"{bag}: {older} odometry messages precede the one the first recorded command answers "
+            f"(stamp {first / NS_PER_S:.3f} s): if the controller answered them, the recorder missed those "
+            "commands and the state they left (this command log is not numbered, so the replay cannot tell)"]
 
 
 def _set_recorded_inputs(
