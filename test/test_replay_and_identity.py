@@ -237,3 +237,13 @@ def test_malformed_parameters_and_command_log_messages_are_message_errors():
     bad = m.status_to_msg(m.StatusReport(0, "ok", "odometry", {"drive": 1.0}), STORE.types)
     with pytest.raises(m.MessageError, match="/tractor/controller/command_log"):
         m.command_record_from_msg(bad)
+
+
+def test_report_says_what_every_command_answers(curve_run, tmp_path):
+    metrics, _ = report_bag(curve_run / "bag", tmp_path / "runner")
+    assert metrics["command_answers"] == {
+        "odometry": 2001, "watchdog_before_first_answer": 0, "watchdog_after_first_answer": 0, "answered_twice": 0,
+        "unanswered_before_last_answer": 0, "unanswered_after_last_answer": 0, "first_odometry_unanswered": 0}
+    live, _ = report_bag(FIXTURES / "live_bag_missing_first_commands", tmp_path / "live")
+    assert live["command_answers"]["first_odometry_unanswered"] == 1  # its recorder missed the first commands
+    assert live["command_answers"]["odometry"] == 70 and live["command_answers"]["answered_twice"] == 0

@@ -132,13 +132,19 @@ def test_launcher_runs_the_scenario_stops_by_itself_and_the_bag_reports_and_repl
     assert counts["/tractor/reference"] / 20.0 == pytest.approx(50.0, rel=0.03)
     assert counts["/tractor/controller/status"] / sim == pytest.approx(10.0, rel=0.05)
     assert counts["/tractor/parameters"] == 3 and counts["/tractor/planned_path"] == 1
+    # A figure, not a check: the receive times of a recorder on a loaded machine say as much
+    # about the machine as about the controller.
     latency = metrics["odometry_to_command_latency_ms"]
     print(f"odometry -> command latency at 50 Hz: p50 {latency['p50']:.2f} ms, p99 {latency['p99']:.2f} ms, n {latency['n']}")
-    # Every command-log entry is paired with its odometry (messages in flight at the stop aside).
-    assert counts["/tractor/controller/command_log"] - 2 <= latency["n"] <= counts["/tractor/controller/command_log"]
-    # Event-driven: a command follows its odometry at once. A controller on its own 50 Hz timer
-    # answers up to a period (20 ms) late; the 5 ms target itself is a figure for the bench.
-    assert latency["p99"] < 10.0
+    # Event-driven, whatever the load: every command answers exactly one odometry message, the
+    # one its log entry names, from the first odometry on; none came from the watchdog timer
+    # once odometry flowed, and no odometry before the last answered one went unanswered.
+    answers = metrics["command_answers"]
+    print(f"command answers: {answers}")
+    assert answers["odometry"] == counts["/tractor/controller/command_log"] - answers["watchdog_before_first_answer"]
+    assert answers["odometry"] > 900
+    assert answers["watchdog_after_first_answer"] == 0 and answers["answered_twice"] == 0
+    assert answers["unanswered_before_last_answer"] == 0 and answers["first_odometry_unanswered"] == 0
 
     replay = cli("replay", str(bag), "--tolerance", "1e-6")
     print(replay.stdout)
@@ -211,6 +217,11 @@ def test_launch_file_at_5x_in_the_field_stops_by_itself_and_its_bag_replays_exac
     assert metrics["measured_against"] == "ground_truth"
     # The field's localisation: noisy, 50 ms late (the bag's odometry lags the ground truth).
     assert metrics["sensed"]["path_error"]["rms"] != metrics["path_error"]["rms"]
+    # The recorder has every command from the controller's first on (the controller subscribes
+    # its odometry only once the recorder has its topics), so nothing the replay needs is missing.
+    answers = metrics["command_answers"]
+    assert answers["first_odometry_unanswered"] == 0 and answers["unanswered_before_last_answer"] == 0, answers
+    assert answers["answered_twice"] == 0, answers
     replay = cli("replay", str(bag), "--tolerance", "1e-6")
     print(replay.stdout)
     assert replay.returncode == 0, replay.stdout + replay.stderr

@@ -129,6 +129,25 @@ class TraceBuilder:
         return {"n": int(latencies.size), "p50": float(np.percentile(latencies, 50)),
                 "p99": float(np.percentile(latencies, 99)), "max": float(latencies.max())}
 
+    def command_answers(self) -> dict[str, int]:
+        """What the command log says the commands answer, whatever the load: commands answering
+        odometry, watchdog commands (from the timer) before and after the first answer, odometry
+        answered more than once, and odometry left unanswered before the last answered one
+        (after it: messages in flight when the run stopped, counted apart)."""
+        answered = [stamp for stamp in self._answered if stamp >= 0]
+        distinct = set(answered)
+        first = self._answered.index(answered[0]) if answered else len(self._answered)
+        last = max(answered, default=-1)
+        return {
+            "odometry": len(answered),
+            "watchdog_before_first_answer": first,
+            "watchdog_after_first_answer": len(self._answered) - first - len(answered),
+            "answered_twice": len(answered) - len(distinct),
+            "unanswered_before_last_answer": sum(1 for s in self._odom_log_ns if s < last and s not in distinct),
+            "unanswered_after_last_answer": sum(1 for s in self._odom_log_ns if s > last),
+            "first_odometry_unanswered": int(bool(self._odom_log_ns) and min(self._odom_log_ns) not in distinct),
+        }
+
     def _add_ground_truth(self, o: OdometrySample, log_time_ns: int) -> None:
         self._truth.append(o)
 

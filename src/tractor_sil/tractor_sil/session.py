@@ -420,6 +420,7 @@ def report_bag(
     metrics.update(compute_metrics(trace, goal=goal))
     metrics["sensed"] = sensed_metrics(builder, trace)
     metrics["odometry_to_command_latency_ms"] = builder.command_latency_ms()
+    metrics["command_answers"] = builder.command_answers()
     metrics["report_notes"] = notes
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
