@@ -42,7 +42,7 @@ export CYCLONEDDS_URI="${CYCLONEDDS_URI:-<CycloneDDS><Domain><General><Interface
 overlay="$(mktemp -d)"
 trap 'rm -rf "$overlay"' EXIT
 echo "== colcon build of src/ for ROS 2 Jazzy ($(python3 --version))"
-colcon --log-base "$overlay/log" build --base-paths "$root/src" --build-base "$overlay/build" \
+env -u PYTHONDONTWRITEBYTECODE colcon --log-base "$overlay/log" build --base-paths "$root/src" --build-base "$overlay/build" \
   --install-base "$overlay/install" --event-handlers console_cohesion- summary+ 2>&1 | tail -n 3
 source "$overlay/install/setup.bash"
 set -u

@@ -1,5 +1,6 @@
 """The ament_python packages: manifests, entry points, and what colcon sees."""
 
+import os
 import shutil
 import subprocess
 import sys
@@ -41,3 +42,42 @@ def test_node_entry_points_are_declared():
         setup = (ROOT / "src" / package / "setup.py").read_text()
         assert f"{node} = {package}.{node}:main" in setup
         assert (ROOT / "src" / package / package / f"{node}.py").is_file()
+
+
+ROS_SETUP = Path("/opt/ros/jazzy/setup.bash")
+
+
+def _venv_colcon() -> str | None:
+    beside_python = Path(sys.executable).parent / "colcon"
+    return str(beside_python) if beside_python.exists() else shutil.which("colcon")
+
+
+@pytest.mark.parametrize("python", ["venv", "ros"])
+@pytest.mark.parametrize("mode", ["install", "symlink-install"])
+def test_colcon_build_prints_no_warning(python, mode, tmp_path):
+    """`colcon build` as a newcomer runs it, with the venv's setuptools and with the one of the
+    ROS install's Python (Debian's): no package may have stderr output, which colcon's summary
+    reports as if the build had failed."""
+    build = [f"--log-base={tmp_path / 'log'}", "build", f"--base-paths={ROOT / 'src'}",
+             f"--build-base={tmp_path / 'build'}", f"--install-base={tmp_path / 'install'}",
+             "--event-handlers", "console_cohesion-", "summary+"]
+    if mode == "symlink-install":
+        build.append("--symlink-install")
+    # PYTHONDONTWRITEBYTECODE makes distutils say that it skips byte-compiling: that is the
+    # environment's choice (set on some CI machines), not a warning about the packages.
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
+    if python == "venv":
+        colcon = _venv_colcon()
+        assert colcon, "colcon is a test dependency (scripts/test.sh installs colcon-common-extensions)"
+        command = [colcon, *build]
+    else:
+        if not (ROS_SETUP.exists() and Path("/usr/bin/colcon").exists()):
+            pytest.skip("no ROS 2 Jazzy with the system colcon (/opt/ros/jazzy, /usr/bin/colcon)")
+        env = {k: v for k, v in env.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+        env["PATH"] = "/usr/bin:/bin"
+        command = ["bash", "-c", f'set +u; source {ROS_SETUP}; exec /usr/bin/colcon "$@"', "colcon", *build]
+    result = subprocess.run(command, cwd=tmp_path, env=env, capture_output=True, text=True, check=False, timeout=900)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "packages finished" in result.stdout and "stderr output" not in result.stdout, result.stdout
+    for log in (tmp_path / "log").glob("latest_build/*/stderr.log"):
+        assert log.read_text() == "", f"{log.parent.name}: {log.read_text()}"

@@ -1,6 +1,13 @@
 """ament_python package tractor_dynamics (also installable with pip, without ROS)."""
 
+import warnings
+
 from setuptools import find_packages, setup
+
+# colcon builds ament_python packages with `setup.py install` (`setup.py develop` with
+# --symlink-install), as ROS 2 Jazzy does; setuptools calls both deprecated. The choice is
+# colcon's, and the warnings would make every build look failed ("had stderr output").
+warnings.filterwarnings("ignore", message=r"(setup\.py install|easy_install command) is deprecated")
 
 package_name = "tractor_dynamics"
 
