@@ -2,70 +2,147 @@
 # Start the tractor SIL as real ROS 2 nodes and record every contract topic to an MCAP bag.
 #
 #   source /opt/ros/jazzy/setup.bash && source install/setup.bash
-#   scripts/launch_sil.sh [--rtf X] [--duration S] [--realism NAME|FILE] [--until-stopped] [SCENARIO] [BAG_DIR]
-#       SCENARIO   name in config/scenarios or a YAML path (default n_shape)
+#   scripts/launch_sil.sh [--rtf X] [--duration S] [--realism NAME|FILE] [--controller NAME]
+#                         [--feasible-blends] [--until-stopped] [SCENARIO] [BAG_DIR]
+#       SCENARIO   name in config/scenarios (of this source tree) or a YAML path (default n_shape)
 #       BAG_DIR    bag to create (default runs/ros-<time>/bag)
 #       --rtf X    simulated seconds per wall second (default 1; 5 runs a 400 s scenario in 80 s)
 #       --duration S   stop after S simulated seconds (default: when the scenario is done:
 #                      trajectory + settle_time, as `tractor-sil run` does)
 #       --realism NAME|FILE  the world's imperfections: config/realism/NAME.yaml (ideal, rtk, field)
+#       --controller NAME    paper, improved, pure_pursuit or stanley (default: the parameter file's)
+#       --feasible-blends    lengthen the blends the tractor cannot follow (as `tractor-sil run`)
 #       --until-stopped  run until Ctrl-C instead
 #   Environment: TRACTOR_SIL_PARAMS=FILE (default config/tractor.yaml).
 #
-# Exit status: 0 the run finished (or Ctrl-C) and the bag is closed; 1 a node failed (named);
-# 2 bad arguments or parameter file (checked before anything starts).
+# Exit status: 0 the run finished (or Ctrl-C) and the bag is closed; 1 a node failed, also
+# while stopping (named); 2 bad arguments or parameter file (checked before anything starts).
 #
-# Each process runs in its own process group: background jobs of a non-interactive script
-# ignore SIGINT, so the stop sends SIGINT to each group (the recorder needs SIGINT to close
-# the bag), waits, then escalates to SIGTERM and SIGKILL. Further Ctrl-C during the stop are
-# ignored, so a second Ctrl-C cannot leave the recorder or a node running.
+# Each process runs in its own process group, with SIGINT at its default (background jobs of a
+# non-interactive script would ignore it, and a node starting up would miss a Ctrl-C): the stop
+# sends SIGINT to each group (the recorder needs SIGINT to close the bag), waits, then
+# escalates to SIGTERM and SIGKILL. A Ctrl-C is handled from the first line on; further Ctrl-C
+# during the stop are ignored, so a second one cannot leave the recorder or a node running.
+# The stop does not depend on stdout: SIGPIPE is ignored and every message is written so that
+# a closed stdout (`... | tee log`, tee ended by the same Ctrl-C) cannot end the script.
 set -euo pipefail
+trap '' PIPE
+
+say() { printf '%s\n' "launch_sil.sh: $*" >&2 2>/dev/null || true; }
 
 here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 rtf=1.0
 duration=0
 realism=ideal
+controller=""
+feasible_blends=""
 self_stop=true
 positional=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
-    --rtf) rtf="${2:?--rtf needs a value}"; shift 2 ;;
-    --duration) duration="${2:?--duration needs a value}"; shift 2 ;;
+    --rtf|--duration|--realism|--controller)
+      [[ $# -ge 2 ]] || { say "$1 needs a value (see --help)"; exit 2; }
+      case "$1" in
+        --rtf) rtf="$2" ;;
+        --duration) duration="$2" ;;
+        --realism) realism="$2" ;;
+        --controller) controller="$2" ;;
+      esac
+      shift 2 ;;
+    --feasible-blends) feasible_blends=true; shift ;;
     --until-stopped) self_stop=false; shift ;;
-    --realism) realism="${2:?--realism needs a value}"; shift 2 ;;
-    -h|--help) sed -n '2,18p' "${BASH_SOURCE[0]}"; exit 0 ;;
-    -*) echo "launch_sil.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
+    -h|--help) sed -n '2,19p' "${BASH_SOURCE[0]}"; exit 0 ;;
+    -*) say "unknown option $1 (see --help)"; exit 2 ;;
     *) positional+=("$1"); shift ;;
   esac
 done
+[[ ${#positional[@]} -le 2 ]] || { say "unexpected argument ${positional[2]} (expected [SCENARIO] [BAG_DIR]; see --help)"; exit 2; }
 scenario="${positional[0]:-n_shape}"
 bag="${positional[1]:-runs/ros-$(date +%Y%m%d-%H%M%S)/bag}"
 params="${TRACTOR_SIL_PARAMS:-$here/config/tractor.yaml}"
 scenario_file="$scenario"
 [[ "$scenario_file" == *.yaml || "$scenario_file" == *.yml ]] || scenario_file="$here/config/scenarios/$scenario.yaml"
 
-command -v ros2 >/dev/null || { echo "launch_sil.sh: ros2 not found: source /opt/ros/jazzy/setup.bash and install/setup.bash" >&2; exit 2; }
-[[ -f "$params" ]] || { echo "launch_sil.sh: parameter file $params not found" >&2; exit 2; }
-[[ -f "$scenario_file" ]] || { echo "launch_sil.sh: scenario file $scenario_file not found" >&2; exit 2; }
+names=()
+pids=()
+statuses=()
+stopping=false
+failed=""
+stop() {
+  trap '' INT TERM  # a second Ctrl-C must not cut the stop short
+  $stopping && return
+  stopping=true
+  say "stopping (bag: $bag)"
+  local i
+  # The dynamics (started last) first, so no odometry is left unanswered, then the planner and
+  # the controller together, then the recorder, which closes the bag.
+  for ((i=${#pids[@]}-1; i>=1; i--)); do
+    signal_group "$i"
+    [[ "${names[i]}" == dynamics_node ]] && stop_one "$i"
+  done
+  for ((i=${#pids[@]}-1; i>=1; i--)); do [[ "${names[i]}" == dynamics_node ]] || stop_one "$i"; done
+  if [[ ${#pids[@]} -gt 0 ]]; then signal_group 0; stop_one 0; fi
+}
+signal_group() { kill -INT -- "-${pids[$1]}" 2>/dev/null || true; }
+stop_one() {  # wait up to 10 s after SIGINT, then SIGTERM, then SIGKILL the process group
+  local i="$1" pid="${pids[$1]}" k status=0 forced=""
+  [[ -z "${statuses[i]:-}" ]] || return 0  # it ended before the stop (and was waited for)
+  for k in $(seq 100); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
+  if kill -0 "$pid" 2>/dev/null; then
+    forced="did not stop within 10 s of SIGINT"
+    kill -TERM -- "-$pid" 2>/dev/null || true
+    for k in $(seq 30); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
+    kill -KILL -- "-$pid" 2>/dev/null || true
+  fi
+  wait "$pid" 2>/dev/null || status=$?
+  statuses[i]=$status
+  # 0: the node's own stop; 130 (or 254 through `ros2 run`): SIGINT itself, during start-up.
+  if [[ -n "$forced" ]]; then
+    failed+="${failed:+; }${names[i]} $forced"
+  elif [[ "$status" -ne 0 && "$status" -ne 130 && "$status" -ne 254 ]]; then
+    failed+="${failed:+; }${names[i]} exited with status $status"
+  fi
+}
+final_status() { [[ -z "$failed" ]] && echo 0 || echo 1; }
+
+summary() {
+  local count i line=""
+  for i in "${!pids[@]}"; do line+="${line:+, }${names[i]} ${statuses[i]:-?}"; done
+  [[ -z "$line" ]] || say "exit statuses: $line"
+  [[ -z "$failed" ]] || say "failed: $failed"
+  [[ -d "$bag" ]] || return 0
+  count="$(sed -n 's/^  message_count: //p' "$bag/metadata.yaml" 2>/dev/null | head -n 1)"
+  say "$scenario: bag closed: $bag (${count:-?} messages); inspect: ros2 bag info $bag; report: tractor-sil report $bag"
+}
+
+# From here on a Ctrl-C stops whatever has started (nothing yet: the script just ends).
+trap 'stop; summary; exit "$(final_status)"' INT TERM
+
+command -v ros2 >/dev/null || { say "ros2 not found: source /opt/ros/jazzy/setup.bash and install/setup.bash"; exit 2; }
+[[ -f "$params" ]] || { say "parameter file $params not found"; exit 2; }
+[[ -f "$scenario_file" ]] || { say "scenario file $scenario_file not found"; exit 2; }
 realism_file="$realism"
 [[ "$realism_file" == *.yaml || "$realism_file" == *.yml ]] || realism_file="$here/config/realism/$realism.yaml"
-[[ -f "$realism_file" ]] || { echo "launch_sil.sh: realism profile $realism_file not found" >&2; exit 2; }
-[[ ! -e "$bag" ]] || { echo "launch_sil.sh: $bag exists already; give another BAG_DIR" >&2; exit 2; }
+[[ -f "$realism_file" ]] || { say "realism profile $realism_file not found"; exit 2; }
+[[ ! -e "$bag" ]] || { say "$bag exists already; give another BAG_DIR"; exit 2; }
 # The same checks as `tractor-sil run` (one line naming the file and key), before anything starts.
-python3 -m tractor_sil.config check "$params" "$scenario_file" --real-time-factor "$rtf" --duration "$duration" \
-  --realism "$realism_file" || exit 2
+check=(python3 -m tractor_sil.config check "$params" "$scenario_file" --real-time-factor "$rtf" --duration "$duration"
+       --realism "$realism_file")
+[[ -z "$controller" ]] || check+=(--controller "$controller")
+[[ -z "$feasible_blends" ]] || check+=(--feasible-blends)
+"${check[@]}" || exit 2
 mkdir -p "$(dirname "$bag")"
 
 topics=($(python3 -m tractor_sil.config topics))
-names=()
-pids=()
-start() { local name="$1"; shift; setsid "$@" & pids+=("$!"); names+=("$name"); }
+default_sigint=()
+env --default-signal=INT true 2>/dev/null && default_sigint=(env --default-signal=INT)
+start() { local name="$1"; shift; setsid "${default_sigint[@]}" "$@" & pids+=("$!"); names+=("$name"); }
 
 start recorder ros2 bag record -s mcap -o "$bag" "${topics[@]}"
 # Wait until the recorder has subscribed (it prints this once its subscriptions exist), so the
 # latched topics published at start-up are in the bag; bounded, and the recorder must live.
 for _ in $(seq 100); do
-  kill -0 "${pids[0]}" 2>/dev/null || { echo "launch_sil.sh: ros2 bag record exited at start" >&2; exit 1; }
+  kill -0 "${pids[0]}" 2>/dev/null || { say "ros2 bag record exited at start"; exit 1; }
   [[ -f "$bag/metadata.yaml" || -n "$(ls "$bag" 2>/dev/null)" ]] && break
   sleep 0.1
 done
@@ -76,9 +153,9 @@ cat >"$overrides" <<EOF
 dynamics_node:
   ros__parameters: {scenario_file: "$scenario_file", use_sim_time: false, real_time_factor: $rtf, wait_for_subscribers: 2}
 planner_node:
-  ros__parameters: {scenario_file: "$scenario_file", use_sim_time: true, exit_when_done: $self_stop, run_duration: $duration, wait_for_subscribers: 2}
+  ros__parameters: {scenario_file: "$scenario_file", use_sim_time: true, exit_when_done: $self_stop, run_duration: $duration, wait_for_subscribers: 2${feasible_blends:+, feasible_blends: true}}
 controller_node:
-  ros__parameters: {use_sim_time: true, wait_for_subscribers: 1}
+  ros__parameters: {use_sim_time: true, wait_for_subscribers: 1${controller:+, controller: "$controller"}}
 EOF
 # The dynamics starts last and holds the clock until the controller and the recorder subscribe;
 # the controller subscribes its odometry once the recorder has its commands' topics.
@@ -92,39 +169,9 @@ for node in controller_node planner_node dynamics_node; do
     --params-file "$overrides"
 done
 
-stopping=false
-stop() {
-  trap '' INT TERM  # a second Ctrl-C must not cut the stop short
-  stopping=true
-  echo "launch_sil.sh: stopping (bag: $bag)" >&2
-  local i pid
-  # The dynamics (started last) first, so no odometry is left unanswered, then the others.
-  for ((i=${#pids[@]}-1; i>=1; i--)); do kill -INT -- "-${pids[i]}" 2>/dev/null || true; stop_one "${pids[i]}"; done
-  kill -INT -- "-${pids[0]}" 2>/dev/null || true  # the recorder last: it closes the bag
-  stop_one "${pids[0]}"
-}
-stop_one() {  # wait up to 10 s after SIGINT, then SIGTERM, then SIGKILL the process group
-  local pid="$1" k
-  for k in $(seq 100); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
-  if kill -0 "$pid" 2>/dev/null; then
-    kill -TERM -- "-$pid" 2>/dev/null || true
-    for k in $(seq 30); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
-    kill -KILL -- "-$pid" 2>/dev/null || true
-  fi
-  wait "$pid" 2>/dev/null || true
-}
-trap 'stop; summary; exit 0' INT TERM
-
-summary() {
-  local count
-  count="$(sed -n 's/^  message_count: //p' "$bag/metadata.yaml" 2>/dev/null | head -n 1)"
-  echo "launch_sil.sh: $scenario: bag closed: $bag (${count:-?} messages); inspect: ros2 bag info $bag; report: tractor-sil report $bag" >&2
-}
-
-echo "launch_sil.sh: running $scenario at ${rtf}x real time, recording to $bag; Ctrl-C to stop" >&2
+say "running $scenario at ${rtf}x real time, recording to $bag; Ctrl-C to stop"
 # Wait for the first process to end: the planner ending with status 0 is the run being done;
 # anything else is a failure, named.
-status=0
 ended_pid=""
 set +e
 wait -n -p ended_pid "${pids[@]}"
@@ -132,14 +179,14 @@ first=$?
 set -e
 ended=""
 for i in "${!pids[@]}"; do
-  [[ "${pids[i]}" == "$ended_pid" ]] && ended="${names[i]}"
+  if [[ "${pids[i]}" == "$ended_pid" ]]; then ended="${names[i]}"; statuses[i]=$first; fi
 done
 if [[ "$ended" == planner_node && $first -eq 0 ]]; then
-  echo "launch_sil.sh: $scenario done" >&2
+  say "$scenario done"
 else
-  echo "launch_sil.sh: ${ended:-a process} exited with status $first; stopping the others" >&2
-  status=1
+  say "${ended:-a process} exited with status $first; stopping the others"
+  failed="${ended:-a process} exited with status $first"
 fi
 stop
 summary
-exit "$status"
+exit "$(final_status)"

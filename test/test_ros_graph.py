@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import shutil
 import signal
 import subprocess
@@ -41,10 +42,10 @@ TOPICS = ["/tractor/odom", "/tractor/joint_states", "/tractor/reference", "/trac
 class Launched:
     """A launcher process whose output is collected line by line, to wait on."""
 
-    def __init__(self, command: list[str], cwd: Path) -> None:
+    def __init__(self, command: list[str], cwd: Path, env: dict[str, str] | None = None) -> None:
         self.lines: list[str] = []
         self.process = subprocess.Popen(command, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                        stdin=subprocess.DEVNULL, text=True)
+                                        stdin=subprocess.DEVNULL, text=True, env={**os.environ, **(env or {})})
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
 
@@ -203,17 +204,27 @@ def test_a_refused_parameter_file_stops_the_launcher_before_anything_starts(work
 
 
 def test_launch_file_at_5x_in_the_field_stops_by_itself_and_its_bag_replays_exactly(workdir):
+    """With the controller and blends chosen on the command line, and a scenario that only a
+    config folder other than the installed copy has (a new file, no colcon build)."""
+    config = workdir / "config"
+    shutil.copytree(ROOT / "config", config)
+    shutil.copy(config / "scenarios" / "curve.yaml", config / "scenarios" / "my_curve.yaml")
     bag = workdir / "launch" / "bag"
-    launched = Launched(["ros2", "launch", "tractor_sil", "sil.launch.py", "scenario:=curve", "rtf:=5",
-                         "duration:=20", "realism:=field", f"bag:={bag}"], workdir)
-    assert launched.finish(timeout=120) == 0, launched.text
+    launched = Launched(["ros2", "launch", "tractor_sil", "sil.launch.py", "scenario:=my_curve", "rtf:=5",
+                         "duration:=20", "realism:=field", "controller:=improved", "feasible_blends:=true",
+                         f"bag:={bag}"], workdir, env={"TRACTOR_SIL_CONFIG_DIR": str(config)})
+    assert launched.finish(timeout=180) == 0, launched.text
     assert "the run is done" in launched.text
+    assert f"config folder {config}; scenario {config / 'scenarios' / 'my_curve.yaml'}" in launched.text
+    # A clean self-stop: every node ends by itself with 0, no traceback.
+    assert "Traceback" not in launched.text and "process has died" not in launched.text, launched.text
     assert (bag / "metadata.yaml").exists()
     assert not still_running(str(workdir))
     report = cli("report", str(bag), "--out", str(workdir / "report"))
     assert report.returncode == 0, report.stderr
-    assert "scenario curve  controller paper  model dynamic" in report.stdout
+    assert "scenario my_curve  controller improved  model dynamic" in report.stdout
     metrics = json.loads((workdir / "report" / "metrics.json").read_text())
+    assert metrics["feasible_blends"] is True
     assert metrics["measured_against"] == "ground_truth"
     # The field's localisation: noisy, 50 ms late (the bag's odometry lags the ground truth).
     assert metrics["sensed"]["path_error"]["rms"] != metrics["path_error"]["rms"]
@@ -226,3 +237,110 @@ def test_launch_file_at_5x_in_the_field_stops_by_itself_and_its_bag_replays_exac
     print(replay.stdout)
     assert replay.returncode == 0, replay.stdout + replay.stderr
     assert int(replay.stdout.split("recomputed ")[1].split()[0]) > 900
+
+
+CLEAN_STATUSES = "exit statuses: recorder 0, controller_node 0, planner_node 0, dynamics_node 0"
+
+
+def test_self_stops_print_no_traceback_and_every_node_exits_0(workdir):
+    """At a self-stop the nodes stop while their timers run: no node may fail ("publisher's
+    context is invalid") and the launcher says how each ended. With the controller and blends
+    chosen on the command line and a scenario from any path."""
+    scenario = workdir / "scenarios" / "my_straight.yaml"
+    scenario.parent.mkdir()
+    shutil.copy(ROOT / "config" / "scenarios" / "straight.yaml", scenario)
+    for run in range(3):
+        bag = workdir / f"run{run}" / "bag"
+        launched = Launched(["bash", str(LAUNCHER), "--rtf", "5", "--duration", "4", "--controller", "improved",
+                             "--feasible-blends", str(scenario), str(bag)], ROOT)
+        assert launched.finish(timeout=180) == 0, launched.text
+        assert "my_straight done" in launched.text and CLEAN_STATUSES in launched.text, launched.text
+        assert "Traceback" not in launched.text and "exited with failure" not in launched.text, launched.text
+        assert (bag / "metadata.yaml").exists() and not still_running(str(workdir))
+    report = cli("report", str(bag), "--out", str(workdir / "report"))
+    assert report.returncode == 0, report.stderr
+    metrics = json.loads((workdir / "report" / "metrics.json").read_text())
+    assert (metrics["scenario"], metrics["controller"], metrics["feasible_blends"]) == ("my_straight", "improved", True)
+
+
+def test_a_launcher_whose_stdout_closed_still_stops_everything_and_closes_the_bag(workdir):
+    """`launch_sil.sh ... | tee log` and Ctrl-C: tee ends with the same Ctrl-C, the launcher's
+    next message meets a closed pipe. Here the reader closes the pipe, then SIGINT."""
+    bag = workdir / "run" / "bag"
+    process = subprocess.Popen(["bash", str(LAUNCHER), "--until-stopped", "straight", str(bag)], cwd=ROOT,
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    assert process.stdout is not None
+    seen, deadline = b"", time.monotonic() + 90
+    while b"starting" not in seen and time.monotonic() < deadline and process.poll() is None:
+        ready, _, _ = select.select([process.stdout], [], [], 1.0)
+        if ready:
+            chunk = os.read(process.stdout.fileno(), 65536)
+            seen += chunk
+            if not chunk:
+                break
+    assert b"starting" in seen, seen.decode(errors="replace")[-3000:]
+    process.stdout.close()  # the reader is gone: every later write of the launcher meets EPIPE
+    process.send_signal(signal.SIGINT)
+    try:
+        code = process.wait(timeout=120)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        pytest.fail("the launcher did not end after SIGINT with its stdout closed")
+    assert code == 0  # not 141 (SIGPIPE) and no node that failed to stop
+    assert (bag / "metadata.yaml").exists()
+    assert not still_running(str(workdir)), "a node or the recorder outlived the launcher"
+
+
+def test_ctrl_c_right_after_the_start_stops_at_once_and_closes_the_bag(workdir):
+    """A Ctrl-C while the nodes are still starting: none may miss it (a node that ignores it
+    runs on until the launcher's SIGTERM, and the launcher then fails the run)."""
+    bag = workdir / "run" / "bag"
+    launched = Launched(["bash", str(LAUNCHER), "--until-stopped", "straight", str(bag)], ROOT)
+    launched.wait_for("running straight", timeout=90)  # the nodes have just been started
+    launched.process.send_signal(signal.SIGINT)
+    assert launched.finish(timeout=120) == 0, launched.text
+    assert "did not stop" not in launched.text and "exit statuses:" in launched.text, launched.text
+    assert (bag / "metadata.yaml").exists()
+    assert not still_running(str(workdir))
+
+
+def test_a_node_that_does_not_stop_fails_the_launcher_and_is_named(workdir):
+    bag = workdir / "run" / "bag"
+    launched = Launched(["bash", str(LAUNCHER), "--until-stopped", "straight", str(bag)], ROOT)
+    launched.wait_for("starting", timeout=90)
+    victims = [line for line in still_running(str(workdir)) if "controller_node" in line and "ros2 run" not in line]
+    assert victims, still_running(str(workdir))
+    for line in victims:
+        os.kill(int(line.split()[0]), signal.SIGSTOP)  # hung: it will not answer SIGINT
+    launched.process.send_signal(signal.SIGINT)
+    assert launched.finish(timeout=120) == 1, launched.text
+    assert "failed: controller_node did not stop within 10 s of SIGINT" in launched.text, launched.text
+    assert (bag / "metadata.yaml").exists()
+    assert not still_running(str(workdir))
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["--rtf", "5", "--colour", "red"], "launch_sil.sh: unknown option --colour"),
+    (["straight", "bag", "extra"], "launch_sil.sh: unexpected argument extra"),
+    (["--controller", "best"], "--controller: parameter 'controller': expected one of"),
+    (["--controller"], "launch_sil.sh: --controller needs a value"),
+])
+def test_the_launcher_refuses_bad_arguments_in_one_line(workdir, arguments, message):
+    result = subprocess.run(["bash", str(LAUNCHER), *arguments], cwd=workdir, capture_output=True, text=True,
+                            check=False, timeout=120)
+    assert result.returncode == 2 and message in result.stderr, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert not still_running(str(workdir))
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["controller:=improved", "colour:=red"], "sil.launch.py: unknown argument colour:=red"),
+    (["controller:=best"], "sil.launch.py: argument controller: parameter 'controller': expected one of"),
+    (["feasible_blends:=maybe"], "sil.launch.py: feasible_blends:=maybe: expected true or false"),
+    (["scenario:=nowhere"], "sil.launch.py: unknown scenario 'nowhere'"),
+])
+def test_the_launch_file_refuses_bad_arguments_in_one_line(workdir, arguments, message):
+    result = subprocess.run(["ros2", "launch", "tractor_sil", "sil.launch.py", *arguments, "record:=false"],
+                            cwd=workdir, capture_output=True, text=True, check=False, timeout=120)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr

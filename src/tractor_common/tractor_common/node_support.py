@@ -119,33 +119,51 @@ def guarded(node: Any, callback: Callable[..., None], topic: str) -> Callable[..
 
 
 def spin_node(node_factory: Callable[[], Any], args: Sequence[str] | None = None) -> int:
-    """``rclpy.init``, build the node, spin until Ctrl-C or shutdown, then clean up."""
+    """``rclpy.init``, build the node, spin until Ctrl-C (SIGINT or SIGTERM) or until the node
+    is ``finished`` (the planner), then clean up; 0 on either, 2 on bad parameters.
+
+    The stop is the node's own: a signal, whenever it comes (during start-up too), only asks
+    for it. The spin loop ends after the callback in progress, the node's timers are cancelled,
+    and only then are the node destroyed and the context shut down. rclpy's own handler shuts
+    the context down at once instead, under a timer that is about to publish ("publisher's
+    context is invalid", "failed to initialize wait set").
+    """
+    import signal
     import sys
+
+    stop_requested = []
+
+    def request_stop(signum: int, frame: Any) -> None:
+        stop_requested.append(signum)
+
+    for signum in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(signum, request_stop)
 
     import rclpy
     import rclpy.exceptions
-    from rclpy.executors import ExternalShutdownException
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
     from tractor_common.errors import TractorSilError
 
     bad_start = (TractorSilError, getattr(rclpy.exceptions, "ParameterException", TractorSilError))
 
-    rclpy.init(args=args)
+    rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
     node = None
     try:
-        node = node_factory()
-        if hasattr(node, "finished"):  # a node that may end the run by itself (the planner)
-            while rclpy.ok() and not node.finished:
-                rclpy.spin_once(node, timeout_sec=0.1)
-        else:
-            rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
+        if not stop_requested:
+            node = node_factory()
+            executor = SingleThreadedExecutor()
+            executor.add_node(node)
+            while not stop_requested and not getattr(node, "finished", False) and rclpy.ok():
+                executor.spin_once(timeout_sec=0.1)  # a signal is seen within 0.1 s
     except bad_start as exc:  # bad parameters or scenario: one clear line, no traceback
         print(f"error: {exc}", file=sys.stderr)
         return 2
     finally:
         if node is not None:
+            for timer in node.timers:
+                timer.cancel()
             node.destroy_node()
         rclpy.try_shutdown()
     return 0

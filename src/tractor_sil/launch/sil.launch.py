@@ -1,18 +1,27 @@
 """ros2 launch tractor_sil sil.launch.py [scenario:=n_shape] [params_file:=FILE] [record:=true]
     [bag:=DIR] [rtf:=1.0] [duration:=0] [realism:=ideal] [until_stopped:=false]
+    [controller:=paper|improved|pure_pursuit|stanley] [feasible_blends:=true|false]
 
 Starts the closed loop on simulated time (the dynamics node publishes /clock, the others use
 it) and, with record:=true, `ros2 bag record -s mcap` of every contract topic into a new bag
 (default runs/ros-<time>/bag). The launch ends by itself when the scenario is done
 (trajectory + settle_time, or `duration` simulated seconds), with the bag closed; a node that
-fails ends it too, named, and `ros2 launch` then exits non-zero. The parameter file and the
-scenario are checked first, with the same messages as `tractor-sil run`.
+fails ends it too, named, and `ros2 launch` then exits non-zero (also when it fails while the
+launch stops). The parameter file and the scenario are checked first, with the same messages as
+`tractor-sil run`; an unknown argument is refused (exit 2).
+
+Scenario and realism names are files of the config folder `tractor-sil` uses:
+$TRACTOR_SIL_CONFIG_DIR if set, else the source tree's `config/` wherever it can be found (a
+--symlink-install, or an install inside the repository), else the installed copy (the launch
+prints which); any YAML path is taken as it is. `controller` and `feasible_blends` (empty: the parameter
+file's) override the parameter file, and the bag's identity records them.
 """
 
 import datetime
 import os
+import signal
+import sys
 
-from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
 from launch.actions import (
     DeclareLaunchArgument,
@@ -27,10 +36,26 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from tractor_common.errors import TractorSilError
 from tractor_common.topics import TOPICS
-from tractor_sil.config import check_launch
+from tractor_sil.config import check_launch, config_dir, default_parameter_file, realism_path, scenario_path
 
 PACKAGES = {"dynamics_node": "tractor_dynamics", "planner_node": "tractor_path_planner", "controller_node": "tractor_fuzzy_pid"}
+
+
+ARGUMENTS = {
+    "scenario": ("n_shape", "scenario name (config/scenarios) or YAML path"),
+    "params_file": ("", "ROS 2 parameter file (default: config/tractor.yaml of the config folder)"),
+    "record": ("true", "record every contract topic to an MCAP bag"),
+    "bag": ("", "bag directory to create (default: runs/ros-<time>/bag, new per launch)"),
+    "rtf": ("1.0", "real-time factor: simulated seconds per wall second"),
+    "duration": ("0", "simulated seconds to run (0: until the scenario is done)"),
+    "realism": ("ideal", "realism profile: name in config/realism or a YAML path"),
+    "until_stopped": ("false", "true: run until Ctrl-C"),
+    "controller": ("", "tracking controller: paper, improved, pure_pursuit, stanley (empty: the parameter file's)"),
+    "feasible_blends": ("", "true: lengthen blends the tractor cannot follow (empty: the parameter file's)"),
+}
+BOOLEAN = {"true": True, "1": True, "yes": True, "false": False, "0": False, "no": False}
 
 
 class NodeFailed(RuntimeError):
@@ -39,14 +64,19 @@ class NodeFailed(RuntimeError):
 
 def _on_exit(event, context):
     name = event.action.name
+    code = event.returncode
     if context.is_shutdown:
+        # While the launch stops, a node ends with 0 (its own stop on SIGINT) or by the signal
+        # itself during its start-up; anything else is a failure, and the launch says so.
+        if code not in (0, -signal.SIGINT):
+            raise NodeFailed(f"{name} exited with status {code} while the launch stopped")
         return None
-    if event.returncode == 0 and name.startswith("planner_node"):
+    if code == 0 and name.startswith("planner_node"):
         return [LogInfo(msg="tractor_sil: the run is done; stopping"), EmitEvent(event=Shutdown(reason="run done"))]
-    if event.returncode != 0:
+    if code != 0:
         # An exception in an event handler makes the launch service shut everything down and
         # return 1 (a Shutdown event alone would end with 0).
-        raise NodeFailed(f"{name} exited with status {event.returncode}")
+        raise NodeFailed(f"{name} exited with status {code}")
     return None
 
 
@@ -61,28 +91,56 @@ def _node_parameter_file(node: str, values: dict, folder: str) -> str:
     return path
 
 
+def _refuse(message):
+    """One line and exit status 2, before anything has started (as the shell launcher does)."""
+    print(f"sil.launch.py: {message}", file=sys.stderr, flush=True)
+    os._exit(2)  # noqa: SLF001 - nothing runs yet; ros2 launch would otherwise exit 1 with its own words
+
+
+def _flag(get, name):
+    text = get(name).lower()
+    if text == "":
+        return None
+    if text not in BOOLEAN:
+        _refuse(f"{name}:={get(name)}: expected true or false")
+    return BOOLEAN[text]
+
+
 def _graph(context, *args, **kwargs):
-    share = get_package_share_directory("tractor_sil")
+    unknown = sorted(set(context.launch_configurations) - set(ARGUMENTS))
+    if unknown:
+        _refuse(f"unknown argument {unknown[0]}:={context.launch_configurations[unknown[0]]} "
+                f"(expected: {', '.join(ARGUMENTS)})")
     get = lambda name: LaunchConfiguration(name).perform(context)  # noqa: E731
-    scenario = get("scenario")
-    scenario_file = scenario if scenario.endswith((".yaml", ".yml")) else os.path.join(share, "config", "scenarios", f"{scenario}.yaml")
-    params_file = get("params_file") or os.path.join(share, "config", "tractor.yaml")
-    rtf, duration = get("rtf"), get("duration")
-    realism = get("realism")
-    realism_file = realism if realism.endswith((".yaml", ".yml")) else os.path.join(share, "config", "realism", f"{realism}.yaml")
-    for warning in check_launch(params_file, scenario_file, rtf, duration, realism_file):  # raises on a bad file
+    controller = get("controller") or None
+    feasible_blends = _flag(get, "feasible_blends")
+    try:
+        scenario_file = str(scenario_path(get("scenario")))
+        realism_file = str(realism_path(get("realism")))
+        params_file = get("params_file") or str(default_parameter_file())
+        rtf, duration = get("rtf"), get("duration")
+        warnings = check_launch(params_file, scenario_file, rtf, duration, realism_file, controller, feasible_blends,
+                                spelling="argument {}")
+    except TractorSilError as exc:
+        _refuse(str(exc))
+    print(f"[tractor_sil] config folder {config_dir()}; scenario {scenario_file}", flush=True)
+    for warning in warnings:
         print(f"[tractor_sil] warning: {warning}")
-    record = get("record").lower() in ("true", "1", "yes")
+    record = _flag(get, "record") is not False
     bag = get("bag") or os.path.join("runs", f"ros-{datetime.datetime.now():%Y%m%d-%H%M%S}", "bag")
     waiting = 2 if record else 1  # the controller, and the recorder when there is one
     node_values = {
         "dynamics_node": {"scenario_file": scenario_file, "use_sim_time": False, "real_time_factor": float(rtf),
                           "wait_for_subscribers": waiting},
         "planner_node": {"scenario_file": scenario_file, "use_sim_time": True, "run_duration": float(duration),
-                         "exit_when_done": get("until_stopped").lower() not in ("true", "1", "yes"),
+                         "exit_when_done": _flag(get, "until_stopped") is not True,
                          "wait_for_subscribers": waiting},
         "controller_node": {"use_sim_time": True, "wait_for_subscribers": waiting - 1},
     }
+    if controller is not None:
+        node_values["controller_node"]["controller"] = controller
+    if feasible_blends is not None:
+        node_values["planner_node"]["feasible_blends"] = feasible_blends
     import tempfile
 
     folder = tempfile.mkdtemp(prefix="tractor_sil_launch_")
@@ -100,14 +158,8 @@ def _graph(context, *args, **kwargs):
 
 def generate_launch_description():
     return LaunchDescription([
-        DeclareLaunchArgument("scenario", default_value="n_shape", description="scenario name or YAML path"),
-        DeclareLaunchArgument("params_file", default_value="", description="ROS 2 parameter file (default: the installed config/tractor.yaml)"),
-        DeclareLaunchArgument("record", default_value="true", description="record every contract topic to an MCAP bag"),
-        DeclareLaunchArgument("bag", default_value="", description="bag directory to create (default: runs/ros-<time>/bag, new per launch)"),
-        DeclareLaunchArgument("rtf", default_value="1.0", description="real-time factor: simulated seconds per wall second"),
-        DeclareLaunchArgument("duration", default_value="0", description="simulated seconds to run (0: until the scenario is done)"),
-        DeclareLaunchArgument("realism", default_value="ideal", description="realism profile: name in config/realism or a YAML path"),
-        DeclareLaunchArgument("until_stopped", default_value="false", description="true: run until Ctrl-C"),
+        *[DeclareLaunchArgument(name, default_value=default, description=text)
+          for name, (default, text) in ARGUMENTS.items()],
         RegisterEventHandler(OnProcessExit(on_exit=_on_exit)),
         OpaqueFunction(function=_graph),
     ])

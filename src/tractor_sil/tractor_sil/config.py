@@ -180,17 +180,22 @@ def render_parameter_file() -> str:
 
 
 def check_launch(params_file: Path, scenario_file: Path, real_time_factor: str, duration: str,
-                 realism_file: Path | None = None) -> list[str]:
+                 realism_file: Path | None = None, controller: str | None = None,
+                 feasible_blends: bool | None = None, spelling: str = "--{}") -> list[str]:
     """What the launchers check before starting any node: the parameter file, the scenario and
-    the launcher's own arguments, exactly as ``tractor-sil run`` checks them. Returns the
-    planner's warnings; raises :class:`ConfigError` / ``ScenarioError`` naming the file and key."""
+    the launcher's own arguments (``controller`` and ``feasible_blends``: None keeps the
+    file's), exactly as ``tractor-sil run`` checks them; ``spelling`` names a launcher argument
+    in errors (``"argument {}"`` for ``ros2 launch``). Returns the planner's warnings; raises
+    :class:`ConfigError` / ``ScenarioError`` naming the file and key."""
     from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
 
     parameters = load_parameters(params_file)
     if realism_file is not None:
         load_realism(Path(realism_file))
-    arguments = (("dynamics_node", "real_time_factor", "--rtf", real_time_factor),
-                 ("planner_node", "run_duration", "--duration", duration))
+    arguments = [("dynamics_node", "real_time_factor", spelling.format("rtf"), real_time_factor),
+                 ("planner_node", "run_duration", spelling.format("duration"), duration)]
+    if controller is not None:
+        arguments.append(("controller_node", "controller", spelling.format("controller"), controller))
     for node, key, option, text in arguments:
         spec = next(s for s in NODE_PARAMETERS[node] if s.name == key)
         try:
@@ -198,12 +203,15 @@ def check_launch(params_file: Path, scenario_file: Path, real_time_factor: str, 
         except ValueError:
             value = text
         spec.check(value, option)
+    if feasible_blends is not None:
+        parameters["planner_node"] = {**parameters["planner_node"], "feasible_blends": feasible_blends}
     planner = PlannerLogic(load_scenario(scenario_file), PlannerConfig.from_parameters(parameters["planner_node"]))
     return planner.warnings
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python3 -m tractor_sil.config check PARAMS SCENARIO [--real-time-factor X] [--duration S]``
+    """``python3 -m tractor_sil.config check PARAMS SCENARIO [--real-time-factor X] [--duration S]
+    [--realism FILE] [--controller NAME] [--feasible-blends]``
     or ``topics`` (the contract's topic names, for ``ros2 bag record``): used by the launchers."""
     import argparse
 
@@ -218,13 +226,16 @@ def main(argv: list[str] | None = None) -> int:
     check.add_argument("--real-time-factor", default="1.0")
     check.add_argument("--duration", default="0")
     check.add_argument("--realism", type=Path, default=None)
+    check.add_argument("--controller", default=None)
+    check.add_argument("--feasible-blends", action="store_true", default=None)
     sub.add_parser("topics")
     args = parser.parse_args(argv)
     if args.command == "topics":
         print(" ".join(topic.name for topic in TOPICS))
         return 0
     try:
-        for warning in check_launch(args.params, args.scenario, args.real_time_factor, args.duration, args.realism):
+        for warning in check_launch(args.params, args.scenario, args.real_time_factor, args.duration, args.realism,
+                                    args.controller, args.feasible_blends):
             print(f"warning: {warning}", file=sys.stderr)
     except TractorSilError as exc:
         print(f"error: {exc}", file=sys.stderr)
