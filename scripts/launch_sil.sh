@@ -18,10 +18,11 @@
 # Exit status: 0 the run finished (or Ctrl-C) and the bag is closed; 1 a node failed, also
 # while stopping (named); 2 bad arguments or parameter file (checked before anything starts).
 #
-# Each process runs in its own process group, with SIGINT at its default (background jobs of a
-# non-interactive script would ignore it, and a node starting up would miss a Ctrl-C): the stop
-# sends SIGINT to each group (the recorder needs SIGINT to close the bag), waits, then
-# escalates to SIGTERM and SIGKILL. A Ctrl-C is handled from the first line on; further Ctrl-C
+# Each process runs in its own process group: the stop sends SIGINT to each group (the
+# recorder needs SIGINT to close the bag; a node stops by itself and exits 0), waits, then
+# escalates to SIGTERM and SIGKILL. Background jobs of a non-interactive script ignore SIGINT
+# until they install their handler, so a process still starting up when the Ctrl-C comes is
+# told again each second: a stop right after the start is as quick as any. A Ctrl-C is handled from the first line on; further Ctrl-C
 # during the stop are ignored, so a second one cannot leave the recorder or a node running.
 # The stop does not depend on stdout: SIGPIPE is ignored and every message is written so that
 # a closed stdout (`... | tee log`, tee ended by the same Ctrl-C) cannot end the script.
@@ -87,7 +88,14 @@ signal_group() { kill -INT -- "-${pids[$1]}" 2>/dev/null || true; }
 stop_one() {  # wait up to 10 s after SIGINT, then SIGTERM, then SIGKILL the process group
   local i="$1" pid="${pids[$1]}" k status=0 forced=""
   [[ -z "${statuses[i]:-}" ]] || return 0  # it ended before the stop (and was waited for)
-  for k in $(seq 100); do kill -0 "$pid" 2>/dev/null || break; sleep 0.1; done
+  for k in $(seq 100); do
+    kill -0 "$pid" 2>/dev/null || break
+    sleep 0.1
+    # A process still starting up has not installed its handler yet, and a background job
+    # ignores SIGINT until then: say it again each second (the recorder only until its bag
+    # exists; once it records, a second SIGINT is not what it expects).
+    if (( k % 10 == 0 )) && [[ "${names[i]}" != recorder || ! -e "$bag" ]]; then signal_group "$i"; fi
+  done
   if kill -0 "$pid" 2>/dev/null; then
     forced="did not stop within 10 s of SIGINT"
     kill -TERM -- "-$pid" 2>/dev/null || true
@@ -96,10 +104,9 @@ stop_one() {  # wait up to 10 s after SIGINT, then SIGTERM, then SIGKILL the pro
   fi
   wait "$pid" 2>/dev/null || status=$?
   statuses[i]=$status
-  # 0: the node's own stop; 130 (or 254 through `ros2 run`): SIGINT itself, during start-up.
   if [[ -n "$forced" ]]; then
     failed+="${failed:+; }${names[i]} $forced"
-  elif [[ "$status" -ne 0 && "$status" -ne 130 && "$status" -ne 254 ]]; then
+  elif [[ "$status" -ne 0 ]]; then
     failed+="${failed:+; }${names[i]} exited with status $status"
   fi
 }
@@ -134,9 +141,7 @@ check=(python3 -m tractor_sil.config check "$params" "$scenario_file" --real-tim
 mkdir -p "$(dirname "$bag")"
 
 topics=($(python3 -m tractor_sil.config topics))
-default_sigint=()
-env --default-signal=INT true 2>/dev/null && default_sigint=(env --default-signal=INT)
-start() { local name="$1"; shift; setsid "${default_sigint[@]}" "$@" & pids+=("$!"); names+=("$name"); }
+start() { local name="$1"; shift; setsid "$@" & pids+=("$!"); names+=("$name"); }
 
 start recorder ros2 bag record -s mcap -o "$bag" "${topics[@]}"
 # Wait until the recorder has subscribed (it prints this once its subscriptions exist), so the

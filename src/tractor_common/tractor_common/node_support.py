@@ -161,6 +161,10 @@ def spin_node(node_factory: Callable[[], Any], args: Sequence[str] | None = None
         print(f"error: {exc}", file=sys.stderr)
         return 2
     finally:
+        # Stopping now: a further SIGINT (a launcher repeats it for nodes that were still
+        # starting) must not kill the teardown, as Python's default handler would once it is
+        # reinstated at exit.
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
         if node is not None:
             for timer in node.timers:
                 timer.cancel()
