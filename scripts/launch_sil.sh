@@ -13,7 +13,8 @@
 #       --controller NAME    paper, improved, pure_pursuit or stanley (default: the parameter file's)
 #       --feasible-blends    lengthen the blends the tractor cannot follow (as `tractor-sil run`)
 #       --until-stopped  run until Ctrl-C instead
-#   Environment: TRACTOR_SIL_PARAMS=FILE (default config/tractor.yaml).
+#   Environment: TRACTOR_SIL_CONFIG_DIR=DIR (default this tree's config/), TRACTOR_SIL_PARAMS=FILE
+#   (default DIR/tractor.yaml).
 #
 # Exit status: 0 the run finished (or Ctrl-C) and the bag is closed; 1 a node failed, also
 # while stopping (named); 2 bad arguments or parameter file (checked before anything starts).
@@ -52,7 +53,7 @@ while [[ $# -gt 0 ]]; do
       shift 2 ;;
     --feasible-blends) feasible_blends=true; shift ;;
     --until-stopped) self_stop=false; shift ;;
-    -h|--help) sed -n '2,19p' "${BASH_SOURCE[0]}"; exit 0 ;;
+    -h|--help) sed -n '2,20p' "${BASH_SOURCE[0]}"; exit 0 ;;
     -*) say "unknown option $1 (see --help)"; exit 2 ;;
     *) positional+=("$1"); shift ;;
   esac
@@ -60,9 +61,10 @@ done
 [[ ${#positional[@]} -le 2 ]] || { say "unexpected argument ${positional[2]} (expected [SCENARIO] [BAG_DIR]; see --help)"; exit 2; }
 scenario="${positional[0]:-n_shape}"
 bag="${positional[1]:-runs/ros-$(date +%Y%m%d-%H%M%S)/bag}"
-params="${TRACTOR_SIL_PARAMS:-$here/config/tractor.yaml}"
+config="${TRACTOR_SIL_CONFIG_DIR:-$here/config}"  # the config folder tractor-sil uses
+params="${TRACTOR_SIL_PARAMS:-$config/tractor.yaml}"
 scenario_file="$scenario"
-[[ "$scenario_file" == *.yaml || "$scenario_file" == *.yml ]] || scenario_file="$here/config/scenarios/$scenario.yaml"
+[[ "$scenario_file" == *.yaml || "$scenario_file" == *.yml ]] || scenario_file="$config/scenarios/$scenario.yaml"
 
 names=()
 pids=()
@@ -129,7 +131,7 @@ command -v ros2 >/dev/null || { say "ros2 not found: source /opt/ros/jazzy/setup
 [[ -f "$params" ]] || { say "parameter file $params not found"; exit 2; }
 [[ -f "$scenario_file" ]] || { say "scenario file $scenario_file not found"; exit 2; }
 realism_file="$realism"
-[[ "$realism_file" == *.yaml || "$realism_file" == *.yml ]] || realism_file="$here/config/realism/$realism.yaml"
+[[ "$realism_file" == *.yaml || "$realism_file" == *.yml ]] || realism_file="$config/realism/$realism.yaml"
 [[ -f "$realism_file" ]] || { say "realism profile $realism_file not found"; exit 2; }
 [[ ! -e "$bag" ]] || { say "$bag exists already; give another BAG_DIR"; exit 2; }
 # The same checks as `tractor-sil run` (one line naming the file and key), before anything starts.
@@ -143,7 +145,9 @@ mkdir -p "$(dirname "$bag")"
 topics=($(python3 -m tractor_sil.config topics))
 start() { local name="$1"; shift; setsid "$@" & pids+=("$!"); names+=("$name"); }
 
-start recorder ros2 bag record -s mcap -o "$bag" "${topics[@]}"
+recorder_qos="$(dirname "$bag")/recorder_qos.yaml"  # a queue deep enough for a loaded machine
+python3 -m tractor_sil.config recorder-qos >"$recorder_qos"
+start recorder ros2 bag record -s mcap --qos-profile-overrides-path "$recorder_qos" -o "$bag" "${topics[@]}"
 # Wait until the recorder has subscribed (it prints this once its subscriptions exist), so the
 # latched topics published at start-up are in the bag; bounded, and the recorder must live.
 for _ in $(seq 100); do

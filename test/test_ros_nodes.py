@@ -36,7 +36,7 @@ def test_three_nodes_close_the_loop_over_real_topics():
         executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + 120.0  # a bound for a hung graph, not a speed (it ends when done)
         while time.monotonic() < deadline and not (len(odometry) > 100 and any(d > 0.1 for d in drives)):
             executor.spin_once(timeout_sec=0.05)
         assert len(odometry) > 100

@@ -12,7 +12,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from tractor_common.params import ParamSpec, ParamValue
-from tractor_common.topics import TopicSpec, qos_of
+from tractor_common.topics import RECORDER_DEPTH, TopicSpec, qos_of
 
 
 def descriptor(spec: ParamSpec) -> Any:
@@ -93,14 +93,15 @@ def publish_parameters(node: Any, values: dict[str, ParamValue], types: Any, **e
     return publisher
 
 
-def qos_profile(topic: TopicSpec) -> Any:
-    """The rclpy ``QoSProfile`` the contract gives ``topic``."""
+def qos_profile(topic: TopicSpec, *, publisher: bool = False) -> Any:
+    """The rclpy ``QoSProfile`` the contract gives ``topic``; a ``publisher`` keeps
+    ``RECORDER_DEPTH`` messages for a reader that falls behind (the recorder)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     spec = qos_of(topic)
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST,
-        depth=spec.depth,
+        depth=max(spec.depth, RECORDER_DEPTH) if publisher and not spec.transient_local else spec.depth,
         reliability=ReliabilityPolicy.RELIABLE if spec.reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if spec.transient_local else DurabilityPolicy.VOLATILE,
     )

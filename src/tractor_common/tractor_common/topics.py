@@ -76,6 +76,10 @@ LATCHED_QOS = QosSpec(depth=1, transient_local=True)
 
 
 PARAMETERS_QOS = QosSpec(depth=4, transient_local=True)  # one message per node (and the runner's)
+# A reliable keep-last writer drops what a slow reader has not yet taken once it holds more than
+# its depth: a recorder on a loaded machine at 5x real time fell 10 messages behind and the bag
+# lost a command. Publishers and the recorder keep this many (5 s at 100 messages per second).
+RECORDER_DEPTH = 500
 
 
 def qos_of(topic: TopicSpec) -> QosSpec:

@@ -27,7 +27,8 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             self.types = ros_message_types()
             topic = TOPIC_BY_KEY
             self.pubs = {
-                key: self.create_publisher(self.types[topic[key].msgtype], topic[key].name, qos_profile(topic[key]))
+                key: self.create_publisher(self.types[topic[key].msgtype], topic[key].name,
+                                           qos_profile(topic[key], publisher=True))
                 for key in ("cmd_drive", "cmd_steer", "command_log", "status")
             }
             self.parameters_pub = publish_parameters(self, values, self.types)

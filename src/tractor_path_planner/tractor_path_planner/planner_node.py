@@ -32,7 +32,8 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             self.types = ros_message_types()
             topic = TOPIC_BY_KEY
             self.publishers_by_key = {
-                key: self.create_publisher(self.types[topic[key].msgtype], topic[key].name, qos_profile(topic[key]))
+                key: self.create_publisher(self.types[topic[key].msgtype], topic[key].name,
+                                           qos_profile(topic[key], publisher=True))
                 for key in ("reference", "reference_twist", "planned_path")
             }
             self.parameters_pub = publish_parameters(self, values, self.types, **planner_io.identity(self.logic))

@@ -22,6 +22,7 @@ import os
 import signal
 import sys
 
+import yaml
 from launch import LaunchDescription
 from launch.actions import (
     DeclareLaunchArgument,
@@ -38,7 +39,14 @@ from launch_ros.actions import Node
 
 from tractor_common.errors import TractorSilError
 from tractor_common.topics import TOPICS
-from tractor_sil.config import check_launch, config_dir, default_parameter_file, realism_path, scenario_path
+from tractor_sil.config import (
+    check_launch,
+    config_dir,
+    default_parameter_file,
+    realism_path,
+    recorder_qos_overrides,
+    scenario_path,
+)
 
 PACKAGES = {"dynamics_node": "tractor_dynamics", "planner_node": "tractor_path_planner", "controller_node": "tractor_fuzzy_pid"}
 
@@ -83,8 +91,6 @@ def _on_exit(event, context):
 def _node_parameter_file(node: str, values: dict, folder: str) -> str:
     """A parameter file for one node: a node's own block beats the shared file's, while
     launch_ros writes parameter dictionaries under /**, which would not."""
-    import yaml
-
     path = os.path.join(folder, f"{node}.launch.yaml")
     with open(path, "w", encoding="utf-8") as stream:
         yaml.safe_dump({node: {"ros__parameters": values}}, stream)
@@ -147,7 +153,11 @@ def _graph(context, *args, **kwargs):
     actions = []
     if record:
         os.makedirs(os.path.dirname(os.path.abspath(bag)), exist_ok=True)
-        actions.append(ExecuteProcess(cmd=["ros2", "bag", "record", "-s", "mcap", "-o", bag, *[t.name for t in TOPICS]],
+        recorder_qos = os.path.join(folder, "recorder_qos.yaml")  # a queue deep enough for a loaded machine
+        with open(recorder_qos, "w", encoding="utf-8") as stream:
+            yaml.safe_dump(recorder_qos_overrides(), stream, sort_keys=False)
+        actions.append(ExecuteProcess(cmd=["ros2", "bag", "record", "-s", "mcap", "--qos-profile-overrides-path",
+                                           recorder_qos, "-o", bag, *[t.name for t in TOPICS]],
                                       output="screen", name="recorder"))
         actions.append(LogInfo(msg=f"tractor_sil: recording to {bag}"))
     for node in ("controller_node", "planner_node", "dynamics_node"):

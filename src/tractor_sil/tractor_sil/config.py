@@ -209,10 +209,29 @@ def check_launch(params_file: Path, scenario_file: Path, real_time_factor: str, 
     return planner.warnings
 
 
+def recorder_qos_overrides() -> dict[str, dict[str, Any]]:
+    """``ros2 bag record --qos-profile-overrides-path`` content: every contract topic, reliable,
+    with a queue of ``RECORDER_DEPTH`` (rosbag2 subscribes with 10 by default, which a recorder
+    that falls behind on a loaded machine overruns, and the bag then lacks messages)."""
+    from tractor_common.topics import RECORDER_DEPTH, TOPICS, qos_of
+
+    overrides = {}
+    for topic in TOPICS:
+        spec = qos_of(topic)
+        overrides[topic.name] = {
+            "history": "keep_last",
+            "depth": max(RECORDER_DEPTH, spec.depth),
+            "reliability": "reliable" if spec.reliable else "best_effort",
+            "durability": "transient_local" if spec.transient_local else "volatile",
+        }
+    return overrides
+
+
 def main(argv: list[str] | None = None) -> int:
     """``python3 -m tractor_sil.config check PARAMS SCENARIO [--real-time-factor X] [--duration S]
     [--realism FILE] [--controller NAME] [--feasible-blends]``
-    or ``topics`` (the contract's topic names, for ``ros2 bag record``): used by the launchers."""
+    or ``topics`` (the contract's topic names, for ``ros2 bag record``) or ``recorder-qos`` (its
+    QoS overrides): used by the launchers."""
     import argparse
 
     from tractor_common.errors import TractorSilError
@@ -229,9 +248,15 @@ def main(argv: list[str] | None = None) -> int:
     check.add_argument("--controller", default=None)
     check.add_argument("--feasible-blends", action="store_true", default=None)
     sub.add_parser("topics")
+    sub.add_parser("recorder-qos")
     args = parser.parse_args(argv)
     if args.command == "topics":
         print(" ".join(topic.name for topic in TOPICS))
+        return 0
+    if args.command == "recorder-qos":
+        import yaml
+
+        print(yaml.safe_dump(recorder_qos_overrides(), sort_keys=False), end="")
         return 0
     try:
         for warning in check_launch(args.params, args.scenario, args.real_time_factor, args.duration, args.realism,
