@@ -89,6 +89,14 @@ def still_running(pattern: str) -> list[str]:
     return [line for line in found.splitlines() if "pgrep" not in line]
 
 
+def signal_the_controller(workdir: Path, signum: int) -> None:
+    """Send ``signum`` to the controller node's process (not its `ros2 run`)."""
+    victims = [line for line in still_running(str(workdir)) if "controller_node" in line and "ros2 run" not in line]
+    assert victims, still_running(str(workdir))
+    for line in victims:
+        os.kill(int(line.split()[0]), signum)
+
+
 def cli(*args: str) -> subprocess.CompletedProcess:
     """The venv's tractor-sil, on its own code: without the ROS environment's PYTHONPATH."""
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "AMENT_PREFIX_PATH")}
@@ -183,10 +191,7 @@ def test_a_node_that_dies_stops_the_launcher_which_names_it_and_exits_non_zero(w
     bag = workdir / "run" / "bag"
     launched = Launched(["bash", str(LAUNCHER), "--until-stopped", "straight", str(bag)], ROOT)
     launched.wait_for("starting", timeout=60)
-    victims = [line for line in still_running(str(workdir)) if "controller_node" in line and "ros2 run" not in line]
-    assert victims, still_running(str(workdir))
-    for line in victims:
-        os.kill(int(line.split()[0]), signal.SIGKILL)
+    signal_the_controller(workdir, signal.SIGKILL)
     assert launched.finish(timeout=90) == 1, launched.text
     assert "controller_node exited with status" in launched.text
     assert (bag / "metadata.yaml").exists()
@@ -309,10 +314,7 @@ def test_a_node_that_does_not_stop_fails_the_launcher_and_is_named(workdir):
     bag = workdir / "run" / "bag"
     launched = Launched(["bash", str(LAUNCHER), "--until-stopped", "straight", str(bag)], ROOT)
     launched.wait_for("starting", timeout=90)
-    victims = [line for line in still_running(str(workdir)) if "controller_node" in line and "ros2 run" not in line]
-    assert victims, still_running(str(workdir))
-    for line in victims:
-        os.kill(int(line.split()[0]), signal.SIGSTOP)  # hung: it will not answer SIGINT
+    signal_the_controller(workdir, signal.SIGSTOP)  # hung: it will not answer SIGINT
     launched.process.send_signal(signal.SIGINT)
     assert launched.finish(timeout=120) == 1, launched.text
     assert "failed: controller_node did not stop within 10 s of SIGINT" in launched.text, launched.text
