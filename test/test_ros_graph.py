@@ -89,10 +89,16 @@ def still_running(pattern: str) -> list[str]:
     return [line for line in found.splitlines() if "pgrep" not in line]
 
 
-def signal_the_controller(workdir: Path, signum: int) -> None:
-    """Send ``signum`` to the controller node's process (not its `ros2 run`)."""
-    victims = [line for line in still_running(str(workdir)) if "controller_node" in line and "ros2 run" not in line]
-    assert victims, still_running(str(workdir))
+def signal_the_controller(workdir: Path, signum: int, launch: subprocess.Popen | None = None) -> None:
+    """Send ``signum`` to the controller node's process (not its `ros2 run`); of a ``launch``
+    (`ros2 launch`, whose nodes' command lines do not name the test's folder): its child."""
+    if launch is None:
+        running = still_running(str(workdir))
+    else:
+        running = subprocess.run(["pgrep", "-a", "-P", str(launch.pid)], capture_output=True, text=True,
+                                 check=False).stdout.splitlines()
+    victims = [line for line in running if "controller_node" in line and "ros2 run" not in line]
+    assert victims, running
     for line in victims:
         os.kill(int(line.split()[0]), signum)
 
@@ -347,3 +353,16 @@ def test_the_launch_file_refuses_bad_arguments_in_one_line(workdir, arguments, m
                             cwd=workdir, capture_output=True, text=True, check=False, timeout=120)
     assert result.returncode == 2, result.stdout + result.stderr
     assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+
+def test_the_launch_file_exits_non_zero_when_a_node_fails_while_it_stops(workdir):
+    bag = workdir / "launch" / "bag"
+    launched = Launched(["ros2", "launch", "tractor_sil", "sil.launch.py", "scenario:=straight", "until_stopped:=true",
+                         f"bag:={bag}"], workdir)
+    launched.wait_for("starting", timeout=90)
+    signal_the_controller(workdir, signal.SIGSTOP, launched.process)  # hung: ros2 launch has to kill it
+    launched.process.send_signal(signal.SIGINT)
+    assert launched.finish(timeout=120) == 1, launched.text
+    assert "controller_node-2 exited with status -9 while the launch stopped" in launched.text, launched.text
+    assert (bag / "metadata.yaml").exists()
+    assert not still_running(str(workdir))
