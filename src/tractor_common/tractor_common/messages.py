@@ -334,6 +334,7 @@ def command_record_to_msg(record: CommandRecord, types: MessageTypes) -> Any:
     """One command and the stamps of its inputs; floats in their exact round-trip form."""
     values: dict[str, float | int | str] = {"drive": float(record.command.drive), "steer": float(record.command.steer)}
     values.update((key, int(getattr(record, key))) for key in _RECORD_STAMPS)
+    values["sequence"] = int(record.sequence)
     # Only when they differ from the defaults, so an engaged controller on its start-up values
     # logs what it always logged.
     if not record.engaged:
@@ -349,13 +350,15 @@ def command_record_from_msg(msg: Any) -> CommandRecord:
     try:
         command = DriveCommand(float(report.values["drive"]), float(report.values["steer"]))
         stamps = {key: int(report.values[key]) for key in _RECORD_STAMPS}
+        sequence = int(report.values.get("sequence", -1))  # absent from logs written before it
         engaged = bool(int(report.values.get("engaged", 1)))
         revision = int(report.values.get("parameters_revision", 0))
     except (KeyError, TypeError, ValueError) as exc:
         raise MessageError(f"{topic}: expected keys drive, steer, {', '.join(_RECORD_STAMPS)}: {exc}") from exc
     if report.message not in ("odometry", "watchdog"):
         raise MessageError(f"{topic}: expected message 'odometry' or 'watchdog', got {report.message!r}")
-    return CommandRecord(command, report.message, **stamps, engaged=engaged, parameters_revision=revision)
+    return CommandRecord(command, report.message, **stamps, sequence=sequence, engaged=engaged,
+                         parameters_revision=revision)
 
 
 # --- /tractor/parameters (extension) --------------------------------------------------------

@@ -77,8 +77,10 @@ class CommandRecord(NamedTuple):
 
     ``source`` is ``"odometry"`` for the command that answers the odometry message stamped
     ``odom_stamp_ns``, or ``"watchdog"`` for a zero command sent while odometry is stale.
-    A stamp of -1 means that input had not arrived. ``engaged`` and ``parameters_revision``
-    say which state of the controller computed it (engage / disengage, live parameter changes).
+    A stamp of -1 means that input had not arrived. ``sequence`` counts the commands the
+    controller computed before this one (0: its first), so a bag that misses some says so
+    (-1: a log written before it was recorded). ``engaged`` and ``parameters_revision`` say
+    which state of the controller computed it (engage / disengage, live parameter changes).
     """
 
     command: DriveCommand
@@ -88,6 +90,7 @@ class CommandRecord(NamedTuple):
     joints_stamp_ns: int = -1
     reference_stamp_ns: int = -1
     twist_stamp_ns: int = -1
+    sequence: int = -1
     engaged: bool = True  # False: a zero command of the disengaged controller
     parameters_revision: int = 0  # the live parameter change it was computed under (0: start-up values)
 
