@@ -100,6 +100,18 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
     sweep.set_defaults(func=cmd_sweep)
 
+    tune = sub.add_parser("tune", help="tune a controller's gains over a sweep's worlds with Optuna (docs/tuning.md)")
+    tune.add_argument("spec", type=Path, help="the tuning SPEC file (config/tuning/*.yaml)")
+    tune.add_argument("--trials", default=None, metavar="N", help="trials in the study (default: the SPEC's, else 50)")
+    tune.add_argument("--workers", default="1", metavar="N", help="local worker processes for each trial's runs (default 1)")
+    tune.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                      help="a Dask distributed scheduler, e.g. tcp://HOST:8786, instead of local workers")
+    tune.add_argument("--out", type=Path, default=None, help="output folder (default: runs/tune-<name>-<time>)")
+    tune.add_argument("--resume", action="store_true", help="go on with the folder's study (its journal) up to --trials")
+    tune.add_argument("--seed", default=None, metavar="N", help="the sampler's seed (default: the SPEC's, else 0)")
+    tune.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
+    tune.set_defaults(func=cmd_tune)
+
     params = sub.add_parser("params", help="print every node's parameters with defaults, units and ranges (ROS 2 YAML)")
     params.add_argument("--config", type=Path, default=None,
                         help="check this parameter file and print the values it gives every node")
@@ -381,6 +393,61 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"{'interrupted: ' if outcome.interrupted else ''}{len(rows)} of {total} runs in {out / 'results.csv'} "
               f"({outcome.ran} run now in {outcome.wall_s:.1f} s, {outcome.skipped} already there; "
               f"{sum(r['status'] != STATUS_OK for r in rows)} not ok, {errors} errors)")
+    return EXIT_INTERRUPTED if outcome.interrupted else EXIT_OK
+
+
+def cmd_tune(args: argparse.Namespace) -> int:
+    from dataclasses import replace
+
+    from tractor_sil.session import stop_on_signals
+    from tractor_sil.sweep import plan
+    from tractor_sil.tune import load_tune_spec, run_study
+
+    workers = integer(args.workers, "--workers")
+    if workers < 1:
+        raise ConfigError(f"--workers: expected an integer >= 1, got {args.workers!r}")
+    spec = load_tune_spec(args.spec)
+    if args.seed is not None:
+        spec = replace(spec, seed=integer(args.seed, "--seed"))
+    trials = spec.trials if args.trials is None else integer(args.trials, "--trials")
+    if trials < 1:
+        raise ConfigError(f"--trials: expected an integer >= 1, got {args.trials!r}")
+    out = args.out or _new_run_dir(f"tune-{spec.name}")
+    runs_per_trial = len(plan(spec.evaluation))
+    bar = None
+    if not args.quiet and sys.stderr.isatty():
+        from tqdm import tqdm
+
+        bar = tqdm(total=trials, desc=spec.name, unit="trial", leave=False)
+    best = [float("inf")]
+    runs = [0]
+
+    def progress(event: str, value: Any) -> None:
+        if event == "run":
+            runs[0] += 1
+        elif value.value is not None:
+            best[0] = min(best[0], value.value)
+        if bar is not None:
+            if event == "trial":
+                bar.update(1)
+            bar.set_postfix(best=f"{best[0]:.4g}", run=f"{runs[0] % runs_per_trial or runs_per_trial}/{runs_per_trial}")
+
+    with stop_on_signals() as stop:
+        def progress_or_stop(event: str, value: Any) -> None:
+            progress(event, value)
+            if stop():
+                raise KeyboardInterrupt
+        try:
+            outcome = run_study(spec, out, trials=trials, workers=workers, scheduler=args.scheduler, resume=args.resume,
+                                progress=progress_or_stop)
+        finally:
+            if bar is not None:
+                bar.close()
+    if not args.quiet:
+        if not outcome.interrupted and (out / "summary.md").exists():
+            print((out / "summary.md").read_text(encoding="utf-8"), end="")
+        print(f"{'interrupted: ' if outcome.interrupted else ''}{len(outcome.trials)} of {trials} trials in {out} "
+              f"({outcome.ran} run now in {outcome.wall_s:.1f} s)")
     return EXIT_INTERRUPTED if outcome.interrupted else EXIT_OK
 
 

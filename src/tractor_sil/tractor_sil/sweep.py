@@ -100,12 +100,17 @@ class RunSpec:
 def load_spec(path: Path) -> SweepSpec:
     """Read and validate a SPEC; every problem is one :class:`ConfigError` naming the file and key."""
     from tractor_common.yaml_file import read_yaml
+
+    return spec_from_document(read_yaml(path, "sweep spec", ConfigError), str(path), Path(path).stem)
+
+
+def spec_from_document(document: Any, where: str, default_name: str) -> SweepSpec:
+    """Validate a SPEC already read (a tuning SPEC's ``evaluation`` block is one); ``where``
+    names the file (and block) in every message."""
     from tractor_dynamics.model import MODELS
     from tractor_fuzzy_pid.controller_logic import CONTROLLERS
     from tractor_sil.config import NODE_PARAMETERS, realism_path, scenario_path
 
-    where = str(path)
-    document = read_yaml(path, "sweep spec", ConfigError)
     if not isinstance(document, dict):
         raise ConfigError(f"{where}: expected a mapping with keys {', '.join(sorted(KEYS))}")
     unknown = sorted(set(map(str, document)) - KEYS)
@@ -192,7 +197,7 @@ def load_spec(path: Path) -> SweepSpec:
     for key, value in thresholds.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
             raise ConfigError(f"{where}: 'thresholds.{key}': expected a finite number > 0 [m], got {value!r}")
-    name = document.get("name", Path(path).stem)
+    name = document.get("name", default_name)
     return SweepSpec(str(name), scenarios, controllers, models, realism, feasible, duration, repeats, seed, grid, draws,
                      Thresholds(thresholds.get("max_path_error"), thresholds.get("max_time_error")), record, where)
 
@@ -343,19 +348,46 @@ def local_engine(workers: int) -> Callable[[Sequence[RunSpec]], Iterator[dict[st
                 yield execute(run)
             return
         import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures import ProcessPoolExecutor
 
         # spawn: workers start clean (no inherited threads or signal handlers), at ~0.5 s each.
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_start_worker) as pool:
-            futures = [pool.submit(execute, run) for run in runs]
-            try:
-                for future in as_completed(futures):
-                    yield future.result()
-            finally:
-                for future in futures:
-                    future.cancel()
+            yield from _pool_results(pool, runs)
 
+    return run_all
+
+
+def _pool_results(pool: Any, runs: Sequence[RunSpec]) -> Iterator[dict[str, Any]]:
+    """Rows as the pool's workers finish them; what is not started yet is cancelled if the
+    caller stops early (Ctrl-C)."""
+    from concurrent.futures import as_completed
+
+    futures = [pool.submit(execute, run) for run in runs]
+    try:
+        for future in as_completed(futures):
+            yield future.result()
+    finally:
+        for future in futures:
+            future.cancel()
+
+
+def pooled_engine(workers: int) -> Callable[[Sequence[RunSpec]], Iterator[dict[str, Any]]]:
+    """Like :func:`local_engine`, but its worker processes are started once and serve every
+    call until ``close()``: for a caller that runs many small batches (a tuning study's trials),
+    which would otherwise pay the workers' start for each."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    if workers <= 1:
+        return local_engine(1)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_start_worker)
+
+    def run_all(runs: Sequence[RunSpec]) -> Iterator[dict[str, Any]]:
+        yield from _pool_results(pool, runs)
+
+    run_all.close = lambda: pool.shutdown(wait=True, cancel_futures=True)  # type: ignore[attr-defined]
     return run_all
 
 
