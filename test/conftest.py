@@ -1,5 +1,12 @@
-"""Shared fixtures of the graph-level tests: one recorded run of the main job."""
+"""Shared fixtures of the graph-level tests: one recorded run of the main job, a Dask cluster
+on loopback."""
 
+import os
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -13,3 +20,61 @@ def main_job_run(tmp_path_factory) -> Path:
     out = tmp_path_factory.mktemp("main_job") / "run"
     assert main(["run", "--scenario", "n_shape", "--out", str(out), "--quiet"]) == 0
     return out
+
+
+def free_port() -> int:
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
+
+
+def wait_for_port(port: int, process: subprocess.Popen, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if process.poll() is not None:
+            pytest.fail(f"the Dask scheduler exited: {process.stderr.read() if process.stderr else ''}")
+        with socket.socket() as sock:
+            if sock.connect_ex(("127.0.0.1", port)) == 0:
+                return
+        time.sleep(0.1)
+    pytest.fail(f"the Dask scheduler did not open 127.0.0.1:{port} within {timeout} s")
+
+
+@pytest.fixture
+def unused_port() -> int:
+    """A loopback port nothing listens on (for an unreachable scheduler)."""
+    return free_port()
+
+
+@pytest.fixture
+def dask_cluster() -> Iterator[str]:
+    """A Dask scheduler and two one-thread workers on 127.0.0.1, started here and stopped after
+    the test (bounded in time): the scheduler's address."""
+    pytest.importorskip("distributed", reason="Dask distributed is not installed (requirements-test.txt has it)")
+    from distributed import Client
+
+    port = free_port()
+    address = f"tcp://127.0.0.1:{port}"
+    env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
+    scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+                                  "--port", str(port), "--no-dashboard", "--no-show"],
+                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
+    workers = []
+    try:
+        wait_for_port(port, scheduler, timeout=60)
+        for _ in range(2):
+            workers.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address,
+                                             "--host", "127.0.0.1", "--nthreads", "1", "--nworkers", "1",
+                                             "--no-dashboard", "--no-nanny"],
+                                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env))
+        with Client(address, timeout=30) as client:
+            client.wait_for_workers(2, timeout=90)
+        yield address
+    finally:
+        for process in [*workers, scheduler]:
+            process.terminate()
+        for process in [*workers, scheduler]:
+            try:
+                process.wait(timeout=30)
+            except subprocess.TimeoutExpired:
+                process.kill()

@@ -2,9 +2,7 @@
 cluster (scheduler and two workers started here on 127.0.0.1, stopped here, bounded in time);
 a killed sweep resumes and every run is there exactly once; bad SPECs are one line, exit 2."""
 
-import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -77,62 +75,17 @@ def test_a_sweep_row_has_the_figures_of_the_same_run_alone(tmp_path):
     assert execute(run)["status"] in ("ok", "failed_check")
 
 
-def free_port() -> int:
-    with socket.socket() as sock:
-        sock.bind(("127.0.0.1", 0))
-        return sock.getsockname()[1]
+def test_a_dask_cluster_on_loopback_gives_the_same_table(tmp_path, dask_cluster):
+    spec = spec_file(tmp_path)
+    assert main(["sweep", str(spec), "--scheduler", dask_cluster, "--out", str(tmp_path / "dask"), "--quiet"]) == 0
+    assert main(["sweep", str(spec), "--out", str(tmp_path / "local"), "--quiet"]) == 0
+    assert table(tmp_path / "dask") == table(tmp_path / "local")
 
 
-def wait_for_port(port: int, process: subprocess.Popen, timeout: float) -> None:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if process.poll() is not None:
-            pytest.fail(f"the Dask scheduler exited: {process.stderr.read() if process.stderr else ''}")
-        with socket.socket() as sock:
-            if sock.connect_ex(("127.0.0.1", port)) == 0:
-                return
-        time.sleep(0.1)
-    pytest.fail(f"the Dask scheduler did not open 127.0.0.1:{port} within {timeout} s")
-
-
-def test_a_dask_cluster_on_loopback_gives_the_same_table(tmp_path):
-    pytest.importorskip("distributed", reason="Dask distributed is not installed (requirements-test.txt has it)")
-    from distributed import Client
-
-    port = free_port()
-    address = f"tcp://127.0.0.1:{port}"
-    env = {**os.environ, "DASK_DISTRIBUTED__WORKER__DAEMON": "False"}
-    scheduler = subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
-                                  "--port", str(port), "--no-dashboard", "--no-show"],
-                                 stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True, env=env)
-    workers = []
-    try:
-        wait_for_port(port, scheduler, timeout=60)
-        for _ in range(2):
-            workers.append(subprocess.Popen([sys.executable, "-m", "distributed.cli.dask_worker", address,
-                                             "--host", "127.0.0.1", "--nthreads", "1", "--nworkers", "1",
-                                             "--no-dashboard", "--no-nanny"],
-                                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=env))
-        with Client(address, timeout=30) as client:
-            client.wait_for_workers(2, timeout=90)
-        spec = spec_file(tmp_path)
-        assert main(["sweep", str(spec), "--scheduler", address, "--out", str(tmp_path / "dask"), "--quiet"]) == 0
-        assert main(["sweep", str(spec), "--out", str(tmp_path / "local"), "--quiet"]) == 0
-        assert table(tmp_path / "dask") == table(tmp_path / "local")
-    finally:
-        for process in [*workers, scheduler]:
-            process.terminate()
-        for process in [*workers, scheduler]:
-            try:
-                process.wait(timeout=30)
-            except subprocess.TimeoutExpired:
-                process.kill()
-
-
-def test_an_unreachable_scheduler_is_one_line_exit_2_within_seconds(tmp_path, capsys):
+def test_an_unreachable_scheduler_is_one_line_exit_2_within_seconds(tmp_path, capsys, unused_port):
     pytest.importorskip("distributed", reason="Dask distributed is not installed")
     start = time.monotonic()
-    code = main(["sweep", str(spec_file(tmp_path)), "--scheduler", f"tcp://127.0.0.1:{free_port()}",
+    code = main(["sweep", str(spec_file(tmp_path)), "--scheduler", f"tcp://127.0.0.1:{unused_port}",
                  "--out", str(tmp_path / "x"), "--quiet"])
     err = capsys.readouterr().err.strip().splitlines()
     assert code == 2 and len(err) == 1 and "cannot reach the Dask scheduler" in err[0]

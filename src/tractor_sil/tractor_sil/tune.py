@@ -44,7 +44,7 @@ from tractor_sil.sweep import (
 )
 
 KEYS = {"name", "description", "controller", "parameters", "evaluation", "objective", "validation", "sampler",
-        "seed", "trials", "start_from_defaults"}
+        "seed", "trials", "startup_trials", "start_from_defaults"}
 SAMPLERS = ("tpe", "cmaes")
 # Numeric columns of a results row an objective may use (time_to_goal_s is missing when the goal is).
 OBJECTIVE_COLUMNS = tuple(name for name, _ in FIGURES
@@ -113,6 +113,7 @@ class TuneSpec:
     sampler: str
     seed: int
     trials: int
+    startup_trials: int  # random proposals before the sampler models the objective
     start_from_defaults: bool
     source: str
 
@@ -160,11 +161,13 @@ def load_tune_spec(path: Path) -> TuneSpec:
         raise ConfigError(f"{where}: 'sampler': cmaes needs at least two numeric parameters (use tpe for one)")
     seed = _integer(document.get("seed", 0), f"{where}: 'seed'", 0)
     trials = _integer(document.get("trials", 50), f"{where}: 'trials'", 1)
+    startup = _integer(document.get("startup_trials", 10), f"{where}: 'startup_trials'", 1)
     start = document.get("start_from_defaults", True)
     if not isinstance(start, bool):
         raise ConfigError(f"{where}: 'start_from_defaults': expected a boolean, got {start!r}")
     objective = _objective(document.get("objective"), where)
-    return TuneSpec(name, controller, parameters, evaluation, validation, objective, sampler, seed, trials, start, where)
+    return TuneSpec(name, controller, parameters, evaluation, validation, objective, sampler, seed, trials, startup, start,
+                    where)
 
 
 def _refuse_unknown(document: Mapping[Any, Any], known: set[str], where: str) -> None:
@@ -223,21 +226,21 @@ def _parameters(block: Any, where: str) -> tuple[TunedParameter, ...]:
             raise ConfigError(f"{label}: a {spec.kind.__name__} parameter: expected {{choice: [values]}}")
         if "low" not in value or "high" not in value:
             raise ConfigError(f"{label}: expected both 'low' and 'high'")
-        low, high = (spec.check(value[k], f"{label}.{k}") for k in ("low", "high"))
+        low, high = (spec.check(value[k], f"{where}: 'parameters.{key}.{k}'") for k in ("low", "high"))
         if not low < high:
             raise ConfigError(f"{label}: expected low < high, got [{low:g}, {high:g}]")
         log = value.get("log", False)
         if not isinstance(log, bool):
-            raise ConfigError(f"{label}.log: expected a boolean, got {log!r}")
+            raise ConfigError(f"{where}: 'parameters.{key}.log': expected a boolean, got {log!r}")
         if log and low <= 0:
             raise ConfigError(f"{label}: a log scale needs low > 0, got {low:g}")
         step = value.get("step")
         if step is not None:
-            step = _number(step, f"{label}.step")
+            step = _number(step, f"{where}: 'parameters.{key}.step'")
             if step <= 0 or log:
-                raise ConfigError(f"{label}.step: expected a number > 0, and no log scale with a step")
+                raise ConfigError(f"{where}: 'parameters.{key}.step': expected a number > 0, and no log scale with a step")
         if spec.kind is int and step is not None and step != int(step):
-            raise ConfigError(f"{label}.step: expected an integer step for an integer parameter, got {step:g}")
+            raise ConfigError(f"{where}: 'parameters.{key}.step': expected an integer step for an integer parameter, got {step:g}")
         parameters.append(TunedParameter(str(key), name, "int" if spec.kind is int else "float",
                                          float(low), float(high), log, step))
     return tuple(parameters)
@@ -255,18 +258,18 @@ def _objective(block: Any, where: str) -> Objective:
         raise ConfigError(f"{where}: 'objective.terms': expected a list of {{column, statistic, weight}}")
     terms = []
     for i, term in enumerate(terms_block):
-        label = f"{where}: 'objective.terms[{i}]'"
+        label = f"{where}: 'objective.terms[{i}]"
         if not isinstance(term, dict):
-            raise ConfigError(f"{label}: expected a mapping {{column, statistic, weight}}")
-        _refuse_unknown(term, {"column", "statistic", "weight"}, label)
+            raise ConfigError(f"{label}': expected a mapping {{column, statistic, weight}}")
+        _refuse_unknown(term, {"column", "statistic", "weight"}, f"{label}'")
         column = term.get("column")
         if column not in OBJECTIVE_COLUMNS:
-            raise ConfigError(f"{label}.column: expected one of {', '.join(OBJECTIVE_COLUMNS)}, got {column!r}")
+            raise ConfigError(f"{label}.column': expected one of {', '.join(OBJECTIVE_COLUMNS)}, got {column!r}")
         statistic = str(term.get("statistic", "mean"))
         match = STATISTIC.match(statistic)
         if not match or (match.group(2) is not None and not 0 < float(match.group(2)) < 100):
-            raise ConfigError(f"{label}.statistic: expected mean, median, max or pNN (0 < NN < 100), got {statistic!r}")
-        terms.append(Term(column, statistic, _number(term.get("weight", 1.0), f"{label}.weight")))
+            raise ConfigError(f"{label}.statistic': expected mean, median, max or pNN (0 < NN < 100), got {statistic!r}")
+        terms.append(Term(column, statistic, _number(term.get("weight", 1.0), f"{label}.weight'")))
     penalty = block.get("penalty") or {}
     if not isinstance(penalty, dict):
         raise ConfigError(f"{where}: 'objective.penalty': expected a mapping of missed_goal and failed_check")
@@ -325,8 +328,7 @@ def score(objective: Objective, rows: Sequence[Mapping[str, Any]]) -> tuple[floa
             stat = float(np.percentile(values, float(term.statistic[1:])))
         parts[term.label] = stat
         value += term.weight * stat
-    missed = sum(str(r.get("message") or "").startswith(GOAL_MISSED) or f"; {GOAL_MISSED}" in str(r.get("message") or "")
-                 for r in rows) / len(rows)
+    missed = sum(str(r.get("message") or "").startswith(GOAL_MISSED) for r in rows) / len(rows)
     failed = sum(r["status"] == STATUS_FAILED for r in rows) / len(rows)
     parts["missed_goal_share"], parts["failed_check_share"] = missed, failed
     value += objective.missed_goal * missed + objective.failed_check * failed
@@ -342,8 +344,8 @@ def sampler_for(spec: TuneSpec, number: int) -> Any:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         if spec.sampler == "cmaes":
-            return optuna.samplers.CmaEsSampler(seed=seed, n_startup_trials=min(5, max(1, spec.trials // 10)))
-        return optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=min(10, max(2, spec.trials // 5)))
+            return optuna.samplers.CmaEsSampler(seed=seed, n_startup_trials=spec.startup_trials)
+        return optuna.samplers.TPESampler(seed=seed, multivariate=True, n_startup_trials=spec.startup_trials)
 
 
 def journal_storage(path: Path) -> Any:
@@ -679,8 +681,9 @@ def summary_markdown(spec: TuneSpec, trials: Sequence[Any], best: Any | None, he
             lines.append(f"| {label} | {f(entry['objective'])} | {f(entry['p95_path_max_after_10s'])} | "
                          + " | ".join(f(entry["gains"][p.name]) if not isinstance(entry["gains"][p.name], (str, bool))
                                       else str(entry["gains"][p.name]) for p in spec.parameters) + " |")
-        lines += ["", f"Held-out p95 of the max path error after 10 s: {gain:+.0%} better than the defaults "
-                      "(negative: worse; an overfitted study shows here)." if math.isfinite(gain) else "", "",
+        verdict = (f"{gain:.0%} lower than with the defaults" if gain >= 0 else f"{-gain:.0%} higher than with the "
+                   "defaults (the search's best does not hold on new seeds: overfitted, or too few seeds)")
+        lines += ["", f"Held-out p95 of the max path error after 10 s: {verdict}." if math.isfinite(gain) else "", "",
                   "| gains | realism | scenario | runs | success | path max: mean | p95 | max | path RMS: mean |",
                   "|---|---|---|---|---|---|---|---|---|"]
         for label, entry in (("tuned", tuned), ("defaults", base)):
