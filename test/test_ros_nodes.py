@@ -83,3 +83,26 @@ def test_a_value_out_of_range_gets_the_runners_message(tmp_path):
             make_controller()
     finally:
         rclpy.try_shutdown()
+
+
+def test_a_tuned_parameter_file_loads_in_the_controller_node_as_in_the_runner(tmp_path):
+    from tractor_fuzzy_pid.controller_logic import ControllerConfig
+    from tractor_fuzzy_pid.controller_node import make_node as make_controller
+    from tractor_sil.config import config_dir, load_parameters
+    from tractor_sil.tune import load_tune_spec, tuned_parameter_file
+
+    spec = load_tune_spec(config_dir() / "tuning" / "stanley.yaml")
+    params = tmp_path / "tuned.yaml"
+    params.write_text(tuned_parameter_file(spec, {"baseline_stanley_gain": 2.5, "baseline_stanley_softening": 1.25},
+                                           ["tuned by a test"]))
+    runner = ControllerConfig.from_parameters(load_parameters(params)["controller_node"])
+    assert runner.controller == "stanley" and runner.baseline.stanley_gain == 2.5
+    rclpy.init(args=["--ros-args", "--params-file", str(params)])
+    node = None
+    try:
+        node = make_controller()
+        assert node.config == runner  # the node runs the tuned gains, exactly as the runner does
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()

@@ -154,6 +154,37 @@ def sweep_figures(runs: int, log: Callable[[str], None], repeats: int = 3) -> di
     return figures
 
 
+TARGET_TUNING_WALL = 600.0  # [s] a 50-trial study of 8 runs of 60 s each, 2 local workers
+
+
+def tuning_figures(trials: int, log: Callable[[str], None]) -> dict[str, float]:
+    """A tuning study of ``trials`` trials of 8 runs of 60 s (pure pursuit's look-ahead under
+    the ``field`` profile on the straight and the curve, 4 seeds) with 2 local workers, its
+    held-out validation (2 x 8 runs) included. Besides the wall time: the study's wall time over
+    its runs' own time shared by the 2 workers (1.0: the workers never wait, and the sampler,
+    the journal and the outputs cost nothing)."""
+    from tractor_sil.tune import load_tune_spec, run_study
+
+    own: list[float] = []
+    with tempfile.TemporaryDirectory() as folder:
+        spec_path = Path(folder) / "bench_tune.yaml"
+        spec_path.write_text(
+            f"name: bench_tune\ncontroller: pure_pursuit\ntrials: {trials}\nparameters:\n"
+            "  controller_node.baseline_lookahead_min: {low: 0.3, high: 6.0, log: true}\n"
+            "  controller_node.baseline_lookahead_gain: {low: 0.0, high: 2.0}\n"
+            "evaluation:\n  scenarios: [straight, curve]\n  realism: [field]\n  repeats: 4\n  duration: 60.0\n")
+        spec = load_tune_spec(spec_path)
+        start = time.perf_counter()
+        outcome = run_study(spec, Path(folder) / "out", workers=2,
+                            progress=lambda event, value: own.append(value["run_wall_s"]) if event == "run" else None)
+        wall = time.perf_counter() - start
+    figures = {"trials": float(len(outcome.trials)), "runs": float(len(own)), "wall_s": wall,
+               "runs_own_s": sum(own), "wall_over_shared_own": wall / (sum(own) / 2)}
+    log(f"  tuning study of {len(outcome.trials)} trials x 8 runs of 60 s (+16 held-out runs), 2 workers: {wall:.0f} s; "
+        f"{figures['wall_over_shared_own']:.2f}x the runs' own {sum(own):.0f} s shared by 2 workers")
+    return figures
+
+
 def _runner_rtf(scenario: str, record: bool, repeats: int = 1) -> float:
     """The run's simulated over its loop's wall time, the best of ``repeats`` runs (a shared
     machine's noise only ever slows a run down)."""
@@ -338,6 +369,7 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
     ours, theirs, note = fuzzy_cost(5000 if quick else 50000)
     process_s, loop_s, overhead = process_over_loop(speed_scenario)
     sweep = sweep_figures(8 if quick else 40, log)
+    tuning = tuning_figures(3 if quick else 50, log)
     breakdown = profile_breakdown(speed_scenario)
     breakdown_unrecorded = profile_breakdown(speed_scenario, record=False)
     speed = {
@@ -353,6 +385,7 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
         "loop_wall_s": loop_s,
         "process_over_loop": overhead,
         "sweep": sweep,
+        "tuning": tuning,
         "time_shares": breakdown,
         "time_shares_unrecorded": breakdown_unrecorded,
         "note": note,
@@ -366,6 +399,9 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
         f"{speed['fuzzy_speedup'] or float('nan'):.0f}x); peak RSS {speed['peak_rss_mb']:.0f} MB"
     )
     targets = check_targets(rows, speed) + realism_targets(realism_rows)
+    if not quick:
+        targets.append(Target("tuning: a 50-trial study of 8 runs of 60 s, 2 workers [s]", tuning["wall_s"],
+                              f"<= {TARGET_TUNING_WALL:g} s", tuning["wall_s"] <= TARGET_TUNING_WALL))
     paper = [
         {"scenario": r["scenario"], "improved_max": r["path_error"]["max"], "paper_max": p["path_error"]["max"]}
         for r in rows for p in rows
