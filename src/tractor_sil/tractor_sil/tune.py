@@ -619,6 +619,8 @@ def _plot_history(spec: TuneSpec, trials: Sequence[Any], path: Path) -> None:
         ax.axvline(number, color="tab:orange", alpha=0.3, lw=1)
     if pruned:
         ax.plot([], [], color="tab:orange", alpha=0.5, label="pruned (run error)")
+    if complete and min(t.value for t in complete) > 0:
+        ax.set_yscale("log")  # a bad trial can be 100x the best
     ax.set_xlabel("trial")
     ax.set_ylabel("objective (" + " + ".join(t.label for t in spec.objective.terms) + ")")
     ax.set_title(f"Tuning {spec.name}: {spec.controller}, {len(trials)} trials")
@@ -636,7 +638,7 @@ def _plot_importance(spec: TuneSpec, importances: Mapping[str, float], path: Pat
     names = list(importances)[::-1]
     fig, ax = plt.subplots(figsize=(7.0, 1.2 + 0.45 * len(names)))
     ax.barh(names, [importances[n] for n in names], color="tab:blue")
-    ax.set_xlabel("importance (PED-ANOVA, share of the objective's variation among the best trials)")
+    ax.set_xlabel("importance (Optuna's PED-ANOVA, normalised)")
     ax.set_title(f"Tuning {spec.name}: which parameter mattered")
     ax.grid(True, axis="x", alpha=0.3)
     fig.tight_layout()
