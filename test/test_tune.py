@@ -238,3 +238,13 @@ def test_resume_refuses_a_study_made_from_another_spec(one_worker_study, tmp_pat
     assert "the study was made from another SPEC" in capsys.readouterr().err
     assert main(["tune", str(spec_file(tmp_path)), "--out", str(out), "--quiet"]) == 2  # no --resume: refused
     assert "exists already; use --resume" in capsys.readouterr().err
+
+
+def test_the_benchs_tuning_study_counts_its_trials_and_runs():
+    from tractor_sil.bench import tuning_figures
+
+    lines = []
+    figures = tuning_figures(1, lines.append, duration=11.0)
+    assert figures["trials"] == 1 and figures["runs"] == 8 + 2 * 8  # the trial's and the held-out runs
+    assert figures["wall_s"] > 0 and figures["wall_over_shared_own"] > 0
+    assert "tuning study of 1 trials x 8 runs of 11 s" in lines[0]

@@ -157,8 +157,8 @@ def sweep_figures(runs: int, log: Callable[[str], None], repeats: int = 3) -> di
 TARGET_TUNING_WALL = 600.0  # [s] a 50-trial study of 8 runs of 60 s each, 2 local workers
 
 
-def tuning_figures(trials: int, log: Callable[[str], None]) -> dict[str, float]:
-    """A tuning study of ``trials`` trials of 8 runs of 60 s (pure pursuit's look-ahead under
+def tuning_figures(trials: int, log: Callable[[str], None], duration: float = 60.0) -> dict[str, float]:
+    """A tuning study of ``trials`` trials of 8 runs of ``duration`` s (pure pursuit's look-ahead under
     the ``field`` profile on the straight and the curve, 4 seeds) with 2 local workers, its
     held-out validation (2 x 8 runs) included. Besides the wall time: the study's wall time over
     its runs' own time shared by the 2 workers (1.0: the workers never wait, and the sampler,
@@ -172,7 +172,7 @@ def tuning_figures(trials: int, log: Callable[[str], None]) -> dict[str, float]:
             f"name: bench_tune\ncontroller: pure_pursuit\ntrials: {trials}\nparameters:\n"
             "  controller_node.baseline_lookahead_min: {low: 0.3, high: 6.0, log: true}\n"
             "  controller_node.baseline_lookahead_gain: {low: 0.0, high: 2.0}\n"
-            "evaluation:\n  scenarios: [straight, curve]\n  realism: [field]\n  repeats: 4\n  duration: 60.0\n")
+            f"evaluation:\n  scenarios: [straight, curve]\n  realism: [field]\n  repeats: 4\n  duration: {duration}\n")
         spec = load_tune_spec(spec_path)
         start = time.perf_counter()
         outcome = run_study(spec, Path(folder) / "out", workers=2,
@@ -180,7 +180,7 @@ def tuning_figures(trials: int, log: Callable[[str], None]) -> dict[str, float]:
         wall = time.perf_counter() - start
     figures = {"trials": float(len(outcome.trials)), "runs": float(len(own)), "wall_s": wall,
                "runs_own_s": sum(own), "wall_over_shared_own": wall / (sum(own) / 2)}
-    log(f"  tuning study of {len(outcome.trials)} trials x 8 runs of 60 s (+16 held-out runs), 2 workers: {wall:.0f} s; "
+    log(f"  tuning study of {len(outcome.trials)} trials x 8 runs of {duration:g} s (+16 held-out runs), 2 workers: {wall:.0f} s; "
         f"{figures['wall_over_shared_own']:.2f}x the runs' own {sum(own):.0f} s shared by 2 workers")
     return figures
 

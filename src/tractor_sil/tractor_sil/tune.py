@@ -458,12 +458,7 @@ def _evaluate(study: Any, spec: TuneSpec, engine: Engine, trial: Any, progress: 
     gains = {p.name: p.suggest(trial) for p in spec.parameters}
     if "origin" not in trial.user_attrs:
         trial.set_user_attr("origin", "sampler")
-    rows = []
-    for row in engine(runs_with(spec.evaluation, gains, spec)):
-        rows.append(row)
-        if progress is not None:
-            progress("run", row)
-    rows.sort(key=lambda r: r["index"])
+    rows = _rows(spec, spec.evaluation, gains, engine, progress)
     try:
         value, parts = score(spec.objective, rows)
     except TrialFailed as exc:
@@ -475,6 +470,17 @@ def _evaluate(study: Any, spec: TuneSpec, engine: Engine, trial: Any, progress: 
         study.tell(trial.number, value)
     if progress is not None:
         progress("trial", study.get_trials(deepcopy=False)[trial.number])
+
+
+def _rows(spec: TuneSpec, worlds: SweepSpec, gains: Mapping[str, Any], engine: Engine,
+          progress: Callable[[str, Any], None] | None) -> list[dict[str, Any]]:
+    """The rows of ``worlds`` run with ``gains``, in run order (the engine hands them back as they finish)."""
+    rows = []
+    for row in engine(runs_with(worlds, gains, spec)):
+        rows.append(row)
+        if progress is not None:
+            progress("run", row)
+    return sorted(rows, key=lambda r: r["index"])
 
 
 def _best(study: Any) -> Any | None:
@@ -502,12 +508,7 @@ def held_out(spec: TuneSpec, study: Any, engine: Engine, progress: Callable[[str
         return None
     result: dict[str, Any] = {}
     for label, gains in (("tuned", dict(best.params)), ("defaults", default_gains(spec))):
-        rows = []
-        for row in engine(runs_with(spec.validation, gains, spec)):
-            rows.append(row)
-            if progress is not None:
-                progress("run", row)
-        rows.sort(key=lambda r: r["index"])
+        rows = _rows(spec, spec.validation, gains, engine, progress)
         try:
             value, parts = score(spec.objective, rows)
         except TrialFailed as exc:
