@@ -1,7 +1,7 @@
-# Pure pursuit's look-ahead (L = lookahead_min + lookahead_gain * v) for the `field` world on
-# the paper's three scenarios: the tractor's mass, steering calibration and start pose drawn
-# as in config/sweeps/field_study.yaml, 2 seeds per trial (6 runs), 50 trials; the best gains
-# and the defaults then on 4 held-out seeds (12 runs each).
+# Pure pursuit's look-ahead (L = lookahead_min + lookahead_gain * v) and its steering-angle
+# loop's gain, for the `field` world on the paper's three scenarios: the tractor's mass, steering
+# calibration and start pose drawn as in config/sweeps/field_study.yaml, 3 seeds per trial
+# (9 runs of 60 s), 50 trials; then the best gains and the defaults on 6 held-out seeds (18 runs each).
 #   tractor-sil tune config/tuning/pure_pursuit.yaml --workers 2 --out runs/tune-pure_pursuit
 name: pure_pursuit_field
 controller: pure_pursuit
@@ -12,10 +12,11 @@ startup_trials: 10
 parameters:
   controller_node.baseline_lookahead_min: {low: 0.3, high: 6.0, log: true}   # [m]
   controller_node.baseline_lookahead_gain: {low: 0.0, high: 2.0}             # [s]
+  controller_node.baseline_steer_gain: {low: 2.0, high: 60.0, log: true}      # [1/s] steering-angle loop
 evaluation:
   scenarios: [straight, curve, n_shape]
   realism: [field]
-  repeats: 2                          # seeds 0, 1
+  repeats: 3                          # seeds 0, 1, 2
   seed: 0
   duration: 60.0                      # [s] per run: the slope, the RTK-float episode at 30 s, the curve's turn
   feasible_blends: true
@@ -29,6 +30,6 @@ evaluation:
   thresholds: {max_path_error: 0.05, max_time_error: 0.5}   # [m] after 10 s: "success" in the summary
 objective:
   terms:
-    - {column: path_max_after_10s, statistic: p95, weight: 1.0}   # [m]
+    - {column: path_max_after_10s, statistic: mean, weight: 1.0}  # [m]: the mean of 9 runs is steadier than their p95
   penalty: {missed_goal: 1.0}         # [m] per share of runs that did not reach the goal
-validation: {seed: 100, repeats: 4}   # seeds 100..103, new draws
+validation: {seed: 100, repeats: 6}   # seeds 100..105, new draws: 18 runs

@@ -1,6 +1,7 @@
-# Stanley's cross-track gain k and speed softening s (steer = heading error + atan(k e / (v + s))),
-# worlds of config/tuning/pure_pursuit.yaml: the `field` world on the paper's three scenarios, the
-# mass, steering calibration and start pose drawn, 2 seeds per trial; 4 held-out seeds after.
+# Stanley's cross-track gain k and speed softening s (steer = heading error + atan(k e / (v + s)))
+# and its steering-angle loop's gain, on the worlds of config/tuning/pure_pursuit.yaml: the `field`
+# world on the paper's three scenarios, the mass, steering calibration and start pose drawn,
+# 3 seeds per trial; 6 held-out seeds after.
 #   tractor-sil tune config/tuning/stanley.yaml --workers 2 --out runs/tune-stanley
 name: stanley_field
 controller: stanley
@@ -11,10 +12,11 @@ startup_trials: 10
 parameters:
   controller_node.baseline_stanley_gain: {low: 0.5, high: 40.0, log: true}        # [1/s]
   controller_node.baseline_stanley_softening: {low: 0.05, high: 5.0, log: true}   # [m/s]
+  controller_node.baseline_steer_gain: {low: 2.0, high: 60.0, log: true}        # [1/s] steering-angle loop
 evaluation:
   scenarios: [straight, curve, n_shape]
   realism: [field]
-  repeats: 2                          # seeds 0, 1
+  repeats: 3                          # seeds 0, 1, 2
   seed: 0
   duration: 60.0                      # [s] per run: the slope, the RTK-float episode at 30 s, the curve's turn
   feasible_blends: true
@@ -28,6 +30,6 @@ evaluation:
   thresholds: {max_path_error: 0.05, max_time_error: 0.5}   # [m] after 10 s: "success" in the summary
 objective:
   terms:
-    - {column: path_max_after_10s, statistic: p95, weight: 1.0}   # [m]
+    - {column: path_max_after_10s, statistic: mean, weight: 1.0}  # [m]: the mean of 9 runs is steadier than their p95
   penalty: {missed_goal: 1.0}         # [m] per share of runs that did not reach the goal
-validation: {seed: 100, repeats: 4}   # seeds 100..103, new draws
+validation: {seed: 100, repeats: 6}   # seeds 100..105, new draws: 18 runs
