@@ -97,20 +97,18 @@ class RunSpec:
 # --- the SPEC file ----------------------------------------------------------------------------
 
 
-def load_spec(path: Path) -> SweepSpec:
-    """Read and validate a SPEC; every problem is one :class:`ConfigError` naming the file and key."""
+def load_spec(path: Path | str, document: Any = None) -> SweepSpec:
+    """Read and validate a SPEC; every problem is one :class:`ConfigError` naming the file and key.
+    With ``document``, validate that SPEC already read (a tuning SPEC's ``evaluation`` block),
+    ``path`` saying where it is in the messages."""
     from tractor_common.yaml_file import read_yaml
-
-    return spec_from_document(read_yaml(path, "sweep spec", ConfigError), str(path), Path(path).stem)
-
-
-def spec_from_document(document: Any, where: str, default_name: str) -> SweepSpec:
-    """Validate a SPEC already read (a tuning SPEC's ``evaluation`` block is one); ``where``
-    names the file (and block) in every message."""
     from tractor_dynamics.model import MODELS
     from tractor_fuzzy_pid.controller_logic import CONTROLLERS
     from tractor_sil.config import NODE_PARAMETERS, realism_path, scenario_path
 
+    where = str(path)
+    if document is None:
+        document = read_yaml(path, "sweep spec", ConfigError)
     if not isinstance(document, dict):
         raise ConfigError(f"{where}: expected a mapping with keys {', '.join(sorted(KEYS))}")
     unknown = sorted(set(map(str, document)) - KEYS)
@@ -197,7 +195,7 @@ def spec_from_document(document: Any, where: str, default_name: str) -> SweepSpe
     for key, value in thresholds.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
             raise ConfigError(f"{where}: 'thresholds.{key}': expected a finite number > 0 [m], got {value!r}")
-    name = document.get("name", default_name)
+    name = document.get("name", Path(path).stem)
     return SweepSpec(str(name), scenarios, controllers, models, realism, feasible, duration, repeats, seed, grid, draws,
                      Thresholds(thresholds.get("max_path_error"), thresholds.get("max_time_error")), record, where)
 

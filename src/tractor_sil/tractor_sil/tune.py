@@ -37,9 +37,9 @@ from tractor_sil.sweep import (
     RunSpec,
     SweepSpec,
     dask_engine,
+    load_spec,
     plan,
     pooled_engine,
-    spec_from_document,
     summarise,
 )
 
@@ -148,7 +148,7 @@ def load_tune_spec(path: Path) -> TuneSpec:
             raise ConfigError(f"{where}: 'evaluation.{key}': not allowed here (the tuning SPEC's 'controller' names "
                               f"the controller; trials are not recorded)")
     name = str(document.get("name", Path(path).stem))
-    evaluation = spec_from_document({**evaluation_block, "controllers": [controller]}, f"{where}: evaluation", name)
+    evaluation = load_spec(f"{where}: evaluation", {**evaluation_block, "name": name, "controllers": [controller]})
     for parameter in parameters:
         if parameter.key in evaluation.grid or parameter.key in evaluation.draws:
             raise ConfigError(f"{where}: 'parameters.{parameter.key}': also set by 'evaluation.parameters' "
