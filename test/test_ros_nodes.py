@@ -71,20 +71,6 @@ def test_a_float_parameter_given_as_an_integer_is_accepted_as_by_the_runner(tmp_
         rclpy.try_shutdown()
 
 
-def test_a_value_out_of_range_gets_the_runners_message(tmp_path):
-    from tractor_common.errors import ConfigError
-    from tractor_fuzzy_pid.controller_node import make_node as make_controller
-
-    params = tmp_path / "params.yaml"
-    params.write_text("controller_node:\n  ros__parameters:\n    control_rate: 5000.0\n")
-    rclpy.init(args=["--ros-args", "--params-file", str(params)])
-    try:
-        with pytest.raises(ConfigError, match=r"parameter 'control_rate': expected a number in \(0, 1000\] Hz, got 5000.0"):
-            make_controller()
-    finally:
-        rclpy.try_shutdown()
-
-
 def test_a_tuned_parameter_file_loads_in_the_controller_node_as_in_the_runner(tmp_path):
     from tractor_fuzzy_pid.controller_logic import ControllerConfig
     from tractor_fuzzy_pid.controller_node import make_node as make_controller
@@ -106,3 +92,18 @@ def test_a_tuned_parameter_file_loads_in_the_controller_node_as_in_the_runner(tm
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+
+
+def test_a_value_out_of_range_gets_the_runners_message(tmp_path):
+    from tractor_common.errors import ConfigError
+    from tractor_fuzzy_pid.controller_node import make_node as make_controller
+
+    params = tmp_path / "params.yaml"
+    params.write_text("controller_node:\n  ros__parameters:\n    control_rate: 5000.0\n")
+    rclpy.init(args=["--ros-args", "--params-file", str(params)])
+    try:
+        with pytest.raises(ConfigError, match=r"parameter 'control_rate': expected a number in \(0, 1000\] Hz, got 5000.0"):
+            make_controller()
+    finally:
+        rclpy.try_shutdown()
+

@@ -325,6 +325,10 @@ def check_targets(rows: list[dict[str, Any]], speed: dict[str, Any]) -> list[Tar
                           sweep["scaling"] >= TARGET_SWEEP_SCALING))
     targets.append(Target("sweep: overhead over the runs' own time (1 worker)", sweep["overhead"],
                           f"<= {TARGET_SWEEP_OVERHEAD:.0%}", sweep["overhead"] <= TARGET_SWEEP_OVERHEAD))
+    tuning = speed.get("tuning")
+    if tuning and tuning["trials"] >= 50:  # the full bench's study (--quick runs 3 trials)
+        targets.append(Target("tuning: a 50-trial study of 8 runs of 60 s, 2 workers [s]", tuning["wall_s"],
+                              f"<= {TARGET_TUNING_WALL:g} s", tuning["wall_s"] <= TARGET_TUNING_WALL))
     targets.append(Target("unrecorded n_shape RTF (a sweep's run)", speed["rtf_unrecorded"], f">= {TARGET_RTF_SWEEP_UNRECORDED:g}x",
                           speed["rtf_unrecorded"] >= TARGET_RTF_SWEEP_UNRECORDED))
     targets.append(Target("`tractor-sil run` process wall / loop wall", speed["process_over_loop"],
@@ -399,9 +403,6 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
         f"{speed['fuzzy_speedup'] or float('nan'):.0f}x); peak RSS {speed['peak_rss_mb']:.0f} MB"
     )
     targets = check_targets(rows, speed) + realism_targets(realism_rows)
-    if not quick:
-        targets.append(Target("tuning: a 50-trial study of 8 runs of 60 s, 2 workers [s]", tuning["wall_s"],
-                              f"<= {TARGET_TUNING_WALL:g} s", tuning["wall_s"] <= TARGET_TUNING_WALL))
     paper = [
         {"scenario": r["scenario"], "improved_max": r["path_error"]["max"], "paper_max": p["path_error"]["max"]}
         for r in rows for p in rows
