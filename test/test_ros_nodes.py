@@ -51,26 +51,6 @@ def test_three_nodes_close_the_loop_over_real_topics():
         rclpy.try_shutdown()
 
 
-def test_a_float_parameter_given_as_an_integer_is_accepted_as_by_the_runner(tmp_path):
-    from tractor_fuzzy_pid.controller_node import make_node as make_controller
-    from tractor_sil.config import load_parameters
-
-    params = tmp_path / "params.yaml"
-    # As `ros2 param dump` writes it (leading slash) and as users write rates (an integer).
-    params.write_text("/controller_node:\n  ros__parameters:\n    control_rate: 50\n    odom_timeout: 1\n")
-    assert load_parameters(params)["controller_node"]["control_rate"] == 50.0  # the runner accepts it
-    rclpy.init(args=["--ros-args", "--params-file", str(params)])
-    node = None
-    try:
-        node = make_controller()
-        assert node.config.control_rate == 50.0 and isinstance(node.config.control_rate, float)
-        assert node.config.odom_timeout == 1.0
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-
-
 def test_a_tuned_parameter_file_loads_in_the_controller_node_as_in_the_runner(tmp_path):
     from tractor_fuzzy_pid.controller_logic import ControllerConfig
     from tractor_fuzzy_pid.controller_node import make_node as make_controller
@@ -88,6 +68,26 @@ def test_a_tuned_parameter_file_loads_in_the_controller_node_as_in_the_runner(tm
     try:
         node = make_controller()
         assert node.config == runner  # the node runs the tuned gains, exactly as the runner does
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def test_a_float_parameter_given_as_an_integer_is_accepted_as_by_the_runner(tmp_path):
+    from tractor_fuzzy_pid.controller_node import make_node as make_controller
+    from tractor_sil.config import load_parameters
+
+    params = tmp_path / "params.yaml"
+    # As `ros2 param dump` writes it (leading slash) and as users write rates (an integer).
+    params.write_text("/controller_node:\n  ros__parameters:\n    control_rate: 50\n    odom_timeout: 1\n")
+    assert load_parameters(params)["controller_node"]["control_rate"] == 50.0  # the runner accepts it
+    rclpy.init(args=["--ros-args", "--params-file", str(params)])
+    node = None
+    try:
+        node = make_controller()
+        assert node.config.control_rate == 50.0 and isinstance(node.config.control_rate, float)
+        assert node.config.odom_timeout == 1.0
     finally:
         if node is not None:
             node.destroy_node()
