@@ -106,4 +106,3 @@ def test_a_value_out_of_range_gets_the_runners_message(tmp_path):
             make_controller()
     finally:
         rclpy.try_shutdown()
-
