@@ -121,7 +121,8 @@ def read_journal(out: Path) -> list:
         return []
 
 
-def test_a_study_killed_with_sigkill_resumes_with_every_trial_once_and_the_same_best(one_worker_study, tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGKILL], ids=["SIGINT", "SIGKILL"])
+def test_a_killed_study_resumes_with_every_trial_once_and_the_same_best(one_worker_study, tmp_path, signum):
     from optuna.trial import TrialState
 
     spec = spec_file(tmp_path)
@@ -134,8 +135,8 @@ def test_a_study_killed_with_sigkill_resumes_with_every_trial_once_and_the_same_
         assert process.poll() is None, process.stderr.read()
         assert time.monotonic() < deadline, "no trials finished in time"
         time.sleep(0.05)
-    process.send_signal(signal.SIGKILL)
-    assert process.wait(timeout=60) == -signal.SIGKILL
+    process.send_signal(signum)
+    assert process.wait(timeout=60) == (130 if signum == signal.SIGINT else -signal.SIGKILL)
     kept = [t for t in read_journal(out) if t.state == TrialState.COMPLETE]
     assert 2 <= len(kept) < TRIALS
     assert not (out / "tuned.yaml").exists()
