@@ -84,6 +84,11 @@ controller_node:
     odom_timeout: 0.2  # Odometry older than this stops the tractor; a number in (0, 60] s
     reference_timeout: 0.5  # A reference older than this stops the tractor; a number in (0, 60] s
     max_reference_speed: 10.0  # A reference moving faster than this between samples is rejected; a number in (0, 1000] m/s
+    joints_timeout: 0.2  # Joint states older than this (by stamp, against the odometry's) stop a controller that needs the steering angle; a number in (0, 60] s
+    steering_joint: "front_steer"  # Name of the steering joint in /tractor/joint_states (its position: the steering angle); a string
+    wheel_joint: "rear_wheel"  # Name of the driven rear-wheel joint in /tractor/joint_states (its velocity: the wheel speed); a string
+    goal_tolerance: 0.25  # Once the reference rests at the goal, the steering holds within this distance of it (noise would make it hunt) while the drive finishes the approach; a number in [0, 100] m
+    goal_stop_speed: 0.02  # At the goal: once the commanded and the measured speed are below this, the tractor stops (zero commands) until the reference moves again; a number in [0, 10] m/s
     use_fuzzy: true  # Self-tune the gains with Table 1 (false: plain PID at K0); a boolean
     signed_distance: true  # paper: give eq. 22 a sign (negative when the reference is behind); a boolean
     near_radius: 0.5  # paper: within this distance eq. 23 uses the reference yaw; a number in [0, 100] m
@@ -115,6 +120,8 @@ controller_node:
     improved_min_speed: 0.3  # improved: speed floor of the 1/v^2 gain scheduling; a number in (0, 1e+06] m/s
     improved_position_process_noise: 0.01  # improved: pose observer: trust in the kinematic prediction, position; a number in (0, 1e+06] m/sqrt(s)
     improved_heading_process_noise: 0.005  # improved: pose observer: trust in the kinematic prediction, heading; a number in (0, 1e+06] rad/sqrt(s)
+    improved_crab_process_noise: 0.01  # improved: pose observer: how fast the crab angle (slip on a slope) may change; a number in [0, 1e+06] rad/sqrt(s)
+    improved_curvature_process_noise: 0.002  # improved: pose observer: how fast the slip's curvature offset may change; a number in [0, 1e+06] 1/m/sqrt(s)
     improved_degraded_sigma: 0.05  # improved: reported position sigma above which localisation is degraded; a number in (0, 1e+06] m
     improved_actuation_delay: 0.0  # improved: the steering's dead time plus lag, identified on the tractor (0: ideal); a number in [0, 1e+06] s
     along_kp0: 4.0  # improved along-track loop: base proportional gain; a number in [0, 1e+06] 1/s

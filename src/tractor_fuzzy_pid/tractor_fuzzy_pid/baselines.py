@@ -46,6 +46,7 @@ class BaselineParams:
 class _PathBaseline:
     name = "baseline"
     needs_path = True
+    needs_joints = True
 
     def __init__(self, params: BaselineParams = BaselineParams()) -> None:
         self.params = params

@@ -27,6 +27,7 @@ from tractor_common.samples import (
     ReferenceSample,
     StatusReport,
 )
+from tractor_common.topics import STEER_JOINT, TOPIC_BY_KEY, WHEEL_JOINT
 from tractor_fuzzy_pid.baselines import BaselineParams, PurePursuit, Stanley
 from tractor_fuzzy_pid.pid import FuzzyPidParams
 from tractor_fuzzy_pid.tracking import (
@@ -43,6 +44,10 @@ from tractor_fuzzy_pid.tracking import (
 )
 
 CONTROLLERS = ("paper", "improved", "pure_pursuit", "stanley")
+# The modes in which an input the controller needs is missing or too old (zero commands), and
+# the topic each names.
+GOAL_SETTLE_TIME = 0.5  # [s] near the goal: the shortest approach, and the low-pass of speed and drive
+STALE_MODES = {"stale_odometry": "odom", "stale_reference": "reference", "stale_joints": "joint_states"}
 
 _FIELD_DOC = {
     # FuzzyPidParams
@@ -64,6 +69,8 @@ _FIELD_DOC = {
     "min_speed": ("speed floor of the 1/v^2 gain scheduling", "m/s"),
     "position_process_noise": ("pose observer: trust in the kinematic prediction, position", "m/sqrt(s)"),
     "heading_process_noise": ("pose observer: trust in the kinematic prediction, heading", "rad/sqrt(s)"),
+    "crab_process_noise": ("pose observer: how fast the crab angle (slip on a slope) may change", "rad/sqrt(s)"),
+    "curvature_process_noise": ("pose observer: how fast the slip's curvature offset may change", "1/m/sqrt(s)"),
     "degraded_sigma": ("reported position sigma above which localisation is degraded", "m"),
     "actuation_delay": ("the steering's dead time plus lag, identified on the tractor (0: ideal)", "s"),
     # BaselineParams
@@ -114,6 +121,11 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("odom_timeout", 0.2, "Odometry older than this stops the tractor", "s", 0.0, 60.0, min_exclusive=True),
     ParamSpec("reference_timeout", 0.5, "A reference older than this stops the tractor", "s", 0.0, 60.0, min_exclusive=True),
     ParamSpec("max_reference_speed", 10.0, "A reference moving faster than this between samples is rejected", "m/s", 0.0, 1000.0, min_exclusive=True),
+    ParamSpec("joints_timeout", 0.2, "Joint states older than this (by stamp, against the odometry's) stop a controller that needs the steering angle", "s", 0.0, 60.0, min_exclusive=True),
+    ParamSpec("steering_joint", STEER_JOINT, "Name of the steering joint in /tractor/joint_states (its position: the steering angle)"),
+    ParamSpec("wheel_joint", WHEEL_JOINT, "Name of the driven rear-wheel joint in /tractor/joint_states (its velocity: the wheel speed)"),
+    ParamSpec("goal_tolerance", 0.25, "Once the reference rests at the goal, the steering holds within this distance of it (noise would make it hunt) while the drive finishes the approach", "m", 0.0, 100.0),
+    ParamSpec("goal_stop_speed", 0.02, "At the goal: once the commanded and the measured speed are below this, the tractor stops (zero commands) until the reference moves again", "m/s", 0.0, 10.0),
     ParamSpec("use_fuzzy", True, "Self-tune the gains with Table 1 (false: plain PID at K0)"),
     ParamSpec("signed_distance", True, "paper: give eq. 22 a sign (negative when the reference is behind)"),
     ParamSpec("near_radius", 0.5, "paper: within this distance eq. 23 uses the reference yaw", "m", 0.0, 100.0),
@@ -138,6 +150,11 @@ class ControllerConfig:
     odom_timeout: float  # [s]
     reference_timeout: float  # [s]
     max_reference_speed: float  # [m/s]
+    joints_timeout: float  # [s]
+    steering_joint: str
+    wheel_joint: str
+    goal_tolerance: float  # [m]
+    goal_stop_speed: float  # [m/s]
     use_fuzzy: bool
     signed_distance: bool
     near_radius: float  # [m]
@@ -158,6 +175,11 @@ class ControllerConfig:
             odom_timeout=float(values["odom_timeout"]),
             reference_timeout=float(values["reference_timeout"]),
             max_reference_speed=float(values["max_reference_speed"]),
+            joints_timeout=float(values["joints_timeout"]),
+            steering_joint=str(values["steering_joint"]),
+            wheel_joint=str(values["wheel_joint"]),
+            goal_tolerance=float(values["goal_tolerance"]),
+            goal_stop_speed=float(values["goal_stop_speed"]),
             use_fuzzy=bool(values["use_fuzzy"]),
             signed_distance=bool(values["signed_distance"]),
             near_radius=float(values["near_radius"]),
@@ -225,10 +247,14 @@ class ControllerLogic:
         self.last_command_ns: int | None = None
         self.twist_stamp_ns = -1  # stamp of the twist in self.reference (-1: none yet)
         self.rejected = RejectCounts()
-        self.mode = "waiting"  # waiting | tracking | stale_odometry | stale_reference
+        self.mode = "waiting"  # waiting | tracking | at_goal | stale_odometry | stale_reference | stale_joints
         self.reason = "waiting for odometry and reference"
         self.last_values: dict[str, float] = {}
         self.stale_events = 0
+        self.stale_counts = dict.fromkeys(STALE_MODES, 0)  # entries into each stale mode
+        self.first_odom_stamp_ns: int | None = None
+        self.reference_moved = False  # the reference has moved since the start
+        self._settling: tuple[float, float, float] | None = None  # near the goal: time there [s], low-passed |speed|, |drive| [m/s]
         self.has_path = False
         self._odom_timeout_ns = seconds_to_ns(config.odom_timeout)
         self._control_period = 1.0 / config.control_rate  # [s]
@@ -248,6 +274,8 @@ class ControllerLogic:
         # (same stamp) goes stale like one that has gone silent.
         if previous is None or sample.stamp_ns > previous.stamp_ns:
             self.odom_received_ns = now_ns
+        if self.first_odom_stamp_ns is None:
+            self.first_odom_stamp_ns = sample.stamp_ns
         self.odometry = sample
         return True
 
@@ -332,7 +360,51 @@ class ControllerLogic:
                 f"reference is {reference_age:.3f} s old (timeout {self.config.reference_timeout:g} s): stopped"
             )
             return "stale_reference"
+        if self.tracker.needs_joints:
+            # Without the steering angle the tracker would steer blind; none yet counts from
+            # the first odometry (the joints normally come with it).
+            since = self.joints.stamp_ns if self.joints is not None else self.first_odom_stamp_ns
+            assert since is not None
+            joints_age = (self.odometry.stamp_ns - since) / NS_PER_S
+            if joints_age > self.config.joints_timeout:
+                what = f"are {joints_age:.3f} s old" if self.joints is not None else f"missing for {joints_age:.3f} s"
+                self.reason = (
+                    f"{TOPIC_BY_KEY['joint_states'].name} (joint '{self.config.steering_joint}': the steering angle) {what} "
+                    f"(timeout {self.config.joints_timeout:g} s): stopped"
+                )
+                return "stale_joints"
         return None
+
+    def _near_goal(self, odom: OdometrySample, ref: ReferenceSample) -> bool:
+        """The reference has come to rest after moving (the goal) and the tractor is within
+        ``goal_tolerance`` of it. There the steering can no longer correct anything worth it,
+        and the noise of the pose would only make it hunt (the lateral gains grow as the speed
+        falls): the steering holds and the drive finishes the approach."""
+        if ref.speed != 0.0:
+            self.reference_moved = True
+            return False
+        if not self.reference_moved:
+            return False  # a reference that has not started yet (a start delay)
+        return self.mode == "at_goal" or math.hypot(ref.x - odom.x, ref.y - odom.y) <= self.config.goal_tolerance
+
+    def _approach_goal(self, odom: OdometrySample, ref: ReferenceSample, drive: float, dt: float) -> DriveCommand:
+        """Near the goal: the tracker's drive with the steering held, until it has arrived.
+
+        Arrived once the drive has had GOAL_SETTLE_TIME to finish the approach and the measured
+        speed and the commanded drive, each low-passed over that time (a noisy pose and speed
+        make both dither), are below ``goal_stop_speed``; stopping at once, while the drive
+        still brakes, would let the plant's speed servo roll it on."""
+        stop = self.config.goal_stop_speed
+        distance = math.hypot(ref.x - odom.x, ref.y - odom.y)
+        elapsed, speed, mean_drive = self._settling if self._settling is not None else (0.0, odom.speed, drive)
+        alpha = dt / (GOAL_SETTLE_TIME + dt)
+        speed, mean_drive = speed + alpha * (odom.speed - speed), mean_drive + alpha * (drive - mean_drive)
+        self._settling = elapsed + dt, speed, mean_drive
+        if elapsed >= GOAL_SETTLE_TIME and abs(speed) <= stop and abs(mean_drive) <= stop:
+            self.mode, self.reason = "at_goal", f"at the goal ({distance:.3f} m from it): stopped, steering held"
+            return DriveCommand(0.0, 0.0)
+        self.reason = f"approaching the goal ({distance:.3f} m from it), steering held"
+        return DriveCommand(drive, 0.0)
 
     def _odometry_stale(self, now_ns: int) -> bool:
         """No odometry yet, or none with a new stamp for longer than ``odom_timeout``."""
@@ -373,15 +445,25 @@ class ControllerLogic:
             dt = elapsed if 0.0 < elapsed < 5.0 * period else period
         problem = self._check_inputs(now_ns)
         if problem is not None:
-            if self.mode == "tracking":
+            if problem != self.mode and problem in self.stale_counts:
                 self.stale_events += 1
+                self.stale_counts[problem] += 1
+            if self.mode in ("tracking", "at_goal"):
                 self.tracker.reset()  # resume without the integral wound up meanwhile
             self.mode = problem
             return DriveCommand(0.0, 0.0)
-        self.mode, self.reason = "tracking", "tracking the reference"
         odom, ref = self.odometry, self.reference
-        self.last_answered_stamp_ns = stamp
         assert odom is not None and ref is not None
+        near_goal = self._near_goal(odom, ref)
+        if not near_goal:
+            self._settling = None
+        if near_goal and self.mode == "at_goal":
+            self.last_answered_stamp_ns = stamp
+            return DriveCommand(0.0, 0.0)  # arrived: held until the reference moves again
+        if self.mode == "at_goal":
+            self.tracker.reset()  # the reference moves again: start afresh
+        self.mode, self.reason = "tracking", "tracking the reference"
+        self.last_answered_stamp_ns = stamp
         steer_angle = self.joints.steer_angle if self.joints is not None else 0.0
         out = self.tracker.step(
             VehicleState(odom.x, odom.y, odom.yaw, odom.speed, steer_angle, odom.stamp_ns / NS_PER_S,
@@ -390,6 +472,8 @@ class ControllerLogic:
             dt,
         )
         self.last_values = out.values
+        if near_goal:
+            return self._approach_goal(odom, ref, out.drive, dt)
         if out.values.get("localisation_degraded"):
             # Keep tracking (the observer dead-reckons through it), and say so.
             self.reason = (
@@ -400,7 +484,7 @@ class ControllerLogic:
 
     def status(self, now_ns: int) -> StatusReport:
         """The /tractor/controller/status content at ``now_ns``."""
-        level = "ok" if self.mode == "tracking" else ("warn" if self.mode == "waiting" else "error")
+        level = "ok" if self.mode in ("tracking", "at_goal") else ("warn" if self.mode == "waiting" else "error")
         if self.mode == "tracking" and self.last_values.get("localisation_degraded"):
             level = "warn"
         values: dict[str, float | int | str] = {"controller": self.tracker.name, "mode": self.mode}
@@ -412,5 +496,6 @@ class ControllerLogic:
             rejected_reference_jump=self.rejected.reference_jump,
             rejected_malformed=self.rejected.malformed,
             stale_events=self.stale_events,
+            **{f"{mode}_events": count for mode, count in self.stale_counts.items()},
         )
         return StatusReport(now_ns, level, self.reason, values)

@@ -8,6 +8,16 @@ as it is, bit for bit, a noisy one is averaged, and during an RTK-float episode 
 decimetres squared) the observer dead-reckons on speed and steering instead of chasing the
 jumps. The pose so estimated is that of the message's stamp; the controller acts later, at its
 reference's stamp, so the pose is predicted over that latency too.
+
+On a side slope and in turns on soft ground the tyres slip (docs/plant.md: the extended
+kinematic model of Lenain et al. 2006): the tractor crabs, moving along its heading plus the
+rear sideslip angle, and turns at a curvature other than tan(phi) / L. A kinematic prediction
+that ignores this lags behind every message by the same amount. So the filter carries the two
+slip effects as slowly varying states (random walks), estimated from the messages like the
+pose: the crab angle ``beta`` (course over ground minus heading), with the lateral position in
+one two-state Kalman filter, and the curvature offset ``dkappa`` (true minus kinematic), with
+the heading in another. A heading bias of the localisation appears in ``beta`` too, so that the
+course, heading plus crab, is what the positions say it is.
 """
 
 from __future__ import annotations
@@ -27,11 +37,16 @@ class ObserverParams:
         position_process_noise: Position uncertainty growth of the prediction [m / sqrt(s)]
             (slip, speed error).
         heading_process_noise: Heading uncertainty growth of the prediction [rad / sqrt(s)].
+        crab_process_noise: How fast the crab angle may change [rad / sqrt(s)]; 0: not estimated.
+        curvature_process_noise: How fast the curvature offset may change [1/m / sqrt(s)];
+            0: not estimated.
         max_prediction: Longest latency predicted over [s]; older messages are used as they are.
     """
 
     position_process_noise: float = 0.01
     heading_process_noise: float = 0.005
+    crab_process_noise: float = 0.0
+    curvature_process_noise: float = 0.0
     max_prediction: float = 0.5
 
 
@@ -43,15 +58,31 @@ class Pose(NamedTuple):
     yaw: float  # [rad]
 
 
-def predict(pose: Pose, speed: float, curvature: float, dt: float) -> Pose:
-    """Eq. 1 over ``dt`` at constant speed and curvature (midpoint heading)."""
+def predict(pose: Pose, speed: float, curvature: float, dt: float, crab: float = 0.0) -> Pose:
+    """Eq. 1 over ``dt`` at constant speed and curvature (midpoint heading), moving along the
+    heading plus the crab angle [rad]."""
     turn = speed * curvature * dt
-    heading = pose.yaw + 0.5 * turn
+    heading = pose.yaw + 0.5 * turn + crab
     return Pose(pose.x + speed * math.cos(heading) * dt, pose.y + speed * math.sin(heading) * dt, pose.yaw + turn)
 
 
+def _two_state_update(
+    p: tuple[float, float, float], transition: float, q_value: float, q_rate: float, r: float,
+) -> tuple[tuple[float, float, float], float, float]:
+    """One Kalman step of a value and the rate-like state that drives it (value' = transition *
+    rate): covariance ``p`` = (P_vv, P_vr, P_rr) predicted with the process noises, then the
+    value measured with variance ``r``. Returns the new covariance and the two gains."""
+    p_vv, p_vr, p_rr = p
+    f = transition
+    p_vv, p_vr, p_rr = p_vv + 2.0 * f * p_vr + f * f * p_rr + q_value, p_vr + f * p_rr, p_rr + q_rate
+    s = p_vv + r
+    k_v, k_r = p_vv / s, p_vr / s
+    return (p_vv - k_v * p_vv, p_vr - k_v * p_vr, p_rr - k_r * p_vr), k_v, k_r
+
+
 class PoseObserver:
-    """One Kalman gain per coordinate (x, y share the position variance; yaw has its own)."""
+    """Along the heading one Kalman gain for the position; across it the lateral position and
+    the crab angle, and the heading and the curvature offset, in two-state filters."""
 
     def __init__(self, params: ObserverParams = ObserverParams()) -> None:
         self.params = params
@@ -60,30 +91,48 @@ class PoseObserver:
     def reset(self) -> None:
         self.pose: Pose | None = None
         self.stamp = 0.0
-        self.position_var = 0.0
-        self.yaw_var = 0.0
+        self.position_var = 0.0  # along the heading [m^2]
+        self.lateral = (0.0, 0.0, 0.0)  # covariance of (lateral position, crab) [m^2, m rad, rad^2]
+        self.heading = (0.0, 0.0, 0.0)  # covariance of (yaw, curvature offset) [rad^2, rad/m, 1/m^2]
         self.speed = 0.0
         self.curvature = 0.0
+        self.crab = 0.0  # [rad] course over ground minus heading
+        self.curvature_offset = 0.0  # [1/m] true minus kinematic curvature
 
     def update(self, measured: Pose, stamp: float, position_var: float, yaw_var: float,
                speed: float, curvature: float) -> Pose:
         """Take a measurement of the pose at ``stamp`` [s] with its variances [m^2, rad^2]."""
         p = self.params
         if self.pose is None or stamp <= self.stamp or (position_var <= 0.0 and yaw_var <= 0.0):
-            self.pose, self.position_var, self.yaw_var = measured, position_var, yaw_var
+            self.pose, self.position_var = measured, position_var
+            self.lateral = (position_var, 0.0, p.crab_process_noise**2)
+            self.heading = (yaw_var, 0.0, p.curvature_process_noise**2)
         else:
             dt = stamp - self.stamp
-            prior = predict(self.pose, self.speed, self.curvature, dt)
+            prior = predict(self.pose, self.speed, self.curvature + self.curvature_offset, dt, self.crab)
             p_pos = self.position_var + p.position_process_noise**2 * dt
-            p_yaw = self.yaw_var + p.heading_process_noise**2 * dt
             k_pos = p_pos / (p_pos + position_var) if position_var > 0.0 else 1.0
-            k_yaw = p_yaw / (p_yaw + yaw_var) if yaw_var > 0.0 else 1.0
+            # Across the course: lateral position and crab (lateral' = v crab).
+            self.lateral, k_lat, k_crab = _two_state_update(
+                self.lateral, self.speed * dt, p.position_process_noise**2 * dt, p.crab_process_noise**2 * dt,
+                position_var)
+            self.heading, k_yaw, k_offset = _two_state_update(
+                self.heading, self.speed * dt, p.heading_process_noise**2 * dt, p.curvature_process_noise**2 * dt,
+                yaw_var)
+            course = prior.yaw + self.crab
+            c, s = math.cos(course), math.sin(course)
+            dx, dy = measured.x - prior.x, measured.y - prior.y
+            along, across = c * dx + s * dy, -s * dx + c * dy
+            along, across_pos = k_pos * along, k_lat * across
+            yaw_innovation = wrap_angle(measured.yaw - prior.yaw)
             self.pose = Pose(
-                prior.x + k_pos * (measured.x - prior.x),
-                prior.y + k_pos * (measured.y - prior.y),
-                prior.yaw + k_yaw * wrap_angle(measured.yaw - prior.yaw),
+                prior.x + c * along - s * across_pos,
+                prior.y + s * along + c * across_pos,
+                prior.yaw + k_yaw * yaw_innovation,
             )
-            self.position_var, self.yaw_var = (1.0 - k_pos) * p_pos, (1.0 - k_yaw) * p_yaw
+            self.crab += k_crab * across
+            self.curvature_offset += k_offset * yaw_innovation
+            self.position_var = (1.0 - k_pos) * p_pos
         self.stamp, self.speed, self.curvature = stamp, speed, curvature
         return self.pose
 
@@ -93,4 +142,4 @@ class PoseObserver:
         dt = stamp - self.stamp
         if dt <= 0.0 or dt > self.params.max_prediction:
             return self.pose
-        return predict(self.pose, self.speed, self.curvature, dt)
+        return predict(self.pose, self.speed, self.curvature + self.curvature_offset, dt, self.crab)

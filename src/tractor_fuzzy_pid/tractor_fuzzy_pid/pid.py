@@ -78,8 +78,12 @@ class SelfTuningFuzzyPid:
         self.error_rate = 0.0
         self.previous_error: float | None = None
 
-    def step(self, error: float, dt: float, feedforward: float = 0.0) -> PidOutput:
-        """Advance by ``dt`` [s] with the new ``error``; ``feedforward`` is added before saturation."""
+    def step(self, error: float, dt: float, feedforward: float = 0.0, integrand: float | None = None) -> PidOutput:
+        """Advance by ``dt`` [s] with the new ``error``; ``feedforward`` is added before saturation.
+
+        ``integrand`` is what the integral accumulates (default: ``error``). A loop whose error
+        combines an offset with a rate-like term (the improved lateral loop's e_y + l e_psi)
+        integrates the offset alone: the combination can be zero while the offset is not."""
         p = self.params
         rate = self.error_rate
         if self.previous_error is not None and dt > 0.0:
@@ -98,11 +102,12 @@ class SelfTuningFuzzyPid:
         else:
             kp, ki, kd = p.kp0, p.ki0, p.kd0
         limit, output_limit = p.integral_limit, p.output_limit
-        candidate = self.integral + error * dt
+        integrated = error if integrand is None else integrand
+        candidate = self.integral + integrated * dt
         candidate = -limit if candidate < -limit else (limit if candidate > limit else candidate)
         unsaturated = feedforward + kp * error + ki * candidate + kd * rate
         saturated = unsaturated > output_limit or unsaturated < -output_limit
-        if not saturated or (unsaturated > 0.0) != (error > 0.0):
+        if not saturated or (unsaturated > 0.0) != (integrated > 0.0):
             self.integral = candidate  # conditional integration (anti-windup)
         u = feedforward + kp * error + ki * self.integral + kd * rate
         u = -output_limit if u < -output_limit else (output_limit if u > output_limit else u)

@@ -71,6 +71,7 @@ class Tracker(Protocol):
 
     name: str
     needs_path: bool  # True if it steers along /tractor/planned_path
+    needs_joints: bool  # True if it needs the steering angle (/tractor/joint_states)
 
     def reset(self) -> None: ...
 
@@ -111,6 +112,7 @@ class PaperTracker:
 
     name = "paper"
     needs_path = False
+    needs_joints = False  # eqs. 22-23 use the pose alone
 
     def __init__(
         self,
@@ -177,6 +179,9 @@ class ImprovedParams:
         min_speed: Speed below which the lateral gains stop growing as 1/v^2 [m/s].
         position_process_noise, heading_process_noise: How far the pose observer trusts its
             kinematic prediction (observer.py) [m/sqrt(s), rad/sqrt(s)].
+        crab_process_noise, curvature_process_noise: How fast the observer lets the tyres'
+            slip change: the crab angle [rad/sqrt(s)] and the curvature offset [1/m/sqrt(s)]
+            it estimates (observer.py); the steering corrects both. 0: not estimated.
         degraded_sigma: Reported position sigma above which localisation counts as degraded
             (an RTK-float episode): the status says so [m].
         actuation_delay: The steering's dead time plus its lag time constant, as identified on
@@ -197,6 +202,8 @@ class ImprovedParams:
     min_speed: float = 0.3
     position_process_noise: float = 0.01
     heading_process_noise: float = 0.005
+    crab_process_noise: float = 0.01
+    curvature_process_noise: float = 0.002
     degraded_sigma: float = 0.05
     actuation_delay: float = 0.0
 
@@ -234,6 +241,7 @@ class ImprovedTracker:
 
     name = "improved"
     needs_path = False
+    needs_joints = True
 
     def __init__(
         self,
@@ -243,7 +251,8 @@ class ImprovedTracker:
         use_fuzzy: bool = True,
     ) -> None:
         self.params = params
-        self.observer = PoseObserver(ObserverParams(params.position_process_noise, params.heading_process_noise))
+        self.observer = PoseObserver(ObserverParams(params.position_process_noise, params.heading_process_noise,
+                                                    params.crab_process_noise, params.curvature_process_noise))
         self.along_pid = SelfTuningFuzzyPid(along_loop, use_fuzzy)
         self.lateral_pid = SelfTuningFuzzyPid(lateral_loop, use_fuzzy)
         self.omega = math.sqrt(lateral_loop.kp0) if lateral_loop.kp0 > 0 else 1.0
@@ -283,7 +292,17 @@ class ImprovedTracker:
         p = self.params
         self._update_reference_rates(ref)
         sigma = math.sqrt(max(state.position_variance, 0.0))
+        # The cross-track error as the localisation measures it: what the lateral integral
+        # removes. On a side slope the tractor crabs (its heading points uphill of its course),
+        # so e_psi stays nonzero and e_c = 0 holds with e_y = -l sin(e_psi): 4 cm at 1 m/s,
+        # 10 cm at 2 m/s in the field; integrating e_c leaves that offset, integrating e_y does
+        # not. The measurement, not the observer's estimate: the estimate's kinematic prediction
+        # does not know the crab and lags behind it (0.8 cm at 2 m/s); the integral averages
+        # the measurement's noise. It holds while the localisation is degraded (RTK float).
+        measured_offset = (math.sin(ref.yaw) * (ref.x - state.x) - math.cos(ref.yaw) * (ref.y - state.y)
+                           if sigma <= p.degraded_sigma else 0.0)
         state = self.estimate(state, ref)
+        crab, curvature_offset = self.observer.crab, self.observer.curvature_offset  # the tyres' slip
         steer_gain = p.steer_gain
         if p.actuation_delay > 0.0:
             # A Smith predictor for the steering: the angle it will have once the rate
@@ -291,8 +310,8 @@ class ImprovedTracker:
             # reference where they will be by then; the loops close on those, not on the past.
             in_flight = sum(self._sent) * dt
             expected = state.steer_angle + in_flight
-            ahead = predict(Pose(state.x, state.y, state.yaw), state.speed, math.tan(expected) / p.wheelbase,
-                            p.actuation_delay)
+            ahead = predict(Pose(state.x, state.y, state.yaw), state.speed,
+                            math.tan(expected) / p.wheelbase + curvature_offset, p.actuation_delay, crab)
             state = state._replace(x=ahead.x, y=ahead.y, yaw=ahead.yaw, steer_angle=expected)
             target = predict(Pose(ref.x, ref.y, ref.yaw), ref.speed, ref.curvature, p.actuation_delay)
             ref = ref._replace(x=target.x, y=target.y, yaw=target.yaw)
@@ -314,11 +333,13 @@ class ImprovedTracker:
         # errors e_y + l e_psi (the linear design); for large ones the approach angle to the path
         # stays below 90 deg, so a big initial offset does not end in saturated overshoot.
         look = 2.0 * LATERAL_DAMPING * v / self.omega
-        composite = look * (math.atan(e_y / look) + math.sin(e_psi))
-        lateral = self.lateral_pid.step(composite, dt)
+        # The heading term is the course error (heading plus crab): e_y' = v sin(course error),
+        # so e_c = 0 means e_y -> 0 even while the tractor crabs on a slope.
+        composite = look * (math.atan(e_y / look) + math.sin(e_psi + crab))
+        lateral = self.lateral_pid.step(composite, dt, integrand=measured_offset)
         kappa_ff = ref.curvature + self._curvature_rate * p.preview
         kappa = kappa_ff - lateral.u / (v * v)
-        phi_target = math.atan(p.wheelbase * kappa)
+        phi_target = math.atan(p.wheelbase * (kappa - curvature_offset))  # the slip's curvature cancelled
         phi_target = min(max(phi_target, -p.max_steer_angle), p.max_steer_angle)
         L = p.wheelbase
         phi_rate_ff = L * self._curvature_rate / (1.0 + (L * ref.curvature) ** 2)
@@ -342,6 +363,9 @@ class ImprovedTracker:
                 "heading_error": errors.heading,
                 "cross_track_error": e_y,
                 "along_track_error": e_s,
+                "lateral_offset": measured_offset,
+                "composite_error": composite,
+                "heading_to_path_error": e_psi,
                 "along_kp": along.kp,
                 "along_ki": along.ki,
                 "along_kd": along.kd,
