@@ -175,10 +175,12 @@ def joint_state_to_msg(sample: JointSample, types: MessageTypes) -> Any:
     )
 
 
-def joint_state_from_msg(msg: Any) -> JointSample:
+def joint_state_from_msg(msg: Any, steering_joint: str = STEER_JOINT, wheel_joint: str = WHEEL_JOINT) -> JointSample:
+    """The steering joint's angle and rate and the wheel joint's speed, found by their names
+    (a driver names its joints as it likes: the controller's ``steering_joint``, ``wheel_joint``)."""
     try:
         names = list(msg.name)
-        steer, wheel = names.index(STEER_JOINT), names.index(WHEEL_JOINT)
+        steer, wheel = names.index(steering_joint), names.index(wheel_joint)
         position, velocity = list(msg.position), list(msg.velocity)
         return JointSample(
             stamp_ns=stamp_from_msg(msg.header.stamp),
@@ -188,7 +190,7 @@ def joint_state_from_msg(msg: Any) -> JointSample:
         )
     except (AttributeError, TypeError, ValueError, IndexError) as exc:
         raise MessageError(
-            f"/tractor/joint_states: expected joints '{STEER_JOINT}' and '{WHEEL_JOINT}' "
+            f"/tractor/joint_states: expected joints '{steering_joint}' and '{wheel_joint}' "
             f"with positions: {exc}"
         ) from exc
 

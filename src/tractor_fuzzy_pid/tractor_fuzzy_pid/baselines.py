@@ -74,7 +74,7 @@ class _PathBaseline:
             steer,
             {
                 "distance_error": errors.distance,
-                "heading_error": errors.heading,
+                "heading_error": errors.heading_to_path,  # reference yaw - yaw, wrapped
                 "cross_track_error": errors.cross_track,
                 "along_track_error": errors.along_track,
                 "steer_target": phi_target,

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from tractor_common.messages import MessageError, MessageTypes, status_to_msg
+from tractor_common.messages import MessageError, MessageTypes, joint_state_from_msg, status_to_msg
 from tractor_common.samples import CommandRecord
 from tractor_common.wire import DECODE, encoded
 from tractor_fuzzy_pid.controller_logic import ControllerLogic
@@ -34,10 +34,14 @@ def _subscription(key: str) -> Handler:
     """A callback body: decode the message, hand it to the logic; a malformed one is counted.
     Returns the command to publish, if the logic answers this message with one."""
     decode, accept = DECODE[key], ACCEPT[key]
+    named_joints = key == "joint_states"  # found by the names the controller is configured with
 
     def handle(logic: ControllerLogic, msg: Any, now_ns: int) -> CommandRecord | None:
         try:
-            value = decode(msg)
+            if named_joints:
+                value = joint_state_from_msg(msg, logic.config.steering_joint, logic.config.wheel_joint)
+            else:
+                value = decode(msg)
         except MessageError:
             logic.on_malformed()
             return None

@@ -27,7 +27,7 @@ from tractor_common.samples import (
     ReferenceSample,
     StatusReport,
 )
-from tractor_common.topics import STEER_JOINT, TOPIC_BY_KEY, WHEEL_JOINT
+from tractor_common.topics import STEER_JOINT, WHEEL_JOINT
 from tractor_fuzzy_pid.baselines import BaselineParams, PurePursuit, Stanley
 from tractor_fuzzy_pid.pid import FuzzyPidParams
 from tractor_fuzzy_pid.tracking import (
@@ -369,7 +369,7 @@ class ControllerLogic:
             if joints_age > self.config.joints_timeout:
                 what = f"are {joints_age:.3f} s old" if self.joints is not None else f"missing for {joints_age:.3f} s"
                 self.reason = (
-                    f"{TOPIC_BY_KEY['joint_states'].name} (joint '{self.config.steering_joint}': the steering angle) {what} "
+                    f"joint states (joint '{self.config.steering_joint}': the steering angle) {what} "
                     f"(timeout {self.config.joints_timeout:g} s): stopped"
                 )
                 return "stale_joints"

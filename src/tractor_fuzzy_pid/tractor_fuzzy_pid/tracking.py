@@ -149,7 +149,7 @@ class PaperTracker:
             steer.u,
             {
                 "distance_error": errors.distance,
-                "heading_error": errors.heading,
+                "heading_error": heading,  # what the heading loop is given (eq. 23, or the reference yaw near it)
                 "cross_track_error": errors.cross_track,
                 "along_track_error": errors.along_track,
                 "distance_kp": drive.kp,
@@ -360,12 +360,12 @@ class ImprovedTracker:
             steer,
             {
                 "distance_error": errors.distance,
-                "heading_error": errors.heading,
+                "heading_error": errors.heading_to_path,  # what this mode uses: reference yaw - yaw
                 "cross_track_error": e_y,
                 "along_track_error": e_s,
-                "lateral_offset": measured_offset,
-                "composite_error": composite,
-                "heading_to_path_error": e_psi,
+                "lateral_error": composite,  # e_c, the lateral loop's input
+                "crab_angle": crab,
+                "curvature_offset": curvature_offset,
                 "along_kp": along.kp,
                 "along_ki": along.ki,
                 "along_kd": along.kd,

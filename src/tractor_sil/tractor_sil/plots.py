@@ -121,13 +121,18 @@ def plot_gains(trace: Trace, path: Path, title: str) -> bool:
     steer_ax.legend(loc="upper right", fontsize="small", ncol=2)
     steer_ax.grid(True, alpha=0.3)
     speed_ax = axes[len(loops) + 1]
-    speed_ax.plot(*decimate(trace.t, trace.speed), color="tab:green", label="speed v1 [m/s]")
-    if "heading_error" in trace.status:
-        speed_ax.plot(*decimate(status_t, np.degrees(trace.status["heading_error"]) / 10.0), color="tab:purple",
-                      lw=0.8, label="heading error (eq. 23) [10 deg]")
-    speed_ax.set_ylabel("m/s, 10 deg")
+    speed_ax.plot(*decimate(trace.t, trace.speed), color="tab:green", label="speed v1")
+    speed_ax.set_ylabel("speed v1 [m/s]", color="tab:green")
     speed_ax.set_xlabel("time [s]")
-    speed_ax.legend(loc="upper right", fontsize="small", ncol=2)
+    handles, labels = speed_ax.get_legend_handles_labels()
+    if "heading_error" in trace.status:  # each controller's own (the status says which it uses)
+        heading_ax = speed_ax.twinx()
+        heading_ax.plot(*decimate(status_t, np.degrees(trace.status["heading_error"])), color="tab:purple",
+                        lw=0.8, label="heading error the controller uses")
+        heading_ax.set_ylabel("heading error [deg]", color="tab:purple")
+        more_handles, more_labels = heading_ax.get_legend_handles_labels()
+        handles, labels = handles + more_handles, labels + more_labels
+    speed_ax.legend(handles, labels, loc="upper right", fontsize="small", ncol=2)
     speed_ax.grid(True, alpha=0.3)
     axes[0].figure.suptitle(title)
     fig.tight_layout()

@@ -26,10 +26,11 @@ from pathlib import Path
 from typing import Any
 
 from tractor_common.angles import NS_PER_S, seconds_to_ns
+from tractor_common.errors import ConfigError
 from tractor_common.messages import MessageError, parameters_to_msg
 from tractor_common.samples import CommandRecord
 from tractor_common.scenario import Scenario
-from tractor_common.topics import TOPIC_BY_KEY, TOPICS, TopicSpec
+from tractor_common.topics import STEER_JOINT, TOPIC_BY_KEY, TOPICS, WHEEL_JOINT, TopicSpec
 from tractor_common.wire import AS_RECEIVED, DECODE, ENCODE
 from tractor_dynamics import dynamics_io
 from tractor_dynamics.dynamics_logic import DynamicsConfig, DynamicsLogic
@@ -209,6 +210,12 @@ class Simulation:
         self.planner_config = PlannerConfig.from_parameters(parameters["planner_node"])
         self.controller_config = ControllerConfig.from_parameters(parameters["controller_node"])
         check_consistency(parameters, "parameters")
+        joints = (self.controller_config.steering_joint, self.controller_config.wheel_joint)
+        if joints != (STEER_JOINT, WHEEL_JOINT):  # the runner hands the joints over by value, not by name
+            raise ConfigError(
+                f"controller_node.steering_joint/wheel_joint: the simulated tractor publishes '{STEER_JOINT}' and "
+                f"'{WHEEL_JOINT}', got {joints[0]!r} and {joints[1]!r} (other names are for a real tractor's driver)"
+            )
         self.dynamics = DynamicsLogic(self.dynamics_config, scenario.initial_pose)
         self.planner = PlannerLogic(scenario, self.planner_config)
         self.controller = ControllerLogic(self.controller_config)

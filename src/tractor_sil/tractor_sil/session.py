@@ -30,7 +30,7 @@ from tractor_common.messages import (
 from tractor_common.samples import CommandRecord, JointSample, OdometrySample, ReferenceSample
 from tractor_common.scenario import Pose2D, Scenario, load_scenario, scenario_from_text
 from tractor_common.topics import REQUIRED_FOR_REPORT, TOPIC_BY_KEY, TOPIC_BY_NAME
-from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
+from tractor_fuzzy_pid.controller_logic import STALE_MODES, ControllerConfig, ControllerLogic
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
 from tractor_sil.bag import read_bag
 from tractor_sil.config import NODE_PARAMETERS, Parameters, load_parameters, load_realism, realism_path, scenario_path
@@ -83,6 +83,10 @@ def failed_checks(metrics: dict[str, Any], thresholds: Thresholds, full_run: boo
             f"did not reach the goal: ended {metrics['final_distance_to_goal_m']:.3f} m from it "
             f"(tolerance {GOAL_TOLERANCE:g} m)"
         )
+    final_mode = metrics.get("controller_final_mode")
+    if final_mode in STALE_MODES:  # a missing input stopped the tractor and it never came back
+        topic = TOPIC_BY_KEY[STALE_MODES[final_mode]].name
+        failures.append(f"the controller ended stopped, {topic} missing or stale: {metrics['controller_final_reason']}")
     for key, limit in (("path_error", thresholds.max_path_error), ("time_error", thresholds.max_time_error)):
         value = metrics[key]["max_after_10s"]
         if limit is not None and value is not None and value > limit:
@@ -255,6 +259,10 @@ def run_scenario(
         faults=simulation.faults.__dict__ if simulation.faults.active else None,
         dropped_messages=result.dropped,
         controller_stale_events=simulation.controller.stale_events,
+        controller_stale_by_topic={TOPIC_BY_KEY[key].name: simulation.controller.stale_counts[mode]
+                                   for mode, key in STALE_MODES.items()},
+        controller_final_mode=simulation.controller.mode,
+        controller_final_reason=simulation.controller.reason,
         controller_rejected_inputs=simulation.controller.rejected.total,
         dynamics_watchdog_trips=simulation.dynamics.watchdog_trips,
         dynamics_rejected_commands=simulation.dynamics.rejected,
