@@ -125,3 +125,28 @@ def test_recovery_is_shown_in_the_status(tmp_path):
     stale = [t for t, mode in modes if mode == "stale_odometry"]
     assert stale and 15.2 <= min(stale) <= 15.4 and max(stale) < 16.1
     assert np.all([mode == "tracking" for t, mode in modes if t > 16.2])
+
+
+def test_without_joint_states_the_run_fails_naming_the_topic(tmp_path, capsys):
+    from tractor_sil.cli import main
+
+    code = main(["run", "--scenario", "curve", "--controller", "improved", "--feasible-blends", "--duration", "5",
+                 "--drop", "joint_states:1.0", "--no-bag", "--no-plots", "--quiet", "--out", str(tmp_path / "run")])
+    err = capsys.readouterr().err
+    assert code == 1
+    assert "/tractor/joint_states" in err and "steering angle" in err
+    metrics = run_scenario("curve", controller="improved", feasible_blends=True, duration=5.0, record=False,
+                           plots=False, faults=FaultPlan(drop={"joint_states": 1.0})).metrics
+    assert metrics["controller_final_mode"] == "stale_joints"
+    assert metrics["controller_stale_by_topic"]["/tractor/joint_states"] == 1 and metrics["controller_stale_events"] == 1
+
+
+def test_joint_names_the_simulated_tractor_does_not_publish_are_refused(tmp_path, capsys):
+    from tractor_sil.cli import main
+
+    config = tmp_path / "names.yaml"
+    config.write_text("controller_node:\n  ros__parameters:\n    steering_joint: steering_cylinder\n")
+    assert main(["run", "--scenario", "curve", "--config", str(config), "--duration", "1", "--no-bag",
+                 "--no-plots", "--quiet", "--out", str(tmp_path / "run")]) == 2
+    err = capsys.readouterr().err
+    assert "steering_joint" in err and "front_steer" in err and "Traceback" not in err

@@ -100,3 +100,59 @@ def test_improved_mode_holds_the_field_targets_and_tracks_through_the_rtk_float(
     assert np.all(trace.status["localisation_degraded"][trace.status_t > 36.0] == 0)
     moving = (trace.t >= 30.5) & (trace.t < 35.0)
     assert trace.speed[moving].min() > 0.5
+
+
+def lateral_offsets(trace, sensed, start, end):
+    """Mean signed offset left of the (straight) path of the true tractor and of what its
+    localisation said, over [start, end) without the RTK-float episode (30-35 s, and its
+    recovery) [m]."""
+    p0, p1 = trace.path[0], trace.path[-1]
+    d = (p1 - p0) / np.linalg.norm(p1 - p0)
+    window = (trace.t >= start) & (trace.t < end) & ~((trace.t >= 29.0) & (trace.t < 40.0))
+    true = (trace.x - p0[0]) * -d[1] + (trace.y - p0[1]) * d[0]
+    said = np.interp(trace.t, sensed.t, (sensed.x - p0[0]) * -d[1] + (sensed.y - p0[1]) * d[0])
+    return float(true[window].mean()), float(said[window].mean())
+
+
+@pytest.mark.parametrize("scenario", ["straight", "straight_fast"])  # 1 and 2 m/s on the field's 8 deg slope
+def test_on_a_side_slope_the_true_tractor_holds_no_offset_beyond_the_localisation_bias(scenario):
+    path = scenario_path(scenario)
+    parameters = prepare_parameters(None, path, controller="improved", feasible_blends=True, realism="field", seed=1)
+    simulation = Simulation(parameters, load_scenario(path))
+    builder = simulation.run().trace_builder
+    trace, sensed = builder.build(), builder.build("odom")
+    end = simulation.planner.trajectory.duration
+    true, said = lateral_offsets(trace, sensed, 15.0, end)
+    bias = true - said  # the localisation's own (a 1 cm Gauss-Markov walk)
+    print(f"field {scenario}: true offset {true:+.4f} m, sensed {said:+.4f} m, localisation bias {bias:+.4f} m")
+    assert abs(said) <= 0.003  # what the controller can see of the offset, it removes
+    assert abs(true) <= abs(bias) + 0.003
+
+
+@pytest.mark.parametrize(("scenario", "controller", "realism"), [
+    ("curve", "improved", "field"), ("straight", "improved", "rtk"), ("straight", "paper", "rtk"),
+    ("straight", "pure_pursuit", "rtk"), ("straight", "stanley", "rtk"),
+])
+def test_at_the_goal_the_tractor_stops_and_its_steering_holds_still(scenario, controller, realism):
+    path = scenario_path(scenario)
+    parameters = prepare_parameters(None, path, controller=controller, feasible_blends=True, realism=realism, seed=1)
+    simulation = Simulation(parameters, load_scenario(path))
+    end = simulation.planner.trajectory.duration
+    trace = simulation.run(None, end + 20.0).trace_builder.build()
+    settled = end + 10.0  # the drive has finished its approach (the paper's lags 2 m behind)
+    steer_rate = trace.steer_cmd[-int(np.count_nonzero(trace.steer_angle_t > settled)):]
+    after = trace.t > settled
+    x, y = trace.x[after], trace.y[after]
+    travelled = float(np.hypot(x - x[0], y - y[0]).max())
+    angles = np.degrees(trace.steer_angle[trace.steer_angle_t > settled])
+    print(f"{realism} {scenario} {controller}: steering {angles.min():+.2f}..{angles.max():+.2f} deg, "
+          f"|steer command| max {np.abs(steer_rate).max():.4f} rad/s, moved {travelled:.4f} m, |v| max {np.abs(trace.speed[after]).max():.4f}")
+    assert np.abs(steer_rate).max() == 0.0 and np.ptp(angles) < 0.01
+    assert travelled < 0.005 and np.abs(trace.speed[after]).max() < 0.005
+    assert np.hypot(x[-1] - trace.path[-1][0], y[-1] - trace.path[-1][1]) < 0.25
+
+
+def test_the_status_heading_error_is_the_improved_modes_own():
+    _, trace, _ = run("straight", "improved", "rtk")
+    heading = trace.status["heading_error"][trace.status_t > 15.0]
+    assert np.abs(heading).max() < 0.05  # radians: it tracks; eq. 23's bearing would swing by +-pi

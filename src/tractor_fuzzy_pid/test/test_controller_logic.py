@@ -5,7 +5,7 @@ import math
 import pytest
 
 from tractor_common.params import defaults
-from tractor_common.samples import OdometrySample, ReferenceSample
+from tractor_common.samples import JointSample, OdometrySample, ReferenceSample
 from tractor_fuzzy_pid.controller_logic import PARAMETERS, ControllerConfig, ControllerLogic
 from tractor_fuzzy_pid.tracking import Reference, VehicleState, tracking_errors
 
@@ -172,3 +172,119 @@ def test_stale_reference_is_judged_by_stamps():
     assert logic.answer_odometry(odom(400), 0).command.drive > 0.0  # 0.4 s apart, however it arrives
     assert logic.answer_odometry(odom(600), 0).command == logic.answer_odometry(odom(620), 0).command
     assert logic.mode == "stale_reference"
+
+
+def joints(t_ms, angle=0.0):
+    return JointSample(t_ms * MS, angle, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("controller", ["improved", "pure_pursuit", "stanley"])
+def test_missing_joint_states_stop_a_controller_that_steers_by_the_angle(controller):
+    logic = make_logic(controller=controller, joints_timeout=0.2)
+    logic.on_planned_path([(0.0, 0.0), (0.0, 50.0)])
+    for t in range(0, 500, 20):  # odometry and reference, never a joint state
+        logic.on_odometry(odom(t), t * MS)
+        logic.on_reference(ref(t), t * MS)
+        command = logic.tick(t * MS)
+    assert (command.drive, command.steer) == (0.0, 0.0)
+    status = logic.status(480 * MS)
+    assert logic.mode == "stale_joints" and status.level == "error"
+    assert "joint states" in status.message and "front_steer" in status.message
+    assert status.values["stale_joints_events"] == 1 and status.values["stale_events"] == 1
+    # They arrive: tracking resumes; they stop (by stamp, against the odometry's): stopped again.
+    logic.on_joints(joints(500), 500 * MS)
+    logic.on_odometry(odom(500), 500 * MS)
+    logic.on_reference(ref(500), 500 * MS)
+    assert logic.tick(500 * MS).drive != 0.0 and logic.mode == "tracking"
+    for t in range(520, 800, 20):
+        logic.on_odometry(odom(t), t * MS)
+        logic.on_reference(ref(t), t * MS)
+        logic.tick(t * MS)
+    assert logic.mode == "stale_joints" and logic.status(780 * MS).values["stale_joints_events"] == 2
+
+
+def test_the_paper_controller_needs_no_joint_states():
+    logic = make_logic(controller="paper")
+    for t in range(0, 500, 20):
+        logic.on_odometry(odom(t), t * MS)
+        logic.on_reference(ref(t), t * MS)
+        command = logic.tick(t * MS)
+    assert logic.mode == "tracking" and command.drive > 0.0
+
+
+def test_joint_names_are_parameters():
+    from tractor_common.messages import joint_state_to_msg
+    from tractor_fuzzy_pid import controller_io
+    from tractor_sil.bag import typestore
+
+    types = typestore().types
+    msg = joint_state_to_msg(JointSample(0, 0.1, 0.0, 2.0), types)
+    msg.name = ["steering_cylinder", "wheel_rl"]  # a driver's own names
+    handle = controller_io.SUBSCRIPTIONS["joint_states"]
+    contract = make_logic(controller="improved")
+    handle(contract, msg, 0)
+    assert contract.joints is None and contract.rejected.malformed == 1
+    named = make_logic(controller="improved", steering_joint="steering_cylinder", wheel_joint="wheel_rl")
+    handle(named, msg, 0)
+    assert named.joints is not None and named.joints.steer_angle == 0.1 and named.rejected.malformed == 0
+
+
+def at_rest(t_ms, x=0.0, y=10.0):
+    return ReferenceSample(t_ms * MS, x, y, math.pi / 2, 0.0, 0.0)
+
+
+@pytest.mark.parametrize("controller", ["paper", "improved", "pure_pursuit", "stanley"])
+def test_at_the_goal_the_steering_holds_and_the_tractor_stops_until_the_reference_moves(controller):
+    logic = make_logic(controller=controller)
+    logic.on_planned_path([(0.0, 0.0), (0.0, 10.0)])
+    logic.on_joints(joints(0), 0)
+    logic.on_odometry(odom(0, y=9.0), 0)
+    logic.on_reference(ref(0, y=9.5), 0)
+    logic.tick(0)  # the reference has moved: it is a trajectory's
+    # The reference rests at the goal; the tractor is 3 cm beside it with a noisy pose: the
+    # trackers would steer at every tick (their lateral gains grow as the speed falls).
+    steer, drive = [], []
+    for k, t in enumerate(range(20, 2000, 20)):
+        noise = 0.02 * math.sin(1.7 * k)
+        logic.on_joints(joints(t), t * MS)
+        logic.on_odometry(odom(t, x=0.03 + noise, y=10.0 - 0.01 * noise, yaw=math.pi / 2 + noise), t * MS)
+        logic.on_reference(at_rest(t), t * MS)
+        command = logic.tick(t * MS)
+        steer.append(command.steer)
+        drive.append(command.drive)
+    assert all(s == 0.0 for s in steer)  # held from the first tick near the goal
+    assert drive[-1] == 0.0 and logic.mode == "at_goal"
+    status = logic.status(2000 * MS)
+    assert status.level == "ok" and "at the goal" in status.message
+    # The reference moves on (a next pass): tracking resumes.
+    logic.on_joints(joints(2000), 2000 * MS)
+    logic.on_odometry(odom(2000, y=10.0), 2000 * MS)
+    logic.on_reference(ReferenceSample(2000 * MS, 0.0, 10.5, math.pi / 2, 1.0, 0.0), 2000 * MS)
+    assert logic.tick(2000 * MS).drive > 0.0 and logic.mode == "tracking"
+
+
+def test_a_reference_at_rest_before_it_has_moved_is_no_goal():
+    logic = make_logic(controller="improved")
+    for t in range(0, 1000, 20):  # a start delay: the reference waits at the start
+        logic.on_joints(joints(t), t * MS)
+        logic.on_odometry(odom(t, x=0.05, y=9.9), t * MS)
+        logic.on_reference(at_rest(t), t * MS)
+        command = logic.tick(t * MS)
+    assert logic.mode == "tracking" and command.steer != 0.0  # it steers towards the start as before
+
+
+def test_the_status_heading_error_is_the_one_the_mode_uses():
+    # The tractor 3 mm left of a reference 1 cm behind it, both heading north: eq. 23's bearing
+    # to the reference points backwards (about 180 deg), the heading the loops use is 0.
+    state = OdometrySample(0, -0.003, 0.01, math.pi / 2, 1.0, 0.0)
+    reference = ReferenceSample(0, 0.0, 0.0, math.pi / 2, 1.0, 0.0)
+    assert abs(tracking_errors(VehicleState(state.x, state.y, state.yaw), Reference(0.0, 0.0, math.pi / 2)).heading) > 2.0
+    for controller in ("improved", "pure_pursuit", "stanley", "paper"):
+        logic = make_logic(controller=controller)
+        logic.on_planned_path([(0.0, -10.0), (0.0, 10.0)])
+        logic.on_joints(joints(0), 0)
+        logic.on_odometry(state, 0)
+        logic.on_reference(reference, 0)
+        logic.tick(0)
+        heading = logic.status(0).values["heading_error"]
+        assert abs(heading) < 1e-9, (controller, heading)
