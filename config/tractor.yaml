@@ -120,8 +120,8 @@ controller_node:
     improved_min_speed: 0.3  # improved: speed floor of the 1/v^2 gain scheduling; a number in (0, 1e+06] m/s
     improved_position_process_noise: 0.01  # improved: pose observer: trust in the kinematic prediction, position; a number in (0, 1e+06] m/sqrt(s)
     improved_heading_process_noise: 0.005  # improved: pose observer: trust in the kinematic prediction, heading; a number in (0, 1e+06] rad/sqrt(s)
-    improved_crab_process_noise: 0.01  # improved: pose observer: how fast the crab angle (slip on a slope) may change; a number in [0, 1e+06] rad/sqrt(s)
-    improved_curvature_process_noise: 0.002  # improved: pose observer: how fast the slip's curvature offset may change; a number in [0, 1e+06] 1/m/sqrt(s)
+    improved_crab_process_noise: 0.005  # improved: pose observer: how fast the crab angle (slip on a slope) may change; a number in [0, 1e+06] rad/sqrt(s)
+    improved_curvature_process_noise: 0.001  # improved: pose observer: how fast the slip's curvature offset may change; a number in [0, 1e+06] 1/m/sqrt(s)
     improved_degraded_sigma: 0.05  # improved: reported position sigma above which localisation is degraded; a number in (0, 1e+06] m
     improved_actuation_delay: 0.0  # improved: the steering's dead time plus lag, identified on the tractor (0: ideal); a number in [0, 1e+06] s
     along_kp0: 4.0  # improved along-track loop: base proportional gain; a number in [0, 1e+06] 1/s

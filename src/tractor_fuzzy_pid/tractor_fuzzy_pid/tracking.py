@@ -202,8 +202,8 @@ class ImprovedParams:
     min_speed: float = 0.3
     position_process_noise: float = 0.01
     heading_process_noise: float = 0.005
-    crab_process_noise: float = 0.01
-    curvature_process_noise: float = 0.002
+    crab_process_noise: float = 0.005
+    curvature_process_noise: float = 0.001
     degraded_sigma: float = 0.05
     actuation_delay: float = 0.0
 
