@@ -184,3 +184,22 @@ def test_bench_without_scikit_fuzzy_says_how_to_get_it(monkeypatch):
     ours, theirs, note = bench.fuzzy_cost(200)
     assert theirs is None and ours > 0 and "pip install -r requirements-test.txt" in note
     assert not math.isnan(ours)
+
+
+def test_gains_png_draws_the_heading_error_the_controller_uses_in_degrees(monkeypatch, tmp_path):
+    from matplotlib.figure import Figure
+
+    from tractor_sil.plots import plot_gains
+
+    simulation = Simulation(prepare_parameters(None, scenario_path("straight"), controller="improved"),
+                            load_scenario(scenario_path("straight")))
+    trace = simulation.run(None, 20.0).trace_builder.build()
+    drawn = []
+    monkeypatch.setattr(Figure, "savefig", lambda self, *args, **kwargs: drawn.append(self))
+    assert plot_gains(trace, tmp_path / "gains.png", "straight")
+    labels = [ax.get_ylabel() for ax in drawn[0].axes]
+    assert "heading error [deg]" in labels and "speed v1 [m/s]" in labels and not any("10 deg" in x for x in labels)
+    heading_ax = drawn[0].axes[labels.index("heading error [deg]")]
+    line = heading_ax.get_lines()[0]
+    late = line.get_xdata() > 15.0
+    assert np.abs(line.get_ydata()[late]).max() < 0.5  # degrees: it tracks within millimetres
