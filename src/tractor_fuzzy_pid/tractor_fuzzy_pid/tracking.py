@@ -234,9 +234,11 @@ class ImprovedTracker:
       reference pose (instead of eq. 22's distance and eq. 23's bearing).
     * Speed: v1 = (v_ref(t + lead) + PID_s(e_s)) (1 - kappa e_y) cos^2(e_psi).
     * Steering: kappa = kappa_ref(t + preview) - PID_y(e_c) / v^2 with the composite error
-      e_c = l (atan(e_y / l) + sin(e_psi)), l = 2 zeta v / omega, so that the lateral error obeys
-      e'' + 2 zeta omega e' + omega^2 e = 0 at every speed (gain scheduling, omega^2 = Kp0);
-      then phi_target = atan(L kappa) and v2 = phi_ref' + k (phi_target - phi).
+      e_c = l (atan(e_y / l) + sin(e_psi + beta)), l = 2 zeta v / omega, so that the lateral
+      error obeys e'' + 2 zeta omega e' + omega^2 e = 0 at every speed (gain scheduling,
+      omega^2 = Kp0); then phi_target = atan(L (kappa - dkappa)) and
+      v2 = phi_ref' + k (phi_target - phi). beta (crab) and dkappa (the slip's curvature) are
+      the observer's estimates of the tyres' slip: 0 where nothing slips.
     """
 
     name = "improved"
@@ -292,13 +294,11 @@ class ImprovedTracker:
         p = self.params
         self._update_reference_rates(ref)
         sigma = math.sqrt(max(state.position_variance, 0.0))
-        # The cross-track error as the localisation measures it: what the lateral integral
-        # removes. On a side slope the tractor crabs (its heading points uphill of its course),
-        # so e_psi stays nonzero and e_c = 0 holds with e_y = -l sin(e_psi): 4 cm at 1 m/s,
-        # 10 cm at 2 m/s in the field; integrating e_c leaves that offset, integrating e_y does
-        # not. The measurement, not the observer's estimate: the estimate's kinematic prediction
-        # does not know the crab and lags behind it (0.8 cm at 2 m/s); the integral averages
-        # the measurement's noise. It holds while the localisation is degraded (RTK float).
+        # The cross-track error as the localisation measures it: what the lateral integral (off
+        # by default) accumulates. Not e_c, which can be zero with an offset (a heading-like
+        # bias turns into e_y = -l sin(bias)); not the observer's estimate, whose model errors
+        # would be integrated too; the integral averages the noise. It holds while the
+        # localisation is degraded (RTK float).
         measured_offset = (math.sin(ref.yaw) * (ref.x - state.x) - math.cos(ref.yaw) * (ref.y - state.y)
                            if sigma <= p.degraded_sigma else 0.0)
         state = self.estimate(state, ref)
