@@ -326,6 +326,8 @@ def _simulate(run: RunSpec) -> dict[str, Any]:
     trace = simulation.run(bag, duration, status_trace=False).trace_builder.build()
     metrics = compute_metrics(trace, goal=simulation.scenario.waypoints[-1])
     metrics["controller_stale_events"] = simulation.controller.stale_events
+    metrics["controller_final_mode"] = simulation.controller.mode  # a run ended stopped for a missing input fails
+    metrics["controller_final_reason"] = simulation.controller.reason
     thresholds = RunThresholds(run.thresholds.max_path_error, run.thresholds.max_time_error)
     metrics["failed_checks"] = failed_checks(metrics, thresholds, duration >= simulation.default_duration)
     return metrics
