@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import os
+import select
 import shutil
 import signal
 import subprocess
@@ -41,10 +42,10 @@ TOPICS = ["/tractor/odom", "/tractor/joint_states", "/tractor/reference", "/trac
 class Launched:
     """A launcher process whose output is collected line by line, to wait on."""
 
-    def __init__(self, command: list[str], cwd: Path) -> None:
+    def __init__(self, command: list[str], cwd: Path, env: dict[str, str] | None = None) -> None:
         self.lines: list[str] = []
         self.process = subprocess.Popen(command, cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                                        stdin=subprocess.DEVNULL, text=True)
+                                        stdin=subprocess.DEVNULL, text=True, env={**os.environ, **(env or {})})
         self._reader = threading.Thread(target=self._read, daemon=True)
         self._reader.start()
 
@@ -86,6 +87,20 @@ class Launched:
 def still_running(pattern: str) -> list[str]:
     found = subprocess.run(["pgrep", "-af", pattern], capture_output=True, text=True, check=False).stdout
     return [line for line in found.splitlines() if "pgrep" not in line]
+
+
+def signal_the_controller(workdir: Path, signum: int, launch: subprocess.Popen | None = None) -> None:
+    """Send ``signum`` to the controller node's process (not its `ros2 run`); of a ``launch``
+    (`ros2 launch`, whose nodes' command lines do not name the test's folder): its child."""
+    if launch is None:
+        running = still_running(str(workdir))
+    else:
+        running = subprocess.run(["pgrep", "-a", "-P", str(launch.pid)], capture_output=True, text=True,
+                                 check=False).stdout.splitlines()
+    victims = [line for line in running if "controller_node" in line and "ros2 run" not in line]
+    assert victims, running
+    for line in victims:
+        os.kill(int(line.split()[0]), signum)
 
 
 def cli(*args: str) -> subprocess.CompletedProcess:
@@ -132,13 +147,19 @@ def test_launcher_runs_the_scenario_stops_by_itself_and_the_bag_reports_and_repl
     assert counts["/tractor/reference"] / 20.0 == pytest.approx(50.0, rel=0.03)
     assert counts["/tractor/controller/status"] / sim == pytest.approx(10.0, rel=0.05)
     assert counts["/tractor/parameters"] == 3 and counts["/tractor/planned_path"] == 1
+    # A figure, not a check: the receive times of a recorder on a loaded machine say as much
+    # about the machine as about the controller.
     latency = metrics["odometry_to_command_latency_ms"]
     print(f"odometry -> command latency at 50 Hz: p50 {latency['p50']:.2f} ms, p99 {latency['p99']:.2f} ms, n {latency['n']}")
-    # Every command-log entry is paired with its odometry (messages in flight at the stop aside).
-    assert counts["/tractor/controller/command_log"] - 2 <= latency["n"] <= counts["/tractor/controller/command_log"]
-    # Event-driven: a command follows its odometry at once. A controller on its own 50 Hz timer
-    # answers up to a period (20 ms) late; the 5 ms target itself is a figure for the bench.
-    assert latency["p99"] < 10.0
+    # Event-driven, whatever the load: every command answers exactly one odometry message, the
+    # one its log entry names, from the first odometry on, and none came from the watchdog
+    # timer once odometry flowed.
+    answers = metrics["command_answers"]
+    print(f"command answers: {answers}")
+    assert answers["odometry"] == counts["/tractor/controller/command_log"] - answers["watchdog_before_first_answer"]
+    assert answers["odometry"] > 900
+    assert answers["watchdog_after_first_answer"] == 0 and answers["answered_twice"] == 0
+    assert answers["first_odometry_unanswered"] == 0
 
     replay = cli("replay", str(bag), "--tolerance", "1e-6")
     print(replay.stdout)
@@ -176,10 +197,7 @@ def test_a_node_that_dies_stops_the_launcher_which_names_it_and_exits_non_zero(w
     bag = workdir / "run" / "bag"
     launched = Launched(["bash", str(LAUNCHER), "--until-stopped", "straight", str(bag)], ROOT)
     launched.wait_for("starting", timeout=60)
-    victims = [line for line in still_running(str(workdir)) if "controller_node" in line and "ros2 run" not in line]
-    assert victims, still_running(str(workdir))
-    for line in victims:
-        os.kill(int(line.split()[0]), signal.SIGKILL)
+    signal_the_controller(workdir, signal.SIGKILL)
     assert launched.finish(timeout=90) == 1, launched.text
     assert "controller_node exited with status" in launched.text
     assert (bag / "metadata.yaml").exists()
@@ -197,21 +215,242 @@ def test_a_refused_parameter_file_stops_the_launcher_before_anything_starts(work
 
 
 def test_launch_file_at_5x_in_the_field_stops_by_itself_and_its_bag_replays_exactly(workdir):
+    """With the controller and blends chosen on the command line, and a scenario that only a
+    config folder other than the installed copy has (a new file, no colcon build)."""
+    config = workdir / "config"
+    shutil.copytree(ROOT / "config", config)
+    shutil.copy(config / "scenarios" / "curve.yaml", config / "scenarios" / "my_curve.yaml")
     bag = workdir / "launch" / "bag"
-    launched = Launched(["ros2", "launch", "tractor_sil", "sil.launch.py", "scenario:=curve", "rtf:=5",
-                         "duration:=20", "realism:=field", f"bag:={bag}"], workdir)
-    assert launched.finish(timeout=120) == 0, launched.text
+    launched = Launched(["ros2", "launch", "tractor_sil", "sil.launch.py", "scenario:=my_curve", "rtf:=5",
+                         "duration:=20", "realism:=field", "controller:=improved", "feasible_blends:=true",
+                         f"bag:={bag}"], workdir, env={"TRACTOR_SIL_CONFIG_DIR": str(config)})
+    assert launched.finish(timeout=180) == 0, launched.text
     assert "the run is done" in launched.text
+    assert f"config folder {config}; scenario {config / 'scenarios' / 'my_curve.yaml'}" in launched.text
+    # A clean self-stop: every node ends by itself with 0, no traceback.
+    assert "Traceback" not in launched.text and "process has died" not in launched.text, launched.text
     assert (bag / "metadata.yaml").exists()
     assert not still_running(str(workdir))
     report = cli("report", str(bag), "--out", str(workdir / "report"))
     assert report.returncode == 0, report.stderr
-    assert "scenario curve  controller paper  model dynamic" in report.stdout
+    assert "scenario curve  controller improved  model dynamic" in report.stdout  # the name inside the file
     metrics = json.loads((workdir / "report" / "metrics.json").read_text())
+    assert metrics["feasible_blends"] is True
     assert metrics["measured_against"] == "ground_truth"
     # The field's localisation: noisy, 50 ms late (the bag's odometry lags the ground truth).
     assert metrics["sensed"]["path_error"]["rms"] != metrics["path_error"]["rms"]
+    # The recorder has every command from the controller's first on (the controller subscribes
+    # its odometry only once the recorder has its topics), so nothing the replay needs is missing.
+    # (At 5x on a loaded machine the controller may fall behind its odometry queue and miss
+    # some; what it answers, it answers once.)
+    answers = metrics["command_answers"]
+    assert answers["first_odometry_unanswered"] == 0 and answers["answered_twice"] == 0, answers
     replay = cli("replay", str(bag), "--tolerance", "1e-6")
     print(replay.stdout)
     assert replay.returncode == 0, replay.stdout + replay.stderr
     assert int(replay.stdout.split("recomputed ")[1].split()[0]) > 900
+
+
+def ros2(*args: str, timeout: float = 60) -> subprocess.CompletedProcess:
+    """A ``ros2`` command against the running graph (without the daemon, which would outlive the test)."""
+    return subprocess.run(["ros2", *args], capture_output=True, text=True, check=False, timeout=timeout)
+
+
+def bag_messages(bag: Path, topic: str, msgtype: type) -> list:
+    """The messages of one topic of a bag, read with the ROS install's rosbag2_py."""
+    import rosbag2_py
+    from rclpy.serialization import deserialize_message
+
+    reader = rosbag2_py.SequentialReader()
+    reader.open(rosbag2_py.StorageOptions(uri=str(bag), storage_id="mcap"), rosbag2_py.ConverterOptions("", ""))
+    reader.set_filter(rosbag2_py.StorageFilter(topics=[topic]))
+    messages = []
+    while reader.has_next():
+        _, data, _ = reader.read_next()
+        messages.append(deserialize_message(data, msgtype))
+    return messages
+
+
+def test_engage_service_and_ros2_param_set_on_a_live_graph_and_its_bag_replays_exactly(workdir):
+    """Started disengaged (zero commands, the reference held at the start), engaged with
+    `ros2 service call`, retuned with `ros2 param set` (a refused change says why); the bag
+    records both, and replay recomputes every command across them."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from geometry_msgs.msg import PoseStamped
+    from std_msgs.msg import Bool
+
+    from tractor_common.messages import command_record_from_msg, status_from_msg
+
+    params = workdir / "engage.yaml"
+    params.write_text("controller_node:\n  ros__parameters:\n    engage_on_start: false\n"
+                      "planner_node:\n  ros__parameters:\n    wait_for_engage: true\n")
+    bag = workdir / "run" / "bag"
+    launched = Launched(["bash", str(LAUNCHER), "--until-stopped", "straight", str(bag)], ROOT,
+                        env={**os.environ, "TRACTOR_SIL_PARAMS": str(params)})
+    launched.wait_for("starting", timeout=60)
+    try:
+        # Disengaged: the controller answers odometry with zero commands (logged with engaged 0).
+        waiting = ros2("topic", "echo", "--once", "--no-daemon", "/tractor/controller/command_log",
+                       "diagnostic_msgs/msg/DiagnosticArray", "--filter",
+                       "any(v.key == 'engaged' and v.value == '0' for v in m.status[0].values)")
+        assert waiting.returncode == 0, waiting.stderr
+        call = ros2("service", "call", "/tractor/controller/engage", "std_srvs/srv/SetBool", "{data: true}")
+        assert call.returncode == 0 and "success=True" in call.stdout and "message='engaged'" in call.stdout, call.stdout + call.stderr
+        launched.wait_for("/tractor/controller/engage: engaged", timeout=30)
+        moving = ros2("topic", "echo", "--once", "--no-daemon", "/tractor/cmd/drive", "std_msgs/msg/Float64",
+                      "--filter", "m.data > 0.2")
+        assert moving.returncode == 0, moving.stderr
+        refused = ros2("param", "set", "--no-daemon", "/controller_node", "controller", "improved")
+        assert "parameter 'controller' cannot change while the controller runs" in refused.stdout + refused.stderr
+        changed = ros2("param", "set", "--no-daemon", "/controller_node", "distance_kp0", "1.5")
+        assert changed.returncode == 0 and "successful" in changed.stdout, changed.stdout + changed.stderr
+        launched.wait_for("parameters changed (revision 1)", timeout=30)
+        retuned = ros2("topic", "echo", "--once", "--no-daemon", "/tractor/controller/status",
+                       "diagnostic_msgs/msg/DiagnosticArray", "--filter",
+                       "any(v.key == 'parameters_revision' for v in m.status[0].values)")
+        assert retuned.returncode == 0, retuned.stderr
+    finally:
+        launched.process.send_signal(signal.SIGINT)
+    assert launched.finish(timeout=90) == 0, launched.text
+    assert not still_running(str(workdir))
+
+    records = [command_record_from_msg(msg) for msg in bag_messages(bag, "/tractor/controller/command_log", DiagnosticArray)]
+    first_engaged = next(i for i, r in enumerate(records) if r.engaged)
+    assert first_engaged > 0 and all(r.command == (0.0, 0.0) for r in records[:first_engaged])
+    assert all(r.engaged for r in records[first_engaged:])
+    assert any(r.command.drive > 0.2 for r in records[first_engaged:])
+    revised = [r for r in records if r.parameters_revision == 1]
+    assert revised and all(r.parameters_revision == 1 for r in records[records.index(revised[0]):])
+    assert [msg.data for msg in bag_messages(bag, "/tractor/engaged", Bool)] == [False, True]
+    # The reference's clock starts at the engagement: until then it holds the start.
+    engaged_at = records[first_engaged].receive_ns
+    poses = [(msg.header.stamp.sec * 10**9 + msg.header.stamp.nanosec, msg.pose.position.x, msg.pose.position.y)
+             for msg in bag_messages(bag, "/tractor/reference", PoseStamped)]
+    held = {(x, y) for stamp, x, y in poses if stamp < engaged_at}
+    assert held == {(0.0, 0.0)} and any((x, y) != (0.0, 0.0) for _, x, y in poses)
+    # The retuned distance loop: Kp = Kp0 + 0.18 dKp, 0.42-0.78 before, 1.32-1.68 after.
+    gains = [status_from_msg(msg).values for msg in bag_messages(bag, "/tractor/controller/status", DiagnosticArray)]
+    assert max(v["distance_kp"] for v in gains if "distance_kp" in v and "parameters_revision" not in v) < 0.8
+    assert min(v["distance_kp"] for v in gains if "parameters_revision" in v) > 1.3
+
+    replay = cli("replay", str(bag), "--tolerance", "1e-9")
+    print(replay.stdout)
+    assert replay.returncode == 0, replay.stdout + replay.stderr
+    assert int(replay.stdout.split("recomputed ")[1].split()[0]) >= len(records) - 2
+
+
+CLEAN_STATUSES = "exit statuses: recorder 0, controller_node 0, planner_node 0, dynamics_node 0"
+
+
+def test_self_stops_print_no_traceback_and_every_node_exits_0(workdir):
+    """At a self-stop the nodes stop while their timers run: no node may fail ("publisher's
+    context is invalid") and the launcher says how each ended. With the controller and blends
+    chosen on the command line and a scenario from any path."""
+    scenario = workdir / "scenarios" / "my_straight.yaml"
+    scenario.parent.mkdir()
+    shutil.copy(ROOT / "config" / "scenarios" / "straight.yaml", scenario)
+    for run in range(3):
+        bag = workdir / f"run{run}" / "bag"
+        launched = Launched(["bash", str(LAUNCHER), "--rtf", "5", "--duration", "4", "--controller", "improved",
+                             "--feasible-blends", str(scenario), str(bag)], ROOT)
+        assert launched.finish(timeout=180) == 0, launched.text
+        assert "my_straight.yaml done" in launched.text and CLEAN_STATUSES in launched.text, launched.text
+        assert "Traceback" not in launched.text and "exited with failure" not in launched.text, launched.text
+        assert (bag / "metadata.yaml").exists() and not still_running(str(workdir))
+    report = cli("report", str(bag), "--out", str(workdir / "report"))
+    assert report.returncode == 0, report.stderr
+    metrics = json.loads((workdir / "report" / "metrics.json").read_text())
+    assert (metrics["scenario"], metrics["controller"], metrics["feasible_blends"]) == ("straight", "improved", True)
+
+
+def test_a_launcher_whose_stdout_closed_still_stops_everything_and_closes_the_bag(workdir):
+    """`launch_sil.sh ... | tee log` and Ctrl-C: tee ends with the same Ctrl-C, the launcher's
+    next message meets a closed pipe. Here the reader closes the pipe, then SIGINT."""
+    bag = workdir / "run" / "bag"
+    process = subprocess.Popen(["bash", str(LAUNCHER), "--until-stopped", "straight", str(bag)], cwd=ROOT,
+                               stdout=subprocess.PIPE, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+    assert process.stdout is not None
+    seen, deadline = b"", time.monotonic() + 90
+    while b"starting" not in seen and time.monotonic() < deadline and process.poll() is None:
+        ready, _, _ = select.select([process.stdout], [], [], 1.0)
+        if ready:
+            chunk = os.read(process.stdout.fileno(), 65536)
+            seen += chunk
+            if not chunk:
+                break
+    assert b"starting" in seen, seen.decode(errors="replace")[-3000:]
+    process.stdout.close()  # the reader is gone: every later write of the launcher meets EPIPE
+    process.send_signal(signal.SIGINT)
+    try:
+        code = process.wait(timeout=120)
+    except subprocess.TimeoutExpired:
+        process.kill()
+        pytest.fail("the launcher did not end after SIGINT with its stdout closed")
+    assert code == 0  # not 141 (SIGPIPE) and no node that failed to stop
+    assert (bag / "metadata.yaml").exists()
+    assert not still_running(str(workdir)), "a node or the recorder outlived the launcher"
+
+
+def test_ctrl_c_right_after_the_start_stops_at_once_and_closes_the_bag(workdir):
+    """A Ctrl-C while the nodes are still starting: none may miss it (a node that ignores it
+    runs on until the launcher's SIGTERM, and the launcher then fails the run)."""
+    bag = workdir / "run" / "bag"
+    launched = Launched(["bash", str(LAUNCHER), "--until-stopped", "straight", str(bag)], ROOT)
+    launched.wait_for("running straight", timeout=90)  # the nodes have just been started
+    launched.process.send_signal(signal.SIGINT)
+    assert launched.finish(timeout=120) == 0, launched.text
+    assert "did not stop" not in launched.text and "exit statuses:" in launched.text, launched.text
+    assert (bag / "metadata.yaml").exists()
+    assert not still_running(str(workdir))
+
+
+def test_a_node_that_does_not_stop_fails_the_launcher_and_is_named(workdir):
+    bag = workdir / "run" / "bag"
+    launched = Launched(["bash", str(LAUNCHER), "--until-stopped", "straight", str(bag)], ROOT)
+    launched.wait_for("starting", timeout=90)
+    signal_the_controller(workdir, signal.SIGSTOP)  # hung: it will not answer SIGINT
+    launched.process.send_signal(signal.SIGINT)
+    assert launched.finish(timeout=120) == 1, launched.text
+    assert "failed: controller_node did not stop within 10 s of SIGINT" in launched.text, launched.text
+    assert (bag / "metadata.yaml").exists()
+    assert not still_running(str(workdir))
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["--rtf", "5", "--colour", "red"], "launch_sil.sh: unknown option --colour"),
+    (["straight", "bag", "extra"], "launch_sil.sh: unexpected argument extra"),
+    (["--controller", "best"], "--controller: parameter 'controller': expected one of"),
+    (["--controller"], "launch_sil.sh: --controller needs a value"),
+])
+def test_the_launcher_refuses_bad_arguments_in_one_line(workdir, arguments, message):
+    result = subprocess.run(["bash", str(LAUNCHER), *arguments], cwd=workdir, capture_output=True, text=True,
+                            check=False, timeout=120)
+    assert result.returncode == 2 and message in result.stderr, result.stderr
+    assert len(result.stderr.strip().splitlines()) == 1, result.stderr
+    assert not still_running(str(workdir))
+
+
+@pytest.mark.parametrize("arguments, message", [
+    (["controller:=improved", "colour:=red"], "sil.launch.py: unknown argument colour:=red"),
+    (["controller:=best"], "sil.launch.py: argument controller: parameter 'controller': expected one of"),
+    (["feasible_blends:=maybe"], "sil.launch.py: feasible_blends:=maybe: expected true or false"),
+    (["scenario:=nowhere"], "sil.launch.py: unknown scenario 'nowhere'"),
+])
+def test_the_launch_file_refuses_bad_arguments_in_one_line(workdir, arguments, message):
+    result = subprocess.run(["ros2", "launch", "tractor_sil", "sil.launch.py", *arguments, "record:=false"],
+                            cwd=workdir, capture_output=True, text=True, check=False, timeout=120)
+    assert result.returncode == 2, result.stdout + result.stderr
+    assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+
+def test_the_launch_file_exits_non_zero_when_a_node_fails_while_it_stops(workdir):
+    bag = workdir / "launch" / "bag"
+    launched = Launched(["ros2", "launch", "tractor_sil", "sil.launch.py", "scenario:=straight", "until_stopped:=true",
+                         f"bag:={bag}"], workdir)
+    launched.wait_for("starting", timeout=90)
+    signal_the_controller(workdir, signal.SIGSTOP, launched.process)  # hung: ros2 launch has to kill it
+    launched.process.send_signal(signal.SIGINT)
+    assert launched.finish(timeout=120) == 1, launched.text
+    assert "controller_node-2 exited with status -9 while the launch stopped" in launched.text, launched.text
+    assert (bag / "metadata.yaml").exists()
+    assert not still_running(str(workdir))

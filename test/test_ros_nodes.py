@@ -36,7 +36,7 @@ def test_three_nodes_close_the_loop_over_real_topics():
         executor = SingleThreadedExecutor()
         for node in nodes:
             executor.add_node(node)
-        deadline = time.monotonic() + 5.0
+        deadline = time.monotonic() + 120.0  # a bound for a hung graph, not a speed (it ends when done)
         while time.monotonic() < deadline and not (len(odometry) > 100 and any(d > 0.1 for d in drives)):
             executor.spin_once(timeout_sec=0.05)
         assert len(odometry) > 100
@@ -47,6 +47,29 @@ def test_three_nodes_close_the_loop_over_real_topics():
         assert not refused.successful and "restart" in refused.reason
     finally:
         for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def test_a_tuned_parameter_file_loads_in_the_controller_node_as_in_the_runner(tmp_path):
+    from tractor_fuzzy_pid.controller_logic import ControllerConfig
+    from tractor_fuzzy_pid.controller_node import make_node as make_controller
+    from tractor_sil.config import config_dir, load_parameters
+    from tractor_sil.tune import load_tune_spec, tuned_parameter_file
+
+    spec = load_tune_spec(config_dir() / "tuning" / "stanley.yaml")
+    params = tmp_path / "tuned.yaml"
+    params.write_text(tuned_parameter_file(spec, {"baseline_stanley_gain": 2.5, "baseline_stanley_softening": 1.25},
+                                           ["tuned by a test"]))
+    runner = ControllerConfig.from_parameters(load_parameters(params)["controller_node"])
+    assert runner.controller == "stanley" and runner.baseline.stanley_gain == 2.5
+    rclpy.init(args=["--ros-args", "--params-file", str(params)])
+    node = None
+    try:
+        node = make_controller()
+        assert node.config == runner  # the node runs the tuned gains, exactly as the runner does
+    finally:
+        if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
 
@@ -113,6 +136,66 @@ def test_the_controller_node_plays_an_excitation_programme_without_a_planner(tmp
         while time.monotonic() < deadline and not (any(s > 0.2 for s in steers) and any(s < -0.2 for s in steers)):
             executor.spin_once(timeout_sec=0.05)
         assert any(s == pytest.approx(0.3) for s in steers) and any(s == pytest.approx(-0.3) for s in steers)
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def test_ros2_param_set_retunes_the_live_controller_and_the_engage_service_starts_and_stops_it():
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Bool, String
+    from std_srvs.srv import SetBool
+
+    from tractor_common.node_support import qos_profile
+    from tractor_common.topics import ENGAGE_SERVICE, TOPIC_BY_KEY
+    from tractor_fuzzy_pid.controller_node import make_node as make_controller
+
+    rclpy.init(args=["--ros-args", "-p", "engage_on_start:=false"])
+    nodes = []
+    try:
+        controller = make_controller()
+        probe = rclpy.create_node("probe")
+        nodes = [controller, probe]
+        engaged, identities = [], []
+        probe.create_subscription(Bool, "/tractor/engaged", lambda msg: engaged.append(msg.data), qos_profile(TOPIC_BY_KEY["engaged"]))
+        probe.create_subscription(String, "/tractor/parameters", lambda msg: identities.append(msg.data),
+                                  qos_profile(TOPIC_BY_KEY["parameters"]))
+        client = probe.create_client(SetBool, ENGAGE_SERVICE)
+        executor = SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+
+        def spin_until(condition, what):
+            deadline = time.monotonic() + 10.0
+            while time.monotonic() < deadline and not condition():
+                executor.spin_once(timeout_sec=0.05)
+            assert condition(), what
+
+        spin_until(lambda: engaged == [False] and client.service_is_ready(), "the latched /tractor/engaged and the service")
+        assert controller.logic.mode == "disengaged"
+        accepted = controller.set_parameters([Parameter("distance_kp0", value=1.2), Parameter("heading_kp0", value=5)])
+        assert all(result.successful for result in accepted)
+        assert controller.logic.config.distance_loop.kp0 == 1.2 and controller.logic.config.heading_loop.kp0 == 5.0
+        refused = controller.set_parameters([Parameter("controller", value="improved")])[0]
+        assert not refused.successful
+        assert "parameter 'controller' cannot change while the controller runs: the controller mode is chosen" in refused.reason
+        refused = controller.set_parameters([Parameter("heading_error_range", value=0.0)])[0]
+        assert not refused.successful and "expected a number in (0, 1e+06] rad, got 0.0" in refused.reason
+        assert controller.get_parameter("controller").value == "paper"
+        spin_until(lambda: sum('"parameters_revision"' in text for text in identities) == 2, "two revisions published")
+        future = client.call_async(SetBool.Request(data=True))
+        spin_until(future.done, "the engage service answers")
+        assert future.result().success and future.result().message == "engaged"
+        spin_until(lambda: engaged == [False, True], "/tractor/engaged true")
+        assert controller.logic.engaged
+        for data, message in ((True, "already engaged"), (False, "disengaged")):
+            future = client.call_async(SetBool.Request(data=data))
+            spin_until(future.done, "the engage service answers")
+            assert future.result().success and future.result().message == message
+        spin_until(lambda: engaged == [False, True, False], "/tractor/engaged false, once")
+        assert controller.logic.mode == "disengaged"
     finally:
         for node in nodes:
             node.destroy_node()

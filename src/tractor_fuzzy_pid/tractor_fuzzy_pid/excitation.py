@@ -294,6 +294,7 @@ class ExcitationTracker:
     name = "excitation"
     needs_path = False
     needs_reference = False
+    needs_joints = False  # open loop: the programme plays rates, whatever the angle
 
     def __init__(self, programme: Programme) -> None:
         self.programme = programme
