@@ -60,6 +60,7 @@ dynamics_node:
     plant_mass_scale: 1.0  # Model mismatch: the plant's true masses over the configured ones; a number in [0.1, 10]
     plant_inertia_scale: 1.0  # Model mismatch: the plant's true yaw inertia over the configured one; a number in [0.1, 10]
     plant_wheelbase_scale: 1.0  # Model mismatch: the plant's true wheelbase over the configured one; a number in [0.5, 2]
+    command_interface: "float64"  # Commands the simulated tractor obeys: float64 (/tractor/cmd/drive and /tractor/cmd/steer), ackermann (/tractor/cmd/ackermann, AckermannDriveStamped) or twist (/tractor/cmd/twist, TwistStamped); the same for both nodes; one of 'float64', 'ackermann', 'twist'
 
 planner_node:
   ros__parameters:
@@ -145,3 +146,5 @@ controller_node:
     baseline_lookahead_gain: 0.5  # pure pursuit / Stanley: pure pursuit look-ahead per m/s; a number in [0, 1e+06] s
     baseline_stanley_gain: 6.0  # pure pursuit / Stanley: Stanley cross-track gain; a number in [0, 1e+06] 1/s
     baseline_stanley_softening: 0.5  # pure pursuit / Stanley: Stanley speed softening; a number in (0, 1e+06] m/s
+    command_interface: "float64"  # Commands published besides the two Float64 topics: float64 (/tractor/cmd/drive and /tractor/cmd/steer), ackermann (/tractor/cmd/ackermann, AckermannDriveStamped) or twist (/tractor/cmd/twist, TwistStamped); the same for both nodes; one of 'float64', 'ackermann', 'twist'
+    twist_creep_speed: 0.05  # twist: speed sent instead of a lower one while the wheels must still turn (a twist cannot steer at standstill; 0: send the speed as it is, and the wheels go straight at v = 0); a number in [0, 1] m/s

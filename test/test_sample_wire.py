@@ -10,6 +10,7 @@ import random
 import numpy as np
 import pytest
 
+from tractor_common.driver_commands import AckermannCommand, TwistCommand  # noqa: E402
 from tractor_common.samples import JointSample, OdometrySample, ReferenceSample, StatusReport
 from tractor_common.wire import AS_RECEIVED, DECODE, ENCODE
 from tractor_dynamics import dynamics_io
@@ -66,6 +67,11 @@ def samples_of(key, rng):
                               "big": 1e22, "negative_zero": -0.0, "count": rng.randrange(0, 100), "flag": bool(k % 2),
                               "digits": "12", "decimal": "0.5", "word": "nan", "degraded": int(k % 3 == 0)})
                 for k in range(50)]
+    if key == "cmd_ackermann":  # float32 fields on the wire
+        return [AckermannCommand(rng.randrange(0, 10**12), rng.uniform(-3, 3), a / 20.0, rng.uniform(0, 1)) for a in angles]
+    if key == "cmd_twist":
+        return [TwistCommand(rng.randrange(0, 10**12), rng.uniform(-3, 3), rng.uniform(-1, 1)) for _ in range(100)] + [
+            TwistCommand(0, -0.0, 0.0)]
     raise AssertionError(f"no samples for {key}")
 
 

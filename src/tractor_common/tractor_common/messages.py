@@ -43,11 +43,12 @@ class MessageError(TractorSilError):
     """A message does not carry what the topic contract says (wrong fields, joints or frame)."""
 
 
-def ros_message_types() -> dict[str, Any]:
-    """The contract's message classes from a ROS 2 install (imports the ``*_msgs`` packages)."""
+def ros_message_types(extra: Sequence[str] = ()) -> dict[str, Any]:
+    """The contract's message classes from a ROS 2 install (imports the ``*_msgs`` packages),
+    and the ``extra`` type names a node needs beyond them (e.g. :data:`ACKERMANN_TYPES`)."""
     import importlib
 
-    names = {topic.msgtype for topic in TOPICS} | {
+    names = set(extra) | {topic.msgtype for topic in TOPICS} | {
         "builtin_interfaces/msg/Time",
         "std_msgs/msg/Header",
         "geometry_msgs/msg/Point",
@@ -391,3 +392,51 @@ def clock_to_msg(stamp_ns: int, types: MessageTypes) -> Any:
 
 def is_finite(*values: float) -> bool:
     return all(math.isfinite(v) for v in values)
+
+
+# --- /tractor/cmd/ackermann, /tractor/cmd/twist (extension: driver command interfaces) -----
+
+ACKERMANN_TYPES = ("ackermann_msgs/msg/AckermannDriveStamped", "ackermann_msgs/msg/AckermannDrive")
+
+
+def single_precision(*values: float) -> tuple[float, ...]:
+    """``float32`` fields hold these: each value rounded to single precision."""
+    return tuple(float(v) for v in np.array(values, dtype=np.float32))
+
+
+def ackermann_to_msg(command: Any, types: MessageTypes) -> Any:
+    """An :class:`~tractor_common.driver_commands.AckermannCommand` as AckermannDriveStamped
+    (frame ``base_link``; acceleration and jerk 0: as the driver can). Its fields are float32:
+    the message holds the rounded values, as every subscriber gets them."""
+    angle, velocity, speed = single_precision(command.steering_angle, command.steering_angle_velocity, command.speed)
+    drive = types["ackermann_msgs/msg/AckermannDrive"](
+        steering_angle=angle, steering_angle_velocity=velocity, speed=speed, acceleration=0.0, jerk=0.0,
+    )
+    return types["ackermann_msgs/msg/AckermannDriveStamped"](
+        header=header_to_msg(command.stamp_ns, BASE_FRAME, types), drive=drive)
+
+
+def ackermann_from_msg(msg: Any) -> Any:
+    from tractor_common.driver_commands import AckermannCommand
+
+    try:
+        drive = msg.drive
+        return AckermannCommand(stamp_from_msg(msg.header.stamp), float(drive.speed), float(drive.steering_angle),
+                                float(drive.steering_angle_velocity))
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise MessageError(f"/tractor/cmd/ackermann: not an ackermann_msgs/msg/AckermannDriveStamped: {exc}") from exc
+
+
+def twist_command_to_msg(command: Any, types: MessageTypes) -> Any:
+    """A :class:`~tractor_common.driver_commands.TwistCommand` as TwistStamped in ``base_link``."""
+    return types["geometry_msgs/msg/TwistStamped"](
+        header=header_to_msg(command.stamp_ns, BASE_FRAME, types), twist=_twist(command.speed, command.yaw_rate, types))
+
+
+def twist_command_from_msg(msg: Any) -> Any:
+    from tractor_common.driver_commands import TwistCommand
+
+    try:
+        return TwistCommand(stamp_from_msg(msg.header.stamp), float(msg.twist.linear.x), float(msg.twist.angular.z))
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise MessageError(f"/tractor/cmd/twist: not a geometry_msgs/msg/TwistStamped: {exc}") from exc

@@ -45,8 +45,18 @@ TOPICS: tuple[TopicSpec, ...] = (
               extension=True),
 )
 
-TOPIC_BY_KEY = {topic.key: topic for topic in TOPICS}
-TOPIC_BY_NAME = {topic.name: topic for topic in TOPICS}
+# Extension: topics of a real tractor's driver, used only when a run selects them (so the
+# default graph and its bags hold exactly TOPICS): the command interfaces beside the two
+# Float64 commands (``command_interface``, docs/interfaces.md).
+DRIVER_TOPICS: tuple[TopicSpec, ...] = (
+    TopicSpec("cmd_ackermann", "/tractor/cmd/ackermann", "ackermann_msgs/msg/AckermannDriveStamped", "controller_node",
+              50.0, extension=True),
+    TopicSpec("cmd_twist", "/tractor/cmd/twist", "geometry_msgs/msg/TwistStamped", "controller_node", 50.0,
+              extension=True),
+)
+
+TOPIC_BY_KEY = {topic.key: topic for topic in TOPICS + DRIVER_TOPICS}
+TOPIC_BY_NAME = {topic.name: topic for topic in TOPICS}  # the contract a report checks a bag against
 
 # The topics a bag must hold for `tractor-sil report` (the others are welcome, not required).
 REQUIRED_FOR_REPORT = ("odom", "reference")

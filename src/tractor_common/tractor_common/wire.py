@@ -20,7 +20,10 @@ from collections.abc import Callable
 from typing import Any
 
 from tractor_common.angles import yaw_through_quaternion
+from tractor_common.driver_commands import AckermannCommand, TwistCommand
 from tractor_common.messages import (
+    ackermann_from_msg,
+    ackermann_to_msg,
     clock_to_msg,
     command_record_from_msg,
     command_record_to_msg,
@@ -38,9 +41,12 @@ from tractor_common.messages import (
     reference_to_msg,
     reference_twist_from_msg,
     reference_twist_to_msg,
+    single_precision,
     status_from_msg,
     status_to_msg,
     tf_to_msg,
+    twist_command_from_msg,
+    twist_command_to_msg,
 )
 from tractor_common.samples import JointSample, OdometrySample, ReferenceSample, StatusReport
 from tractor_common.topics import TOPIC_BY_KEY
@@ -66,6 +72,12 @@ def reference_pose_as_received(sample: ReferenceSample) -> ReferenceSample:
 def reference_twist_as_received(sample: ReferenceSample) -> tuple[float, float, int]:
     """``/tractor/reference_twist``: speed [m/s], yaw rate = speed x curvature [rad/s], stamp."""
     return float(sample.speed), float(sample.speed * sample.curvature), sample.stamp_ns
+
+
+def ackermann_as_received(command: AckermannCommand) -> AckermannCommand:
+    """AckermannDrive's fields are float32: a subscriber gets them rounded to single precision."""
+    angle, velocity, speed = single_precision(command.steering_angle, command.steering_angle_velocity, command.speed)
+    return AckermannCommand(command.stamp_ns, speed, angle, velocity)
 
 
 def status_as_received(report: StatusReport) -> StatusReport:
@@ -98,6 +110,8 @@ ENCODE: dict[str, Callable[[Any, Any], Any]] = {
     "command_log": command_record_to_msg,
     "status": status_to_msg,
     "clock": clock_to_msg,
+    "cmd_ackermann": ackermann_to_msg,
+    "cmd_twist": twist_command_to_msg,
 }
 
 DECODE: dict[str, Callable[[Any], Any]] = {
@@ -112,6 +126,8 @@ DECODE: dict[str, Callable[[Any], Any]] = {
     "command_log": command_record_from_msg,
     "status": status_from_msg,
     "parameters": parameters_from_msg,
+    "cmd_ackermann": ackermann_from_msg,
+    "cmd_twist": twist_command_from_msg,
 }
 
 AS_RECEIVED: dict[str, Callable[[Any], Any]] = {
@@ -123,6 +139,8 @@ AS_RECEIVED: dict[str, Callable[[Any], Any]] = {
     "cmd_drive": float,
     "cmd_steer": float,
     "status": status_as_received,
+    "cmd_ackermann": ackermann_as_received,
+    "cmd_twist": lambda command: TwistCommand(command.stamp_ns, float(command.speed), float(command.yaw_rate)),
 }
 
 

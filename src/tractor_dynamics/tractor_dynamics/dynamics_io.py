@@ -15,12 +15,18 @@ from tractor_common.samples import OdometrySample
 from tractor_common.wire import DECODE
 from tractor_dynamics.dynamics_logic import DynamicsLogic
 
-# What the dynamics does with each topic's decoded value (tractor_common.wire.DECODE).
-ACCEPT = {"cmd_drive": DynamicsLogic.on_drive, "cmd_steer": DynamicsLogic.on_steer}
+# What the dynamics does with each topic's decoded value (tractor_common.wire.DECODE), by
+# command interface (``command_interface``: the topics it obeys; the others it ignores).
+ACCEPT_BY_INTERFACE: dict[str, dict[str, Callable[[DynamicsLogic, Any, int], bool]]] = {
+    "float64": {"cmd_drive": DynamicsLogic.on_drive, "cmd_steer": DynamicsLogic.on_steer},
+    "ackermann": {"cmd_ackermann": DynamicsLogic.on_ackermann},
+    "twist": {"cmd_twist": DynamicsLogic.on_twist},
+}
+ACCEPT = ACCEPT_BY_INTERFACE["float64"]
 
 
-def _subscription(key: str) -> Callable[[DynamicsLogic, Any, int], None]:
-    decode, accept = DECODE[key], ACCEPT[key]
+def _subscription(key: str, interface: str = "float64") -> Callable[[DynamicsLogic, Any, int], None]:
+    decode, accept = DECODE[key], ACCEPT_BY_INTERFACE[interface][key]
 
     def handle(logic: DynamicsLogic, msg: Any, now_ns: int) -> None:
         try:
@@ -33,7 +39,10 @@ def _subscription(key: str) -> Callable[[DynamicsLogic, Any, int], None]:
     return handle
 
 
-SUBSCRIPTIONS = {key: _subscription(key) for key in ACCEPT}
+SUBSCRIPTIONS_BY_INTERFACE = {
+    interface: {key: _subscription(key, interface) for key in accept} for interface, accept in ACCEPT_BY_INTERFACE.items()
+}
+SUBSCRIPTIONS = SUBSCRIPTIONS_BY_INTERFACE["float64"]
 
 
 def noisy_odometry(sample: OdometrySample, rng: random.Random, position_sigma: float, yaw_sigma: float) -> OdometrySample:

@@ -11,6 +11,12 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from tractor_common.angles import seconds_to_ns
+from tractor_common.driver_commands import (
+    AckermannCommand,
+    TwistCommand,
+    command_interface_parameter,
+    steering_angle_of_twist,
+)
 from tractor_common.params import ParamSpec, ParamValue, tractor_parameter
 from tractor_common.samples import JointSample, OdometrySample
 from tractor_common.scenario import Pose2D
@@ -88,7 +94,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("servo_ki_sigma", _SERVO.ki_sigma, "Curvature-rate servo integral gain", "1/s^2", 0.0, 1e6),
     ParamSpec("tau_v_max", _SERVO.tau_v_max, "Drive torque limit", "N m", 0.0, 1e6, min_exclusive=True),
     ParamSpec("tau_sigma_max", _SERVO.tau_sigma_max, "Steering torque limit", "N m", 0.0, 1e6, min_exclusive=True),
-) + REALISM_PARAMETERS
+) + REALISM_PARAMETERS + (command_interface_parameter("dynamics"),)
 
 
 @dataclass(frozen=True)
@@ -105,6 +111,8 @@ class DynamicsConfig:
     wait_for_subscribers: int = 0
     sensor: SensorParams = SensorParams()
     actuators: ActuatorParams = ActuatorParams()
+    command_interface: str = "float64"  # float64 | ackermann | twist (tractor_common.driver_commands)
+    driver_wheelbase: float = 2.0  # the wheelbase a twist driver is configured with [m] (the nominal one)
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, ParamValue]) -> DynamicsConfig:
@@ -139,6 +147,8 @@ class DynamicsConfig:
             wait_for_subscribers=int(v["wait_for_subscribers"]),
             sensor=sensor,  # type: ignore[arg-type]
             actuators=actuators,
+            command_interface=str(v.get("command_interface", "float64")),
+            driver_wheelbase=float(v["wheelbase"]),
         )
 
     @property
@@ -171,6 +181,9 @@ class DynamicsLogic:
         self._planar_rates = planar_rates_of(config.plant)
         self._dt_ns = config.physics_dt_ns
         self._timeout_ns = seconds_to_ns(config.command_timeout)
+        # A driver's steering-angle command (ackermann, twist) as the move it plans when the
+        # command arrives: this rate [rad/s] until the angle left [rad] is covered (None: float64).
+        self.steer_move: tuple[float, float] | None = None
 
     def on_drive(self, value: float, now_ns: int) -> bool:
         """A new /tractor/cmd/drive value [m/s]; non-finite values are counted and ignored."""
@@ -186,6 +199,32 @@ class DynamicsLogic:
             self.rejected += 1
             return False
         self.steer, self.last_steer_ns = value, now_ns
+        return True
+
+    def on_ackermann(self, command: AckermannCommand, now_ns: int) -> bool:
+        """A driver's Ackermann command: speed, and an angle target followed at its angle
+        velocity (0: at the steering's rate limit). Non-finite values are counted and ignored."""
+        limit = self.config.plant.tractor.max_steer_rate
+        velocity = min(abs(command.steering_angle_velocity), limit) or limit
+        return self._drive_towards(command.speed, command.steering_angle, velocity, now_ns)
+
+    def on_twist(self, command: TwistCommand, now_ns: int) -> bool:
+        """A steering controller's twist: phi* = atan(omega L / v), 0 at standstill
+        (ros2_controllers), followed at the steering's rate limit (a position command)."""
+        target = steering_angle_of_twist(command.speed, command.yaw_rate, self.config.driver_wheelbase)
+        return self._drive_towards(command.speed, target, self.config.plant.tractor.max_steer_rate, now_ns)
+
+    def _drive_towards(self, speed: float, target: float, velocity: float, now_ns: int) -> bool:
+        if not (math.isfinite(speed) and math.isfinite(target) and math.isfinite(velocity)):
+            self.rejected += 1
+            return False
+        limit = self.config.plant.tractor.max_steer_angle
+        # From the measured angle to the target at the velocity, then hold: the move is planned
+        # once (the controller closes the loop with its next command), so the actuator's dead
+        # time and lag act on it as on a rate command.
+        move = min(max(target, -limit), limit) - self.state[3]
+        self.steer_move = (math.copysign(velocity, move), abs(move))
+        self.drive, self.last_drive_ns, self.last_steer_ns = speed, now_ns, now_ns
         return True
 
     def commands_stale(self, now_ns: int) -> bool:
@@ -206,6 +245,11 @@ class DynamicsLogic:
             self._stopped_by_watchdog = True
             return 0.0, 0.0
         self._stopped_by_watchdog = False
+        if self.steer_move is not None:  # a driver's angle command: the next part of its move
+            rate, left = self.steer_move
+            step = min(abs(rate) * self.config.physics_dt, left)
+            self.steer_move = (rate, left - step)
+            return self.drive, math.copysign(step / self.config.physics_dt, rate)
         return self.drive, self.steer
 
     def step(self) -> int:

@@ -11,7 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import replace
 
-from tractor_common.messages import clock_to_msg, ros_message_types
+from tractor_common.messages import ACKERMANN_TYPES, clock_to_msg, ros_message_types
 from tractor_common.node_support import declare_parameters, guarded, publish_parameters, qos_profile, spin_node
 from tractor_common.scenario import Pose2D, load_scenario
 from tractor_common.topics import TOPIC_BY_KEY
@@ -34,7 +34,8 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 pose = load_scenario(self.config.scenario_file).initial_pose
             start_ns = 0 if self.config.publish_clock else self.get_clock().now().nanoseconds
             self.logic = DynamicsLogic(self.config, pose, start_ns)
-            self.types = ros_message_types()
+            interface = self.config.command_interface
+            self.types = ros_message_types(ACKERMANN_TYPES if interface == "ackermann" else ())
             topic = TOPIC_BY_KEY
             self.state_pubs = {
                 key: self.create_publisher(self.types[topic[key].msgtype], topic[key].name, qos_profile(topic[key]))
@@ -46,7 +47,7 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 if self.config.publish_clock
                 else None
             )
-            for key, handler in dynamics_io.SUBSCRIPTIONS.items():
+            for key, handler in dynamics_io.SUBSCRIPTIONS_BY_INTERFACE[interface].items():
                 spec = topic[key]
                 self.create_subscription(
                     self.types[spec.msgtype],
@@ -59,7 +60,7 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             self.create_timer(wall_period, self.on_physics_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
             self.get_logger().info(
                 f"{self.config.plant.model} model, dt {self.config.physics_dt:g} s, "
-                f"real-time factor {self.config.real_time_factor:g}, start pose {pose}"
+                f"real-time factor {self.config.real_time_factor:g}, start pose {pose}, commands: {interface}"
             )
 
         def subscribers_ready(self) -> bool:

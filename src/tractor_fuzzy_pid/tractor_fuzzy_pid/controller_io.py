@@ -10,6 +10,7 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from tractor_common.driver_commands import AckermannCommand, TwistCommand, ackermann_command, twist_command
 from tractor_common.messages import MessageError, MessageTypes, status_to_msg
 from tractor_common.samples import CommandRecord
 from tractor_common.wire import DECODE, encoded
@@ -65,3 +66,22 @@ def command_samples(record: CommandRecord, with_log: bool = True) -> tuple[tuple
 
 def status_msg(logic: ControllerLogic, now_ns: int, types: MessageTypes) -> Any:
     return status_to_msg(logic.status(now_ns), types)
+
+
+def driver_command(logic: ControllerLogic, record: CommandRecord, interface: str,
+                   creep_speed: float = 0.0) -> tuple[str, AckermannCommand | TwistCommand] | None:
+    """(topic key, sample) of the command in a driver's form (``command_interface``), published
+    after the two Float64 commands; ``None`` for ``float64``. The steering-angle target is the
+    rate command integrated over one control period from the latest measured angle;
+    ``creep_speed`` is the twist's ``twist_creep_speed``."""
+    if interface == "float64":
+        return None
+    config = logic.config.improved  # the shared tractor geometry (wheelbase, limits)
+    measured = logic.joints.steer_angle if logic.joints is not None else 0.0
+    period = 1.0 / logic.config.control_rate
+    if interface == "ackermann":
+        return "cmd_ackermann", ackermann_command(record.stamp_ns, record.command, measured, period, config.max_steer_angle)
+    if interface == "twist":
+        return "cmd_twist", twist_command(record.stamp_ns, record.command, measured, period, config.max_steer_angle,
+                                          config.wheelbase, creep_speed)
+    raise ValueError(f"command_interface: expected float64, ackermann or twist, got {interface!r}")

@@ -6,10 +6,12 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from tractor_common.messages import ros_message_types
+from tractor_common.driver_commands import INTERFACE_TOPICS
+from tractor_common.messages import ACKERMANN_TYPES, ros_message_types
 from tractor_common.node_support import declare_parameters, guarded, publish_parameters, qos_profile, spin_node
 from tractor_common.samples import CommandRecord
 from tractor_common.topics import TOPIC_BY_KEY
+from tractor_common.wire import ENCODE
 from tractor_fuzzy_pid import controller_io
 from tractor_fuzzy_pid.controller_logic import PARAMETERS, ControllerConfig, ControllerLogic
 
@@ -23,11 +25,13 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             values = declare_parameters(self, PARAMETERS)
             self.config = ControllerConfig.from_parameters(values)
             self.logic = ControllerLogic(self.config)
-            self.types = ros_message_types()
+            self.interface, self.creep_speed = str(values["command_interface"]), float(values["twist_creep_speed"])
+            self.types = ros_message_types(ACKERMANN_TYPES if self.interface == "ackermann" else ())
             topic = TOPIC_BY_KEY
+            driver_keys = INTERFACE_TOPICS[self.interface] if self.interface != "float64" else ()
             self.pubs = {
                 key: self.create_publisher(self.types[topic[key].msgtype], topic[key].name, qos_profile(topic[key]))
-                for key in ("cmd_drive", "cmd_steer", "command_log", "status")
+                for key in ("cmd_drive", "cmd_steer", "command_log", "status", *driver_keys)
             }
             self.parameters_pub = publish_parameters(self, values, self.types)
             for key, handler in controller_io.SUBSCRIPTIONS.items():
@@ -42,7 +46,7 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             self.create_timer(1.0 / self.config.status_rate, self.on_status_tick)
             self.get_logger().info(
                 f"controller '{self.config.controller}': one command per odometry message, "
-                f"watchdog at {self.config.control_rate:g} Hz"
+                f"watchdog at {self.config.control_rate:g} Hz, commands also as: {self.interface}"
             )
 
         def now_ns(self) -> int:
@@ -52,6 +56,9 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             if record is not None:
                 for key, message in controller_io.command_msgs(record, self.types):
                     self.pubs[key].publish(message)
+                driver = controller_io.driver_command(self.logic, record, self.interface, self.creep_speed)
+                if driver is not None:  # the command in the driver's form (command_interface)
+                    self.pubs[driver[0]].publish(ENCODE[driver[0]](driver[1], self.types))
 
         def on_watchdog_tick(self) -> None:
             self.publish(self.logic.watchdog(self.now_ns()))

@@ -7,6 +7,7 @@ Foxglove read it.
 
 from __future__ import annotations
 
+import functools
 import struct
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
@@ -20,11 +21,36 @@ from tractor_sil.cdr import serializer
 BAG_VERSION = 9
 
 
+# Message definitions the Jazzy typestore of rosbags lacks, as their packages define them
+# (ackermann_msgs 2.0.2): registered so that the runner can record the driver topics.
+EXTRA_MESSAGE_DEFINITIONS = {
+    "ackermann_msgs/msg/AckermannDrive": (
+        "float32 steering_angle\nfloat32 steering_angle_velocity\nfloat32 speed\nfloat32 acceleration\nfloat32 jerk\n"
+    ),
+    "ackermann_msgs/msg/AckermannDriveStamped": "std_msgs/Header header\nAckermannDrive drive\n",
+}
+
+
+@functools.lru_cache(maxsize=1)
+def _extra_types() -> dict[str, Any]:
+    from rosbags.typesys import get_types_from_msg
+
+    types: dict[str, Any] = {}
+    for name, text in EXTRA_MESSAGE_DEFINITIONS.items():
+        types.update(get_types_from_msg(text, name))
+    return types
+
+
 def typestore() -> Any:
-    """The ROS 2 Jazzy typestore of rosbags (message classes and CDR serialisers)."""
+    """The ROS 2 Jazzy typestore of rosbags (message classes and CDR serialisers), with
+    :data:`EXTRA_MESSAGE_DEFINITIONS` registered."""
     from rosbags.typesys import Stores, get_typestore
 
-    return get_typestore(Stores.ROS2_JAZZY)
+    store = get_typestore(Stores.ROS2_JAZZY)
+    missing = {name: definition for name, definition in _extra_types().items() if name not in store.fielddefs}
+    if missing:
+        store.register(missing)
+    return store
 
 
 def rosbags_qos(topic: TopicSpec) -> Any:

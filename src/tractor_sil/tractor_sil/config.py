@@ -62,7 +62,14 @@ def load_parameters(path: Path | None = None) -> Parameters:
 
 
 def check_consistency(parameters: Parameters, where: str) -> None:
-    """Checks across nodes: the physics step may not be longer than any node's period."""
+    """Checks across nodes: the physics step may not be longer than any node's period; the
+    controller publishes the command interface the dynamics obeys."""
+    interfaces = [parameters[node].get("command_interface", "float64") for node in ("controller_node", "dynamics_node")]
+    if interfaces[0] != interfaces[1]:
+        raise ConfigError(
+            f"{where}: command_interface: controller_node publishes {interfaces[0]!r} but dynamics_node obeys "
+            f"{interfaces[1]!r}; expected the same for both"
+        )
     dt = float(parameters["dynamics_node"]["physics_dt"])
     for node, key in (("dynamics_node", "publish_rate"), ("planner_node", "publish_rate"),
                       ("controller_node", "control_rate"), ("controller_node", "status_rate")):

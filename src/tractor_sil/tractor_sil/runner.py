@@ -26,6 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from tractor_common.angles import NS_PER_S, seconds_to_ns
+from tractor_common.driver_commands import INTERFACE_TOPICS
 from tractor_common.messages import MessageError, parameters_to_msg
 from tractor_common.samples import CommandRecord
 from tractor_common.scenario import Scenario
@@ -90,7 +91,7 @@ class Bus:
         self.on_samples = wire == "samples"
         self.types = typestore().types
         self.subscribers: dict[str, list[Handler]] = {}
-        self.counts: dict[str, int] = {topic.name: 0 for topic in TOPICS}
+        self.counts: dict[str, int] = {topic.name: 0 for topic in TOPIC_BY_KEY.values()}
         self.faults = faults or FaultPlan()
         self._rng = self.faults.rng()
         self._drop = {TOPIC_BY_KEY[k].name: v for k, v in self.faults.drop.items()}
@@ -215,6 +216,12 @@ class Simulation:
         self.types = typestore().types
 
     @property
+    def driver_topics(self) -> tuple[TopicSpec, ...]:
+        """The driver topics this run uses beside the contract's (none with ``float64``)."""
+        interfaces = {str(self.parameters[node].get("command_interface", "float64")) for node in ("controller_node", "dynamics_node")}
+        return tuple(TOPIC_BY_KEY[key] for i in sorted(interfaces) if i != "float64" for key in INTERFACE_TOPICS[i])
+
+    @property
     def default_duration(self) -> float:
         """The planner's run: start delay + trajectory + settle_time, or its run_duration [s]."""
         return self.planner.run_duration
@@ -241,7 +248,7 @@ class Simulation:
         """
         duration = self.default_duration if duration is None else duration
         tracer = TraceBuilder(status=status_trace)
-        recorder = BagRecorder(bag_path, typestore()) if bag_path is not None else None
+        recorder = BagRecorder(bag_path, typestore(), TOPICS + self.driver_topics) if bag_path is not None else None
         start = time.perf_counter()
         with recorder if recorder is not None else contextlib.nullcontext():
             if recorder is not None:
@@ -290,17 +297,23 @@ class Simulation:
 
         recording = bus.recorder is not None  # unrecorded, /tf and the command log have no reader
 
+        interface = str(self.parameters["controller_node"].get("command_interface", "float64"))
+        creep = float(self.parameters["controller_node"].get("twist_creep_speed", 0.0))
+
         def publish_commands(record: CommandRecord | None, now: int) -> None:
             if record is not None:
                 for key, value in controller_io.command_samples(record, with_log=recording):
                     bus.publish(topic[key], now, value)
+                driver = controller_io.driver_command(controller, record, interface, creep)
+                if driver is not None:  # a driver's form of the command (command_interface)
+                    bus.publish(topic[driver[0]], now, driver[1])
 
         for key, accept in controller_io.ACCEPT.items():
             if key in controller_io.ANSWERED:
                 bus.subscribe(topic[key], lambda value, now, a=accept: publish_commands(a(controller, value, now), now))
             else:
                 bus.subscribe(topic[key], functools.partial(accept, controller))
-        for key, accept in dynamics_io.ACCEPT.items():
+        for key, accept in dynamics_io.ACCEPT_BY_INTERFACE[self.dynamics_config.command_interface].items():
             bus.subscribe(topic[key], functools.partial(accept, dynamics))
 
         end_ns = seconds_to_ns(duration)

@@ -1,0 +1,171 @@
+"""The controller against a plant driven through a driver's command interface (Ackermann,
+Twist): figures within 10 % of the Float64 interface, bags that hold the driver's topic, the
+default graph unchanged, and a driver side that stops the tractor when commands stop."""
+
+import math
+
+import pytest
+from rosbags.rosbag2 import Reader
+
+from tractor_common.driver_commands import AckermannCommand, TwistCommand
+from tractor_common.errors import ConfigError
+from tractor_common.samples import DriveCommand
+from tractor_common.scenario import Pose2D, load_scenario
+from tractor_common.topics import DRIVER_TOPICS, TOPICS
+from tractor_common.wire import AS_RECEIVED, DECODE, ENCODE
+from tractor_dynamics.dynamics_logic import DynamicsConfig, DynamicsLogic
+from tractor_sil.bag import typestore
+from tractor_sil.config import check_consistency, load_parameters, scenario_path
+from tractor_sil.metrics import compute_metrics
+from tractor_sil.runner import Simulation
+from tractor_sil.session import prepare_parameters
+
+INTERFACES = ("float64", "ackermann", "twist")
+
+
+def parameters_for(interface, scenario="curve", controller="paper", realism=None):
+    parameters = prepare_parameters(None, scenario_path(scenario), controller=controller, feasible_blends=True,
+                                    realism=realism, seed=1)
+    for node in ("controller_node", "dynamics_node"):
+        parameters[node]["command_interface"] = interface
+    return parameters
+
+
+def run(interface, scenario="curve", controller="paper", realism=None, bag=None, duration=None):
+    loaded = load_scenario(scenario_path(scenario))
+    simulation = Simulation(parameters_for(interface, scenario, controller, realism), loaded)
+    result = simulation.run(bag, duration)
+    return compute_metrics(result.trace_builder.build(), goal=loaded.waypoints[-1]), result, simulation
+
+
+@pytest.mark.parametrize("key,sample", [
+    ("cmd_ackermann", AckermannCommand(1_500_000_000, 1.25, -0.1234567891, 0.3)),
+    ("cmd_twist", TwistCommand(2_000_000_001, -0.5, 0.0321)),
+])
+def test_driver_messages_round_trip_through_the_typestore_as_the_sample_wire_says(key, sample):
+    types = typestore().types
+    message = ENCODE[key](sample, types)
+    topic = next(t for t in DRIVER_TOPICS if t.key == key)
+    raw = typestore().serialize_cdr(message, topic.msgtype)
+    back = DECODE[key](typestore().deserialize_cdr(raw, topic.msgtype))
+    assert back == AS_RECEIVED[key](sample)
+    assert back.stamp_ns == sample.stamp_ns and back.speed == pytest.approx(sample.speed, rel=1e-7)
+    if key == "cmd_ackermann":  # float32 fields: rounded, not equal
+        assert back.steering_angle != sample.steering_angle and back.steering_angle == pytest.approx(sample.steering_angle, rel=1e-7)
+
+
+@pytest.mark.parametrize("controller,realism", [("paper", None), ("improved", "rtk")])
+def test_figures_through_ackermann_and_twist_are_within_10_percent_of_float64(controller, realism):
+    figures = {}
+    for interface in INTERFACES:
+        metrics, _, simulation = run(interface, "curve", controller, realism)
+        assert metrics["reached_goal"], interface
+        assert simulation.dynamics.watchdog_trips == 0, interface
+        figures[interface] = metrics["path_error"]
+    for interface in ("ackermann", "twist"):
+        for key in ("max_after_10s", "rms_after_10s", "max", "rms"):
+            assert figures[interface][key] == pytest.approx(figures["float64"][key], rel=0.10), (interface, key)
+
+
+def test_the_bag_holds_the_driver_topic_and_the_default_bag_only_the_contract(tmp_path):
+    _, result, _ = run("float64", bag=tmp_path / "float64", duration=5.0)
+    with Reader(tmp_path / "float64") as reader:
+        assert sorted(c.topic for c in reader.connections) == sorted(t.name for t in TOPICS)
+    for interface, topic in (("ackermann", "/tractor/cmd/ackermann"), ("twist", "/tractor/cmd/twist")):
+        bag = tmp_path / interface
+        run(interface, bag=bag, duration=5.0)
+        store = typestore()
+        with Reader(bag) as reader:
+            counts = {c.topic: c.msgcount for c in reader.connections}
+            assert set(counts) == {t.name for t in TOPICS} | {topic}
+            assert counts[topic] == counts["/tractor/cmd/drive"] > 200
+            connection = next(c for c in reader.connections if c.topic == topic)
+            messages = [store.deserialize_cdr(raw, connection.msgtype) for _, _, raw in reader.messages([connection])]
+        assert any(abs(DECODE[DRIVER_TOPICS[0 if interface == "ackermann" else 1].key](m).speed) > 0.1 for m in messages)
+
+
+def test_both_nodes_must_speak_the_same_interface():
+    parameters = load_parameters()
+    parameters["controller_node"]["command_interface"] = "ackermann"
+    with pytest.raises(ConfigError, match="command_interface: controller_node publishes 'ackermann' but dynamics_node obeys 'float64'"):
+        check_consistency(parameters, "tractor.yaml")
+
+
+def _plant(interface):
+    values = load_parameters()["dynamics_node"] | {"command_interface": interface}
+    return DynamicsLogic(DynamicsConfig.from_parameters(values), Pose2D(0.0, 0.0, math.pi / 2))
+
+
+def _send(logic, interface, now_ns):
+    """One command: 1 m/s, steering left at 0.2 rad/s (as the controller would send it)."""
+    if interface == "float64":
+        logic.on_drive(1.0, now_ns)
+        logic.on_steer(0.2, now_ns)
+    elif interface == "ackermann":
+        logic.on_ackermann(AckermannCommand(now_ns, 1.0, logic.state[3] + 0.2 * 0.02, 0.2), now_ns)
+    else:
+        target = logic.state[3] + 0.2 * 0.02
+        logic.on_twist(TwistCommand(now_ns, 1.0, math.tan(target) / 2.0), now_ns)
+
+
+@pytest.mark.parametrize("interface", INTERFACES)
+def test_a_plant_that_stops_receiving_commands_stops_within_its_timeout(interface):
+    logic = _plant(interface)
+    timeout_ns = round(logic.config.command_timeout * 1e9)
+    while logic.time_ns < 5_000_000_000:  # 5 s of commands at 50 Hz
+        if logic.time_ns % 20_000_000 == 0:
+            _send(logic, interface, logic.time_ns)
+        logic.step()
+    moving = logic.odometry()
+    assert moving.speed > 0.9 and logic.state[3] > 0.1 and logic.watchdog_trips == 0
+    last = logic.last_drive_ns
+    while logic.time_ns <= last + timeout_ns:  # silence: the commands still stand until the timeout
+        assert logic.effective_command(logic.time_ns)[0] == 1.0
+        logic.step()
+    assert logic.effective_command(logic.time_ns) == (0.0, 0.0) and logic.watchdog_trips == 1
+    angle = logic.state[3]
+    for _ in range(300):  # 3 s after the timeout: stopped, the wheels where they were
+        logic.step()
+    assert abs(logic.odometry().speed) < 0.01 and logic.state[3] == pytest.approx(angle, abs=0.02)
+
+
+@pytest.mark.parametrize("interface", ["ackermann", "twist"])
+def test_a_driver_command_moves_the_wheels_to_its_target_and_holds_them(interface):
+    logic = _plant(interface)
+    target = 0.1
+    if interface == "ackermann":
+        logic.on_ackermann(AckermannCommand(0, 1.0, target, 0.5), 0)
+    else:
+        logic.on_twist(TwistCommand(0, 1.0, math.tan(target) / 2.0), 0)
+    for _ in range(45):  # 0.45 s, within the command timeout
+        logic.step()
+    assert logic.state[3] == pytest.approx(target, abs=0.005)
+    assert logic.on_ackermann(AckermannCommand(0, math.nan, 0.0, 0.0), 0) is False and logic.rejected == 1
+
+
+def test_a_zero_twist_at_standstill_straightens_the_wheels_as_ros2_controllers_does():
+    logic = _plant("twist")
+    logic.on_twist(TwistCommand(0, 0.5, math.tan(0.2) * 0.5 / 2.0), 0)
+    for _ in range(30):
+        logic.step()
+    assert logic.state[3] == pytest.approx(0.2, abs=0.01)
+    logic.on_twist(TwistCommand(0, 0.0, 0.0), logic.time_ns)
+    for _ in range(40):
+        logic.step()
+    assert abs(logic.state[3]) < 0.01
+
+
+def test_the_controller_sends_the_rate_command_as_an_angle_target_from_the_measured_angle():
+    from tractor_common.samples import CommandRecord, JointSample
+    from tractor_fuzzy_pid import controller_io
+    from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
+
+    values = load_parameters()["controller_node"]
+    logic = ControllerLogic(ControllerConfig.from_parameters(values))
+    logic.on_joints(JointSample(0, 0.25, 0.0, 0.0), 0)
+    record = CommandRecord(DriveCommand(0.8, -0.5), "odometry", 10, 10)
+    key, command = controller_io.driver_command(logic, record, "ackermann")
+    assert key == "cmd_ackermann" and command == AckermannCommand(10, 0.8, pytest.approx(0.25 - 0.5 / 50.0), 0.5)
+    key, twist = controller_io.driver_command(logic, record, "twist")
+    assert key == "cmd_twist" and twist.yaw_rate == pytest.approx(0.8 * math.tan(0.25 - 0.01) / 2.0)
+    assert controller_io.driver_command(logic, record, "float64") is None
