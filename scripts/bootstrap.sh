@@ -21,7 +21,7 @@ bootstrap_venv() {
       "$VENV/bin/python" -m pip install -r "$root/$requirements" &&
       "$VENV/bin/python" -m pip install --no-deps \
         -e "$root/src/tractor_common" -e "$root/src/tractor_dynamics" -e "$root/src/tractor_path_planner" \
-        -e "$root/src/tractor_fuzzy_pid" -e "$root/src/tractor_sil"
+        -e "$root/src/tractor_fuzzy_pid" -e "$root/src/tractor_driver" -e "$root/src/tractor_sil"
     } >"$log" 2>&1 || { tail -n 40 "$log" >&2; echo "pip install failed (full log: $log)" >&2; return 1; }
     touch "$stamp"
   fi

@@ -16,7 +16,7 @@ build="$(mktemp -d)"
 trap 'rm -rf "$build"' EXIT
 colcon --log-base "$build/log" build --base-paths src --build-base "$build/build" --install-base "$build/install" \
   --event-handlers console_cohesion- summary+ 2>&1 | tail -n 3
-for pkg in tractor_dynamics tractor_path_planner tractor_fuzzy_pid tractor_sil; do
+for pkg in tractor_dynamics tractor_path_planner tractor_fuzzy_pid tractor_driver tractor_sil; do
   ls "$build/install/$pkg/lib/$pkg/" >/dev/null || { echo "colcon build did not install $pkg's executables" >&2; exit 1; }
 done
 echo "== pytest"

@@ -169,3 +169,70 @@ def test_the_controller_sends_the_rate_command_as_an_angle_target_from_the_measu
     key, twist = controller_io.driver_command(logic, record, "twist")
     assert key == "cmd_twist" and twist.yaw_rate == pytest.approx(0.8 * math.tan(0.25 - 0.01) / 2.0)
     assert controller_io.driver_command(logic, record, "float64") is None
+
+
+# --- ISOBUS: the Float64 commands through the guidance bridge, CAN and a steering ECU ---------
+
+
+def test_figures_through_the_isobus_bridge_are_within_10_percent_of_float64():
+    """The paper's controller as it is; the improved one told the link's extra delay (half the
+    100 ms command period), as a steering step through the bridge identifies it."""
+    for controller, realism, extra_delay in (("paper", None, 0.0), ("improved", "rtk", 0.05)):
+        figures = {}
+        for interface in ("float64", "isobus"):
+            parameters = parameters_for(interface, "curve", controller, realism)
+            if interface == "isobus":
+                parameters["controller_node"]["improved_actuation_delay"] += extra_delay
+            loaded = load_scenario(scenario_path("curve"))
+            simulation = Simulation(parameters, loaded)
+            metrics = compute_metrics(simulation.run().trace_builder.build(), goal=loaded.waypoints[-1])
+            assert metrics["reached_goal"] and simulation.dynamics.watchdog_trips == 0, (controller, interface)
+            figures[interface] = metrics["path_error"]
+        # The figures after the first 10 s (the project's targets) and the whole run's maximum;
+        # the whole run's RMS, dominated by the approach from the start, is 10.1 % above for
+        # the improved mode (docs/real_tractor.md).
+        for key in ("max_after_10s", "rms_after_10s", "max"):
+            assert figures["isobus"][key] == pytest.approx(figures["float64"][key], rel=0.10), (controller, key)
+
+
+def test_an_isobus_run_records_the_bridges_joints_at_10_hz(tmp_path):
+    run("isobus", bag=tmp_path / "bag", duration=5.0)
+    with Reader(tmp_path / "bag") as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    assert sorted(counts) == sorted(t.name for t in TOPICS)  # no new topic: the frames are on the CAN bus
+    assert counts["/tractor/joint_states"] == 50 and counts["/tractor/odom"] == 251  # 10 Hz from the ECU's machine info
+
+
+def test_an_isobus_tractor_stops_when_the_controller_stops():
+    from tractor_driver.can_link import SimulatedGuidanceLink
+    from tractor_driver.guidance import GuidanceParams
+
+    logic = _plant("isobus")
+    tractor = logic.config.plant.tractor
+    link = SimulatedGuidanceLink(GuidanceParams(2.0, tractor.max_steer_angle, logic.config.command_timeout))
+    try:
+        def step(sending):
+            now = logic.time_ns
+            if sending and now % 20_000_000 == 0:
+                logic.on_drive(1.0, now)
+                link.bridge.on_steer(0.2, now)
+            _, target = link.step(now, logic.state[3])
+            if target is not None:
+                logic.on_steering_target(target, tractor.max_steer_rate, now)
+            logic.step()
+
+        while logic.time_ns < 3_000_000_000:
+            step(True)
+        assert logic.odometry().speed > 0.9 and logic.state[3] > 0.1 and link.ecu.engaged(logic.time_ns)
+        last = logic.last_drive_ns
+        while logic.time_ns <= last + round(logic.config.command_timeout * 1e9) + 100_000_000:
+            step(False)
+        # The bridge says 'not intended to steer' once the controller's commands are 0.5 s old:
+        # the ECU disengages (the wheels hold); the drive's watchdog stops the tractor.
+        assert not link.ecu.engaged(logic.time_ns) and logic.effective_command(logic.time_ns) == (0.0, 0.0)
+        angle = logic.state[3]
+        for _ in range(300):
+            step(False)
+        assert abs(logic.odometry().speed) < 0.01 and logic.state[3] == pytest.approx(angle, abs=0.02)
+    finally:
+        link.close()

@@ -14,6 +14,7 @@ PACKAGES = {
     "tractor_dynamics": {"rclpy", "nav_msgs", "sensor_msgs", "std_msgs", "rosgraph_msgs", "tractor_common"},
     "tractor_path_planner": {"rclpy", "geometry_msgs", "nav_msgs", "tractor_common"},
     "tractor_fuzzy_pid": {"rclpy", "nav_msgs", "sensor_msgs", "geometry_msgs", "std_msgs", "diagnostic_msgs", "tractor_common"},
+    "tractor_driver": {"rclpy", "sensor_msgs", "std_msgs", "tractor_common"},
     "tractor_sil": {"tractor_dynamics", "tractor_path_planner", "tractor_fuzzy_pid", "ros2bag", "rosbag2_storage_mcap"},
 }
 

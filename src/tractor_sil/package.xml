@@ -11,6 +11,7 @@
   <exec_depend>tractor_dynamics</exec_depend>
   <exec_depend>tractor_path_planner</exec_depend>
   <exec_depend>tractor_fuzzy_pid</exec_depend>
+  <exec_depend>tractor_driver</exec_depend>
   <exec_depend>ros2launch</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>

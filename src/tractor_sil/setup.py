@@ -19,7 +19,7 @@ setup(
         ("share/" + package_name + "/config/scenarios", glob("config/scenarios/*.yaml")),
         ("share/" + package_name + "/config/realism", glob("config/realism/*.yaml")),
     ],
-    install_requires=["tractor_common", "tractor_dynamics", "tractor_path_planner", "tractor_fuzzy_pid", "rosbags>=0.11", "mcap>=1.1", "matplotlib>=3.5", "shapely>=2.0", "tqdm>=4.60"],
+    install_requires=["tractor_common", "tractor_dynamics", "tractor_path_planner", "tractor_fuzzy_pid", "tractor_driver", "rosbags>=0.11", "mcap>=1.1", "matplotlib>=3.5", "shapely>=2.0", "tqdm>=4.60"],
     zip_safe=True,
     maintainer="tractor SIL team",
     maintainer_email="tractor-sil@example.com",

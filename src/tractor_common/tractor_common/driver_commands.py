@@ -26,10 +26,12 @@ from typing import NamedTuple
 from tractor_common.params import ParamSpec
 from tractor_common.samples import DriveCommand
 
-COMMAND_INTERFACES = ("float64", "ackermann", "twist")
+COMMAND_INTERFACES = ("float64", "ackermann", "twist", "isobus")
 
-# The topic key each interface's commands travel on (tractor_common.topics).
-INTERFACE_TOPICS = {"float64": ("cmd_drive", "cmd_steer"), "ackermann": ("cmd_ackermann",), "twist": ("cmd_twist",)}
+# The topic key each interface's commands travel on (tractor_common.topics). ``isobus``: the
+# Float64 commands reach tractor_driver's guidance bridge, which sends curvature over CAN.
+INTERFACE_TOPICS = {"float64": ("cmd_drive", "cmd_steer"), "ackermann": ("cmd_ackermann",), "twist": ("cmd_twist",),
+                    "isobus": ()}
 
 
 def twist_creep_parameter() -> ParamSpec:
@@ -49,8 +51,8 @@ def command_interface_parameter(node: str) -> ParamSpec:
     return ParamSpec(
         "command_interface", "float64",
         f"{what}: float64 (/tractor/cmd/drive and /tractor/cmd/steer), ackermann "
-        "(/tractor/cmd/ackermann, AckermannDriveStamped) or twist (/tractor/cmd/twist, TwistStamped); "
-        "the same for both nodes",
+        "(/tractor/cmd/ackermann, AckermannDriveStamped), twist (/tractor/cmd/twist, TwistStamped) or isobus "
+        "(the Float64 commands through the guidance bridge: ISO 11783-7 curvature over CAN); the same for both nodes",
         choices=COMMAND_INTERFACES,
     )
 

@@ -21,6 +21,8 @@ ACCEPT_BY_INTERFACE: dict[str, dict[str, Callable[[DynamicsLogic, Any, int], boo
     "float64": {"cmd_drive": DynamicsLogic.on_drive, "cmd_steer": DynamicsLogic.on_steer},
     "ackermann": {"cmd_ackermann": DynamicsLogic.on_ackermann},
     "twist": {"cmd_twist": DynamicsLogic.on_twist},
+    # ISOBUS: the speed as a Float64, the steering from the steering ECU (tractor_driver)
+    "isobus": {"cmd_drive": DynamicsLogic.on_drive},
 }
 ACCEPT = ACCEPT_BY_INTERFACE["float64"]
 

@@ -206,16 +206,22 @@ class DynamicsLogic:
         velocity (0: at the steering's rate limit). Non-finite values are counted and ignored."""
         limit = self.config.plant.tractor.max_steer_rate
         velocity = min(abs(command.steering_angle_velocity), limit) or limit
-        return self._drive_towards(command.speed, command.steering_angle, velocity, now_ns)
+        return self.on_steering_target(command.steering_angle, velocity, now_ns) and self.on_drive(command.speed, now_ns)
 
     def on_twist(self, command: TwistCommand, now_ns: int) -> bool:
         """A steering controller's twist: phi* = atan(omega L / v), 0 at standstill
         (ros2_controllers), followed at the steering's rate limit (a position command)."""
+        if not math.isfinite(command.speed):
+            self.rejected += 1
+            return False
         target = steering_angle_of_twist(command.speed, command.yaw_rate, self.config.driver_wheelbase)
-        return self._drive_towards(command.speed, target, self.config.plant.tractor.max_steer_rate, now_ns)
+        return self.on_steering_target(target, self.config.plant.tractor.max_steer_rate, now_ns) and self.on_drive(
+            command.speed, now_ns)
 
-    def _drive_towards(self, speed: float, target: float, velocity: float, now_ns: int) -> bool:
-        if not (math.isfinite(speed) and math.isfinite(target) and math.isfinite(velocity)):
+    def on_steering_target(self, target: float, velocity: float, now_ns: int) -> bool:
+        """A driver's steering-angle target [rad], moved to at ``velocity`` [rad/s] (the
+        ISOBUS steering ECU's, an Ackermann or a twist command's); non-finite: ignored."""
+        if not (math.isfinite(target) and math.isfinite(velocity)):
             self.rejected += 1
             return False
         limit = self.config.plant.tractor.max_steer_angle
@@ -224,7 +230,7 @@ class DynamicsLogic:
         # time and lag act on it as on a rate command.
         move = min(max(target, -limit), limit) - self.state[3]
         self.steer_move = (math.copysign(velocity, move), abs(move))
-        self.drive, self.last_drive_ns, self.last_steer_ns = speed, now_ns, now_ns
+        self.last_steer_ns = now_ns
         return True
 
     def commands_stale(self, now_ns: int) -> bool:

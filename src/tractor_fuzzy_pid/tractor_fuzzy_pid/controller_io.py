@@ -74,7 +74,7 @@ def driver_command(logic: ControllerLogic, record: CommandRecord, interface: str
     after the two Float64 commands; ``None`` for ``float64``. The steering-angle target is the
     rate command integrated over one control period from the latest measured angle;
     ``creep_speed`` is the twist's ``twist_creep_speed``."""
-    if interface == "float64":
+    if interface in ("float64", "isobus"):  # isobus: the guidance bridge takes the Float64 commands
         return None
     config = logic.config.improved  # the shared tractor geometry (wheelbase, limits)
     measured = logic.joints.steer_angle if logic.joints is not None else 0.0
@@ -84,4 +84,4 @@ def driver_command(logic: ControllerLogic, record: CommandRecord, interface: str
     if interface == "twist":
         return "cmd_twist", twist_command(record.stamp_ns, record.command, measured, period, config.max_steer_angle,
                                           config.wheelbase, creep_speed)
-    raise ValueError(f"command_interface: expected float64, ackermann or twist, got {interface!r}")
+    raise ValueError(f"command_interface: expected float64, ackermann, twist or isobus, got {interface!r}")

@@ -315,6 +315,7 @@ class Simulation:
                 bus.subscribe(topic[key], functools.partial(accept, controller))
         for key, accept in dynamics_io.ACCEPT_BY_INTERFACE[self.dynamics_config.command_interface].items():
             bus.subscribe(topic[key], functools.partial(accept, dynamics))
+        guidance, close_guidance = self._guidance_link(bus) if self.dynamics_config.command_interface == "isobus" else (None, None)
 
         end_ns = seconds_to_ns(duration)
         dt_ns = self.dynamics_config.physics_dt_ns
@@ -346,7 +347,8 @@ class Simulation:
                 if now >= state_due:
                     state_due += state_period
                     for key, sample in dynamics_io.truth_samples(dynamics):
-                        publish(topic[key], now, sample)
+                        if guidance is None or key != "joint_states":  # isobus: the bridge publishes the joints
+                            publish(topic[key], now, sample)
                 for sample in localisation():
                     if noise is not None:
                         sample = dynamics_io.noisy_odometry(sample, noise, faults.odom_position_noise, faults.odom_yaw_noise)
@@ -366,10 +368,37 @@ class Simulation:
                     break
                 if stop_requested is not None and stop_requested():
                     return True
+                if guidance is not None:
+                    guidance(now)
                 now = step_plant()
                 step += 1
                 if progress is not None and step % progress_every == 0:
                     progress(now / end_ns)
         except KeyboardInterrupt:
             return True
+        finally:
+            if close_guidance is not None:
+                close_guidance()
         return False
+
+    def _guidance_link(self, bus: Bus) -> tuple[Callable[[int], None], Callable[[], None]]:
+        """``command_interface: isobus``: the controller's steering rate reaches the plant as
+        ISO 11783-7 curvature commands through the guidance bridge, a virtual CAN bus and a
+        simulated steering ECU; the ECU's estimated curvature comes back as the joints."""
+        from tractor_driver.can_link import SimulatedGuidanceLink
+        from tractor_driver.guidance import GuidanceParams
+
+        dynamics, tractor = self.dynamics, self.dynamics_config.plant.tractor
+        link = SimulatedGuidanceLink(GuidanceParams(self.dynamics_config.driver_wheelbase, tractor.max_steer_angle,
+                                                    self.dynamics_config.command_timeout))
+        joints_topic = TOPIC_BY_KEY["joint_states"]
+        bus.subscribe(TOPIC_BY_KEY["cmd_steer"], link.bridge.on_steer)
+
+        def step(now: int) -> None:
+            joints, target = link.step(now, dynamics.state[3])
+            for joint in joints:
+                bus.publish(joints_topic, now, joint)
+            if target is not None:
+                dynamics.on_steering_target(target, tractor.max_steer_rate, now)
+
+        return step, link.close

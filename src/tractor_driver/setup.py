@@ -1,0 +1,23 @@
+"""ament_python package tractor_driver (also installable with pip, without ROS)."""
+
+from setuptools import find_packages, setup
+
+package_name = "tractor_driver"
+
+setup(
+    name=package_name,
+    version="0.1.0",
+    packages=find_packages(exclude=["test"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
+        ("share/" + package_name, ["package.xml"]),
+    ],
+    install_requires=["tractor_common", "python-can"],
+    zip_safe=True,
+    maintainer="tractor SIL team",
+    maintainer_email="tractor-sil@example.com",
+    description="A real tractor's driver interfaces: the ISO 11783-7 guidance bridge and a simulated steering ECU.",
+    license="Apache-2.0",
+    python_requires=">=3.10",
+    entry_points={"console_scripts": ["guidance_bridge_node = tractor_driver.guidance_bridge_node:main"]},
+)

@@ -1,0 +1,1 @@
+"""A real tractor's driver interfaces (ISOBUS guidance), ROS-free logic with thin rclpy nodes."""
