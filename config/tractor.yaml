@@ -60,7 +60,17 @@ dynamics_node:
     plant_mass_scale: 1.0  # Model mismatch: the plant's true masses over the configured ones; a number in [0.1, 10]
     plant_inertia_scale: 1.0  # Model mismatch: the plant's true yaw inertia over the configured one; a number in [0.1, 10]
     plant_wheelbase_scale: 1.0  # Model mismatch: the plant's true wheelbase over the configured one; a number in [0.5, 2]
-    command_interface: "float64"  # Commands the simulated tractor obeys: float64 (/tractor/cmd/drive and /tractor/cmd/steer), ackermann (/tractor/cmd/ackermann, AckermannDriveStamped) or twist (/tractor/cmd/twist, TwistStamped); the same for both nodes; one of 'float64', 'ackermann', 'twist'
+    command_interface: "float64"  # Commands the simulated tractor obeys: float64 (/tractor/cmd/drive and /tractor/cmd/steer), ackermann (/tractor/cmd/ackermann, AckermannDriveStamped), twist (/tractor/cmd/twist, TwistStamped) or isobus (the Float64 commands through the guidance bridge: ISO 11783-7 curvature over CAN); the same for both nodes; one of 'float64', 'ackermann', 'twist', 'isobus'
+    driver_sensors: false  # Publish a real tractor's raw sensors: NavSatFix on /tractor/gps/fix, Imu on /tractor/imu/data, wheel odometry on /tractor/wheel/odometry, the static base_link -> gps_link and imu_link transforms; a boolean
+    gnss_rate: 10.0  # Sensors: rate of the GNSS fixes; a number in (0, 100] Hz
+    gnss_antenna_x: 1.0  # Sensors: GNSS antenna ahead of base_link (the rear axle); a number in [-20, 20] m
+    gnss_antenna_y: 0.0  # Sensors: GNSS antenna left of base_link; a number in [-20, 20] m
+    gnss_antenna_z: 2.5  # Sensors: GNSS antenna above base_link; a number in [-5, 10] m
+    datum_latitude: 52.0  # Sensors: latitude of the odom origin (WGS84); a number in [-90, 90] deg
+    datum_longitude: 5.6  # Sensors: longitude of the odom origin (WGS84); a number in [-180, 180] deg
+    datum_altitude: 10.0  # Sensors: ellipsoidal height of the odom origin; a number in [-1000, 10000] m
+    gnss_dropout_start: -1.0  # Sensors: start of a GNSS dropout, no fixes (negative: none); a number in [-1, 1e+06] s
+    gnss_dropout_duration: 0.0  # Sensors: length of the GNSS dropout; a number in [0, 1e+06] s
 
 planner_node:
   ros__parameters:
@@ -146,5 +156,5 @@ controller_node:
     baseline_lookahead_gain: 0.5  # pure pursuit / Stanley: pure pursuit look-ahead per m/s; a number in [0, 1e+06] s
     baseline_stanley_gain: 6.0  # pure pursuit / Stanley: Stanley cross-track gain; a number in [0, 1e+06] 1/s
     baseline_stanley_softening: 0.5  # pure pursuit / Stanley: Stanley speed softening; a number in (0, 1e+06] m/s
-    command_interface: "float64"  # Commands published besides the two Float64 topics: float64 (/tractor/cmd/drive and /tractor/cmd/steer), ackermann (/tractor/cmd/ackermann, AckermannDriveStamped) or twist (/tractor/cmd/twist, TwistStamped); the same for both nodes; one of 'float64', 'ackermann', 'twist'
+    command_interface: "float64"  # Commands published besides the two Float64 topics: float64 (/tractor/cmd/drive and /tractor/cmd/steer), ackermann (/tractor/cmd/ackermann, AckermannDriveStamped), twist (/tractor/cmd/twist, TwistStamped) or isobus (the Float64 commands through the guidance bridge: ISO 11783-7 curvature over CAN); the same for both nodes; one of 'float64', 'ackermann', 'twist', 'isobus'
     twist_creep_speed: 0.05  # twist: speed sent instead of a lower one while the wheels must still turn (a twist cannot steer at standstill; 0: send the speed as it is, and the wheels go straight at v = 0); a number in [0, 1] m/s

@@ -440,3 +440,93 @@ def twist_command_from_msg(msg: Any) -> Any:
         return TwistCommand(stamp_from_msg(msg.header.stamp), float(msg.twist.linear.x), float(msg.twist.angular.z))
     except (AttributeError, TypeError, ValueError) as exc:
         raise MessageError(f"/tractor/cmd/twist: not a geometry_msgs/msg/TwistStamped: {exc}") from exc
+
+
+# --- /tractor/gps/fix, /tractor/imu/data, /tractor/wheel/odometry, /tf_static (extension:
+# a real tractor's raw sensors, tractor_dynamics.driver_sensors) ----------------------------
+
+GPS_FRAME, IMU_FRAME = "gps_link", "imu_link"
+SENSOR_TYPES = ("sensor_msgs/msg/NavSatFix", "sensor_msgs/msg/NavSatStatus", "sensor_msgs/msg/Imu")
+
+
+def _diagonal(*values: float) -> np.ndarray:
+    matrix = np.zeros((len(values), len(values)), dtype=np.float64)
+    np.fill_diagonal(matrix, values)
+    return matrix.reshape(-1)
+
+
+def navsatfix_to_msg(sample: Any, types: MessageTypes) -> Any:
+    """A :class:`~tractor_dynamics.driver_sensors.NavSatSample` (frame ``gps_link``, the antenna)."""
+    status = types["sensor_msgs/msg/NavSatStatus"](status=int(sample.status), service=1)  # SERVICE_GPS
+    fix = types["sensor_msgs/msg/NavSatFix"]
+    return fix(
+        header=header_to_msg(sample.stamp_ns, GPS_FRAME, types), status=status,
+        latitude=float(sample.latitude), longitude=float(sample.longitude), altitude=float(sample.altitude),
+        position_covariance=_diagonal(sample.horizontal_variance, sample.horizontal_variance, sample.vertical_variance),
+        position_covariance_type=fix.COVARIANCE_TYPE_DIAGONAL_KNOWN,
+    )
+
+
+def navsatfix_from_msg(msg: Any) -> tuple[int, float, float, float, int, float]:
+    """(stamp [ns], latitude, longitude [deg], altitude [m], status, east variance [m^2])."""
+    try:
+        return (stamp_from_msg(msg.header.stamp), float(msg.latitude), float(msg.longitude), float(msg.altitude),
+                int(msg.status.status), float(msg.position_covariance[0]))
+    except (AttributeError, TypeError, ValueError, IndexError) as exc:
+        raise MessageError(f"/tractor/gps/fix: not a sensor_msgs/msg/NavSatFix: {exc}") from exc
+
+
+def imu_to_msg(sample: Any, types: MessageTypes) -> Any:
+    """An :class:`~tractor_dynamics.driver_sensors.ImuSample`: ENU yaw, yaw rate, gravity up
+    (frame ``imu_link``, aligned with ``base_link``)."""
+    qx, qy, qz, qw = yaw_to_quaternion(sample.yaw)
+    return types["sensor_msgs/msg/Imu"](
+        header=header_to_msg(sample.stamp_ns, IMU_FRAME, types),
+        orientation=types["geometry_msgs/msg/Quaternion"](x=qx, y=qy, z=qz, w=qw),
+        orientation_covariance=_diagonal(1e-4, 1e-4, sample.yaw_variance),
+        angular_velocity=_vector3(0.0, 0.0, sample.yaw_rate, types),
+        angular_velocity_covariance=_diagonal(1e-4, 1e-4, sample.yaw_rate_variance),
+        linear_acceleration=_vector3(0.0, 0.0, 9.80665, types),
+        linear_acceleration_covariance=_diagonal(1e-2, 1e-2, 1e-2),
+    )
+
+
+def imu_from_msg(msg: Any) -> tuple[int, float, float]:
+    """(stamp [ns], ENU yaw [rad], yaw rate [rad/s])."""
+    try:
+        return stamp_from_msg(msg.header.stamp), _yaw_of(msg.orientation), float(msg.angular_velocity.z)
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise MessageError(f"/tractor/imu/data: not a sensor_msgs/msg/Imu: {exc}") from exc
+
+
+def wheel_odometry_to_msg(sample: Any, types: MessageTypes) -> Any:
+    """A :class:`~tractor_dynamics.driver_sensors.WheelOdometrySample`: twist only (the pose is
+    unknown: its covariance is huge), odom -> base_link."""
+    pose_covariance = _diagonal(1e6, 1e6, 1e6, 1e6, 1e6, 1e6)
+    twist_covariance = _diagonal(sample.speed_variance, 1e-4, 1e6, 1e6, 1e6, sample.yaw_rate_variance)
+    return types["nav_msgs/msg/Odometry"](
+        header=header_to_msg(sample.stamp_ns, ODOM_FRAME, types), child_frame_id=BASE_FRAME,
+        pose=types["geometry_msgs/msg/PoseWithCovariance"](pose=_pose(0.0, 0.0, 0.0, types), covariance=pose_covariance),
+        twist=types["geometry_msgs/msg/TwistWithCovariance"](twist=_twist(sample.speed, sample.yaw_rate, types),
+                                                              covariance=twist_covariance),
+    )
+
+
+def wheel_odometry_from_msg(msg: Any) -> tuple[int, float, float]:
+    """(stamp [ns], speed [m/s], yaw rate [rad/s])."""
+    try:
+        return stamp_from_msg(msg.header.stamp), float(msg.twist.twist.linear.x), float(msg.twist.twist.angular.z)
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise MessageError(f"/tractor/wheel/odometry: not a nav_msgs/msg/Odometry: {exc}") from exc
+
+
+def static_transforms_to_msg(stamp_ns: int, offsets: Mapping[str, tuple[float, float, float]], types: MessageTypes) -> Any:
+    """/tf_static: base_link -> each sensor frame at its offset (no rotation)."""
+    identity = types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+    transforms = [
+        types["geometry_msgs/msg/TransformStamped"](
+            header=header_to_msg(stamp_ns, BASE_FRAME, types), child_frame_id=frame,
+            transform=types["geometry_msgs/msg/Transform"](translation=_vector3(*offset, types), rotation=identity))
+        for frame, offset in offsets.items()
+    ]
+    return types["tf2_msgs/msg/TFMessage"](transforms=transforms)

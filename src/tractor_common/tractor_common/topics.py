@@ -53,6 +53,12 @@ DRIVER_TOPICS: tuple[TopicSpec, ...] = (
               50.0, extension=True),
     TopicSpec("cmd_twist", "/tractor/cmd/twist", "geometry_msgs/msg/TwistStamped", "controller_node", 50.0,
               extension=True),
+    # A real tractor's raw sensors (dynamics_node's ``driver_sensors``), under robot_localization's
+    # and nmea_navsat_driver's default names in the /tractor namespace.
+    TopicSpec("gps_fix", "/tractor/gps/fix", "sensor_msgs/msg/NavSatFix", "dynamics_node", 10.0, extension=True),
+    TopicSpec("imu", "/tractor/imu/data", "sensor_msgs/msg/Imu", "dynamics_node", 50.0, extension=True),
+    TopicSpec("wheel_odometry", "/tractor/wheel/odometry", "nav_msgs/msg/Odometry", "dynamics_node", 50.0, extension=True),
+    TopicSpec("tf_static", "/tf_static", "tf2_msgs/msg/TFMessage", "dynamics_node", None, latched=True, extension=True),
 )
 
 TOPIC_BY_KEY = {topic.key: topic for topic in TOPICS + DRIVER_TOPICS}

@@ -30,8 +30,12 @@ from tractor_common.messages import (
     float64_from_msg,
     float64_to_msg,
     format_status_value,
+    imu_from_msg,
+    imu_to_msg,
     joint_state_from_msg,
     joint_state_to_msg,
+    navsatfix_from_msg,
+    navsatfix_to_msg,
     odometry_from_msg,
     odometry_to_msg,
     parameters_from_msg,
@@ -47,6 +51,8 @@ from tractor_common.messages import (
     tf_to_msg,
     twist_command_from_msg,
     twist_command_to_msg,
+    wheel_odometry_from_msg,
+    wheel_odometry_to_msg,
 )
 from tractor_common.samples import JointSample, OdometrySample, ReferenceSample, StatusReport
 from tractor_common.topics import TOPIC_BY_KEY
@@ -112,6 +118,9 @@ ENCODE: dict[str, Callable[[Any, Any], Any]] = {
     "clock": clock_to_msg,
     "cmd_ackermann": ackermann_to_msg,
     "cmd_twist": twist_command_to_msg,
+    "gps_fix": navsatfix_to_msg,
+    "imu": imu_to_msg,
+    "wheel_odometry": wheel_odometry_to_msg,
 }
 
 DECODE: dict[str, Callable[[Any], Any]] = {
@@ -128,6 +137,9 @@ DECODE: dict[str, Callable[[Any], Any]] = {
     "parameters": parameters_from_msg,
     "cmd_ackermann": ackermann_from_msg,
     "cmd_twist": twist_command_from_msg,
+    "gps_fix": navsatfix_from_msg,
+    "imu": imu_from_msg,
+    "wheel_odometry": wheel_odometry_from_msg,
 }
 
 AS_RECEIVED: dict[str, Callable[[Any], Any]] = {

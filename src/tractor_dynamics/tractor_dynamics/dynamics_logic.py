@@ -20,6 +20,7 @@ from tractor_common.driver_commands import (
 from tractor_common.params import ParamSpec, ParamValue, tractor_parameter
 from tractor_common.samples import JointSample, OdometrySample
 from tractor_common.scenario import Pose2D
+from tractor_dynamics.driver_sensors import DRIVER_SENSOR_PARAMETERS, GnssParams
 from tractor_dynamics.model import (
     MODELS,
     PlantParams,
@@ -94,7 +95,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("servo_ki_sigma", _SERVO.ki_sigma, "Curvature-rate servo integral gain", "1/s^2", 0.0, 1e6),
     ParamSpec("tau_v_max", _SERVO.tau_v_max, "Drive torque limit", "N m", 0.0, 1e6, min_exclusive=True),
     ParamSpec("tau_sigma_max", _SERVO.tau_sigma_max, "Steering torque limit", "N m", 0.0, 1e6, min_exclusive=True),
-) + REALISM_PARAMETERS + (command_interface_parameter("dynamics"),)
+) + REALISM_PARAMETERS + (command_interface_parameter("dynamics"),) + DRIVER_SENSOR_PARAMETERS
 
 
 @dataclass(frozen=True)
@@ -113,6 +114,7 @@ class DynamicsConfig:
     actuators: ActuatorParams = ActuatorParams()
     command_interface: str = "float64"  # float64 | ackermann | twist (tractor_common.driver_commands)
     driver_wheelbase: float = 2.0  # the wheelbase a twist driver is configured with [m] (the nominal one)
+    driver_sensors: GnssParams | None = None  # a real tractor's raw sensors (driver_sensors: true)
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, ParamValue]) -> DynamicsConfig:
@@ -149,6 +151,7 @@ class DynamicsConfig:
             actuators=actuators,
             command_interface=str(v.get("command_interface", "float64")),
             driver_wheelbase=float(v["wheelbase"]),
+            driver_sensors=_driver_sensors(v, sensor) if v.get("driver_sensors") else None,
         )
 
     @property
@@ -158,6 +161,20 @@ class DynamicsConfig:
     @property
     def publish_period_ns(self) -> int:
         return seconds_to_ns(1.0 / self.publish_rate)
+
+
+def _driver_sensors(v: Mapping[str, ParamValue], sensor: SensorParams) -> GnssParams:
+    """The raw sensors' parameters: their own rows, and the profile's noise (docs/plant.md)."""
+    return GnssParams(
+        rate=float(v["gnss_rate"]),
+        antenna=(float(v["gnss_antenna_x"]), float(v["gnss_antenna_y"]), float(v["gnss_antenna_z"])),
+        datum=(float(v["datum_latitude"]), float(v["datum_longitude"]), float(v["datum_altitude"])),
+        position_noise=sensor.position_noise, float_start=sensor.float_start, float_duration=sensor.float_duration,
+        float_position_noise=sensor.float_position_noise, dropout_start=float(v["gnss_dropout_start"]),
+        dropout_duration=float(v["gnss_dropout_duration"]), heading_noise=sensor.heading_noise,
+        heading_bias_walk=sensor.heading_bias_walk, bias_time_constant=sensor.bias_time_constant,
+        yaw_rate_noise=sensor.yaw_rate_noise, speed_noise=sensor.speed_noise, seed=sensor.seed,
+    )
 
 
 class DynamicsLogic:

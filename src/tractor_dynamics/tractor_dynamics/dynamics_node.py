@@ -11,12 +11,19 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import replace
 
-from tractor_common.messages import ACKERMANN_TYPES, clock_to_msg, ros_message_types
+from tractor_common.messages import (
+    ACKERMANN_TYPES,
+    SENSOR_TYPES,
+    clock_to_msg,
+    ros_message_types,
+    static_transforms_to_msg,
+)
 from tractor_common.node_support import declare_parameters, guarded, publish_parameters, qos_profile, spin_node
 from tractor_common.scenario import Pose2D, load_scenario
 from tractor_common.topics import TOPIC_BY_KEY
 from tractor_common.wire import encoded
 from tractor_dynamics import dynamics_io
+from tractor_dynamics.driver_sensors import SENSOR_TOPIC_KEYS, DriverSensors
 from tractor_dynamics.dynamics_logic import PARAMETERS, DynamicsConfig, DynamicsLogic
 
 
@@ -42,6 +49,14 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 for key in ("joint_states", "ground_truth", "tf", "odom")
             }
             self.parameters_pub = publish_parameters(self, values, self.types)
+            self.sensors = None
+            if self.config.driver_sensors is not None:  # a real tractor's raw sensors, for robot_localization
+                self.sensors = DriverSensors(self.config.driver_sensors, self.config.driver_wheelbase)
+                self.types.update(ros_message_types(SENSOR_TYPES))
+                for key in SENSOR_TOPIC_KEYS:
+                    spec = topic[key]
+                    self.state_pubs[key] = self.create_publisher(self.types[spec.msgtype], spec.name, qos_profile(spec))
+                self.state_pubs["tf_static"].publish(static_transforms_to_msg(start_ns, self.sensors.frames(), self.types))
             self.clock_pub = (
                 self.create_publisher(self.types[topic["clock"].msgtype], topic["clock"].name, 10)
                 if self.config.publish_clock
@@ -83,8 +98,13 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 self.clock_pub.publish(clock_to_msg(now, self.types))
             if now >= self.next_publish_ns:
                 self.next_publish_ns += self.config.publish_period_ns
-                for key, message in encoded(dynamics_io.truth_samples(self.logic), self.types):
+                truth = dynamics_io.truth_samples(self.logic)
+                for key, message in encoded(truth, self.types):
                     self.state_pubs[key].publish(message)
+                if self.sensors is not None:
+                    readings = self.sensors.samples(dict(truth)["ground_truth"], self.logic.state[3])
+                    for key, message in encoded(readings, self.types):
+                        self.state_pubs[key].publish(message)
             for sample in self.logic.localisation():  # delivered after the sensor's latency
                 for key, message in encoded(dynamics_io.localisation_samples(sample), self.types):
                     self.state_pubs[key].publish(message)

@@ -27,12 +27,13 @@ from typing import Any
 
 from tractor_common.angles import NS_PER_S, seconds_to_ns
 from tractor_common.driver_commands import INTERFACE_TOPICS
-from tractor_common.messages import MessageError, parameters_to_msg
+from tractor_common.messages import MessageError, parameters_to_msg, static_transforms_to_msg
 from tractor_common.samples import CommandRecord
 from tractor_common.scenario import Scenario
 from tractor_common.topics import TOPIC_BY_KEY, TOPICS, TopicSpec
 from tractor_common.wire import AS_RECEIVED, DECODE, ENCODE
 from tractor_dynamics import dynamics_io
+from tractor_dynamics.driver_sensors import SENSOR_TOPIC_KEYS, DriverSensors
 from tractor_dynamics.dynamics_logic import DynamicsConfig, DynamicsLogic
 from tractor_fuzzy_pid import controller_io
 from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
@@ -219,7 +220,10 @@ class Simulation:
     def driver_topics(self) -> tuple[TopicSpec, ...]:
         """The driver topics this run uses beside the contract's (none with ``float64``)."""
         interfaces = {str(self.parameters[node].get("command_interface", "float64")) for node in ("controller_node", "dynamics_node")}
-        return tuple(TOPIC_BY_KEY[key] for i in sorted(interfaces) if i != "float64" for key in INTERFACE_TOPICS[i])
+        keys = [key for i in sorted(interfaces) if i != "float64" for key in INTERFACE_TOPICS[i]]
+        if self.dynamics_config.driver_sensors is not None:
+            keys += SENSOR_TOPIC_KEYS
+        return tuple(TOPIC_BY_KEY[key] for key in keys)
 
     @property
     def default_duration(self) -> float:
@@ -315,6 +319,11 @@ class Simulation:
                 bus.subscribe(topic[key], functools.partial(accept, controller))
         for key, accept in dynamics_io.ACCEPT_BY_INTERFACE[self.dynamics_config.command_interface].items():
             bus.subscribe(topic[key], functools.partial(accept, dynamics))
+        sensors = None
+        if self.dynamics_config.driver_sensors is not None:
+            sensors = DriverSensors(self.dynamics_config.driver_sensors, self.dynamics_config.driver_wheelbase)
+            bus.publish_message(topic["tf_static"], dynamics.time_ns,
+                                static_transforms_to_msg(dynamics.time_ns, sensors.frames(), self.types))
         guidance, close_guidance = self._guidance_link(bus) if self.dynamics_config.command_interface == "isobus" else (None, None)
 
         end_ns = seconds_to_ns(duration)
@@ -349,6 +358,9 @@ class Simulation:
                     for key, sample in dynamics_io.truth_samples(dynamics):
                         if guidance is None or key != "joint_states":  # isobus: the bridge publishes the joints
                             publish(topic[key], now, sample)
+                        if sensors is not None and key == "ground_truth":  # the raw sensors read the truth
+                            for sensor_key, reading in sensors.samples(sample, dynamics.state[3]):
+                                publish(topic[sensor_key], now, reading)
                 for sample in localisation():
                     if noise is not None:
                         sample = dynamics_io.noisy_odometry(sample, noise, faults.odom_position_noise, faults.odom_yaw_noise)
