@@ -71,6 +71,7 @@ dynamics_node:
     datum_altitude: 10.0  # Sensors: ellipsoidal height of the odom origin; a number in [-1000, 10000] m
     gnss_dropout_start: -1.0  # Sensors: start of a GNSS dropout, no fixes (negative: none); a number in [-1, 1e+06] s
     gnss_dropout_duration: 0.0  # Sensors: length of the GNSS dropout; a number in [0, 1e+06] s
+    publish_odom_tf: true  # Publish odom -> base_link on /tf (false: a localisation, e.g. robot_localization's ekf_node, publishes it); a boolean
 
 planner_node:
   ros__parameters:

@@ -10,6 +10,11 @@
 #                      trajectory + settle_time, as `tractor-sil run` does)
 #       --realism NAME|FILE  the world's imperfections: config/realism/NAME.yaml (ideal, rtk, field)
 #       --until-stopped  run until Ctrl-C instead
+#       --localisation direct|robot_localization  direct (default): the controller reads the
+#                      dynamics' /tractor/odom; robot_localization: the dynamics publishes a real
+#                      tractor's raw sensors (NavSatFix, Imu, wheel odometry), ekf_node and
+#                      navsat_transform_node (config/localisation/) fuse them, the controller
+#                      reads /odometry/filtered and the ekf publishes odom -> base_link
 #   Environment: TRACTOR_SIL_PARAMS=FILE (default config/tractor.yaml).
 #
 # Exit status: 0 the run finished (or Ctrl-C) and the bag is closed; 1 a node failed (named);
@@ -25,6 +30,7 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 rtf=1.0
 duration=0
 realism=ideal
+localisation=direct
 self_stop=true
 positional=()
 while [[ $# -gt 0 ]]; do
@@ -33,7 +39,8 @@ while [[ $# -gt 0 ]]; do
     --duration) duration="${2:?--duration needs a value}"; shift 2 ;;
     --until-stopped) self_stop=false; shift ;;
     --realism) realism="${2:?--realism needs a value}"; shift 2 ;;
-    -h|--help) sed -n '2,18p' "${BASH_SOURCE[0]}"; exit 0 ;;
+    --localisation) localisation="${2:?--localisation needs direct or robot_localization}"; shift 2 ;;
+    -h|--help) sed -n '2,23p' "${BASH_SOURCE[0]}"; exit 0 ;;
     -*) echo "launch_sil.sh: unknown option $1 (see --help)" >&2; exit 2 ;;
     *) positional+=("$1"); shift ;;
   esac
@@ -51,12 +58,23 @@ realism_file="$realism"
 [[ "$realism_file" == *.yaml || "$realism_file" == *.yml ]] || realism_file="$here/config/realism/$realism.yaml"
 [[ -f "$realism_file" ]] || { echo "launch_sil.sh: realism profile $realism_file not found" >&2; exit 2; }
 [[ ! -e "$bag" ]] || { echo "launch_sil.sh: $bag exists already; give another BAG_DIR" >&2; exit 2; }
+case "$localisation" in
+  direct|robot_localization) ;;
+  *) echo "launch_sil.sh: --localisation: expected direct or robot_localization, got '$localisation'" >&2; exit 2 ;;
+esac
+if [[ "$localisation" == robot_localization ]]; then
+  ros2 pkg prefix robot_localization >/dev/null 2>&1 \
+    || { echo "launch_sil.sh: --localisation robot_localization: the ROS package robot_localization is not installed" >&2; exit 2; }
+fi
 # The same checks as `tractor-sil run` (one line naming the file and key), before anything starts.
 python3 -m tractor_sil.config check "$params" "$scenario_file" --real-time-factor "$rtf" --duration "$duration" \
   --realism "$realism_file" || exit 2
 mkdir -p "$(dirname "$bag")"
 
 topics=($(python3 -m tractor_sil.config topics))
+if [[ "$localisation" == robot_localization ]]; then
+  topics+=(/tractor/gps/fix /tractor/imu/data /tractor/wheel/odometry /tf_static /odometry/filtered /odometry/gps)
+fi
 names=()
 pids=()
 start() { local name="$1"; shift; setsid "$@" & pids+=("$!"); names+=("$name"); }
@@ -72,14 +90,28 @@ done
 # Per-node values go in a second parameter file: ROS gives a node's own block in a file
 # precedence over -p on the command line, so -p could not override the shared file.
 overrides="$(dirname "$bag")/launch_overrides.yaml"
+waiters=2  # the controller and the recorder
+sensors=""
+if [[ "$localisation" == robot_localization ]]; then
+  waiters=1  # /tractor/odom: the recorder only (the controller reads the ekf's)
+  sensors=", driver_sensors: true, publish_odom_tf: false"  # the raw sensors; the ekf's odom -> base_link
+fi
 cat >"$overrides" <<EOF
 dynamics_node:
-  ros__parameters: {scenario_file: "$scenario_file", use_sim_time: false, real_time_factor: $rtf, wait_for_subscribers: 2}
+  ros__parameters: {scenario_file: "$scenario_file", use_sim_time: false, real_time_factor: $rtf, wait_for_subscribers: $waiters$sensors}
 planner_node:
   ros__parameters: {scenario_file: "$scenario_file", use_sim_time: true, exit_when_done: $self_stop, run_duration: $duration, wait_for_subscribers: 2}
 controller_node:
   ros__parameters: {use_sim_time: true}
 EOF
+controller_remap=()
+if [[ "$localisation" == robot_localization ]]; then
+  controller_remap=(-r /tractor/odom:=/odometry/filtered)
+  start ekf_node ros2 run robot_localization ekf_node --ros-args -r __node:=ekf_filter_node \
+    --params-file "$here/config/localisation/ekf.yaml"
+  start navsat_transform ros2 run robot_localization navsat_transform_node --ros-args -r __node:=navsat_transform \
+    --params-file "$here/config/localisation/navsat.yaml" -r imu:=/tractor/imu/data -r gps/fix:=/tractor/gps/fix
+fi
 # The dynamics starts last and holds the clock until the controller and the recorder subscribe.
 for node in controller_node planner_node dynamics_node; do
   case "$node" in
@@ -87,8 +119,10 @@ for node in controller_node planner_node dynamics_node; do
     planner_node) package=tractor_path_planner ;;
     *) package=tractor_fuzzy_pid ;;
   esac
+  remap=()
+  [[ "$node" == controller_node ]] && remap=("${controller_remap[@]}")
   start "$node" ros2 run "$package" "$node" --ros-args --params-file "$params" --params-file "$realism_file" \
-    --params-file "$overrides"
+    --params-file "$overrides" "${remap[@]}"
 done
 
 stopping=false

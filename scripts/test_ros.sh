@@ -31,6 +31,12 @@ if ! command -v colcon >/dev/null || ! python3 -c 'import pytest' 2>/dev/null; t
     exit 2
   fi
 fi
+# The nodes' Python dependencies beyond ROS (driver sensors: pyproj; ISOBUS bridge: python-can).
+if ! python3 -c 'import pyproj, can' 2>/dev/null && [[ $(id -u) -eq 0 ]] && command -v apt-get >/dev/null; then
+  echo "test_ros.sh: installing python3-pyproj and python3-can for the system Python (apt)" >&2
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends python3-pyproj python3-can >/dev/null \
+    || { apt-get update -qq >/dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends python3-pyproj python3-can >/dev/null; }
+fi
 set +u  # the colcon-generated setup scripts read unset variables
 source "$ros/setup.bash"
 export RMW_IMPLEMENTATION="${RMW_IMPLEMENTATION:-rmw_cyclonedds_cpp}"

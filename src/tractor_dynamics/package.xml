@@ -14,6 +14,8 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>ackermann_msgs</exec_depend>  <!-- command_interface: ackermann -->
   <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>tf2_msgs</exec_depend>
+  <exec_depend>python3-pyproj</exec_depend>  <!-- driver_sensors -->
 
   <test_depend>python3-pytest</test_depend>
 

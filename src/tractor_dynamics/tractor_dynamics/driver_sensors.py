@@ -42,6 +42,7 @@ DRIVER_SENSOR_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("datum_altitude", 10.0, "Sensors: ellipsoidal height of the odom origin", "m", -1000.0, 10000.0),
     ParamSpec("gnss_dropout_start", -1.0, "Sensors: start of a GNSS dropout, no fixes (negative: none)", "s", -1.0, 1e6),
     ParamSpec("gnss_dropout_duration", 0.0, "Sensors: length of the GNSS dropout", "s", 0.0, 1e6),
+    ParamSpec("publish_odom_tf", True, "Publish odom -> base_link on /tf (false: a localisation, e.g. robot_localization's ekf_node, publishes it)"),
 )
 
 

@@ -115,6 +115,7 @@ class DynamicsConfig:
     command_interface: str = "float64"  # float64 | ackermann | twist (tractor_common.driver_commands)
     driver_wheelbase: float = 2.0  # the wheelbase a twist driver is configured with [m] (the nominal one)
     driver_sensors: GnssParams | None = None  # a real tractor's raw sensors (driver_sensors: true)
+    publish_odom_tf: bool = True  # false: the localisation publishes odom -> base_link
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, ParamValue]) -> DynamicsConfig:
@@ -152,6 +153,7 @@ class DynamicsConfig:
             command_interface=str(v.get("command_interface", "float64")),
             driver_wheelbase=float(v["wheelbase"]),
             driver_sensors=_driver_sensors(v, sensor) if v.get("driver_sensors") else None,
+            publish_odom_tf=bool(v.get("publish_odom_tf", True)),
         )
 
     @property

@@ -106,7 +106,7 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                     for key, message in encoded(readings, self.types):
                         self.state_pubs[key].publish(message)
             for sample in self.logic.localisation():  # delivered after the sensor's latency
-                for key, message in encoded(dynamics_io.localisation_samples(sample), self.types):
+                for key, message in encoded(dynamics_io.localisation_samples(sample, self.config.publish_odom_tf), self.types):
                     self.state_pubs[key].publish(message)
             self.logic.step()
 

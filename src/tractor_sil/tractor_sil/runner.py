@@ -300,6 +300,7 @@ class Simulation:
         dynamics, planner, controller = self.dynamics, self.planner, self.controller
 
         recording = bus.recorder is not None  # unrecorded, /tf and the command log have no reader
+        odom_tf = self.dynamics_config.publish_odom_tf
 
         interface = str(self.parameters["controller_node"].get("command_interface", "float64"))
         creep = float(self.parameters["controller_node"].get("twist_creep_speed", 0.0))
@@ -364,7 +365,7 @@ class Simulation:
                 for sample in localisation():
                     if noise is not None:
                         sample = dynamics_io.noisy_odometry(sample, noise, faults.odom_position_noise, faults.odom_yaw_noise)
-                    for key, value in dynamics_io.localisation_samples(sample, with_tf=recording):
+                    for key, value in dynamics_io.localisation_samples(sample, with_tf=recording and odom_tf):
                         if freezes and key == "odom":
                             if faults.frozen(now / NS_PER_S) and last_odom is not None:
                                 value = last_odom  # a hung driver republishes its last message
