@@ -215,3 +215,31 @@ def test_launch_file_at_5x_in_the_field_stops_by_itself_and_its_bag_replays_exac
     print(replay.stdout)
     assert replay.returncode == 0, replay.stdout + replay.stderr
     assert int(replay.stdout.split("recomputed ")[1].split()[0]) > 900
+
+
+@pytest.mark.skipif(subprocess.run(["ros2", "pkg", "prefix", "robot_localization"], capture_output=True,
+                                   check=False).returncode != 0,
+                    reason="robot_localization is not installed (the ROS 2 extras archive brings it)")
+def test_robot_localization_in_the_loop_meets_the_rtk_targets_on_the_curve(workdir):
+    """NavSatFix + Imu + wheel odometry fused by ekf_node and navsat_transform_node; the improved
+    mode on /odometry/filtered under rtk: ground-truth path error after 10 s <= 0.05 m max and
+    <= 0.02 m RMS, goal reached."""
+    params = workdir / "improved.yaml"
+    text = (ROOT / "config" / "tractor.yaml").read_text()
+    params.write_text(text.replace('controller: "paper"', 'controller: "improved"')
+                      .replace("feasible_blends: false", "feasible_blends: true"))
+    bag = workdir / "rl" / "bag"
+    launched = Launched(["env", f"TRACTOR_SIL_PARAMS={params}", "bash", str(LAUNCHER), "--rtf", "2", "--realism", "rtk",
+                         "--localisation", "robot_localization", "curve", str(bag)], ROOT)
+    code = launched.finish(timeout=400)
+    assert code == 0 and "curve done" in launched.text, launched.text
+    assert not still_running(str(workdir)), "a node or the recorder outlived the launcher"
+    info = subprocess.run(["ros2", "bag", "info", str(bag)], capture_output=True, text=True, check=False, timeout=60)
+    for topic in ("/odometry/filtered", "/odometry/gps", "/tractor/gps/fix", "/tractor/imu/data", "/tf_static"):
+        line = next(line for line in info.stdout.splitlines() if f"Topic: {topic} " in line)
+        assert "Count: 0 " not in line, line
+    report = cli("report", str(bag), "--out", str(workdir / "report"))
+    assert report.returncode == 0, report.stderr
+    metrics = json.loads((workdir / "report" / "metrics.json").read_text())
+    assert metrics["measured_against"] == "ground_truth" and metrics["reached_goal"] is True
+    assert metrics["path_error"]["max_after_10s"] <= 0.05 and metrics["path_error"]["rms_after_10s"] <= 0.02, metrics["path_error"]

@@ -18,6 +18,7 @@ setup(
         ("share/" + package_name + "/config", glob("config/*.yaml")),
         ("share/" + package_name + "/config/scenarios", glob("config/scenarios/*.yaml")),
         ("share/" + package_name + "/config/realism", glob("config/realism/*.yaml")),
+        ("share/" + package_name + "/config/localisation", glob("config/localisation/*.yaml")),
     ],
     install_requires=["tractor_common", "tractor_dynamics", "tractor_path_planner", "tractor_fuzzy_pid", "tractor_driver", "rosbags>=0.11", "mcap>=1.1", "matplotlib>=3.5", "shapely>=2.0", "tqdm>=4.60"],
     zip_safe=True,

@@ -1,12 +1,16 @@
 """ros2 launch tractor_sil sil.launch.py [scenario:=n_shape] [params_file:=FILE] [record:=true]
     [bag:=DIR] [rtf:=1.0] [duration:=0] [realism:=ideal] [until_stopped:=false]
+    [localisation:=direct|robot_localization]
 
 Starts the closed loop on simulated time (the dynamics node publishes /clock, the others use
 it) and, with record:=true, `ros2 bag record -s mcap` of every contract topic into a new bag
 (default runs/ros-<time>/bag). The launch ends by itself when the scenario is done
 (trajectory + settle_time, or `duration` simulated seconds), with the bag closed; a node that
 fails ends it too, named, and `ros2 launch` then exits non-zero. The parameter file and the
-scenario are checked first, with the same messages as `tractor-sil run`.
+scenario are checked first, with the same messages as `tractor-sil run`. With
+localisation:=robot_localization the dynamics publishes the raw sensors, ekf_node and
+navsat_transform_node (config/localisation/) fuse them, and the controller reads
+/odometry/filtered (docs/real_tractor.md).
 """
 
 import datetime
@@ -87,14 +91,33 @@ def _graph(context, *args, **kwargs):
 
     folder = tempfile.mkdtemp(prefix="tractor_sil_launch_")
     actions = []
+    fused = get("localisation") == "robot_localization"
+    if get("localisation") not in ("direct", "robot_localization"):
+        raise ValueError(f"localisation: expected direct or robot_localization, got {get('localisation')!r}")
+    topics = [t.name for t in TOPICS]
+    remappings = {}
+    if fused:
+        # The raw sensors from the dynamics; odom -> base_link from the ekf alone; /tractor/odom
+        # is read by the recorder only then.
+        node_values["dynamics_node"].update(driver_sensors=True, publish_odom_tf=False, wait_for_subscribers=waiting - 1)
+        remappings["controller_node"] = [("/tractor/odom", "/odometry/filtered")]
+        topics += ["/tractor/gps/fix", "/tractor/imu/data", "/tractor/wheel/odometry", "/tf_static", "/odometry/filtered",
+                   "/odometry/gps"]
+        localisation = os.path.join(share, "config", "localisation")
+        actions.append(Node(package="robot_localization", executable="ekf_node", name="ekf_filter_node", output="screen",
+                            parameters=[os.path.join(localisation, "ekf.yaml")]))
+        actions.append(Node(package="robot_localization", executable="navsat_transform_node", name="navsat_transform",
+                            output="screen", parameters=[os.path.join(localisation, "navsat.yaml")],
+                            remappings=[("imu", "/tractor/imu/data"), ("gps/fix", "/tractor/gps/fix")]))
     if record:
         os.makedirs(os.path.dirname(os.path.abspath(bag)), exist_ok=True)
-        actions.append(ExecuteProcess(cmd=["ros2", "bag", "record", "-s", "mcap", "-o", bag, *[t.name for t in TOPICS]],
+        actions.append(ExecuteProcess(cmd=["ros2", "bag", "record", "-s", "mcap", "-o", bag, *topics],
                                       output="screen", name="recorder"))
         actions.append(LogInfo(msg=f"tractor_sil: recording to {bag}"))
     for node in ("controller_node", "planner_node", "dynamics_node"):
         actions.append(Node(package=PACKAGES[node], executable=node, name=node, output="screen",
-                            parameters=[params_file, realism_file, _node_parameter_file(node, node_values[node], folder)]))
+                            parameters=[params_file, realism_file, _node_parameter_file(node, node_values[node], folder)],
+                            remappings=remappings.get(node, [])))
     return actions
 
 
@@ -108,6 +131,8 @@ def generate_launch_description():
         DeclareLaunchArgument("duration", default_value="0", description="simulated seconds to run (0: until the scenario is done)"),
         DeclareLaunchArgument("realism", default_value="ideal", description="realism profile: name in config/realism or a YAML path"),
         DeclareLaunchArgument("until_stopped", default_value="false", description="true: run until Ctrl-C"),
+        DeclareLaunchArgument("localisation", default_value="direct",
+                              description="direct: the controller reads /tractor/odom; robot_localization: ekf_node + navsat_transform_node fuse the raw sensors"),
         RegisterEventHandler(OnProcessExit(on_exit=_on_exit)),
         OpaqueFunction(function=_graph),
     ])
