@@ -83,3 +83,91 @@ def test_a_value_out_of_range_gets_the_runners_message(tmp_path):
             make_controller()
     finally:
         rclpy.try_shutdown()
+
+
+@pytest.mark.parametrize("interface,topic", [("ackermann", "/tractor/cmd/ackermann"), ("twist", "/tractor/cmd/twist")])
+def test_the_dynamics_obeys_a_drivers_interface_and_publishes_the_raw_sensors(interface, topic):
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import NavSatFix
+
+    from tractor_common.messages import ACKERMANN_TYPES, ros_message_types
+    from tractor_common.topics import TOPIC_BY_KEY
+    from tractor_dynamics.dynamics_node import make_node as make_dynamics
+    from tractor_fuzzy_pid.controller_node import make_node as make_controller
+    from tractor_path_planner.planner_node import make_node as make_planner
+
+    scenario = str(scenario_path("straight"))
+    rclpy.init(args=["--ros-args", "-p", f"scenario_file:={scenario}", "-p", "publish_clock:=false",
+                     "-p", f"command_interface:={interface}", "-p", "driver_sensors:=true"])
+    nodes = []
+    try:
+        nodes = [make_dynamics(), make_planner(), make_controller()]
+        probe = rclpy.create_node("probe")
+        nodes.append(probe)
+        odometry, commands, fixes = [], [], []
+        types = ros_message_types(ACKERMANN_TYPES)
+        spec = next(t for t in TOPIC_BY_KEY.values() if t.name == topic)
+        probe.create_subscription(Odometry, "/tractor/ground_truth/odom", odometry.append, 10)
+        probe.create_subscription(types[spec.msgtype], topic, commands.append, 10)
+        probe.create_subscription(NavSatFix, "/tractor/gps/fix", fixes.append, 10)
+        executor = SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        deadline = time.monotonic() + 10.0
+        while time.monotonic() < deadline and not (odometry and odometry[-1].twist.twist.linear.x > 0.3 and fixes):
+            executor.spin_once(timeout_sec=0.05)
+        assert commands, f"nothing on {topic}"
+        assert odometry and odometry[-1].twist.twist.linear.x > 0.3  # it moves: it obeys the driver topic
+        assert fixes and fixes[-1].header.frame_id == "gps_link" and abs(fixes[-1].latitude - 52.0) < 0.01
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def test_the_guidance_bridge_node_sends_curvature_and_publishes_the_ecus_estimate():
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+    from tractor_driver.can_link import CanEndpoint
+    from tractor_driver.guidance import GuidanceParams, SteeringEcu
+    from tractor_driver.guidance_bridge_node import make_node as make_bridge
+
+    import importlib.util
+
+    channel = f"ros_bridge_test_{time.monotonic_ns()}"
+    # can-j1939 (the address claim) is a PyPI package: where the ROS Python lacks it, raw frames.
+    claim = "true" if importlib.util.find_spec("j1939") is not None else "false"
+    rclpy.init(args=["--ros-args", "-p", "can_interface:=virtual", "-p", f"can_channel:={channel}",
+                     "-p", f"address_claim:={claim}"])
+    ecu_end = CanEndpoint.open("virtual", channel)
+    ecu = SteeringEcu(GuidanceParams())
+    nodes = []
+    try:
+        nodes = [make_bridge()]
+        probe = rclpy.create_node("probe")
+        nodes.append(probe)
+        joints = []
+        probe.create_subscription(JointState, "/tractor/joint_states", joints.append, 10)
+        steer = probe.create_publisher(Float64, "/tractor/cmd/steer", 10)
+        executor = SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        deadline = time.monotonic() + 15.0  # the address claim takes 250 ms, frames every 100 ms
+        while time.monotonic() < deadline and not (ecu.engaged(0) and joints):
+            steer.publish(Float64(data=0.5))
+            executor.spin_once(timeout_sec=0.02)
+            for frame in ecu_end.receive():
+                ecu.on_frame(*frame, 0)
+            info = ecu.tick(time.monotonic_ns(), 0.1)
+            if info is not None:
+                ecu_end.send(info)
+        assert ecu.engaged(0), "no Guidance System Command intended to steer reached the ECU"
+        assert ecu.command.curvature > 0.05  # 0.1 rad plus a left rate: left, positive in REP-103
+        assert joints and joints[-1].name[0] == "front_steer" and abs(joints[-1].position[0] - 0.1) < 1e-3
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        ecu_end.close()
+        rclpy.try_shutdown()
