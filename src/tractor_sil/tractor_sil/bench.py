@@ -107,6 +107,54 @@ def realism(scenarios: tuple[str, ...], log: Callable[[str], None]) -> list[dict
     return rows
 
 
+INTERFACES = ("float64", "ackermann", "twist", "isobus")
+TARGET_INTERFACE_RATIO = 1.10  # a driver's interface: figures within 10 % of float64's
+ISOBUS_EXTRA_DELAY = 0.05  # [s] half the guidance command's 100 ms period, as a steering step through it identifies
+
+
+def command_interfaces(scenarios: tuple[str, ...], log: Callable[[str], None]) -> list[dict[str, Any]]:
+    """The paper's controller (ideal world) and the improved one (rtk) against the plant driven
+    through each command interface (docs/real_tractor.md); feasible blends, seed 1. Through
+    ISOBUS the improved mode is told the link's extra delay."""
+    from tractor_common.scenario import load_scenario
+    from tractor_sil.config import scenario_path
+    from tractor_sil.metrics import compute_metrics
+    from tractor_sil.runner import Simulation
+    from tractor_sil.session import prepare_parameters
+
+    rows = []
+    for controller, profile in (("paper", None), ("improved", "rtk")):
+        for scenario in scenarios:
+            for interface in INTERFACES:
+                parameters = prepare_parameters(None, scenario_path(scenario), controller=controller, feasible_blends=True,
+                                                realism=profile, seed=1)
+                for node in ("controller_node", "dynamics_node"):
+                    parameters[node]["command_interface"] = interface
+                if interface == "isobus":
+                    parameters["controller_node"]["improved_actuation_delay"] += ISOBUS_EXTRA_DELAY
+                loaded = load_scenario(scenario_path(scenario))
+                m = compute_metrics(Simulation(parameters, loaded).run().trace_builder.build(), goal=loaded.waypoints[-1])
+                rows.append({"controller": controller, "realism": profile or "ideal", "scenario": scenario,
+                             "interface": interface, "path_error": m["path_error"], "reached_goal": m["reached_goal"]})
+                log(f"  {controller:8s} {scenario:9s} {interface:9s} path >10s max {m['path_error']['max_after_10s']:.4f} "
+                    f"rms {m['path_error']['rms_after_10s']:.4f} m, goal {m['reached_goal']}")
+    return rows
+
+
+def interface_targets(rows: list[dict[str, Any]]) -> list[Target]:
+    targets = []
+    for row in rows:
+        if row["interface"] == "float64":
+            continue
+        base = next(r for r in rows if r["interface"] == "float64" and r["controller"] == row["controller"]
+                    and r["scenario"] == row["scenario"])
+        for key in ("max_after_10s", "rms_after_10s"):
+            ratio = row["path_error"][key] / base["path_error"][key]
+            targets.append(Target(f"{row['controller']} {row['scenario']} via {row['interface']}: {key} over float64's", ratio,
+                                  f"<= {TARGET_INTERFACE_RATIO:g}", ratio <= TARGET_INTERFACE_RATIO))
+    return targets
+
+
 TARGET_SWEEP_SCALING = 1.7  # throughput of 2 local workers over 1
 TARGET_SWEEP_OVERHEAD = 0.05  # sweep wall time beyond the runs' own, over the runs' own (1 worker)
 TARGET_RTF_SWEEP_UNRECORDED = 400.0
@@ -331,6 +379,8 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
     rows = accuracy(SCENARIOS, (True,) if quick else (False, True), log)
     log("realism profiles (feasible blends, ground truth):")
     realism_rows = realism(("curve",) if quick else SCENARIOS, log)
+    log("command interfaces (feasible blends; paper ideal, improved rtk):")
+    interface_rows = command_interfaces(("curve",) if quick else SCENARIOS, log)
     log("speed:")
     speed_scenario = "curve" if quick else "n_shape"
     rtf_unrecorded = _runner_rtf(speed_scenario, record=False, repeats=5)
@@ -365,7 +415,7 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
         f"fuzzy inference {ours:.1f} us (scikit-fuzzy {theirs or float('nan'):.0f} us, "
         f"{speed['fuzzy_speedup'] or float('nan'):.0f}x); peak RSS {speed['peak_rss_mb']:.0f} MB"
     )
-    targets = check_targets(rows, speed) + realism_targets(realism_rows)
+    targets = check_targets(rows, speed) + realism_targets(realism_rows) + interface_targets(interface_rows)
     paper = [
         {"scenario": r["scenario"], "improved_max": r["path_error"]["max"], "paper_max": p["path_error"]["max"]}
         for r in rows for p in rows
@@ -377,6 +427,7 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
         "quick": quick,
         "accuracy": rows,
         "realism": realism_rows,
+        "command_interfaces": interface_rows,
         "speed": speed,
         "targets": [t.__dict__ for t in targets],
         "versus_paper": paper,
@@ -427,6 +478,20 @@ def markdown(result: dict[str, Any]) -> str:
         p, sensed = r["path_error"], r["sensed_path_error"]
         lines.append(f"| {r['realism']} | {r['scenario']} | {r['controller']} | {f(p['max_after_10s'])} | {f(p['rms_after_10s'])} | "
                      f"({f(sensed['rms_after_10s'])}) | {'yes' if r['reached_goal'] else 'no'} |")
+    lines += [
+        "",
+        "## Command interfaces (docs/real_tractor.md; feasible blends, seed 1)",
+        "",
+        "Path error of the true tractor after the first 10 s [m]; the paper's controller in the ideal world, the",
+        f"improved one under rtk (through ISOBUS told {ISOBUS_EXTRA_DELAY:g} s more actuation delay).",
+        "",
+        "| controller | scenario | interface | path max | path RMS | goal |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in result.get("command_interfaces", []):
+        p = r["path_error"]
+        lines.append(f"| {r['controller']} | {r['scenario']} | {r['interface']} | {f(p['max_after_10s'])} | "
+                     f"{f(p['rms_after_10s'])} | {'yes' if r['reached_goal'] else 'no'} |")
     lines += [
         "",
         "## Speed",
