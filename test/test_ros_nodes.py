@@ -127,14 +127,14 @@ def test_the_dynamics_obeys_a_drivers_interface_and_publishes_the_raw_sensors(in
 
 
 def test_the_guidance_bridge_node_sends_curvature_and_publishes_the_ecus_estimate():
+    import importlib.util
+
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
     from tractor_driver.can_link import CanEndpoint
     from tractor_driver.guidance import GuidanceParams, SteeringEcu
     from tractor_driver.guidance_bridge_node import make_node as make_bridge
-
-    import importlib.util
 
     channel = f"ros_bridge_test_{time.monotonic_ns()}"
     # can-j1939 (the address claim) is a PyPI package: where the ROS Python lacks it, raw frames.
