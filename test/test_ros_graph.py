@@ -243,3 +243,11 @@ def test_robot_localization_in_the_loop_meets_the_rtk_targets_on_the_curve(workd
     metrics = json.loads((workdir / "report" / "metrics.json").read_text())
     assert metrics["measured_against"] == "ground_truth" and metrics["reached_goal"] is True
     assert metrics["path_error"]["max_after_10s"] <= 0.05 and metrics["path_error"]["rms_after_10s"] <= 0.02, metrics["path_error"]
+
+
+def test_an_unknown_localisation_is_refused_before_anything_starts(workdir):
+    result = subprocess.run(["bash", str(LAUNCHER), "--localisation", "gps_only", "curve", str(workdir / "bag")],
+                            cwd=ROOT, capture_output=True, text=True, check=False, timeout=60)
+    assert result.returncode == 2
+    assert "--localisation: expected direct or robot_localization, got 'gps_only'" in result.stderr
+    assert not (workdir / "bag").exists()

@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import replace
 
+from tractor_common.errors import ConfigError
 from tractor_common.messages import (
     ACKERMANN_TYPES,
     SENSOR_TYPES,
@@ -42,6 +43,10 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             start_ns = 0 if self.config.publish_clock else self.get_clock().now().nanoseconds
             self.logic = DynamicsLogic(self.config, pose, start_ns)
             interface = self.config.command_interface
+            if interface == "isobus":
+                raise ConfigError(
+                    "dynamics_node: command_interface 'isobus': this node has no simulated steering ECU on a CAN bus; "
+                    "run it with tractor-sil run, or drive a tractor's ECU with guidance_bridge_node")
             self.types = ros_message_types(ACKERMANN_TYPES if interface == "ackermann" else ())
             topic = TOPIC_BY_KEY
             self.state_pubs = {
