@@ -30,3 +30,6 @@ ekf_filter_node:
     odom1_config: [true,  true,  false, false, false, false, false, false, false, false, false, false, false, false, false]
     odom1_queue_size: 10
     odom1_differential: false
+    # navsat_transform_node's first /odometry/gps, sent before its transform is set, was seen
+    # 5000 km off: a fix that far from the filter's estimate (Mahalanobis distance) is refused.
+    odom1_pose_rejection_threshold: 10.0
