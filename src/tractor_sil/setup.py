@@ -1,8 +1,14 @@
 """ament_python package tractor_sil (also installable with pip, without ROS)."""
 
+import warnings
 from glob import glob
 
 from setuptools import find_packages, setup
+
+# colcon builds ament_python packages with `setup.py install` (`setup.py develop` with
+# --symlink-install), as ROS 2 Jazzy does; setuptools calls both deprecated. The choice is
+# colcon's, and the warnings would make every build look failed ("had stderr output").
+warnings.filterwarnings("ignore", message=r"(setup\.py install|easy_install command) is deprecated")
 
 package_name = "tractor_sil"
 
@@ -19,8 +25,9 @@ setup(
         ("share/" + package_name + "/config/scenarios", glob("config/scenarios/*.yaml")),
         ("share/" + package_name + "/config/realism", glob("config/realism/*.yaml")),
         ("share/" + package_name + "/config/localisation", glob("config/localisation/*.yaml")),
+        ("share/" + package_name + "/config/tuning", glob("config/tuning/*.yaml")),
     ],
-    install_requires=["tractor_common", "tractor_dynamics", "tractor_path_planner", "tractor_fuzzy_pid", "tractor_driver", "rosbags>=0.11", "mcap>=1.1", "matplotlib>=3.5", "shapely>=2.0", "tqdm>=4.60"],
+    install_requires=["tractor_common", "tractor_dynamics", "tractor_path_planner", "tractor_fuzzy_pid", "tractor_driver", "rosbags>=0.11", "mcap>=1.1", "matplotlib>=3.5", "shapely>=2.0", "tqdm>=4.60", "optuna>=4.0", "cmaes>=0.12"],
     zip_safe=True,
     maintainer="tractor SIL team",
     maintainer_email="tractor-sil@example.com",

@@ -176,10 +176,12 @@ def joint_state_to_msg(sample: JointSample, types: MessageTypes) -> Any:
     )
 
 
-def joint_state_from_msg(msg: Any) -> JointSample:
+def joint_state_from_msg(msg: Any, steering_joint: str = STEER_JOINT, wheel_joint: str = WHEEL_JOINT) -> JointSample:
+    """The steering joint's angle and rate and the wheel joint's speed, found by their names
+    (a driver names its joints as it likes: the controller's ``steering_joint``, ``wheel_joint``)."""
     try:
         names = list(msg.name)
-        steer, wheel = names.index(STEER_JOINT), names.index(WHEEL_JOINT)
+        steer, wheel = names.index(steering_joint), names.index(wheel_joint)
         position, velocity = list(msg.position), list(msg.velocity)
         return JointSample(
             stamp_ns=stamp_from_msg(msg.header.stamp),
@@ -189,7 +191,7 @@ def joint_state_from_msg(msg: Any) -> JointSample:
         )
     except (AttributeError, TypeError, ValueError, IndexError) as exc:
         raise MessageError(
-            f"/tractor/joint_states: expected joints '{STEER_JOINT}' and '{WHEEL_JOINT}' "
+            f"/tractor/joint_states: expected joints '{steering_joint}' and '{wheel_joint}' "
             f"with positions: {exc}"
         ) from exc
 
@@ -335,6 +337,13 @@ def command_record_to_msg(record: CommandRecord, types: MessageTypes) -> Any:
     """One command and the stamps of its inputs; floats in their exact round-trip form."""
     values: dict[str, float | int | str] = {"drive": float(record.command.drive), "steer": float(record.command.steer)}
     values.update((key, int(getattr(record, key))) for key in _RECORD_STAMPS)
+    values["sequence"] = int(record.sequence)
+    # Only when they differ from the defaults, so an engaged controller on its start-up values
+    # logs what it always logged.
+    if not record.engaged:
+        values["engaged"] = 0
+    if record.parameters_revision:
+        values["parameters_revision"] = int(record.parameters_revision)
     return status_to_msg(StatusReport(record.stamp_ns, "ok", record.source, values), types, COMMAND_NAME)
 
 
@@ -344,11 +353,15 @@ def command_record_from_msg(msg: Any) -> CommandRecord:
     try:
         command = DriveCommand(float(report.values["drive"]), float(report.values["steer"]))
         stamps = {key: int(report.values[key]) for key in _RECORD_STAMPS}
+        sequence = int(report.values.get("sequence", -1))  # absent from logs written before it
+        engaged = bool(int(report.values.get("engaged", 1)))
+        revision = int(report.values.get("parameters_revision", 0))
     except (KeyError, TypeError, ValueError) as exc:
         raise MessageError(f"{topic}: expected keys drive, steer, {', '.join(_RECORD_STAMPS)}: {exc}") from exc
     if report.message not in ("odometry", "watchdog"):
         raise MessageError(f"{topic}: expected message 'odometry' or 'watchdog', got {report.message!r}")
-    return CommandRecord(command, report.message, **stamps)
+    return CommandRecord(command, report.message, **stamps, sequence=sequence, engaged=engaged,
+                         parameters_revision=revision)
 
 
 # --- /tractor/parameters (extension) --------------------------------------------------------
@@ -372,6 +385,23 @@ def parameters_from_msg(msg: Any) -> dict[str, Any]:
     if not isinstance(document, dict) or not isinstance(document.get("node"), str) or not isinstance(document.get("parameters"), dict):
         raise MessageError("/tractor/parameters: expected JSON with 'node' and 'parameters'")
     return document
+
+
+# --- /tractor/engaged (extension) -----------------------------------------------------------
+
+
+def bool_to_msg(value: bool, types: MessageTypes) -> Any:
+    return types["std_msgs/msg/Bool"](data=bool(value))
+
+
+def bool_from_msg(msg: Any, topic: str) -> bool:
+    try:
+        data = msg.data
+    except AttributeError as exc:
+        raise MessageError(f"{topic}: not a std_msgs/msg/Bool: {exc}") from exc
+    if not isinstance(data, (bool, int)):
+        raise MessageError(f"{topic}: not a std_msgs/msg/Bool: data is {type(data).__name__}")
+    return bool(data)
 
 
 def parse_status_value(text: str) -> float | int | str:

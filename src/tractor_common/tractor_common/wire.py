@@ -24,6 +24,8 @@ from tractor_common.driver_commands import AckermannCommand, TwistCommand
 from tractor_common.messages import (
     ackermann_from_msg,
     ackermann_to_msg,
+    bool_from_msg,
+    bool_to_msg,
     clock_to_msg,
     command_record_from_msg,
     command_record_to_msg,
@@ -121,6 +123,7 @@ ENCODE: dict[str, Callable[[Any, Any], Any]] = {
     "gps_fix": navsatfix_to_msg,
     "imu": imu_to_msg,
     "wheel_odometry": wheel_odometry_to_msg,
+    "engaged": bool_to_msg,
 }
 
 DECODE: dict[str, Callable[[Any], Any]] = {
@@ -140,6 +143,7 @@ DECODE: dict[str, Callable[[Any], Any]] = {
     "gps_fix": navsatfix_from_msg,
     "imu": imu_from_msg,
     "wheel_odometry": wheel_odometry_from_msg,
+    "engaged": lambda msg: bool_from_msg(msg, TOPIC_BY_KEY["engaged"].name),
 }
 
 AS_RECEIVED: dict[str, Callable[[Any], Any]] = {

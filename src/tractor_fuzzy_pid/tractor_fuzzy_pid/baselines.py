@@ -46,6 +46,7 @@ class BaselineParams:
 class _PathBaseline:
     name = "baseline"
     needs_path = True
+    needs_joints = True
 
     def __init__(self, params: BaselineParams = BaselineParams()) -> None:
         self.params = params
@@ -73,7 +74,7 @@ class _PathBaseline:
             steer,
             {
                 "distance_error": errors.distance,
-                "heading_error": errors.heading,
+                "heading_error": errors.heading_to_path,  # reference yaw - yaw, wrapped
                 "cross_track_error": errors.cross_track,
                 "along_track_error": errors.along_track,
                 "steer_target": phi_target,

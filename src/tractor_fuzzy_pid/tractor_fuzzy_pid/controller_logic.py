@@ -28,6 +28,7 @@ from tractor_common.samples import (
     ReferenceSample,
     StatusReport,
 )
+from tractor_common.topics import STEER_JOINT, WHEEL_JOINT
 from tractor_fuzzy_pid.baselines import BaselineParams, PurePursuit, Stanley
 from tractor_fuzzy_pid.pid import FuzzyPidParams
 from tractor_fuzzy_pid.tracking import (
@@ -44,6 +45,10 @@ from tractor_fuzzy_pid.tracking import (
 )
 
 CONTROLLERS = ("paper", "improved", "pure_pursuit", "stanley")
+# The modes in which an input the controller needs is missing or too old (zero commands), and
+# the topic each names.
+GOAL_SETTLE_TIME = 0.5  # [s] near the goal: the shortest approach, and the low-pass of speed and drive
+STALE_MODES = {"stale_odometry": "odom", "stale_reference": "reference", "stale_joints": "joint_states"}
 
 _FIELD_DOC = {
     # FuzzyPidParams
@@ -65,6 +70,8 @@ _FIELD_DOC = {
     "min_speed": ("speed floor of the 1/v^2 gain scheduling", "m/s"),
     "position_process_noise": ("pose observer: trust in the kinematic prediction, position", "m/sqrt(s)"),
     "heading_process_noise": ("pose observer: trust in the kinematic prediction, heading", "rad/sqrt(s)"),
+    "crab_process_noise": ("pose observer: how fast the crab angle (slip on a slope) may change", "rad/sqrt(s)"),
+    "curvature_process_noise": ("pose observer: how fast the slip's curvature offset may change", "1/m/sqrt(s)"),
     "degraded_sigma": ("reported position sigma above which localisation is degraded", "m"),
     "actuation_delay": ("the steering's dead time plus lag, identified on the tractor (0: ideal)", "s"),
     # BaselineParams
@@ -112,12 +119,19 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("controller", "paper", "Tracking controller", choices=CONTROLLERS),
     ParamSpec("control_rate", 50.0, "Nominal control rate: the watchdog's rate of zero commands while odometry is stale (commands otherwise answer each odometry message)", "Hz", 0.0, 1000.0, min_exclusive=True),
     ParamSpec("status_rate", 10.0, "Rate of /tractor/controller/status", "Hz", 0.0, 1000.0, min_exclusive=True),
+    ParamSpec("wait_for_subscribers", 0, "ROS node: subscribe /tractor/odom (and so answer nothing) only once /tractor/controller/command_log has this many subscribers and /tractor/cmd/drive and /tractor/cmd/steer this many besides the tractor (a recorder: 1), so a bag misses no command", "", 0, 100),
     ParamSpec("odom_timeout", 0.2, "Odometry older than this stops the tractor", "s", 0.0, 60.0, min_exclusive=True),
     ParamSpec("reference_timeout", 0.5, "A reference older than this stops the tractor", "s", 0.0, 60.0, min_exclusive=True),
     ParamSpec("max_reference_speed", 10.0, "A reference moving faster than this between samples is rejected", "m/s", 0.0, 1000.0, min_exclusive=True),
+    ParamSpec("joints_timeout", 0.2, "Joint states older than this (by stamp, against the odometry's) stop a controller that needs the steering angle", "s", 0.0, 60.0, min_exclusive=True),
+    ParamSpec("steering_joint", STEER_JOINT, "Name of the steering joint in /tractor/joint_states (its position: the steering angle)"),
+    ParamSpec("wheel_joint", WHEEL_JOINT, "Name of the driven rear-wheel joint in /tractor/joint_states (its velocity: the wheel speed)"),
+    ParamSpec("goal_tolerance", 0.25, "Once the reference rests at the goal, the steering holds within this distance of it (noise would make it hunt) while the drive finishes the approach", "m", 0.0, 100.0),
+    ParamSpec("goal_stop_speed", 0.02, "At the goal: once the commanded and the measured speed are below this, the tractor stops (zero commands) until the reference moves again", "m/s", 0.0, 10.0),
     ParamSpec("use_fuzzy", True, "Self-tune the gains with Table 1 (false: plain PID at K0)"),
     ParamSpec("signed_distance", True, "paper: give eq. 22 a sign (negative when the reference is behind)"),
     ParamSpec("near_radius", 0.5, "paper: within this distance eq. 23 uses the reference yaw", "m", 0.0, 100.0),
+    ParamSpec("engage_on_start", True, "Track from the start (false: zero commands until engaged with /tractor/controller/engage)"),
     tractor_parameter("wheelbase"),
     tractor_parameter("max_steer_angle"),
     tractor_parameter("max_steer_rate"),
@@ -137,9 +151,15 @@ class ControllerConfig:
     controller: str
     control_rate: float  # [Hz]
     status_rate: float  # [Hz]
+    wait_for_subscribers: int  # ROS node only
     odom_timeout: float  # [s]
     reference_timeout: float  # [s]
     max_reference_speed: float  # [m/s]
+    joints_timeout: float  # [s]
+    steering_joint: str
+    wheel_joint: str
+    goal_tolerance: float  # [m]
+    goal_stop_speed: float  # [m/s]
     use_fuzzy: bool
     signed_distance: bool
     near_radius: float  # [m]
@@ -149,6 +169,7 @@ class ControllerConfig:
     along_loop: FuzzyPidParams
     lateral_loop: FuzzyPidParams
     baseline: BaselineParams
+    engage_on_start: bool = True
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, ParamValue]) -> ControllerConfig:
@@ -157,9 +178,15 @@ class ControllerConfig:
             controller=str(values["controller"]),
             control_rate=float(values["control_rate"]),
             status_rate=float(values["status_rate"]),
+            wait_for_subscribers=int(values["wait_for_subscribers"]),
             odom_timeout=float(values["odom_timeout"]),
             reference_timeout=float(values["reference_timeout"]),
             max_reference_speed=float(values["max_reference_speed"]),
+            joints_timeout=float(values["joints_timeout"]),
+            steering_joint=str(values["steering_joint"]),
+            wheel_joint=str(values["wheel_joint"]),
+            goal_tolerance=float(values["goal_tolerance"]),
+            goal_stop_speed=float(values["goal_stop_speed"]),
             use_fuzzy=bool(values["use_fuzzy"]),
             signed_distance=bool(values["signed_distance"]),
             near_radius=float(values["near_radius"]),
@@ -169,6 +196,7 @@ class ControllerConfig:
             along_loop=_from_prefixed(FuzzyPidParams, "along", values),
             lateral_loop=_from_prefixed(FuzzyPidParams, "lateral", values),
             baseline=_from_prefixed(BaselineParams, "baseline", values, **geometry),
+            engage_on_start=bool(values.get("engage_on_start", True)),  # absent from older bags' identity
         )
 
     @property
@@ -199,6 +227,36 @@ def build_tracker(config: ControllerConfig) -> Tracker:
     raise ValueError(f"controller: expected one of {CONTROLLERS}, got {config.controller!r}")
 
 
+# Attributes a tracker (or one of its parts: a PID loop, the pose observer) takes from its
+# parameters; every other attribute is state (integrals, filters, the observer's estimate).
+_PARAMETER_ATTRIBUTES = frozenset({"params", "use_fuzzy", "_tune", "omega", "signed_distance", "near_radius"})
+
+
+def retuned_tracker(running: Tracker, config: ControllerConfig) -> Tracker:
+    """The tracker of ``config`` (the same mode) carrying on from ``running``: its parameters
+    are the new ones, its state (integrals, filters, observer, the planned path) the running
+    one's, so a gain change is bumpless and takes effect at the next step."""
+    fresh = build_tracker(config)
+    if type(fresh) is not type(running):
+        raise ValueError(f"controller: a running '{running.name}' tracker cannot become '{fresh.name}'")
+    _carry_state(running, fresh)
+    return fresh
+
+
+def _carry_state(running: Any, fresh: Any) -> None:
+    for name, value in vars(running).items():
+        if name in _PARAMETER_ATTRIBUTES:
+            continue
+        own = getattr(fresh, name, None)
+        if own is not None and type(own) is type(value) and hasattr(own, "reset") and hasattr(own, "params"):
+            _carry_state(value, own)  # a part with parameters of its own (a PID loop, the observer)
+        else:
+            setattr(fresh, name, value)
+
+
+DISENGAGED = "disengaged: zero commands until engaged (/tractor/controller/engage)"
+
+
 @dataclass
 class RejectCounts:
     """Inputs the controller refused, by reason (reported in the status)."""
@@ -216,22 +274,35 @@ class RejectCounts:
 class ControllerLogic:
     """The controller: latest inputs in, one command per tick out, with watchdogs."""
 
-    def __init__(self, config: ControllerConfig, tracker: Tracker | None = None) -> None:
+    def __init__(self, config: ControllerConfig, tracker: Tracker | None = None,
+                 values: Mapping[str, ParamValue] | None = None) -> None:
         self.config = config
         self.tracker = tracker or build_tracker(config)
+        # The parameter values ``config`` was made from (for live changes, live_parameters.py),
+        # and how many live changes have been applied; engaged: tracking, else zero commands.
+        self.values: dict[str, ParamValue] | None = dict(values) if values is not None else None
+        self.parameters_revision = 0
+        self.engaged = config.engage_on_start
         self.odometry: OdometrySample | None = None
         self.joints: JointSample | None = None
         self.reference: ReferenceSample | None = None
         self.odom_received_ns: int | None = None
         self.last_answered_stamp_ns: int | None = None
         self.last_command_ns: int | None = None
+        self.commands_sent = 0  # numbers the command log, so a bag that misses a command says so
         self.twist_stamp_ns = -1  # stamp of the twist in self.reference (-1: none yet)
         self.rejected = RejectCounts()
-        self.mode = "waiting"  # waiting | tracking | stale_odometry | stale_reference
+        self.mode = "waiting"  # waiting | tracking | at_goal | stale_odometry | stale_reference | stale_joints | disengaged
         self.reason = "waiting for odometry and reference"
         self.last_values: dict[str, float] = {}
         self.stale_events = 0
+        self.stale_counts = dict.fromkeys(STALE_MODES, 0)  # entries into each stale mode
+        self.first_odom_stamp_ns: int | None = None
+        self.reference_moved = False  # the reference has moved since the start
+        self._settling: tuple[float, float, float] | None = None  # near the goal: time there [s], low-passed |speed|, |drive| [m/s]
         self.has_path = False
+        if not self.engaged:
+            self.mode, self.reason = "disengaged", DISENGAGED
         self._odom_timeout_ns = seconds_to_ns(config.odom_timeout)
         self._control_period = 1.0 / config.control_rate  # [s]
 
@@ -250,6 +321,8 @@ class ControllerLogic:
         # (same stamp) goes stale like one that has gone silent.
         if previous is None or sample.stamp_ns > previous.stamp_ns:
             self.odom_received_ns = now_ns
+        if self.first_odom_stamp_ns is None:
+            self.first_odom_stamp_ns = sample.stamp_ns
         self.odometry = sample
         return True
 
@@ -312,6 +385,31 @@ class ControllerLogic:
         """A message that could not be converted (counted, otherwise ignored)."""
         self.rejected.malformed += 1
 
+    # --- operator: engage / disengage, live parameter changes ----------------------------------
+
+    def engage(self, engaged: bool) -> bool:
+        """Start (True) or stop (False) tracking from the next control step; returns whether
+        the state changed. Disengaged, every command is zero (the tractor stops and holds
+        its steering); a new engagement starts the tracker afresh (no integral carried over)."""
+        if engaged == self.engaged:
+            return False
+        self.engaged = engaged
+        self.tracker.reset()
+        if engaged:
+            self.mode, self.reason = "waiting", "engaged: tracking from the next control step"
+        else:
+            self.mode, self.reason = "disengaged", DISENGAGED
+        return True
+
+    def reconfigure(self, config: ControllerConfig, values: Mapping[str, ParamValue], revision: int) -> None:
+        """Take new parameter values (checked already: live_parameters.check_change) from the
+        next control step on; the tracker keeps its state. ``revision`` numbers the change."""
+        self.tracker = retuned_tracker(self.tracker, config)
+        self.config = config
+        self.values = dict(values)
+        self.parameters_revision = revision
+        self._odom_timeout_ns = seconds_to_ns(config.odom_timeout)
+
     # --- tick -------------------------------------------------------------------------------
 
     def _check_inputs(self, now_ns: int) -> str | None:
@@ -334,7 +432,51 @@ class ControllerLogic:
                 f"reference is {reference_age:.3f} s old (timeout {self.config.reference_timeout:g} s): stopped"
             )
             return "stale_reference"
+        if self.tracker.needs_joints:
+            # Without the steering angle the tracker would steer blind; none yet counts from
+            # the first odometry (the joints normally come with it).
+            since = self.joints.stamp_ns if self.joints is not None else self.first_odom_stamp_ns
+            assert since is not None
+            joints_age = (self.odometry.stamp_ns - since) / NS_PER_S
+            if joints_age > self.config.joints_timeout:
+                what = f"are {joints_age:.3f} s old" if self.joints is not None else f"missing for {joints_age:.3f} s"
+                self.reason = (
+                    f"joint states (joint '{self.config.steering_joint}': the steering angle) {what} "
+                    f"(timeout {self.config.joints_timeout:g} s): stopped"
+                )
+                return "stale_joints"
         return None
+
+    def _near_goal(self, odom: OdometrySample, ref: ReferenceSample) -> bool:
+        """The reference has come to rest after moving (the goal) and the tractor is within
+        ``goal_tolerance`` of it. There the steering can no longer correct anything worth it,
+        and the noise of the pose would only make it hunt (the lateral gains grow as the speed
+        falls): the steering holds and the drive finishes the approach."""
+        if ref.speed != 0.0:
+            self.reference_moved = True
+            return False
+        if not self.reference_moved:
+            return False  # a reference that has not started yet (a start delay)
+        return self.mode == "at_goal" or math.hypot(ref.x - odom.x, ref.y - odom.y) <= self.config.goal_tolerance
+
+    def _approach_goal(self, odom: OdometrySample, ref: ReferenceSample, drive: float, dt: float) -> DriveCommand:
+        """Near the goal: the tracker's drive with the steering held, until it has arrived.
+
+        Arrived once the drive has had GOAL_SETTLE_TIME to finish the approach and the measured
+        speed and the commanded drive, each low-passed over that time (a noisy pose and speed
+        make both dither), are below ``goal_stop_speed``; stopping at once, while the drive
+        still brakes, would let the plant's speed servo roll it on."""
+        stop = self.config.goal_stop_speed
+        distance = math.hypot(ref.x - odom.x, ref.y - odom.y)
+        elapsed, speed, mean_drive = self._settling if self._settling is not None else (0.0, odom.speed, drive)
+        alpha = dt / (GOAL_SETTLE_TIME + dt)
+        speed, mean_drive = speed + alpha * (odom.speed - speed), mean_drive + alpha * (drive - mean_drive)
+        self._settling = elapsed + dt, speed, mean_drive
+        if elapsed >= GOAL_SETTLE_TIME and abs(speed) <= stop and abs(mean_drive) <= stop:
+            self.mode, self.reason = "at_goal", f"at the goal ({distance:.3f} m from it): stopped, steering held"
+            return DriveCommand(0.0, 0.0)
+        self.reason = f"approaching the goal ({distance:.3f} m from it), steering held"
+        return DriveCommand(drive, 0.0)
 
     def _odometry_stale(self, now_ns: int) -> bool:
         """No odometry yet, or none with a new stamp for longer than ``odom_timeout``."""
@@ -348,11 +490,13 @@ class ControllerLogic:
         if not self.on_odometry(sample, now_ns):
             return None
         command = self.tick(now_ns)
+        self.commands_sent += 1
         return CommandRecord(
             command, "odometry", now_ns, sample.stamp_ns,
             self.joints.stamp_ns if self.joints is not None else -1,
             self.reference.stamp_ns if self.reference is not None else -1,
-            self.twist_stamp_ns,
+            self.twist_stamp_ns, self.commands_sent - 1, engaged=self.engaged,
+            parameters_revision=self.parameters_revision,
         )
 
     def watchdog(self, now_ns: int) -> CommandRecord | None:
@@ -362,7 +506,10 @@ class ControllerLogic:
             return None
         if self.last_command_ns is not None and now_ns - self.last_command_ns < self.config.control_period_ns:
             return None
-        return CommandRecord(self.tick(now_ns), "watchdog", now_ns)
+        command = self.tick(now_ns)
+        self.commands_sent += 1
+        return CommandRecord(command, "watchdog", now_ns, sequence=self.commands_sent - 1, engaged=self.engaged,
+                             parameters_revision=self.parameters_revision)
 
     def tick(self, now_ns: int) -> DriveCommand:
         """One control step at ``now_ns`` on the latest inputs; always returns a command (zero
@@ -373,17 +520,30 @@ class ControllerLogic:
         if stamp is not None and self.last_answered_stamp_ns is not None:
             elapsed = (stamp - self.last_answered_stamp_ns) / NS_PER_S
             dt = elapsed if 0.0 < elapsed < 5.0 * period else period
+        if not self.engaged:
+            self.mode, self.reason = "disengaged", DISENGAGED
+            return DriveCommand(0.0, 0.0)
         problem = self._check_inputs(now_ns)
         if problem is not None:
-            if self.mode == "tracking":
+            if problem != self.mode and problem in self.stale_counts:
                 self.stale_events += 1
+                self.stale_counts[problem] += 1
+            if self.mode in ("tracking", "at_goal"):
                 self.tracker.reset()  # resume without the integral wound up meanwhile
             self.mode = problem
             return DriveCommand(0.0, 0.0)
-        self.mode, self.reason = "tracking", "tracking the reference"
         odom, ref = self.odometry, self.reference
-        self.last_answered_stamp_ns = stamp
         assert odom is not None and ref is not None
+        near_goal = self._near_goal(odom, ref)
+        if not near_goal:
+            self._settling = None
+        if near_goal and self.mode == "at_goal":
+            self.last_answered_stamp_ns = stamp
+            return DriveCommand(0.0, 0.0)  # arrived: held until the reference moves again
+        if self.mode == "at_goal":
+            self.tracker.reset()  # the reference moves again: start afresh
+        self.mode, self.reason = "tracking", "tracking the reference"
+        self.last_answered_stamp_ns = stamp
         steer_angle = self.joints.steer_angle if self.joints is not None else 0.0
         out = self.tracker.step(
             VehicleState(odom.x, odom.y, odom.yaw, odom.speed, steer_angle, odom.stamp_ns / NS_PER_S,
@@ -392,6 +552,8 @@ class ControllerLogic:
             dt,
         )
         self.last_values = out.values
+        if near_goal:
+            return self._approach_goal(odom, ref, out.drive, dt)
         if out.values.get("localisation_degraded"):
             # Keep tracking (the observer dead-reckons through it), and say so.
             self.reason = (
@@ -402,7 +564,7 @@ class ControllerLogic:
 
     def status(self, now_ns: int) -> StatusReport:
         """The /tractor/controller/status content at ``now_ns``."""
-        level = "ok" if self.mode == "tracking" else ("warn" if self.mode == "waiting" else "error")
+        level = "ok" if self.mode in ("tracking", "at_goal", "disengaged") else ("warn" if self.mode == "waiting" else "error")
         if self.mode == "tracking" and self.last_values.get("localisation_degraded"):
             level = "warn"
         values: dict[str, float | int | str] = {"controller": self.tracker.name, "mode": self.mode}
@@ -414,5 +576,8 @@ class ControllerLogic:
             rejected_reference_jump=self.rejected.reference_jump,
             rejected_malformed=self.rejected.malformed,
             stale_events=self.stale_events,
+            **{f"{mode}_events": count for mode, count in self.stale_counts.items()},
         )
+        if self.parameters_revision:
+            values["parameters_revision"] = self.parameters_revision
         return StatusReport(now_ns, level, self.reason, values)

@@ -8,7 +8,7 @@ from __future__ import annotations
 import json
 import math
 import signal
-from collections.abc import Callable, Iterator, Mapping
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from tractor_common.angles import NS_PER_S
 from tractor_common.errors import BagError, ConfigError, ScenarioError
 from tractor_common.messages import (
     MessageError,
@@ -30,14 +31,15 @@ from tractor_common.messages import (
 from tractor_common.samples import CommandRecord, JointSample, OdometrySample, ReferenceSample
 from tractor_common.scenario import Pose2D, Scenario, load_scenario, scenario_from_text
 from tractor_common.topics import REQUIRED_FOR_REPORT, TOPIC_BY_KEY, TOPIC_BY_NAME
-from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
+from tractor_fuzzy_pid.controller_logic import STALE_MODES, ControllerConfig, ControllerLogic
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
+from tractor_sil.actions import OperatorAction, in_order
 from tractor_sil.bag import read_bag
 from tractor_sil.config import NODE_PARAMETERS, Parameters, load_parameters, load_realism, realism_path, scenario_path
 from tractor_sil.faults import FaultPlan
 from tractor_sil.metrics import GOAL_TOLERANCE, Trace, TraceBuilder, compute_metrics
 from tractor_sil.plots import write_plots
-from tractor_sil.runner import Simulation
+from tractor_sil.runner import NEVER_ENGAGED, Simulation
 
 PARAMETERS_KEY = "tractor_sil.parameters"
 SCENARIO_KEY = "tractor_sil.scenario"
@@ -83,6 +85,10 @@ def failed_checks(metrics: dict[str, Any], thresholds: Thresholds, full_run: boo
             f"did not reach the goal: ended {metrics['final_distance_to_goal_m']:.3f} m from it "
             f"(tolerance {GOAL_TOLERANCE:g} m)"
         )
+    final_mode = metrics.get("controller_final_mode")
+    if final_mode in STALE_MODES:  # a missing input stopped the tractor and it never came back
+        topic = TOPIC_BY_KEY[STALE_MODES[final_mode]].name
+        failures.append(f"the controller ended stopped, {topic} missing or stale: {metrics['controller_final_reason']}")
     for key, limit in (("path_error", thresholds.max_path_error), ("time_error", thresholds.max_time_error)):
         value = metrics[key]["max_after_10s"]
         if limit is not None and value is not None and value > limit:
@@ -170,15 +176,22 @@ def prepare_simulation(
     overrides: Mapping[str, Any] | None = None,
     start_offset: Pose2D | None = None,
     faults: FaultPlan | None = None,
+    actions: Sequence[OperatorAction] = (),
 ) -> Simulation:
     """The closed loop of one run, set up and validated: the parameters of :func:`prepare_parameters`,
     then ``overrides`` (``"node.parameter": value``), the scenario with its start moved by
-    ``start_offset`` (x, y [m], yaw [rad])."""
+    ``start_offset`` (x, y [m], yaw [rad]). ``actions`` (engage, disengage, parameter changes)
+    are scheduled in the run; with an engage or disengage among them the controller starts as the
+    first one implies and the planner's clock runs while it is engaged."""
     scenario_file = scenario_path(scenario)
     parameters = prepare_parameters(
         config, scenario_file, model=model, controller=controller, feasible_blends=feasible_blends,
         realism=realism, seed=seed,
     )
+    switches = [action for action in in_order(actions) if action.kind != "set"]
+    if switches:
+        parameters["controller_node"]["engage_on_start"] = switches[0].kind == "disengage"
+        parameters["planner_node"]["wait_for_engage"] = True
     for key, value in (overrides or {}).items():
         node, _, name = key.partition(".")
         if node not in parameters:
@@ -189,7 +202,7 @@ def prepare_simulation(
         start = loaded.initial_pose
         loaded = replace(loaded, initial_pose=Pose2D(
             start.x + start_offset.x, start.y + start_offset.y, start.yaw + start_offset.yaw))
-    return Simulation(parameters, loaded, faults)
+    return Simulation(parameters, loaded, faults, actions)
 
 
 def run_scenario(
@@ -209,6 +222,7 @@ def run_scenario(
     announce: Callable[[Simulation, float], None] | None = None,
     realism: str | None = None,
     seed: int | None = None,
+    actions: Sequence[OperatorAction] = (),
 ) -> RunOutcome:
     """Simulate one scenario; write ``bag/``, ``metrics.json`` and the plots to ``out_dir``.
 
@@ -220,8 +234,11 @@ def run_scenario(
     check_number(thresholds.max_path_error, "--max-path-error")
     check_number(thresholds.max_time_error, "--max-time-error")
     simulation = prepare_simulation(scenario, config=config, model=model, controller=controller,
-                                    feasible_blends=feasible_blends, realism=realism, seed=seed, faults=faults)
+                                    feasible_blends=feasible_blends, realism=realism, seed=seed, faults=faults,
+                                    actions=actions)
     loaded = simulation.scenario
+    if duration is None and not math.isfinite(simulation.default_duration):
+        raise ConfigError(NEVER_ENGAGED)
     if out_dir is not None:
         out_dir = Path(out_dir)
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -255,6 +272,10 @@ def run_scenario(
         faults=simulation.faults.__dict__ if simulation.faults.active else None,
         dropped_messages=result.dropped,
         controller_stale_events=simulation.controller.stale_events,
+        controller_stale_by_topic={TOPIC_BY_KEY[key].name: simulation.controller.stale_counts[mode]
+                                   for mode, key in STALE_MODES.items()},
+        controller_final_mode=simulation.controller.mode,
+        controller_final_reason=simulation.controller.reason,
         controller_rejected_inputs=simulation.controller.rejected.total,
         dynamics_watchdog_trips=simulation.dynamics.watchdog_trips,
         dynamics_rejected_commands=simulation.dynamics.rejected,
@@ -419,6 +440,7 @@ def report_bag(
     metrics.update(compute_metrics(trace, goal=goal))
     metrics["sensed"] = sensed_metrics(builder, trace)
     metrics["odometry_to_command_latency_ms"] = builder.command_latency_ms()
+    metrics["command_answers"] = builder.command_answers()
     metrics["report_notes"] = notes
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -463,6 +485,7 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
     records: list[CommandRecord] = []
     path: list[tuple[float, float]] | None = None
     documents: dict[str, dict[str, Any]] = {}
+    revisions: dict[int, dict[str, Any]] = {}
     drive_count = 0
     malformed = 0
     for message in opened.messages:
@@ -489,7 +512,9 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
             elif name == topic["parameters"]:
                 document = parameters_from_msg(msg)
                 documents.setdefault(document["node"], document)
-        except MessageError:
+                if document["node"] == "controller_node" and "parameters_revision" in document:
+                    revisions[int(document["parameters_revision"])] = document  # a live change
+        except (MessageError, TypeError, ValueError):
             malformed += 1
     identity = bag_identity(documents, opened.custom_data, bag)
     notes: list[str] = list(opened.notes)
@@ -501,7 +526,8 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
     else:
         values = load_parameters(None)["controller_node"]
         notes.append(f"{bag}: no controller parameters in the bag; replayed with the default parameter file")
-    logic = ControllerLogic(ControllerConfig.from_parameters(values))
+    logic = ControllerLogic(ControllerConfig.from_parameters(values), values=values)
+    revision_values = _revision_values(values, revisions, replace_base=config is not None)
     if path is not None:
         logic.on_planned_path(path)
     unpaired: dict[str, int] = {}
@@ -509,11 +535,25 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
     max_drive = max_steer = 0.0
     last_odometry = max(odometry, default=-1)
     cut_off = 0
+    gaps = _numbering_gaps(records)
+    if gaps:
+        lost = sum(count for _, count in gaps)
+        where = ", ".join(f"{count} before #{sequence}" for sequence, count in gaps[:3])
+        notes.append(f"{bag}: the command log misses {lost} of the controller's commands ({where}): "
+                     "the controller's state after them is not the replay's")
+    elif records and records[0].sequence < 0:
+        notes.extend(_unanswered_before(bag, records, odometry))
+    gap_starts = {sequence for sequence, _ in gaps}
+    state_unknown = False
     for record in records:
         if record.source == "odometry" and record.odom_stamp_ns > last_odometry:
             cut_off += 1  # answered odometry the recorder did not get before it stopped
             continue
-        missing = _set_recorded_inputs(logic, record, joints, poses, twists)
+        state_unknown = state_unknown or record.sequence in gap_starts
+        missing = _set_controller_state(logic, record, revision_values) or _set_recorded_inputs(
+            logic, record, joints, poses, twists)
+        if state_unknown:
+            missing = missing or MISSED_COMMANDS
         if record.source == "odometry":
             sample = odometry.get(record.odom_stamp_ns)
             if sample is None:
@@ -528,6 +568,9 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
             compared += 1
         else:
             command = logic.tick(record.receive_ns)
+            if missing:
+                unpaired[missing] = unpaired.get(missing, 0) + 1
+                continue
             watchdog += 1
         if command is None:
             unpaired["the controller now rejects its odometry"] = unpaired.get("the controller now rejects its odometry", 0) + 1
@@ -540,7 +583,70 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
         notes.append(f"{bag}: {drive_count} {topic['cmd_drive']} messages but {len(records)} command-log entries")
     if malformed:
         notes.append(f"{bag}: {malformed} messages could not be read and were left out")
+    switches = sum(1 for before, after in zip(records, records[1:]) if before.engaged != after.engaged)
+    if revisions or switches:
+        notes.append(f"{bag}: the controller followed the bag's {len(revisions)} live parameter change(s) and "
+                     f"{switches} engage/disengage(s), each from the command that names it")
     return ReplayResult(compared, watchdog, max_drive, max_steer, unpaired, notes, cut_off)
+
+
+def _revision_values(
+    values: dict[str, Any], revisions: dict[int, dict[str, Any]], replace_base: bool
+) -> dict[int, dict[str, Any]]:
+    """The controller's parameter values under each live change (revision) the bag records:
+    the values it published, or with ``replace_base`` (``replay --config``) the changes made
+    on top of the given values."""
+    result = {0: values}
+    for number in sorted(revisions):
+        document = revisions[number]
+        if replace_base:
+            result[number] = result.get(number - 1, values) | dict(document.get("changed", {}))
+        else:
+            result[number] = load_parameters(None)["controller_node"] | document["parameters"]
+    return result
+
+
+def _set_controller_state(logic: ControllerLogic, record: CommandRecord, revision_values: dict[int, dict[str, Any]]) -> str:
+    """Put the controller in the state the record was computed in (engaged or not, the live
+    parameter revision), as the engage service and the parameter callback did; returns what is
+    missing from the bag ('' if nothing)."""
+    if record.parameters_revision != logic.parameters_revision:
+        values = revision_values.get(record.parameters_revision)
+        if values is None:
+            return f"its parameter revision {record.parameters_revision} is not in the bag (/tractor/parameters)"
+        logic.reconfigure(ControllerConfig.from_parameters(values), values, record.parameters_revision)
+    if record.engaged != logic.engaged:
+        logic.engage(record.engaged)
+    return ""
+
+
+MISSED_COMMANDS = "it follows commands of the controller that are not in the bag (its state is unknown)"
+
+
+def _numbering_gaps(records: list[CommandRecord]) -> list[tuple[int, int]]:
+    """(sequence number, commands missing before it) wherever the numbered command log skips:
+    commands the controller computed (and whose state it kept) but the recorder never got."""
+    gaps, expected = [], 0
+    for record in records:
+        if record.sequence < 0:
+            continue
+        if record.sequence > expected:
+            gaps.append((record.sequence, record.sequence - expected))
+        expected = max(expected, record.sequence + 1)
+    return gaps
+
+
+def _unanswered_before(bag: Path, records: list[CommandRecord], odometry: dict[int, OdometrySample]) -> list[str]:
+    """For a command log without numbers: the odometry older than the first answered one. A
+    controller answers every odometry message, so unless it started late, the bag misses its
+    first commands and the state they left."""
+    first = next((r.odom_stamp_ns for r in records if r.source == "odometry"), None)
+    older = sum(1 for stamp in odometry if first is not None and stamp < first)
+    if not older:
+        return []
+    return [f"{bag}: {older} odometry messages precede the one the first recorded command answers "
+            f"(stamp {first / NS_PER_S:.3f} s): if the controller answered them, the recorder missed those "
+            "commands and the state they left (this command log is not numbered, so the replay cannot tell)"]
 
 
 def _set_recorded_inputs(

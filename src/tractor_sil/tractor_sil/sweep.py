@@ -97,15 +97,18 @@ class RunSpec:
 # --- the SPEC file ----------------------------------------------------------------------------
 
 
-def load_spec(path: Path) -> SweepSpec:
-    """Read and validate a SPEC; every problem is one :class:`ConfigError` naming the file and key."""
+def load_spec(path: Path | str, document: Any = None) -> SweepSpec:
+    """Read and validate a SPEC; every problem is one :class:`ConfigError` naming the file and key.
+    With ``document``, validate that SPEC already read (a tuning SPEC's ``evaluation`` block),
+    ``path`` saying where it is in the messages."""
     from tractor_common.yaml_file import read_yaml
     from tractor_dynamics.model import MODELS
     from tractor_fuzzy_pid.controller_logic import CONTROLLERS
     from tractor_sil.config import NODE_PARAMETERS, realism_path, scenario_path
 
     where = str(path)
-    document = read_yaml(path, "sweep spec", ConfigError)
+    if document is None:
+        document = read_yaml(path, "sweep spec", ConfigError)
     if not isinstance(document, dict):
         raise ConfigError(f"{where}: expected a mapping with keys {', '.join(sorted(KEYS))}")
     unknown = sorted(set(map(str, document)) - KEYS)
@@ -326,6 +329,8 @@ def _simulate(run: RunSpec) -> dict[str, Any]:
     trace = simulation.run(bag, duration, status_trace=False).trace_builder.build()
     metrics = compute_metrics(trace, goal=simulation.scenario.waypoints[-1])
     metrics["controller_stale_events"] = simulation.controller.stale_events
+    metrics["controller_final_mode"] = simulation.controller.mode  # a run ended stopped for a missing input fails
+    metrics["controller_final_reason"] = simulation.controller.reason
     thresholds = RunThresholds(run.thresholds.max_path_error, run.thresholds.max_time_error)
     metrics["failed_checks"] = failed_checks(metrics, thresholds, duration >= simulation.default_duration)
     return metrics
@@ -343,19 +348,46 @@ def local_engine(workers: int) -> Callable[[Sequence[RunSpec]], Iterator[dict[st
                 yield execute(run)
             return
         import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures import ProcessPoolExecutor
 
         # spawn: workers start clean (no inherited threads or signal handlers), at ~0.5 s each.
         context = multiprocessing.get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=context, initializer=_start_worker) as pool:
-            futures = [pool.submit(execute, run) for run in runs]
-            try:
-                for future in as_completed(futures):
-                    yield future.result()
-            finally:
-                for future in futures:
-                    future.cancel()
+            yield from _pool_results(pool, runs)
 
+    return run_all
+
+
+def _pool_results(pool: Any, runs: Sequence[RunSpec]) -> Iterator[dict[str, Any]]:
+    """Rows as the pool's workers finish them; what is not started yet is cancelled if the
+    caller stops early (Ctrl-C)."""
+    from concurrent.futures import as_completed
+
+    futures = [pool.submit(execute, run) for run in runs]
+    try:
+        for future in as_completed(futures):
+            yield future.result()
+    finally:
+        for future in futures:
+            future.cancel()
+
+
+def pooled_engine(workers: int) -> Callable[[Sequence[RunSpec]], Iterator[dict[str, Any]]]:
+    """Like :func:`local_engine`, but its worker processes are started once and serve every
+    call until ``close()``: for a caller that runs many small batches (a tuning study's trials),
+    which would otherwise pay the workers' start for each."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    if workers <= 1:
+        return local_engine(1)
+    pool = ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
+                               initializer=_start_worker)
+
+    def run_all(runs: Sequence[RunSpec]) -> Iterator[dict[str, Any]]:
+        yield from _pool_results(pool, runs)
+
+    run_all.close = lambda: pool.shutdown(wait=True, cancel_futures=True)  # type: ignore[attr-defined]
     return run_all
 
 
