@@ -16,6 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from dataclasses import field as dataclass_field
 from pathlib import Path
 from typing import Any
 
@@ -24,7 +25,12 @@ from tractor_common.errors import ScenarioError
 Point = tuple[float, float]
 
 _REQUIRED = ("waypoints", "v_max", "a_max")
-_OPTIONAL = ("name", "description", "initial_pose", "blend_half_length")
+_OPTIONAL = ("name", "description", "initial_pose", "blend_half_length", "segments", "field")
+# A planned path (``tractor-sil plan``): rows of a segment's kind, index, start x [m], y [m],
+# yaw [rad], length [m], curvature at its start and end [1/m] and speed limit [m/s]
+# (tractor_path_planner.segments); the waypoints are then the path's start and end.
+SEGMENT_KINDS = ("swath", "turn", "headland", "transition")
+SegmentRow = tuple[str, int, float, float, float, float, float, float, float]
 DEFAULT_BLEND_HALF_LENGTH = 2.0  # [m]
 
 
@@ -49,6 +55,8 @@ class Scenario:
     initial_pose: Pose2D = Pose2D(0.0, 0.0, math.pi / 2)
     description: str = ""
     source: str = "<memory>"
+    segments: tuple[SegmentRow, ...] = ()  # a planned path (empty: the paper's waypoint path)
+    field: dict[str, Any] | None = dataclass_field(default=None, compare=False, hash=False)  # the plan's field
 
     def __post_init__(self) -> None:
         validate_geometry(self.waypoints, self.blend_half_length, self.source)
@@ -59,7 +67,10 @@ class Scenario:
 
     @property
     def length(self) -> float:
-        """Length of the waypoint polyline [m] (blends shorten the driven path a little)."""
+        """Length of the waypoint polyline [m] (blends shorten the driven path a little), or of
+        the planned path's segments."""
+        if self.segments:
+            return sum(row[5] for row in self.segments)
         return sum(math.dist(a, b) for a, b in zip(self.waypoints, self.waypoints[1:]))
 
 
@@ -154,7 +165,33 @@ def _scenario_from_document(document: Any, where: str, default_name: str) -> Sce
         initial_pose=_pose(document.get("initial_pose"), where),
         description=_string(document.get("description", ""), "description", where),
         source=where,
+        segments=_segments(document.get("segments", []), where),
+        field=_field_block(document.get("field"), where),
     )
+
+
+def _segments(raw: Any, where: str) -> tuple[SegmentRow, ...]:
+    if not isinstance(raw, list):
+        raise ScenarioError(f"{where}: 'segments': expected a list of [kind, index, x, y, yaw, length, k0, k1, speed]")
+    rows = []
+    for k, row in enumerate(raw):
+        key = f"segments[{k}]"
+        if not isinstance(row, list) or len(row) != 9 or row[0] not in SEGMENT_KINDS:
+            raise ScenarioError(f"{where}: '{key}': expected [kind, index, x, y, yaw, length, k0, k1, speed] "
+                                f"with kind one of {', '.join(SEGMENT_KINDS)}, got {row!r}")
+        if isinstance(row[1], bool) or not isinstance(row[1], int) or row[1] < 0:
+            raise ScenarioError(f"{where}: '{key}': index: expected an integer >= 0, got {row[1]!r}")
+        numbers = [_number(v, f"{key}[{j}]", where) for j, v in enumerate(row[2:], start=2)]
+        if numbers[3] <= 0.0 or numbers[6] <= 0.0:
+            raise ScenarioError(f"{where}: '{key}': length and speed must be > 0, got {numbers[3]!r}, {numbers[6]!r}")
+        rows.append((row[0], row[1], *numbers))
+    return tuple(rows)  # type: ignore[return-value]
+
+
+def _field_block(raw: Any, where: str) -> dict[str, Any] | None:
+    if raw is not None and not isinstance(raw, dict):
+        raise ScenarioError(f"{where}: 'field': expected a mapping (written by tractor-sil plan), got {raw!r}")
+    return raw
 
 
 def _number(value: Any, key: str, where: str) -> float:

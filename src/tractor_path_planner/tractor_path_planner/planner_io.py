@@ -27,4 +27,11 @@ def identity(logic: PlannerLogic) -> dict[str, str]:
         text = Path(logic.scenario.source).read_text(encoding="utf-8")
     except OSError:
         text = ""
-    return {"scenario_name": logic.scenario.name, "scenario_yaml": text}
+    extras = {"scenario_name": logic.scenario.name, "scenario_yaml": text}
+    if logic.scenario.segments:  # a planned field: its structure, so a report can split by swath
+        import json
+
+        from tractor_path_planner.timed_path import plan_structure
+
+        extras["plan_structure"] = json.dumps(plan_structure(logic.trajectory, logic.scenario.field))
+    return extras

@@ -13,6 +13,7 @@ from tractor_common.errors import ScenarioError
 from tractor_common.params import ParamSpec, ParamValue, tractor_parameter
 from tractor_common.samples import ReferenceSample
 from tractor_common.scenario import Scenario
+from tractor_path_planner.timed_path import TimedPath, timed_path
 from tractor_path_planner.trajectory import (
     DEFAULT_FEASIBILITY_MARGIN,
     Trajectory,
@@ -94,14 +95,17 @@ class PlannerLogic:
             )
         self.scenario = scenario
         self.config = config
-        self.trajectory: Trajectory
-        self.trajectory, self.issues = build_trajectory(
-            scenario,
-            min_turning_radius=config.min_turning_radius,
-            feasible_blends=config.feasible_blends,
-            margin=config.feasibility_margin,
-            curvature_step=config.max_curvature_step,
-        )
+        self.trajectory: Trajectory | TimedPath
+        if scenario.segments:  # a planned field: the general timed path
+            self.trajectory, self.issues = timed_path(scenario), []
+        else:
+            self.trajectory, self.issues = build_trajectory(
+                scenario,
+                min_turning_radius=config.min_turning_radius,
+                feasible_blends=config.feasible_blends,
+                margin=config.feasibility_margin,
+                curvature_step=config.max_curvature_step,
+            )
         self.origin_ns: int | None = None
         self.started_ns: int | None = None
 

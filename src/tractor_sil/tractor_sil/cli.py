@@ -105,6 +105,10 @@ def build_parser() -> argparse.ArgumentParser:
                         help="check this parameter file and print the values it gives every node")
     params.set_defaults(func=cmd_params)
 
+    from tractor_sil.field_cli import add_plan_parser
+
+    add_plan_parser(sub)
+
     scenarios = sub.add_parser("scenarios", help="list the scenario files with their length and duration")
     scenarios.set_defaults(func=cmd_scenarios)
     return parser

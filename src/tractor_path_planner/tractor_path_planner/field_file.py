@@ -1,0 +1,192 @@
+"""Field files: a boundary and its obstacles, in longitude/latitude (GeoJSON) or metres (YAML).
+
+* ``*.geojson`` (RFC 7946): a Polygon (or a MultiPolygon of one polygon), in a Feature, a
+  FeatureCollection of one Feature, or bare; WGS84 [longitude, latitude]; the exterior ring is
+  the boundary, interior rings are obstacles (a pond, a pylon's square).
+* ``*.yaml``: ``boundary: [[x, y], ...]`` and ``obstacles: [[[x, y], ...], ...]`` [m] in the odom
+  frame, and optionally ``origin: {lon: DEG, lat: DEG}`` to place the frame on the Earth.
+
+A GeoJSON field is projected into a **local transverse Mercator frame centred on the field**
+(pyproj; x east, y north, metres, REP-103/105's ENU). Why not the field's UTM zone: UTM scales
+distances by up to 0.9996..1.0004 across a zone (40 cm per km), so implement widths and pass
+spacings measured in UTM metres are not ground metres; a tangent frame at the field is within
+1e-8 over a few km and is conformal, so headings are true too. The origin (its longitude and
+latitude, and the projection's definition) is kept with the plan, so every swath, track and skip
+maps back to longitude/latitude.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import shapely
+from shapely.geometry import LinearRing, Polygon
+from shapely.validation import explain_validity
+
+from tractor_common.errors import ScenarioError
+
+FieldError = ScenarioError
+
+
+@dataclass(frozen=True)
+class Origin:
+    """Where the odom frame's (0, 0) is on the Earth, and the projection that maps to it."""
+
+    lon: float  # [deg]
+    lat: float  # [deg]
+
+    @property
+    def proj(self) -> str:
+        return f"+proj=tmerc +lat_0={self.lat:.10f} +lon_0={self.lon:.10f} +k=1 +x_0=0 +y_0=0 +ellps=WGS84 +units=m +no_defs"
+
+    def transformer(self, inverse: bool = False) -> Any:
+        from pyproj import Transformer
+
+        src, dst = ("EPSG:4326", self.proj) if not inverse else (self.proj, "EPSG:4326")
+        return Transformer.from_crs(src, dst, always_xy=True)
+
+    def to_lonlat(self, xy: Any) -> list[list[float]]:
+        """[[lon, lat], ...] of points (N, 2) in the odom frame [m]."""
+        lon, lat = self.transformer(inverse=True).transform(*zip(*[(float(x), float(y)) for x, y in xy]))
+        return [[round(a, 9), round(b, 9)] for a, b in zip(lon, lat)]
+
+
+@dataclass(frozen=True)
+class Field:
+    """A field in the odom frame [m]: its boundary, obstacles, origin (None: metric file)."""
+
+    name: str
+    boundary: Polygon  # exterior only
+    obstacles: tuple[Polygon, ...]
+    origin: Origin | None
+    source: str
+
+    @property
+    def area(self) -> Polygon:
+        """What the tractor may drive on: the boundary without the obstacles."""
+        return Polygon(self.boundary.exterior.coords, [o.exterior.coords for o in self.obstacles])
+
+
+def load_field(path: Path | str) -> Field:
+    """Read and validate a field file; every problem is one line naming the file."""
+    path = Path(path)
+    where = str(path)
+    if not path.is_file():
+        raise FieldError(f"{where}: no such field file (expected a .geojson or .yaml file)")
+    if path.suffix.lower() in (".geojson", ".json"):
+        try:
+            document = json.loads(path.read_text(encoding="utf-8"))
+        except (OSError, ValueError) as exc:
+            raise FieldError(f"{where}: not valid JSON: {exc}") from None
+        return field_from_geojson(document, where, path.stem)
+    from tractor_common.yaml_file import read_yaml
+
+    return field_from_metric(read_yaml(path, "field file", FieldError), where, path.stem)
+
+
+def _polygon_coordinates(document: Any, where: str) -> list[Any]:
+    if isinstance(document, dict) and document.get("type") == "FeatureCollection":
+        features = document.get("features") or []
+        if len(features) != 1:
+            raise FieldError(f"{where}: expected a FeatureCollection of one field Feature, got {len(features)} features")
+        document = features[0]
+    if isinstance(document, dict) and document.get("type") == "Feature":
+        document = document.get("geometry")
+    if not isinstance(document, dict) or document.get("type") not in ("Polygon", "MultiPolygon"):
+        kind = document.get("type") if isinstance(document, dict) else type(document).__name__
+        raise FieldError(f"{where}: expected a GeoJSON Polygon or MultiPolygon (RFC 7946), got {kind!r}")
+    coordinates = document.get("coordinates")
+    if document["type"] == "MultiPolygon":
+        if not isinstance(coordinates, list) or len(coordinates) != 1:
+            raise FieldError(f"{where}: expected a MultiPolygon of one polygon (one field per file)")
+        coordinates = coordinates[0]
+    if not isinstance(coordinates, list) or not coordinates:
+        raise FieldError(f"{where}: 'coordinates': expected a list of rings")
+    return coordinates
+
+
+def _ring(raw: Any, where: str, name: str, geographic: bool) -> list[tuple[float, float]]:
+    if not isinstance(raw, list) or len(raw) < 4:
+        raise FieldError(f"{where}: {name}: expected a closed ring of at least 4 positions (first = last)")
+    points = []
+    for k, point in enumerate(raw):
+        if (not isinstance(point, (list, tuple)) or len(point) < 2 or not all(
+                isinstance(c, (int, float)) and not isinstance(c, bool) and math.isfinite(c) for c in point[:2])):
+            raise FieldError(f"{where}: {name}[{k}]: expected [x, y] with finite numbers, got {point!r}")
+        points.append((float(point[0]), float(point[1])))
+    if geographic:
+        for k, (lon, lat) in enumerate(points):
+            if abs(lat) > 90.0 and abs(lon) <= 90.0:
+                raise FieldError(f"{where}: {name}[{k}]: [{lon:g}, {lat:g}] looks like [latitude, longitude]; "
+                                 "GeoJSON positions are [longitude, latitude]")
+            if abs(lon) > 180.0 or abs(lat) > 90.0:
+                raise FieldError(f"{where}: {name}[{k}]: [{lon:g}, {lat:g}] is out of range "
+                                 "(longitude in [-180, 180], latitude in [-90, 90] degrees)")
+    if points[0] != points[-1]:
+        raise FieldError(f"{where}: {name}: the ring is open (its first position {list(points[0])} differs from "
+                         f"its last {list(points[-1])}); repeat the first position at the end")
+    ring = LinearRing(points)
+    if not ring.is_simple:
+        raise FieldError(f"{where}: {name}: the ring crosses itself ({explain_validity(Polygon(points))})")
+    return points
+
+
+def field_from_geojson(document: Any, where: str, name: str = "field") -> Field:
+    rings = [_ring(raw, where, f"ring {k}", geographic=True) for k, raw in enumerate(_polygon_coordinates(document, where))]
+    lonlat = Polygon(rings[0])
+    centre = lonlat.centroid
+    origin = Origin(round(centre.x, 7), round(centre.y, 7))
+    forward = origin.transformer()
+
+    def project(ring: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        x, y = forward.transform(*zip(*ring))
+        return list(zip(x, y))
+
+    return _field(name, project(rings[0]), [project(r) for r in rings[1:]], origin, where)
+
+
+def field_from_metric(document: Any, where: str, name: str = "field") -> Field:
+    if not isinstance(document, dict) or "boundary" not in document:
+        raise FieldError(f"{where}: expected a mapping with 'boundary: [[x, y], ...]' [m] (and 'obstacles', 'origin')")
+    unknown = sorted(set(document) - {"boundary", "obstacles", "origin", "name"})
+    if unknown:
+        raise FieldError(f"{where}: unknown key '{unknown[0]}' (allowed: boundary, obstacles, origin, name)")
+
+    def closed(raw: Any, key: str) -> list[tuple[float, float]]:
+        if isinstance(raw, list) and raw and raw[0] != raw[-1]:
+            raw = list(raw) + [raw[0]]  # a metric ring may leave out the closing point
+        return _ring(raw, where, key, geographic=False)
+
+    obstacles = document.get("obstacles") or []
+    if not isinstance(obstacles, list):
+        raise FieldError(f"{where}: 'obstacles': expected a list of rings [[[x, y], ...], ...]")
+    origin = None
+    if document.get("origin") is not None:
+        raw = document["origin"]
+        if not isinstance(raw, dict) or set(raw) != {"lon", "lat"}:
+            raise FieldError(f"{where}: 'origin': expected {{lon: DEG, lat: DEG}}, got {raw!r}")
+        origin = Origin(float(raw["lon"]), float(raw["lat"]))
+    return _field(str(document.get("name", name)), closed(document["boundary"], "boundary"),
+                  [closed(r, f"obstacles[{k}]") for k, r in enumerate(obstacles)], origin, where)
+
+
+def _field(name: str, boundary: list[tuple[float, float]], holes: list[list[tuple[float, float]]],
+           origin: Origin | None, where: str) -> Field:
+    outer = shapely.normalize(Polygon(boundary))
+    if outer.area <= 0.0:
+        raise FieldError(f"{where}: the boundary encloses no area")
+    obstacles = []
+    for k, hole in enumerate(holes):
+        obstacle = shapely.normalize(Polygon(hole))
+        if not outer.contains(obstacle):
+            raise FieldError(f"{where}: obstacle {k} is not inside the field boundary "
+                             f"(its centre {obstacle.centroid.x:.1f}, {obstacle.centroid.y:.1f} m)")
+        for j, other in enumerate(obstacles):
+            if other.intersects(obstacle):
+                raise FieldError(f"{where}: obstacle {k} overlaps obstacle {j}; merge them into one ring")
+        obstacles.append(obstacle)
+    return Field(name, outer, tuple(obstacles), origin, where)

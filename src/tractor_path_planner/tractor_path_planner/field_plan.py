@@ -1,0 +1,260 @@
+"""A field's coverage plan: headland -> swaths -> route -> turns -> one timed path.
+
+:func:`plan_field` chains the stages (:mod:`.swaths`, :mod:`.route`, :mod:`.turns`) and checks
+every turn, transition and lane change against the field: the path, widened by ``clearance``
+on each side (half the implement by default), must stay inside the boundary and out of every
+obstacle. A plan that cannot is refused with one line naming the swath, the turn and the
+headland width it needs. ``headland_width=None`` (``auto``) tries widths from what the turns
+reach ahead of a swath's end upwards, and keeps the narrowest that fits.
+
+Between two pieces of one line (an obstacle in the way) the tractor changes lane around the
+obstacle's headland and back (kind ``transition``); where a line's next swath starts further
+than the turn, a straight ``transition`` joins them.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString, Polygon
+
+from tractor_path_planner import route, turns
+from tractor_path_planner.field_file import Field, FieldError
+from tractor_path_planner.segments import Segment, chain
+from tractor_path_planner.swaths import (
+    SwathLines,
+    best_angle,
+    check_wide_enough,
+    from_swath_frame,
+    swath_lines,
+    workable_area,
+)
+from tractor_path_planner.timed_path import TimedPath
+
+HEADLAND_STEP = 0.25  # [m] auto headland: widths tried this far apart
+HEADLAND_TRIES = 80
+
+
+@dataclass(frozen=True)
+class PlanOptions:
+    width: float = 3.0  # [m] working width of the implement
+    overlap: float = 0.05  # [m] between neighbouring passes
+    headland_width: float | None = None  # [m]; None: auto
+    angle: float | None = None  # [rad] swath direction from the odom x axis; None: auto
+    order: str = "boustrophedon"
+    working_speed: float = 2.0  # [m/s]
+    turn_speed: float = 1.0  # [m/s]
+    a_max: float = 0.5  # [m/s^2]
+    clearance: float | None = None  # [m] each side of a turn's path; None: half the width
+
+    def check(self, where: str) -> None:
+        for name in ("width", "working_speed", "turn_speed", "a_max"):
+            value = getattr(self, name)
+            if not (math.isfinite(value) and value > 0.0):
+                raise FieldError(f"{where}: --{name.replace('_', '-')}: expected a number > 0, got {value!r}")
+        if not (0.0 <= self.overlap < self.width):
+            raise FieldError(f"{where}: --overlap: expected a number in [0, width {self.width:g}) m, got {self.overlap!r}")
+        if self.headland_width is not None and not (self.headland_width >= 0.0 and math.isfinite(self.headland_width)):
+            raise FieldError(f"{where}: --headland: expected a width >= 0 m or auto, got {self.headland_width!r}")
+        route.parse_order(self.order)
+
+    @property
+    def spacing(self) -> float:
+        return self.width - self.overlap
+
+
+@dataclass(frozen=True)
+class Manoeuvre:
+    """A turn or transition of the plan, for the report and the check."""
+
+    kind: str  # "U", "omega", "lane change", "straight"
+    index: int  # turn number
+    after_swath: int
+    segments: tuple[Segment, ...]
+
+
+@dataclass
+class FieldPlan:
+    field: Field
+    options: PlanOptions
+    headland_width: float
+    lines: SwathLines
+    workable: Polygon
+    segments: list[Segment]
+    swaths: list[Segment]
+    manoeuvres: list[Manoeuvre]
+    limits: turns.TurnLimits
+    path: TimedPath = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.path = TimedPath(self.segments, self.options.a_max, self.field.source)
+
+    def length_of(self, kind: str) -> float:
+        return sum(s.length for s in self.segments if s.kind == kind)
+
+    @property
+    def n_turns(self) -> int:
+        return sum(m.kind in ("U", "omega") for m in self.manoeuvres)
+
+
+class PlanRefused(FieldError):
+    """A turn leaves the field; carries the headland width it would need."""
+
+    def __init__(self, message: str, needed: float) -> None:
+        super().__init__(message)
+        self.needed = needed
+
+
+def _pose(x: float, y: float, heading: float, angle: float) -> tuple[float, float, float]:
+    px, py = from_swath_frame(x, y, angle)
+    return px, py, math.remainder(heading + angle, math.tau)
+
+
+def _assemble(field_: Field, options: PlanOptions, lines: SwathLines, limits: turns.TurnLimits,
+              headland: float) -> tuple[list[Segment], list[Segment], list[Manoeuvre]]:
+    angle = lines.angle
+    order = [k for k in route.visit_order(len(lines.ys), route.parse_order(options.order)) if lines.pieces[k]]
+    segments: list[Segment] = []
+    swaths: list[Segment] = []
+    manoeuvres: list[Manoeuvre] = []
+    direction = 1.0
+    pose_x: float | None = None
+    n_swath = n_turn = 0
+
+    def add(kind: str, index: int, start_x: float, y: float, heading: float, pieces: list[turns.Piece],
+            speed: float) -> list[Segment]:
+        # start from where the path is, so segments join exactly
+        start = segments[-1].end() if segments else _pose(start_x, y, heading, angle)
+        new = chain(kind, index, start, pieces, speed)
+        segments.extend(new)
+        return new
+
+    for visit, line in enumerate(order):
+        y = lines.ys[line]
+        pieces = lines.pieces[line] if direction > 0 else [(b, a) for a, b in reversed(lines.pieces[line])]
+        heading = 0.0 if direction > 0 else math.pi
+        if visit > 0:  # the turn from the previous line
+            previous_y = lines.ys[order[visit - 1]]
+            first_x = pieces[0][0]
+            assert pose_x is not None
+            # turn where both lines have ended/started: the farther of the two along the old heading
+            turn_x = max(pose_x * -direction, first_x * -direction) * -direction
+            lead = abs(turn_x - pose_x)
+            if lead > 1e-9:
+                new = add("transition", n_turn, 0, 0, 0, [(lead, 0.0, 0.0)], options.turn_speed)
+                manoeuvres.append(Manoeuvre("straight", n_turn, n_swath - 1, tuple(new)))
+            lateral = (y - previous_y) * -direction  # left of the old heading (-direction now)
+            shape, kind = turns.turn_pieces(abs(lateral), limits)
+            new = add("turn", n_turn, 0, 0, 0, shape if lateral > 0 else turns.mirrored(shape), options.turn_speed)
+            manoeuvres.append(Manoeuvre(kind, n_turn, n_swath - 1, tuple(new)))
+            tail = abs(turn_x - first_x)
+            if tail > 1e-9:
+                new = add("transition", n_turn, 0, 0, 0, [(tail, 0.0, 0.0)], options.turn_speed)
+                manoeuvres.append(Manoeuvre("straight", n_turn, n_swath - 1, tuple(new)))
+            n_turn += 1
+        for k, (a, b) in enumerate(pieces):
+            if k > 0:  # around the obstacle between two pieces of the line
+                gap_pieces = _lane_change_around(field_, lines, line, pose_x, a, direction, limits, headland, options)
+                new = add("transition", n_turn, 0, 0, 0, gap_pieces, options.turn_speed)
+                manoeuvres.append(Manoeuvre("lane change", n_turn, n_swath - 1, tuple(new)))
+                n_turn += 1
+            new = add("swath", n_swath, a, y, heading, [(abs(b - a), 0.0, 0.0)], options.working_speed)
+            swaths.extend(new)
+            n_swath += 1
+            pose_x = b
+        direction = -direction
+    return segments, swaths, manoeuvres
+
+
+def _lane_change_around(field_: Field, lines: SwathLines, line: int, from_x: float | None, to_x: float,
+                        direction: float, limits: turns.TurnLimits, headland: float,
+                        options: PlanOptions) -> list[turns.Piece]:
+    """Out to a parallel line clear of the obstacle, past it, and back: the pieces from
+    ``from_x`` to ``to_x`` on line ``line`` (swath frame)."""
+    assert from_x is not None
+    gap = abs(to_x - from_x)
+    y = lines.ys[line]
+    clearance = options.clearance if options.clearance is not None else 0.5 * options.width
+    lo, hi = sorted((from_x, to_x))
+    blocking = [b for o in field_.obstacles if (b := _frame_bounds(o, lines.angle))[0] < hi and b[2] > lo]
+    best: list[turns.Piece] | None = None
+    best_offset = math.inf
+    for _, y0, _, y1 in blocking:
+        for side in (y1 + clearance - y, y0 - clearance - y):  # pass left or right of it
+            h = side * direction  # left of the heading
+            shape = turns.lane_change_pieces(h, limits)
+            straight = gap - 2.0 * turns.extent(shape)
+            if straight >= 0.0 and abs(h) < abs(best_offset):
+                best = shape + [(straight, 0.0, 0.0)] + turns.lane_change_pieces(-h, limits)
+                best_offset = h
+    if best is None:
+        raise PlanRefused(
+            f"{field_.source}: line {line}: no lane change around the obstacle fits in the {gap:.2f} m between "
+            f"the swaths (headland {headland:.2f} m around obstacles); widen the headland",
+            headland + HEADLAND_STEP,
+        )
+    return best
+
+
+def _frame_bounds(polygon: Polygon, angle: float) -> tuple[float, float, float, float]:
+    from tractor_path_planner.swaths import to_swath_frame
+
+    return to_swath_frame(polygon, angle).bounds
+
+
+def check_inside(field_: Field, manoeuvres: list[Manoeuvre], headland: float, clearance: float) -> None:
+    """Refuse a plan whose turns leave the field or touch an obstacle (module docstring)."""
+    allowed = field_.area
+    shapely.prepare(allowed)
+    for m in manoeuvres:
+        rows = np.concatenate([s.sample(0.1)[:, :2] for s in m.segments])
+        band = LineString(rows).buffer(clearance, cap_style="flat") if clearance > 0 else LineString(rows)
+        if allowed.covers(band):
+            continue
+        outside = band.difference(allowed)
+        points = shapely.get_coordinates(outside)
+        depth = float(shapely.distance(shapely.points(points), allowed).max()) if len(points) else 0.0
+        where = "touches an obstacle" if any(band.intersects(o) for o in field_.obstacles) else "leaves the field"
+        needed = headland + depth + 0.01
+        raise PlanRefused(
+            f"{field_.source}: turn {m.index} ({m.kind}) after swath {m.after_swath} {where} by {depth:.2f} m "
+            f"(with {clearance:.2f} m clearance); it needs a headland of at least {needed:.2f} m, have {headland:.2f} m",
+            needed,
+        )
+
+
+def plan_field(field_: Field, options: PlanOptions, limits: turns.TurnLimits) -> FieldPlan:
+    """The coverage plan of ``field_`` (module docstring); raises :class:`PlanRefused`."""
+    options.check(field_.source)
+    clearance = options.clearance if options.clearance is not None else 0.5 * options.width
+    if options.headland_width is not None:
+        return _plan_with(field_, options, limits, options.headland_width, clearance)
+    reach = turns.extent(turns.turn_pieces(options.spacing, limits)[0])
+    width = math.ceil((reach + clearance) / HEADLAND_STEP) * HEADLAND_STEP
+    last: PlanRefused | None = None
+    for _ in range(HEADLAND_TRIES):
+        try:
+            return _plan_with(field_, options, limits, width, clearance)
+        except PlanRefused as refused:
+            last = refused
+            width = max(width + HEADLAND_STEP, math.ceil(refused.needed / HEADLAND_STEP) * HEADLAND_STEP)
+    assert last is not None
+    raise last
+
+
+def _plan_with(field_: Field, options: PlanOptions, limits: turns.TurnLimits, headland: float,
+               clearance: float) -> FieldPlan:
+    workable = workable_area(field_, headland)
+    check_wide_enough(field_, workable, options.width, headland)
+    if options.angle is None:
+        lines = best_angle(workable, options.width, options.overlap)
+    else:
+        lines = swath_lines(workable, options.angle, options.width, options.overlap)
+    if not lines.count:
+        raise FieldError(f"{field_.source}: no swath of {options.width:g} m fits inside a {headland:.2f} m headland")
+    segments, swaths, manoeuvres = _assemble(field_, options, lines, limits, headland)
+    check_inside(field_, manoeuvres, headland, clearance)
+    return FieldPlan(field_, options, headland, lines, workable, segments, swaths, manoeuvres, limits)

@@ -1,0 +1,108 @@
+"""A field plan written out: ``scenario.yaml`` (a scenario like any other, with its segments and
+its field) and ``plan.geojson`` (boundary, headland, swaths and turns in longitude/latitude)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+import shapely
+
+from tractor_path_planner.field_plan import FieldPlan
+
+
+def field_block(plan: FieldPlan) -> dict[str, Any]:
+    """What a planned scenario says about its field (read by the field metrics)."""
+    origin = plan.field.origin
+    return {
+        "name": plan.field.name,
+        "implement_width": plan.options.width,
+        "overlap": plan.options.overlap,
+        "headland_width": plan.headland_width,
+        "angle_deg": round(math.degrees(plan.lines.angle), 6),
+        "order": plan.options.order,
+        "working_speed": plan.options.working_speed,
+        "turn_speed": plan.options.turn_speed,
+        "origin": None if origin is None else {"lon": origin.lon, "lat": origin.lat, "proj": origin.proj},
+        "boundary": [list(p) for p in plan.field.boundary.exterior.coords],
+        "obstacles": [[list(p) for p in o.exterior.coords] for o in plan.field.obstacles],
+        "workable_wkt": shapely.to_wkt(plan.workable, rounding_precision=6),
+    }
+
+
+def scenario_document(plan: FieldPlan) -> dict[str, Any]:
+    first, last = plan.segments[0], plan.segments[-1]
+    end = last.end()
+    return {
+        "name": f"{plan.field.name}-plan",
+        "description": f"Coverage plan of {plan.field.source}: {len(plan.swaths)} swaths, {plan.n_turns} turns "
+                       f"(tractor-sil plan)",
+        "initial_pose": {"x": first.x, "y": first.y, "yaw": first.yaw},
+        "v_max": max(s.speed for s in plan.segments),
+        "a_max": plan.options.a_max,
+        "blend_half_length": 0.0,
+        "waypoints": [[first.x, first.y], [end[0], end[1]]],
+        "segments": [[s.kind, s.index, s.x, s.y, s.yaw, s.length, s.k0, s.k1, s.speed] for s in plan.segments],
+        "field": field_block(plan),
+    }
+
+
+def geojson_document(plan: FieldPlan) -> dict[str, Any]:
+    """Features in longitude/latitude (RFC 7946) when the field has an origin, else in the odom
+    frame's metres (then with a ``crs_note`` saying so)."""
+    origin = plan.field.origin
+
+    def coords(xy: Any) -> list[list[float]]:
+        xy = [(float(x), float(y)) for x, y in xy]
+        return origin.to_lonlat(xy) if origin is not None else [[round(x, 4), round(y, 4)] for x, y in xy]
+
+    features = [{"type": "Feature", "properties": {"kind": "boundary"},
+                 "geometry": {"type": "Polygon", "coordinates": [coords(plan.field.boundary.exterior.coords)]
+                              + [coords(o.exterior.coords) for o in plan.field.obstacles]}}]
+    for polygon in getattr(plan.workable, "geoms", [plan.workable]):
+        features.append({"type": "Feature", "properties": {"kind": "workable"},
+                         "geometry": {"type": "Polygon", "coordinates": [coords(polygon.exterior.coords)]
+                                      + [coords(r.coords) for r in polygon.interiors]}})
+    for segment_kind, index, s0, s1 in plan.path.spans():
+        rows = [seg.sample(0.5 if seg.k0 == seg.k1 == 0.0 else 0.1)[:, :2] for seg, a in
+                zip(plan.path.segments, plan.path.starts) if s0 - 1e-9 <= a < s1 - 1e-9]
+        points = [p for r in rows for p in r]
+        features.append({"type": "Feature", "properties": {"kind": segment_kind, "index": index,
+                                                           "s_start": round(s0, 3), "s_end": round(s1, 3)},
+                         "geometry": {"type": "LineString", "coordinates": coords(points)}})
+    document: dict[str, Any] = {"type": "FeatureCollection", "features": features}
+    if origin is None:
+        document["crs_note"] = "metric field file: coordinates are x, y [m] in the odom frame"
+    return document
+
+
+def write_plan(plan: FieldPlan, out_dir: Path) -> list[Path]:
+    """scenario.yaml and plan.geojson in ``out_dir``; returns the paths written."""
+    import yaml
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    scenario = out_dir / "scenario.yaml"
+    header = (f"# Written by tractor-sil plan from {plan.field.source}; run it with\n"
+              f"#   tractor-sil run --scenario {scenario}\n")
+    scenario.write_text(header + yaml.safe_dump(scenario_document(plan), sort_keys=False, width=200, default_flow_style=None), encoding="utf-8")
+    geojson = out_dir / "plan.geojson"
+    geojson.write_text(json.dumps(geojson_document(plan)) + "\n", encoding="utf-8")
+    return [scenario, geojson]
+
+
+def summary(plan: FieldPlan) -> str:
+    turns_by_kind: dict[str, int] = {}
+    for m in plan.manoeuvres:
+        turns_by_kind[m.kind] = turns_by_kind.get(m.kind, 0) + 1
+    kinds = ", ".join(f"{n} {k}" for k, n in sorted(turns_by_kind.items()))
+    return "\n".join([
+        f"field {plan.field.name}: {plan.field.boundary.area:.0f} m^2, workable {plan.workable.area:.0f} m^2",
+        f"swaths {len(plan.swaths)} at {math.degrees(plan.lines.angle):.1f} deg, spacing {plan.options.spacing:.3f} m, "
+        f"order {plan.options.order}",
+        f"turns {plan.n_turns} ({kinds}); turning radius {1.0 / plan.limits.kappa:.2f} m at {plan.limits.speed:g} m/s",
+        f"headland width {plan.headland_width:.2f} m" + (" (auto)" if plan.options.headland_width is None else ""),
+        f"working length {plan.length_of('swath'):.1f} m, turn length "
+        f"{plan.length_of('turn') + plan.length_of('transition'):.1f} m, planned time {plan.path.duration:.1f} s",
+    ])

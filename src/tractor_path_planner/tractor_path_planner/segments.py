@@ -1,0 +1,99 @@
+"""Path segments whose curvature varies linearly with arc length: lines, arcs and clothoids.
+
+One form serves all three: a segment starts at pose (x, y, yaw) and its curvature goes from
+``k0`` to ``k1`` over its ``length`` (a line: k0 = k1 = 0; an arc: k0 = k1; a clothoid:
+k0 != k1). Its heading is ``theta(s) = yaw + k0 s + c s^2 / 2`` with ``c = (k1 - k0) / length``
+and its position the integral of ``(cos theta, sin theta)``: closed form for lines and arcs,
+Fresnel integrals for clothoids (``scipy.special.fresnel``), after completing the square::
+
+    theta(s) = theta_v + (c / 2) (s + k0 / c)^2,   theta_v = yaw - k0^2 / (2 c)
+    x + i y  = x0 + i y0 + sqrt(pi / |c|) e^(i theta_v) [dC + i sign(c) dS]
+
+where ``dC, dS`` are the Fresnel integrals between ``t = sqrt(|c| / pi) (s + k0 / c)`` at 0 and s.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.special import fresnel
+
+SEGMENT_KINDS = ("swath", "turn", "headland", "transition")
+STRAIGHT_EPS = 1e-12  # [1/m] curvature below which a segment is straight
+CLOTHOID_EPS = 1e-9  # [1/m^2] curvature rate below which a segment is an arc
+
+
+@dataclass(frozen=True)
+class Segment:
+    """One piece of a planned path (see the module docstring)."""
+
+    kind: str  # one of SEGMENT_KINDS
+    index: int  # the swath's or turn's number in the plan
+    x: float  # [m] start, odom frame
+    y: float  # [m]
+    yaw: float  # [rad] start heading
+    length: float  # [m]
+    k0: float  # [1/m] curvature at the start (positive: left, REP-103)
+    k1: float  # [1/m] curvature at the end
+    speed: float  # [m/s] the speed limit on this segment
+
+    @property
+    def sharpness(self) -> float:
+        """dkappa/ds [1/m^2]."""
+        return (self.k1 - self.k0) / self.length if self.length > 0.0 else 0.0
+
+    def curvature(self, s: np.ndarray | float) -> np.ndarray | float:
+        return self.k0 + self.sharpness * s
+
+    def heading(self, s: np.ndarray | float) -> np.ndarray | float:
+        return self.yaw + self.k0 * s + 0.5 * self.sharpness * s * s
+
+    def position(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """(x, y) at arc length ``s`` from the segment's start [m] (arrays or floats)."""
+        s = np.asarray(s, dtype=np.float64)
+        c = self.sharpness
+        if abs(c) < CLOTHOID_EPS:
+            k = 0.5 * (self.k0 + self.k1)
+            if abs(k) < STRAIGHT_EPS:
+                return self.x + s * math.cos(self.yaw), self.y + s * math.sin(self.yaw)
+            theta = self.yaw + k * s
+            return (self.x + (np.sin(theta) - math.sin(self.yaw)) / k,
+                    self.y - (np.cos(theta) - math.cos(self.yaw)) / k)
+        scale = math.sqrt(math.pi / abs(c))
+        shift = self.k0 / c
+        theta_v = self.yaw - self.k0 * self.k0 / (2.0 * c)
+        s_start, c_start = fresnel((0.0 + shift) / scale)
+        s_end, c_end = fresnel((s + shift) / scale)
+        d_c = c_end - c_start
+        d_s = math.copysign(1.0, c) * (s_end - s_start)
+        cos_v, sin_v = math.cos(theta_v), math.sin(theta_v)
+        return self.x + scale * (cos_v * d_c - sin_v * d_s), self.y + scale * (sin_v * d_c + cos_v * d_s)
+
+    def end(self) -> tuple[float, float, float]:
+        """(x, y, yaw) at the segment's end."""
+        x, y = self.position(self.length)
+        return float(x), float(y), float(self.heading(self.length))
+
+    def sample(self, spacing: float) -> np.ndarray:
+        """(N, 3) rows of x, y, yaw at most ``spacing`` apart, both ends included."""
+        n = max(1, math.ceil(self.length / spacing))
+        s = np.linspace(0.0, self.length, n + 1)
+        x, y = self.position(s)
+        return np.column_stack([x, y, self.heading(s)])
+
+
+def chain(kind: str, index: int, start: tuple[float, float, float], pieces: list[tuple[float, float, float]],
+          speed: float) -> list[Segment]:
+    """Segments of ``kind`` joined end to start from ``start`` (x, y, yaw): each piece is
+    (length, k0, k1); pieces of zero length are left out."""
+    segments = []
+    pose = start
+    for length, k0, k1 in pieces:
+        if length <= 1e-9:
+            continue
+        segment = Segment(kind, index, pose[0], pose[1], pose[2], length, k0, k1, speed)
+        segments.append(segment)
+        pose = segment.end()
+    return segments

@@ -1,0 +1,112 @@
+"""Headland and swaths: the workable area and the parallel passes that cover it.
+
+The **headland** is the ring of width W inside the boundary (and around every obstacle) where
+the tractor turns; the **workable area** is what is left. Swaths run at ``angle`` (radians,
+counter-clockwise from the odom x axis, i.e. from east), ``spacing = width - overlap`` apart,
+centred so that the outermost bars just reach across the workable area. A swath is where the
+implement bar -- a strip of the working width around the line -- meets the workable area, so a
+swath reaches as far as any part of the bar still works (at a slanted edge the line itself runs
+a little into the headland); a line crossing an obstacle or a bay of a concave field gives one
+swath per piece. The best angle (``auto``) is searched by brute force over whole degrees with
+an objective: fewest swaths (each costs a turn), then the least total swath length.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import shapely
+from shapely import affinity
+from shapely.geometry import Polygon
+
+from tractor_path_planner.field_file import Field, FieldError
+
+MIN_SWATH_LENGTH = 1.0  # [m] shorter pieces are not worth a turn
+
+
+@dataclass(frozen=True)
+class SwathLines:
+    """Swath pieces in the swath frame (the odom frame turned by -angle: swaths along +x)."""
+
+    angle: float  # [rad] swath direction in the odom frame
+    ys: tuple[float, ...]  # [m] each line's y in the swath frame
+    pieces: tuple[tuple[tuple[float, float], ...], ...]  # per line: (x start, x end) of each piece
+
+    @property
+    def count(self) -> int:
+        return sum(len(p) for p in self.pieces)
+
+    @property
+    def length(self) -> float:
+        return sum(b - a for line in self.pieces for a, b in line)
+
+
+def workable_area(field: Field, headland_width: float) -> Polygon:
+    """The area inside the headland and outside the obstacles' headlands."""
+    inner = field.boundary.buffer(-headland_width, join_style="mitre")
+    for obstacle in field.obstacles:
+        inner = inner.difference(obstacle.buffer(headland_width, join_style="mitre"))
+    return inner
+
+
+def to_swath_frame(geometry, angle: float):  # noqa: ANN001, ANN201 - shapely geometries
+    return affinity.rotate(geometry, -angle, origin=(0.0, 0.0), use_radians=True)
+
+
+def from_swath_frame(x: float, y: float, angle: float) -> tuple[float, float]:
+    c, s = math.cos(angle), math.sin(angle)
+    return c * x - s * y, s * x + c * y
+
+
+def swath_lines(workable: Polygon, angle: float, width: float, overlap: float) -> SwathLines:
+    """The swaths at ``angle`` covering ``workable`` (module docstring)."""
+    area = to_swath_frame(workable, angle)
+    if area.is_empty:
+        return SwathLines(angle, (), ())
+    x0, y0, x1, y1 = area.bounds
+    spacing = width - overlap
+    height = y1 - y0
+    n = max(1, math.ceil((height - width) / spacing - 1e-9) + 1)
+    first = y0 + 0.5 * (height - ((n - 1) * spacing + width)) + 0.5 * width
+    ys = first + spacing * np.arange(n)
+    strips = shapely.box(x0 - 1.0, ys - 0.5 * width, x1 + 1.0, ys + 0.5 * width)
+    shapely.prepare(area)
+    cuts = shapely.intersection(strips, area)
+    pieces = []
+    for cut in cuts:
+        parts = sorted(
+            (part.bounds[0], part.bounds[2]) for part in getattr(cut, "geoms", [cut])
+            if not part.is_empty and part.area > 0.0
+        )
+        merged: list[tuple[float, float]] = []
+        for a, b in parts:  # parts of one bar that overlap along x are one swath
+            if merged and a <= merged[-1][1]:
+                merged[-1] = (merged[-1][0], max(b, merged[-1][1]))
+            else:
+                merged.append((a, b))
+        pieces.append(tuple((a, b) for a, b in merged if b - a >= MIN_SWATH_LENGTH))
+    return SwathLines(angle, tuple(float(y) for y in ys), tuple(pieces))
+
+
+def best_angle(workable: Polygon, width: float, overlap: float) -> SwathLines:
+    """The swaths of the best whole-degree angle in [0, 180): fewest swaths, then shortest."""
+    best: SwathLines | None = None
+    for degrees in range(180):
+        lines = swath_lines(workable, math.radians(degrees), width, overlap)
+        if lines.count and (best is None or (lines.count, round(lines.length, 3)) < (best.count, round(best.length, 3))):
+            best = lines
+    assert best is not None
+    return best
+
+
+def check_wide_enough(field: Field, workable: Polygon, width: float, headland_width: float) -> None:
+    """Refuse a field the implement cannot work: nothing of the bar's width fits inside the headland."""
+    if workable.is_empty or workable.buffer(-0.5 * width + 1e-9).is_empty:
+        minimum = field.boundary.minimum_rotated_rectangle
+        sides = sorted(math.dist(a, b) for a, b in zip(minimum.exterior.coords, minimum.exterior.coords[1:]))
+        raise FieldError(
+            f"{field.source}: the field is narrower ({sides[0]:.2f} m at its narrowest) than the implement "
+            f"({width:g} m) with a {headland_width:.2f} m headland on each side needs"
+        )

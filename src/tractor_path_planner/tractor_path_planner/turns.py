@@ -1,0 +1,145 @@
+"""Headland turns and lane changes the tractor can drive: forward, continuous curvature.
+
+Every manoeuvre is a chain of clothoids and arcs (:mod:`tractor_path_planner.segments`) whose
+curvature never exceeds ``kappa_max`` and changes at most at ``sharpness`` per metre, the
+steering limits at turn speed v (``dkappa/ds = dphi/dt / (L v cos^2 phi)``, least at phi = 0):
+
+    kappa_max = tan(margin_angle * max_steer_angle) / L
+    sharpness = margin_rate * max_steer_rate / (L v)
+
+A **turn** joins a swath's end (pose (0, 0, 0) in the turn's frame) to the next swath's start at
+(0, d, pi) (d > 0: the next line is to the left). It is symmetric under the reflection
+y -> d - y with the direction reversed, so only its first half is solved: the half must end
+on the midline y = d/2 heading +y. One parameter ``p`` moves continuously through the family:
+
+* p < 0 -- **wide U** (d >= 2R): clothoid up to kappa, arc, clothoid down (to 0 for |p| >= kappa,
+  then a straight of |p| - kappa);
+* p >= 0 -- **bulb (Omega)** (d < 2R): first away from the next line, clothoid to -min(p, kappa)
+  (then an arc of p - kappa at -kappa), clothoid over to +kappa, arc to the midline.
+
+The midline height decreases monotonically with p, so ``brentq`` finds the turn for any d.
+A **lane change** (around an obstacle) is the point-symmetric S of two such halves.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from scipy.optimize import brentq
+
+from tractor_path_planner.segments import Segment, chain
+
+Piece = tuple[float, float, float]  # (length [m], k0 [1/m], k1 [1/m])
+
+
+@dataclass(frozen=True)
+class TurnLimits:
+    """What the tractor can steer at turn speed."""
+
+    kappa_max: float  # [1/m]
+    sharpness: float  # [1/m^2] max dkappa/ds
+    speed: float  # [m/s] turn speed
+
+    @classmethod
+    def for_tractor(cls, wheelbase: float, max_steer_angle: float, max_steer_rate: float, turn_speed: float,
+                    angle_margin: float = 0.8, rate_margin: float = 0.5) -> TurnLimits:
+        return cls(math.tan(angle_margin * max_steer_angle) / wheelbase,
+                   rate_margin * max_steer_rate / (wheelbase * turn_speed), turn_speed)
+
+    @property
+    def kappa(self) -> float:
+        """The curvature turns use: kappa_max, lower if the two clothoids of a quarter turn
+        alone would turn more than 90 deg (kappa^2 / sharpness <= pi / 2)."""
+        return min(self.kappa_max, math.sqrt(0.5 * math.pi * self.sharpness))
+
+
+def _half_turn(p: float, limits: TurnLimits) -> list[Piece]:
+    """The first half of the turn of parameter ``p`` (module docstring), ending at heading pi/2."""
+    k, sigma = limits.kappa, limits.sharpness
+    if p < 0.0:  # wide U
+        q = -p
+        k_mid = max(k - q, 0.0)
+        arc = (0.5 * math.pi - k * k / sigma + k_mid * k_mid / (2.0 * sigma)) / k
+        return [(k / sigma, 0.0, k), (arc, k, k), ((k - k_mid) / sigma, k, k_mid), (max(q - k, 0.0), 0.0, 0.0)]
+    k_out = min(p, k)
+    away = max(p - k, 0.0)
+    arc = (0.5 * math.pi + k_out * k_out / sigma - k * k / (2.0 * sigma) + k_out * away) / k
+    return [(k_out / sigma, 0.0, -k_out), (away, -k_out, -k_out), ((k + k_out) / sigma, -k_out, k), (arc, k, k)]
+
+
+def _end_of(pieces: list[Piece]) -> tuple[float, float, float]:
+    pose = (0.0, 0.0, 0.0)
+    for length, k0, k1 in pieces:
+        if length > 0.0:
+            pose = Segment("turn", 0, *pose, length, k0, k1, 1.0).end()
+    return pose
+
+
+def turn_pieces(d: float, limits: TurnLimits) -> tuple[list[Piece], str]:
+    """The pieces of the turn onto a line ``d`` [m] to the left (d > 0) and its type ("U" or
+    "omega"); mirror the curvatures for a turn to the right."""
+    if d <= 0.0:
+        raise ValueError("turn_pieces: d must be > 0")
+
+    def miss(p: float) -> float:
+        return _end_of(_half_turn(p, limits))[1] - 0.5 * d
+
+    low, high = -1.0, 1.0
+    while miss(low) < 0.0:
+        low *= 2.0
+    while miss(high) > 0.0:
+        high *= 2.0
+        if high > 1e4:
+            raise ValueError(f"turn_pieces: no turn reaches a line {d:g} m away")
+    p = brentq(miss, low, high, xtol=1e-13, rtol=1e-15, maxiter=200)
+    half = _half_turn(p, limits)
+    # second half: the reflection with the direction reversed keeps each piece's curvature
+    whole = half + [(length, k1, k0) for length, k0, k1 in reversed(half)]
+    return whole, ("U" if p < 0.0 else "omega")
+
+
+def lane_change_pieces(h: float, limits: TurnLimits, max_angle: float = 0.25 * math.pi) -> list[Piece]:
+    """An S to a parallel line ``h`` [m] to the left (h < 0: right), point-symmetric about its
+    midpoint; the heading swings out at most ``max_angle`` [rad]."""
+    k_lim, sigma = limits.kappa, limits.sharpness
+    side = math.copysign(1.0, h)
+
+    def half(p: float) -> list[Piece]:
+        angle = max_angle * min(p, 1.0)
+        k = min(k_lim, math.sqrt(angle * sigma))
+        arc = (angle - k * k / sigma) / k if k > 0.0 else 0.0
+        return [(k / sigma, 0.0, k), (arc, k, k), (k / sigma, k, 0.0), (max(p - 1.0, 0.0) * 10.0, 0.0, 0.0)]
+
+    def miss(p: float) -> float:
+        return _end_of(half(p))[1] - 0.5 * abs(h)
+
+    high = 1.0
+    while miss(high) < 0.0:
+        high *= 2.0
+    p = brentq(miss, 1e-9, high, xtol=1e-13, rtol=1e-15, maxiter=200)
+    first = half(p)
+    whole = first + [(length, -k1, -k0) for length, k0, k1 in reversed(first)]
+    return [(length, side * k0, side * k1) for length, k0, k1 in whole]
+
+
+def mirrored(pieces: list[Piece]) -> list[Piece]:
+    return [(length, -k0, -k1) for length, k0, k1 in pieces]
+
+
+def build(kind: str, index: int, start: tuple[float, float, float], pieces: list[Piece], speed: float) -> list[Segment]:
+    """The segments of ``pieces`` from ``start`` (x, y, yaw) in the odom frame."""
+    return chain(kind, index, start, pieces, speed)
+
+
+def extent(pieces: list[Piece]) -> float:
+    """How far the manoeuvre's path reaches ahead of its start, along the start heading [m]."""
+    pose = (0.0, 0.0, 0.0)
+    reach = 0.0
+    for length, k0, k1 in pieces:
+        if length <= 0.0:
+            continue
+        segment = Segment("turn", 0, *pose, length, k0, k1, 1.0)
+        reach = max(reach, float(segment.sample(0.05)[:, 0].max()))
+        pose = segment.end()
+    return reach

@@ -1,0 +1,86 @@
+"""``tractor-sil plan FIELD``: a field file to a coverage plan (scenario.yaml, plan.geojson, plan.png)."""
+
+from __future__ import annotations
+
+import argparse
+import math
+from pathlib import Path
+
+from tractor_common.errors import ConfigError
+
+
+def add_plan_parser(sub: argparse._SubParsersAction) -> None:
+    plan = sub.add_parser("plan", help="plan the coverage of a field: swaths, headland turns, a scenario to run")
+    plan.add_argument("field", type=Path, help="a field file: GeoJSON (WGS84 lon/lat) or metric YAML (config/fields)")
+    plan.add_argument("--out", type=Path, required=True, help="output folder for scenario.yaml, plan.geojson, plan.png")
+    plan.add_argument("--config", type=Path, default=None, help="parameter file with the tractor's limits (default: config/tractor.yaml)")
+    plan.add_argument("--width", default="3.0", metavar="M", help="working width of the implement (default 3)")
+    plan.add_argument("--overlap", default="0.05", metavar="M", help="overlap of neighbouring passes (default 0.05)")
+    plan.add_argument("--headland", default="auto", metavar="M|auto", help="headland width, or auto: the narrowest the turns fit in")
+    plan.add_argument("--angle", default="auto", metavar="DEG|auto",
+                      help="swath direction, degrees counter-clockwise from east (the odom x axis), or auto: fewest swaths")
+    plan.add_argument("--order", default="boustrophedon", help="boustrophedon or skip-N (default boustrophedon)")
+    plan.add_argument("--working-speed", default="2.0", metavar="M/S", help="speed on swaths (default 2)")
+    plan.add_argument("--turn-speed", default="1.0", metavar="M/S", help="speed in turns; sizes the clothoids (default 1)")
+    plan.add_argument("--a-max", default="0.5", metavar="M/S2", help="acceleration limit (default 0.5)")
+    plan.add_argument("--clearance", default=None, metavar="M", help="room each side of a turn's path (default: half the width)")
+    plan.add_argument("--no-plot", action="store_true", help="do not draw plan.png")
+    plan.set_defaults(func=cmd_plan)
+
+
+def _number(text: str, option: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise ConfigError(f"{option}: expected a number, got {text!r}") from None
+    if not math.isfinite(value):
+        raise ConfigError(f"{option}: expected a finite number, got {text!r}")
+    return value
+
+
+def plan_options(args: argparse.Namespace):  # noqa: ANN201
+    from tractor_path_planner.field_plan import PlanOptions
+
+    return PlanOptions(
+        width=_number(args.width, "--width"),
+        overlap=_number(args.overlap, "--overlap"),
+        headland_width=None if args.headland == "auto" else _number(args.headland, "--headland"),
+        angle=None if args.angle == "auto" else math.radians(_number(args.angle, "--angle")),
+        order=args.order,
+        working_speed=_number(args.working_speed, "--working-speed"),
+        turn_speed=_number(args.turn_speed, "--turn-speed"),
+        a_max=_number(args.a_max, "--a-max"),
+        clearance=None if args.clearance is None else _number(args.clearance, "--clearance"),
+    )
+
+
+def tractor_limits(config: Path | None, turn_speed: float):  # noqa: ANN201
+    from tractor_path_planner.turns import TurnLimits
+    from tractor_sil.config import load_parameters
+
+    planner = load_parameters(config)["planner_node"]
+    return TurnLimits.for_tractor(float(planner["wheelbase"]), float(planner["max_steer_angle"]),
+                                  float(planner["max_steer_rate"]), turn_speed)
+
+
+def make_plan(field_file: Path, options, config: Path | None = None):  # noqa: ANN001, ANN201
+    """The plan of ``field_file`` with the tractor of ``config`` (shared by the CLI and the bench)."""
+    from tractor_path_planner.field_file import load_field
+    from tractor_path_planner.field_plan import plan_field
+
+    options.check(str(field_file))
+    return plan_field(load_field(field_file), options, tractor_limits(config, options.turn_speed))
+
+
+def cmd_plan(args: argparse.Namespace) -> int:
+    from tractor_path_planner.plan_files import summary, write_plan
+
+    plan = make_plan(args.field, plan_options(args), args.config)
+    written = write_plan(plan, args.out)
+    if not args.no_plot:
+        from tractor_sil.field_plots import plot_plan
+
+        written.append(plot_plan(plan, args.out / "plan.png"))
+    print(summary(plan))
+    print("wrote " + ", ".join(str(p) for p in written))
+    return 0
