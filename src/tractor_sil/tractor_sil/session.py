@@ -35,6 +35,7 @@ from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
 from tractor_sil.bag import read_bag
 from tractor_sil.config import NODE_PARAMETERS, Parameters, load_parameters, load_realism, realism_path, scenario_path
 from tractor_sil.faults import FaultPlan
+from tractor_sil.field_metrics import add_field_figures
 from tractor_sil.metrics import GOAL_TOLERANCE, Trace, TraceBuilder, compute_metrics
 from tractor_sil.plots import write_plots
 from tractor_sil.runner import Simulation
@@ -260,6 +261,7 @@ def run_scenario(
         dynamics_rejected_commands=simulation.dynamics.rejected,
     )
     metrics["failed_checks"] = failed_checks(metrics, thresholds, run_duration >= simulation.default_duration)
+    add_field_figures(metrics, loaded, trace, simulation.planner_config.start_delay, out_dir, plots)
     if out_dir is not None:
         (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
         if plots and trace.t.size:
@@ -422,6 +424,9 @@ def report_bag(
     metrics["report_notes"] = notes
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
+    field_scenario = loaded if (scenario is not None or config is not None) else identity.scenario
+    add_field_figures(metrics, field_scenario, trace,
+                      float(identity.parameters.get("planner_node", {}).get("start_delay", 0.0)), out_dir)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     write_plots(trace, out_dir, f"{scenario_name}: report of {Path(bag).name}")
     return metrics, notes

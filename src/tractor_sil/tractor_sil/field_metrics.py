@@ -1,0 +1,210 @@
+"""Metrics of a covered field, of the true tractor: per swath, per turn, pass to pass, coverage.
+
+Which swath or turn the tractor is working on comes from the plan's structure (the segments a
+planned scenario carries, which also travel in the bag's ``/tractor/parameters``): the timed
+path gives the reference's arc length at each odometry stamp, so every sample belongs to the
+span (swath, turn, transition) its reference is on.
+
+* **cross-track** of a swath: the distance of each of its samples to the planned path around it
+  (the swath and its neighbouring spans, so a late exit of the turn counts where it is);
+* **turns**: the largest path error while the reference is in the turn, and its duration;
+* **pass to pass**: the gap between neighbouring swaths' true tracks minus the planned spacing,
+  at common stations every ``STATION_SPACING`` along the swaths;
+* **coverage**: the implement is a bar of the working width across the rear axle (the odometry
+  point), lowered on a swath between its planned start and end; the area it sweeps along the
+  true track (a flat-capped buffer of the track: the bar stays square to the track) is united
+  with shapely and compared with the workable area (inside the headland, outside obstacles).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+import shapely
+from shapely.geometry import LineString
+
+from tractor_common.scenario import Scenario
+from tractor_path_planner.timed_path import TimedPath, timed_path
+from tractor_sil.metrics import Trace, distance_to_polyline
+
+STATION_SPACING = 0.5  # [m] pass-to-pass stations
+SKIP_AREA_MIN = 1e-4  # [m^2] slivers below this are numerical noise, not skips
+
+
+def reference_distance(path: TimedPath, t: np.ndarray, origin_s: float) -> np.ndarray:
+    """The reference's arc length [m] at times ``t`` [s] of a trajectory that started at ``origin_s``."""
+    return np.array([path.distance_at(float(tau) - origin_s)[0] for tau in t])
+
+
+def _span_polyline(path: TimedPath, first: int, last: int) -> np.ndarray:
+    rows = [path.segments[k].sample(0.5 if path.segments[k].k0 == path.segments[k].k1 == 0.0 else 0.05)[:, :2]
+            for k in range(max(first, 0), min(last, len(path.segments) - 1) + 1)]
+    return np.concatenate(rows)
+
+
+def _stats(values: np.ndarray) -> dict[str, float | None]:
+    values = np.abs(values[np.isfinite(values)])
+    if values.size == 0:
+        return {"max": None, "rms": None, "p95": None}
+    return {"max": float(values.max()), "rms": float(math.sqrt(float(np.mean(values * values)))),
+            "p95": float(np.percentile(values, 95))}
+
+
+def swept_area(track: np.ndarray, width: float):  # noqa: ANN201 - a shapely geometry
+    """What a bar of ``width`` square to the track sweeps along ``track`` (N, 2)."""
+    if len(track) < 2:
+        return shapely.Polygon()
+    return LineString(track).buffer(0.5 * width, cap_style="flat", join_style="round")
+
+
+def coverage(swept: list[Any], workable: Any) -> dict[str, float]:
+    """Covered and overlapped share of ``workable``, and its skips, from the areas each swath swept."""
+    area = workable.area
+    parts = [shapely.intersection(s, workable) for s in swept]
+    union = shapely.union_all(parts) if parts else shapely.Polygon()
+    skips = shapely.difference(workable, union)
+    pieces = [g for g in getattr(skips, "geoms", [skips]) if not g.is_empty and g.area > SKIP_AREA_MIN]
+    return {
+        "covered_pct": 100.0 * union.area / area,
+        "overlap_pct": 100.0 * (sum(p.area for p in parts) - union.area) / area,
+        "skipped_m2": float(sum(p.area for p in pieces)),
+        "largest_skip_m2": float(max((p.area for p in pieces), default=0.0)),
+        "skips": len(pieces),
+        "_skips_geometry": skips,
+    }
+
+
+def _on_swath(xy: np.ndarray, segment: Any, pad: float = 0.0) -> np.ndarray:
+    """Which of ``xy`` lie between the swath's planned start and end (along its line), ``pad`` [m] beyond."""
+    c, s = math.cos(segment.yaw), math.sin(segment.yaw)
+    along = (xy[:, 0] - segment.x) * c + (xy[:, 1] - segment.y) * s
+    return (along >= -pad) & (along <= segment.length + pad)
+
+
+def _slab(segment: Any, width: float):  # noqa: ANN202 - a shapely polygon
+    """The band between the lines square to the swath at its start and end (where the bar is down)."""
+    c, s = math.cos(segment.yaw), math.sin(segment.yaw)
+    ex, ey = segment.x + segment.length * c, segment.y + segment.length * s
+    nx, ny = -s * 2.0 * width, c * 2.0 * width
+    return shapely.Polygon([(segment.x + nx, segment.y + ny), (ex + nx, ey + ny), (ex - nx, ey - ny),
+                            (segment.x - nx, segment.y - ny)])
+
+
+def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) -> dict[str, Any]:
+    """The figures of a covered field (module docstring); ``start_delay`` is the planner's."""
+    field = scenario.field or {}
+    width = float(field["implement_width"])
+    angle = math.radians(float(field.get("angle_deg", 0.0)))
+    workable = shapely.from_wkt(field["workable_wkt"])
+    path = timed_path(scenario)
+    origin = float(trace.ref_t[0]) + start_delay if trace.ref_t.size else float(trace.t[0])
+    s_ref = reference_distance(path, trace.t, origin)
+    xy = np.column_stack([trace.x, trace.y])
+    spans = path.spans()
+    segment_of_span = []
+    k = 0
+    for kind, index, s0, s1 in spans:
+        first = k
+        while k < len(path.segments) and path.starts[k] < s1 - 1e-9:
+            k += 1
+        segment_of_span.append((first, k - 1))
+    swaths, turns, swept, swath_offsets = [], [], [], []
+    turn_time = 0.0
+    dt = np.diff(trace.t, append=trace.t[-1])
+    for (kind, index, s0, s1), (first, last) in zip(spans, segment_of_span):
+        mask = (s_ref >= s0) & (s_ref < s1) if s1 < path.length else (s_ref >= s0)
+        local = _span_polyline(path, first - 1, last + 1)
+        errors = distance_to_polyline(xy[mask], local) if mask.any() else np.zeros(0)
+        duration = float(dt[mask].sum())
+        if kind == "swath":
+            segment = path.segments[first]
+            stats = _stats(errors)
+            swaths.append({"index": index, "length_m": round(s1 - s0, 3), **stats})
+            # lowered between the swath's planned ends, while the reference is on it or its neighbours
+            # (a sample either side, and the swept area cut at the planned ends: samples are
+            # a few cm apart at working speed)
+            near = (s_ref >= s0 - 5.0) & (s_ref <= s1 + 5.0) & _on_swath(xy, segment, pad=0.5)
+            track = xy[near]
+            swept.append(shapely.intersection(swept_area(track, width), _slab(segment, width)))
+            c, s = math.cos(angle), math.sin(angle)
+            frame = np.column_stack([c * track[:, 0] + s * track[:, 1], -s * track[:, 0] + c * track[:, 1]])
+            line_y = -s * segment.x + c * segment.y
+            swath_offsets.append((line_y, frame))
+        else:
+            turn_time += duration
+            if kind == "turn":
+                turns.append({"index": index, "max_path_error": _stats(errors)["max"], "duration_s": duration})
+    planned = coverage([swept_area(np.array([[s.x, s.y], s.end()[:2]]), width) for s in path.segments
+                        if s.kind == "swath"], workable)
+    covered = coverage(swept, workable)
+    skips = covered.pop("_skips_geometry")
+    planned.pop("_skips_geometry")
+    total = float(trace.t[-1] - trace.t[0])
+    worst = max((s["max"] for s in swaths if s["max"] is not None), default=None)
+    return {
+        "swaths": swaths,
+        "turns": turns,
+        "swath_cross_track_max": worst,
+        "swath_cross_track_rms": _rms([s["rms"] for s in swaths]),
+        "turn_path_error_max": max((t["max_path_error"] for t in turns if t["max_path_error"] is not None), default=None),
+        "pass_to_pass": pass_to_pass(swath_offsets, width - float(field.get("overlap", 0.0))),
+        "coverage": covered,
+        "planned_coverage": planned,
+        "total_time_s": total,
+        "time_in_turns_s": turn_time,
+        "field_efficiency": (total - turn_time) / total if total > 0 else None,
+        "_skips_geometry": skips,
+    }
+
+
+def _rms(values: list[float | None]) -> float | None:
+    v = np.array([x for x in values if x is not None])
+    return float(math.sqrt(float(np.mean(v * v)))) if v.size else None
+
+
+def pass_to_pass(offsets: list[tuple[float, np.ndarray]], spacing: float) -> dict[str, float | None]:
+    """Gap between neighbouring swaths' true tracks minus the planned spacing [m]."""
+    errors = []
+    for (ya, a), (yb, b) in ((p, q) for p in offsets for q in offsets if 0.5 * spacing < q[0] - p[0] < 1.5 * spacing):
+        if len(a) < 2 or len(b) < 2:
+            continue
+        lo, hi = max(a[:, 0].min(), b[:, 0].min()), min(a[:, 0].max(), b[:, 0].max())
+        if hi <= lo:
+            continue
+        stations = np.arange(lo, hi, STATION_SPACING)
+        ia, ib = np.argsort(a[:, 0]), np.argsort(b[:, 0])
+        gap = np.interp(stations, b[ib, 0], b[ib, 1]) - np.interp(stations, a[ia, 0], a[ia, 1])
+        errors.append(gap - (yb - ya))
+    if not errors:
+        return {"max": None, "rms": None}
+    e = np.concatenate(errors)
+    return {"max": float(np.abs(e).max()), "rms": float(math.sqrt(float(np.mean(e * e))))}
+
+
+def public(figures: dict[str, Any]) -> dict[str, Any]:
+    """The figures without the geometry kept for the plot (what metrics.json holds)."""
+    return {k: v for k, v in figures.items() if not k.startswith("_")}
+
+
+def add_field_figures(metrics: dict[str, Any], scenario: Scenario | None, trace: Trace, start_delay: float,
+                      out_dir: Any = None, plots: bool = True) -> None:
+    """``metrics["field"]`` (and field.png, swaths.png in ``out_dir``) for a planned field's run;
+    nothing for any other scenario. ``run`` and ``report`` both call this."""
+    if scenario is None or not scenario.segments or not scenario.field or trace.t.size == 0:
+        return
+    figures = field_metrics(scenario, trace, start_delay)
+    metrics["field"] = public(figures)
+    if out_dir is not None and plots:
+        from pathlib import Path
+
+        from tractor_path_planner.segments import Segment
+        from tractor_sil.field_plots import plot_field, plot_swaths
+
+        title = f"{scenario.name}: {metrics.get('controller', '')} controller"
+        cov = figures["coverage"]
+        plot_field(scenario.field, [Segment(*row) for row in scenario.segments], np.column_stack([trace.x, trace.y]),
+                   figures["_skips_geometry"], Path(out_dir) / "field.png",
+                   f"{title}: covered {cov['covered_pct']:.2f} %, skipped {cov['skipped_m2']:.2f} m^2")
+        plot_swaths(figures, Path(out_dir) / "swaths.png", title)
