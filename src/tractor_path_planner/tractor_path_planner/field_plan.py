@@ -87,6 +87,7 @@ class FieldPlan:
     swaths: list[Segment]
     manoeuvres: list[Manoeuvre]
     limits: turns.TurnLimits
+    obstacle_headland: float = 0.0  # [m]
     path: TimedPath = field(init=False)
 
     def __post_init__(self) -> None:
@@ -183,7 +184,7 @@ def _lane_change_around(field_: Field, lines: SwathLines, line: int, from_x: flo
     best: list[turns.Piece] | None = None
     best_offset = math.inf
     for _, y0, _, y1 in blocking:
-        for side in (y1 + clearance - y, y0 - clearance - y):  # pass left or right of it
+        for side in (y1 + clearance + 0.1 - y, y0 - clearance - 0.1 - y):  # pass left or right of it
             h = side * direction  # left of the heading
             shape = turns.lane_change_pieces(h, limits)
             straight = gap - 2.0 * turns.extent(shape)
@@ -245,9 +246,22 @@ def plan_field(field_: Field, options: PlanOptions, limits: turns.TurnLimits) ->
     raise last
 
 
+def obstacle_headland(field_: Field, limits: turns.TurnLimits, clearance: float) -> float:
+    """Room before and after an obstacle for the lane change around it [m]: what an S to clear
+    the obstacle's largest extent (plus the clearance) reaches ahead, plus the clearance."""
+    if not field_.obstacles:
+        return 0.0
+    sizes = []
+    for obstacle in field_.obstacles:
+        ring = obstacle.minimum_rotated_rectangle.exterior.coords
+        sizes.append(max(math.dist(a, b) for a in ring for b in ring))
+    return turns.extent(turns.lane_change_pieces(0.5 * max(sizes) + clearance, limits)) + clearance
+
+
 def _plan_with(field_: Field, options: PlanOptions, limits: turns.TurnLimits, headland: float,
                clearance: float) -> FieldPlan:
-    workable = workable_area(field_, headland)
+    around = obstacle_headland(field_, limits, clearance)
+    workable = workable_area(field_, headland, around)
     check_wide_enough(field_, workable, options.width, headland)
     if options.angle is None:
         lines = best_angle(workable, options.width, options.overlap)
@@ -257,4 +271,4 @@ def _plan_with(field_: Field, options: PlanOptions, limits: turns.TurnLimits, he
         raise FieldError(f"{field_.source}: no swath of {options.width:g} m fits inside a {headland:.2f} m headland")
     segments, swaths, manoeuvres = _assemble(field_, options, lines, limits, headland)
     check_inside(field_, manoeuvres, headland, clearance)
-    return FieldPlan(field_, options, headland, lines, workable, segments, swaths, manoeuvres, limits)
+    return FieldPlan(field_, options, headland, lines, workable, segments, swaths, manoeuvres, limits, around)

@@ -21,6 +21,7 @@ def field_block(plan: FieldPlan) -> dict[str, Any]:
         "implement_width": plan.options.width,
         "overlap": plan.options.overlap,
         "headland_width": plan.headland_width,
+        "obstacle_headland_width": plan.obstacle_headland,
         "angle_deg": round(math.degrees(plan.lines.angle), 6),
         "order": plan.options.order,
         "working_speed": plan.options.working_speed,

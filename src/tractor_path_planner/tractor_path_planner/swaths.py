@@ -43,11 +43,13 @@ class SwathLines:
         return sum(b - a for line in self.pieces for a, b in line)
 
 
-def workable_area(field: Field, headland_width: float) -> Polygon:
-    """The area inside the headland and outside the obstacles' headlands."""
+def workable_area(field: Field, headland_width: float, obstacle_headland: float | None = None) -> Polygon:
+    """The area inside the headland and outside the obstacles' headlands (``obstacle_headland``
+    wide; default: the field's)."""
     inner = field.boundary.buffer(-headland_width, join_style="mitre")
+    around = headland_width if obstacle_headland is None else obstacle_headland
     for obstacle in field.obstacles:
-        inner = inner.difference(obstacle.buffer(headland_width, join_style="mitre"))
+        inner = inner.difference(obstacle.buffer(around, join_style="mitre"))
     return inner
 
 
