@@ -15,7 +15,7 @@ than the turn, a straight ``transition`` joins them.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import shapely
@@ -65,6 +65,11 @@ class PlanOptions:
     def spacing(self) -> float:
         return self.width - self.overlap
 
+    @property
+    def clearance_m(self) -> float:
+        """Room each side of a turn's path [m]."""
+        return self.clearance if self.clearance is not None else 0.5 * self.width
+
 
 @dataclass(frozen=True)
 class Manoeuvre:
@@ -107,6 +112,15 @@ class PlanRefused(FieldError):
     def __init__(self, message: str, needed: float) -> None:
         super().__init__(message)
         self.needed = needed
+
+
+class _RefusedAt(Exception):
+    """A refusal at a headland width, with the swath angle that was used (auto keeps it)."""
+
+    def __init__(self, refused: PlanRefused, angle: float) -> None:
+        super().__init__(str(refused))
+        self.refused = refused
+        self.angle = angle
 
 
 def _pose(x: float, y: float, heading: float, angle: float) -> tuple[float, float, float]:
@@ -178,7 +192,7 @@ def _lane_change_around(field_: Field, lines: SwathLines, line: int, from_x: flo
     assert from_x is not None
     gap = abs(to_x - from_x)
     y = lines.ys[line]
-    clearance = options.clearance if options.clearance is not None else 0.5 * options.width
+    clearance = options.clearance_m
     lo, hi = sorted((from_x, to_x))
     blocking = [b for o in field_.obstacles if (b := _frame_bounds(o, lines.angle))[0] < hi and b[2] > lo]
     best: list[turns.Piece] | None = None
@@ -206,19 +220,27 @@ def _frame_bounds(polygon: Polygon, angle: float) -> tuple[float, float, float, 
     return to_swath_frame(polygon, angle).bounds
 
 
-def check_inside(field_: Field, manoeuvres: list[Manoeuvre], headland: float, clearance: float) -> None:
-    """Refuse a plan whose turns leave the field or touch an obstacle (module docstring)."""
+def outside(field_: Field, manoeuvres: list[Manoeuvre], clearance: float) -> list[tuple[Manoeuvre, float, str]]:
+    """Every manoeuvre whose path, widened by ``clearance`` each side, is not inside the field
+    and clear of its obstacles: (manoeuvre, how far out [m], what it hits)."""
     allowed = field_.area
     shapely.prepare(allowed)
+    found = []
     for m in manoeuvres:
         rows = np.concatenate([s.sample(0.1)[:, :2] for s in m.segments])
         band = LineString(rows).buffer(clearance, cap_style="flat") if clearance > 0 else LineString(rows)
         if allowed.covers(band):
             continue
-        outside = band.difference(allowed)
-        points = shapely.get_coordinates(outside)
+        points = shapely.get_coordinates(band.difference(allowed))
         depth = float(shapely.distance(shapely.points(points), allowed).max()) if len(points) else 0.0
-        where = "touches an obstacle" if any(band.intersects(o) for o in field_.obstacles) else "leaves the field"
+        found.append((m, depth, "touches an obstacle" if any(band.intersects(o) for o in field_.obstacles)
+                      else "leaves the field"))
+    return found
+
+
+def check_inside(field_: Field, manoeuvres: list[Manoeuvre], headland: float, clearance: float) -> None:
+    """Refuse a plan whose turns leave the field or touch an obstacle (module docstring)."""
+    for m, depth, where in outside(field_, manoeuvres, clearance)[:1]:
         needed = headland + depth + 0.01
         raise PlanRefused(
             f"{field_.source}: turn {m.index} ({m.kind}) after swath {m.after_swath} {where} by {depth:.2f} m "
@@ -230,18 +252,22 @@ def check_inside(field_: Field, manoeuvres: list[Manoeuvre], headland: float, cl
 def plan_field(field_: Field, options: PlanOptions, limits: turns.TurnLimits) -> FieldPlan:
     """The coverage plan of ``field_`` (module docstring); raises :class:`PlanRefused`."""
     options.check(field_.source)
-    clearance = options.clearance if options.clearance is not None else 0.5 * options.width
+    clearance = options.clearance_m
     if options.headland_width is not None:
-        return _plan_with(field_, options, limits, options.headland_width, clearance)
+        try:
+            return _plan_with(field_, options, limits, options.headland_width, clearance)
+        except _RefusedAt as refused:
+            raise refused.refused from None
     reach = turns.extent(turns.turn_pieces(options.spacing, limits)[0])
     width = math.ceil((reach + clearance) / HEADLAND_STEP) * HEADLAND_STEP
     last: PlanRefused | None = None
     for _ in range(HEADLAND_TRIES):
         try:
             return _plan_with(field_, options, limits, width, clearance)
-        except PlanRefused as refused:
-            last = refused
-            width = max(width + HEADLAND_STEP, math.ceil(refused.needed / HEADLAND_STEP) * HEADLAND_STEP)
+        except _RefusedAt as refused:  # keep the angle found at the first width
+            options = replace(options, angle=refused.angle) if options.angle is None else options
+            last = refused.refused
+            width = max(width + HEADLAND_STEP, math.ceil(last.needed / HEADLAND_STEP) * HEADLAND_STEP)
     assert last is not None
     raise last
 
@@ -269,6 +295,9 @@ def _plan_with(field_: Field, options: PlanOptions, limits: turns.TurnLimits, he
         lines = swath_lines(workable, options.angle, options.width, options.overlap)
     if not lines.count:
         raise FieldError(f"{field_.source}: no swath of {options.width:g} m fits inside a {headland:.2f} m headland")
-    segments, swaths, manoeuvres = _assemble(field_, options, lines, limits, headland)
-    check_inside(field_, manoeuvres, headland, clearance)
+    try:
+        segments, swaths, manoeuvres = _assemble(field_, options, lines, limits, headland)
+        check_inside(field_, manoeuvres, headland, clearance)
+    except PlanRefused as refused:
+        raise _RefusedAt(refused, lines.angle) from None
     return FieldPlan(field_, options, headland, lines, workable, segments, swaths, manoeuvres, limits, around)

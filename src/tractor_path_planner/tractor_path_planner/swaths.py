@@ -75,16 +75,16 @@ def swath_lines(workable: Polygon, angle: float, width: float, overlap: float) -
     ys = first + spacing * np.arange(n)
     strips = shapely.box(x0 - 1.0, ys - 0.5 * width, x1 + 1.0, ys + 0.5 * width)
     shapely.prepare(area)
-    cuts = shapely.intersection(strips, area)
+    parts, line_of = shapely.get_parts(shapely.intersection(strips, area), return_index=True)
+    keep = shapely.area(parts) > 0.0
+    bounds = shapely.bounds(parts[keep])
+    line_of = line_of[keep]
     pieces = []
-    for cut in cuts:
-        parts = sorted(
-            (part.bounds[0], part.bounds[2]) for part in getattr(cut, "geoms", [cut])
-            if not part.is_empty and part.area > 0.0
-        )
+    for line in range(n):
         merged: list[tuple[float, float]] = []
-        for a, b in parts:  # parts of one bar that overlap along x are one swath
-            if merged and a <= merged[-1][1]:
+        rows = bounds[line_of == line]
+        for a, b in sorted(zip(rows[:, 0].tolist(), rows[:, 2].tolist())):
+            if merged and a <= merged[-1][1]:  # parts of one bar that overlap along x are one swath
                 merged[-1] = (merged[-1][0], max(b, merged[-1][1]))
             else:
                 merged.append((a, b))
@@ -92,15 +92,27 @@ def swath_lines(workable: Polygon, angle: float, width: float, overlap: float) -
     return SwathLines(angle, tuple(float(y) for y in ys), tuple(pieces))
 
 
-def best_angle(workable: Polygon, width: float, overlap: float) -> SwathLines:
-    """The swaths of the best whole-degree angle in [0, 180): fewest swaths, then shortest."""
-    best: SwathLines | None = None
-    for degrees in range(180):
-        lines = swath_lines(workable, math.radians(degrees), width, overlap)
-        if lines.count and (best is None or (lines.count, round(lines.length, 3)) < (best.count, round(best.length, 3))):
-            best = lines
-    assert best is not None
-    return best
+def best_angle(workable: Polygon, width: float, overlap: float, coarse: int = 5) -> SwathLines:
+    """The swaths of the best whole-degree angle in [0, 180): fewest swaths, then shortest.
+
+    Brute force in two passes: every ``coarse`` degrees, then every degree around the three best
+    (the number of swaths follows the field's width across the swaths, which changes slowly with
+    the angle)."""
+    scores: dict[int, SwathLines] = {}
+
+    def score(degrees: int) -> tuple[float, float]:
+        degrees %= 180
+        if degrees not in scores:
+            scores[degrees] = swath_lines(workable, math.radians(degrees), width, overlap)
+        lines = scores[degrees]
+        return (lines.count, round(lines.length, 3)) if lines.count else (math.inf, math.inf)
+
+    ranked = sorted(range(0, 180, coarse), key=score)
+    for centre in ranked[:3]:
+        for degrees in range(centre - coarse + 1, centre + coarse):
+            score(degrees)
+    best = min(scores, key=lambda d: (score(d), d))
+    return scores[best]
 
 
 def check_wide_enough(field: Field, workable: Polygon, width: float, headland_width: float) -> None:

@@ -23,6 +23,7 @@ A **lane change** (around an obstacle) is the point-symmetric S of two such halv
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -79,6 +80,12 @@ def _end_of(pieces: list[Piece]) -> tuple[float, float, float]:
 def turn_pieces(d: float, limits: TurnLimits) -> tuple[list[Piece], str]:
     """The pieces of the turn onto a line ``d`` [m] to the left (d > 0) and its type ("U" or
     "omega"); mirror the curvatures for a turn to the right."""
+    pieces, kind = _turn_pieces(d, limits)
+    return list(pieces), kind
+
+
+@functools.lru_cache(maxsize=1024)  # a plan's turns mostly reach the same few distances
+def _turn_pieces(d: float, limits: TurnLimits) -> tuple[tuple[Piece, ...], str]:
     if d <= 0.0:
         raise ValueError("turn_pieces: d must be > 0")
 
@@ -96,7 +103,7 @@ def turn_pieces(d: float, limits: TurnLimits) -> tuple[list[Piece], str]:
     half = _half_turn(p, limits)
     # second half: the reflection with the direction reversed keeps each piece's curvature
     whole = half + [(length, k1, k0) for length, k0, k1 in reversed(half)]
-    return whole, ("U" if p < 0.0 else "omega")
+    return tuple(whole), ("U" if p < 0.0 else "omega")
 
 
 def lane_change_pieces(h: float, limits: TurnLimits, max_angle: float = 0.25 * math.pi) -> list[Piece]:

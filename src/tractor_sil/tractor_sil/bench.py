@@ -365,7 +365,10 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
         f"fuzzy inference {ours:.1f} us (scikit-fuzzy {theirs or float('nan'):.0f} us, "
         f"{speed['fuzzy_speedup'] or float('nan'):.0f}x); peak RSS {speed['peak_rss_mb']:.0f} MB"
     )
-    targets = check_targets(rows, speed) + realism_targets(realism_rows)
+    from tractor_sil.field_bench import field_section, field_targets
+
+    fields = field_section(quick, log)
+    targets = check_targets(rows, speed) + realism_targets(realism_rows) + field_targets(fields, Target)
     paper = [
         {"scenario": r["scenario"], "improved_max": r["path_error"]["max"], "paper_max": p["path_error"]["max"]}
         for r in rows for p in rows
@@ -380,9 +383,16 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
         "speed": speed,
         "targets": [t.__dict__ for t in targets],
         "versus_paper": paper,
+        "fields": fields,
         "bench_wall_time_s": time.perf_counter() - started,
     }
     return result
+
+
+def _field_lines(result: dict[str, Any]) -> list[str]:
+    from tractor_sil.field_bench import markdown_lines
+
+    return markdown_lines(result["fields"]) if result.get("fields") else []
 
 
 def markdown(result: dict[str, Any]) -> str:
@@ -457,6 +467,7 @@ def markdown(result: dict[str, Any]) -> str:
         "|---|---|---|",
         *[f"| {name} | {share:.0%} | {speed['time_shares_unrecorded'].get(name, 0.0):.0%} |"
           for name, share in speed["time_shares"].items()],
+        *_field_lines(result),
         "",
         "## Targets",
         "",

@@ -72,8 +72,15 @@ def coverage(swept: list[Any], workable: Any) -> dict[str, float]:
         "skipped_m2": float(sum(p.area for p in pieces)),
         "largest_skip_m2": float(max((p.area for p in pieces), default=0.0)),
         "skips": len(pieces),
-        "_skips_geometry": skips,
+        "_skips_geometry": shapely.union_all(pieces) if pieces else shapely.Polygon(),
+        "_covered_geometry": union,
     }
+
+
+def planned_coverage(segments: Any, width: float, workable: Any) -> dict[str, Any]:
+    """:func:`coverage` of the planned swaths (the bar swept along each swath's line)."""
+    return coverage([swept_area(np.array([[s.x, s.y], s.end()[:2]]), width) for s in segments if s.kind == "swath"],
+                    workable)
 
 
 def _on_swath(xy: np.ndarray, segment: Any, pad: float = 0.0) -> np.ndarray:
@@ -105,7 +112,7 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
     spans = path.spans()
     segment_of_span = []
     k = 0
-    for kind, index, s0, s1 in spans:
+    for _, _, _, s1 in spans:
         first = k
         while k < len(path.segments) and path.starts[k] < s1 - 1e-9:
             k += 1
@@ -136,11 +143,12 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
             turn_time += duration
             if kind == "turn":
                 turns.append({"index": index, "max_path_error": _stats(errors)["max"], "duration_s": duration})
-    planned = coverage([swept_area(np.array([[s.x, s.y], s.end()[:2]]), width) for s in path.segments
-                        if s.kind == "swath"], workable)
+    planned = planned_coverage(path.segments, width, workable)
     covered = coverage(swept, workable)
     skips = covered.pop("_skips_geometry")
+    covered_area = covered.pop("_covered_geometry")
     planned.pop("_skips_geometry")
+    planned.pop("_covered_geometry")
     total = float(trace.t[-1] - trace.t[0])
     worst = max((s["max"] for s in swaths if s["max"] is not None), default=None)
     return {
@@ -156,6 +164,7 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
         "time_in_turns_s": turn_time,
         "field_efficiency": (total - turn_time) / total if total > 0 else None,
         "_skips_geometry": skips,
+        "_covered_geometry": covered_area,
     }
 
 
@@ -205,6 +214,6 @@ def add_field_figures(metrics: dict[str, Any], scenario: Scenario | None, trace:
         title = f"{scenario.name}: {metrics.get('controller', '')} controller"
         cov = figures["coverage"]
         plot_field(scenario.field, [Segment(*row) for row in scenario.segments], np.column_stack([trace.x, trace.y]),
-                   figures["_skips_geometry"], Path(out_dir) / "field.png",
+                   figures["_skips_geometry"], Path(out_dir) / "field.png", figures["_covered_geometry"],
                    f"{title}: covered {cov['covered_pct']:.2f} %, skipped {cov['skipped_m2']:.2f} m^2")
         plot_swaths(figures, Path(out_dir) / "swaths.png", title)

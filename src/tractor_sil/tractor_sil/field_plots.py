@@ -62,8 +62,16 @@ def plot_plan(plan: Any, path: Path) -> Path:
     return path
 
 
-def plot_field(field: dict[str, Any], segments: list[Any], track: np.ndarray, skips: Any, path: Path, title: str) -> Path:
+def plot_field(field: dict[str, Any], segments: list[Any], track: np.ndarray, skips: Any, path: Path,
+               covered: Any = None, title: str = "") -> Path:
     fig, ax = _field_axes(field, title)
+    first = True
+    for part in getattr(covered, "geoms", [covered]) if covered is not None else []:
+        if not part.is_empty and part.area > 0.0:
+            ax.fill(*part.exterior.xy, color="tab:green", alpha=0.25, lw=0, label="covered" if first else None)
+            for ring in part.interiors:
+                ax.fill(*ring.xy, color="white", lw=0)
+            first = False
     _planned(ax, segments)
     x, y = decimate(track[:, 0], track[:, 1], limit=20000)
     ax.plot(x, y, color="black", lw=0.5, alpha=0.7, label="true track")

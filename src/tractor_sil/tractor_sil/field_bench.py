@@ -1,0 +1,186 @@
+"""The ``fields`` section of ``tractor-sil bench``: plans of the example fields, tracking on the
+rectangle under the realism profiles, the planning time of a 60 ha field and the real-time
+factor of a ~30 min field run."""
+
+from __future__ import annotations
+
+import math
+import tempfile
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+EXAMPLE_FIELDS = ("rectangle.yaml", "l_shape.yaml", "obstacle.yaml", "irregular.geojson")
+TRACKERS = ("improved", "pure_pursuit", "stanley")
+TARGET_PLANNED_COVERAGE = 99.9  # [%]
+TARGET_RTK_SWATH_MAX = 0.025  # [m]
+TARGET_RTK_TURN_MAX = 0.10  # [m]
+TARGET_RTK_COVERED = 99.5  # [%]
+TARGET_RTK_LARGEST_SKIP = 0.1  # [m^2]
+TARGET_FIELD_SWATH_MAX = 0.10  # [m]
+TARGET_FIELD_COVERED = 99.0  # [%]
+TARGET_PLAN_60HA_S = 10.0  # [s]
+TARGET_FIELD_RTF = 300.0
+LONG_RUN_S = 1800.0  # [s] simulated: a ~30 min field run
+
+
+def _fields_dir() -> Path:
+    from tractor_sil.config import config_dir
+
+    return config_dir() / "fields"
+
+
+def example_plans(log: Callable[[str], None]) -> list[dict[str, Any]]:
+    from tractor_path_planner.field_plan import PlanOptions, outside
+    from tractor_sil.field_cli import make_plan
+    from tractor_sil.field_metrics import planned_coverage
+
+    rows = []
+    for name in EXAMPLE_FIELDS:
+        options = PlanOptions()
+        plan = make_plan(_fields_dir() / name, options)
+        out = outside(plan.field, plan.manoeuvres, options.clearance_m)
+        planned = planned_coverage(plan.segments, options.width, plan.workable)
+        rows.append({"field": name, "swaths": len(plan.swaths), "turns": plan.n_turns,
+                     "manoeuvres": len(plan.manoeuvres), "outside": len(out),
+                     "headland_m": plan.headland_width, "angle_deg": math.degrees(plan.lines.angle),
+                     "planned_covered_pct": planned["covered_pct"], "planned_overlap_pct": planned["overlap_pct"],
+                     "planned_time_s": plan.path.duration})
+        log(f"  {name:18s} {len(plan.swaths):3d} swaths, {plan.n_turns:3d} turns, {len(out)} outside, headland "
+            f"{plan.headland_width:.2f} m, planned coverage {planned['covered_pct']:.3f} %, {plan.path.duration:.0f} s")
+    return rows
+
+
+def tracking(quick: bool, log: Callable[[str], None]) -> list[dict[str, Any]]:
+    """Every tracker on the rectangle (3 m implement, 0.05 m overlap) under rtk and field."""
+    from tractor_path_planner.field_plan import PlanOptions
+    from tractor_path_planner.plan_files import write_plan
+    from tractor_sil.field_cli import make_plan
+    from tractor_sil.session import run_scenario
+
+    rows = []
+    with tempfile.TemporaryDirectory() as folder:
+        plan = make_plan(_fields_dir() / "rectangle.yaml", PlanOptions(width=3.0, overlap=0.05))
+        scenario = str(write_plan(plan, Path(folder))[0])
+        for realism in (("rtk",) if quick else ("rtk", "field")):
+            for controller in (("improved",) if quick else TRACKERS):
+                m = run_scenario(scenario, controller=controller, realism=realism, seed=1, record=False, plots=False).metrics
+                f = m["field"]
+                rows.append({"realism": realism, "controller": controller, "reached_goal": m["reached_goal"],
+                             "swath_max": f["swath_cross_track_max"], "swath_rms": f["swath_cross_track_rms"],
+                             "turn_max": f["turn_path_error_max"], "pass_to_pass_max": f["pass_to_pass"]["max"],
+                             "covered_pct": f["coverage"]["covered_pct"], "overlap_pct": f["coverage"]["overlap_pct"],
+                             "skipped_m2": f["coverage"]["skipped_m2"], "largest_skip_m2": f["coverage"]["largest_skip_m2"],
+                             "field_efficiency": f["field_efficiency"], "total_time_s": f["total_time_s"]})
+                log(f"  rectangle {realism:5s} {controller:12s} swath max {f['swath_cross_track_max']:.4f} m, turn max "
+                    f"{f['turn_path_error_max']:.4f} m, covered {f['coverage']['covered_pct']:.3f} %, largest skip "
+                    f"{f['coverage']['largest_skip_m2']:.3f} m^2, goal {m['reached_goal']}")
+    return rows
+
+
+def sixty_hectares() -> Any:
+    """An irregular pentagon of 60 ha in the odom frame (a metric field)."""
+    from shapely import affinity
+    from shapely.geometry import Polygon
+
+    from tractor_path_planner.field_file import Field
+
+    shape = Polygon([(0, 0), (900, -60), (1000, 520), (420, 760), (-80, 560)])
+    shape = affinity.scale(shape, math.sqrt(600000.0 / shape.area), math.sqrt(600000.0 / shape.area), origin=(0, 0))
+    return Field("sixty_ha", shape, (), None, "<60 ha pentagon>")
+
+
+def planning_time(log: Callable[[str], None]) -> dict[str, Any]:
+    from tractor_path_planner.field_plan import PlanOptions, plan_field
+    from tractor_sil.field_cli import tractor_limits
+
+    field = sixty_hectares()
+    options = PlanOptions()
+    started = time.perf_counter()
+    plan = plan_field(field, options, tractor_limits(None, options.turn_speed))
+    wall = time.perf_counter() - started
+    log(f"  60 ha, auto angle and headland: {wall:.2f} s for {len(plan.swaths)} swaths at "
+        f"{math.degrees(plan.lines.angle):.0f} deg, headland {plan.headland_width:.2f} m")
+    return {"area_ha": field.boundary.area / 1e4, "wall_s": wall, "swaths": len(plan.swaths)}
+
+
+def long_run_rtf(log: Callable[[str], None]) -> dict[str, Any]:
+    from tractor_path_planner.field_plan import PlanOptions
+    from tractor_path_planner.plan_files import write_plan
+    from tractor_sil.field_cli import make_plan
+    from tractor_sil.session import prepare_simulation
+
+    with tempfile.TemporaryDirectory() as folder:
+        plan = make_plan(_fields_dir() / "irregular.geojson", PlanOptions())
+        scenario = str(write_plan(plan, Path(folder))[0])
+        simulation = prepare_simulation(scenario, controller="improved")
+        result = simulation.run(None, min(LONG_RUN_S, simulation.default_duration))
+    log(f"  irregular field, {result.sim_time_s:.0f} s simulated unrecorded: {result.realtime_factor:.0f}x real time")
+    return {"sim_time_s": result.sim_time_s, "rtf": result.realtime_factor}
+
+
+def field_section(quick: bool, log: Callable[[str], None]) -> dict[str, Any]:
+    log("fields:")
+    section = {"plans": example_plans(log), "tracking": tracking(quick, log), "planning": planning_time(log)}
+    section["long_run"] = None if quick else long_run_rtf(log)
+    return section
+
+
+def field_targets(section: dict[str, Any], target: Callable[..., Any]) -> list[Any]:
+    """The targets of the fields section, as ``target(name, value, limit, met)``."""
+    out = []
+    plans = section["plans"]
+    outside = sum(p["outside"] for p in plans)
+    out.append(target("fields: turns of the example plans outside the boundary or touching obstacles", float(outside), "0", outside == 0))
+    worst = min(p["planned_covered_pct"] for p in plans)
+    out.append(target("fields: planned coverage of the workable area (worst example)", worst,
+                      f">= {TARGET_PLANNED_COVERAGE} %", worst >= TARGET_PLANNED_COVERAGE))
+    for row in section["tracking"]:
+        if row["controller"] != "improved":
+            continue
+        where = f"fields: rectangle, improved, {row['realism']}"
+        if row["realism"] == "rtk":
+            out.append(target(f"{where}: max swath cross-track", row["swath_max"], f"<= {TARGET_RTK_SWATH_MAX} m",
+                              row["swath_max"] <= TARGET_RTK_SWATH_MAX))
+            out.append(target(f"{where}: max turn path error", row["turn_max"], f"<= {TARGET_RTK_TURN_MAX} m",
+                              row["turn_max"] <= TARGET_RTK_TURN_MAX))
+            out.append(target(f"{where}: covered", row["covered_pct"], f">= {TARGET_RTK_COVERED} %",
+                              row["covered_pct"] >= TARGET_RTK_COVERED))
+            out.append(target(f"{where}: largest skip", row["largest_skip_m2"], f"<= {TARGET_RTK_LARGEST_SKIP} m^2",
+                              row["largest_skip_m2"] <= TARGET_RTK_LARGEST_SKIP))
+            out.append(target(f"{where}: goal reached", float(row["reached_goal"]), "1", bool(row["reached_goal"])))
+        else:
+            out.append(target(f"{where}: max swath cross-track", row["swath_max"], f"<= {TARGET_FIELD_SWATH_MAX} m",
+                              row["swath_max"] <= TARGET_FIELD_SWATH_MAX))
+            out.append(target(f"{where}: covered", row["covered_pct"], f">= {TARGET_FIELD_COVERED} %",
+                              row["covered_pct"] >= TARGET_FIELD_COVERED))
+    wall = section["planning"]["wall_s"]
+    out.append(target("fields: planning a 60 ha field, auto angle", wall, f"<= {TARGET_PLAN_60HA_S:g} s", wall <= TARGET_PLAN_60HA_S))
+    if section.get("long_run"):
+        rtf = section["long_run"]["rtf"]
+        out.append(target("fields: ~30 min field run, unrecorded RTF", rtf, f">= {TARGET_FIELD_RTF:g}x", rtf >= TARGET_FIELD_RTF))
+    return out
+
+
+def markdown_lines(section: dict[str, Any]) -> list[str]:
+    def f(x: Any, digits: int = 4) -> str:
+        return "-" if x is None else f"{x:.{digits}f}"
+
+    lines = ["", "## Fields (`tractor-sil plan`, docs/fields.md)", "",
+             "| field | swaths | turns | outside | headland [m] | angle [deg] | planned coverage [%] | planned time [s] |",
+             "|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {p['field']} | {p['swaths']} | {p['turns']} | {p['outside']} | {p['headland_m']:.2f} | "
+              f"{p['angle_deg']:.0f} | {p['planned_covered_pct']:.3f} | {p['planned_time_s']:.0f} |" for p in section["plans"]]
+    lines += ["", "Rectangle, 3 m implement, 0.05 m overlap, seed 1; errors of the true tractor [m]:", "",
+              "| realism | controller | swath max | swath RMS | turn max | pass-to-pass max | covered [%] | largest skip [m^2] | efficiency | goal |",
+              "|---|---|---|---|---|---|---|---|---|---|"]
+    lines += [f"| {r['realism']} | {r['controller']} | {f(r['swath_max'])} | {f(r['swath_rms'])} | {f(r['turn_max'])} | "
+              f"{f(r['pass_to_pass_max'])} | {f(r['covered_pct'], 3)} | {f(r['largest_skip_m2'], 3)} | "
+              f"{f(r['field_efficiency'], 3)} | {'yes' if r['reached_goal'] else 'no'} |" for r in section["tracking"]]
+    p = section["planning"]
+    lines += ["", f"Planning a {p['area_ha']:.0f} ha field with auto angle and headland: {p['wall_s']:.2f} s ({p['swaths']} swaths)."]
+    if section.get("long_run"):
+        r = section["long_run"]
+        lines.append(f"A {r['sim_time_s']:.0f} s field run, unrecorded: {r['rtf']:.0f}x real time.")
+    return lines
