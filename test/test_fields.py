@@ -167,3 +167,14 @@ def test_coverage_of_straight_passes_is_exact():
     gaps = pass_to_pass([(1.5, np.array([[0, 1.5], [100, 1.5]])), (4.5, np.array([[0, 4.6], [100, 4.6]]))], 3.0)
     assert gaps["max"] == pytest.approx(0.1) and gaps["rms"] == pytest.approx(0.1)
     assert shapely.area(swept_area(np.array([[0.0, 0.0], [10.0, 0.0]]), 2.0)) == pytest.approx(20.0)
+
+
+def test_a_sweep_row_of_a_planned_field_has_its_field_figures(tmp_path):
+    from tractor_sil.sweep import RunSpec, execute
+
+    field = _write(tmp_path, "tiny.yaml", "boundary: [[0, 0], [40, 0], [40, 30], [0, 30]]\n")
+    assert main(["plan", str(field), "--out", str(tmp_path / "plan"), "--headland", "12", "--angle", "0", "--no-plot"]) == 0
+    row = execute(RunSpec("r0", 0, str(tmp_path / "plan" / "scenario.yaml"), "improved", "dynamic", "ideal", 0))
+    assert row["status"] == "ok", row["message"]
+    assert row["field_covered_pct"] > 99.0 and row["field_swath_max"] < 0.05
+    assert row["field_efficiency"] is not None and 0.0 < row["field_efficiency"] < 1.0

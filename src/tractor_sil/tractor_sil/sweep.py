@@ -48,6 +48,12 @@ FIGURES = (
     ("time_to_goal_s", ("time_to_goal_s",)), ("max_steer_rate_used", ("max_steer_rate_used",)),
     ("sim_time_s", ("sim_time_s",)), ("measured_against", ("measured_against",)),
     ("controller_stale_events", ("controller_stale_events",)),
+    # a planned field's figures (tractor_sil.field_metrics; empty for other scenarios)
+    ("field_swath_max", ("field", "swath_cross_track_max")), ("field_swath_rms", ("field", "swath_cross_track_rms")),
+    ("field_turn_max", ("field", "turn_path_error_max")), ("field_pass_to_pass_max", ("field", "pass_to_pass", "max")),
+    ("field_covered_pct", ("field", "coverage", "covered_pct")), ("field_overlap_pct", ("field", "coverage", "overlap_pct")),
+    ("field_skipped_m2", ("field", "coverage", "skipped_m2")), ("field_largest_skip_m2", ("field", "coverage", "largest_skip_m2")),
+    ("field_efficiency", ("field", "field_efficiency")),
 )
 COLUMNS = ID_COLUMNS + tuple(name for name, _ in FIGURES) + ("run_wall_s", "status", "message")
 
@@ -308,6 +314,7 @@ def execute(run: RunSpec) -> dict[str, Any]:
 
 def _simulate(run: RunSpec) -> dict[str, Any]:
     from tractor_common.scenario import Pose2D
+    from tractor_sil.field_metrics import add_field_figures
     from tractor_sil.metrics import compute_metrics
     from tractor_sil.session import Thresholds as RunThresholds
     from tractor_sil.session import failed_checks, prepare_simulation
@@ -325,6 +332,7 @@ def _simulate(run: RunSpec) -> dict[str, Any]:
         bag.parent.mkdir(parents=True, exist_ok=True)
     trace = simulation.run(bag, duration, status_trace=False).trace_builder.build()
     metrics = compute_metrics(trace, goal=simulation.scenario.waypoints[-1])
+    add_field_figures(metrics, simulation.scenario, trace, simulation.planner_config.start_delay, plots=False)
     metrics["controller_stale_events"] = simulation.controller.stale_events
     thresholds = RunThresholds(run.thresholds.max_path_error, run.thresholds.max_time_error)
     metrics["failed_checks"] = failed_checks(metrics, thresholds, duration >= simulation.default_duration)
