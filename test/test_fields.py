@@ -178,3 +178,24 @@ def test_a_sweep_row_of_a_planned_field_has_its_field_figures(tmp_path):
     assert row["status"] == "ok", row["message"]
     assert row["field_covered_pct"] > 99.0 and row["field_swath_max"] < 0.05
     assert row["field_efficiency"] is not None and 0.0 < row["field_efficiency"] < 1.0
+
+
+def test_concave_field_auto_angle_avoids_bays_and_a_bay_crossing_angle_is_refused(tmp_path, capsys):
+    u_shape = _write(tmp_path, "u.yaml", "boundary: [[0, 0], [150, 0], [150, 100], [100, 100], [100, 50], [50, 50], "
+                                         "[50, 100], [0, 100]]\n")
+    plan = plan_field(load_field(u_shape), PlanOptions(), LIMITS)
+    _inside(plan)
+    assert round(math.degrees(plan.lines.angle)) == 90 and _planned_coverage(plan)["covered_pct"] >= 99.9
+    assert main(["plan", str(u_shape), "--angle", "0", "--out", str(tmp_path / "out"), "--no-plot"]) == 2
+    err = capsys.readouterr().err
+    assert "leaves the field and comes back" in err and len(err.strip().splitlines()) == 1
+
+
+def test_angle_objectives_fewest_swaths_and_least_time():
+    from tractor_path_planner.swaths import best_angle, least_time
+
+    workable = box(0, 0, 77, 37)
+    assert round(math.degrees(best_angle(workable, 3.0, 0.05).angle)) == 0  # 13 swaths, not 26
+    free_turns = best_angle(workable, 3.0, 0.05, objective=least_time(2.0, 0.0))
+    assert round(math.degrees(free_turns.angle)) == 90  # 26 x 37 m < 13 x 77 m of swaths
+    assert round(math.degrees(best_angle(workable, 3.0, 0.05, objective=least_time(2.0, 60.0)).angle)) == 0

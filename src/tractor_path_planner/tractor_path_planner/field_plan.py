@@ -28,7 +28,9 @@ from tractor_path_planner.swaths import (
     SwathLines,
     best_angle,
     check_wide_enough,
+    fewest_swaths,
     from_swath_frame,
+    least_time,
     swath_lines,
     workable_area,
 )
@@ -36,6 +38,7 @@ from tractor_path_planner.timed_path import TimedPath
 
 HEADLAND_STEP = 0.25  # [m] auto headland: widths tried this far apart
 HEADLAND_TRIES = 80
+OBJECTIVES = ("swaths", "time")
 
 
 @dataclass(frozen=True)
@@ -49,6 +52,7 @@ class PlanOptions:
     turn_speed: float = 1.0  # [m/s]
     a_max: float = 0.5  # [m/s^2]
     clearance: float | None = None  # [m] each side of a turn's path; None: half the width
+    objective: str = "swaths"  # auto angle: "swaths" (fewest) or "time" (least estimated time)
 
     def check(self, where: str) -> None:
         for name in ("width", "working_speed", "turn_speed", "a_max"):
@@ -60,6 +64,8 @@ class PlanOptions:
         if self.headland_width is not None and not (self.headland_width >= 0.0 and math.isfinite(self.headland_width)):
             raise FieldError(f"{where}: --headland: expected a width >= 0 m or auto, got {self.headland_width!r}")
         route.parse_order(self.order)
+        if self.objective not in OBJECTIVES:
+            raise FieldError(f"{where}: --objective: expected one of {', '.join(OBJECTIVES)}, got {self.objective!r}")
 
     @property
     def spacing(self) -> float:
@@ -205,6 +211,13 @@ def _lane_change_around(field_: Field, lines: SwathLines, line: int, from_x: flo
             if straight >= 0.0 and abs(h) < abs(best_offset):
                 best = shape + [(straight, 0.0, 0.0)] + turns.lane_change_pieces(-h, limits)
                 best_offset = h
+    if not blocking:
+        raise PlanRefused(
+            f"{field_.source}: line {line} at {math.degrees(lines.angle):.0f} deg leaves the field and comes back "
+            f"(a bay between x = {lo:.1f} and {hi:.1f} m along it); concave fields are planned only at angles where "
+            "no line does: try another --angle or auto",
+            math.inf,
+        )
     if best is None:
         raise PlanRefused(
             f"{field_.source}: line {line}: no lane change around the obstacle fits in the {gap:.2f} m between "
@@ -265,6 +278,8 @@ def plan_field(field_: Field, options: PlanOptions, limits: turns.TurnLimits) ->
         try:
             return _plan_with(field_, options, limits, width, clearance)
         except _RefusedAt as refused:  # keep the angle found at the first width
+            if not math.isfinite(refused.refused.needed):  # no headland helps
+                raise refused.refused from None
             options = replace(options, angle=refused.angle) if options.angle is None else options
             last = refused.refused
             width = max(width + HEADLAND_STEP, math.ceil(last.needed / HEADLAND_STEP) * HEADLAND_STEP)
@@ -290,7 +305,13 @@ def _plan_with(field_: Field, options: PlanOptions, limits: turns.TurnLimits, he
     workable = workable_area(field_, headland, around)
     check_wide_enough(field_, workable, options.width, headland)
     if options.angle is None:
-        lines = best_angle(workable, options.width, options.overlap)
+        concave = field_.boundary.convex_hull.area > field_.boundary.area * (1.0 + 1e-9)
+        inner = field_.boundary.buffer(-headland, join_style="mitre") if concave else None
+        objective = fewest_swaths
+        if options.objective == "time":
+            turn = turns.turn_pieces(options.spacing, limits)[0]
+            objective = least_time(options.working_speed, sum(p[0] for p in turn) / options.turn_speed)
+        lines = best_angle(workable, options.width, options.overlap, inner=inner, objective=objective)
     else:
         lines = swath_lines(workable, options.angle, options.width, options.overlap)
     if not lines.count:

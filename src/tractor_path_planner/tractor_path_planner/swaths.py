@@ -8,7 +8,8 @@ implement bar -- a strip of the working width around the line -- meets the worka
 swath reaches as far as any part of the bar still works (at a slanted edge the line itself runs
 a little into the headland); a line crossing an obstacle or a bay of a concave field gives one
 swath per piece. The best angle (``auto``) is searched by brute force over whole degrees with
-an objective: fewest swaths (each costs a turn), then the least total swath length.
+an objective: fewest swaths (each costs a turn), then the least total swath length; or the least
+estimated time (swaths at working speed, a turn's time per turn).
 """
 
 from __future__ import annotations
@@ -92,27 +93,52 @@ def swath_lines(workable: Polygon, angle: float, width: float, overlap: float) -
     return SwathLines(angle, tuple(float(y) for y in ys), tuple(pieces))
 
 
-def best_angle(workable: Polygon, width: float, overlap: float, coarse: int = 5) -> SwathLines:
-    """The swaths of the best whole-degree angle in [0, 180): fewest swaths, then shortest.
+def bay_splits(inner: Polygon, angle: float, width: float, overlap: float) -> int:
+    """How many swath lines at ``angle`` leave the field inside the headland (a bay of a concave
+    field) and come back: ``inner`` is the field inside its headland, obstacles left in."""
+    return sum(len(p) > 1 for p in swath_lines(inner, angle, width, overlap).pieces)
+
+
+def fewest_swaths(lines: SwathLines) -> tuple[float, ...]:
+    """Objective: fewest swaths (each costs a turn), then the least swath length."""
+    return (lines.count, round(lines.length, 3))
+
+
+def least_time(working_speed: float, turn_time: float):  # noqa: ANN201 - an objective
+    """Objective: the least estimated time, swaths at ``working_speed`` [m/s] plus ``turn_time``
+    [s] per turn."""
+    def objective(lines: SwathLines) -> tuple[float, ...]:
+        return (round(lines.length / working_speed + max(lines.count - 1, 0) * turn_time, 3),)
+
+    return objective
+
+
+def best_angle(workable: Polygon, width: float, overlap: float, coarse: int = 5,
+               inner: Polygon | None = None, objective=fewest_swaths) -> SwathLines:  # noqa: ANN001
+    """The swaths of the best whole-degree angle in [0, 180) by ``objective`` (default: fewest
+    swaths, then shortest); with ``inner`` (a concave field inside its headland), first the fewest lines split by a bay
+    (which the route cannot join: :func:`bay_splits`).
 
     Brute force in two passes: every ``coarse`` degrees, then every degree around the three best
     (the number of swaths follows the field's width across the swaths, which changes slowly with
     the angle)."""
-    scores: dict[int, SwathLines] = {}
+    scores: dict[int, tuple[tuple[float, ...], SwathLines]] = {}
 
-    def score(degrees: int) -> tuple[float, float]:
+    def score(degrees: int) -> tuple[float, ...]:
         degrees %= 180
         if degrees not in scores:
-            scores[degrees] = swath_lines(workable, math.radians(degrees), width, overlap)
-        lines = scores[degrees]
-        return (lines.count, round(lines.length, 3)) if lines.count else (math.inf, math.inf)
+            lines = swath_lines(workable, math.radians(degrees), width, overlap)
+            bays = bay_splits(inner, math.radians(degrees), width, overlap) if inner is not None else 0
+            key = (bays, *objective(lines)) if lines.count else (math.inf, math.inf)
+            scores[degrees] = (key, lines)
+        return scores[degrees][0]
 
     ranked = sorted(range(0, 180, coarse), key=score)
     for centre in ranked[:3]:
         for degrees in range(centre - coarse + 1, centre + coarse):
             score(degrees)
     best = min(scores, key=lambda d: (score(d), d))
-    return scores[best]
+    return scores[best][1]
 
 
 def check_wide_enough(field: Field, workable: Polygon, width: float, headland_width: float) -> None:

@@ -19,6 +19,8 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
     plan.add_argument("--headland", default="auto", metavar="M|auto", help="headland width, or auto: the narrowest the turns fit in")
     plan.add_argument("--angle", default="auto", metavar="DEG|auto",
                       help="swath direction, degrees counter-clockwise from east (the odom x axis), or auto: fewest swaths")
+    plan.add_argument("--objective", default="swaths", choices=("swaths", "time"),
+                      help="what --angle auto minimises: the number of swaths (turns) or the estimated time")
     plan.add_argument("--order", default="boustrophedon", help="boustrophedon or skip-N (default boustrophedon)")
     plan.add_argument("--working-speed", default="2.0", metavar="M/S", help="speed on swaths (default 2)")
     plan.add_argument("--turn-speed", default="1.0", metavar="M/S", help="speed in turns; sizes the clothoids (default 1)")
@@ -51,6 +53,7 @@ def plan_options(args: argparse.Namespace):  # noqa: ANN201
         turn_speed=_number(args.turn_speed, "--turn-speed"),
         a_max=_number(args.a_max, "--a-max"),
         clearance=None if args.clearance is None else _number(args.clearance, "--clearance"),
+        objective=args.objective,
     )
 
 
