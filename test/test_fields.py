@@ -199,3 +199,20 @@ def test_angle_objectives_fewest_swaths_and_least_time():
     free_turns = best_angle(workable, 3.0, 0.05, objective=least_time(2.0, 0.0))
     assert round(math.degrees(free_turns.angle)) == 90  # 26 x 37 m < 13 x 77 m of swaths
     assert round(math.degrees(best_angle(workable, 3.0, 0.05, objective=least_time(2.0, 60.0)).angle)) == 0
+
+
+def test_plan_structure_travels_in_the_planner_identity_and_the_launchers_accept_the_plan(tmp_path):
+    from tractor_path_planner.planner_io import identity
+    from tractor_sil.config import main as config_main
+
+    field = _write(tmp_path, "tiny.yaml", "boundary: [[0, 0], [40, 0], [40, 30], [0, 30]]\n")
+    assert main(["plan", str(field), "--out", str(tmp_path / "plan"), "--headland", "12", "--angle", "0", "--no-plot"]) == 0
+    scenario = tmp_path / "plan" / "scenario.yaml"
+    assert config_main(["check", str(FIELDS.parent / "tractor.yaml"), str(scenario)]) == 0
+    logic = PlannerLogic(load_scenario(scenario), PlannerConfig.from_parameters(defaults(PARAMETERS)))
+    structure = json.loads(identity(logic)["plan_structure"])
+    kinds = [span[0] for span in structure["spans"]]
+    assert kinds == ["swath", "turn", "swath", "turn", "swath"] and structure["implement_width"] == 3.0  # 6 m: 3 passes
+    assert structure["spans"][-1][3] == pytest.approx(logic.trajectory.length)
+    paper = PlannerLogic(load_scenario(FIELDS.parent / "scenarios" / "curve.yaml"), PlannerConfig.from_parameters(defaults(PARAMETERS)))
+    assert "plan_structure" not in identity(paper)

@@ -95,3 +95,11 @@ def test_timed_path_refuses_segments_that_do_not_join():
     b = Segment("swath", 1, 10.0, 0.5, 0.0, 10.0, 0.0, 0.0, 1.0)
     with pytest.raises(Exception, match=r"segments\[1\].*must join"):
         TimedPath([a, b], 0.5, "plan.yaml")
+
+
+@pytest.mark.parametrize("k0, k1", [(0.0, 0.0), (0.2, 0.2), (-0.1, 0.3)])
+def test_scalar_point_is_the_array_position(k0, k1):
+    segment = Segment("turn", 0, 3.0, -1.0, 2.0, 6.0, k0, k1, 1.0)
+    for s in (0.0, 1.3, 6.0):
+        x, y = segment.position(s)
+        assert segment.point(s) == pytest.approx((float(x), float(y)), abs=1e-12)

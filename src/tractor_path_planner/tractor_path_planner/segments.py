@@ -71,6 +71,17 @@ class Segment:
         cos_v, sin_v = math.cos(theta_v), math.sin(theta_v)
         return self.x + scale * (cos_v * d_c - sin_v * d_s), self.y + scale * (sin_v * d_c + cos_v * d_s)
 
+    def point(self, s: float) -> tuple[float, float]:
+        """(x, y) at one arc length ``s`` [m] as floats (the reference's every tick)."""
+        k = 0.5 * (self.k0 + self.k1)
+        if self.k0 == self.k1 == 0.0:
+            return self.x + s * math.cos(self.yaw), self.y + s * math.sin(self.yaw)
+        if abs(self.k1 - self.k0) < CLOTHOID_EPS * self.length and abs(k) >= STRAIGHT_EPS:
+            theta = self.yaw + k * s
+            return self.x + (math.sin(theta) - math.sin(self.yaw)) / k, self.y - (math.cos(theta) - math.cos(self.yaw)) / k
+        x, y = self.position(s)
+        return float(x), float(y)
+
     def end(self) -> tuple[float, float, float]:
         """(x, y, yaw) at the segment's end."""
         x, y = self.position(self.length)

@@ -133,13 +133,13 @@ class TimedPath:
         k = self.segment_at(s)
         segment = self.segments[k]
         local = s - self.starts[k]
-        x, y = segment.position(local)
-        yaw = float(segment.heading(local))
-        kappa = float(segment.curvature(local))
+        x, y = segment.point(local)
+        yaw = segment.yaw + segment.k0 * local + 0.5 * segment.sharpness * local * local
+        kappa = segment.k0 + segment.sharpness * local
         c, sn = math.cos(yaw), math.sin(yaw)
         # acceleration: tangential a, normal kappa v^2
         return TrajectoryPoint(
-            t, float(x), float(y), math.atan2(sn, c), v, kappa, c * v, sn * v,
+            t, x, y, math.atan2(sn, c), v, kappa, c * v, sn * v,
             c * a - sn * kappa * v * v, sn * a + c * kappa * v * v, s,
         )
 

@@ -11,13 +11,13 @@ import numpy as np
 from tractor_sil.plots import DPI, _pyplot, decimate
 
 
-def _outline(ax: Any, polygon: Any, **style: Any) -> None:
+def _outline(ax: Any, polygon: Any, label: str | None = None, **style: Any) -> None:
     for part in getattr(polygon, "geoms", [polygon]):
         if part.is_empty:
             continue
-        ax.plot(*part.exterior.xy, **style)
-        for ring in part.interiors:
-            ax.plot(*ring.xy, **style)
+        for ring in [part.exterior, *part.interiors]:
+            ax.plot(*ring.xy, label=label, **style)
+            label = None  # one legend entry
 
 
 def _field_axes(field: dict[str, Any], title: str) -> tuple[Any, Any]:
@@ -25,11 +25,11 @@ def _field_axes(field: dict[str, Any], title: str) -> tuple[Any, Any]:
     from shapely.geometry import Polygon
 
     plt = _pyplot()
-    fig, ax = plt.subplots(figsize=(9, 7))
+    fig, ax = plt.subplots(figsize=(11, 7))
     boundary = Polygon(field["boundary"])
     _outline(ax, boundary, color="black", lw=1.5, label="boundary")
     for k, obstacle in enumerate(field.get("obstacles") or []):
-        ax.fill(*Polygon(obstacle).exterior.xy, color="0.4", label="obstacle" if k == 0 else None)
+        ax.fill(*Polygon(obstacle).exterior.xy, color="0.4", label="obstacle" if k == 0 else None, zorder=3)
     _outline(ax, shapely.from_wkt(field["workable_wkt"]), color="tab:green", lw=0.8, ls="--", label="headland edge")
     ax.set_aspect("equal")
     ax.set_xlabel("x [m]")
@@ -55,7 +55,7 @@ def plot_plan(plan: Any, path: Path) -> Path:
     fig, ax = _field_axes(field_block(plan), f"{plan.field.name}: {len(plan.swaths)} swaths, {plan.n_turns} turns, "
                                             f"headland {plan.headland_width:.2f} m")
     _planned(ax, plan.segments)
-    ax.legend(loc="upper right", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
     _pyplot().close(fig)
@@ -68,9 +68,15 @@ def plot_field(field: dict[str, Any], segments: list[Any], track: np.ndarray, sk
     first = True
     for part in getattr(covered, "geoms", [covered]) if covered is not None else []:
         if not part.is_empty and part.area > 0.0:
-            ax.fill(*part.exterior.xy, color="tab:green", alpha=0.25, lw=0, label="covered" if first else None)
-            for ring in part.interiors:
-                ax.fill(*ring.xy, color="white", lw=0)
+            from matplotlib.patches import PathPatch
+            from matplotlib.path import Path as MplPath
+
+            from shapely.geometry.polygon import orient
+
+            part = orient(part, 1.0)  # exterior counter-clockwise, holes clockwise: nonzero fill leaves holes
+            rings = [np.asarray(part.exterior.coords)] + [np.asarray(r.coords) for r in part.interiors]
+            path_ = MplPath.make_compound_path(*[MplPath(r) for r in rings])  # holes stay holes
+            ax.add_patch(PathPatch(path_, facecolor="tab:green", alpha=0.25, lw=0, label="covered" if first else None))
             first = False
     _planned(ax, segments)
     x, y = decimate(track[:, 0], track[:, 1], limit=20000)
@@ -80,7 +86,7 @@ def plot_field(field: dict[str, Any], segments: list[Any], track: np.ndarray, sk
         if not skip.is_empty and skip.area > 0.0:
             ax.fill(*skip.exterior.xy, color="red", label="skips" if first else None)
             first = False
-    ax.legend(loc="upper right", fontsize=8)
+    ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)
     _pyplot().close(fig)
