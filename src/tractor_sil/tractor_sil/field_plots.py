@@ -11,6 +11,18 @@ import numpy as np
 from tractor_sil.plots import DPI, _pyplot, decimate
 
 
+def _covered_patch(part: Any, **style: Any) -> Any:
+    """A matplotlib patch of a polygon with holes (exterior counter-clockwise, holes clockwise:
+    the nonzero fill rule leaves the holes empty)."""
+    from matplotlib.patches import PathPatch
+    from matplotlib.path import Path as MplPath
+    from shapely.geometry.polygon import orient
+
+    part = orient(part, 1.0)
+    rings = [np.asarray(part.exterior.coords)] + [np.asarray(r.coords) for r in part.interiors]
+    return PathPatch(MplPath.make_compound_path(*[MplPath(r) for r in rings]), **style)
+
+
 def _outline(ax: Any, polygon: Any, label: str | None = None, **style: Any) -> None:
     for part in getattr(polygon, "geoms", [polygon]):
         if part.is_empty:
@@ -68,15 +80,7 @@ def plot_field(field: dict[str, Any], segments: list[Any], track: np.ndarray, sk
     first = True
     for part in getattr(covered, "geoms", [covered]) if covered is not None else []:
         if not part.is_empty and part.area > 0.0:
-            from matplotlib.patches import PathPatch
-            from matplotlib.path import Path as MplPath
-
-            from shapely.geometry.polygon import orient
-
-            part = orient(part, 1.0)  # exterior counter-clockwise, holes clockwise: nonzero fill leaves holes
-            rings = [np.asarray(part.exterior.coords)] + [np.asarray(r.coords) for r in part.interiors]
-            path_ = MplPath.make_compound_path(*[MplPath(r) for r in rings])  # holes stay holes
-            ax.add_patch(PathPatch(path_, facecolor="tab:green", alpha=0.25, lw=0, label="covered" if first else None))
+            ax.add_patch(_covered_patch(part, facecolor="tab:green", alpha=0.25, lw=0, label="covered" if first else None))
             first = False
     _planned(ax, segments)
     x, y = decimate(track[:, 0], track[:, 1], limit=20000)
