@@ -216,3 +216,33 @@ def test_plan_structure_travels_in_the_planner_identity_and_the_launchers_accept
     assert structure["spans"][-1][3] == pytest.approx(logic.trajectory.length)
     paper = PlannerLogic(load_scenario(FIELDS.parent / "scenarios" / "curve.yaml"), PlannerConfig.from_parameters(defaults(PARAMETERS)))
     assert "plan_structure" not in identity(paper)
+
+
+def test_geojson_field_maps_to_ground_metres_and_back():
+    from pyproj import Geod
+
+    document = json.loads((FIELDS / "irregular.geojson").read_text())
+    ring = document["geometry"]["coordinates"][0]
+    field = load_field(FIELDS / "irregular.geojson")
+    xy = list(field.boundary.exterior.coords)
+    back = field.origin.to_lonlat(xy)
+    assert np.allclose(sorted(map(tuple, back[:-1])), sorted(map(tuple, ring[:-1])), atol=1e-9, rtol=0.0)  # each vertex
+    geod = Geod(ellps="WGS84")
+    forward = field.origin.transformer()
+    for (lon0, lat0), (lon1, lat1) in zip(ring, ring[1:]):
+        ground = geod.inv(lon0, lat0, lon1, lat1)[2]
+        a, b = forward.transform(lon0, lat0), forward.transform(lon1, lat1)
+        assert math.dist(a, b) == pytest.approx(ground, rel=1e-6)  # ground metres (UTM's would be ~4e-4 off)
+
+
+def test_skips_are_written_in_longitude_latitude(tmp_path):
+    from tractor_sil.field_metrics import write_skips
+
+    field = load_field(FIELDS / "irregular.geojson")
+    skip = box(0.0, 0.0, 2.0, 1.0)
+    origin = {"lon": field.origin.lon, "lat": field.origin.lat}
+    write_skips(skip, {"origin": origin}, tmp_path / "skips.geojson")
+    feature = json.loads((tmp_path / "skips.geojson").read_text())["features"][0]
+    assert feature["properties"]["area_m2"] == pytest.approx(2.0)
+    lon, lat = feature["geometry"]["coordinates"][0][0]
+    assert abs(lon - field.origin.lon) < 1e-3 and abs(lat - field.origin.lat) < 1e-3

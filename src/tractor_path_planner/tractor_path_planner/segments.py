@@ -18,7 +18,6 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.special import fresnel
 
 SEGMENT_KINDS = ("swath", "turn", "headland", "transition")
 STRAIGHT_EPS = 1e-12  # [1/m] curvature below which a segment is straight
@@ -61,6 +60,8 @@ class Segment:
             theta = self.yaw + k * s
             return (self.x + (np.sin(theta) - math.sin(self.yaw)) / k,
                     self.y - (np.cos(theta) - math.cos(self.yaw)) / k)
+        from scipy.special import fresnel  # only clothoids need it: the paper's scenarios run without scipy
+
         scale = math.sqrt(math.pi / abs(c))
         shift = self.k0 / c
         theta_v = self.yaw - self.k0 * self.k0 / (2.0 * c)

@@ -217,3 +217,30 @@ def add_field_figures(metrics: dict[str, Any], scenario: Scenario | None, trace:
                    figures["_skips_geometry"], Path(out_dir) / "field.png", figures["_covered_geometry"],
                    f"{title}: covered {cov['covered_pct']:.2f} %, skipped {cov['skipped_m2']:.2f} m^2")
         plot_swaths(figures, Path(out_dir) / "swaths.png", title)
+    if out_dir is not None:
+        write_skips(figures["_skips_geometry"], scenario.field, Path(out_dir) / "skips.geojson")
+
+
+def write_skips(skips: Any, field: dict[str, Any], path: Any) -> None:
+    """The skipped areas as GeoJSON polygons: longitude/latitude when the field has an origin,
+    else the odom frame's metres (with a ``crs_note``)."""
+    import json
+
+    origin = field.get("origin")
+    convert = None
+    if origin:
+        from tractor_path_planner.field_file import Origin
+
+        convert = Origin(float(origin["lon"]), float(origin["lat"])).to_lonlat
+    features = []
+    for part in getattr(skips, "geoms", [skips]):
+        if part.is_empty or part.area <= SKIP_AREA_MIN:
+            continue
+        rings = [list(part.exterior.coords)] + [list(r.coords) for r in part.interiors]
+        coordinates = [convert(r) if convert else [[round(x, 4), round(y, 4)] for x, y in r] for r in rings]
+        features.append({"type": "Feature", "properties": {"kind": "skip", "area_m2": round(part.area, 6)},
+                         "geometry": {"type": "Polygon", "coordinates": coordinates}})
+    document: dict[str, Any] = {"type": "FeatureCollection", "features": features}
+    if convert is None:
+        document["crs_note"] = "metric field: coordinates are x, y [m] in the odom frame"
+    path.write_text(json.dumps(document) + "\n", encoding="utf-8")
