@@ -180,15 +180,24 @@ def test_a_sweep_row_of_a_planned_field_has_its_field_figures(tmp_path):
     assert row["field_efficiency"] is not None and 0.0 < row["field_efficiency"] < 1.0
 
 
-def test_concave_field_auto_angle_avoids_bays_and_a_bay_crossing_angle_is_refused(tmp_path, capsys):
+def test_concave_field_auto_angle_avoids_bays_and_crosses_a_bay_inside_the_headland(tmp_path, capsys):
     u_shape = _write(tmp_path, "u.yaml", "boundary: [[0, 0], [150, 0], [150, 100], [100, 100], [100, 50], [50, 50], "
                                          "[50, 100], [0, 100]]\n")
     plan = plan_field(load_field(u_shape), PlanOptions(), LIMITS)
     _inside(plan)
     assert round(math.degrees(plan.lines.angle)) == 90 and _planned_coverage(plan)["covered_pct"] >= 99.9
-    assert main(["plan", str(u_shape), "--angle", "0", "--out", str(tmp_path / "out"), "--no-plot"]) == 2
+    across = plan_field(load_field(u_shape), PlanOptions(angle=0.0), LIMITS)  # lines split by the bay
+    _inside(across)
+    assert sum(m.kind == "lane change" for m in across.manoeuvres) >= 10
+    assert _planned_coverage(across)["covered_pct"] >= 99.9
+    bay = box(50, 50, 100, 100)
+    assert not any(LineString(s.sample(0.1)[:, :2]).intersects(bay.buffer(-1e-6)) for s in across.segments)
+    # a bay down to 2 m from the edge leaves no passage: refused in one line
+    deep = _write(tmp_path, "deep.yaml", "boundary: [[0, 0], [150, 0], [150, 100], [100, 100], [100, 2], [50, 2], "
+                                         "[50, 100], [0, 100]]\n")
+    assert main(["plan", str(deep), "--angle", "0", "--out", str(tmp_path / "out"), "--no-plot"]) == 2
     err = capsys.readouterr().err
-    assert "leaves the field and comes back" in err and len(err.strip().splitlines()) == 1
+    assert "no lane change around the bay of the field" in err and len(err.strip().splitlines()) == 1
 
 
 def test_angle_objectives_fewest_swaths_and_least_time():

@@ -178,9 +178,11 @@ def _assemble(field_: Field, options: PlanOptions, lines: SwathLines, limits: tu
             n_turn += 1
         for k, (a, b) in enumerate(pieces):
             if k > 0:  # around the obstacle between two pieces of the line
-                gap_pieces = _lane_change_around(field_, lines, line, pose_x, a, direction, limits, headland, options)
+                gap_pieces = _lane_change_around(field_, lines, line, pose_x, a, direction, limits, headland, options,
+                                                 segments[-1].end())
                 new = add("transition", n_turn, 0, 0, 0, gap_pieces, options.turn_speed)
-                manoeuvres.append(Manoeuvre("lane change", n_turn, n_swath - 1, tuple(new)))
+                kind = "straight" if len(gap_pieces) == 1 else "lane change"  # only a headland in the way
+                manoeuvres.append(Manoeuvre(kind, n_turn, n_swath - 1, tuple(new)))
                 n_turn += 1
             new = add("swath", n_swath, a, y, heading, [(abs(b - a), 0.0, 0.0)], options.working_speed)
             swaths.extend(new)
@@ -192,39 +194,42 @@ def _assemble(field_: Field, options: PlanOptions, lines: SwathLines, limits: tu
 
 def _lane_change_around(field_: Field, lines: SwathLines, line: int, from_x: float | None, to_x: float,
                         direction: float, limits: turns.TurnLimits, headland: float,
-                        options: PlanOptions) -> list[turns.Piece]:
-    """Out to a parallel line clear of the obstacle, past it, and back: the pieces from
-    ``from_x`` to ``to_x`` on line ``line`` (swath frame)."""
+                        options: PlanOptions, start: tuple[float, float, float]) -> list[turns.Piece]:
+    """Out to a parallel line clear of what lies between two swaths of a line (an obstacle, or a
+    bay of a concave field), past it, and back: the pieces from ``from_x`` to ``to_x`` on line
+    ``line`` (swath frame), starting at ``start`` (odom). The nearest passage whose path stays
+    inside the field wins; the S swings out 45 deg, or 90 deg where that does not fit."""
     assert from_x is not None
     gap = abs(to_x - from_x)
     y = lines.ys[line]
     clearance = options.clearance_m
     lo, hi = sorted((from_x, to_x))
-    blocking = [b for o in field_.obstacles if (b := _frame_bounds(o, lines.angle))[0] < hi and b[2] > lo]
-    best: list[turns.Piece] | None = None
-    best_offset = math.inf
+    rest = field_.boundary.convex_hull.difference(field_.boundary)  # the bays of a concave field
+    bays = [g for g in getattr(rest, "geoms", [rest]) if not g.is_empty and g.area > 1e-6]
+    blocking = [b for g in (*field_.obstacles, *bays) if (b := _frame_bounds(g, lines.angle))[0] < hi and b[2] > lo]
+    candidates = [(0.0, 0.0, [(gap, 0.0, 0.0)])]  # straight on, if only a headland is in the way
     for _, y0, _, y1 in blocking:
         for side in (y1 + clearance + 0.1 - y, y0 - clearance - 0.1 - y):  # pass left or right of it
             h = side * direction  # left of the heading
-            shape = turns.lane_change_pieces(h, limits)
-            straight = gap - 2.0 * turns.extent(shape)
-            if straight >= 0.0 and abs(h) < abs(best_offset):
-                best = shape + [(straight, 0.0, 0.0)] + turns.lane_change_pieces(-h, limits)
-                best_offset = h
-    if not blocking:
-        raise PlanRefused(
-            f"{field_.source}: line {line} at {math.degrees(lines.angle):.0f} deg leaves the field and comes back "
-            f"(a bay between x = {lo:.1f} and {hi:.1f} m along it); concave fields are planned only at angles where "
-            "no line does: try another --angle or auto",
-            math.inf,
-        )
-    if best is None:
-        raise PlanRefused(
-            f"{field_.source}: line {line}: no lane change around the obstacle fits in the {gap:.2f} m between "
-            f"the swaths (headland {headland:.2f} m around obstacles); widen the headland",
-            headland + HEADLAND_STEP,
-        )
-    return best
+            for swing in (0.25 * math.pi, 0.5 * math.pi):
+                shape = turns.lane_change_pieces(h, limits, swing)
+                straight = gap - 2.0 * turns.extent(shape)
+                if straight >= 0.0:
+                    candidates.append((abs(h), swing, shape + [(straight, 0.0, 0.0)]
+                                       + turns.lane_change_pieces(-h, limits, swing)))
+    for _, _, pieces in sorted(candidates, key=lambda c: (c[0], c[1])):
+        passage = Manoeuvre("lane change", -1, -1, tuple(chain("transition", 0, start, pieces, 1.0)))
+        if not outside(field_, [passage], clearance):
+            return pieces
+    fits_lengthwise = len(candidates) > 1  # a wider headland gives an S more room; it cannot move the field's edge
+    what = "obstacle" if any(_frame_bounds(o, lines.angle)[0] < hi and _frame_bounds(o, lines.angle)[2] > lo
+                             for o in field_.obstacles) else "bay of the field"
+    raise PlanRefused(
+        f"{field_.source}: line {line} at {math.degrees(lines.angle):.0f} deg: no lane change around the {what} "
+        f"between x = {lo:.1f} and {hi:.1f} m fits inside the field in the {gap:.2f} m between its swaths "
+        f"(headland {headland:.2f} m); widen the headland or try another --angle",
+        math.inf if fits_lengthwise or not blocking else headland + HEADLAND_STEP,
+    )
 
 
 def _frame_bounds(polygon: Polygon, angle: float) -> tuple[float, float, float, float]:
