@@ -145,10 +145,10 @@ def _assemble(field_: Field, options: PlanOptions, lines: SwathLines, limits: tu
     pose_x: float | None = None
     n_swath = n_turn = 0
 
-    def add(kind: str, index: int, start_x: float, y: float, heading: float, pieces: list[turns.Piece],
-            speed: float) -> list[Segment]:
-        # start from where the path is, so segments join exactly
-        start = segments[-1].end() if segments else _pose(start_x, y, heading, angle)
+    def add(kind: str, index: int, pieces: list[turns.Piece], speed: float,
+            first: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> list[Segment]:
+        # from where the path is, so segments join exactly; ``first`` (swath frame) starts the path
+        start = segments[-1].end() if segments else _pose(*first, angle)
         new = chain(kind, index, start, pieces, speed)
         segments.extend(new)
         return new
@@ -165,26 +165,26 @@ def _assemble(field_: Field, options: PlanOptions, lines: SwathLines, limits: tu
             turn_x = max(pose_x * -direction, first_x * -direction) * -direction
             lead = abs(turn_x - pose_x)
             if lead > 1e-9:
-                new = add("transition", n_turn, 0, 0, 0, [(lead, 0.0, 0.0)], options.turn_speed)
+                new = add("transition", n_turn, [(lead, 0.0, 0.0)], options.turn_speed)
                 manoeuvres.append(Manoeuvre("straight", n_turn, n_swath - 1, tuple(new)))
             lateral = (y - previous_y) * -direction  # left of the old heading (-direction now)
             shape, kind = turns.turn_pieces(abs(lateral), limits)
-            new = add("turn", n_turn, 0, 0, 0, shape if lateral > 0 else turns.mirrored(shape), options.turn_speed)
+            new = add("turn", n_turn, shape if lateral > 0 else turns.mirrored(shape), options.turn_speed)
             manoeuvres.append(Manoeuvre(kind, n_turn, n_swath - 1, tuple(new)))
             tail = abs(turn_x - first_x)
             if tail > 1e-9:
-                new = add("transition", n_turn, 0, 0, 0, [(tail, 0.0, 0.0)], options.turn_speed)
+                new = add("transition", n_turn, [(tail, 0.0, 0.0)], options.turn_speed)
                 manoeuvres.append(Manoeuvre("straight", n_turn, n_swath - 1, tuple(new)))
             n_turn += 1
         for k, (a, b) in enumerate(pieces):
             if k > 0:  # around the obstacle between two pieces of the line
                 gap_pieces = _lane_change_around(field_, lines, line, pose_x, a, direction, limits, headland, options,
                                                  segments[-1].end())
-                new = add("transition", n_turn, 0, 0, 0, gap_pieces, options.turn_speed)
+                new = add("transition", n_turn, gap_pieces, options.turn_speed)
                 kind = "straight" if len(gap_pieces) == 1 else "lane change"  # only a headland in the way
                 manoeuvres.append(Manoeuvre(kind, n_turn, n_swath - 1, tuple(new)))
                 n_turn += 1
-            new = add("swath", n_swath, a, y, heading, [(abs(b - a), 0.0, 0.0)], options.working_speed)
+            new = add("swath", n_swath, [(abs(b - a), 0.0, 0.0)], options.working_speed, (a, y, heading))
             swaths.extend(new)
             n_swath += 1
             pose_x = b
