@@ -42,7 +42,7 @@ BAD_FIELDS = {
     "swapped.geojson": (_geojson([[51.98, 175.66], [51.98, 175.662], [51.981, 175.662], [51.98, 175.66]]),
                         "looks like \\[latitude, longitude\\]"),
     "range.geojson": (_geojson([[185.0, 51.98], [186.0, 51.98], [186.0, 51.99], [185.0, 51.98]]), "out of range"),
-    "narrow.yaml": ("boundary: [[0, 0], [100, 0], [100, 2], [0, 2]]\n", "narrower"),
+    "narrow.yaml": ("boundary: [[0, 0], [100, 0], [100, 2], [0, 2]]\n", "too narrow for the implement: 2.00 m"),
     "outside.yaml": ("boundary: [[0, 0], [100, 0], [100, 60], [0, 60]]\nobstacles: [[[90, 50], [110, 50], [110, 55], [90, 55]]]\n",
                      "obstacle 0 is not inside"),
 }
@@ -135,18 +135,19 @@ def test_paper_scenarios_publish_bit_identical_references(key):
 
 
 def test_planned_scenario_runs_like_any_scenario(tmp_path, capsys):
-    field = _write(tmp_path, "small.yaml", "boundary: [[0, 0], [40, 0], [40, 36], [0, 36]]\n")
+    field = _write(tmp_path, "small.yaml", "boundary: [[0, 0], [40, 0], [40, 30], [0, 30]]\n")
     assert main(["plan", str(field), "--out", str(tmp_path / "plan"), "--headland", "12", "--angle", "0"]) == 0
     out = capsys.readouterr().out
-    assert "swaths 5" in out and "planned time" in out  # 12 m workable: 4 x 2.95 + 3 m would leave 0.15 m
+    assert "swaths 3" in out and "planned time" in out  # 6 m workable: two 3 m passes 2.95 m apart reach 5.95 m
     assert {p.name for p in (tmp_path / "plan").iterdir()} >= {"scenario.yaml", "plan.geojson", "plan.png"}
     rc = main(["run", "--scenario", str(tmp_path / "plan" / "scenario.yaml"), "--controller", "improved",
-               "--out", str(tmp_path / "run"), "--quiet"])
+               "--out", str(tmp_path / "run")])
     assert rc == 0
+    assert "field: 3 swaths" in capsys.readouterr().out
     metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
     assert metrics["reached_goal"]
     figures = metrics["field"]
-    assert len(figures["swaths"]) == 5 and len(figures["turns"]) == 4
+    assert len(figures["swaths"]) == 3 and len(figures["turns"]) == 2
     assert figures["coverage"]["covered_pct"] > 99.0
     assert (tmp_path / "run" / "field.png").is_file() and (tmp_path / "run" / "swaths.png").is_file()
     # the bag carries the plan's structure, and a report of the bag splits by swath again

@@ -147,6 +147,7 @@ def check_wide_enough(field: Field, workable: Polygon, width: float, headland_wi
         minimum = field.boundary.minimum_rotated_rectangle
         sides = sorted(math.dist(a, b) for a, b in zip(minimum.exterior.coords, minimum.exterior.coords[1:]))
         raise FieldError(
-            f"{field.source}: the field is narrower ({sides[0]:.2f} m at its narrowest) than the implement "
-            f"({width:g} m) with a {headland_width:.2f} m headland on each side needs"
+            f"{field.source}: the field is too narrow for the implement: {sides[0]:.2f} m at its narrowest, where a "
+            f"{width:g} m implement with a {headland_width:.2f} m headland on each side needs "
+            f"{width + 2.0 * headland_width:.2f} m"
         )

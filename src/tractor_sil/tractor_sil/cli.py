@@ -260,6 +260,10 @@ def summary_table(metrics: dict[str, Any]) -> str:
         e = sensed["path_error"]
         rows.append(f"(measured against ground truth; /tractor/odom said path_error max>10s {f(e['max_after_10s'])} "
                     f"rms>10s {f(e['rms_after_10s'])})")
+    if metrics.get("field"):  # a planned field's figures
+        from tractor_sil.field_metrics import summary_lines
+
+        rows.extend(summary_lines(metrics["field"]))
     rows.append(
         f"reached goal {metrics['reached_goal']}  sim {metrics['sim_time_s']:.1f} s"
         + (f"  wall {metrics['wall_time_s']:.2f} s  RTF {metrics['realtime_factor']:.0f}x" if "wall_time_s" in metrics else "")

@@ -192,6 +192,22 @@ def pass_to_pass(offsets: list[tuple[float, np.ndarray]], spacing: float) -> dic
     return {"max": float(np.abs(e).max()), "rms": float(math.sqrt(float(np.mean(e * e))))}
 
 
+def summary_lines(figures: dict[str, Any]) -> list[str]:
+    """The field figures for the terminal (``tractor-sil run`` and ``report``)."""
+    def f(value: Any, digits: int = 3) -> str:
+        return "-" if value is None else f"{value:.{digits}f}"
+
+    cov, p2p = figures["coverage"], figures["pass_to_pass"]
+    return [
+        f"field: {len(figures['swaths'])} swaths, cross-track max {f(figures['swath_cross_track_max'], 4)} rms "
+        f"{f(figures['swath_cross_track_rms'], 4)} m; {len(figures['turns'])} turns, path error max "
+        f"{f(figures['turn_path_error_max'], 4)} m; pass-to-pass max {f(p2p['max'], 4)} m",
+        f"field: covered {f(cov['covered_pct'])} %, overlap {f(cov['overlap_pct'])} %, skipped {f(cov['skipped_m2'])} m^2 "
+        f"(largest {f(cov['largest_skip_m2'])} m^2); {f(figures['time_in_turns_s'], 1)} s of "
+        f"{f(figures['total_time_s'], 1)} s in turns, efficiency {f(figures['field_efficiency'])}",
+    ]
+
+
 def public(figures: dict[str, Any]) -> dict[str, Any]:
     """The figures without the geometry kept for the plot (what metrics.json holds)."""
     return {k: v for k, v in figures.items() if not k.startswith("_")}
