@@ -219,7 +219,7 @@ def _lane_change_around(field_: Field, lines: SwathLines, line: int, from_x: flo
                                        + turns.lane_change_pieces(-h, limits, swing)))
     for _, _, pieces in sorted(candidates, key=lambda c: (c[0], c[1])):
         passage = Manoeuvre("lane change", -1, -1, tuple(chain("transition", 0, start, pieces, 1.0)))
-        if not outside(field_, [passage], clearance):
+        if not outside(field_, [passage], clearance, first_only=True):
             return pieces
     fits_lengthwise = len(candidates) > 1  # a wider headland gives an S more room; it cannot move the field's edge
     what = "obstacle" if any(_frame_bounds(o, lines.angle)[0] < hi and _frame_bounds(o, lines.angle)[2] > lo
@@ -238,27 +238,40 @@ def _frame_bounds(polygon: Polygon, angle: float) -> tuple[float, float, float, 
     return to_swath_frame(polygon, angle).bounds
 
 
-def outside(field_: Field, manoeuvres: list[Manoeuvre], clearance: float) -> list[tuple[Manoeuvre, float, str]]:
+def _path_points(m: Manoeuvre) -> np.ndarray:
+    """The manoeuvre's path as points: a line's two ends, curves every 0.1 m."""
+    return np.concatenate([s.sample(math.inf if s.k0 == s.k1 == 0.0 else 0.1)[:, :2] for s in m.segments])
+
+
+def outside(field_: Field, manoeuvres: list[Manoeuvre], clearance: float,
+            first_only: bool = False) -> list[tuple[Manoeuvre, float, str]]:
     """Every manoeuvre whose path, widened by ``clearance`` each side, is not inside the field
-    and clear of its obstacles: (manoeuvre, how far out [m], what it hits)."""
+    and clear of its obstacles: (manoeuvre, how far out [m], what it hits).
+
+    The path is tested against the field eroded by the clearance (one buffer per plan, not one
+    per manoeuvre; at the path's two ends this asks a little more than a flat-capped band)."""
     allowed = field_.area
-    shapely.prepare(allowed)
+    room = allowed.buffer(-clearance) if clearance > 0 else allowed
+    shapely.prepare(room)
     found = []
     for m in manoeuvres:
-        rows = np.concatenate([s.sample(0.1)[:, :2] for s in m.segments])
-        band = LineString(rows).buffer(clearance, cap_style="flat") if clearance > 0 else LineString(rows)
-        if allowed.covers(band):
+        rows = _path_points(m)
+        if room.covers(LineString(rows)):
             continue
-        points = shapely.get_coordinates(band.difference(allowed))
-        depth = float(shapely.distance(shapely.points(points), allowed).max()) if len(points) else 0.0
-        found.append((m, depth, "touches an obstacle" if any(band.intersects(o) for o in field_.obstacles)
-                      else "leaves the field"))
+        points = shapely.points(rows)
+        inside = shapely.contains(allowed, points)
+        reach = np.where(inside, clearance - shapely.distance(points, allowed.boundary),
+                         clearance + shapely.distance(points, allowed))
+        hits = any(LineString(rows).buffer(clearance).intersects(o) for o in field_.obstacles)
+        found.append((m, float(max(reach.max(), 0.0)), "touches an obstacle" if hits else "leaves the field"))
+        if first_only:
+            break
     return found
 
 
 def check_inside(field_: Field, manoeuvres: list[Manoeuvre], headland: float, clearance: float) -> None:
     """Refuse a plan whose turns leave the field or touch an obstacle (module docstring)."""
-    for m, depth, where in outside(field_, manoeuvres, clearance)[:1]:
+    for m, depth, where in outside(field_, manoeuvres, clearance, first_only=True):
         needed = headland + depth + 0.01
         raise PlanRefused(
             f"{field_.source}: turn {m.index} ({m.kind}) after swath {m.after_swath} {where} by {depth:.2f} m "

@@ -90,7 +90,7 @@ class Segment:
 
     def sample(self, spacing: float) -> np.ndarray:
         """(N, 3) rows of x, y, yaw at most ``spacing`` apart, both ends included."""
-        n = max(1, math.ceil(self.length / spacing))
+        n = max(1, math.ceil(self.length / spacing)) if math.isfinite(spacing) else 1
         s = np.linspace(0.0, self.length, n + 1)
         x, y = self.position(s)
         return np.column_stack([x, y, self.heading(s)])

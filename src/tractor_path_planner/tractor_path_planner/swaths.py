@@ -63,6 +63,11 @@ def from_swath_frame(x: float, y: float, angle: float) -> tuple[float, float]:
     return c * x - s * y, s * x + c * y
 
 
+def line_count(height: float, width: float, spacing: float) -> int:
+    """How many lines ``spacing`` apart a bar of ``width`` needs to cover ``height`` [m]."""
+    return max(1, math.ceil((height - width) / spacing - 1e-9) + 1)
+
+
 def swath_lines(workable: Polygon, angle: float, width: float, overlap: float) -> SwathLines:
     """The swaths at ``angle`` covering ``workable`` (module docstring)."""
     area = to_swath_frame(workable, angle)
@@ -71,7 +76,7 @@ def swath_lines(workable: Polygon, angle: float, width: float, overlap: float) -
     x0, y0, x1, y1 = area.bounds
     spacing = width - overlap
     height = y1 - y0
-    n = max(1, math.ceil((height - width) / spacing - 1e-9) + 1)
+    n = line_count(height, width, spacing)
     first = y0 + 0.5 * (height - ((n - 1) * spacing + width)) + 0.5 * width
     ys = first + spacing * np.arange(n)
     strips = shapely.box(x0 - 1.0, ys - 0.5 * width, x1 + 1.0, ys + 0.5 * width)
@@ -123,6 +128,8 @@ def best_angle(workable: Polygon, width: float, overlap: float, coarse: int = 5,
     (the number of swaths follows the field's width across the swaths, which changes slowly with
     the angle)."""
     scores: dict[int, tuple[tuple[float, ...], SwathLines]] = {}
+    convex = (objective is fewest_swaths and inner is None
+              and workable.convex_hull.area <= workable.area * (1.0 + 1e-9))
 
     def score(degrees: int) -> tuple[float, ...]:
         degrees %= 180
@@ -133,7 +140,14 @@ def best_angle(workable: Polygon, width: float, overlap: float, coarse: int = 5,
             scores[degrees] = (key, lines)
         return scores[degrees][0]
 
-    ranked = sorted(range(0, 180, coarse), key=score)
+    def rough(degrees: int) -> tuple[float, ...]:
+        # a convex area has one swath per line: the coarse pass of fewest swaths only needs the lines' count
+        if not convex:
+            return score(degrees)
+        x0, y0, x1, y1 = to_swath_frame(workable, math.radians(degrees)).bounds
+        return (line_count(y1 - y0, width, width - overlap),)
+
+    ranked = sorted(range(0, 180, coarse), key=rough)
     for centre in ranked[:3]:
         for degrees in range(centre - coarse + 1, centre + coarse):
             score(degrees)
