@@ -77,7 +77,7 @@ def test_example_fields_plan_inside_the_field_and_cover_it(name):
     _inside(plan)
     for swath in plan.swaths:
         line = LineString([(swath.x, swath.y), swath.end()[:2]])
-        assert not any(line.intersects(o) for o in plan.field.obstacles)
+        assert all(line.distance(o) >= plan.options.clearance_m - 1e-9 for o in plan.field.obstacles)
     assert _planned_coverage(plan)["covered_pct"] >= 99.9 if name != "obstacle.yaml" else True
     assert plan.path.duration > 0 and len(plan.swaths) >= 10
 
@@ -86,6 +86,11 @@ def test_obstacle_plan_goes_around_it_and_concave_field_splits_nothing_outside()
     plan = plan_field(load_field(FIELDS / "obstacle.yaml"), PlanOptions(), LIMITS)
     assert sum(m.kind == "lane change" for m in plan.manoeuvres) >= 2
     assert _planned_coverage(plan)["covered_pct"] >= 99.9
+    # its headland lies only before and after it along the swaths: the lines beside it are worked
+    pond = plan.field.obstacles[0]
+    x0, y0, x1, y1 = pond.bounds
+    beside = box(x0, y1 + 1.5, x1, y1 + 4.5)  # a strip right above the pond, all workable
+    assert plan.workable.covers(beside)
     concave = plan_field(load_field(FIELDS / "l_shape.yaml"), PlanOptions(), LIMITS)
     notch = box(50, 50, 120, 100)
     assert not any(LineString([(s.x, s.y), s.end()[:2]]).intersects(notch.buffer(-1e-6)) for s in concave.segments)

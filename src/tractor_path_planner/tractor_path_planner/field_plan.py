@@ -306,15 +306,18 @@ def plan_field(field_: Field, options: PlanOptions, limits: turns.TurnLimits) ->
 
 
 def obstacle_headland(field_: Field, limits: turns.TurnLimits, clearance: float) -> float:
-    """Room before and after an obstacle for the lane change around it [m]: what an S to clear
-    the obstacle's largest extent (plus the clearance) reaches ahead, plus the clearance."""
+    """Room before and after an obstacle for the lane change around it [m]: what the shorter S
+    (45 or 90 deg swing) to clear half the obstacle's largest extent plus the clearance reaches
+    ahead, plus the clearance."""
     if not field_.obstacles:
         return 0.0
     sizes = []
     for obstacle in field_.obstacles:
         ring = obstacle.minimum_rotated_rectangle.exterior.coords
         sizes.append(max(math.dist(a, b) for a in ring for b in ring))
-    return turns.extent(turns.lane_change_pieces(0.5 * max(sizes) + clearance, limits)) + clearance
+    offset = 0.5 * max(sizes) + clearance
+    return min(turns.extent(turns.lane_change_pieces(offset, limits, swing))
+               for swing in (0.25 * math.pi, 0.5 * math.pi)) + clearance
 
 
 def _plan_with(field_: Field, options: PlanOptions, limits: turns.TurnLimits, headland: float,
@@ -330,8 +333,12 @@ def _plan_with(field_: Field, options: PlanOptions, limits: turns.TurnLimits, he
             turn = turns.turn_pieces(options.spacing, limits)[0]
             objective = least_time(options.working_speed, sum(p[0] for p in turn) / options.turn_speed)
         lines = best_angle(workable, options.width, options.overlap, inner=inner, objective=objective)
+        angle = lines.angle
     else:
-        lines = swath_lines(workable, options.angle, options.width, options.overlap)
+        angle = options.angle
+    if field_.obstacles:  # the obstacles' headlands along the swaths only, now that their angle is known
+        workable = workable_area(field_, headland, around, angle, clearance)
+    lines = swath_lines(workable, angle, options.width, options.overlap)
     if not lines.count:
         raise FieldError(f"{field_.source}: no swath of {options.width:g} m fits inside a {headland:.2f} m headland")
     try:

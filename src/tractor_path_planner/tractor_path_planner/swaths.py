@@ -20,7 +20,7 @@ from dataclasses import dataclass
 import numpy as np
 import shapely
 from shapely import affinity
-from shapely.geometry import Polygon
+from shapely.geometry import LineString, Polygon
 
 from tractor_path_planner.field_file import Field, FieldError
 
@@ -44,13 +44,23 @@ class SwathLines:
         return sum(b - a for line in self.pieces for a, b in line)
 
 
-def workable_area(field: Field, headland_width: float, obstacle_headland: float | None = None) -> Polygon:
+def workable_area(field: Field, headland_width: float, obstacle_headland: float | None = None,
+                  angle: float | None = None, clearance: float = 0.0) -> Polygon:
     """The area inside the headland and outside the obstacles' headlands (``obstacle_headland``
-    wide; default: the field's)."""
+    wide; default: the field's). With a swath ``angle`` an obstacle's headland is only where the
+    lane change around it needs room: ``obstacle_headland`` before and after it along the swaths,
+    ``clearance`` beside it, so the lines that miss the obstacle are worked right past it."""
     inner = field.boundary.buffer(-headland_width, join_style="mitre")
     around = headland_width if obstacle_headland is None else obstacle_headland
     for obstacle in field.obstacles:
-        inner = inner.difference(obstacle.buffer(around, join_style="mitre"))
+        if angle is None:
+            keep_out = obstacle.buffer(around, join_style="mitre")
+        else:
+            c, s = math.cos(angle), math.sin(angle)
+            near = obstacle.buffer(clearance, join_style="mitre")
+            keep_out = shapely.union_all([affinity.translate(near, k * around * c, k * around * s)
+                                          for k in (-1.0, 1.0)] + [near]).convex_hull
+        inner = inner.difference(keep_out)
     return inner
 
 
@@ -85,6 +95,9 @@ def swath_lines(workable: Polygon, angle: float, width: float, overlap: float) -
     keep = shapely.area(parts) > 0.0
     bounds = shapely.bounds(parts[keep])
     line_of = line_of[keep]
+    # an obstacle's headland (a hole) cuts a line that runs through it, even where part of the
+    # bar could pass beside it (the bar's part beside it still works the line's neighbourhood)
+    holes = [Polygon(ring) for part in getattr(area, "geoms", [area]) for ring in part.interiors]
     pieces = []
     for line in range(n):
         merged: list[tuple[float, float]] = []
@@ -94,6 +107,11 @@ def swath_lines(workable: Polygon, angle: float, width: float, overlap: float) -
                 merged[-1] = (merged[-1][0], max(b, merged[-1][1]))
             else:
                 merged.append((a, b))
+        for hole in holes:
+            cut = hole.intersection(LineString([(x0 - 1.0, ys[line]), (x1 + 1.0, ys[line])]))
+            if not cut.is_empty:
+                h0, _, h1, _ = cut.bounds
+                merged = [part for a, b in merged for part in ((a, min(b, h0)), (max(a, h1), b)) if part[1] > part[0]]
         pieces.append(tuple((a, b) for a, b in merged if b - a >= MIN_SWATH_LENGTH))
     return SwathLines(angle, tuple(float(y) for y in ys), tuple(pieces))
 
