@@ -141,16 +141,7 @@ def resolve(
     specs: Sequence[ParamSpec], overrides: Mapping[str, Any], where: str
 ) -> dict[str, ParamValue]:
     """Defaults updated with ``overrides``; unknown keys and bad values raise :class:`ConfigError`."""
-    by_name = {spec.name: spec for spec in specs}
-    values = defaults(specs)
-    for key, value in overrides.items():
-        if key in ROS_BUILTIN_PARAMETERS:
-            continue
-        spec = by_name.get(key)
-        if spec is None:
-            raise unknown_parameter(key, sorted(by_name), where)
-        values[key] = spec.check(value, where)
-    return values
+    return defaults(specs) | _checked_values(specs, overrides, where)
 
 
 def _parameter_block(block: Any, where: str) -> dict[str, Any]:
@@ -165,7 +156,7 @@ def _parameter_block(block: Any, where: str) -> dict[str, Any]:
 def load_parameter_file(
     path: Path, node_specs: Mapping[str, Sequence[ParamSpec]]
 ) -> dict[str, dict[str, ParamValue]]:
-    """Read and validate a ROS 2 parameter file for the given nodes.
+    """Read and validate a ROS 2 parameter file for the given nodes, on top of the defaults.
 
     Accepts what ROS 2 accepts and writes: ``node_name:`` or ``/node_name:`` blocks (``ros2
     param dump`` writes the leading slash), a ``/**:`` block that applies to every node that
@@ -179,14 +170,27 @@ def load_parameter_file(
         Every node's complete parameter values (defaults where the file says nothing).
 
     Raises:
-        ConfigError: Unreadable YAML, unknown node or parameter, wrong type or range, or a
-        tractor parameter (:data:`TRACTOR_PARAMETERS`) given differently to two nodes.
+        ConfigError: Unreadable or empty YAML, unknown node or parameter, wrong type or range,
+        or a tractor parameter (:data:`TRACTOR_PARAMETERS`) that would differ between nodes.
     """
+    base = {node: defaults(specs) for node, specs in node_specs.items()}
+    return apply_parameter_file(base, path, node_specs)
+
+
+def apply_parameter_file(
+    values: Mapping[str, Mapping[str, ParamValue]], path: Path, node_specs: Mapping[str, Sequence[ParamSpec]]
+) -> dict[str, dict[str, ParamValue]]:
+    """``values`` with the parameter file ``path`` layered on top, as ROS layers several
+    ``--params-file``s: what the file sets wins (a ``/**`` value for every node that declares
+    it, a node's block for that node), the rest stays as it was. A tractor parameter given to
+    some nodes only is accepted when the nodes it does not reach already have that value (a
+    ``ros2 param dump`` of one node); otherwise it is refused: set it once under ``/**``."""
     from tractor_common.yaml_file import read_yaml
 
     document = read_yaml(path, "parameter file", ConfigError)
-    if document is None:
-        document = {}
+    if document is None or document == {}:
+        raise ConfigError(f"{path}: the parameter file is empty; expected node_name: ros__parameters: {{...}} "
+                          f"(or {WILDCARD}: for every node)")
     if not isinstance(document, dict):
         raise ConfigError(f"{path}: expected a mapping of node names, got {type(document).__name__}")
     wildcard: dict[str, Any] = {}
@@ -206,37 +210,49 @@ def load_parameter_file(
     for key in wildcard:
         if key not in declared_anywhere and key not in ROS_BUILTIN_PARAMETERS:
             raise unknown_parameter(key, sorted(declared_anywhere), f"{path}: {WILDCARD}")
-    _check_tractor_parameters(path, wildcard, blocks, node_specs)
     result: dict[str, dict[str, ParamValue]] = {}
     for node, specs in node_specs.items():
         # As in ROS, a wildcard value applies to the nodes that declare that parameter.
         declared = {spec.name for spec in specs}
         merged = {k: v for k, v in wildcard.items() if k in declared}
         merged.update(blocks.get(node, {}))
-        result[node] = resolve(specs, merged, f"{path}: {node}")
+        result[node] = dict(values.get(node) or defaults(specs))
+        result[node].update(_checked_values(specs, merged, f"{path}: {node}"))
+    _check_tractor_parameters(path, wildcard, blocks, node_specs, result)
     return result
+
+
+def _checked_values(specs: Sequence[ParamSpec], given: Mapping[str, Any], where: str) -> dict[str, ParamValue]:
+    """``given`` validated against ``specs`` (ROS's own parameters left out)."""
+    by_name = {spec.name: spec for spec in specs}
+    checked: dict[str, ParamValue] = {}
+    for key, value in given.items():
+        if key in ROS_BUILTIN_PARAMETERS:
+            continue
+        spec = by_name.get(key)
+        if spec is None:
+            raise unknown_parameter(key, sorted(by_name), where)
+        checked[key] = spec.check(value, where)
+    return checked
 
 
 def _check_tractor_parameters(
     path: Path, wildcard: Mapping[str, Any], blocks: Mapping[str, Mapping[str, Any]],
-    node_specs: Mapping[str, Sequence[ParamSpec]],
+    node_specs: Mapping[str, Sequence[ParamSpec]], result: Mapping[str, Mapping[str, ParamValue]],
 ) -> None:
-    """A tractor parameter set for one node must reach every node that declares it."""
+    """After a file is applied, every node that declares a tractor parameter has the same value."""
     for key in TRACTOR_PARAMETERS:
         declaring = [node for node, specs in node_specs.items() if any(s.name == key for s in specs)]
         given = {node: blocks[node][key] for node in declaring if key in blocks.get(node, {})}
         if not given:
             continue
-        values = {_same_number(v) for v in given.values()}
-        if key in wildcard:
-            values.add(_same_number(wildcard[key]))
-        missing = [node for node in declaring if node not in given]
-        if len(values) > 1 or (missing and key not in wildcard):
+        if len({_same_number(result[node][key]) for node in declaring}) > 1:
             said = ", ".join(f"{v!r} under {n}" for n, v in given.items())
             if key in wildcard:
                 said += f", {wildcard[key]!r} under {WILDCARD}"
-            if missing and key not in wildcard:
-                said += ", nothing under " + " and ".join(missing)
+            others = [node for node in declaring if node not in given]
+            if others:
+                said += ", " + " and ".join(f"{result[node][key]!r} for {node}" for node in others)
             raise ConfigError(
                 f"{path}: '{key}' is a tractor parameter shared by {', '.join(declaring)} and must be "
                 f"the same for all of them ({said}); set it once under {WILDCARD}"

@@ -41,7 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="simulate a scenario, record the bag, write metrics and plots")
     run.add_argument("--scenario", default="n_shape", help="scenario name in config/scenarios or a YAML path (default: n_shape)")
-    run.add_argument("--config", type=Path, default=None, help="ROS 2 parameter file (default: config/tractor.yaml)")
+    run.add_argument("--config", type=Path, action="append", default=None, metavar="FILE",
+                     help="ROS 2 parameter file layered on config/tractor.yaml; repeat it to layer several (later wins)")
     run.add_argument("--out", type=Path, default=None, help="output folder (default: a new folder under runs/)")
     run.add_argument("--model", choices=("dynamic", "kinematic"), default=None, help="plant model (default: from the config)")
     run.add_argument("--controller", default=None, metavar="NAME",
@@ -72,13 +73,15 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--scenario", default=None,
                         help="measure path error against this scenario (re-planned with the bag's planner settings) "
                              "instead of the bag's /tractor/planned_path")
-    report.add_argument("--config", type=Path, default=None, help="re-plan with this parameter file's planner settings instead of the bag's")
+    report.add_argument("--config", type=Path, action="append", default=None, metavar="FILE",
+                        help="re-plan with the bag's planner settings and this parameter file on top (repeatable)")
     report.add_argument("--out", type=Path, default=None, help="output folder (default: <bag>_report)")
     report.set_defaults(func=cmd_report)
 
     replay = sub.add_parser("replay", help="re-run the controller open loop on a bag and compare its commands")
     replay.add_argument("bag", type=Path, help="a rosbag2 bag directory, a run folder (with bag/) or the bag's .mcap file")
-    replay.add_argument("--config", type=Path, default=None, help="controller parameters (default: those the bag carries)")
+    replay.add_argument("--config", type=Path, action="append", default=None, metavar="FILE",
+                        help="a parameter file layered on the controller parameters the bag carries (repeatable)")
     replay.add_argument("--tolerance", default="1e-9", metavar="X", help="largest accepted difference (default 1e-9)")
     replay.set_defaults(func=cmd_replay)
 
@@ -101,8 +104,8 @@ def build_parser() -> argparse.ArgumentParser:
     sweep.set_defaults(func=cmd_sweep)
 
     params = sub.add_parser("params", help="print every node's parameters with defaults, units and ranges (ROS 2 YAML)")
-    params.add_argument("--config", type=Path, default=None,
-                        help="check this parameter file and print the values it gives every node")
+    params.add_argument("--config", type=Path, action="append", default=None, metavar="FILE",
+                        help="check this parameter file (repeatable: layered in order) and print every node's values")
     params.set_defaults(func=cmd_params)
 
     scenarios = sub.add_parser("scenarios", help="list the scenario files with their length and duration")
@@ -394,7 +397,8 @@ def cmd_params(args: argparse.Namespace) -> int:
 
     values = load_parameters(args.config)  # raises, naming the file and key, if it is refused
     document = {node: {"ros__parameters": params} for node, params in values.items()}
-    print(f"# {args.config}: accepted; every node's values (defaults where the file says nothing)")
+    files = " + ".join(str(c) for c in args.config)
+    print(f"# {files}: accepted; every node's values (config/tractor.yaml where the files say nothing)")
     print(yaml.safe_dump(document, sort_keys=False), end="")
     return EXIT_OK
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +14,7 @@ from tractor_common.params import (
     WILDCARD,
     ParamSpec,
     ParamValue,
+    apply_parameter_file,
     load_parameter_file,
     tractor_parameter,
 )
@@ -53,16 +55,37 @@ def default_parameter_file() -> Path:
     return config_dir() / "tractor.yaml"
 
 
-def load_parameters(path: Path | None = None) -> Parameters:
-    """Every node's parameters from ``path`` (default ``config/tractor.yaml``), validated."""
-    path = path or default_parameter_file()
-    parameters = load_parameter_file(path, NODE_PARAMETERS)
-    check_consistency(parameters, str(path))
+ConfigFiles = Path | str | Sequence[Path | str] | None
+
+
+def config_files(config: ConfigFiles) -> list[Path]:
+    """The parameter files a user gave (``--config A --config B``), in order."""
+    if config is None:
+        return []
+    if isinstance(config, (str, Path)):
+        return [Path(config)]
+    return [Path(c) for c in config]
+
+
+def load_parameters(config: ConfigFiles = None) -> Parameters:
+    """Every node's parameters: ``config/tractor.yaml``, then each file of ``config`` on top
+    (later wins, per node and ``/**``, as ROS layers several ``--params-file``s), validated."""
+    parameters = load_parameter_file(default_parameter_file(), NODE_PARAMETERS)
+    return layer_parameters(parameters, config, str(default_parameter_file()))
+
+
+def layer_parameters(parameters: Parameters, config: ConfigFiles, where: str = "parameters") -> Parameters:
+    """``parameters`` with each file of ``config`` layered on top, then checked across nodes."""
+    files = config_files(config)
+    for path in files:
+        parameters = apply_parameter_file(parameters, path, NODE_PARAMETERS)
+    check_consistency(parameters, str(files[-1]) if files else where)
     return parameters
 
 
 def check_consistency(parameters: Parameters, where: str) -> None:
-    """Checks across nodes: the physics step may not be longer than any node's period."""
+    """Checks across parameters: the physics step may not be longer than any node's period,
+    and the centre of mass lies between the axles (L_r < wheelbase)."""
     dt = float(parameters["dynamics_node"]["physics_dt"])
     for node, key in (("dynamics_node", "publish_rate"), ("planner_node", "publish_rate"),
                       ("controller_node", "control_rate"), ("controller_node", "status_rate")):
@@ -72,6 +95,12 @@ def check_consistency(parameters: Parameters, where: str) -> None:
                 f"{where}: dynamics_node.physics_dt: {dt:g} s is longer than the period of "
                 f"{node}.{key} ({period:g} s); expected physics_dt <= 1/{key}"
             )
+    dynamics = parameters["dynamics_node"]
+    if float(dynamics["L_r"]) >= float(dynamics["wheelbase"]):
+        raise ConfigError(
+            f"{where}: dynamics_node.L_r: {float(dynamics['L_r']):g} m puts the centre of mass at or behind the "
+            f"front axle (wheelbase {float(dynamics['wheelbase']):g} m); expected L_r < wheelbase"
+        )
 
 
 def _named_file(name_or_path: str, folder_name: str, what: str) -> Path:

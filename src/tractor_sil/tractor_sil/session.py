@@ -33,7 +33,17 @@ from tractor_common.topics import REQUIRED_FOR_REPORT, TOPIC_BY_KEY, TOPIC_BY_NA
 from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
 from tractor_sil.bag import read_bag
-from tractor_sil.config import NODE_PARAMETERS, Parameters, load_parameters, load_realism, realism_path, scenario_path
+from tractor_sil.config import (
+    NODE_PARAMETERS,
+    ConfigFiles,
+    Parameters,
+    config_files,
+    layer_parameters,
+    load_parameters,
+    load_realism,
+    realism_path,
+    scenario_path,
+)
 from tractor_sil.faults import FaultPlan
 from tractor_sil.metrics import GOAL_TOLERANCE, Trace, TraceBuilder, compute_metrics
 from tractor_sil.plots import write_plots
@@ -98,8 +108,30 @@ def set_parameter(parameters: Parameters, node: str, key: str, value: Any, where
     parameters[node][key] = spec.check(value, where)
 
 
+def override_targets(key: str) -> list[tuple[str, str]]:
+    """The (node, parameter) pairs an override ``NODE.PARAMETER`` or ``/**.PARAMETER`` sets: a
+    ``/**`` key sets every node that declares it, as ROS applies ``/**``. A tractor parameter
+    (the geometry and limits every node shares) is refused for one node: it would simulate one
+    tractor and plan and steer for another."""
+    from tractor_common.params import TRACTOR_PARAMETERS, WILDCARD
+
+    node, _, name = key.partition(".")
+    if node == WILDCARD:
+        targets = [(n, name) for n, specs in NODE_PARAMETERS.items() if any(s.name == name for s in specs)]
+        if not targets:
+            raise ConfigError(f"parameter {key}: no node declares '{name}' (`tractor-sil params` lists them)")
+        return targets
+    if node not in NODE_PARAMETERS or not name:
+        raise ConfigError(f"parameter {key}: expected NODE.PARAMETER or {WILDCARD}.PARAMETER, "
+                          f"NODE one of {', '.join(NODE_PARAMETERS)}")
+    if name in TRACTOR_PARAMETERS:
+        raise ConfigError(f"parameter {key}: '{name}' is a tractor parameter shared by every node; "
+                          f"vary it as {WILDCARD}.{name}")
+    return [(node, name)]
+
+
 def prepare_parameters(
-    config: Path | None,
+    config: ConfigFiles,
     scenario_file: Path,
     *,
     model: str | None = None,
@@ -161,7 +193,7 @@ def stop_on_signals() -> Iterator[StopRequest]:
 def prepare_simulation(
     scenario: str,
     *,
-    config: Path | None = None,
+    config: ConfigFiles = None,
     model: str | None = None,
     controller: str | None = None,
     feasible_blends: bool = False,
@@ -180,10 +212,8 @@ def prepare_simulation(
         realism=realism, seed=seed,
     )
     for key, value in (overrides or {}).items():
-        node, _, name = key.partition(".")
-        if node not in parameters:
-            raise ConfigError(f"parameter {key}: expected NODE.PARAMETER, NODE one of {', '.join(parameters)}")
-        set_parameter(parameters, node, name, value, f"parameter {key}")
+        for node, name in override_targets(key):
+            set_parameter(parameters, node, name, value, f"parameter {key}")
     loaded = load_scenario(scenario_file)
     if start_offset is not None:  # a perturbed start: the tractor is not placed exactly at the path's start
         start = loaded.initial_pose
@@ -195,7 +225,7 @@ def prepare_simulation(
 def run_scenario(
     scenario: str,
     *,
-    config: Path | None = None,
+    config: ConfigFiles = None,
     out_dir: Path | None = None,
     model: str | None = None,
     controller: str | None = None,
@@ -321,6 +351,23 @@ def bag_identity(documents: dict[str, dict[str, Any]], custom: dict[str, str], w
     return BagIdentity(parameters, str(name), scenario)
 
 
+def bag_parameters(identity: BagIdentity, config: ConfigFiles, node: str, bag: Path, notes: list[str]) -> Parameters:
+    """The parameters a bag was recorded with (``config/tractor.yaml`` where it says nothing),
+    with the ``--config`` files layered on top; ``notes`` says where ``node``'s came from."""
+    parameters = load_parameters(None)
+    for name, values in identity.parameters.items():
+        if name in parameters:
+            declared = parameters[name]
+            parameters[name] = declared | {k: v for k, v in values.items() if k in declared}
+    if node not in identity.parameters:
+        notes.append(f"{bag}: no {node} parameters in the bag; used config/tractor.yaml")
+    files = config_files(config)
+    if files:
+        parameters = layer_parameters(parameters, files)
+        notes.append(f"{node} parameters: the bag's, with {' + '.join(map(str, files))} (--config) on top")
+    return parameters
+
+
 def resolve_bag(path: Path) -> Path:
     """The bag directory for what a user points at: the bag, a run folder holding ``bag/``, or
     the bag's ``.mcap`` file."""
@@ -346,7 +393,7 @@ def _offset_from(points: np.ndarray, path: np.ndarray) -> float:
 
 
 def report_bag(
-    bag: Path, out_dir: Path, *, scenario: str | None = None, config: Path | None = None
+    bag: Path, out_dir: Path, *, scenario: str | None = None, config: ConfigFiles = None
 ) -> tuple[dict[str, Any], list[str]]:
     """Metrics and plots from a bag; returns the metrics and notes on what was missing or
     overridden. The path, goal and identity come from the bag itself unless ``scenario`` or
@@ -381,15 +428,9 @@ def report_bag(
         loaded = load_scenario(scenario_path(scenario)) if scenario is not None else identity.scenario
         if loaded is None:
             raise BagError(f"{bag}: the bag does not carry its scenario; give --scenario with --config")
+        planner_values = bag_parameters(identity, config, "planner_node", bag, notes)["planner_node"]
         if config is not None:
-            planner_values = load_parameters(config)["planner_node"]
-            overrides["config"] = str(config)
-            notes.append(f"planner settings from {config} (--config), not the bag's")
-        elif "planner_node" in identity.parameters:
-            planner_values = identity.parameters["planner_node"]
-        else:
-            planner_values = load_parameters(None)["planner_node"]
-            notes.append(f"{bag}: no planner parameters in the bag; re-planned with the default parameter file")
+            overrides["config"] = " + ".join(map(str, config_files(config)))
         planner = PlannerLogic(loaded, PlannerConfig.from_parameters(planner_values))
         trace.path = planner.planned_path()[:, :2]
         goal = loaded.waypoints[-1]
@@ -441,7 +482,7 @@ class ReplayResult:
     cut_off: int = 0  # commands whose odometry came after the bag's last one (the recording stopped)
 
 
-def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
+def replay_bag(bag: Path, *, config: ConfigFiles = None) -> ReplayResult:
     """Recompute every command of a bag from the inputs it was computed from, and compare.
 
     Each ``/tractor/controller/command_log`` entry names the odometry it answers and the
@@ -493,14 +534,7 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
             malformed += 1
     identity = bag_identity(documents, opened.custom_data, bag)
     notes: list[str] = list(opened.notes)
-    if config is not None:
-        values = load_parameters(config)["controller_node"]
-        notes.append(f"controller parameters from {config} (--config), not the bag's")
-    elif "controller_node" in identity.parameters:
-        values = load_parameters(None)["controller_node"] | identity.parameters["controller_node"]
-    else:
-        values = load_parameters(None)["controller_node"]
-        notes.append(f"{bag}: no controller parameters in the bag; replayed with the default parameter file")
+    values = bag_parameters(identity, config, "controller_node", bag, notes)["controller_node"]
     logic = ControllerLogic(ControllerConfig.from_parameters(values))
     if path is not None:
         logic.on_planned_path(path)

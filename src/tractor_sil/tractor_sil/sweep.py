@@ -32,10 +32,14 @@ from tractor_common.errors import ConfigError, TractorSilError
 
 AXES = ("scenarios", "controllers", "models", "realism")
 KEYS = {"name", "description", *AXES, "feasible_blends", "duration", "repeats", "seed", "parameters",
-        "initial_pose", "thresholds", "record"}
+        "initial_pose", "thresholds", "record", "config"}
+# What a resumed sweep may change in its SPEC: the thresholds re-evaluate the rows already there
+# (every other key changes the runs themselves); the name and the file's path change nothing.
+RESUMABLE_CHANGES = ("name", "source", "thresholds")
 DISTRIBUTIONS = ("uniform", "normal", "choice")
 RECORD_MODES = ("none", "failures", "all")
 STATUS_OK, STATUS_FAILED, STATUS_ERROR = "ok", "failed_check", "error"
+GOAL_FAILURE = "did not reach the goal"  # how session.failed_checks starts a missed goal
 
 # The columns of results.csv, in order; metrics.json figures are flattened after them.
 ID_COLUMNS = ("run_id", "index", "scenario", "controller", "model", "realism", "seed", "overrides")
@@ -74,6 +78,7 @@ class SweepSpec:
     thresholds: Thresholds
     record: str
     source: str = ""
+    config: tuple[str, ...] = ()  # parameter files layered on config/tractor.yaml for every run
 
 
 @dataclass(frozen=True)
@@ -92,6 +97,7 @@ class RunSpec:
     duration: float | None = None
     thresholds: Thresholds = Thresholds()
     record_dir: str | None = None
+    config: tuple[str, ...] = ()
 
 
 # --- the SPEC file ----------------------------------------------------------------------------
@@ -102,7 +108,7 @@ def load_spec(path: Path) -> SweepSpec:
     from tractor_common.yaml_file import read_yaml
     from tractor_dynamics.model import MODELS
     from tractor_fuzzy_pid.controller_logic import CONTROLLERS
-    from tractor_sil.config import NODE_PARAMETERS, realism_path, scenario_path
+    from tractor_sil.config import load_parameters, realism_path, scenario_path
 
     where = str(path)
     document = read_yaml(path, "sweep spec", ConfigError)
@@ -169,18 +175,14 @@ def load_spec(path: Path) -> SweepSpec:
     if not isinstance(parameters, dict):
         raise ConfigError(f"{where}: 'parameters': expected a mapping of node.parameter to a list or a distribution")
     for key, value in parameters.items():
-        node, _, name = str(key).partition(".")
-        specs = {s.name: s for s in NODE_PARAMETERS.get(node, ())}
-        if node not in NODE_PARAMETERS or name not in specs:
-            raise ConfigError(f"{where}: 'parameters': unknown parameter '{key}' (expected NODE.PARAMETER, "
-                              f"NODE one of {', '.join(NODE_PARAMETERS)}; `tractor-sil params` lists them)")
+        row = _parameter_spec(str(key), where)
         label = f"{where}: 'parameters.{key}'"
         if isinstance(value, list):
             if not value:
                 raise ConfigError(f"{label}: an empty grid (expected at least one value)")
-            grid[key] = tuple(specs[name].check(v, label) for v in value)
+            grid[key] = tuple(row.check(v, label) for v in value)
         else:
-            draws[key] = _distribution(value, label, lambda v, s=specs[name], lab=label: s.check(v, lab))
+            draws[key] = _distribution(value, label, lambda v, s=row, lab=label: s.check(v, lab))
     pose = document.get("initial_pose") or {}
     if not isinstance(pose, dict) or set(pose) - {"x", "y", "yaw"}:
         raise ConfigError(f"{where}: 'initial_pose': expected a mapping of x [m], y [m], yaw [rad] to distributions")
@@ -192,9 +194,35 @@ def load_spec(path: Path) -> SweepSpec:
     for key, value in thresholds.items():
         if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
             raise ConfigError(f"{where}: 'thresholds.{key}': expected a finite number > 0 [m], got {value!r}")
+    config = document.get("config") or []
+    if isinstance(config, str):
+        config = [config]
+    if not isinstance(config, list) or not all(isinstance(c, str) for c in config):
+        raise ConfigError(f"{where}: 'config': expected a list of parameter files, got {config!r}")
+    try:
+        load_parameters(config)
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: 'config': {exc}") from exc
     name = document.get("name", Path(path).stem)
     return SweepSpec(str(name), scenarios, controllers, models, realism, feasible, duration, repeats, seed, grid, draws,
-                     Thresholds(thresholds.get("max_path_error"), thresholds.get("max_time_error")), record, where)
+                     Thresholds(thresholds.get("max_path_error"), thresholds.get("max_time_error")), record, where,
+                     tuple(config))
+
+
+def _parameter_spec(key: str, where: str) -> Any:
+    """The declaration of a SPEC's parameter key (``NODE.PARAMETER`` or ``/**.PARAMETER``)."""
+    from tractor_sil.config import NODE_PARAMETERS
+    from tractor_sil.session import override_targets
+
+    try:
+        node, name = override_targets(key)[0]
+    except ConfigError as exc:
+        raise ConfigError(f"{where}: 'parameters': {exc}") from exc
+    row = next((s for s in NODE_PARAMETERS[node] if s.name == name), None)
+    if row is None:
+        raise ConfigError(f"{where}: 'parameters': unknown parameter '{key}' (expected NODE.PARAMETER, "
+                          f"NODE one of {', '.join(NODE_PARAMETERS)}; `tractor-sil params` lists them)")
+    return row
 
 
 def _finite(value: Any) -> float:
@@ -242,7 +270,6 @@ def _checked(check: Callable[[Any], Any], value: Any, label: str) -> Any:
 
 def plan(spec: SweepSpec) -> list[RunSpec]:
     """Every run of the spec, in a fixed order, with its draws made from (spec seed, index)."""
-    from tractor_sil.config import NODE_PARAMETERS
 
     grid_keys = sorted(spec.grid)
     combos = itertools.product(spec.scenarios, spec.controllers, spec.models, spec.realism,
@@ -259,16 +286,14 @@ def plan(spec: SweepSpec) -> list[RunSpec]:
                 value = rng.gauss(*arguments)
             else:
                 value = rng.choice(arguments)
-            node, _, name = key.partition(".")
-            if node in NODE_PARAMETERS:  # a normal draw past a parameter's range is clipped to it
-                spec_row = next(s for s in NODE_PARAMETERS[node] if s.name == name)
-                value = _clip(spec_row, value)
+            if not key.startswith("initial_pose."):  # a normal draw past a parameter's range is clipped to it
+                value = _clip(_parameter_spec(key, spec.source), value)
             overrides[key] = value
         seed = spec.seed + repeat
         coordinates = json.dumps([scenario, controller, model, realism, seed, overrides], sort_keys=True)
         run_id = hashlib.sha1(coordinates.encode()).hexdigest()[:12]
         runs.append(RunSpec(run_id, index, scenario, controller, model, realism, seed, overrides,
-                            spec.feasible_blends, spec.duration, spec.thresholds))
+                            spec.feasible_blends, spec.duration, spec.thresholds, config=spec.config))
     return runs
 
 
@@ -315,7 +340,8 @@ def _simulate(run: RunSpec) -> dict[str, Any]:
     parameters = {k: v for k, v in run.overrides.items() if not k.startswith("initial_pose.")}
     pose = {k.partition(".")[2]: float(v) for k, v in run.overrides.items() if k.startswith("initial_pose.")}
     simulation = prepare_simulation(
-        run.scenario, model=run.model, controller=run.controller, feasible_blends=run.feasible_blends,
+        run.scenario, config=list(run.config), model=run.model, controller=run.controller,
+        feasible_blends=run.feasible_blends,
         realism=run.realism, seed=run.seed, overrides=parameters,
         start_offset=Pose2D(pose.get("x", 0.0), pose.get("y", 0.0), pose.get("yaw", 0.0)) if pose else None,
     )
@@ -457,16 +483,22 @@ def run_sweep(spec: SweepSpec, out_dir: Path, *, workers: int = 1, scheduler: st
     rows as they finish, then ``results.parquet``, ``summary.md``, ``summary.png``."""
     out_dir = Path(out_dir)
     results = out_dir / "results.csv"
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ConfigError(f"--out {out_dir}: is a file; expected a folder for the sweep")
     if results.exists() and not resume:
         raise ConfigError(f"{results}: exists already; use --resume to run the rest, or another --out")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "spec.json").write_text(json.dumps(_spec_json(spec), indent=2) + "\n", encoding="utf-8")
+    saved = out_dir / "spec.json"
+    changed = _check_resumable(spec, saved) if resume and saved.exists() else []
     runs = plan(spec)
+    engine = dask_engine(scheduler) if scheduler else local_engine(workers)  # nothing written if unreachable
+    out_dir.mkdir(parents=True, exist_ok=True)
+    saved.write_text(json.dumps(_spec_json(spec), indent=2) + "\n", encoding="utf-8")
+    if "thresholds" in changed:
+        _reevaluate(results, spec.thresholds)
     done = {row["run_id"] for row in read_results(results)}
     todo = [run for run in runs if run.run_id not in done]
     if spec.record == "all":
         todo = [_with_record(run, out_dir) for run in todo]
-    engine = dask_engine(scheduler) if scheduler else local_engine(workers)
     start = time.perf_counter()
     interrupted = False
     _rewrite_complete(results)
@@ -518,26 +550,100 @@ def _rewrite_complete(results: Path) -> None:
 def _spec_json(spec: SweepSpec) -> dict[str, Any]:
     from dataclasses import asdict
 
-    return asdict(spec)
+    return json.loads(json.dumps(asdict(spec)))  # as it reads back: lists, string keys
+
+
+def _check_resumable(spec: SweepSpec, saved: Path) -> list[str]:
+    """The keys in which ``spec`` differs from the SPEC the sweep in ``saved``'s folder was run
+    with; raises :class:`ConfigError` on one that changes the runs (their rows would mix)."""
+    try:
+        before = json.loads(saved.read_text(encoding="utf-8"))
+    except (OSError, ValueError) as exc:
+        raise ConfigError(f"{saved}: cannot read the SPEC this sweep was run with: {exc}") from exc
+    now = _spec_json(spec)
+    changed = sorted(key for key in set(before) | set(now) if before.get(key) != now.get(key)
+                     and not (key not in before and not now.get(key)))  # a key added since, left empty
+    for key in changed:
+        if key not in RESUMABLE_CHANGES:
+            raise ConfigError(
+                f"{spec.source}: '{key}' differs from the SPEC this sweep was run with ({saved}: {before.get(key)!r}, "
+                f"now {now.get(key)!r}); --resume would mix runs of two SPECs: use another --out"
+            )
+    return changed
+
+
+def _reevaluate(results: Path, thresholds: Thresholds) -> None:
+    """Each row's status under new thresholds (its figures are the same runs'): the goal check
+    stays, the threshold checks are made again."""
+    from tractor_sil.session import Thresholds as RunThresholds
+    from tractor_sil.session import failed_checks
+
+    rows = read_results(results)
+    limits = RunThresholds(thresholds.max_path_error, thresholds.max_time_error)
+    for row in rows:
+        if row["status"] == STATUS_ERROR:
+            continue
+        goal = [part for part in row["message"].split("; ") if part.startswith(GOAL_FAILURE)]
+        figures = {key: {"max_after_10s": _parse(row)[f"{prefix}_max_after_10s"]}
+                   for key, prefix in (("path_error", "path"), ("time_error", "time"))}
+        failures = goal + failed_checks({**figures, "reached_goal": True}, limits, full_run=False)
+        row["status"] = STATUS_FAILED if failures else STATUS_OK
+        row["message"] = "; ".join(failures)
+    partial = results.with_suffix(".csv.partial")
+    with open(partial, "w", newline="", encoding="utf-8") as stream:
+        writer = csv.DictWriter(stream, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
+    partial.replace(results)
 
 
 # --- summary ----------------------------------------------------------------------------------
 
 
+def group_axes(spec: SweepSpec) -> list[str]:
+    """The columns a summary groups by: controller, realism and scenario, the model when the
+    SPEC varies it, and every grid parameter."""
+    return ["controller", "realism", "scenario", *(["model"] if len(spec.models) > 1 else []), *sorted(spec.grid)]
+
+
+def _scenario_label(scenario: str) -> str:
+    """A scenario by its name, whether the SPEC named it or gave its path."""
+    from tractor_sil.config import resolve_scenario
+
+    try:
+        return resolve_scenario(scenario).name
+    except TractorSilError:
+        return Path(scenario).stem
+
+
+def _group_key(spec: SweepSpec, row: Mapping[str, Any], labels: dict[str, str]) -> tuple[Any, ...]:
+    overrides = row.get("overrides") or {}
+    if isinstance(overrides, str):
+        overrides = json.loads(overrides)
+    if row["scenario"] not in labels:
+        labels[row["scenario"]] = _scenario_label(row["scenario"])
+    values = {"controller": row["controller"], "realism": row["realism"], "scenario": labels[row["scenario"]],
+              "model": row.get("model")}
+    return tuple(values[axis] if axis in values else overrides.get(axis) for axis in group_axes(spec))
+
+
 def summarise(spec: SweepSpec, rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """Per controller x realism x scenario: runs, errors, success rate against the thresholds,
-    mean / p95 / max of the path and time errors after the first 10 s."""
+    """Per group of :func:`group_axes` (controller x realism x scenario x every grid axis):
+    runs, errors, success rate against the thresholds, mean / p95 / max of the path and time
+    errors after the first 10 s."""
     import numpy as np
 
-    groups: dict[tuple[str, str, str], list[Mapping[str, Any]]] = {}
+    axes = group_axes(spec)
+    labels: dict[str, str] = {}
+    groups: dict[tuple[Any, ...], list[Mapping[str, Any]]] = {}
     for row in rows:
-        groups.setdefault((row["controller"], row["realism"], row["scenario"]), []).append(row)
+        groups.setdefault(_group_key(spec, row, labels), []).append(row)
     table = []
-    for (controller, realism, scenario), members in sorted(groups.items()):
+    for key, members in sorted(groups.items(), key=lambda item: tuple(map(str, item[0]))):
         ok = [r for r in members if r["status"] != STATUS_ERROR and r.get("path_max_after_10s") is not None]
-        entry: dict[str, Any] = {"controller": controller, "realism": realism, "scenario": scenario,
-                                 "runs": len(members), "errors": len(members) - len(ok),
-                                 "success": sum(r["status"] == STATUS_OK for r in members) / len(members)}
+        entry: dict[str, Any] = dict(zip(axes, key))
+        entry.update(runs=len(members), errors=len(members) - len(ok),
+                     success=sum(r["status"] == STATUS_OK for r in members) / len(members))
         for column in ("path_max_after_10s", "path_rms_after_10s", "time_max_after_10s"):
             values = np.array([r[column] for r in ok], dtype=float)
             entry[column] = {"mean": float(values.mean()), "p95": float(np.percentile(values, 95)),
@@ -548,23 +654,34 @@ def summarise(spec: SweepSpec, rows: Sequence[Mapping[str, Any]]) -> list[dict[s
 
 def write_summary(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], out_dir: Path) -> None:
     table = summarise(spec, rows)
+    axes = group_axes(spec)
     thresholds = ", ".join(f"{k} {v:g} m" for k, v in spec.thresholds.__dict__.items() if v is not None) or "none"
 
     def f(stats: Any, key: str) -> str:
         return "-" if stats is None else f"{stats[key]:.4f}"
 
+    if spec.duration is None:
+        success = f"the run reached its goal and stayed within the thresholds after the first 10 s ({thresholds})"
+    else:
+        success = (f"the run stayed within the thresholds after the first 10 s ({thresholds}); its goal is checked "
+                   f"only where the {spec.duration:g} s of a run cover the whole scenario")
     lines = [f"# Sweep {spec.name}", "",
-             f"{len(rows)} runs ({sum(r['status'] == STATUS_ERROR for r in rows)} errors). Success: the run reached its goal "
-             f"and stayed within the thresholds after the first 10 s ({thresholds}). Errors in metres, after the first 10 s.",
-             "", "| controller | realism | scenario | runs | success | path max: mean | p95 | max | path RMS: mean | p95 | time max: p95 |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             f"{len(rows)} runs ({sum(r['status'] == STATUS_ERROR for r in rows)} errors). Success: {success}. "
+             "Errors in metres, after the first 10 s.",
+             "", "| " + " | ".join(axes) + " | runs | success | path max: mean | p95 | max | path RMS: mean | p95 | time max: p95 |",
+             "|" + "---|" * (len(axes) + 8)]
     for e in table:
         p, rms, t = e["path_max_after_10s"], e["path_rms_after_10s"], e["time_max_after_10s"]
-        lines.append(f"| {e['controller']} | {e['realism']} | {e['scenario']} | {e['runs']} | {e['success']:.0%} | "
+        cells = " | ".join(_cell(e[axis]) for axis in axes)
+        lines.append(f"| {cells} | {e['runs']} | {e['success']:.0%} | "
                      f"{f(p, 'mean')} | {f(p, 'p95')} | {f(p, 'max')} | {f(rms, 'mean')} | {f(rms, 'p95')} | {f(t, 'p95')} |")
     (out_dir / "summary.md").write_text("\n".join(lines) + "\n", encoding="utf-8")
     _write_parquet(rows, out_dir / "results.parquet")
-    _plot_summary(rows, out_dir / "summary.png", spec.name)
+    _plot_summary(spec, rows, out_dir / "summary.png")
+
+
+def _cell(value: Any) -> str:
+    return f"{value:g}" if isinstance(value, float) else str(value)
 
 
 def _write_parquet(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
@@ -576,13 +693,16 @@ def _write_parquet(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
     pq.write_table(pa.Table.from_pylist([dict(r) for r in rows]), path)
 
 
-def _plot_summary(rows: Sequence[Mapping[str, Any]], path: Path, title: str) -> None:
+def _plot_summary(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], path: Path) -> None:
     from tractor_sil.plots import DPI, _pyplot
 
+    title = spec.name
+    labels_of: dict[str, str] = {}
     groups: dict[str, list[float]] = {}
     for row in rows:
         if row.get("path_max_after_10s") is not None:
-            groups.setdefault(f"{row['controller']}\n{row['realism']}\n{row['scenario']}", []).append(row["path_max_after_10s"])
+            label = "\n".join(_cell(v) for v in _group_key(spec, row, labels_of))
+            groups.setdefault(label, []).append(row["path_max_after_10s"])
     if not groups:
         return
     plt = _pyplot()
