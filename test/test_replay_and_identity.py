@@ -109,7 +109,7 @@ def test_report_with_scenario_replans_with_the_bags_planner_settings_and_says_so
     # With the default parameter file (2 m blends) the figure would be another one, and it says so.
     assert main(["report", str(curve_run / "bag"), "--scenario", "curve", "--config", str(Path(__file__).parents[1] / "config" / "tractor.yaml"),
                  "--out", str(tmp_path / "r2")]) == 0
-    assert "planner settings from" in capsys.readouterr().err
+    assert "planner_node parameters: the bag's, with " in capsys.readouterr().err
 
 
 def test_report_warns_when_the_scenario_is_not_the_bags(curve_run, tmp_path, capsys):

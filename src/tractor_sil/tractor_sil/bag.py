@@ -8,7 +8,7 @@ Foxglove read it.
 from __future__ import annotations
 
 import struct
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -325,3 +325,42 @@ def _custom_data(path: Path) -> dict[str, str]:
     except (OSError, yaml.YAMLError, KeyError, TypeError, AttributeError):
         return {}
     return {str(k): str(v) for k, v in custom.items()} if isinstance(custom, dict) else {}
+
+
+def parse_remaps(texts: Iterable[str] | None, option: str = "--remap") -> dict[str, str]:
+    """``FROM:=TO`` topic renamings, as ROS spells them (``--ros-args -r /fix:=/tractor/odom``);
+    a name without its leading slash is taken from the root, as a bag's topics are."""
+    remaps: dict[str, str] = {}
+    for text in texts or ():
+        source, separator, target = text.partition(":=")
+        if not separator or not source.strip() or not target.strip():
+            raise BagError(f"{option} {text}: expected FROM:=TO, e.g. /gnss/odom:=/tractor/odom")
+        source, target = ("/" + name.strip().lstrip("/") for name in (source, target))
+        if source in remaps:
+            raise BagError(f"{option} {text}: {source} is remapped twice")
+        if target in remaps.values():
+            raise BagError(f"{option} {text}: two topics are remapped to {target}")
+        remaps[source] = target
+    return remaps
+
+
+def remapped(opened: OpenBag, remaps: Mapping[str, str], option: str = "--remap") -> OpenBag:
+    """``opened`` with its topics renamed by ``remaps`` (FROM -> TO); every FROM must be in the
+    bag and no TO may be a topic the bag already has under that name."""
+    if not remaps:
+        return opened
+    for source, target in remaps.items():
+        if source not in opened.topic_types:
+            raise BagError(f"{opened.path}: {option} {source}:={target}: the bag has no topic {source} "
+                           f"(it has {', '.join(sorted(opened.topic_types))})")
+        if target in opened.topic_types and target not in remaps:
+            raise BagError(f"{opened.path}: {option} {source}:={target}: the bag has a topic {target} already")
+    topic_types = {remaps.get(topic, topic): msgtype for topic, msgtype in opened.topic_types.items()}
+
+    def messages() -> Iterator[BagMessage]:
+        for message in opened.messages:
+            target = remaps.get(message.topic)
+            yield message if target is None else BagMessage(target, message.msgtype, message.log_time_ns, message.message)
+
+    notes = [*opened.notes, "topics remapped: " + ", ".join(f"{s}:={t}" for s, t in remaps.items())]
+    return OpenBag(opened.path, topic_types, opened.custom_data, messages(), notes)

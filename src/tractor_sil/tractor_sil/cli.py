@@ -76,6 +76,12 @@ def build_parser() -> argparse.ArgumentParser:
     report.add_argument("--config", type=Path, action="append", default=None, metavar="FILE",
                         help="re-plan with the bag's planner settings and this parameter file on top (repeatable)")
     report.add_argument("--out", type=Path, default=None, help="output folder (default: <bag>_report)")
+    report.add_argument("--max-path-error", default=None, metavar="M",
+                        help="fail (exit 1) if the max path error after the first 10 s exceeds M metres")
+    report.add_argument("--max-time-error", default=None, metavar="M",
+                        help="fail (exit 1) if the max time error after the first 10 s exceeds M metres")
+    report.add_argument("--remap", action="append", default=None, metavar="FROM:=TO",
+                        help="read the bag's topic FROM as TO (repeatable), e.g. /gnss/odom:=/tractor/odom")
     report.set_defaults(func=cmd_report)
 
     replay = sub.add_parser("replay", help="re-run the controller open loop on a bag and compare its commands")
@@ -83,6 +89,8 @@ def build_parser() -> argparse.ArgumentParser:
     replay.add_argument("--config", type=Path, action="append", default=None, metavar="FILE",
                         help="a parameter file layered on the controller parameters the bag carries (repeatable)")
     replay.add_argument("--tolerance", default="1e-9", metavar="X", help="largest accepted difference (default 1e-9)")
+    replay.add_argument("--remap", action="append", default=None, metavar="FROM:=TO",
+                        help="read the bag's topic FROM as TO (repeatable), e.g. /drive_cmd:=/tractor/cmd/drive")
     replay.set_defaults(func=cmd_replay)
 
     bench = sub.add_parser("bench", help="accuracy of every controller on every scenario, and the speed figures")
@@ -185,7 +193,8 @@ def cmd_run(args: argparse.Namespace) -> int:
             print(f"tractor-sil: warning: {warning}", file=sys.stderr)
         if simulation.planner_config.feasible_blends and not args.quiet:
             lengths = ", ".join(f"{h:.2f}" for h in simulation.planner.blend_half_lengths)
-            print(f"feasible blends: half-lengths {lengths or '(no corners)'} m", file=sys.stderr)
+            print(f"feasible blends: half-lengths {lengths} m" if lengths else "feasible blends: no corners to blend",
+                  file=sys.stderr)
         progress.start(total_s)
 
     try:
@@ -270,15 +279,20 @@ def summary_table(metrics: dict[str, Any]) -> str:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from tractor_sil.session import report_bag
+    from tractor_sil.bag import parse_remaps
+    from tractor_sil.session import Thresholds, report_bag
 
+    thresholds = Thresholds(number(args.max_path_error, "--max-path-error"), number(args.max_time_error, "--max-time-error"))
     out = args.out or args.bag.with_name(args.bag.name + "_report")
-    metrics, notes = report_bag(args.bag, out, scenario=args.scenario, config=args.config)
+    metrics, notes = report_bag(args.bag, out, scenario=args.scenario, config=args.config,
+                                remap=parse_remaps(args.remap), thresholds=thresholds)
     for note in notes:
         print(f"tractor-sil: warning: {note}", file=sys.stderr)
     print(summary_table(metrics))
     print(f"wrote {out}")
-    return EXIT_OK
+    for failure in metrics["failed_checks"]:
+        print(f"tractor-sil: check failed: {failure}", file=sys.stderr)
+    return EXIT_CHECK_FAILED if metrics["failed_checks"] else EXIT_OK
 
 
 # --- replay -----------------------------------------------------------------------------------
@@ -289,7 +303,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
     tolerance = number(args.tolerance, "--tolerance")
     check_number(tolerance, "--tolerance", inclusive=True)
-    result = replay_bag(args.bag, config=args.config)
+    from tractor_sil.bag import parse_remaps
+
+    result = replay_bag(args.bag, config=args.config, remap=parse_remaps(args.remap))
     for note in result.notes:
         print(f"tractor-sil: note: {note}", file=sys.stderr)
     print(

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import os
 import sys
 from collections.abc import Sequence
@@ -113,8 +114,12 @@ def _named_file(name_or_path: str, folder_name: str, what: str) -> Path:
     folder = config_dir() / folder_name
     path = folder / f"{name_or_path}.yaml"
     if not path.is_file():
-        known = ", ".join(p.stem for p in sorted(folder.glob("*.yaml")))
-        raise ConfigError(f"unknown {what.removesuffix(' file')} '{name_or_path}' (in {folder}: {known})")
+        import difflib
+
+        names = [p.stem for p in sorted(folder.glob("*.yaml"))]
+        close = difflib.get_close_matches(name_or_path, names, n=1, cutoff=0.6)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        raise ConfigError(f"unknown {what.removesuffix(' file')} '{name_or_path}'{hint} (in {folder}: {', '.join(names)})")
     return path
 
 
@@ -166,6 +171,26 @@ def load_realism(path: Path) -> dict[str, dict[str, ParamValue]]:
                 raise unknown_parameter(key, sorted(specs), f"{path}: {node} (a realism profile)")
             result[node][key] = specs[key].check(value, f"{path}: {node}")
     return result
+
+
+def identify_realism(dynamics: dict[str, Any] | None) -> str | None:
+    """The realism profile of ``config/realism/`` whose world a dynamics node's parameters
+    describe (every realism parameter but the seed equal), ``"custom"`` if none does, None if
+    there are no parameters (a bag without its identity)."""
+    from tractor_dynamics.dynamics_logic import REALISM_PARAMETERS
+
+    if not dynamics:
+        return None
+    world = [spec for spec in REALISM_PARAMETERS if spec.name != "sensor_seed"]
+
+    def same(values: dict[str, Any]) -> bool:
+        return all(math.isclose(float(dynamics.get(spec.name, spec.default)), float(values.get(spec.name, spec.default)),
+                                rel_tol=1e-12, abs_tol=1e-15) for spec in world)
+
+    for path in sorted((config_dir() / "realism").glob("*.yaml")):
+        if same(load_realism(path)["dynamics_node"]):
+            return path.stem
+    return "custom"
 
 
 def resolve_scenario(name_or_path: str) -> Scenario:

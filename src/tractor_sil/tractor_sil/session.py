@@ -32,12 +32,13 @@ from tractor_common.scenario import Pose2D, Scenario, load_scenario, scenario_fr
 from tractor_common.topics import REQUIRED_FOR_REPORT, TOPIC_BY_KEY, TOPIC_BY_NAME
 from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
-from tractor_sil.bag import read_bag
+from tractor_sil.bag import read_bag, remapped
 from tractor_sil.config import (
     NODE_PARAMETERS,
     ConfigFiles,
     Parameters,
     config_files,
+    identify_realism,
     layer_parameters,
     load_parameters,
     load_realism,
@@ -50,6 +51,9 @@ from tractor_sil.plots import write_plots
 from tractor_sil.runner import Simulation
 
 PARAMETERS_KEY = "tractor_sil.parameters"
+# A bag "lasts the whole run" when it ends within this of the planner's run duration [s] (the
+# first odometry comes one period after the start, the recorder may stop a few messages early).
+GOAL_CHECK_SLACK_S = 0.5
 SCENARIO_KEY = "tractor_sil.scenario"
 
 
@@ -80,6 +84,16 @@ def check_number(value: float | None, option: str, *, minimum: float = 0.0, incl
     if not ok:
         bound = f">= {minimum:g}" if inclusive else f"> {minimum:g}"
         raise ConfigError(f"{option}: expected a finite number {bound}, got {value!r}")
+
+
+def check_out_dir(out_dir: Path, what: str, outputs: tuple[str, ...]) -> None:
+    """``--out`` must be a folder that does not hold ``outputs`` of an earlier run (they would
+    be overwritten, or mixed with this one's)."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ConfigError(f"--out {out_dir}: is a file; expected a folder for the {what}")
+    there = [name for name in outputs if (out_dir / name).exists()]
+    if there:
+        raise ConfigError(f"--out {out_dir}: holds an earlier {what} already ({', '.join(there)}); choose another --out")
 
 
 def failed_checks(metrics: dict[str, Any], thresholds: Thresholds, full_run: bool) -> list[str]:
@@ -254,9 +268,8 @@ def run_scenario(
     loaded = simulation.scenario
     if out_dir is not None:
         out_dir = Path(out_dir)
+        check_out_dir(out_dir, "run", ("bag", "metrics.json"))
         out_dir.mkdir(parents=True, exist_ok=True)
-        if record and (out_dir / "bag").exists():
-            raise ConfigError(f"{out_dir / 'bag'}: exists already; choose another --out")
     bag_path = out_dir / "bag" if (record and out_dir is not None) else None
     run_duration = simulation.default_duration if duration is None else duration
     if announce is not None:
@@ -393,13 +406,19 @@ def _offset_from(points: np.ndarray, path: np.ndarray) -> float:
 
 
 def report_bag(
-    bag: Path, out_dir: Path, *, scenario: str | None = None, config: ConfigFiles = None
+    bag: Path, out_dir: Path, *, scenario: str | None = None, config: ConfigFiles = None,
+    remap: Mapping[str, str] | None = None, thresholds: Thresholds = Thresholds(),
 ) -> tuple[dict[str, Any], list[str]]:
     """Metrics and plots from a bag; returns the metrics and notes on what was missing or
     overridden. The path, goal and identity come from the bag itself unless ``scenario`` or
-    ``config`` override them (which the notes and ``metrics["overrides"]`` then say)."""
+    ``config`` override them (which the notes and ``metrics["overrides"]`` then say); ``remap``
+    renames the bag's topics (FROM -> TO) first. ``metrics["failed_checks"]`` are ``run``'s:
+    the goal, when the bag lasts the whole scenario, and the ``thresholds``."""
+    check_number(thresholds.max_path_error, "--max-path-error")
+    check_number(thresholds.max_time_error, "--max-time-error")
     bag = resolve_bag(bag)
-    opened = read_bag(bag)
+    check_out_dir(Path(out_dir), "report", ())
+    opened = remapped(read_bag(bag), remap or {})
     notes: list[str] = list(opened.notes)
     for topic, msgtype in opened.topic_types.items():
         spec = TOPIC_BY_NAME.get(topic)
@@ -422,8 +441,14 @@ def report_bag(
         raise BagError(f"{bag}: no /tractor/odom messages could be read")
     identity = bag_identity(builder.identity, opened.custom_data, bag)
     overrides: dict[str, str] = {}
+    if remap:
+        overrides["remap"] = " ".join(f"{s}:={t}" for s, t in remap.items())
     scenario_name = identity.scenario_name
     goal = identity.scenario.waypoints[-1] if identity.scenario is not None else None
+    planned_duration = None
+    if identity.scenario is not None and "planner_node" in identity.parameters:
+        planner_values = bag_parameters(identity, None, "planner_node", bag, [])["planner_node"]
+        planned_duration = PlannerLogic(identity.scenario, PlannerConfig.from_parameters(planner_values)).run_duration
     if scenario is not None or config is not None:
         loaded = load_scenario(scenario_path(scenario)) if scenario is not None else identity.scenario
         if loaded is None:
@@ -432,6 +457,7 @@ def report_bag(
         if config is not None:
             overrides["config"] = " + ".join(map(str, config_files(config)))
         planner = PlannerLogic(loaded, PlannerConfig.from_parameters(planner_values))
+        planned_duration = planner.run_duration
         trace.path = planner.planned_path()[:, :2]
         goal = loaded.waypoints[-1]
         if scenario is not None:
@@ -454,6 +480,7 @@ def report_bag(
         "controller": identity.value("controller_node", "controller"),
         "model": identity.value("dynamics_node", "model"),
         "feasible_blends": identity.value("planner_node", "feasible_blends", None),
+        "realism": identify_realism(identity.parameters.get("dynamics_node")),
         "bag": str(bag),
         "overrides": overrides,
     }
@@ -461,6 +488,9 @@ def report_bag(
     metrics["sensed"] = sensed_metrics(builder, trace)
     metrics["odometry_to_command_latency_ms"] = builder.command_latency_ms()
     metrics["report_notes"] = notes
+    # The goal is checked as `run` checks it: when the bag lasts the whole run the planner planned.
+    full_run = planned_duration is not None and metrics["sim_time_s"] >= planned_duration - GOAL_CHECK_SLACK_S
+    metrics["failed_checks"] = failed_checks(metrics, thresholds, full_run)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
@@ -482,7 +512,7 @@ class ReplayResult:
     cut_off: int = 0  # commands whose odometry came after the bag's last one (the recording stopped)
 
 
-def replay_bag(bag: Path, *, config: ConfigFiles = None) -> ReplayResult:
+def replay_bag(bag: Path, *, config: ConfigFiles = None, remap: Mapping[str, str] | None = None) -> ReplayResult:
     """Recompute every command of a bag from the inputs it was computed from, and compare.
 
     Each ``/tractor/controller/command_log`` entry names the odometry it answers and the
@@ -491,7 +521,7 @@ def replay_bag(bag: Path, *, config: ConfigFiles = None) -> ReplayResult:
     record`` bag of the live graph replays as exactly as the runner's own.
     """
     bag = resolve_bag(bag)
-    opened = read_bag(bag)
+    opened = remapped(read_bag(bag), remap or {})
     topic = {key: spec.name for key, spec in TOPIC_BY_KEY.items()}
     if topic["command_log"] not in opened.topic_types:
         raise BagError(

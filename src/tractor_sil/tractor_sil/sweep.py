@@ -483,8 +483,9 @@ def run_sweep(spec: SweepSpec, out_dir: Path, *, workers: int = 1, scheduler: st
     rows as they finish, then ``results.parquet``, ``summary.md``, ``summary.png``."""
     out_dir = Path(out_dir)
     results = out_dir / "results.csv"
-    if out_dir.exists() and not out_dir.is_dir():
-        raise ConfigError(f"--out {out_dir}: is a file; expected a folder for the sweep")
+    from tractor_sil.session import check_out_dir
+
+    check_out_dir(out_dir, "sweep", ())
     if results.exists() and not resume:
         raise ConfigError(f"{results}: exists already; use --resume to run the rest, or another --out")
     saved = out_dir / "spec.json"
