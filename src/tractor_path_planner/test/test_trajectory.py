@@ -179,16 +179,38 @@ def test_a_corner_warning_names_the_limit_that_asks_for_the_length():
     # too abrupt for the steering rate to reach its entry curvature in blend_entry_time.
     (warning,) = _planner([(0, 0), (0, 30), (30, 30)], 6.0, False).warnings
     assert "turning radius" not in warning
-    assert "more than the steering reaches within blend_entry_time at max_steer_rate" in warning
-    assert "set blend_half_length >= 9.97 m or use feasible blends" in warning
+    assert "entry curvature 0.083 > 0.050 1/m the steering reaches" in warning
+    assert "fix: --feasible-blends or blend_half_length >= 9.97 m" in warning
 
 
 def test_a_corner_feasible_blends_cannot_fix_says_so_and_what_would():
     warnings = _planner([(0, 0), (0, 20), (6, 20), (6, 0)], 2.0, True).warnings  # a 6 m U-turn
     assert len(warnings) == 2
-    assert all("feasible_blends could not make it feasible" in w and "room for 3.00 m of the 9.97 m" in w
+    assert all("no blend fits: it needs a half-length >= 9.97 m, the segments beside it leave 3.00 m" in w
                and "lengthen them or make the corner less sharp" in w for w in warnings)
     assert _planner([(0, 0), (0, 30), (30, 30)], 6.0, True).warnings == []
+
+
+def test_advice_is_only_what_can_work():
+    """6 m-spaced passes: no blend_half_length can fit the U-turn's 9.97 m (3 m of room), so the
+    warning does not advise one (it would then be refused as overlapping its neighbour)."""
+    u_turn = [(0, 0), (0, 20), (6, 20), (6, 0)]
+    for warning in _planner(u_turn, 2.0, False).warnings:
+        assert "set blend_half_length" not in warning and "--feasible-blends" not in warning
+        assert "no blend fits: it needs a half-length >= 9.97 m, the segments beside it leave 3.00 m" in warning
+    with pytest.raises(ScenarioError, match=r"longer than corner 1 at \(0, 20\) allows \(3 m\)"):
+        _planner(u_turn, 9.97, False)  # what the old advice said
+    # Where a length fits, the advice is one that works: following it leaves no warning.
+    (warning,) = _planner([(0, 0), (0, 30), (30, 30)], 6.0, False).warnings
+    assert "blend_half_length >= 9.97 m" in warning
+    assert _planner([(0, 0), (0, 30), (30, 30)], 9.97, False).warnings == []
+
+
+def test_one_line_warnings_are_short():
+    """The N's warnings (the main job prints them) stay readable: well under 300 characters."""
+    n_shape = [(0, 0), (0, 100), (180, 0), (180, 100)]
+    warnings = _planner(n_shape, 2.0, False).warnings
+    assert len(warnings) == 2 and all(len(w) < 8 + 200 and "\n" not in w for w in warnings)
 
 
 def test_a_scenario_faster_than_the_tractor_is_refused():

@@ -267,6 +267,14 @@ class Trajectory:
             rows.append((px, py, math.atan2(ty, tx)))
         return np.array(rows, dtype=np.float64)
 
+    def blend_room(self, index: int) -> float:
+        """The longest half-length corner ``index`` (1-based) can have [m]: the whole first and
+        last segments, half of a segment shared with another corner."""
+        lengths = [b - a for a, b in zip(self.cumulative, self.cumulative[1:])]
+        before = lengths[index - 1] if index == 1 else lengths[index - 1] / 2
+        after = lengths[index] if index == len(lengths) - 1 else lengths[index] / 2
+        return min(before, after)
+
     def feasibility(
         self, min_turning_radius: float, curvature_step: float = math.inf, *, after_feasible_blends: bool = False
     ) -> list[FeasibilityIssue]:
@@ -282,31 +290,31 @@ class Trajectory:
             step_needs = required_half_length(corner.turn_angle, math.inf, curvature_step)
             if corner.max_curvature > limit * (1.0 + 1e-9):
                 problems.append(
-                    f"blend radius {1.0 / corner.max_curvature:.2f} m is tighter than the tractor's minimum "
-                    f"turning radius {min_turning_radius:.2f} m (which needs blend_half_length >= {radius_needs:.2f} m)"
+                    f"radius {1.0 / corner.max_curvature:.2f} m < {min_turning_radius:.2f} m the tractor turns"
                 )
             if corner.entry_curvature > curvature_step * (1.0 + 1e-9):
                 problems.append(
-                    f"the blend starts with curvature {corner.entry_curvature:.3f} 1/m, more than the steering "
-                    f"reaches within blend_entry_time at max_steer_rate ({curvature_step:.3f} 1/m; which needs "
-                    f"blend_half_length >= {step_needs:.2f} m)"
+                    f"entry curvature {corner.entry_curvature:.3f} > {curvature_step:.3f} 1/m the steering reaches"
                 )
             if not problems:
                 continue
             needed = max(radius_needs, step_needs)
-            if after_feasible_blends:
+            room = self.blend_room(corner.index)
+            if needed > room + 1e-9:  # no length fits: advise only what can work
                 fix = (
-                    f"feasible_blends could not make it feasible: the neighbouring segments leave room for "
-                    f"{corner.half_length:.2f} m of the {needed:.2f} m it needs; lengthen them or make the corner less sharp"
+                    f"no blend fits: it needs a half-length >= {needed:.2f} m, the segments beside it leave "
+                    f"{room:.2f} m; lengthen them or make the corner less sharp"
                 )
+            elif after_feasible_blends:
+                fix = f"feasible_blends left {corner.half_length:.2f} m of the {needed:.2f} m it needs"
             else:
-                fix = f"has {corner.half_length:g} m; set blend_half_length >= {needed:.2f} m or use feasible blends"
+                fix = f"fix: --feasible-blends or blend_half_length >= {needed:.2f} m"
             issues.append(
                 FeasibilityIssue(
                     corner,
                     min_turning_radius,
-                    f"corner {corner.index} at ({corner.point[0]:g}, {corner.point[1]:g}): "
-                    + "; and ".join(problems) + f" -- {fix}",
+                    f"corner {corner.index} at ({corner.point[0]:g}, {corner.point[1]:g}): {corner.half_length:g} m "
+                    f"blend too sharp ({'; '.join(problems)}); {fix}",
                 )
             )
         return issues
