@@ -68,6 +68,16 @@ def build_parser() -> argparse.ArgumentParser:
                         help="seed of the injected faults and the realism profile's noise, an integer >= 0 (default 0)")
     run.set_defaults(func=cmd_run)
 
+    compare = sub.add_parser("compare", help="the paper's controller and the improved mode side by side on one scenario")
+    compare.add_argument("--scenario", default="n_shape", help="scenario name in config/scenarios or a YAML path (default: n_shape)")
+    compare.add_argument("--config", type=Path, action="append", default=None, metavar="FILE",
+                         help="ROS 2 parameter file layered on config/tractor.yaml (repeatable)")
+    compare.add_argument("--realism", default=None, metavar="NAME|FILE", help="the world (default: ideal)")
+    compare.add_argument("--seed", default=None, metavar="N", help="seed of the realism profile's noise (default 0)")
+    compare.add_argument("--out", type=Path, default=None,
+                         help="output folder, one run folder per row (default: runs/compare-<scenario>-<time>)")
+    compare.set_defaults(func=cmd_compare)
+
     report = sub.add_parser("report", help="metrics and plots from any bag that follows the topic contract")
     report.add_argument("bag", type=Path, help="a rosbag2 bag directory, a run folder (with bag/) or the bag's .mcap file")
     report.add_argument("--scenario", default=None,
@@ -189,8 +199,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     progress = ProgressBar(f"{Path(args.scenario).stem}", not args.quiet)
 
     def announce(simulation: Any, total_s: float) -> None:
-        for warning in simulation.planner.warnings:
-            print(f"tractor-sil: warning: {warning}", file=sys.stderr)
+        print_planner_warnings(simulation)
         if simulation.planner_config.feasible_blends and not args.quiet:
             lengths = ", ".join(f"{h:.2f}" for h in simulation.planner.blend_half_lengths)
             print(f"feasible blends: half-lengths {lengths} m" if lengths else "feasible blends: no corners to blend",
@@ -227,6 +236,76 @@ def cmd_run(args: argparse.Namespace) -> int:
     if interrupted:
         return EXIT_INTERRUPTED
     return EXIT_CHECK_FAILED if outcome.failed_checks else EXIT_OK
+
+
+def print_planner_warnings(simulation: Any) -> None:
+    """The planner's warnings, one line each, the scenario's path shown from here when it is below."""
+    source = Path(simulation.scenario.source)
+    try:
+        shown = str(source.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        shown = str(source)
+    for warning in simulation.planner.warnings:
+        print(f"tractor-sil: warning: {warning.replace(str(source), shown, 1)}", file=sys.stderr)
+
+
+# The main job's comparison: the paper's controller as the paper ran it, the same with blends
+# the tractor can follow, and the improved mode (README, "What you should see").
+COMPARED_RUNS = (
+    ("paper", "paper", False, "paper's fuzzy PID, the scenario's blends"),
+    ("paper-feasible", "paper", True, "paper's fuzzy PID, feasible blends"),
+    ("improved", "improved", True, "improved fuzzy PID, feasible blends"),
+)
+PAPER_FIGURES = "the paper reports 1.02 m path and 2.89 m time error (docs/paper_notes.md)"
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from tractor_sil.session import check_out_dir, run_scenario
+
+    out = args.out or _new_run_dir(f"compare-{Path(args.scenario).stem}")
+    seed = integer(args.seed, "--seed") if args.seed is not None else None
+    for folder, *_ in COMPARED_RUNS:  # every folder checked before the first run writes anything
+        check_out_dir(out / folder, "run", ("bag", "metrics.json"))
+    outcomes = []
+    for folder, controller, feasible, label in COMPARED_RUNS:
+        progress = ProgressBar(label, True)
+
+        def announce(simulation: Any, total_s: float, progress: ProgressBar = progress) -> None:
+            print_planner_warnings(simulation)
+            progress.start(total_s)
+
+        try:
+            outcomes.append(run_scenario(args.scenario, config=args.config, out_dir=out / folder, controller=controller,
+                                         feasible_blends=feasible, progress=progress, announce=announce,
+                                         realism=args.realism, seed=seed))
+        finally:
+            progress.close()
+        if outcomes[-1].metrics.get("interrupted"):
+            print(f"interrupted: wrote {out}")
+            return EXIT_INTERRUPTED
+    print(comparison_table([o.metrics for o in outcomes], [label for *_, label in COMPARED_RUNS]))
+    print(PAPER_FIGURES)
+    print(f"wrote {out}/{{{','.join(folder for folder, *_ in COMPARED_RUNS)}}} (bag/, metrics.json, plots)")
+    failures = [(label, f) for (*_, label), o in zip(COMPARED_RUNS, outcomes) for f in o.failed_checks]
+    for label, failure in failures:
+        print(f"tractor-sil: check failed: {label}: {failure}", file=sys.stderr)
+    return EXIT_CHECK_FAILED if failures else EXIT_OK
+
+
+def comparison_table(runs: Sequence[dict[str, Any]], labels: Sequence[str]) -> str:
+    """Runs of one scenario side by side: max / RMS path error and max time error after the
+    first 10 s [m], and whether each reached its goal."""
+    first = runs[0]
+    width = max(map(len, labels))
+    rows = [f"{first['scenario']}, {first['model']} model, {first.get('realism') or 'ideal'} world: "
+            "errors after the first 10 s [m]",
+            f"{'':{width}s}  {'path max':>8s}  {'path rms':>8s}  {'time max':>8s}  goal"]
+    for label, metrics in zip(labels, runs):
+        path, time = metrics["path_error"], metrics["time_error"]
+        goal = "reached" if metrics["reached_goal"] else f"missed by {metrics['final_distance_to_goal_m']:.2f} m"
+        rows.append(f"{label:{width}s}  {path['max_after_10s']:8.4f}  {path['rms_after_10s']:8.4f}  "
+                    f"{time['max_after_10s']:8.4f}  {goal}")
+    return "\n".join(rows)
 
 
 def fault_plan(args: argparse.Namespace) -> Any:
