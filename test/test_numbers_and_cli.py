@@ -83,7 +83,7 @@ def test_warnings_come_before_the_run_and_feasible_blends_say_their_lengths(tmp_
                              "--no-bag", "--no-plots", "--out", str(tmp_path / "a")],
                             capture_output=True, text=True, check=False, cwd=ROOT, env={"PYTHONUNBUFFERED": "1", **_env()})
     assert result.returncode == 0, result.stderr
-    assert "corner 1 at (0, 100): blend radius 0.60 m" in result.stderr
+    assert "corner 1 at (0, 100): 2 m blend too sharp (radius 0.60 m" in result.stderr
     result = subprocess.run([sys.executable, "-m", "tractor_sil.cli", "run", "--scenario", "n_shape", "--duration", "2",
                              "--feasible-blends", "--no-bag", "--no-plots", "--out", str(tmp_path / "b")],
                             capture_output=True, text=True, check=False, cwd=ROOT, env=_env())

@@ -336,7 +336,7 @@ def summary_table(metrics: dict[str, Any]) -> str:
 
     rows = [
         f"scenario {metrics.get('scenario')}  controller {metrics.get('controller')}  model {metrics.get('model')}"
-        + (f"  realism {metrics['realism']}" if metrics.get("realism", "ideal") != "ideal" else ""),
+        + (f"  realism {metrics['realism']}" if metrics.get("realism") not in (None, "ideal") else ""),
         f"{'':12s} {'max':>8s} {'rms':>8s} {'max>10s':>8s} {'rms>10s':>8s}   [m]",
     ]
     for key in ("path_error", "time_error"):
