@@ -86,6 +86,14 @@ def test_report_fails_a_missed_goal_as_run_does(tmp_path, capsys):
     partial = tmp_path / "partial"
     assert main(["run", "--scenario", str(scenario), "--duration", "15", "--out", str(partial), "--quiet", "--no-plots"]) == 0
     assert main(["report", str(partial), "--out", str(tmp_path / "r2")]) == 0
+    # So is a run the planner's run_duration cuts short (a launch with --duration), run and report alike.
+    short_config = tmp_path / "run8.yaml"
+    short_config.write_text("planner_node:\n  ros__parameters:\n    run_duration: 8.0\n")
+    cut = tmp_path / "cut"
+    assert main(["run", "--scenario", str(scenario), "--config", str(short_config), "--out", str(cut), "--quiet",
+                 "--no-plots"]) == 0
+    assert json.loads((cut / "metrics.json").read_text())["reached_goal"] is False
+    assert main(["report", str(cut), "--out", str(tmp_path / "r-cut")]) == 0
     # ...and report takes run's thresholds.
     assert main(["report", str(partial), "--out", str(tmp_path / "r3"), "--max-time-error", "1e-9"]) == 1
     assert "above --max-time-error" in capsys.readouterr().err

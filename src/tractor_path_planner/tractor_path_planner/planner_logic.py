@@ -127,6 +127,12 @@ class PlannerLogic:
         delay, the trajectory and ``settle_time`` for the tractor to arrive and stop."""
         if self.config.run_duration > 0.0:
             return self.config.run_duration
+        return self.whole_run_duration
+
+    @property
+    def whole_run_duration(self) -> float:
+        """The start delay, the trajectory and ``settle_time`` [s]: a run this long (or longer)
+        is checked for reaching its goal."""
         return self.config.start_delay + self.trajectory.duration + self.config.settle_time
 
     def done(self, now_ns: int) -> bool:

@@ -302,7 +302,7 @@ def run_scenario(
         dynamics_watchdog_trips=simulation.dynamics.watchdog_trips,
         dynamics_rejected_commands=simulation.dynamics.rejected,
     )
-    metrics["failed_checks"] = failed_checks(metrics, thresholds, run_duration >= simulation.default_duration)
+    metrics["failed_checks"] = failed_checks(metrics, thresholds, run_duration >= simulation.planner.whole_run_duration)
     if out_dir is not None:
         (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
         if plots and trace.t.size:
@@ -448,7 +448,7 @@ def report_bag(
     planned_duration = None
     if identity.scenario is not None and "planner_node" in identity.parameters:
         planner_values = bag_parameters(identity, None, "planner_node", bag, [])["planner_node"]
-        planned_duration = PlannerLogic(identity.scenario, PlannerConfig.from_parameters(planner_values)).run_duration
+        planned_duration = PlannerLogic(identity.scenario, PlannerConfig.from_parameters(planner_values)).whole_run_duration
     if scenario is not None or config is not None:
         loaded = load_scenario(scenario_path(scenario)) if scenario is not None else identity.scenario
         if loaded is None:
@@ -457,7 +457,7 @@ def report_bag(
         if config is not None:
             overrides["config"] = " + ".join(map(str, config_files(config)))
         planner = PlannerLogic(loaded, PlannerConfig.from_parameters(planner_values))
-        planned_duration = planner.run_duration
+        planned_duration = planner.whole_run_duration
         trace.path = planner.planned_path()[:, :2]
         goal = loaded.waypoints[-1]
         if scenario is not None:
@@ -488,7 +488,8 @@ def report_bag(
     metrics["sensed"] = sensed_metrics(builder, trace)
     metrics["odometry_to_command_latency_ms"] = builder.command_latency_ms()
     metrics["report_notes"] = notes
-    # The goal is checked as `run` checks it: when the bag lasts the whole run the planner planned.
+    # The goal is checked as `run` checks it: when the bag lasts the scenario's whole run (a
+    # launch with --duration shorter than that, like `run --duration`, is not checked for it).
     full_run = planned_duration is not None and metrics["sim_time_s"] >= planned_duration - GOAL_CHECK_SLACK_S
     metrics["failed_checks"] = failed_checks(metrics, thresholds, full_run)
     out_dir = Path(out_dir)

@@ -353,7 +353,7 @@ def _simulate(run: RunSpec) -> dict[str, Any]:
     metrics = compute_metrics(trace, goal=simulation.scenario.waypoints[-1])
     metrics["controller_stale_events"] = simulation.controller.stale_events
     thresholds = RunThresholds(run.thresholds.max_path_error, run.thresholds.max_time_error)
-    metrics["failed_checks"] = failed_checks(metrics, thresholds, duration >= simulation.default_duration)
+    metrics["failed_checks"] = failed_checks(metrics, thresholds, duration >= simulation.planner.whole_run_duration)
     return metrics
 
 
