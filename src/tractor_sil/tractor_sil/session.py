@@ -34,8 +34,19 @@ from tractor_common.topics import REQUIRED_FOR_REPORT, TOPIC_BY_KEY, TOPIC_BY_NA
 from tractor_fuzzy_pid.controller_logic import STALE_MODES, ControllerConfig, ControllerLogic
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
 from tractor_sil.actions import OperatorAction, in_order
-from tractor_sil.bag import read_bag
-from tractor_sil.config import NODE_PARAMETERS, Parameters, load_parameters, load_realism, realism_path, scenario_path
+from tractor_sil.bag import read_bag, remapped
+from tractor_sil.config import (
+    NODE_PARAMETERS,
+    ConfigFiles,
+    Parameters,
+    config_files,
+    identify_realism,
+    layer_parameters,
+    load_parameters,
+    load_realism,
+    realism_path,
+    scenario_path,
+)
 from tractor_sil.faults import FaultPlan
 from tractor_sil.field_metrics import add_field_figures
 from tractor_sil.metrics import GOAL_TOLERANCE, Trace, TraceBuilder, compute_metrics
@@ -43,6 +54,9 @@ from tractor_sil.plots import write_plots
 from tractor_sil.runner import NEVER_ENGAGED, Simulation
 
 PARAMETERS_KEY = "tractor_sil.parameters"
+# A bag "lasts the whole run" when it ends within this of the planner's run duration [s] (the
+# first odometry comes one period after the start, the recorder may stop a few messages early).
+GOAL_CHECK_SLACK_S = 0.5
 SCENARIO_KEY = "tractor_sil.scenario"
 
 
@@ -75,6 +89,16 @@ def check_number(value: float | None, option: str, *, minimum: float = 0.0, incl
         raise ConfigError(f"{option}: expected a finite number {bound}, got {value!r}")
 
 
+def check_out_dir(out_dir: Path, what: str, outputs: tuple[str, ...]) -> None:
+    """``--out`` must be a folder that does not hold ``outputs`` of an earlier run (they would
+    be overwritten, or mixed with this one's)."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise ConfigError(f"--out {out_dir}: is a file; expected a folder for the {what}")
+    there = [name for name in outputs if (out_dir / name).exists()]
+    if there:
+        raise ConfigError(f"--out {out_dir}: holds an earlier {what} already ({', '.join(there)}); choose another --out")
+
+
 def failed_checks(metrics: dict[str, Any], thresholds: Thresholds, full_run: bool) -> list[str]:
     """One sentence per check the run failed: the goal (when the run lasted the whole
     scenario) and the user's thresholds."""
@@ -105,8 +129,30 @@ def set_parameter(parameters: Parameters, node: str, key: str, value: Any, where
     parameters[node][key] = spec.check(value, where)
 
 
+def override_targets(key: str) -> list[tuple[str, str]]:
+    """The (node, parameter) pairs an override ``NODE.PARAMETER`` or ``/**.PARAMETER`` sets: a
+    ``/**`` key sets every node that declares it, as ROS applies ``/**``. A tractor parameter
+    (the geometry and limits every node shares) is refused for one node: it would simulate one
+    tractor and plan and steer for another."""
+    from tractor_common.params import TRACTOR_PARAMETERS, WILDCARD
+
+    node, _, name = key.partition(".")
+    if node == WILDCARD:
+        targets = [(n, name) for n, specs in NODE_PARAMETERS.items() if any(s.name == name for s in specs)]
+        if not targets:
+            raise ConfigError(f"parameter {key}: no node declares '{name}' (`tractor-sil params` lists them)")
+        return targets
+    if node not in NODE_PARAMETERS or not name:
+        raise ConfigError(f"parameter {key}: expected NODE.PARAMETER or {WILDCARD}.PARAMETER, "
+                          f"NODE one of {', '.join(NODE_PARAMETERS)}")
+    if name in TRACTOR_PARAMETERS:
+        raise ConfigError(f"parameter {key}: '{name}' is a tractor parameter shared by every node; "
+                          f"vary it as {WILDCARD}.{name}")
+    return [(node, name)]
+
+
 def prepare_parameters(
-    config: Path | None,
+    config: ConfigFiles,
     scenario_file: Path,
     *,
     model: str | None = None,
@@ -168,7 +214,7 @@ def stop_on_signals() -> Iterator[StopRequest]:
 def prepare_simulation(
     scenario: str,
     *,
-    config: Path | None = None,
+    config: ConfigFiles = None,
     model: str | None = None,
     controller: str | None = None,
     feasible_blends: bool = False,
@@ -194,10 +240,8 @@ def prepare_simulation(
         parameters["controller_node"]["engage_on_start"] = switches[0].kind == "disengage"
         parameters["planner_node"]["wait_for_engage"] = True
     for key, value in (overrides or {}).items():
-        node, _, name = key.partition(".")
-        if node not in parameters:
-            raise ConfigError(f"parameter {key}: expected NODE.PARAMETER, NODE one of {', '.join(parameters)}")
-        set_parameter(parameters, node, name, value, f"parameter {key}")
+        for node, name in override_targets(key):
+            set_parameter(parameters, node, name, value, f"parameter {key}")
     loaded = load_scenario(scenario_file)
     if start_offset is not None:  # a perturbed start: the tractor is not placed exactly at the path's start
         start = loaded.initial_pose
@@ -209,7 +253,7 @@ def prepare_simulation(
 def run_scenario(
     scenario: str,
     *,
-    config: Path | None = None,
+    config: ConfigFiles = None,
     out_dir: Path | None = None,
     model: str | None = None,
     controller: str | None = None,
@@ -242,9 +286,8 @@ def run_scenario(
         raise ConfigError(NEVER_ENGAGED)
     if out_dir is not None:
         out_dir = Path(out_dir)
+        check_out_dir(out_dir, "run", ("bag", "metrics.json"))
         out_dir.mkdir(parents=True, exist_ok=True)
-        if record and (out_dir / "bag").exists():
-            raise ConfigError(f"{out_dir / 'bag'}: exists already; choose another --out")
     bag_path = out_dir / "bag" if (record and out_dir is not None) else None
     run_duration = simulation.default_duration if duration is None else duration
     if announce is not None:
@@ -281,7 +324,7 @@ def run_scenario(
         dynamics_watchdog_trips=simulation.dynamics.watchdog_trips,
         dynamics_rejected_commands=simulation.dynamics.rejected,
     )
-    metrics["failed_checks"] = failed_checks(metrics, thresholds, run_duration >= simulation.default_duration)
+    metrics["failed_checks"] = failed_checks(metrics, thresholds, run_duration >= simulation.whole_run_duration)
     add_field_figures(metrics, loaded, trace, simulation.planner_config.start_delay, out_dir, plots)
     if out_dir is not None:
         (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
@@ -344,6 +387,23 @@ def bag_identity(documents: dict[str, dict[str, Any]], custom: dict[str, str], w
     return BagIdentity(parameters, str(name), scenario)
 
 
+def bag_parameters(identity: BagIdentity, config: ConfigFiles, node: str, bag: Path, notes: list[str]) -> Parameters:
+    """The parameters a bag was recorded with (``config/tractor.yaml`` where it says nothing),
+    with the ``--config`` files layered on top; ``notes`` says where ``node``'s came from."""
+    parameters = load_parameters(None)
+    for name, values in identity.parameters.items():
+        if name in parameters:
+            declared = parameters[name]
+            parameters[name] = declared | {k: v for k, v in values.items() if k in declared}
+    if node not in identity.parameters:
+        notes.append(f"{bag}: no {node} parameters in the bag; used config/tractor.yaml")
+    files = config_files(config)
+    if files:
+        parameters = layer_parameters(parameters, files)
+        notes.append(f"{node} parameters: the bag's, with {' + '.join(map(str, files))} (--config) on top")
+    return parameters
+
+
 def resolve_bag(path: Path) -> Path:
     """The bag directory for what a user points at: the bag, a run folder holding ``bag/``, or
     the bag's ``.mcap`` file."""
@@ -369,13 +429,19 @@ def _offset_from(points: np.ndarray, path: np.ndarray) -> float:
 
 
 def report_bag(
-    bag: Path, out_dir: Path, *, scenario: str | None = None, config: Path | None = None
+    bag: Path, out_dir: Path, *, scenario: str | None = None, config: ConfigFiles = None,
+    remap: Mapping[str, str] | None = None, thresholds: Thresholds = Thresholds(),
 ) -> tuple[dict[str, Any], list[str]]:
     """Metrics and plots from a bag; returns the metrics and notes on what was missing or
     overridden. The path, goal and identity come from the bag itself unless ``scenario`` or
-    ``config`` override them (which the notes and ``metrics["overrides"]`` then say)."""
+    ``config`` override them (which the notes and ``metrics["overrides"]`` then say); ``remap``
+    renames the bag's topics (FROM -> TO) first. ``metrics["failed_checks"]`` are ``run``'s:
+    the goal, when the bag lasts the whole scenario, and the ``thresholds``."""
+    check_number(thresholds.max_path_error, "--max-path-error")
+    check_number(thresholds.max_time_error, "--max-time-error")
     bag = resolve_bag(bag)
-    opened = read_bag(bag)
+    check_out_dir(Path(out_dir), "report", ())
+    opened = remapped(read_bag(bag), remap or {})
     notes: list[str] = list(opened.notes)
     for topic, msgtype in opened.topic_types.items():
         spec = TOPIC_BY_NAME.get(topic)
@@ -398,22 +464,23 @@ def report_bag(
         raise BagError(f"{bag}: no /tractor/odom messages could be read")
     identity = bag_identity(builder.identity, opened.custom_data, bag)
     overrides: dict[str, str] = {}
+    if remap:
+        overrides["remap"] = " ".join(f"{s}:={t}" for s, t in remap.items())
     scenario_name = identity.scenario_name
     goal = identity.scenario.waypoints[-1] if identity.scenario is not None else None
+    planned_duration = None
+    if identity.scenario is not None and "planner_node" in identity.parameters:
+        planner_values = bag_parameters(identity, None, "planner_node", bag, [])["planner_node"]
+        planned_duration = PlannerLogic(identity.scenario, PlannerConfig.from_parameters(planner_values)).whole_run_duration
     if scenario is not None or config is not None:
         loaded = load_scenario(scenario_path(scenario)) if scenario is not None else identity.scenario
         if loaded is None:
             raise BagError(f"{bag}: the bag does not carry its scenario; give --scenario with --config")
+        planner_values = bag_parameters(identity, config, "planner_node", bag, notes)["planner_node"]
         if config is not None:
-            planner_values = load_parameters(config)["planner_node"]
-            overrides["config"] = str(config)
-            notes.append(f"planner settings from {config} (--config), not the bag's")
-        elif "planner_node" in identity.parameters:
-            planner_values = identity.parameters["planner_node"]
-        else:
-            planner_values = load_parameters(None)["planner_node"]
-            notes.append(f"{bag}: no planner parameters in the bag; re-planned with the default parameter file")
+            overrides["config"] = " + ".join(map(str, config_files(config)))
         planner = PlannerLogic(loaded, PlannerConfig.from_parameters(planner_values))
+        planned_duration = planner.whole_run_duration
         trace.path = planner.planned_path()[:, :2]
         goal = loaded.waypoints[-1]
         if scenario is not None:
@@ -436,6 +503,7 @@ def report_bag(
         "controller": identity.value("controller_node", "controller"),
         "model": identity.value("dynamics_node", "model"),
         "feasible_blends": identity.value("planner_node", "feasible_blends", None),
+        "realism": identify_realism(identity.parameters.get("dynamics_node")),
         "bag": str(bag),
         "overrides": overrides,
     }
@@ -444,6 +512,10 @@ def report_bag(
     metrics["odometry_to_command_latency_ms"] = builder.command_latency_ms()
     metrics["command_answers"] = builder.command_answers()
     metrics["report_notes"] = notes
+    # The goal is checked as `run` checks it: when the bag lasts the scenario's whole run (a
+    # launch with --duration shorter than that, like `run --duration`, is not checked for it).
+    full_run = planned_duration is not None and metrics["sim_time_s"] >= planned_duration - GOAL_CHECK_SLACK_S
+    metrics["failed_checks"] = failed_checks(metrics, thresholds, full_run)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     field_scenario = loaded if (scenario is not None or config is not None) else identity.scenario
@@ -468,7 +540,7 @@ class ReplayResult:
     cut_off: int = 0  # commands whose odometry came after the bag's last one (the recording stopped)
 
 
-def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
+def replay_bag(bag: Path, *, config: ConfigFiles = None, remap: Mapping[str, str] | None = None) -> ReplayResult:
     """Recompute every command of a bag from the inputs it was computed from, and compare.
 
     Each ``/tractor/controller/command_log`` entry names the odometry it answers and the
@@ -477,7 +549,7 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
     record`` bag of the live graph replays as exactly as the runner's own.
     """
     bag = resolve_bag(bag)
-    opened = read_bag(bag)
+    opened = remapped(read_bag(bag), remap or {})
     topic = {key: spec.name for key, spec in TOPIC_BY_KEY.items()}
     if topic["command_log"] not in opened.topic_types:
         raise BagError(
@@ -523,14 +595,7 @@ def replay_bag(bag: Path, *, config: Path | None = None) -> ReplayResult:
             malformed += 1
     identity = bag_identity(documents, opened.custom_data, bag)
     notes: list[str] = list(opened.notes)
-    if config is not None:
-        values = load_parameters(config)["controller_node"]
-        notes.append(f"controller parameters from {config} (--config), not the bag's")
-    elif "controller_node" in identity.parameters:
-        values = load_parameters(None)["controller_node"] | identity.parameters["controller_node"]
-    else:
-        values = load_parameters(None)["controller_node"]
-        notes.append(f"{bag}: no controller parameters in the bag; replayed with the default parameter file")
+    values = bag_parameters(identity, config, "controller_node", bag, notes)["controller_node"]
     logic = ControllerLogic(ControllerConfig.from_parameters(values), values=values)
     revision_values = _revision_values(values, revisions, replace_base=config is not None)
     if path is not None:
