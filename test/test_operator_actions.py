@@ -55,7 +55,7 @@ def test_a_default_run_logs_what_it_always_logged_and_says_it_is_engaged(plain):
     assert all(r.engaged and r.parameters_revision == 0 for r in records)
     raw = read(plain, "/tractor/controller/command_log")[0][1]
     assert {kv.key for kv in raw.status[0].values} == {"drive", "steer", "receive_ns", "odom_stamp_ns", "joints_stamp_ns",
-                                                       "reference_stamp_ns", "twist_stamp_ns"}
+                                                       "reference_stamp_ns", "twist_stamp_ns", "sequence"}
     assert [msg.data for _, msg in read(plain, "/tractor/engaged")] == [True]
 
 
