@@ -65,6 +65,7 @@ class TraceBuilder:
         self._ref: list[ReferenceSample] = []
         self._joints: list[JointSample] = []
         self._status: list[tuple[float, dict[str, float]]] = []
+        self.last_status: StatusReport | None = None  # the controller's last word: its final mode and reason
         self._truth: list[OdometrySample] = []
         self._odom_log_ns: dict[int, int] = {}  # odometry stamp -> when the bag got it
         self._answered: list[int] = []  # odometry stamp each command answers (-1: watchdog), in order
@@ -170,6 +171,7 @@ class TraceBuilder:
             self._path = np.array(points, dtype=np.float64).reshape(-1, 2)
 
     def _add_status(self, report: StatusReport, log_time_ns: int) -> None:
+        self.last_status = report
         numbers = {k: float(v) for k, v in report.values.items() if isinstance(v, (int, float))}
         self._status.append((report.stamp_ns / NS_PER_S, numbers))
 

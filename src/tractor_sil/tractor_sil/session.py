@@ -512,6 +512,9 @@ def report_bag(
     metrics["odometry_to_command_latency_ms"] = builder.command_latency_ms()
     metrics["command_answers"] = builder.command_answers()
     metrics["report_notes"] = notes
+    if builder.last_status is not None:  # how the controller ended, as `run` reads it from the logic
+        metrics["controller_final_mode"] = builder.last_status.values.get("mode")
+        metrics["controller_final_reason"] = builder.last_status.message
     # The goal is checked as `run` checks it: when the bag lasts the scenario's whole run (a
     # launch with --duration shorter than that, like `run --duration`, is not checked for it).
     full_run = planned_duration is not None and metrics["sim_time_s"] >= planned_duration - GOAL_CHECK_SLACK_S
