@@ -13,6 +13,7 @@ from tractor_common.errors import ScenarioError
 from tractor_common.params import ParamSpec, ParamValue, tractor_parameter
 from tractor_common.samples import ReferenceSample
 from tractor_common.scenario import Scenario
+from tractor_path_planner.timed_path import TimedPath, timed_path
 from tractor_path_planner.trajectory import (
     DEFAULT_FEASIBILITY_MARGIN,
     Trajectory,
@@ -98,14 +99,17 @@ class PlannerLogic:
             )
         self.scenario = scenario
         self.config = config
-        self.trajectory: Trajectory
-        self.trajectory, self.issues = build_trajectory(
-            scenario,
-            min_turning_radius=config.min_turning_radius,
-            feasible_blends=config.feasible_blends,
-            margin=config.feasibility_margin,
-            curvature_step=config.max_curvature_step,
-        )
+        self.trajectory: Trajectory | TimedPath
+        if scenario.segments:  # a planned field: the general timed path
+            self.trajectory, self.issues = timed_path(scenario), []
+        else:
+            self.trajectory, self.issues = build_trajectory(
+                scenario,
+                min_turning_radius=config.min_turning_radius,
+                feasible_blends=config.feasible_blends,
+                margin=config.feasibility_margin,
+                curvature_step=config.max_curvature_step,
+            )
         self.origin_ns: int | None = None
         self.started_ns: int | None = None
         self.engaged = False  # the controller's last /tractor/engaged (read with wait_for_engage)
@@ -158,6 +162,12 @@ class PlannerLogic:
         delay, the trajectory and ``settle_time`` for the tractor to arrive and stop."""
         if self.config.run_duration > 0.0:
             return self.config.run_duration
+        return self.whole_run_duration
+
+    @property
+    def whole_run_duration(self) -> float:
+        """The start delay, the trajectory and ``settle_time`` [s]: a run this long (or longer)
+        is checked for reaching its goal."""
         return self.config.start_delay + self.trajectory.duration + self.config.settle_time
 
     def done(self, now_ns: int) -> bool:

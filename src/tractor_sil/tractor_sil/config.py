@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import math
 import os
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -13,6 +15,7 @@ from tractor_common.params import (
     WILDCARD,
     ParamSpec,
     ParamValue,
+    apply_parameter_file,
     load_parameter_file,
     tractor_parameter,
 )
@@ -53,17 +56,38 @@ def default_parameter_file() -> Path:
     return config_dir() / "tractor.yaml"
 
 
-def load_parameters(path: Path | None = None) -> Parameters:
-    """Every node's parameters from ``path`` (default ``config/tractor.yaml``), validated."""
-    path = path or default_parameter_file()
-    parameters = load_parameter_file(path, NODE_PARAMETERS)
-    check_consistency(parameters, str(path))
+ConfigFiles = Path | str | Sequence[Path | str] | None
+
+
+def config_files(config: ConfigFiles) -> list[Path]:
+    """The parameter files a user gave (``--config A --config B``), in order."""
+    if config is None:
+        return []
+    if isinstance(config, (str, Path)):
+        return [Path(config)]
+    return [Path(c) for c in config]
+
+
+def load_parameters(config: ConfigFiles = None) -> Parameters:
+    """Every node's parameters: ``config/tractor.yaml``, then each file of ``config`` on top
+    (later wins, per node and ``/**``, as ROS layers several ``--params-file``s), validated."""
+    parameters = load_parameter_file(default_parameter_file(), NODE_PARAMETERS)
+    return layer_parameters(parameters, config, str(default_parameter_file()))
+
+
+def layer_parameters(parameters: Parameters, config: ConfigFiles, where: str = "parameters") -> Parameters:
+    """``parameters`` with each file of ``config`` layered on top, then checked across nodes."""
+    files = config_files(config)
+    for path in files:
+        parameters = apply_parameter_file(parameters, path, NODE_PARAMETERS)
+    check_consistency(parameters, str(files[-1]) if files else where)
     return parameters
 
 
 def check_consistency(parameters: Parameters, where: str) -> None:
-    """Checks across nodes: the physics step may not be longer than any node's period; the
-    controller publishes the command interface the dynamics obeys."""
+    """Checks across parameters: the physics step may not be longer than any node's period, the
+    centre of mass lies between the axles (L_r < wheelbase), and the controller publishes the
+    command interface the dynamics obeys."""
     interfaces = [parameters[node].get("command_interface", "float64") for node in ("controller_node", "dynamics_node")]
     if interfaces[0] != interfaces[1]:
         raise ConfigError(
@@ -86,6 +110,12 @@ def check_consistency(parameters: Parameters, where: str) -> None:
             f"{where}: controller_node.engage_on_start is false but planner_node.wait_for_engage is false: the "
             "reference would start before the tractor is engaged; set planner_node.wait_for_engage: true"
         )
+    dynamics = parameters["dynamics_node"]
+    if float(dynamics["L_r"]) >= float(dynamics["wheelbase"]):
+        raise ConfigError(
+            f"{where}: dynamics_node.L_r: {float(dynamics['L_r']):g} m puts the centre of mass at or behind the "
+            f"front axle (wheelbase {float(dynamics['wheelbase']):g} m); expected L_r < wheelbase"
+        )
 
 
 def _named_file(name_or_path: str, folder_name: str, what: str) -> Path:
@@ -98,8 +128,12 @@ def _named_file(name_or_path: str, folder_name: str, what: str) -> Path:
     folder = config_dir() / folder_name
     path = folder / f"{name_or_path}.yaml"
     if not path.is_file():
-        known = ", ".join(p.stem for p in sorted(folder.glob("*.yaml")))
-        raise ConfigError(f"unknown {what.removesuffix(' file')} '{name_or_path}' (in {folder}: {known})")
+        import difflib
+
+        names = [p.stem for p in sorted(folder.glob("*.yaml"))]
+        close = difflib.get_close_matches(name_or_path, names, n=1, cutoff=0.6)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        raise ConfigError(f"unknown {what.removesuffix(' file')} '{name_or_path}'{hint} (in {folder}: {', '.join(names)})")
     return path
 
 
@@ -151,6 +185,26 @@ def load_realism(path: Path) -> dict[str, dict[str, ParamValue]]:
                 raise unknown_parameter(key, sorted(specs), f"{path}: {node} (a realism profile)")
             result[node][key] = specs[key].check(value, f"{path}: {node}")
     return result
+
+
+def identify_realism(dynamics: dict[str, Any] | None) -> str | None:
+    """The realism profile of ``config/realism/`` whose world a dynamics node's parameters
+    describe (every realism parameter but the seed equal), ``"custom"`` if none does, None if
+    there are no parameters (a bag without its identity)."""
+    from tractor_dynamics.dynamics_logic import REALISM_PARAMETERS
+
+    if not dynamics:
+        return None
+    world = [spec for spec in REALISM_PARAMETERS if spec.name != "sensor_seed"]
+
+    def same(values: dict[str, Any]) -> bool:
+        return all(math.isclose(float(dynamics.get(spec.name, spec.default)), float(values.get(spec.name, spec.default)),
+                                rel_tol=1e-12, abs_tol=1e-15) for spec in world)
+
+    for path in sorted((config_dir() / "realism").glob("*.yaml")):
+        if same(load_realism(path)["dynamics_node"]):
+            return path.stem
+    return "custom"
 
 
 def resolve_scenario(name_or_path: str) -> Scenario:

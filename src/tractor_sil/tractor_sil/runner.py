@@ -249,6 +249,15 @@ class Simulation:
         end = engaged_run_end(self.actions, self.controller_config.engage_on_start, self.planner.run_duration)
         return math.inf if end is None else end  # never engaged long enough: only a given duration ends it
 
+    @property
+    def whole_run_duration(self) -> float:
+        """The planner's whole run (start delay + trajectory + settle_time, engaged time where it
+        waits for the engagement) [s]: a run this long or longer is checked for its goal."""
+        if not self.planner_config.wait_for_engage:
+            return self.planner.whole_run_duration
+        end = engaged_run_end(self.actions, self.controller_config.engage_on_start, self.planner.whole_run_duration)
+        return math.inf if end is None else end
+
     def run(
         self,
         bag_path: Path | None = None,
