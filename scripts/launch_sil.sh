@@ -3,7 +3,8 @@
 #
 #   source /opt/ros/jazzy/setup.bash && source install/setup.bash
 #   scripts/launch_sil.sh [--rtf X] [--duration S] [--realism NAME|FILE] [--controller NAME]
-#                         [--feasible-blends] [--program NAME|FILE] [--until-stopped] [SCENARIO] [BAG_DIR]
+#                         [--feasible-blends] [--program NAME|FILE] [--localisation direct|robot_localization]
+#                         [--until-stopped] [SCENARIO] [BAG_DIR]
 #       SCENARIO   name in config/scenarios (of this source tree) or a YAML path (default n_shape)
 #       BAG_DIR    bag to create (default runs/ros-<time>/bag)
 #       --rtf X    simulated seconds per wall second (default 1; 5 runs a 400 s scenario in 80 s)
@@ -15,6 +16,11 @@
 #       --program NAME|FILE  play the excitation programme config/excitation/NAME.yaml instead of
 #                      tracking (controller: excitation; docs/identification.md); lasts the programme
 #       --until-stopped  run until Ctrl-C instead
+#       --localisation direct|robot_localization  direct (default): the controller reads the
+#                      dynamics' /tractor/odom; robot_localization: the dynamics publishes a real
+#                      tractor's raw sensors (NavSatFix, Imu, wheel odometry), ekf_node and
+#                      navsat_transform_node (config/localisation/) fuse them, the controller
+#                      reads /odometry/filtered and the ekf publishes odom -> base_link
 #   Environment: TRACTOR_SIL_CONFIG_DIR=DIR (default this tree's config/), TRACTOR_SIL_PARAMS=FILE
 #   (default DIR/tractor.yaml).
 #
@@ -38,6 +44,7 @@ here="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 rtf=1.0
 duration=0
 realism=ideal
+localisation=direct
 controller=""
 feasible_blends=""
 program=""
@@ -57,7 +64,10 @@ while [[ $# -gt 0 ]]; do
       shift 2 ;;
     --feasible-blends) feasible_blends=true; shift ;;
     --until-stopped) self_stop=false; shift ;;
-    -h|--help) sed -n '2,22p' "${BASH_SOURCE[0]}"; exit 0 ;;
+    --localisation)
+      [[ $# -ge 2 ]] || { say "$1 needs direct or robot_localization (see --help)"; exit 2; }
+      localisation="$2"; shift 2 ;;
+    -h|--help) sed -n '2,26p' "${BASH_SOURCE[0]}"; exit 0 ;;
     -*) say "unknown option $1 (see --help)"; exit 2 ;;
     *) positional+=("$1"); shift ;;
   esac
@@ -138,6 +148,14 @@ realism_file="$realism"
 [[ "$realism_file" == *.yaml || "$realism_file" == *.yml ]] || realism_file="$config/realism/$realism.yaml"
 [[ -f "$realism_file" ]] || { say "realism profile $realism_file not found"; exit 2; }
 [[ ! -e "$bag" ]] || { say "$bag exists already; give another BAG_DIR"; exit 2; }
+case "$localisation" in
+  direct|robot_localization) ;;
+  *) say "--localisation: expected direct or robot_localization, got '$localisation'"; exit 2 ;;
+esac
+if [[ "$localisation" == robot_localization ]]; then
+  ros2 pkg prefix robot_localization >/dev/null 2>&1 \
+    || { say "--localisation robot_localization: the ROS package robot_localization is not installed"; exit 2; }
+fi
 # The same checks as `tractor-sil run` (one line naming the file and key), before anything starts.
 check=(python3 -m tractor_sil.config check "$params" "$scenario_file" --real-time-factor "$rtf" --duration "$duration"
        --realism "$realism_file")
@@ -159,6 +177,9 @@ fi
 mkdir -p "$(dirname "$bag")"
 
 topics=($(python3 -m tractor_sil.config topics))
+if [[ "$localisation" == robot_localization ]]; then
+  topics+=(/tractor/gps/fix /tractor/imu/data /tractor/wheel/odometry /tf_static /odometry/filtered /odometry/gps)
+fi
 start() { local name="$1"; shift; setsid "$@" & pids+=("$!"); names+=("$name"); }
 
 recorder_qos="$(dirname "$bag")/recorder_qos.yaml"  # a queue deep enough for a loaded machine
@@ -174,14 +195,28 @@ done
 # Per-node values go in a second parameter file: ROS gives a node's own block in a file
 # precedence over -p on the command line, so -p could not override the shared file.
 overrides="$(dirname "$bag")/launch_overrides.yaml"
+waiters=2  # the controller and the recorder
+sensors=""
+if [[ "$localisation" == robot_localization ]]; then
+  waiters=1  # /tractor/odom: the recorder only (the controller reads the ekf's)
+  sensors=", driver_sensors: true, publish_odom_tf: false"  # the raw sensors; the ekf's odom -> base_link
+fi
 cat >"$overrides" <<EOF
 dynamics_node:
-  ros__parameters: {scenario_file: "$scenario_file", use_sim_time: false, real_time_factor: $rtf, wait_for_subscribers: 2}
+  ros__parameters: {scenario_file: "$scenario_file", use_sim_time: false, real_time_factor: $rtf, wait_for_subscribers: $waiters$sensors}
 planner_node:
   ros__parameters: {scenario_file: "$scenario_file", use_sim_time: true, exit_when_done: $self_stop, run_duration: $duration, wait_for_subscribers: 2${feasible_blends:+, feasible_blends: true}}
 controller_node:
   ros__parameters: {use_sim_time: true, wait_for_subscribers: 1${controller:+, controller: "$controller"}${program_file:+, excitation_program: "$program_file"}}
 EOF
+controller_remap=()
+if [[ "$localisation" == robot_localization ]]; then
+  controller_remap=(-r /tractor/odom:=/odometry/filtered)
+  start ekf_node ros2 run robot_localization ekf_node --ros-args -r __node:=ekf_filter_node \
+    --params-file "$config/localisation/ekf.yaml"
+  start navsat_transform ros2 run robot_localization navsat_transform_node --ros-args -r __node:=navsat_transform \
+    --params-file "$config/localisation/navsat.yaml" -r imu:=/tractor/imu/data -r gps/fix:=/tractor/gps/fix
+fi
 # The dynamics starts last and holds the clock until the controller and the recorder subscribe;
 # the controller subscribes its odometry once the recorder has its commands' topics.
 for node in controller_node planner_node dynamics_node; do
@@ -190,8 +225,10 @@ for node in controller_node planner_node dynamics_node; do
     planner_node) package=tractor_path_planner ;;
     *) package=tractor_fuzzy_pid ;;
   esac
+  remap=()
+  [[ "$node" == controller_node ]] && remap=("${controller_remap[@]}")
   start "$node" ros2 run "$package" "$node" --ros-args --params-file "$params" --params-file "$realism_file" \
-    --params-file "$overrides"
+    --params-file "$overrides" "${remap[@]}"
 done
 
 say "running $scenario at ${rtf}x real time, recording to $bag; Ctrl-C to stop"

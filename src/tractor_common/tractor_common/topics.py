@@ -53,8 +53,24 @@ TOPICS: tuple[TopicSpec, ...] = (
 # (zero commands). Published back on /tractor/engaged.
 ENGAGE_SERVICE = "/tractor/controller/engage"
 
-TOPIC_BY_KEY = {topic.key: topic for topic in TOPICS}
-TOPIC_BY_NAME = {topic.name: topic for topic in TOPICS}
+# Extension: topics of a real tractor's driver, used only when a run selects them (so the
+# default graph and its bags hold exactly TOPICS): the command interfaces beside the two
+# Float64 commands (``command_interface``, docs/interfaces.md).
+DRIVER_TOPICS: tuple[TopicSpec, ...] = (
+    TopicSpec("cmd_ackermann", "/tractor/cmd/ackermann", "ackermann_msgs/msg/AckermannDriveStamped", "controller_node",
+              50.0, extension=True),
+    TopicSpec("cmd_twist", "/tractor/cmd/twist", "geometry_msgs/msg/TwistStamped", "controller_node", 50.0,
+              extension=True),
+    # A real tractor's raw sensors (dynamics_node's ``driver_sensors``), under robot_localization's
+    # and nmea_navsat_driver's default names in the /tractor namespace.
+    TopicSpec("gps_fix", "/tractor/gps/fix", "sensor_msgs/msg/NavSatFix", "dynamics_node", 10.0, extension=True),
+    TopicSpec("imu", "/tractor/imu/data", "sensor_msgs/msg/Imu", "dynamics_node", 50.0, extension=True),
+    TopicSpec("wheel_odometry", "/tractor/wheel/odometry", "nav_msgs/msg/Odometry", "dynamics_node", 50.0, extension=True),
+    TopicSpec("tf_static", "/tf_static", "tf2_msgs/msg/TFMessage", "dynamics_node", None, latched=True, extension=True),
+)
+
+TOPIC_BY_KEY = {topic.key: topic for topic in TOPICS + DRIVER_TOPICS}
+TOPIC_BY_NAME = {topic.name: topic for topic in TOPICS}  # the contract a report checks a bag against
 
 # The topics a bag must hold for `tractor-sil report` (the others are welcome, not required).
 REQUIRED_FOR_REPORT = ("odom", "reference")

@@ -20,7 +20,10 @@ from collections.abc import Callable
 from typing import Any
 
 from tractor_common.angles import yaw_through_quaternion
+from tractor_common.driver_commands import AckermannCommand, TwistCommand
 from tractor_common.messages import (
+    ackermann_from_msg,
+    ackermann_to_msg,
     bool_from_msg,
     bool_to_msg,
     clock_to_msg,
@@ -29,8 +32,12 @@ from tractor_common.messages import (
     float64_from_msg,
     float64_to_msg,
     format_status_value,
+    imu_from_msg,
+    imu_to_msg,
     joint_state_from_msg,
     joint_state_to_msg,
+    navsatfix_from_msg,
+    navsatfix_to_msg,
     odometry_from_msg,
     odometry_to_msg,
     parameters_from_msg,
@@ -40,9 +47,14 @@ from tractor_common.messages import (
     reference_to_msg,
     reference_twist_from_msg,
     reference_twist_to_msg,
+    single_precision,
     status_from_msg,
     status_to_msg,
     tf_to_msg,
+    twist_command_from_msg,
+    twist_command_to_msg,
+    wheel_odometry_from_msg,
+    wheel_odometry_to_msg,
 )
 from tractor_common.samples import JointSample, OdometrySample, ReferenceSample, StatusReport
 from tractor_common.topics import TOPIC_BY_KEY
@@ -68,6 +80,12 @@ def reference_pose_as_received(sample: ReferenceSample) -> ReferenceSample:
 def reference_twist_as_received(sample: ReferenceSample) -> tuple[float, float, int]:
     """``/tractor/reference_twist``: speed [m/s], yaw rate = speed x curvature [rad/s], stamp."""
     return float(sample.speed), float(sample.speed * sample.curvature), sample.stamp_ns
+
+
+def ackermann_as_received(command: AckermannCommand) -> AckermannCommand:
+    """AckermannDrive's fields are float32: a subscriber gets them rounded to single precision."""
+    angle, velocity, speed = single_precision(command.steering_angle, command.steering_angle_velocity, command.speed)
+    return AckermannCommand(command.stamp_ns, speed, angle, velocity)
 
 
 def status_as_received(report: StatusReport) -> StatusReport:
@@ -100,6 +118,11 @@ ENCODE: dict[str, Callable[[Any, Any], Any]] = {
     "command_log": command_record_to_msg,
     "status": status_to_msg,
     "clock": clock_to_msg,
+    "cmd_ackermann": ackermann_to_msg,
+    "cmd_twist": twist_command_to_msg,
+    "gps_fix": navsatfix_to_msg,
+    "imu": imu_to_msg,
+    "wheel_odometry": wheel_odometry_to_msg,
     "engaged": bool_to_msg,
 }
 
@@ -115,6 +138,11 @@ DECODE: dict[str, Callable[[Any], Any]] = {
     "command_log": command_record_from_msg,
     "status": status_from_msg,
     "parameters": parameters_from_msg,
+    "cmd_ackermann": ackermann_from_msg,
+    "cmd_twist": twist_command_from_msg,
+    "gps_fix": navsatfix_from_msg,
+    "imu": imu_from_msg,
+    "wheel_odometry": wheel_odometry_from_msg,
     "engaged": lambda msg: bool_from_msg(msg, TOPIC_BY_KEY["engaged"].name),
 }
 
@@ -127,6 +155,8 @@ AS_RECEIVED: dict[str, Callable[[Any], Any]] = {
     "cmd_drive": float,
     "cmd_steer": float,
     "status": status_as_received,
+    "cmd_ackermann": ackermann_as_received,
+    "cmd_twist": lambda command: TwistCommand(command.stamp_ns, float(command.speed), float(command.yaw_rate)),
 }
 
 

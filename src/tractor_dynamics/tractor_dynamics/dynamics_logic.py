@@ -11,9 +11,16 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 from tractor_common.angles import seconds_to_ns
+from tractor_common.driver_commands import (
+    AckermannCommand,
+    TwistCommand,
+    command_interface_parameter,
+    steering_angle_of_twist,
+)
 from tractor_common.params import ParamSpec, ParamValue, tractor_parameter
 from tractor_common.samples import JointSample, OdometrySample
 from tractor_common.scenario import Pose2D
+from tractor_dynamics.driver_sensors import DRIVER_SENSOR_PARAMETERS, GnssParams
 from tractor_dynamics.model import (
     MODELS,
     PlantParams,
@@ -98,7 +105,7 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("servo_ki_sigma", _SERVO.ki_sigma, "Curvature-rate servo integral gain", "1/s^2", 0.0, 1e6),
     ParamSpec("tau_v_max", _SERVO.tau_v_max, "Drive torque limit", "N m", 0.0, 1e6, min_exclusive=True),
     ParamSpec("tau_sigma_max", _SERVO.tau_sigma_max, "Steering torque limit", "N m", 0.0, 1e6, min_exclusive=True),
-) + REALISM_PARAMETERS
+) + REALISM_PARAMETERS + (command_interface_parameter("dynamics"),) + DRIVER_SENSOR_PARAMETERS
 
 
 @dataclass(frozen=True)
@@ -116,6 +123,10 @@ class DynamicsConfig:
     sensor: SensorParams = SensorParams()
     actuators: ActuatorParams = ActuatorParams()
     steering_sensor: SteeringSensorParams = SteeringSensorParams()
+    command_interface: str = "float64"  # float64 | ackermann | twist (tractor_common.driver_commands)
+    driver_wheelbase: float = 2.0  # the wheelbase a twist driver is configured with [m] (the nominal one)
+    driver_sensors: GnssParams | None = None  # a real tractor's raw sensors (driver_sensors: true)
+    publish_odom_tf: bool = True  # false: the localisation publishes odom -> base_link
 
     @classmethod
     def from_parameters(cls, values: Mapping[str, ParamValue]) -> DynamicsConfig:
@@ -152,6 +163,10 @@ class DynamicsConfig:
             actuators=actuators,
             steering_sensor=SteeringSensorParams(float(v["steer_sensor_noise"]), float(v["steer_sensor_resolution"]),
                                                  int(v["sensor_seed"])),
+            command_interface=str(v.get("command_interface", "float64")),
+            driver_wheelbase=float(v["wheelbase"]),
+            driver_sensors=_driver_sensors(v, sensor) if v.get("driver_sensors") else None,
+            publish_odom_tf=bool(v.get("publish_odom_tf", True)),
         )
 
     @property
@@ -161,6 +176,20 @@ class DynamicsConfig:
     @property
     def publish_period_ns(self) -> int:
         return seconds_to_ns(1.0 / self.publish_rate)
+
+
+def _driver_sensors(v: Mapping[str, ParamValue], sensor: SensorParams) -> GnssParams:
+    """The raw sensors' parameters: their own rows, and the profile's noise (docs/plant.md)."""
+    return GnssParams(
+        rate=float(v["gnss_rate"]),
+        antenna=(float(v["gnss_antenna_x"]), float(v["gnss_antenna_y"]), float(v["gnss_antenna_z"])),
+        datum=(float(v["datum_latitude"]), float(v["datum_longitude"]), float(v["datum_altitude"])),
+        position_noise=sensor.position_noise, float_start=sensor.float_start, float_duration=sensor.float_duration,
+        float_position_noise=sensor.float_position_noise, dropout_start=float(v["gnss_dropout_start"]),
+        dropout_duration=float(v["gnss_dropout_duration"]), heading_noise=sensor.heading_noise,
+        heading_bias_walk=sensor.heading_bias_walk, bias_time_constant=sensor.bias_time_constant,
+        yaw_rate_noise=sensor.yaw_rate_noise, speed_noise=sensor.speed_noise, seed=sensor.seed,
+    )
 
 
 class DynamicsLogic:
@@ -185,6 +214,9 @@ class DynamicsLogic:
         self._planar_rates = planar_rates_of(config.plant)
         self._dt_ns = config.physics_dt_ns
         self._timeout_ns = seconds_to_ns(config.command_timeout)
+        # A driver's steering-angle command (ackermann, twist) as the move it plans when the
+        # command arrives: this rate [rad/s] until the angle left [rad] is covered (None: float64).
+        self.steer_move: tuple[float, float] | None = None
 
     def on_drive(self, value: float, now_ns: int) -> bool:
         """A new /tractor/cmd/drive value [m/s]; non-finite values are counted and ignored."""
@@ -200,6 +232,38 @@ class DynamicsLogic:
             self.rejected += 1
             return False
         self.steer, self.last_steer_ns = value, now_ns
+        return True
+
+    def on_ackermann(self, command: AckermannCommand, now_ns: int) -> bool:
+        """A driver's Ackermann command: speed, and an angle target followed at its angle
+        velocity (0: at the steering's rate limit). Non-finite values are counted and ignored."""
+        limit = self.config.plant.tractor.max_steer_rate
+        velocity = min(abs(command.steering_angle_velocity), limit) or limit
+        return self.on_steering_target(command.steering_angle, velocity, now_ns) and self.on_drive(command.speed, now_ns)
+
+    def on_twist(self, command: TwistCommand, now_ns: int) -> bool:
+        """A steering controller's twist: phi* = atan(omega L / v), 0 at standstill
+        (ros2_controllers), followed at the steering's rate limit (a position command)."""
+        if not math.isfinite(command.speed):
+            self.rejected += 1
+            return False
+        target = steering_angle_of_twist(command.speed, command.yaw_rate, self.config.driver_wheelbase)
+        return self.on_steering_target(target, self.config.plant.tractor.max_steer_rate, now_ns) and self.on_drive(
+            command.speed, now_ns)
+
+    def on_steering_target(self, target: float, velocity: float, now_ns: int) -> bool:
+        """A driver's steering-angle target [rad], moved to at ``velocity`` [rad/s] (the
+        ISOBUS steering ECU's, an Ackermann or a twist command's); non-finite: ignored."""
+        if not (math.isfinite(target) and math.isfinite(velocity)):
+            self.rejected += 1
+            return False
+        limit = self.config.plant.tractor.max_steer_angle
+        # From the measured angle to the target at the velocity, then hold: the move is planned
+        # once (the controller closes the loop with its next command), so the actuator's dead
+        # time and lag act on it as on a rate command.
+        move = min(max(target, -limit), limit) - self.state[3]
+        self.steer_move = (math.copysign(velocity, move), abs(move))
+        self.last_steer_ns = now_ns
         return True
 
     def commands_stale(self, now_ns: int) -> bool:
@@ -220,6 +284,11 @@ class DynamicsLogic:
             self._stopped_by_watchdog = True
             return 0.0, 0.0
         self._stopped_by_watchdog = False
+        if self.steer_move is not None:  # a driver's angle command: the next part of its move
+            rate, left = self.steer_move
+            step = min(abs(rate) * self.config.physics_dt, left)
+            self.steer_move = (rate, left - step)
+            return self.drive, math.copysign(step / self.config.physics_dt, rate)
         return self.drive, self.steer
 
     def step(self) -> int:

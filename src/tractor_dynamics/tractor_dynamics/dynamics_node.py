@@ -11,12 +11,20 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import replace
 
-from tractor_common.messages import clock_to_msg, ros_message_types
+from tractor_common.errors import ConfigError
+from tractor_common.messages import (
+    ACKERMANN_TYPES,
+    SENSOR_TYPES,
+    clock_to_msg,
+    ros_message_types,
+    static_transforms_to_msg,
+)
 from tractor_common.node_support import declare_parameters, guarded, publish_parameters, qos_profile, spin_node
 from tractor_common.scenario import Pose2D, load_scenario
 from tractor_common.topics import TOPIC_BY_KEY
 from tractor_common.wire import encoded
 from tractor_dynamics import dynamics_io
+from tractor_dynamics.driver_sensors import SENSOR_TOPIC_KEYS, DriverSensors
 from tractor_dynamics.dynamics_logic import PARAMETERS, DynamicsConfig, DynamicsLogic
 
 
@@ -34,7 +42,12 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 pose = load_scenario(self.config.scenario_file).initial_pose
             start_ns = 0 if self.config.publish_clock else self.get_clock().now().nanoseconds
             self.logic = DynamicsLogic(self.config, pose, start_ns)
-            self.types = ros_message_types()
+            interface = self.config.command_interface
+            if interface == "isobus":
+                raise ConfigError(
+                    "dynamics_node: command_interface 'isobus': this node has no simulated steering ECU on a CAN bus; "
+                    "run it with tractor-sil run, or drive a tractor's ECU with guidance_bridge_node")
+            self.types = ros_message_types(ACKERMANN_TYPES if interface == "ackermann" else ())
             topic = TOPIC_BY_KEY
             self.state_pubs = {
                 key: self.create_publisher(self.types[topic[key].msgtype], topic[key].name,
@@ -42,12 +55,20 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 for key in ("joint_states", "ground_truth", "tf", "odom")
             }
             self.parameters_pub = publish_parameters(self, values, self.types)
+            self.sensors = None
+            if self.config.driver_sensors is not None:  # a real tractor's raw sensors, for robot_localization
+                self.sensors = DriverSensors(self.config.driver_sensors, self.config.driver_wheelbase)
+                self.types.update(ros_message_types(SENSOR_TYPES))
+                for key in SENSOR_TOPIC_KEYS:
+                    spec = topic[key]
+                    self.state_pubs[key] = self.create_publisher(self.types[spec.msgtype], spec.name, qos_profile(spec))
+                self.state_pubs["tf_static"].publish(static_transforms_to_msg(start_ns, self.sensors.frames(), self.types))
             self.clock_pub = (
                 self.create_publisher(self.types[topic["clock"].msgtype], topic["clock"].name, 10)
                 if self.config.publish_clock
                 else None
             )
-            for key, handler in dynamics_io.SUBSCRIPTIONS.items():
+            for key, handler in dynamics_io.SUBSCRIPTIONS_BY_INTERFACE[interface].items():
                 spec = topic[key]
                 self.create_subscription(
                     self.types[spec.msgtype],
@@ -60,7 +81,7 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             self.create_timer(wall_period, self.on_physics_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
             self.get_logger().info(
                 f"{self.config.plant.model} model, dt {self.config.physics_dt:g} s, "
-                f"real-time factor {self.config.real_time_factor:g}, start pose {pose}"
+                f"real-time factor {self.config.real_time_factor:g}, start pose {pose}, commands: {interface}"
             )
 
         def subscribers_ready(self) -> bool:
@@ -83,10 +104,15 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 self.clock_pub.publish(clock_to_msg(now, self.types))
             if now >= self.next_publish_ns:
                 self.next_publish_ns += self.config.publish_period_ns
-                for key, message in encoded(dynamics_io.truth_samples(self.logic), self.types):
+                truth = dynamics_io.truth_samples(self.logic)
+                for key, message in encoded(truth, self.types):
                     self.state_pubs[key].publish(message)
+                if self.sensors is not None:
+                    readings = self.sensors.samples(dict(truth)["ground_truth"], self.logic.state[3])
+                    for key, message in encoded(readings, self.types):
+                        self.state_pubs[key].publish(message)
             for sample in self.logic.localisation():  # delivered after the sensor's latency
-                for key, message in encoded(dynamics_io.localisation_samples(sample), self.types):
+                for key, message in encoded(dynamics_io.localisation_samples(sample, self.config.publish_odom_tf), self.types):
                     self.state_pubs[key].publish(message)
             self.logic.step()
 

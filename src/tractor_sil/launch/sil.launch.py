@@ -1,6 +1,6 @@
 """ros2 launch tractor_sil sil.launch.py [scenario:=n_shape] [params_file:=FILE] [record:=true]
     [bag:=DIR] [rtf:=1.0] [duration:=0] [realism:=ideal] [until_stopped:=false]
-    [controller:=paper|improved|pure_pursuit|stanley] [feasible_blends:=true|false]
+    [controller:=paper|improved|pure_pursuit|stanley] [feasible_blends:=true|false] [localisation:=direct|robot_localization]
 
 Starts the closed loop on simulated time (the dynamics node publishes /clock, the others use
 it) and, with record:=true, `ros2 bag record -s mcap` of every contract topic into a new bag
@@ -15,6 +15,9 @@ $TRACTOR_SIL_CONFIG_DIR if set, else the source tree's `config/` wherever it can
 --symlink-install, or an install inside the repository), else the installed copy (the launch
 prints which); any YAML path is taken as it is. `controller` and `feasible_blends` (empty: the parameter
 file's) override the parameter file, and the bag's identity records them.
+With localisation:=robot_localization the dynamics publishes the raw sensors, ekf_node and
+navsat_transform_node (config/localisation/) fuse them, and the controller reads
+/odometry/filtered (docs/real_tractor.md).
 """
 
 import datetime
@@ -62,6 +65,8 @@ ARGUMENTS = {
     "until_stopped": ("false", "true: run until Ctrl-C"),
     "controller": ("", "tracking controller: paper, improved, pure_pursuit, stanley (empty: the parameter file's)"),
     "feasible_blends": ("", "true: lengthen blends the tractor cannot follow (empty: the parameter file's)"),
+    "localisation": ("direct", "direct: the controller reads /tractor/odom; robot_localization: ekf_node + "
+                               "navsat_transform_node fuse the raw sensors (docs/real_tractor.md)"),
 }
 BOOLEAN = {"true": True, "1": True, "yes": True, "false": False, "0": False, "no": False}
 
@@ -151,18 +156,37 @@ def _graph(context, *args, **kwargs):
 
     folder = tempfile.mkdtemp(prefix="tractor_sil_launch_")
     actions = []
+    fused = get("localisation") == "robot_localization"
+    if get("localisation") not in ("direct", "robot_localization"):
+        _refuse(f"localisation:={get('localisation')}: expected direct or robot_localization")
+    topics = [t.name for t in TOPICS]
+    remappings = {}
+    if fused:
+        # The raw sensors from the dynamics; odom -> base_link from the ekf alone; /tractor/odom
+        # is read by the recorder only then.
+        node_values["dynamics_node"].update(driver_sensors=True, publish_odom_tf=False, wait_for_subscribers=waiting - 1)
+        remappings["controller_node"] = [("/tractor/odom", "/odometry/filtered")]
+        topics += ["/tractor/gps/fix", "/tractor/imu/data", "/tractor/wheel/odometry", "/tf_static", "/odometry/filtered",
+                   "/odometry/gps"]
+        localisation = os.path.join(str(config_dir()), "localisation")
+        actions.append(Node(package="robot_localization", executable="ekf_node", name="ekf_filter_node", output="screen",
+                            parameters=[os.path.join(localisation, "ekf.yaml")]))
+        actions.append(Node(package="robot_localization", executable="navsat_transform_node", name="navsat_transform",
+                            output="screen", parameters=[os.path.join(localisation, "navsat.yaml")],
+                            remappings=[("imu", "/tractor/imu/data"), ("gps/fix", "/tractor/gps/fix")]))
     if record:
         os.makedirs(os.path.dirname(os.path.abspath(bag)), exist_ok=True)
         recorder_qos = os.path.join(folder, "recorder_qos.yaml")  # a queue deep enough for a loaded machine
         with open(recorder_qos, "w", encoding="utf-8") as stream:
             yaml.safe_dump(recorder_qos_overrides(), stream, sort_keys=False)
         actions.append(ExecuteProcess(cmd=["ros2", "bag", "record", "-s", "mcap", "--qos-profile-overrides-path",
-                                           recorder_qos, "-o", bag, *[t.name for t in TOPICS]],
+                                           recorder_qos, "-o", bag, *topics],
                                       output="screen", name="recorder"))
         actions.append(LogInfo(msg=f"tractor_sil: recording to {bag}"))
     for node in ("controller_node", "planner_node", "dynamics_node"):
         actions.append(Node(package=PACKAGES[node], executable=node, name=node, output="screen",
-                            parameters=[params_file, realism_file, _node_parameter_file(node, node_values[node], folder)]))
+                            parameters=[params_file, realism_file, _node_parameter_file(node, node_values[node], folder)],
+                            remappings=remappings.get(node, [])))
     return actions
 
 

@@ -107,6 +107,54 @@ def realism(scenarios: tuple[str, ...], log: Callable[[str], None]) -> list[dict
     return rows
 
 
+INTERFACES = ("float64", "ackermann", "twist", "isobus")
+TARGET_INTERFACE_RATIO = 1.10  # a driver's interface: figures within 10 % of float64's
+ISOBUS_EXTRA_DELAY = 0.0  # [s] told to the improved mode through ISOBUS (0.05, half the period, helped before the goal-hold/stale-joints controller; now it costs)
+
+
+def command_interfaces(scenarios: tuple[str, ...], log: Callable[[str], None]) -> list[dict[str, Any]]:
+    """The paper's controller (ideal world) and the improved one (rtk) against the plant driven
+    through each command interface (docs/real_tractor.md); feasible blends, seed 1. Through
+    ISOBUS the improved mode is told the link's extra delay."""
+    from tractor_common.scenario import load_scenario
+    from tractor_sil.config import scenario_path
+    from tractor_sil.metrics import compute_metrics
+    from tractor_sil.runner import Simulation
+    from tractor_sil.session import prepare_parameters
+
+    rows = []
+    for controller, profile in (("paper", None), ("improved", "rtk")):
+        for scenario in scenarios:
+            for interface in INTERFACES:
+                parameters = prepare_parameters(None, scenario_path(scenario), controller=controller, feasible_blends=True,
+                                                realism=profile, seed=1)
+                for node in ("controller_node", "dynamics_node"):
+                    parameters[node]["command_interface"] = interface
+                if interface == "isobus":
+                    parameters["controller_node"]["improved_actuation_delay"] += ISOBUS_EXTRA_DELAY
+                loaded = load_scenario(scenario_path(scenario))
+                m = compute_metrics(Simulation(parameters, loaded).run().trace_builder.build(), goal=loaded.waypoints[-1])
+                rows.append({"controller": controller, "realism": profile or "ideal", "scenario": scenario,
+                             "interface": interface, "path_error": m["path_error"], "reached_goal": m["reached_goal"]})
+                log(f"  {controller:8s} {scenario:9s} {interface:9s} path >10s max {m['path_error']['max_after_10s']:.4f} "
+                    f"rms {m['path_error']['rms_after_10s']:.4f} m, goal {m['reached_goal']}")
+    return rows
+
+
+def interface_targets(rows: list[dict[str, Any]]) -> list[Target]:
+    targets = []
+    for row in rows:
+        if row["interface"] == "float64":
+            continue
+        base = next(r for r in rows if r["interface"] == "float64" and r["controller"] == row["controller"]
+                    and r["scenario"] == row["scenario"])
+        for key in ("max_after_10s", "rms_after_10s"):
+            ratio = row["path_error"][key] / base["path_error"][key]
+            targets.append(Target(f"{row['controller']} {row['scenario']} via {row['interface']}: {key} over float64's", ratio,
+                                  f"<= {TARGET_INTERFACE_RATIO:g}", ratio <= TARGET_INTERFACE_RATIO))
+    return targets
+
+
 TARGET_SWEEP_SCALING = 1.7  # throughput of 2 local workers over 1
 TARGET_SWEEP_OVERHEAD = 0.05  # sweep wall time beyond the runs' own, over the runs' own (1 worker)
 TARGET_RTF_SWEEP_UNRECORDED = 400.0
@@ -368,6 +416,8 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
     realism_rows = realism(("curve",) if quick else SCENARIOS, log)
     log("identify (the steering programme under known tractors, seed 1):")
     identify = identify_section(log, {"field": IDENTIFY_CASES["field"]} if quick else None)
+    log("command interfaces (feasible blends; paper ideal, improved rtk):")
+    interface_rows = command_interfaces(("curve",) if quick else SCENARIOS, log)
     log("speed:")
     speed_scenario = "curve" if quick else "n_shape"
     rtf_unrecorded = _runner_rtf(speed_scenario, record=False, repeats=5)
@@ -404,7 +454,11 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
         f"fuzzy inference {ours:.1f} us (scikit-fuzzy {theirs or float('nan'):.0f} us, "
         f"{speed['fuzzy_speedup'] or float('nan'):.0f}x); peak RSS {speed['peak_rss_mb']:.0f} MB"
     )
-    targets = check_targets(rows, speed) + realism_targets(realism_rows) + identify_targets(identify)
+    from tractor_sil.field_bench import field_section, field_targets
+
+    fields = field_section(quick, log)
+    targets = (check_targets(rows, speed) + realism_targets(realism_rows) + interface_targets(interface_rows)
+               + field_targets(fields, Target) + identify_targets(identify))
     paper = [
         {"scenario": r["scenario"], "improved_max": r["path_error"]["max"], "paper_max": p["path_error"]["max"]}
         for r in rows for p in rows
@@ -417,12 +471,20 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
         "accuracy": rows,
         "realism": realism_rows,
         "identify": identify,
+        "command_interfaces": interface_rows,
         "speed": speed,
         "targets": [t.__dict__ for t in targets],
         "versus_paper": paper,
+        "fields": fields,
         "bench_wall_time_s": time.perf_counter() - started,
     }
     return result
+
+
+def _field_lines(result: dict[str, Any]) -> list[str]:
+    from tractor_sil.field_bench import markdown_lines
+
+    return markdown_lines(result["fields"]) if result.get("fields") else []
 
 
 def markdown(result: dict[str, Any]) -> str:
@@ -469,6 +531,20 @@ def markdown(result: dict[str, Any]) -> str:
                      f"({f(sensed['rms_after_10s'])}) | {'yes' if r['reached_goal'] else 'no'} |")
     lines += [
         "",
+        "## Command interfaces (docs/real_tractor.md; feasible blends, seed 1)",
+        "",
+        "Path error of the true tractor after the first 10 s [m]; the paper's controller in the ideal world, the",
+        f"improved one under rtk (through ISOBUS told {ISOBUS_EXTRA_DELAY:g} s more actuation delay).",
+        "",
+        "| controller | scenario | interface | path max | path RMS | goal |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in result.get("command_interfaces", []):
+        p = r["path_error"]
+        lines.append(f"| {r['controller']} | {r['scenario']} | {r['interface']} | {f(p['max_after_10s'])} | "
+                     f"{f(p['rms_after_10s'])} | {'yes' if r['reached_goal'] else 'no'} |")
+    lines += [
+        "",
         "## Speed",
         "",
         "| figure | value |",
@@ -497,6 +573,7 @@ def markdown(result: dict[str, Any]) -> str:
         "|---|---|---|",
         *[f"| {name} | {share:.0%} | {speed['time_shares_unrecorded'].get(name, 0.0):.0%} |"
           for name, share in speed["time_shares"].items()],
+        *_field_lines(result),
         "",
         *identify_markdown(result.get("identify")),
         "## Targets",

@@ -42,7 +42,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     run = sub.add_parser("run", help="simulate a scenario, record the bag, write metrics and plots")
     run.add_argument("--scenario", default="n_shape", help="scenario name in config/scenarios or a YAML path (default: n_shape)")
-    run.add_argument("--config", type=Path, default=None, help="ROS 2 parameter file (default: config/tractor.yaml)")
+    run.add_argument("--config", type=Path, action="append", default=None, metavar="FILE",
+                     help="ROS 2 parameter file layered on config/tractor.yaml; repeat it to layer several (later wins)")
     run.add_argument("--out", type=Path, default=None, help="output folder (default: a new folder under runs/)")
     run.add_argument("--model", choices=("dynamic", "kinematic"), default=None, help="plant model (default: from the config)")
     run.add_argument("--controller", default=None, metavar="NAME",
@@ -78,19 +79,39 @@ def build_parser() -> argparse.ArgumentParser:
                           help="change a controller parameter while it runs (e.g. 30:controller_node.distance_kp0=0.8)")
     run.set_defaults(func=cmd_run)
 
+    compare = sub.add_parser("compare", help="the paper's controller and the improved mode side by side on one scenario")
+    compare.add_argument("--scenario", default="n_shape", help="scenario name in config/scenarios or a YAML path (default: n_shape)")
+    compare.add_argument("--config", type=Path, action="append", default=None, metavar="FILE",
+                         help="ROS 2 parameter file layered on config/tractor.yaml (repeatable)")
+    compare.add_argument("--realism", default=None, metavar="NAME|FILE", help="the world (default: ideal)")
+    compare.add_argument("--seed", default=None, metavar="N", help="seed of the realism profile's noise (default 0)")
+    compare.add_argument("--out", type=Path, default=None,
+                         help="output folder, one run folder per row (default: runs/compare-<scenario>-<time>)")
+    compare.set_defaults(func=cmd_compare)
+
     report = sub.add_parser("report", help="metrics and plots from any bag that follows the topic contract")
     report.add_argument("bag", type=Path, help="a rosbag2 bag directory, a run folder (with bag/) or the bag's .mcap file")
     report.add_argument("--scenario", default=None,
                         help="measure path error against this scenario (re-planned with the bag's planner settings) "
                              "instead of the bag's /tractor/planned_path")
-    report.add_argument("--config", type=Path, default=None, help="re-plan with this parameter file's planner settings instead of the bag's")
+    report.add_argument("--config", type=Path, action="append", default=None, metavar="FILE",
+                        help="re-plan with the bag's planner settings and this parameter file on top (repeatable)")
     report.add_argument("--out", type=Path, default=None, help="output folder (default: <bag>_report)")
+    report.add_argument("--max-path-error", default=None, metavar="M",
+                        help="fail (exit 1) if the max path error after the first 10 s exceeds M metres")
+    report.add_argument("--max-time-error", default=None, metavar="M",
+                        help="fail (exit 1) if the max time error after the first 10 s exceeds M metres")
+    report.add_argument("--remap", action="append", default=None, metavar="FROM:=TO",
+                        help="read the bag's topic FROM as TO (repeatable), e.g. /gnss/odom:=/tractor/odom")
     report.set_defaults(func=cmd_report)
 
     replay = sub.add_parser("replay", help="re-run the controller open loop on a bag and compare its commands")
     replay.add_argument("bag", type=Path, help="a rosbag2 bag directory, a run folder (with bag/) or the bag's .mcap file")
-    replay.add_argument("--config", type=Path, default=None, help="controller parameters (default: those the bag carries)")
+    replay.add_argument("--config", type=Path, action="append", default=None, metavar="FILE",
+                        help="a parameter file layered on the controller parameters the bag carries (repeatable)")
     replay.add_argument("--tolerance", default="1e-9", metavar="X", help="largest accepted difference (default 1e-9)")
+    replay.add_argument("--remap", action="append", default=None, metavar="FROM:=TO",
+                        help="read the bag's topic FROM as TO (repeatable), e.g. /drive_cmd:=/tractor/cmd/drive")
     replay.set_defaults(func=cmd_replay)
 
     identify = sub.add_parser("identify", help="identify the tractor from an (excitation) bag: a realism profile of it "
@@ -131,9 +152,13 @@ def build_parser() -> argparse.ArgumentParser:
     tune.set_defaults(func=cmd_tune)
 
     params = sub.add_parser("params", help="print every node's parameters with defaults, units and ranges (ROS 2 YAML)")
-    params.add_argument("--config", type=Path, default=None,
-                        help="check this parameter file and print the values it gives every node")
+    params.add_argument("--config", type=Path, action="append", default=None, metavar="FILE",
+                        help="check this parameter file (repeatable: layered in order) and print every node's values")
     params.set_defaults(func=cmd_params)
+
+    from tractor_sil.field_cli import add_plan_parser
+
+    add_plan_parser(sub)
 
     scenarios = sub.add_parser("scenarios", help="list the scenario files with their length and duration")
     scenarios.set_defaults(func=cmd_scenarios)
@@ -208,11 +233,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     progress = ProgressBar(f"{Path(args.scenario).stem}", not args.quiet)
 
     def announce(simulation: Any, total_s: float) -> None:
-        for warning in simulation.planner.warnings:
-            print(f"tractor-sil: warning: {warning}", file=sys.stderr)
+        print_planner_warnings(simulation)
         if simulation.planner_config.feasible_blends and not args.quiet:
             lengths = ", ".join(f"{h:.2f}" for h in simulation.planner.blend_half_lengths)
-            print(f"feasible blends: half-lengths {lengths or '(no corners)'} m", file=sys.stderr)
+            print(f"feasible blends: half-lengths {lengths} m" if lengths else "feasible blends: no corners to blend",
+                  file=sys.stderr)
         progress.start(total_s)
 
     try:
@@ -256,6 +281,76 @@ def operator_actions(args: argparse.Namespace) -> list[Any]:
             + [parse_set_param(item) for item in args.set_param_at or []])
 
 
+def print_planner_warnings(simulation: Any) -> None:
+    """The planner's warnings, one line each, the scenario's path shown from here when it is below."""
+    source = Path(simulation.scenario.source)
+    try:
+        shown = str(source.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        shown = str(source)
+    for warning in simulation.planner.warnings:
+        print(f"tractor-sil: warning: {warning.replace(str(source), shown, 1)}", file=sys.stderr)
+
+
+# The main job's comparison: the paper's controller as the paper ran it, the same with blends
+# the tractor can follow, and the improved mode (README, "What you should see").
+COMPARED_RUNS = (
+    ("paper", "paper", False, "paper's fuzzy PID, the scenario's blends"),
+    ("paper-feasible", "paper", True, "paper's fuzzy PID, feasible blends"),
+    ("improved", "improved", True, "improved fuzzy PID, feasible blends"),
+)
+PAPER_FIGURES = "the paper reports 1.02 m path and 2.89 m time error (docs/paper_notes.md)"
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    from tractor_sil.session import check_out_dir, run_scenario
+
+    out = args.out or _new_run_dir(f"compare-{Path(args.scenario).stem}")
+    seed = integer(args.seed, "--seed") if args.seed is not None else None
+    for folder, *_ in COMPARED_RUNS:  # every folder checked before the first run writes anything
+        check_out_dir(out / folder, "run", ("bag", "metrics.json"))
+    outcomes = []
+    for folder, controller, feasible, label in COMPARED_RUNS:
+        progress = ProgressBar(label, True)
+
+        def announce(simulation: Any, total_s: float, progress: ProgressBar = progress) -> None:
+            print_planner_warnings(simulation)
+            progress.start(total_s)
+
+        try:
+            outcomes.append(run_scenario(args.scenario, config=args.config, out_dir=out / folder, controller=controller,
+                                         feasible_blends=feasible, progress=progress, announce=announce,
+                                         realism=args.realism, seed=seed))
+        finally:
+            progress.close()
+        if outcomes[-1].metrics.get("interrupted"):
+            print(f"interrupted: wrote {out}")
+            return EXIT_INTERRUPTED
+    print(comparison_table([o.metrics for o in outcomes], [label for *_, label in COMPARED_RUNS]))
+    print(PAPER_FIGURES)
+    print(f"wrote {out}/{{{','.join(folder for folder, *_ in COMPARED_RUNS)}}} (bag/, metrics.json, plots)")
+    failures = [(label, f) for (*_, label), o in zip(COMPARED_RUNS, outcomes) for f in o.failed_checks]
+    for label, failure in failures:
+        print(f"tractor-sil: check failed: {label}: {failure}", file=sys.stderr)
+    return EXIT_CHECK_FAILED if failures else EXIT_OK
+
+
+def comparison_table(runs: Sequence[dict[str, Any]], labels: Sequence[str]) -> str:
+    """Runs of one scenario side by side: max / RMS path error and max time error after the
+    first 10 s [m], and whether each reached its goal."""
+    first = runs[0]
+    width = max(map(len, labels))
+    rows = [f"{first['scenario']}, {first['model']} model, {first.get('realism') or 'ideal'} world: "
+            "errors after the first 10 s [m]",
+            f"{'':{width}s}  {'path max':>8s}  {'path rms':>8s}  {'time max':>8s}  goal"]
+    for label, metrics in zip(labels, runs):
+        path, time = metrics["path_error"], metrics["time_error"]
+        goal = "reached" if metrics["reached_goal"] else f"missed by {metrics['final_distance_to_goal_m']:.2f} m"
+        rows.append(f"{label:{width}s}  {path['max_after_10s']:8.4f}  {path['rms_after_10s']:8.4f}  "
+                    f"{time['max_after_10s']:8.4f}  {goal}")
+    return "\n".join(rows)
+
+
 def fault_plan(args: argparse.Namespace) -> Any:
     from tractor_sil.faults import FaultPlan, parse_interval, parse_topic_values
 
@@ -284,7 +379,7 @@ def summary_table(metrics: dict[str, Any]) -> str:
 
     rows = [
         f"scenario {metrics.get('scenario')}  controller {metrics.get('controller')}  model {metrics.get('model')}"
-        + (f"  realism {metrics['realism']}" if metrics.get("realism", "ideal") != "ideal" else ""),
+        + (f"  realism {metrics['realism']}" if metrics.get("realism") not in (None, "ideal") else ""),
         f"{'':12s} {'max':>8s} {'rms':>8s} {'max>10s':>8s} {'rms>10s':>8s}   [m]",
     ]
     for key in ("path_error", "time_error"):
@@ -295,6 +390,10 @@ def summary_table(metrics: dict[str, Any]) -> str:
         e = sensed["path_error"]
         rows.append(f"(measured against ground truth; /tractor/odom said path_error max>10s {f(e['max_after_10s'])} "
                     f"rms>10s {f(e['rms_after_10s'])})")
+    if metrics.get("field"):  # a planned field's figures
+        from tractor_sil.field_metrics import summary_lines
+
+        rows.extend(summary_lines(metrics["field"]))
     rows.append(
         f"reached goal {metrics['reached_goal']}  sim {metrics['sim_time_s']:.1f} s"
         + (f"  wall {metrics['wall_time_s']:.2f} s  RTF {metrics['realtime_factor']:.0f}x" if "wall_time_s" in metrics else "")
@@ -306,15 +405,20 @@ def summary_table(metrics: dict[str, Any]) -> str:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from tractor_sil.session import report_bag
+    from tractor_sil.bag import parse_remaps
+    from tractor_sil.session import Thresholds, report_bag
 
+    thresholds = Thresholds(number(args.max_path_error, "--max-path-error"), number(args.max_time_error, "--max-time-error"))
     out = args.out or args.bag.with_name(args.bag.name + "_report")
-    metrics, notes = report_bag(args.bag, out, scenario=args.scenario, config=args.config)
+    metrics, notes = report_bag(args.bag, out, scenario=args.scenario, config=args.config,
+                                remap=parse_remaps(args.remap), thresholds=thresholds)
     for note in notes:
         print(f"tractor-sil: warning: {note}", file=sys.stderr)
     print(summary_table(metrics))
     print(f"wrote {out}")
-    return EXIT_OK
+    for failure in metrics["failed_checks"]:
+        print(f"tractor-sil: check failed: {failure}", file=sys.stderr)
+    return EXIT_CHECK_FAILED if metrics["failed_checks"] else EXIT_OK
 
 
 # --- replay -----------------------------------------------------------------------------------
@@ -325,7 +429,9 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
     tolerance = number(args.tolerance, "--tolerance")
     check_number(tolerance, "--tolerance", inclusive=True)
-    result = replay_bag(args.bag, config=args.config)
+    from tractor_sil.bag import parse_remaps
+
+    result = replay_bag(args.bag, config=args.config, remap=parse_remaps(args.remap))
     for note in result.notes:
         print(f"tractor-sil: note: {note}", file=sys.stderr)
     print(
@@ -504,7 +610,8 @@ def cmd_params(args: argparse.Namespace) -> int:
 
     values = load_parameters(args.config)  # raises, naming the file and key, if it is refused
     document = {node: {"ros__parameters": params} for node, params in values.items()}
-    print(f"# {args.config}: accepted; every node's values (defaults where the file says nothing)")
+    files = " + ".join(str(c) for c in args.config)
+    print(f"# {files}: accepted; every node's values (config/tractor.yaml where the files say nothing)")
     print(yaml.safe_dump(document, sort_keys=False), end="")
     return EXIT_OK
 

@@ -27,13 +27,15 @@ from pathlib import Path
 from typing import Any
 
 from tractor_common.angles import NS_PER_S, seconds_to_ns
+from tractor_common.driver_commands import INTERFACE_TOPICS
 from tractor_common.errors import ConfigError
-from tractor_common.messages import MessageError, parameters_to_msg
+from tractor_common.messages import MessageError, parameters_to_msg, static_transforms_to_msg
 from tractor_common.samples import CommandRecord
 from tractor_common.scenario import Scenario
 from tractor_common.topics import STEER_JOINT, TOPIC_BY_KEY, TOPICS, WHEEL_JOINT, TopicSpec
 from tractor_common.wire import AS_RECEIVED, DECODE, ENCODE
 from tractor_dynamics import dynamics_io
+from tractor_dynamics.driver_sensors import SENSOR_TOPIC_KEYS, DriverSensors
 from tractor_dynamics.dynamics_logic import DynamicsConfig, DynamicsLogic
 from tractor_fuzzy_pid import controller_io
 from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
@@ -97,7 +99,7 @@ class Bus:
         self.on_samples = wire == "samples"
         self.types = typestore().types
         self.subscribers: dict[str, list[Handler]] = {}
-        self.counts: dict[str, int] = {topic.name: 0 for topic in TOPICS}
+        self.counts: dict[str, int] = {topic.name: 0 for topic in TOPIC_BY_KEY.values()}
         self.faults = faults or FaultPlan()
         self._rng = self.faults.rng()
         self._drop = {TOPIC_BY_KEY[k].name: v for k, v in self.faults.drop.items()}
@@ -231,6 +233,15 @@ class Simulation:
         self.types = typestore().types
 
     @property
+    def driver_topics(self) -> tuple[TopicSpec, ...]:
+        """The driver topics this run uses beside the contract's (none with ``float64``)."""
+        interfaces = {str(self.parameters[node].get("command_interface", "float64")) for node in ("controller_node", "dynamics_node")}
+        keys = [key for i in sorted(interfaces) if i != "float64" for key in INTERFACE_TOPICS[i]]
+        if self.dynamics_config.driver_sensors is not None:
+            keys += SENSOR_TOPIC_KEYS
+        return tuple(TOPIC_BY_KEY[key] for key in keys)
+
+    @property
     def default_duration(self) -> float:
         """The planner's run: start delay + trajectory + settle_time, or its run_duration [s];
         with ``wait_for_engage``, counted while the controller is engaged; an excitation
@@ -242,6 +253,15 @@ class Simulation:
             return self.planner.run_duration
         end = engaged_run_end(self.actions, self.controller_config.engage_on_start, self.planner.run_duration)
         return math.inf if end is None else end  # never engaged long enough: only a given duration ends it
+
+    @property
+    def whole_run_duration(self) -> float:
+        """The planner's whole run (start delay + trajectory + settle_time, engaged time where it
+        waits for the engagement) [s]: a run this long or longer is checked for its goal."""
+        if not self.planner_config.wait_for_engage:
+            return self.planner.whole_run_duration
+        end = engaged_run_end(self.actions, self.controller_config.engage_on_start, self.planner.whole_run_duration)
+        return math.inf if end is None else end
 
     def run(
         self,
@@ -267,7 +287,7 @@ class Simulation:
         if not math.isfinite(duration):
             raise ConfigError(NEVER_ENGAGED)
         tracer = TraceBuilder(status=status_trace)
-        recorder = BagRecorder(bag_path, typestore()) if bag_path is not None else None
+        recorder = BagRecorder(bag_path, typestore(), TOPICS + self.driver_topics) if bag_path is not None else None
         start = time.perf_counter()
         with recorder if recorder is not None else contextlib.nullcontext():
             if recorder is not None:
@@ -317,19 +337,32 @@ class Simulation:
         dynamics, planner, controller = self.dynamics, self.planner, self.controller
 
         recording = bus.recorder is not None  # unrecorded, /tf and the command log have no reader
+        odom_tf = self.dynamics_config.publish_odom_tf
+
+        interface = str(self.parameters["controller_node"].get("command_interface", "float64"))
+        creep = float(self.parameters["controller_node"].get("twist_creep_speed", 0.0))
 
         def publish_commands(record: CommandRecord | None, now: int) -> None:
             if record is not None:
                 for key, value in controller_io.command_samples(record, with_log=recording):
                     bus.publish(topic[key], now, value)
+                driver = controller_io.driver_command(controller, record, interface, creep)
+                if driver is not None:  # a driver's form of the command (command_interface)
+                    bus.publish(topic[driver[0]], now, driver[1])
 
         for key, accept in controller_io.ACCEPT.items():
             if key in controller_io.ANSWERED:
                 bus.subscribe(topic[key], lambda value, now, a=accept: publish_commands(a(controller, value, now), now))
             else:
                 bus.subscribe(topic[key], functools.partial(accept, controller))
-        for key, accept in dynamics_io.ACCEPT.items():
+        for key, accept in dynamics_io.ACCEPT_BY_INTERFACE[self.dynamics_config.command_interface].items():
             bus.subscribe(topic[key], functools.partial(accept, dynamics))
+        sensors = None
+        if self.dynamics_config.driver_sensors is not None:
+            sensors = DriverSensors(self.dynamics_config.driver_sensors, self.dynamics_config.driver_wheelbase)
+            bus.publish_message(topic["tf_static"], dynamics.time_ns,
+                                static_transforms_to_msg(dynamics.time_ns, sensors.frames(), self.types))
+        guidance, close_guidance = self._guidance_link(bus) if self.dynamics_config.command_interface == "isobus" else (None, None)
 
         end_ns = seconds_to_ns(duration)
         dt_ns = self.dynamics_config.physics_dt_ns
@@ -366,11 +399,15 @@ class Simulation:
                 if now >= state_due:
                     state_due += state_period
                     for key, sample in dynamics_io.truth_samples(dynamics):
-                        publish(topic[key], now, sample)
+                        if guidance is None or key != "joint_states":  # isobus: the bridge publishes the joints
+                            publish(topic[key], now, sample)
+                        if sensors is not None and key == "ground_truth":  # the raw sensors read the truth
+                            for sensor_key, reading in sensors.samples(sample, dynamics.state[3]):
+                                publish(topic[sensor_key], now, reading)
                 for sample in localisation():
                     if noise is not None:
                         sample = dynamics_io.noisy_odometry(sample, noise, faults.odom_position_noise, faults.odom_yaw_noise)
-                    for key, value in dynamics_io.localisation_samples(sample, with_tf=recording):
+                    for key, value in dynamics_io.localisation_samples(sample, with_tf=recording and odom_tf):
                         if freezes and key == "odom":
                             if faults.frozen(now / NS_PER_S) and last_odom is not None:
                                 value = last_odom  # a hung driver republishes its last message
@@ -386,13 +423,40 @@ class Simulation:
                     break
                 if stop_requested is not None and stop_requested():
                     return True
+                if guidance is not None:
+                    guidance(now)
                 now = step_plant()
                 step += 1
                 if progress is not None and step % progress_every == 0:
                     progress(now / end_ns)
         except KeyboardInterrupt:
             return True
+        finally:
+            if close_guidance is not None:
+                close_guidance()
         return False
+
+    def _guidance_link(self, bus: Bus) -> tuple[Callable[[int], None], Callable[[], None]]:
+        """``command_interface: isobus``: the controller's steering rate reaches the plant as
+        ISO 11783-7 curvature commands through the guidance bridge, a virtual CAN bus and a
+        simulated steering ECU; the ECU's estimated curvature comes back as the joints."""
+        from tractor_driver.can_link import SimulatedGuidanceLink
+        from tractor_driver.guidance import GuidanceParams
+
+        dynamics, tractor = self.dynamics, self.dynamics_config.plant.tractor
+        link = SimulatedGuidanceLink(GuidanceParams(self.dynamics_config.driver_wheelbase, tractor.max_steer_angle,
+                                                    self.dynamics_config.command_timeout))
+        joints_topic = TOPIC_BY_KEY["joint_states"]
+        bus.subscribe(TOPIC_BY_KEY["cmd_steer"], link.bridge.on_steer)
+
+        def step(now: int) -> None:
+            joints, target = link.step(now, dynamics.state[3])
+            for joint in joints:
+                bus.publish(joints_topic, now, joint)
+            if target is not None:
+                dynamics.on_steering_target(target, tractor.max_steer_rate, now)
+
+        return step, link.close
 
     def _act(self, action: OperatorAction, bus: Bus, now: int) -> None:
         """An operator's action, as the rclpy node's service and parameter callbacks take it."""
