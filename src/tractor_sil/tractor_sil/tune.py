@@ -431,7 +431,8 @@ def run_study(spec: TuneSpec, out_dir: Path, *, trials: int | None = None, worke
             _evaluate(study, spec, engine, optuna.trial.Trial(study, frozen._trial_id), progress)
             ran += 1
         while sum(t.state != TrialState.WAITING for t in study.get_trials(deepcopy=False)) < total:
-            study.sampler = sampler_for(spec, len(study.get_trials(deepcopy=False)))
+            if not study.get_trials(deepcopy=False, states=(TrialState.WAITING,)):
+                _propose(study, spec)
             _evaluate(study, spec, engine, study.ask(), progress)
             ran += 1
         heldout = held_out(spec, study, engine, progress)
@@ -448,6 +449,26 @@ def run_study(spec: TuneSpec, out_dir: Path, *, trials: int | None = None, worke
     if not interrupted:
         write_outputs(spec, study, best, heldout, out_dir)
     return TuneOutcome(out_dir, finished, best, ran, wall, heldout, interrupted)
+
+
+def _propose(study: Any, spec: TuneSpec) -> None:
+    """The next trial's gains, proposed in a scratch study holding the finished trials and queued
+    in the journal in one write (with the sampler's state, e.g. CMA-ES's): a kill can never leave
+    a trial with part of its gains, which a resumed study would complete with other draws."""
+    import optuna
+    from optuna.trial import TrialState
+
+    finished = study.get_trials(deepcopy=True, states=(TrialState.COMPLETE, TrialState.PRUNED, TrialState.FAIL))
+    number = len(study.get_trials(deepcopy=False))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # add_trials of pruned trials, experimental options
+        scratch = optuna.create_study(direction="minimize", sampler=sampler_for(spec, number))
+        scratch.add_trials(finished)
+        proposal = scratch.ask()
+        gains = {p.name: p.suggest(proposal) for p in spec.parameters}
+        state = {k: v for k, v in scratch.trials[-1].system_attrs.items() if k != "fixed_params"}
+    study.add_trial(optuna.trial.create_trial(state=TrialState.WAITING, system_attrs={**state, "fixed_params": gains},
+                                              user_attrs={"origin": "sampler"}))
 
 
 def _evaluate(study: Any, spec: TuneSpec, engine: Engine, trial: Any, progress: Callable[[str, Any], None] | None) -> None:
