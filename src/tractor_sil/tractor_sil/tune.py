@@ -32,6 +32,7 @@ from typing import Any
 from tractor_common.errors import ConfigError
 from tractor_sil.sweep import (
     FIGURES,
+    GOAL_FAILURE,
     STATUS_ERROR,
     STATUS_FAILED,
     RunSpec,
@@ -50,7 +51,6 @@ SAMPLERS = ("tpe", "cmaes")
 OBJECTIVE_COLUMNS = tuple(name for name, _ in FIGURES
                           if name not in ("reached_goal", "measured_against", "time_to_goal_s", "sim_time_s"))
 STATISTIC = re.compile(r"^(mean|median|max|p([0-9]{1,2}(\.[0-9]+)?))$")
-GOAL_MISSED = "did not reach the goal"  # the start of the goal check's sentence (session.failed_checks)
 JOURNAL = "study.journal"
 EVALUATION_EXCLUDES = ("controllers", "record")  # the tuning SPEC names the controller; trials are never recorded
 
@@ -328,7 +328,7 @@ def score(objective: Objective, rows: Sequence[Mapping[str, Any]]) -> tuple[floa
             stat = float(np.percentile(values, float(term.statistic[1:])))
         parts[term.label] = stat
         value += term.weight * stat
-    missed = sum(str(r.get("message") or "").startswith(GOAL_MISSED) for r in rows) / len(rows)
+    missed = sum(str(r.get("message") or "").startswith(GOAL_FAILURE) for r in rows) / len(rows)
     failed = sum(r["status"] == STATUS_FAILED for r in rows) / len(rows)
     parts["missed_goal_share"], parts["failed_check_share"] = missed, failed
     value += objective.missed_goal * missed + objective.failed_check * failed
@@ -512,10 +512,11 @@ def _best(study: Any) -> Any | None:
 
 
 def default_gains(spec: TuneSpec) -> dict[str, Any]:
-    """The tuned parameters' values in config/tractor.yaml (what the controller runs without tuning)."""
+    """The tuned parameters' values in config/tractor.yaml with the evaluation's ``config`` files
+    layered on it (what the controller runs without tuning)."""
     from tractor_sil.config import load_parameters
 
-    values = load_parameters()["controller_node"]
+    values = load_parameters([Path(f) for f in spec.evaluation.config] or None)["controller_node"]
     return {p.name: values[p.name] for p in spec.parameters}
 
 
