@@ -138,13 +138,22 @@ def test_at_the_goal_the_tractor_stops_and_its_steering_holds_still(scenario, co
     parameters = prepare_parameters(None, path, controller=controller, feasible_blends=True, realism=realism, seed=1)
     simulation = Simulation(parameters, load_scenario(path))
     end = simulation.planner.trajectory.duration
-    trace = simulation.run(None, end + 20.0).trace_builder.build()
     settled = end + 10.0  # the drive has finished its approach (the paper's lags 2 m behind)
+    # The plant's true steering angle at every physics step: /tractor/joint_states carries what
+    # the angle sensor reads (its noise and resolution), which moves while the wheels do not.
+    true_angles: list[float] = []
+
+    def sample_true_angle() -> bool:
+        if simulation.dynamics.time_ns > settled * 1e9:
+            true_angles.append(float(simulation.dynamics.state[3]))
+        return False
+
+    trace = simulation.run(None, end + 20.0, stop_requested=sample_true_angle).trace_builder.build()
     steer_rate = trace.steer_cmd[-int(np.count_nonzero(trace.steer_angle_t > settled)):]
     after = trace.t > settled
     x, y = trace.x[after], trace.y[after]
     travelled = float(np.hypot(x - x[0], y - y[0]).max())
-    angles = np.degrees(trace.steer_angle[trace.steer_angle_t > settled])
+    angles = np.degrees(np.array(true_angles))
     print(f"{realism} {scenario} {controller}: steering {angles.min():+.2f}..{angles.max():+.2f} deg, "
           f"|steer command| max {np.abs(steer_rate).max():.4f} rad/s, moved {travelled:.4f} m, |v| max {np.abs(trace.speed[after]).max():.4f}")
     assert np.abs(steer_rate).max() == 0.0 and np.ptp(angles) < 0.01
