@@ -65,7 +65,7 @@ class TraceBuilder:
         self._ref: list[ReferenceSample] = []
         self._joints: list[JointSample] = []
         self._status: list[tuple[float, dict[str, float]]] = []
-        self.last_status: StatusReport | None = None  # the controller's last word: its final mode and reason
+        self._reports: list[StatusReport] = []  # the controller's statuses as received (their mode and reason)
         self._truth: list[OdometrySample] = []
         self._odom_log_ns: dict[int, int] = {}  # odometry stamp -> when the bag got it
         self._answered: list[int] = []  # odometry stamp each command answers (-1: watchdog), in order
@@ -171,9 +171,21 @@ class TraceBuilder:
             self._path = np.array(points, dtype=np.float64).reshape(-1, 2)
 
     def _add_status(self, report: StatusReport, log_time_ns: int) -> None:
-        self.last_status = report
+        self._reports.append(report)
         numbers = {k: float(v) for k, v in report.values.items() if isinstance(v, (int, float))}
         self._status.append((report.stamp_ns / NS_PER_S, numbers))
+
+    def final_status(self) -> StatusReport | None:
+        """The controller's last status while the planner still published: how the run ended.
+        At the end of a live run the planner stops first, and the controller's statuses after
+        its last reference only say that the reference has stopped."""
+        if not self._reports:
+            return None
+        if not self._ref:
+            return self._reports[-1]
+        last_reference_ns = self._ref[-1].stamp_ns
+        before = [r for r in self._reports if r.stamp_ns <= last_reference_ns]
+        return before[-1] if before else self._reports[0]
 
     def _add_parameters(self, document: dict[str, Any], log_time_ns: int) -> None:
         self.identity.setdefault(document["node"], document)

@@ -50,7 +50,6 @@ from tractor_sil.config import (
     scenario_path,
 )
 from tractor_sil.faults import FaultPlan
-from tractor_sil.field_metrics import add_field_figures
 from tractor_sil.metrics import GOAL_TOLERANCE, Trace, TraceBuilder, compute_metrics
 from tractor_sil.plots import write_plots
 from tractor_sil.runner import NEVER_ENGAGED, Simulation
@@ -339,6 +338,8 @@ def run_scenario(
     # An excitation programme drives no path to a goal: only the user's thresholds are checked.
     full_run = run_duration >= simulation.whole_run_duration and simulation.controller_config.controller != "excitation"
     metrics["failed_checks"] = failed_checks(metrics, thresholds, full_run)
+    from tractor_sil.field_metrics import add_field_figures  # shapely 2, which a ROS Python may lack
+
     add_field_figures(metrics, loaded, trace, simulation.planner_config.start_delay, out_dir, plots)
     if out_dir is not None:
         (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
@@ -526,9 +527,10 @@ def report_bag(
     metrics["odometry_to_command_latency_ms"] = builder.command_latency_ms()
     metrics["command_answers"] = builder.command_answers()
     metrics["report_notes"] = notes
-    if builder.last_status is not None:  # how the controller ended, as `run` reads it from the logic
-        metrics["controller_final_mode"] = builder.last_status.values.get("mode")
-        metrics["controller_final_reason"] = builder.last_status.message
+    final_status = builder.final_status()
+    if final_status is not None:  # how the controller ended, as `run` reads it from the logic
+        metrics["controller_final_mode"] = final_status.values.get("mode")
+        metrics["controller_final_reason"] = final_status.message
     # The goal is checked as `run` checks it: when the bag lasts the scenario's whole run (a
     # launch with --duration shorter than that, like `run --duration`, is not checked for it).
     full_run = planned_duration is not None and metrics["sim_time_s"] >= planned_duration - GOAL_CHECK_SLACK_S
@@ -536,6 +538,8 @@ def report_bag(
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     field_scenario = loaded if (scenario is not None or config is not None) else identity.scenario
+    from tractor_sil.field_metrics import add_field_figures  # shapely 2, which a ROS Python may lack
+
     add_field_figures(metrics, field_scenario, trace,
                       float(identity.parameters.get("planner_node", {}).get("start_delay", 0.0)), out_dir)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
