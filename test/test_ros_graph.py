@@ -330,9 +330,14 @@ def test_engage_service_and_ros2_param_set_on_a_live_graph_and_its_bag_replays_e
     held = {(x, y) for stamp, x, y in poses if stamp < engaged_at}
     assert held == {(0.0, 0.0)} and any((x, y) != (0.0, 0.0) for _, x, y in poses)
     # The retuned distance loop: Kp = Kp0 + 0.18 dKp, 0.42-0.78 before, 1.32-1.68 after.
-    gains = [status_from_msg(msg).values for msg in bag_messages(bag, "/tractor/controller/status", DiagnosticArray)]
+    reports = [status_from_msg(msg) for msg in bag_messages(bag, "/tractor/controller/status", DiagnosticArray)]
+    gains = [r.values for r in reports]
     assert max(v["distance_kp"] for v in gains if "distance_kp" in v and "parameters_revision" not in v) < 0.8
-    assert min(v["distance_kp"] for v in gains if "parameters_revision" in v) > 1.3
+    # A status sent between the change and the next control step still shows the gains of the
+    # step before it (the change takes effect at the next step): judge those after the first
+    # command computed under the change.
+    retuned = [r.values for r in reports if "parameters_revision" in r.values and r.stamp_ns > revised[0].receive_ns]
+    assert retuned and min(v["distance_kp"] for v in retuned) > 1.3
 
     replay = cli("replay", str(bag), "--tolerance", "1e-9")
     print(replay.stdout)
