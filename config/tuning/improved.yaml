@@ -32,6 +32,6 @@ evaluation:
   thresholds: {max_path_error: 0.05, max_time_error: 0.5}   # [m] after 10 s: "success" in the summary
 objective:
   terms:
-    - {column: path_max_after_10s, statistic: mean, weight: 1.0}  # [m]: the mean of 9 runs is steadier than their p95
+    - {column: path_max_after_10s, statistic: p95, weight: 1.0}   # [m]: the target's own figure, the tail over the 9 runs
   penalty: {missed_goal: 1.0}         # [m] per share of runs that did not reach the goal
 validation: {seed: 100, repeats: 6}   # seeds 100..105, new draws: 18 runs

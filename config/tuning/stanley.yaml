@@ -1,5 +1,6 @@
-# Stanley's cross-track gain k and speed softening s (steer = heading error + atan(k e / (v + s)))
-# and its steering-angle loop's gain, on the worlds of config/tuning/pure_pursuit.yaml: the `field`
+# Stanley's cross-track gain k, speed softening s and the weights of its heading and curvature
+# feedforward terms (steer = k_psi heading error + atan(k e / (v + s)) + k_ff atan(L kappa)), and
+# its steering-angle loop's gain, on the worlds of config/tuning/pure_pursuit.yaml: the `field`
 # world on the paper's three scenarios, the mass, steering calibration and start pose drawn,
 # 3 seeds per trial; 6 held-out seeds after.
 #   tractor-sil tune config/tuning/stanley.yaml --workers 2 --out runs/tune-stanley
@@ -10,9 +11,11 @@ seed: 0
 trials: 50
 startup_trials: 10
 parameters:
-  controller_node.baseline_stanley_gain: {low: 0.5, high: 40.0, log: true}        # [1/s]
+  controller_node.baseline_stanley_gain: {low: 0.2, high: 40.0, log: true}        # [1/s]
   controller_node.baseline_stanley_softening: {low: 0.05, high: 5.0, log: true}   # [m/s]
-  controller_node.baseline_steer_gain: {low: 2.0, high: 60.0, log: true}        # [1/s] steering-angle loop
+  controller_node.baseline_stanley_heading_gain: {low: 0.0, high: 1.5}            # 1: Hoffmann's law
+  controller_node.baseline_stanley_feedforward_gain: {low: 0.0, high: 1.5}        # 1: all of atan(L kappa)
+  controller_node.baseline_steer_gain: {low: 1.0, high: 60.0, log: true}        # [1/s] steering-angle loop
 evaluation:
   scenarios: [straight, curve, n_shape]
   realism: [field]
@@ -30,6 +33,6 @@ evaluation:
   thresholds: {max_path_error: 0.05, max_time_error: 0.5}   # [m] after 10 s: "success" in the summary
 objective:
   terms:
-    - {column: path_max_after_10s, statistic: mean, weight: 1.0}  # [m]: the mean of 9 runs is steadier than their p95
+    - {column: path_max_after_10s, statistic: p95, weight: 1.0}   # [m]: the target's own figure, the tail over the 9 runs
   penalty: {missed_goal: 1.0}         # [m] per share of runs that did not reach the goal
 validation: {seed: 100, repeats: 6}   # seeds 100..105, new draws: 18 runs

@@ -30,6 +30,8 @@ class BaselineParams:
         lookahead_gain: Pure pursuit look-ahead growth with speed [s].
         stanley_gain: Stanley cross-track gain k [1/s].
         stanley_softening: Stanley speed softening [m/s].
+        stanley_heading_gain: Stanley's weight of the heading error (1: Hoffmann's).
+        stanley_feedforward_gain: Stanley's weight of the curvature feedforward atan(L kappa) (1: all of it).
     """
 
     wheelbase: float = 2.0
@@ -41,6 +43,8 @@ class BaselineParams:
     lookahead_gain: float = 0.5
     stanley_gain: float = 6.0
     stanley_softening: float = 0.5
+    stanley_heading_gain: float = 1.0
+    stanley_feedforward_gain: float = 1.0
 
 
 class _PathBaseline:
@@ -100,8 +104,14 @@ class PurePursuit(_PathBaseline):
 
 
 class Stanley(_PathBaseline):
-    """Stanley (Hoffmann et al. 2007): phi = heading error + atan(k e_front / (v_s + v)),
-    with the front-axle cross-track error, plus the path-curvature feedforward atan(L kappa)."""
+    """Stanley (Hoffmann et al. 2007): phi = k_psi heading error + atan(k e_front / (v_s + v)),
+    with the front-axle cross-track error, plus the path-curvature feedforward k_ff atan(L kappa).
+
+    k_psi = k_ff = 1 is Hoffmann's law, which holds the *front* axle on the path: in a turn of
+    radius R the rear axle runs about L^2 / 2R inside it. With the rear axle on the path the
+    heading error is about L/R and the front axle L^2 / 2R outside, so that rear axle is the
+    steady state when k_psi + k_ff + k L / 2 (v_s + v) = 1 (small angles): weights below 1
+    trade the heading's damping for less off-tracking (docs/controller.md)."""
 
     name = "stanley"
 
@@ -114,4 +124,4 @@ class Stanley(_PathBaseline):
         heading_error = wrap_angle(path_yaw - state.yaw)
         feedforward = math.atan(p.wheelbase * path.curvature_at(station))
         correction = math.atan2(-p.stanley_gain * lateral, p.stanley_softening + abs(state.speed))
-        return heading_error + correction + feedforward
+        return p.stanley_heading_gain * heading_error + correction + p.stanley_feedforward_gain * feedforward

@@ -84,6 +84,8 @@ _FIELD_DOC = {
     "lookahead_gain": ("pure pursuit look-ahead per m/s", "s"),
     "stanley_gain": ("Stanley cross-track gain", "1/s"),
     "stanley_softening": ("Stanley speed softening", "m/s"),
+    "stanley_heading_gain": ("Stanley weight of the heading error (1: Hoffmann's law)", ""),
+    "stanley_feedforward_gain": ("Stanley weight of the curvature feedforward atan(L kappa) (1: all of it)", ""),
 }
 _GAIN_UNITS = {"kp0": "1/s", "kp_scale": "1/s", "ki0": "1/s^2", "ki_scale": "1/s^2", "kd0": "", "kd_scale": ""}
 _LOOP_UNITS = {
