@@ -9,11 +9,15 @@ from tractor_common.errors import TractorSilError
 
 
 def parse_yaml(text: str, where: str, error: type[TractorSilError]) -> Any:
-    """``yaml.safe_load(text)``; a syntax error raises ``error`` as ``where:LINE:COLUMN: problem``."""
+    """``yaml.safe_load(text)``; a syntax error raises ``error`` as ``where:LINE:COLUMN: problem``.
+
+    With libyaml's safe loader where PyYAML has it (the same documents, about 15x faster: every
+    run of a sweep or a tuning study reads config/tractor.yaml, and the pure-Python loader took
+    a tenth of a 60 s run's time)."""
     import yaml  # local: only the file readers need PyYAML
 
     try:
-        return yaml.safe_load(text)
+        return yaml.load(text, Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         problem = getattr(exc, "problem", None) or type(exc).__name__
