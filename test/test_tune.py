@@ -193,6 +193,35 @@ def test_the_objective_is_the_weighted_statistics_plus_the_penalties(tmp_path):
     assert value == pytest.approx(2 * 0.3 + 0.025 + 1.0 * 0.25 + 0.5 * 0.5)
 
 
+def test_a_p95_term_is_the_tail_of_the_trials_runs(tmp_path):
+    import numpy as np
+
+    text = SMALL.replace("validation: {repeats: 2}", "objective: {terms: [{column: path_max_after_10s, statistic: p95}]}")
+    objective = load_tune_spec(spec_file(tmp_path, text)).objective
+    values = [0.01 * i for i in range(1, 21)]
+    rows = [{"status": "ok", "message": "", "path_max_after_10s": v} for v in values]
+    value, parts = score(objective, rows)
+    assert value == parts["p95(path_max_after_10s)"] == pytest.approx(float(np.percentile(values, 95)))
+    assert np.mean(values) < value < max(values)
+
+
+def test_the_example_studies_minimise_the_p95_and_their_tuned_files_load():
+    from tractor_sil.config import load_parameters
+
+    for spec_path in sorted((ROOT / "config" / "tuning").glob("*.yaml")):
+        spec = load_tune_spec(spec_path)  # held-out seeds that overlap the search's are refused here
+        assert [(t.column, t.statistic) for t in spec.objective.terms] == [("path_max_after_10s", "p95")], spec_path
+        assert spec.validation.seed > spec.evaluation.seed + spec.evaluation.repeats - 1, spec_path
+    tuned = sorted((ROOT / "config" / "tuned").glob("*_field.yaml"))
+    assert tuned
+    for path in tuned:
+        spec = load_tune_spec(ROOT / "config" / "tuning" / path.name.replace("_field", ""))
+        values = load_parameters([path])["controller_node"]  # every key known and in its range
+        assert values["controller"] == spec.controller
+        text = path.read_text()
+        assert all(f"{p.name}:" in text for p in spec.parameters), path
+
+
 LOOKAHEAD_MIN = "{low: 0.4, high: 4.0, log: true}"
 LOOKAHEAD_GAIN = "  controller_node.baseline_lookahead_gain: {low: 0.0, high: 1.5}\n"
 BAD = [  # (replace, by, the message's key and expectation)
@@ -208,6 +237,8 @@ BAD = [  # (replace, by, the message's key and expectation)
     ("validation: {repeats: 2}", "validation: {seed: 1}", "'validation.seed': seeds 1..2 overlap the search's 0..1"),
     ("validation: {repeats: 2}", "objective: {terms: [{column: path_max_after_10s, statistic: p100}]}",
      "'objective.terms[0].statistic': expected mean, median, max or pNN"),
+    ("validation: {repeats: 2}", "objective: {terms: [{column: path_max_after_10s, statistic: average}]}",
+     "'objective.terms[0].statistic': expected mean, median, max or pNN (0 < NN < 100), got 'average'"),
     ("validation: {repeats: 2}", "objective: {terms: [{column: speed}]}", "'objective.terms[0].column': expected one of"),
     (LOOKAHEAD_GAIN, "sampler: cmaes\n", "'sampler': cmaes needs at least two numeric parameters"),
     ("baseline_lookahead_gain: {low: 0.0, high: 1.5}", "improved_speed_lead: {low: 0.0, high: 1.5}", "identified on the tractor"),
