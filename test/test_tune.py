@@ -279,4 +279,6 @@ def test_the_benchs_tuning_study_counts_its_trials_and_runs():
     figures = tuning_figures(1, lines.append, duration=11.0)
     assert figures["trials"] == 1 and figures["runs"] == 8 + 2 * 8  # the trial's and the held-out runs
     assert figures["wall_s"] > 0 and figures["wall_over_shared_own"] > 0
+    # the workers' CPU is counted (they end with the study): 24 runs cannot take none of it
+    assert figures["workers_cpu_s"] > 0 and figures["idle_estimate_s"] >= figures["workers_cpu_s"] / 2
     assert "tuning study of 1 trials x 8 runs of 11 s" in lines[0]

@@ -210,7 +210,11 @@ def tuning_figures(trials: int, log: Callable[[str], None], duration: float = 60
     the ``field`` profile on the straight and the curve, 4 seeds) with 2 local workers, its
     held-out validation (2 x 8 runs) included. Besides the wall time: the study's wall time over
     its runs' own time shared by the 2 workers (1.0: the workers never wait, and the sampler,
-    the journal and the outputs cost nothing)."""
+    the journal and the outputs cost nothing), and the CPU time it took: the workers' (the pool's
+    processes, ended with the study) and this process's (the sampler, the journal, the outputs).
+    On a shared machine the wall time follows the load; the CPU time does not, and
+    ``idle_estimate_s`` (the workers' CPU shared by two, plus this process's, which runs while
+    they wait) is what the study would take on the machine alone."""
     from tractor_sil.tune import load_tune_spec, run_study
 
     own: list[float] = []
@@ -222,15 +226,25 @@ def tuning_figures(trials: int, log: Callable[[str], None], duration: float = 60
             "  controller_node.baseline_lookahead_gain: {low: 0.0, high: 2.0}\n"
             f"evaluation:\n  scenarios: [straight, curve]\n  realism: [field]\n  repeats: 4\n  duration: {duration}\n")
         spec = load_tune_spec(spec_path)
+        children, process = _cpu_s(resource.RUSAGE_CHILDREN), time.process_time()
         start = time.perf_counter()
         outcome = run_study(spec, Path(folder) / "out", workers=2,
                             progress=lambda event, value: own.append(value["run_wall_s"]) if event == "run" else None)
         wall = time.perf_counter() - start
+        children, process = _cpu_s(resource.RUSAGE_CHILDREN) - children, time.process_time() - process
     figures = {"trials": float(len(outcome.trials)), "runs": float(len(own)), "wall_s": wall,
-               "runs_own_s": sum(own), "wall_over_shared_own": wall / (sum(own) / 2)}
+               "runs_own_s": sum(own), "wall_over_shared_own": wall / (sum(own) / 2),
+               "workers_cpu_s": children, "study_cpu_s": process, "idle_estimate_s": children / 2 + process}
     log(f"  tuning study of {len(outcome.trials)} trials x 8 runs of {duration:g} s (+16 held-out runs), 2 workers: {wall:.0f} s; "
-        f"{figures['wall_over_shared_own']:.2f}x the runs' own {sum(own):.0f} s shared by 2 workers")
+        f"{figures['wall_over_shared_own']:.2f}x the runs' own {sum(own):.0f} s shared by 2 workers; CPU: workers {children:.0f} s "
+        f"({children / max(len(own), 1):.2f} s a run), this process {process:.0f} s, so about {figures['idle_estimate_s']:.0f} s "
+        f"on the machine alone (load average {os.getloadavg()[0]:.1f} at the end)")
     return figures
+
+
+def _cpu_s(who: int) -> float:
+    usage = resource.getrusage(who)
+    return usage.ru_utime + usage.ru_stime
 
 
 def _runner_rtf(scenario: str, record: bool, repeats: int = 1) -> float:
@@ -377,6 +391,9 @@ def check_targets(rows: list[dict[str, Any]], speed: dict[str, Any]) -> list[Tar
     if tuning and tuning["trials"] >= 50:  # the full bench's study (--quick runs 3 trials)
         targets.append(Target("tuning: a 50-trial study of 8 runs of 60 s, 2 workers [s]", tuning["wall_s"],
                               f"<= {TARGET_TUNING_WALL:g} s", tuning["wall_s"] <= TARGET_TUNING_WALL))
+        if "idle_estimate_s" in tuning:  # the wall time follows a shared machine's load; its CPU time does not
+            targets.append(Target("tuning: the same study on the machine alone, from its CPU time [s]", tuning["idle_estimate_s"],
+                                  f"<= {TARGET_TUNING_WALL:g} s", tuning["idle_estimate_s"] <= TARGET_TUNING_WALL))
     targets.append(Target("unrecorded n_shape RTF (a sweep's run)", speed["rtf_unrecorded"], f">= {TARGET_RTF_SWEEP_UNRECORDED:g}x",
                           speed["rtf_unrecorded"] >= TARGET_RTF_SWEEP_UNRECORDED))
     targets.append(Target("`tractor-sil run` process wall / loop wall", speed["process_over_loop"],
