@@ -83,3 +83,11 @@ def test_colcon_build_prints_no_warning(python, mode, tmp_path):
     assert "packages finished" in result.stdout and "stderr output" not in result.stdout, result.stdout
     for log in (tmp_path / "log").glob("latest_build/*/stderr.log"):
         assert log.read_text() == "", f"{log.parent.name}: {log.read_text()}"
+    if mode == "install":
+        # Every file of config/ is installed beside the launch file, where `ros2 launch` and the
+        # nodes find the scenarios, fields, sweeps and profiles.
+        share = tmp_path / "install" / "tractor_sil" / "share" / "tractor_sil"
+        config = ROOT / "config"
+        missing = [str(p.relative_to(config)) for p in config.rglob("*")
+                   if p.is_file() and not (share / "config" / p.relative_to(config)).is_file()]
+        assert not missing, f"not installed under {share / 'config'}: {missing}"

@@ -2,6 +2,7 @@
 
 import warnings
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
@@ -12,6 +13,15 @@ warnings.filterwarnings("ignore", message=r"(setup\.py install|easy_install comm
 
 package_name = "tractor_sil"
 
+
+def config_data_files() -> list[tuple[str, list[str]]]:
+    """Every folder of config/ (-> ../../config, the repo's config/), installed for `ros2 launch`
+    and pip users; walked, so that a new folder (fields, sweeps, ...) cannot be forgotten."""
+    folders = sorted({path.parent for path in Path("config").rglob("*") if path.is_file()})
+    return [("share/" + package_name + "/" + folder.as_posix(),
+             sorted(path.as_posix() for path in folder.iterdir() if path.is_file())) for folder in folders]
+
+
 setup(
     name=package_name,
     version="0.1.0",
@@ -20,13 +30,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
-        # config -> ../../config (the repo's config/), installed for `ros2 launch` and pip users
-        ("share/" + package_name + "/config", glob("config/*.yaml")),
-        ("share/" + package_name + "/config/scenarios", glob("config/scenarios/*.yaml")),
-        ("share/" + package_name + "/config/realism", glob("config/realism/*.yaml")),
-        ("share/" + package_name + "/config/excitation", glob("config/excitation/*.yaml")),
-        ("share/" + package_name + "/config/localisation", glob("config/localisation/*.yaml")),
-        ("share/" + package_name + "/config/tuning", glob("config/tuning/*.yaml")),
+        *config_data_files(),
     ],
     install_requires=["tractor_common", "tractor_dynamics", "tractor_path_planner", "tractor_fuzzy_pid", "tractor_driver", "rosbags>=0.11", "mcap>=1.1", "matplotlib>=3.5", "shapely>=2.0", "tqdm>=4.60", "optuna>=4.0", "cmaes>=0.12", "scipy>=1.10"],
     zip_safe=True,
