@@ -29,9 +29,10 @@ def curve_run(tmp_path_factory) -> Path:
     return out
 
 
-def rewrite(bag: Path, out: Path, *, log_time=None, keep=None) -> Path:
-    """A copy of ``bag`` with new log times (``log_time(topic, index, t)``) and without the
-    messages ``keep(topic, index)`` refuses, as a recorder on a live graph would write it."""
+def rewrite(bag: Path, out: Path, *, log_time=None, keep=None, transform=None) -> Path:
+    """A copy of ``bag`` with new log times (``log_time(topic, index, t)``), without the
+    messages ``keep(topic, index)`` refuses, as a recorder on a live graph would write it, and
+    with each message ``transform(topic, message)`` changed in place."""
     with Reader(bag) as reader, Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         connections = {c.topic: writer.add_connection(c.topic, c.msgtype, typestore=STORE) for c in reader.connections}
         seen: dict[str, int] = {}
@@ -40,6 +41,10 @@ def rewrite(bag: Path, out: Path, *, log_time=None, keep=None) -> Path:
             if keep is not None and not keep(connection.topic, index):
                 continue
             stamp = log_time(connection.topic, index, t) if log_time is not None else t
+            if transform is not None:
+                message = STORE.deserialize_cdr(raw, connection.msgtype)
+                transform(connection.topic, message)
+                raw = STORE.serialize_cdr(message, connection.msgtype)
             writer.write(connections[connection.topic], stamp, raw)
     return out
 
@@ -71,6 +76,32 @@ def test_replay_with_jittered_receive_times_like_a_ros_bag_is_exact(curve_run, t
     result = replay_bag(jittered)
     assert result.compared == 2001 and result.unpaired == {} and result.cut_off == 0
     assert result.max_drive_diff == 0.0 and result.max_steer_diff == 0.0
+
+
+def test_a_drivers_own_joint_names_replay_and_report_as_the_contracts(curve_run, tmp_path):
+    """A real driver names its joints as it likes; the controller's steering_joint and
+    wheel_joint (in the bag's identity) say which is which, for replay and report too."""
+
+    def rename(topic, message):
+        if topic == "/tractor/joint_states":
+            message.name = [{"front_steer": "steer_fl", "rear_wheel": "wheel_rl"}[n] for n in message.name]
+        elif topic == "/tractor/parameters":
+            document = json.loads(message.data)
+            if document["node"] == "controller_node":
+                document["parameters"].update(steering_joint="steer_fl", wheel_joint="wheel_rl")
+                message.data = json.dumps(document)
+
+    renamed = rewrite(curve_run / "bag", tmp_path / "bag", transform=rename)
+    with Reader(renamed) as reader:
+        joints = next(c for c in reader.connections if c.topic == "/tractor/joint_states")
+        first = STORE.deserialize_cdr(next(raw for c, _, raw in reader.messages([joints])), joints.msgtype)
+    assert list(first.name) == ["steer_fl", "wheel_rl"]
+    result = replay_bag(renamed)
+    assert result.compared == 2001 and result.unpaired == {} and result.max_steer_diff == 0.0
+    original, _ = report_bag(curve_run / "bag", tmp_path / "original")
+    report, _ = report_bag(renamed, tmp_path / "renamed")
+    steering = [k for k in original if "steer" in k]
+    assert steering and {k: report[k] for k in steering} == {k: original[k] for k in steering}
 
 
 def test_inputs_missing_from_the_bag_are_counted_and_named_and_fail_the_replay(curve_run, tmp_path, capsys):

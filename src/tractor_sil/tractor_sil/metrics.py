@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 
 from tractor_common.angles import NS_PER_S
-from tractor_common.messages import MessageError
+from tractor_common.messages import MessageError, joint_state_from_msg
 from tractor_common.samples import CommandRecord, JointSample, OdometrySample, ReferenceSample, StatusReport
-from tractor_common.topics import TOPIC_BY_KEY
+from tractor_common.topics import STEER_JOINT, TOPIC_BY_KEY, WHEEL_JOINT
 from tractor_common.wire import DECODE
 
 SKIP_SECONDS = 10.0  # "excluding the first 10 s" (docs/interfaces.md)
@@ -64,6 +64,7 @@ class TraceBuilder:
         self._odom: list[OdometrySample] = []
         self._ref: list[ReferenceSample] = []
         self._joints: list[JointSample] = []
+        self._joint_messages: list[Any] = []  # a bag's joint states, decoded in build() by the identity's joint names
         self._status: list[tuple[float, dict[str, float]]] = []
         self._reports: list[StatusReport] = []  # the controller's statuses as received (their mode and reason)
         self._truth: list[OdometrySample] = []
@@ -95,6 +96,11 @@ class TraceBuilder:
         """A message of ``topic`` (full name) that a recorder got at ``log_time_ns``."""
         self.counts[topic] = self.counts.get(topic, 0) + 1
         entry = self._readers.get(topic)
+        if topic == TOPIC_BY_KEY["joint_states"].name:
+            # A driver names its joints as it likes (controller_node.steering_joint, wheel_joint);
+            # the names are in /tractor/parameters, which the bag may hold after the first joints.
+            self._joint_messages.append(msg)
+            return
         if entry is not None:
             try:
                 value = entry[0](msg)
@@ -190,6 +196,21 @@ class TraceBuilder:
     def _add_parameters(self, document: dict[str, Any], log_time_ns: int) -> None:
         self.identity.setdefault(document["node"], document)
 
+    def joint_names(self) -> tuple[str, str]:
+        """The steering and wheel joints' names: the controller's parameters in the bag's
+        identity, else the contract's."""
+        values = self.identity.get("controller_node", {}).get("parameters", {})
+        return str(values.get("steering_joint", STEER_JOINT)), str(values.get("wheel_joint", WHEEL_JOINT))
+
+    def _decode_joint_messages(self) -> None:
+        steering, wheel = self.joint_names()
+        for msg in self._joint_messages:
+            try:
+                self._joints.append(joint_state_from_msg(msg, steering, wheel))
+            except MessageError:
+                self.malformed += 1
+        self._joint_messages = []
+
     def build(self, measured_against: str | None = None) -> Trace:
         """The trace of the tractor's position from ``/tractor/ground_truth/odom`` when the bag
         has it (the default), or from ``/tractor/odom`` (``measured_against="odom"``: what the
@@ -197,6 +218,7 @@ class TraceBuilder:
         if measured_against is None:
             measured_against = "ground_truth" if self._truth else "odom"
         rows = self._truth if measured_against == "ground_truth" else self._odom
+        self._decode_joint_messages()
         odom = _columns(rows, ("x", "y", "yaw", "speed"))
         ref = _columns(self._ref, ("x", "y"))
         joints = _columns(self._joints, ("steer_angle", "steer_rate"))

@@ -578,6 +578,7 @@ def replay_bag(bag: Path, *, config: ConfigFiles = None, remap: Mapping[str, str
         )
     odometry: dict[int, OdometrySample] = {}
     joints: dict[int, JointSample] = {}
+    joint_messages: list[Any] = []
     poses: dict[int, ReferenceSample] = {}
     twists: dict[int, tuple[float, float]] = {}
     records: list[CommandRecord] = []
@@ -593,8 +594,7 @@ def replay_bag(bag: Path, *, config: ConfigFiles = None, remap: Mapping[str, str
                 sample = odometry_from_msg(msg)
                 odometry.setdefault(sample.stamp_ns, sample)
             elif name == topic["joint_states"]:
-                j = joint_state_from_msg(msg)
-                joints[j.stamp_ns] = j
+                joint_messages.append(msg)  # decoded below, by the controller's joint names
             elif name == topic["reference"]:
                 r = reference_from_msgs(msg)
                 poses[r.stamp_ns] = r
@@ -618,6 +618,12 @@ def replay_bag(bag: Path, *, config: ConfigFiles = None, remap: Mapping[str, str
     notes: list[str] = list(opened.notes)
     values = bag_parameters(identity, config, "controller_node", bag, notes)["controller_node"]
     controller_config = ControllerConfig.from_parameters(values)
+    for msg in joint_messages:
+        try:
+            j = joint_state_from_msg(msg, controller_config.steering_joint, controller_config.wheel_joint)
+            joints[j.stamp_ns] = j
+        except (MessageError, TypeError, ValueError):
+            malformed += 1
     programme_text = documents.get("controller_node", {}).get("excitation_program_yaml")
     tracker = None
     if controller_config.controller == "excitation" and programme_text and config is None:
