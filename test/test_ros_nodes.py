@@ -59,10 +59,12 @@ def test_a_tuned_parameter_file_loads_in_the_controller_node_as_in_the_runner(tm
 
     spec = load_tune_spec(config_dir() / "tuning" / "stanley.yaml")
     params = tmp_path / "tuned.yaml"
-    gains = {"baseline_stanley_gain": 2.5, "baseline_stanley_softening": 1.25, "baseline_steer_gain": 12.0}
+    gains = {"baseline_stanley_gain": 2.5, "baseline_stanley_softening": 1.25, "baseline_stanley_heading_gain": 0.5,
+             "baseline_stanley_feedforward_gain": 0.25, "baseline_steer_gain": 12.0}
     params.write_text(tuned_parameter_file(spec, gains, ["tuned by a test"]))
     runner = ControllerConfig.from_parameters(load_parameters(params)["controller_node"])
     assert runner.controller == "stanley" and runner.baseline.stanley_gain == 2.5 and runner.baseline.steer_gain == 12.0
+    assert (runner.baseline.stanley_heading_gain, runner.baseline.stanley_feedforward_gain) == (0.5, 0.25)
     rclpy.init(args=["--ros-args", "--params-file", str(params)])
     node = None
     try:
