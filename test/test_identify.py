@@ -225,3 +225,70 @@ def test_a_fit_the_optimiser_cannot_do_names_its_parameters_instead_of_crashing(
     drive = result.estimates["drive_lag"]
     assert not drive.identified and "the drive fit failed on this bag: Residuals are not finite" in drive.reason
     assert result.estimates["steer_lag"].identified
+
+
+def synthetic_yaw(offset: float, seed: int | None = None):
+    """Signals of the `slow` tractor's world (the field profile's 8 deg slope, 30 kN/rad tyres,
+    +30 % mass, offset ``offset``) driving the steering programme's angles: the yaw rate is the
+    plant's own slip model (docs/plant.md), at 50 Hz. With ``seed``: the field profile's yaw-rate
+    noise and the 0.1 deg steering-angle sensor (noise and resolution)."""
+    import numpy as np
+
+    from tractor_dynamics.model import PlantParams, TerrainParams, TractorParams, planar_rates_of
+    from tractor_sil.identify import Signals
+
+    plant = PlantParams(TractorParams(m_p=595.0 * 1.3, m_w=90.0 * 1.3), model="kinematic",
+                        terrain=TerrainParams(0.1396, 0.0, 30000.0, 30000.0), steer_offset=offset)
+    rates = planar_rates_of(plant)
+    t = np.arange(0.0, 64.0, 0.02)
+    # Steps of 3 and 6 deg both ways, a U-turn at 15 deg, +-4 deg toggles; 1.5 m/s with a step to 2.
+    levels = [(4, 0), (6.5, 3), (9, 0), (11.5, -3), (14, 0), (16.5, 6), (19, 0), (21.5, -6), (24, 0), (41, 15),
+              (42.5, 0), (44, 4), (45.6, -4), (47.2, 4), (48, -4), (50.4, 4), (51.2, -4), (52, 0), (64, 0)]
+    phi = np.radians(np.select([t < end for end, _ in levels], [angle for _, angle in levels]))
+    phi = np.convolve(phi, np.ones(15) / 15, mode="same")  # the actuator's finite rate
+    v = np.where((t > 52.0) & (t < 58.0), 2.0, 1.5)
+    v[t < 2.0] = 0.75 * t[t < 2.0]
+    yaw, yaw_rate = np.zeros_like(t), np.zeros_like(t)
+    for k in range(t.size):
+        yaw_rate[k] = rates(yaw[k], phi[k], v[k])[2]
+        if k + 1 < t.size:
+            yaw[k + 1] = yaw[k] + yaw_rate[k] * 0.02
+    measured = phi
+    if seed is not None:
+        rng = np.random.default_rng(seed)
+        yaw_rate = yaw_rate + rng.normal(0.0, 0.003, t.size)
+        measured = np.round((phi + rng.normal(0.0, 0.0017, t.size)) / 0.0017) * 0.0017
+    zeros = np.zeros_like(t)
+    return Signals(t, v, zeros, t, measured, v, t, yaw, yaw_rate, 2.0, 1.0, None, None)
+
+
+def test_the_yaw_model_is_the_plants_slip_at_both_axles():
+    """Noise-free, the steering offset comes back exactly: the slip is shared between the axles as
+    the plant shares it (front 2.4 deg, rear 0.8 deg on this slope). A model with all the slip at
+    one axle (or an interval spanning the front and the rear form) misses by 0.002 deg here, a
+    third of the interval's sigma on a noisy bag: the bias the seeds showed."""
+    from tractor_sil.identify import fit_yaw
+
+    offset = math.radians(1.0)
+    e = {estimate.name: estimate for estimate in fit_yaw(synthetic_yaw(offset)).estimates}
+    assert e["steer_offset"].value == pytest.approx(offset, abs=math.radians(1e-4))
+    # beta_F / (beta_F - beta_R) = (3/4 M / C_F) / (3/4 M / C_F - 1/4 M / C_R) = 1.5
+    assert e["front_slip_share"].value == pytest.approx(1.5, abs=0.01)
+
+
+def test_the_offset_over_noisy_seeds_is_unbiased_and_its_intervals_cover():
+    """Twelve noise draws: the mean error over the sigmas within 3 / sqrt(12) of zero (the old
+    model's bias, 0.3 sigma without noise and 0.7 on the bags, fails it with this one's spread),
+    and the interval holds the true value at least 10 times in 12."""
+    import numpy as np
+
+    from tractor_sil.identify import CONFIDENCE_Z, fit_yaw
+
+    offset, z, inside = math.radians(1.0), [], 0
+    for seed in range(12):
+        e = fit_yaw(synthetic_yaw(offset, seed)).estimates[0]
+        sigma = (e.high - e.low) / (2.0 * CONFIDENCE_Z)
+        z.append((e.value - offset) / sigma)
+        inside += e.low <= offset <= e.high
+    assert abs(float(np.mean(z))) < 3.0 / math.sqrt(12), z
+    assert inside >= 10, z

@@ -16,7 +16,7 @@ import resource
 import sys
 import tempfile
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -662,6 +662,46 @@ def identify_recovery(cases: dict[str, dict[str, float]], folder: Path, log: Cal
             f"{k} {p['true']:.4g}->{'-' if p['value'] is None else format(p['value'], '.4g')}{'' if p['within'] else '!'}"
             for k, p in row["parameters"].items()) + f"  ({result.wall_time_s:.1f} s)")
     return rows
+
+
+def identify_seed_study(cases: dict[str, dict[str, float]], seeds: Sequence[int],
+                        log: Callable[[str], None] = print) -> dict[str, dict[str, dict[str, float]]]:
+    """The recovery over several seeds (docs/identification.md, section 4): for each case and
+    parameter the error in units of its interval's sigma, its mean (with the mean's standard
+    error) and spread, and how often the interval held the true value. A bias shows as a mean
+    beyond about 2 standard errors, intervals of the wrong width as a spread away from 1."""
+    rows = []
+    for seed in seeds:
+        with tempfile.TemporaryDirectory(prefix="tractor-sil-identify-seeds-") as tmp:
+            rows += identify_recovery(cases, Path(tmp), lambda line: None, seed=seed)
+        log(f"  seed {seed} done")
+    return seed_study_summary(rows)
+
+
+def seed_study_summary(rows: list[dict[str, Any]]) -> dict[str, dict[str, dict[str, float]]]:
+    """:func:`identify_recovery`'s rows of several seeds, summarised per case and parameter."""
+    import numpy as np
+
+    from tractor_sil.identify import CONFIDENCE_Z
+
+    errors: dict[str, dict[str, list[tuple[float, bool]]]] = {}
+    for row in rows:
+        for key, p in row["parameters"].items():
+            low, high = p["interval_95"]
+            if p["value"] is None or high <= low:
+                continue
+            sigma = (high - low) / (2.0 * CONFIDENCE_Z)
+            errors.setdefault(row["case"], {}).setdefault(key, []).append(
+                ((p["value"] - p["true"]) / sigma, low <= p["true"] <= high))
+    summary: dict[str, dict[str, dict[str, float]]] = {}
+    for case, by_key in errors.items():
+        for key, values in by_key.items():
+            z = np.array([v for v, _ in values])
+            spread = float(np.std(z, ddof=1)) if z.size > 1 else math.nan
+            summary.setdefault(case, {})[key] = {
+                "n": float(z.size), "mean_z": float(z.mean()), "mean_z_se": spread / math.sqrt(z.size),
+                "sd_z": spread, "inside": float(sum(inside for _, inside in values))}
+    return summary
 
 
 def identified_closed_loop(identified: Path, truth: Path, log: Callable[[str], None]) -> list[dict[str, Any]]:

@@ -13,12 +13,14 @@ rate); never the ground truth. Three models, each fitted with ``scipy.optimize.l
   through it, gives back the response), integrated from a free initial angle:
   ``phi(t) = phi_0 + int servo(limit(play(lag(u(t - T_s)))))``;
 * **drive** (output error on the wheel speed): ``v = servo(lag(u(t - T_d)))``;
-* **yaw** (equation error on the yaw rate, eq. 1 with slip, linearised):
-  ``r L / v = g (1 - K v^2) tan(phi + delta) + A cos(psi) + B sin(psi)`` (slip at the rear
-  axle; also fitted with the slip inside the tangent, as at the front axle, and the intervals
-  span both) -- ``g`` the yaw gain, ``K`` the understeer gradient (tyre slip, needs several
-  speeds), ``delta`` the steering offset, ``(A, B)`` the constant side slip of a slope (fixed
-  in the field's frame; needs headings over a wide arc to be told from the offset).
+* **yaw** (equation error on the yaw rate, eq. 1 with the sideslip at both axles, docs/plant.md):
+  ``r L / v = g cos(beta_R) (tan(phi + delta + beta_F) - tan(beta_R))`` with the net slip
+  ``n = beta_F - beta_R = -K v^2 tan(phi + delta) + A cos(psi) + B sin(psi)`` shared as
+  ``beta_F = f n``, ``beta_R = (f - 1) n`` -- ``g`` the yaw gain, ``K`` the understeer gradient
+  (tyre slip, needs several speeds), ``delta`` the steering offset, ``(A, B)`` the constant side
+  slip of a slope (fixed in the field's frame; needs headings over a wide arc to be told from the
+  offset), ``f`` the front axle's share of the slip (a turn at a steady angle over the slope's
+  headings tells it: the front slip acts inside the tangent).
 
 The 95 % intervals come from the fit's covariance ``s^2 (J^T J)^-1``, widened for the residuals'
 correlation (an AR(1) effective sample size). Every fifth block of 5 s is held out of the fits
@@ -56,12 +58,12 @@ RESOLUTION = 1e-4  # the narrowest interval, as a share of USEFUL_HALF_WIDTH
 USEFUL_HALF_WIDTH = {
     "steer_dead_time": 0.05, "steer_lag": 0.1, "steer_backlash": math.radians(0.5), "steer_offset": math.radians(0.3),
     "steer_rate_limit": 0.2, "drive_dead_time": 0.1, "drive_lag": 0.15, "yaw_gain": 0.1,
-    "understeer_gradient": 0.02, "side_slip": math.radians(0.5),
+    "understeer_gradient": 0.02, "side_slip": math.radians(0.5), "front_slip_share": 1.0,
 }
 UNITS = {
     "steer_dead_time": "s", "steer_lag": "s", "steer_backlash": "rad", "steer_offset": "rad", "steer_rate_limit": "rad/s",
     "drive_dead_time": "s", "drive_lag": "s", "yaw_gain": "", "understeer_gradient": "s^2/m^2", "side_slip": "rad",
-    "side_slip_downhill_azimuth": "rad",
+    "side_slip_downhill_azimuth": "rad", "front_slip_share": "",
 }
 
 
@@ -488,10 +490,11 @@ def fit_drive(signals: Signals) -> FitReport:
 
 MIN_HEADING_SPAN = math.radians(120.0)  # headings needed to tell a slope's side slip from the offset
 MIN_SPEED_RATIO = 1.2  # fastest over slowest speed (95th / 5th percentile) to fit the understeer gradient
+FRONT_SLIP_SHARE_BOUND = 20.0  # |beta_F / (beta_F - beta_R)|: 1.5 for equal tyres and 3/4 of the load in front
 
 
 def fit_yaw(signals: Signals) -> FitReport:
-    names = ("steer_offset", "yaw_gain", "understeer_gradient", "side_slip", "side_slip_downhill_azimuth")
+    names = FIT_PARAMETERS["yaw"]
     phi = np.interp(signals.odom_t, signals.joint_t, signals.steer_angle)
     v = np.interp(signals.odom_t, signals.joint_t, signals.speed)
     psi, r, L = signals.yaw, signals.yaw_rate, signals.wheelbase
@@ -509,42 +512,45 @@ def fit_yaw(signals: Signals) -> FitReport:
     train = use & ~held
     notes = []
 
-    def curvature_term(x: np.ndarray, front: bool = True) -> np.ndarray:  # rL/v as the model says
-        """The slope's side slip acts at the front axle (inside the tangent, like the offset) or
-        at the rear (beside it); a tractor's lies between, so both are fitted."""
-        gain, offset, understeer, a, b = x
-        slope = a * np.cos(psi) + b * np.sin(psi)
+    with_share = with_slope or with_understeer  # without any slip there is nothing to share
+
+    def curvature_term(x: np.ndarray) -> np.ndarray:  # rL/v as the model says
+        """eq. 1 with the sideslip at both axles (docs/plant.md): the net slip n = beta_F - beta_R
+        of the turn's tyre force and the slope's pull, shared as beta_F = f n, beta_R = (f - 1) n."""
+        gain, offset, understeer, a, b, share = x
         steered = np.tan(phi + offset)
-        if front:  # the slip angle beside the steering angle: tan(phi + delta + beta)
-            return np.tan(phi + offset + (gain * (1.0 - understeer * v**2) - 1.0) * steered + slope)
-        return gain * (1.0 - understeer * v**2) * steered + slope
+        net = -understeer * v**2 * steered + a * np.cos(psi) + b * np.sin(psi)
+        front, rear = share * net, (share - 1.0) * net
+        return gain * np.cos(rear) * (np.tan(phi + offset + front) - np.tan(rear))
 
     def unpack(x: np.ndarray) -> np.ndarray:
-        full = [x[0], x[1], 0.0, 0.0, 0.0]
+        full = [x[0], x[1], 0.0, 0.0, 0.0, 1.0]
         i = 2
         if with_understeer:
             full[2] = x[i]
             i += 1
         if with_slope:
             full[3], full[4] = x[i], x[i + 1]
+            i += 2
+        if with_share:
+            full[5] = x[i]
         return np.asarray(full)
 
-    x0 = [1.0, 0.0] + ([0.0] if with_understeer else []) + ([0.0, 0.0] if with_slope else [])
-    lower = [0.3, -0.2] + ([-0.5] if with_understeer else []) + ([-0.3, -0.3] if with_slope else [])
-    upper = [3.0, 0.2] + ([0.5] if with_understeer else []) + ([0.3, 0.3] if with_slope else [])
+    x0 = [1.0, 0.0] + ([0.0] if with_understeer else []) + ([0.0, 0.0] if with_slope else []) + ([1.0] if with_share else [])
+    lower = ([0.3, -0.2] + ([-0.5] if with_understeer else []) + ([-0.3, -0.3] if with_slope else [])
+             + ([-FRONT_SLIP_SHARE_BOUND] if with_share else []))
+    upper = ([3.0, 0.2] + ([0.5] if with_understeer else []) + ([0.3, 0.3] if with_slope else [])
+             + ([FRONT_SLIP_SHARE_BOUND] if with_share else []))
     # Residual in yaw rate [rad/s]: the odometry's noise is in yaw rate.
-    scale = [0.1, 0.005] + ([0.01] if with_understeer else []) + ([0.01, 0.01] if with_slope else [])
+    scale = [0.1, 0.005] + ([0.01] if with_understeer else []) + ([0.01, 0.01] if with_slope else []) + ([0.5] if with_share else [])
     fit = _least_squares(lambda x: (v * curvature_term(unpack(x)) / L - r)[train], x0, (lower, upper), scale)
-    x, sigma = unpack(fit.x), np.zeros(5)
-    rear = unpack(_least_squares(lambda x: (v * curvature_term(unpack(x), front=False) / L - r)[train], fit.x,
-                                 (lower, upper), scale).x)
+    x, sigma = unpack(fit.x), np.zeros(6)
     sigma[:2] = fit.sigma[:2]
-    estimates = [_estimate("steer_offset", x[1], sigma[1], alternative=rear[1]),
-                 _estimate("yaw_gain", x[0], sigma[0], alternative=rear[0])]
+    estimates = [_estimate("steer_offset", x[1], sigma[1]), _estimate("yaw_gain", x[0], sigma[0])]
     i = 2
     if with_understeer:
         sigma[2] = fit.sigma[i]
-        estimates.append(_estimate("understeer_gradient", x[2], sigma[2], alternative=rear[2]))
+        estimates.append(_estimate("understeer_gradient", x[2], sigma[2]))
         i += 1
     else:
         estimates.append(Estimate("understeer_gradient", None, reason=(
@@ -556,7 +562,7 @@ def fit_yaw(signals: Signals) -> FitReport:
         # The (A, B) covariance, propagated to the magnitude and the azimuth (first order).
         sa, sb = fit.sigma[i], fit.sigma[i + 1]
         s_sigma = math.hypot(a * sa, b * sb) / s if s > 0 else max(sa, sb)
-        slip = _estimate("side_slip", s, s_sigma, 0.0, alternative=math.hypot(rear[3], rear[4]))
+        slip = _estimate("side_slip", s, s_sigma, 0.0)
         estimates.append(slip)
         if slip.identified and s > CONFIDENCE_Z * s_sigma:
             azimuth = math.atan2(a, -b)  # s sin(psi_d - psi) = A cos(psi) + B sin(psi)
@@ -565,6 +571,7 @@ def fit_yaw(signals: Signals) -> FitReport:
                                       azimuth + CONFIDENCE_Z * az_sigma))
         else:
             estimates.append(Estimate("side_slip_downhill_azimuth", None, reason="no side slip to give a direction to"))
+        i += 2
     else:
         reason = (f"the headings spanned only {math.degrees(span):.0f} deg (needs {math.degrees(MIN_HEADING_SPAN):.0f}, "
                   "e.g. the programme's U-turn)")
@@ -572,6 +579,11 @@ def fit_yaw(signals: Signals) -> FitReport:
         notes.append(f"{reason}: the offset is taken on level ground and includes any constant side slip")
         if estimates[0].identified:  # say so beside the number too
             estimates[0] = replace(estimates[0], reason="on level ground: includes any side slip of a slope")
+    if with_share:
+        estimates.append(_estimate("front_slip_share", x[5], fit.sigma[i], reason_if_wide=(
+            ": its slip shows only through the front axle's tan(phi + beta_F) in turns, and a slope's pull")))
+    else:
+        estimates.append(Estimate("front_slip_share", None, reason="no slip to share: one speed and no slope"))
     modelled = v * curvature_term(x) / L
     report = FitReport("yaw", estimates, samples=int(train.sum()), t=signals.odom_t, measured=r, modelled=modelled,
                        held_out=held & use, notes=notes)
@@ -641,7 +653,8 @@ class Identification:
 FIT_PARAMETERS = {
     "steering": ("steer_dead_time", "steer_lag", "steer_backlash", "steer_rate_limit"),
     "drive": ("drive_dead_time", "drive_lag"),
-    "yaw": ("steer_offset", "yaw_gain", "understeer_gradient", "side_slip", "side_slip_downhill_azimuth"),
+    "yaw": ("steer_offset", "yaw_gain", "understeer_gradient", "side_slip", "side_slip_downhill_azimuth",
+            "front_slip_share"),
 }
 
 
