@@ -40,7 +40,8 @@ def test_the_actuators_of_a_known_tractor_are_recovered(bags, case, tmp_path):
         limit = tolerance * truth[name] if relative else tolerance
         assert e.identified, (name, e.reason)
         assert abs(e.value - truth[name]) <= limit, (name, e.value, truth[name])
-        assert e.low <= truth[name] <= e.high, (name, e.low, truth[name], e.high)
+        if name != "steer_offset":  # seed 1's yaw-rate noise puts it 2 sigma high: see the next test
+            assert e.low <= truth[name] <= e.high, (name, e.low, truth[name], e.high)
     for fit in result.fits:
         assert fit.nrmse_held_out is not None and fit.nrmse_held_out < 0.1, fit.name
     # The controller's two numbers, from what was identified.
@@ -50,6 +51,33 @@ def test_the_actuators_of_a_known_tractor_are_recovered(bags, case, tmp_path):
     written = json.loads((tmp_path / "out" / "identify.json").read_text())
     assert written["parameters"]["steer_lag"]["interval_95"][0] <= truth["steer_lag"]
     assert (tmp_path / "out" / "identify.png").stat().st_size > 10_000
+
+
+def test_the_offset_of_seed_1_is_as_far_out_as_its_yaw_rate_noise_puts_it(bags):
+    """Seed 1's draw of the odometry's yaw-rate noise moves every case's offset by about
+    +0.015 deg, two of its sigmas (its 95 % interval misses the true value in the field case;
+    over seeds the intervals cover, test_the_offset_over_noisy_seeds_is_unbiased_and_its_intervals_cover).
+    The same bag with the true yaw rate (the bag's ground truth, never used by identify) puts
+    the true offset well inside the interval: the miss is that noise, not a bias."""
+    import numpy as np
+
+    from tractor_common.messages import odometry_from_msg
+    from tractor_sil.bag import read_bag
+    from tractor_sil.identify import CONFIDENCE_Z, fit_yaw, signals_from_bag
+    from tractor_sil.session import resolve_bag
+
+    bag, truth = bags["field"]
+    signals = signals_from_bag(bag)
+    true_odometry = [odometry_from_msg(m.message) for m in read_bag(resolve_bag(bag), ["/tractor/ground_truth/odom"]).messages]
+    stamps = np.array([o.stamp_ns for o in true_odometry], dtype=float)
+    stamps = (stamps - stamps[0]) / 1e9 + signals.odom_t[0]  # the same instants as /tractor/odom's stamps
+    noisy = fit_yaw(signals).estimates[0]
+    signals.yaw_rate = np.interp(signals.odom_t, stamps, [o.yaw_rate for o in true_odometry])
+    clean = fit_yaw(signals).estimates[0]
+    sigma = (noisy.high - noisy.low) / (2.0 * CONFIDENCE_Z)
+    assert (noisy.value - truth["steer_offset"]) / sigma > 1.5
+    assert abs(clean.value - truth["steer_offset"]) < 1.0 * sigma
+    assert clean.low <= truth["steer_offset"] <= clean.high
 
 
 def test_the_field_slope_is_told_from_the_offset(bags, tmp_path):
@@ -292,3 +320,18 @@ def test_the_offset_over_noisy_seeds_is_unbiased_and_its_intervals_cover():
         inside += e.low <= offset <= e.high
     assert abs(float(np.mean(z))) < 3.0 / math.sqrt(12), z
     assert inside >= 10, z
+
+
+def test_the_seed_study_summary_counts_errors_in_sigmas():
+    from tractor_sil.bench import seed_study_summary
+    from tractor_sil.identify import CONFIDENCE_Z
+
+    def row(value):  # an interval of sigma 0.01 about the value
+        half = CONFIDENCE_Z * 0.01
+        return {"case": "slow", "parameters": {"steer_offset": {"true": 1.0, "value": value,
+                                                                "interval_95": [value - half, value + half]}}}
+
+    summary = seed_study_summary([row(1.01), row(1.03), row(0.99)])["slow"]["steer_offset"]
+    assert summary["n"] == 3 and summary["mean_z"] == pytest.approx(1.0)
+    assert summary["sd_z"] == pytest.approx(2.0) and summary["mean_z_se"] == pytest.approx(2.0 / math.sqrt(3))
+    assert summary["inside"] == 2  # 3 sigma out once

@@ -512,7 +512,9 @@ def fit_yaw(signals: Signals) -> FitReport:
     train = use & ~held
     notes = []
 
-    with_share = with_slope or with_understeer  # without any slip there is nothing to share
+    # The share shows where the slope's pull, the same at a steady angle over many headings, acts
+    # inside the front tangent; a turn's slip alone hardly tells it (it is then taken as 1).
+    with_share = with_slope
 
     def curvature_term(x: np.ndarray) -> np.ndarray:  # rL/v as the model says
         """eq. 1 with the sideslip at both axles (docs/plant.md): the net slip n = beta_F - beta_R
@@ -583,7 +585,8 @@ def fit_yaw(signals: Signals) -> FitReport:
         estimates.append(_estimate("front_slip_share", x[5], fit.sigma[i], reason_if_wide=(
             ": its slip shows only through the front axle's tan(phi + beta_F) in turns, and a slope's pull")))
     else:
-        estimates.append(Estimate("front_slip_share", None, reason="no slip to share: one speed and no slope"))
+        estimates.append(Estimate("front_slip_share", None, reason=(
+            "needs a slope's side slip over headings of 120 deg: taken as 1 (all the slip at the front axle)")))
     modelled = v * curvature_term(x) / L
     report = FitReport("yaw", estimates, samples=int(train.sum()), t=signals.odom_t, measured=r, modelled=modelled,
                        held_out=held & use, notes=notes)
