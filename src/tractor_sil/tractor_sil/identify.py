@@ -353,17 +353,14 @@ def _least_squares(residuals: Callable[[np.ndarray], np.ndarray], x0: Sequence[f
     return _Fit(result.x, sigma)
 
 
-def _estimate(name: str, value: float, sigma: float, lower: float = -math.inf, reason_if_wide: str = "",
-              alternative: float | None = None) -> Estimate:
-    """The estimate with its 95 % interval; with ``alternative`` (the value a second, equally
-    plausible model structure gives) the interval spans both, each with its noise."""
+def _estimate(name: str, value: float, sigma: float, lower: float = -math.inf, reason_if_wide: str = "") -> Estimate:
+    """The estimate with its 95 % interval ``value +- z sigma`` (not below ``lower``)."""
     # Never narrower than the optimiser's resolution (a noise-free bag fits to its tolerance only).
     half = max(CONFIDENCE_Z * sigma, RESOLUTION * USEFUL_HALF_WIDTH[name])
-    other = value if alternative is None else float(alternative)
-    if not math.isfinite(half) or half + abs(value - other) > USEFUL_HALF_WIDTH[name]:
-        width = "unbounded" if not math.isfinite(half) else f"+-{half + abs(value - other):.3g} {UNITS[name]}".strip()
+    if not math.isfinite(half) or half > USEFUL_HALF_WIDTH[name]:
+        width = "unbounded" if not math.isfinite(half) else f"+-{half:.3g} {UNITS[name]}".strip()
         return Estimate(name, None, reason=f"the bag constrains it only to {width} (95 %){reason_if_wide}")
-    return Estimate(name, float(value), float(max(lower, min(value, other) - half)), float(max(value, other) + half))
+    return Estimate(name, float(value), float(max(lower, value - half)), float(value + half))
 
 
 def _not_identified(names: Sequence[str], reason: str) -> list[Estimate]:
