@@ -1,6 +1,7 @@
 """Shared fixtures of the graph-level tests: one recorded run of the main job, a Dask cluster
 on loopback."""
 
+import json
 import os
 import socket
 import subprocess
@@ -10,8 +11,12 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore
 
 from tractor_sil.cli import main
+
+BAG_TYPES = get_typestore(Stores.ROS2_JAZZY)
 
 
 @pytest.fixture(scope="session")
@@ -78,3 +83,47 @@ def dask_cluster() -> Iterator[str]:
                 process.wait(timeout=30)
             except subprocess.TimeoutExpired:
                 process.kill()
+
+
+def rewrite_bag(bag: Path, out: Path, *, log_time=None, keep=None, transform=None) -> Path:
+    """A copy of ``bag`` with new log times (``log_time(topic, index, t)``), without the
+    messages ``keep(topic, index)`` refuses, as a recorder on a live graph would write it, and
+    with each message ``transform(topic, message)`` changed in place."""
+    with Reader(bag) as reader, Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        connections = {c.topic: writer.add_connection(c.topic, c.msgtype, typestore=BAG_TYPES) for c in reader.connections}
+        seen: dict[str, int] = {}
+        for connection, t, raw in reader.messages():
+            index = seen[connection.topic] = seen.get(connection.topic, -1) + 1
+            if keep is not None and not keep(connection.topic, index):
+                continue
+            stamp = log_time(connection.topic, index, t) if log_time is not None else t
+            if transform is not None:
+                message = BAG_TYPES.deserialize_cdr(raw, connection.msgtype)
+                transform(connection.topic, message)
+                raw = BAG_TYPES.serialize_cdr(message, connection.msgtype)
+            writer.write(connections[connection.topic], stamp, raw)
+    return out
+
+
+@pytest.fixture
+def rewrite():
+    """:func:`rewrite_bag`: a bag copied as a live recorder, or a driver of its own, would write it."""
+    return rewrite_bag
+
+
+def rename_joints(topic: str, message) -> None:
+    """As a driver of its own names them: joints ``steer_fl`` and ``wheel_rl``, and the
+    controller's steering_joint and wheel_joint in the bag's identity saying so."""
+    if topic == "/tractor/joint_states":
+        message.name = [{"front_steer": "steer_fl", "rear_wheel": "wheel_rl"}[n] for n in message.name]
+    elif topic == "/tractor/parameters":
+        document = json.loads(message.data)
+        if document["node"] == "controller_node":
+            document["parameters"].update(steering_joint="steer_fl", wheel_joint="wheel_rl")
+            message.data = json.dumps(document)
+
+
+@pytest.fixture
+def drivers_joint_names():
+    """:func:`rename_joints`, a ``transform`` for :func:`rewrite_bag`."""
+    return rename_joints

@@ -7,6 +7,7 @@ import math
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 
@@ -14,7 +15,7 @@ from tractor_sil.bag import typestore
 from tractor_sil.bench import IDENTIFY_CASES, IDENTIFY_TOLERANCE, identify_profile
 from tractor_sil.cli import main
 from tractor_sil.config import load_realism
-from tractor_sil.identify import identify_bag
+from tractor_sil.identify import identify_bag, signals_from_bag
 from tractor_sil.session import run_scenario
 
 
@@ -162,6 +163,13 @@ def test_a_bag_without_joint_states_is_refused_naming_the_topic(bags, tmp_path, 
     assert "topic /tractor/joint_states is missing" in err and "steering angle" in err
     assert not (tmp_path / "out").exists()
     shutil.rmtree(target)
+
+
+def test_a_drivers_own_joint_names_identify_as_the_contracts(bags, rewrite, drivers_joint_names, tmp_path):
+    renamed = rewrite(bags["quick"][0], tmp_path / "renamed", transform=drivers_joint_names)
+    original, named = signals_from_bag(bags["quick"][0]), signals_from_bag(renamed)
+    assert len(named.steer_angle) == len(original.steer_angle) > 100
+    np.testing.assert_array_equal(named.steer_angle, original.steer_angle)
 
 
 def test_the_excitation_run_stays_in_its_area(tmp_path):

@@ -29,33 +29,13 @@ def curve_run(tmp_path_factory) -> Path:
     return out
 
 
-def rewrite(bag: Path, out: Path, *, log_time=None, keep=None, transform=None) -> Path:
-    """A copy of ``bag`` with new log times (``log_time(topic, index, t)``), without the
-    messages ``keep(topic, index)`` refuses, as a recorder on a live graph would write it, and
-    with each message ``transform(topic, message)`` changed in place."""
-    with Reader(bag) as reader, Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        connections = {c.topic: writer.add_connection(c.topic, c.msgtype, typestore=STORE) for c in reader.connections}
-        seen: dict[str, int] = {}
-        for connection, t, raw in reader.messages():
-            index = seen[connection.topic] = seen.get(connection.topic, -1) + 1
-            if keep is not None and not keep(connection.topic, index):
-                continue
-            stamp = log_time(connection.topic, index, t) if log_time is not None else t
-            if transform is not None:
-                message = STORE.deserialize_cdr(raw, connection.msgtype)
-                transform(connection.topic, message)
-                raw = STORE.serialize_cdr(message, connection.msgtype)
-            writer.write(connections[connection.topic], stamp, raw)
-    return out
-
-
 def test_replay_of_the_runners_bag_is_exact_and_counts_every_command(curve_run, capsys):
     assert main(["replay", str(curve_run / "bag"), "--tolerance", "0"]) == 0
     out = capsys.readouterr().out
     assert "recomputed 2001 commands" in out and "largest difference drive 0 m/s, steer 0 rad/s" in out
 
 
-def test_replay_with_jittered_receive_times_like_a_ros_bag_is_exact(curve_run, tmp_path):
+def test_replay_with_jittered_receive_times_like_a_ros_bag_is_exact(rewrite, curve_run, tmp_path):
     """Wall-clock receive times: offsets of up to 8 ms, commands sometimes logged before the
     odometry they answer, twists after their poses. Pairing is by stamps, so nothing changes."""
     rng = np.random.default_rng(3)
@@ -78,20 +58,11 @@ def test_replay_with_jittered_receive_times_like_a_ros_bag_is_exact(curve_run, t
     assert result.max_drive_diff == 0.0 and result.max_steer_diff == 0.0
 
 
-def test_a_drivers_own_joint_names_replay_and_report_as_the_contracts(curve_run, tmp_path):
+def test_a_drivers_own_joint_names_replay_and_report_as_the_contracts(rewrite, drivers_joint_names, curve_run, tmp_path):
     """A real driver names its joints as it likes; the controller's steering_joint and
     wheel_joint (in the bag's identity) say which is which, for replay and report too."""
 
-    def rename(topic, message):
-        if topic == "/tractor/joint_states":
-            message.name = [{"front_steer": "steer_fl", "rear_wheel": "wheel_rl"}[n] for n in message.name]
-        elif topic == "/tractor/parameters":
-            document = json.loads(message.data)
-            if document["node"] == "controller_node":
-                document["parameters"].update(steering_joint="steer_fl", wheel_joint="wheel_rl")
-                message.data = json.dumps(document)
-
-    renamed = rewrite(curve_run / "bag", tmp_path / "bag", transform=rename)
+    renamed = rewrite(curve_run / "bag", tmp_path / "bag", transform=drivers_joint_names)
     with Reader(renamed) as reader:
         joints = next(c for c in reader.connections if c.topic == "/tractor/joint_states")
         first = STORE.deserialize_cdr(next(raw for c, _, raw in reader.messages([joints])), joints.msgtype)
@@ -104,7 +75,7 @@ def test_a_drivers_own_joint_names_replay_and_report_as_the_contracts(curve_run,
     assert steering and {k: report[k] for k in steering} == {k: original[k] for k in steering}
 
 
-def test_inputs_missing_from_the_bag_are_counted_and_named_and_fail_the_replay(curve_run, tmp_path, capsys):
+def test_inputs_missing_from_the_bag_are_counted_and_named_and_fail_the_replay(rewrite, curve_run, tmp_path, capsys):
     gap = rewrite(curve_run / "bag", tmp_path / "bag",
                   keep=lambda topic, index: not (topic == "/tractor/reference" and 500 <= index < 505))
     assert main(["replay", str(gap)]) == 1
@@ -112,7 +83,7 @@ def test_inputs_missing_from_the_bag_are_counted_and_named_and_fail_the_replay(c
     assert "not compared: 5 commands: its reference message is not in the bag" in out
 
 
-def test_commands_after_the_recording_stopped_are_named_but_do_not_fail(curve_run, tmp_path, capsys):
+def test_commands_after_the_recording_stopped_are_named_but_do_not_fail(rewrite, curve_run, tmp_path, capsys):
     cut = rewrite(curve_run / "bag", tmp_path / "bag", keep=lambda topic, index: not (topic == "/tractor/odom" and index >= 1999))
     assert main(["replay", str(cut)]) == 0
     out = capsys.readouterr().out
@@ -127,7 +98,7 @@ def test_the_command_log_numbers_every_command_in_sending_order(curve_run):
     assert numbers == list(range(len(numbers))) and len(numbers) == 2001
 
 
-def test_commands_the_recorder_missed_are_named_and_what_follows_them_is_not_compared(curve_run, tmp_path, capsys):
+def test_commands_the_recorder_missed_are_named_and_what_follows_them_is_not_compared(rewrite, curve_run, tmp_path, capsys):
     """A recorder that matched the controller late: its first commands (and the state they left
     in the controller) are not in the bag. The numbered log says so; nothing is called a difference."""
     late = rewrite(curve_run / "bag", tmp_path / "bag", keep=lambda topic, index: not (

@@ -176,6 +176,13 @@ def joint_state_to_msg(sample: JointSample, types: MessageTypes) -> Any:
     )
 
 
+def joint_names(controller_parameters: Mapping[str, Any]) -> tuple[str, str]:
+    """The steering and wheel joints' names in a controller's parameters (a bag's identity),
+    the contract's where they are absent."""
+    return (str(controller_parameters.get("steering_joint", STEER_JOINT)),
+            str(controller_parameters.get("wheel_joint", WHEEL_JOINT)))
+
+
 def joint_state_from_msg(msg: Any, steering_joint: str = STEER_JOINT, wheel_joint: str = WHEEL_JOINT) -> JointSample:
     """The steering joint's angle and rate and the wheel joint's speed, found by their names
     (a driver names its joints as it likes: the controller's ``steering_joint``, ``wheel_joint``)."""

@@ -149,7 +149,13 @@ class FitReport:
 
 def signals_from_bag(bag: Path) -> Signals:
     """The aligned signals of ``bag``; :class:`BagError` naming the topic if one is missing."""
-    from tractor_common.messages import MessageError, joint_state_from_msg, odometry_from_msg, parameters_from_msg
+    from tractor_common.messages import (
+        MessageError,
+        joint_names,
+        joint_state_from_msg,
+        odometry_from_msg,
+        parameters_from_msg,
+    )
     from tractor_common.topics import TOPIC_BY_KEY
     from tractor_sil.bag import read_bag
     from tractor_sil.config import load_parameters
@@ -167,6 +173,7 @@ def signals_from_bag(bag: Path) -> Signals:
     drive: list[tuple[int, float]] = []
     steer: list[tuple[int, float]] = []
     joints: list[tuple[int, float, float]] = []
+    joint_messages: list[Any] = []
     odom: list[tuple[int, float, float]] = []
     documents: dict[str, dict[str, Any]] = {}
     malformed = 0
@@ -178,14 +185,20 @@ def signals_from_bag(bag: Path) -> Signals:
             elif topic == names["cmd_steer"]:
                 steer.append((message.log_time_ns, float(msg.data)))
             elif topic == names["joint_states"]:
-                j = joint_state_from_msg(msg)
-                joints.append((j.stamp_ns, j.steer_angle, j.wheel_speed))
+                joint_messages.append(msg)  # decoded below, by the controller's joint names
             elif topic == names["odom"]:
                 o = odometry_from_msg(msg)
                 odom.append((o.stamp_ns, o.yaw, o.yaw_rate))
             elif topic == names["parameters"]:
                 document = parameters_from_msg(msg)
                 documents.setdefault(document["node"], document)
+        except (MessageError, AttributeError, TypeError, ValueError):
+            malformed += 1
+    names_of_joints = joint_names(documents.get("controller_node", {}).get("parameters", {}))
+    for msg in joint_messages:
+        try:
+            j = joint_state_from_msg(msg, *names_of_joints)
+            joints.append((j.stamp_ns, j.steer_angle, j.wheel_speed))
         except (MessageError, AttributeError, TypeError, ValueError):
             malformed += 1
     for key, rows in (("joint_states", joints), ("cmd_steer", steer), ("cmd_drive", drive), ("odom", odom)):

@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 
 from tractor_common.angles import NS_PER_S
-from tractor_common.messages import MessageError, joint_state_from_msg
+from tractor_common.messages import MessageError, joint_names, joint_state_from_msg
 from tractor_common.samples import CommandRecord, JointSample, OdometrySample, ReferenceSample, StatusReport
-from tractor_common.topics import STEER_JOINT, TOPIC_BY_KEY, WHEEL_JOINT
+from tractor_common.topics import TOPIC_BY_KEY
 from tractor_common.wire import DECODE
 
 SKIP_SECONDS = 10.0  # "excluding the first 10 s" (docs/interfaces.md)
@@ -199,8 +199,7 @@ class TraceBuilder:
     def joint_names(self) -> tuple[str, str]:
         """The steering and wheel joints' names: the controller's parameters in the bag's
         identity, else the contract's."""
-        values = self.identity.get("controller_node", {}).get("parameters", {})
-        return str(values.get("steering_joint", STEER_JOINT)), str(values.get("wheel_joint", WHEEL_JOINT))
+        return joint_names(self.identity.get("controller_node", {}).get("parameters", {}))
 
     def _decode_joint_messages(self) -> None:
         steering, wheel = self.joint_names()
