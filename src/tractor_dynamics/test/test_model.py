@@ -230,3 +230,104 @@ def test_speed_servo_saturates_torque_without_winding_up():
     # With the integrator held during saturation there is (almost) no overshoot.
     assert speeds.max() < 3.0 * 1.01
     assert speeds[-1] == pytest.approx(3.0, abs=1e-3)
+
+
+# --- Reversing and standstill (docs/plant.md, "Reversing") -----------------------------------
+
+SLIPPING = TerrainParams(slope=math.radians(8.0), downhill_azimuth=0.0,
+                         cornering_stiffness_front=30000.0, cornering_stiffness_rear=30000.0)
+
+
+def drive_open_loop(params, state, command, duration, dt=0.01):
+    stepper = plant_stepper(params, dt)
+    states = [state]
+    for _ in range(round(duration / dt)):
+        state = stepper(state, command)
+        states.append(state)
+    return np.array(states)
+
+
+@pytest.mark.parametrize("model", ["dynamic", "kinematic"])
+@pytest.mark.parametrize("terrain", [TerrainParams(), SLIPPING], ids=["flat", "slope_and_slip"])
+def test_standstill_holds_and_stays_finite_in_both_models(model, terrain):
+    # v = 0 commanded from v = 0, the steering turning: nothing moves but the steering, and
+    # every state (the slip angles' at v = 0 included) stays finite.
+    params = PlantParams(model=model, terrain=terrain)
+    start = TractorState(x=1.0, y=2.0, theta=0.5).as_tuple()
+    states = drive_open_loop(params, start, (0.0, 0.3), 2.0)
+    assert np.all(np.isfinite(states))
+    assert np.max(np.abs(states[:, :3] - np.array(start[:3]))) == 0.0
+    assert np.max(np.abs(states[:, 4])) == 0.0  # v1
+    assert states[-1, 3] == pytest.approx(0.6, abs=0.02)  # the steering turned at 0.3 rad/s
+
+
+@pytest.mark.parametrize("model", ["dynamic", "kinematic"])
+def test_straight_backwards_moves_along_minus_the_heading(model):
+    heading = 0.7
+    params = PlantParams(model=model)
+    states = drive_open_loop(params, TractorState(theta=heading).as_tuple(), (-1.0, 0.0), 10.0)
+    assert np.all(np.isfinite(states))
+    x, y, theta, v1 = states[-1, 0], states[-1, 1], states[-1, 2], states[-1, 4]
+    travelled = -(x * math.cos(heading) + y * math.sin(heading))  # along -(cos yaw, sin yaw)
+    assert v1 == pytest.approx(-1.0, abs=1e-3)
+    assert theta == heading  # no steering: the heading never changes
+    assert abs(-x * math.sin(heading) + y * math.cos(heading)) < 1e-12  # no sideways motion
+    if model == "kinematic":
+        assert travelled == pytest.approx(10.0, abs=1e-9)
+    else:  # the speed servo's lag from rest: 1/k_v-order metres short of the kinematic 10 m
+        assert 9.0 < travelled < 10.0
+
+
+@pytest.mark.parametrize("model", ["dynamic", "kinematic"])
+def test_reverse_arc_is_the_kinematic_circle_run_backwards(model):
+    # Steering held at phi, backwards at 1 m/s: the rear axle runs the circle of radius
+    # L / tan(phi) clockwise for phi > 0 (theta' = v tan(phi) / L < 0), centre on the left.
+    phi = 0.3
+    params = PlantParams(model=model)
+    p = params.tractor
+    radius = p.L / math.tan(phi)
+    start = TractorState(phi=phi, v1=-1.0 if model == "dynamic" else 0.0).as_tuple()
+    states = drive_open_loop(params, start, (-1.0, 0.0), 8.0)
+    assert np.all(np.isfinite(states))
+    centre = np.array([0.0, radius])  # left of the heading 0 at the origin
+    distances = np.hypot(states[:, 0] - centre[0], states[:, 1] - centre[1])
+    assert np.max(np.abs(distances - radius)) < 1e-6
+    assert states[-1, 2] == pytest.approx(-8.0 / radius, abs=1e-6)  # yawed clockwise by s / R
+    assert states[-1, 0] < 0.0  # went backwards
+
+
+def test_reverse_slip_opposes_the_slide_and_blends_to_kinematic_at_standstill():
+    from tractor_dynamics.model import REVERSE_SLIP_BLEND_SPEED, sideslip_of
+
+    params = PlantParams(model="dynamic", terrain=SLIPPING)
+    beta = sideslip_of(params)
+    forward = beta(math.pi / 2, 0.0, 1.0)
+    assert forward[1] != 0.0
+    # Reversing faster than the blend speed: the same force, the angle reversed, so that the
+    # lateral velocity v sin(beta) is the same as forwards at the same |v| (it slides downhill).
+    backward = beta(math.pi / 2, 0.0, -1.0)
+    assert backward == pytest.approx((-forward[0], -forward[1]), rel=1e-12)
+    assert beta(math.pi / 2, 0.0, -0.5 * REVERSE_SLIP_BLEND_SPEED) == pytest.approx(
+        (-0.5 * forward[0], -0.5 * forward[1]), rel=1e-9)  # the slope's force alone: v-independent
+    assert beta(math.pi / 2, 0.0, -1e-12)[1] == pytest.approx(0.0, abs=1e-9)  # kinematic at v -> 0-
+    # Along the contour line (heading pi/2, the field falls towards +x), forwards and
+    # backwards at the same |v|: each axle slides downhill at the same lateral velocity, so
+    # the rear axle's body-frame lateral velocity and the yaw rate (the front sliding more
+    # than the rear turns the nose downhill) are the same either way.
+    from tractor_dynamics.model import planar_rates_of
+
+    rates = planar_rates_of(params)
+    theta = math.pi / 2
+    lateral, yaw = [], []
+    for v in (1.0, -1.0):
+        x_dot, y_dot, theta_dot = rates(theta, 0.0, v)
+        lateral.append(-math.sin(theta) * x_dot + math.cos(theta) * y_dot)
+        yaw.append(theta_dot)
+    assert lateral[0] < 0.0  # to the right of heading pi/2: downhill, +x
+    assert lateral[1] == pytest.approx(lateral[0], rel=1e-12)
+    assert yaw[1] == pytest.approx(yaw[0], rel=1e-12)
+    for v in (1.0, -1.0):  # and integrated: finite, the first half second slides downhill
+        start = TractorState(theta=theta, v1=v).as_tuple()
+        states = drive_open_loop(params, start, (v, 0.0), 0.5)
+        assert np.all(np.isfinite(states))
+        assert states[-1, 0] > 0.0, v

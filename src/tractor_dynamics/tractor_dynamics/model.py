@@ -174,13 +174,20 @@ class PlantParams:
             raise ValueError(f"PlantParams.model: expected one of {MODELS}, got {self.model!r}")
 
 
+# [m/s] Reversing faster than this, the sideslip angles have their full (reversed) value;
+# slower, they are blended linearly to 0 at standstill (docs/plant.md, "Reversing").
+REVERSE_SLIP_BLEND_SPEED = 0.2
+
+
 def sideslip_of(params: PlantParams) -> Callable[[float, float, float], tuple[float, float]]:
     """``beta(theta, phi, v1) -> (beta_F, beta_R)``: the front and rear sideslip angles [rad],
     quasi-static (docs/plant.md), for fixed ``params``.
 
     The tyres must supply the centripetal force of the turn and hold the tractor against the
     slope's pull: F = M (v^2 kappa - g sin(slope) sin(psi_down - theta)), shared between the
-    axles as their loads (front L_r / L); each axle slips by beta = -F_axle / C_axle.
+    axles as their loads (front L_r / L); each axle slips by beta = -F_axle / C_axle forwards,
+    and by ``min(|v| / REVERSE_SLIP_BLEND_SPEED, 1) F_axle / C_axle`` in reverse (the tyre
+    force opposes the sliding, whichever way the tractor rolls; kinematic at v = 0).
     """
     terrain, p = params.terrain, params.tractor
     mass, inv_L, offset = p.m_p + 4.0 * p.m_w, 1.0 / p.L, params.steer_offset
@@ -194,6 +201,12 @@ def sideslip_of(params: PlantParams) -> Callable[[float, float, float], tuple[fl
         lateral = mass * (v1 * v1 * curvature - pull * sin(downhill - theta))
         beta_f = -front_share * lateral / c_f if c_f > 0.0 else 0.0
         beta_r = -(1.0 - front_share) * lateral / c_r if c_r > 0.0 else 0.0
+        if v1 < 0.0:
+            # Reversing: a tyre's force opposes its lateral sliding, v sin(beta) = -|v| F / C,
+            # so beta changes sign with v; blended in from the kinematic model (beta = 0) at
+            # v = 0 to the full angle at -REVERSE_SLIP_BLEND_SPEED (docs/plant.md).
+            scale = max(v1 / REVERSE_SLIP_BLEND_SPEED, -1.0)
+            beta_f, beta_r = scale * beta_f, scale * beta_r
         return beta_f, beta_r
 
     return beta
