@@ -54,3 +54,111 @@ def test_the_slipping_plant_driven_forwards_is_bit_identical_to_before():
         assert state[4] > 0.0  # never reverses
         digest.update(np.array(state, dtype="<f8").tobytes())
     assert digest.hexdigest() == FORWARD_SLIP_DIGEST
+
+
+# --- A hand-made reversing reference (the planner's own comes with the K-turn plans) ---------
+
+
+class Legs:
+    """Legs of constant curvature driven one after the other, each from rest to rest with a
+    trapezoid speed profile (``a`` [m/s^2], cruise ``v`` [m/s]) and ``dwell`` [s] at rest
+    between legs. A leg is (length [m], steering curvature [1/m], direction +1 or -1). The
+    contract of the timed path: yaw is the tractor's heading, the speed signed (negative in
+    reverse), dyaw/ds = direction kappa, the tractor moves along direction (cos yaw, sin yaw)."""
+
+    corners = ()
+
+    def __init__(self, start, legs, v=1.0, a=0.5, dwell=1.5, lead=2.0):
+        self.start, self.legs, self.v, self.a, self.dwell, self.lead = start, legs, v, a, dwell, lead
+        self.poses = [start]
+        self.times = [lead]
+        for length, kappa, direction in legs:
+            self.poses.append(self._along(self.poses[-1], length, kappa, direction))
+            self.times.append(self.times[-1] + self._leg_time(length) + dwell)
+        self.duration = self.times[-1]
+        self.length = sum(leg[0] for leg in legs)
+
+    def _leg_time(self, length):
+        ramp = self.v / self.a
+        if length >= self.v * ramp:
+            return 2.0 * ramp + (length - self.v * ramp) / self.v
+        return 2.0 * math.sqrt(length / self.a)
+
+    def _distance(self, tau, length):
+        """Arc length and speed tau [s] into a leg."""
+        total = self._leg_time(length)
+        tau = min(max(tau, 0.0), total)
+        peak = min(self.v, math.sqrt(length * self.a))
+        ramp = peak / self.a
+        if tau < ramp:
+            return 0.5 * self.a * tau * tau, self.a * tau
+        if tau > total - ramp:
+            left = total - tau
+            return length - 0.5 * self.a * left * left, self.a * left
+        return 0.5 * peak * ramp + peak * (tau - ramp), peak
+
+    @staticmethod
+    def _along(pose, s, kappa, direction):
+        x, y, yaw = pose
+        end = yaw + direction * kappa * s
+        if abs(kappa) < 1e-12:
+            return x + direction * s * math.cos(yaw), y + direction * s * math.sin(yaw), yaw
+        return x + (math.sin(end) - math.sin(yaw)) / kappa, y - (math.cos(end) - math.cos(yaw)) / kappa, end
+
+    def reference_at(self, t):
+        from tractor_path_planner.trajectory import TrajectoryPoint
+
+        k = 0
+        while k + 1 < len(self.legs) and t >= self.times[k + 1]:
+            k += 1
+        length, kappa, direction = self.legs[k]
+        s, speed = self._distance(t - self.times[k], length)
+        x, y, yaw = self._along(self.poses[k], s, kappa, direction)
+        speed *= direction
+        return TrajectoryPoint(t, x, y, yaw, speed, kappa, speed * math.cos(yaw), speed * math.sin(yaw), 0.0, 0.0, s)
+
+    def geometric_path(self, spacing=0.5, blend_spacing=0.02):
+        rows = []
+        for (length, kappa, direction), pose in zip(self.legs, self.poses):
+            n = max(2, int(length / 0.05))
+            rows += [self._along(pose, length * i / n, kappa, direction) for i in range(n + (pose is self.poses[-2]))]
+        return np.array(rows)
+
+
+def reverse_run(legs, controller, start=(0.0, 0.0, 0.0), realism=None, overrides=None, **profile):
+    from tractor_sil.runner import Simulation
+
+    reference = Legs(start, legs, **profile)
+    path = scenario_path("straight")
+    parameters = prepare_parameters(None, path, controller=controller, realism=realism, seed=1)
+    for key, value in (overrides or {}).items():
+        node, name = key.split(".")
+        parameters[node][name] = value
+    scenario = load_scenario(path)
+    from dataclasses import replace
+
+    from tractor_common.scenario import Pose2D
+
+    scenario = replace(scenario, initial_pose=Pose2D(*start))
+    simulation = Simulation(parameters, scenario)
+    simulation.planner.trajectory = reference
+    builder = simulation.run().trace_builder
+    return builder.build(), reference, simulation
+
+
+def path_errors(trace, reference):
+    """Distance of the true rear axle from the planned path, at each odometry stamp [m]."""
+    from shapely.geometry import LineString, Point
+
+    line = LineString(reference.geometric_path())
+    return np.array([line.distance(Point(x, y)) for x, y in zip(trace.x, trace.y)])
+
+
+def test_improved_mode_tracks_a_straight_line_backwards():
+    trace, reference, _ = reverse_run([(15.0, 0.0, -1)], "improved")
+    errors = path_errors(trace, reference)
+    end = reference.poses[-1]
+    print(f"straight backwards: max path error {errors.max():.4f} m, final x {trace.x[-1]:.3f} m")
+    assert trace.speed.min() < -0.9  # it did reverse, at the reference's 1 m/s
+    assert errors.max() < 0.01
+    assert math.hypot(trace.x[-1] - end[0], trace.y[-1] - end[1]) < 0.05

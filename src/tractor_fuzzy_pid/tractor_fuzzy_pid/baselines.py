@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 
 from tractor_common.angles import wrap_angle
-from tractor_fuzzy_pid.path_geometry import PolylinePath
+from tractor_fuzzy_pid.path_geometry import PolylinePath, split_at_cusps
 from tractor_fuzzy_pid.tracking import Reference, TrackerOutput, VehicleState, tracking_errors
 
 
@@ -47,6 +47,7 @@ class _PathBaseline:
     name = "baseline"
     needs_path = True
     needs_joints = True
+    reverses = False
 
     def __init__(self, params: BaselineParams = BaselineParams()) -> None:
         self.params = params
@@ -84,9 +85,42 @@ class _PathBaseline:
 
 class PurePursuit(_PathBaseline):
     """Steer onto the circle through the rear axle and a look-ahead point on the path:
-    kappa = 2 sin(alpha) / l_d, l_d = l_min + k v (Coulter 1992)."""
+    kappa = 2 sin(alpha) / l_d, l_d = l_min + k |v| (Coulter 1992).
+
+    Reversing (docs/controller.md, "Reversing"): the path is cut at its cusps into sections
+    (:func:`~tractor_fuzzy_pid.path_geometry.split_at_cusps`), each driven one way; the tractor
+    follows the section it is on, and moves to the next one when the reference's direction of
+    travel changes. Stations grow along the direction of travel, so the look-ahead point is
+    behind the tractor in reverse and never past the section's cusp. The control point stays
+    the rear axle and the law is the same expression: with alpha measured from the heading
+    (not from the direction of travel) sin(alpha) already has the sign reversing needs.
+    """
 
     name = "pure_pursuit"
+    reverses = True
+
+    def __init__(self, params: BaselineParams = BaselineParams()) -> None:
+        super().__init__(params)
+        self.sections: list[PolylinePath] = []
+        self.section = 0
+        self.direction = 0  # of travel on the section being followed (0: not known yet)
+
+    def set_path(self, points: Sequence[tuple[float, float]]) -> None:
+        pieces = split_at_cusps(points)
+        if len(pieces) == 1:
+            self.sections, self.path = [], PolylinePath(points)  # no cusp: the path as it was
+            return
+        self.sections = [PolylinePath(piece) for piece in pieces]
+        self.section, self.direction, self.path = 0, 0, self.sections[0]
+
+    def step(self, state: VehicleState, ref: Reference, dt: float) -> TrackerOutput:
+        if self.sections and ref.speed != 0.0:
+            direction = 1 if ref.speed > 0.0 else -1
+            if self.direction and direction != self.direction and self.section + 1 < len(self.sections):
+                self.section += 1  # the reference has passed a cusp: the next section
+                self.path = self.sections[self.section]
+            self.direction = direction
+        return super().step(state, ref, dt)
 
     def _steering_angle(self, state: VehicleState) -> float:
         p, path = self.params, self.path
@@ -101,7 +135,9 @@ class PurePursuit(_PathBaseline):
 
 class Stanley(_PathBaseline):
     """Stanley (Hoffmann et al. 2007): phi = heading error + atan(k e_front / (v_s + v)),
-    with the front-axle cross-track error, plus the path-curvature feedforward atan(L kappa)."""
+    with the front-axle cross-track error, plus the path-curvature feedforward atan(L kappa).
+    Forward only: its control point, the steered front axle, trails when reversing, so a plan
+    that reverses is refused (docs/controller.md)."""
 
     name = "stanley"
 

@@ -30,6 +30,7 @@ from tractor_common.samples import (
 )
 from tractor_common.topics import STEER_JOINT, WHEEL_JOINT
 from tractor_fuzzy_pid.baselines import BaselineParams, PurePursuit, Stanley
+from tractor_fuzzy_pid.cusps import CuspLimits, CuspWatch
 from tractor_fuzzy_pid.excitation import ExcitationTracker, load_programme
 from tractor_fuzzy_pid.pid import FuzzyPidParams
 from tractor_fuzzy_pid.tracking import (
@@ -307,7 +308,7 @@ class ControllerLogic:
         self.commands_sent = 0  # numbers the command log, so a bag that misses a command says so
         self.twist_stamp_ns = -1  # stamp of the twist in self.reference (-1: none yet)
         self.rejected = RejectCounts()
-        self.mode = "waiting"  # waiting | tracking | at_goal | stale_odometry | stale_reference | stale_joints | disengaged
+        self.mode = "waiting"  # waiting | tracking | at_goal | at_cusp | stuck_at_cusp | cannot_reverse | stale_odometry | stale_reference | stale_joints | disengaged
         self.reason = "waiting for odometry and reference"
         self.last_values: dict[str, float] = {}
         self.stale_events = 0
@@ -316,6 +317,9 @@ class ControllerLogic:
         self.reference_moved = False  # the reference has moved since the start
         self._settling: tuple[float, float, float] | None = None  # near the goal: time there [s], low-passed |speed|, |drive| [m/s]
         self.has_path = False
+        # Reversing (cusps.py): the wait at each cusp of the plan.
+        self.cusps = CuspWatch(CuspLimits(config.improved.wheelbase, config.max_steer_angle, config.max_steer_rate,
+                                          config.goal_tolerance))
         if not self.engaged:
             self.mode, self.reason = "disengaged", DISENGAGED
         self._odom_timeout_ns = seconds_to_ns(config.odom_timeout)
@@ -390,6 +394,7 @@ class ControllerLogic:
         """The geometric path (``/tractor/planned_path``), for the path-following baselines."""
         try:
             self.tracker.set_path(points)
+            self.cusps.set_path(points)
         except ValueError:
             self.rejected.malformed += 1
             return False
@@ -554,17 +559,28 @@ class ControllerLogic:
         odom, ref = self.odometry, self.reference or ReferenceSample(0, 0.0, 0.0, 0.0)  # excitation: none needed
         assert odom is not None
         # An excitation programme plays on whatever the planner's reference does.
-        near_goal = getattr(self.tracker, "needs_reference", True) and self._near_goal(odom, ref)
+        tracks_reference = getattr(self.tracker, "needs_reference", True)
+        near_goal = tracks_reference and self._near_goal(odom, ref)
         if not near_goal:
             self._settling = None
+        steer_angle = self.joints.steer_angle if self.joints is not None else 0.0
+        if tracks_reference and ref.speed < 0.0 and not getattr(self.tracker, "reverses", False):
+            self.mode = "cannot_reverse"  # docs/controller.md, "Reversing"
+            self.reason = f"controller '{self.tracker.name}' cannot reverse: the reference moves backwards; stopped"
+            self.last_answered_stamp_ns = stamp
+            return DriveCommand(0.0, 0.0)
+        cusp_steer = self.cusps.step(ref, odom, steer_angle) if tracks_reference else None
+        if cusp_steer is not None:  # waiting at a cusp of the plan (cusps.py)
+            self.mode, self.reason = self.cusps.mode, self.cusps.reason
+            self.last_answered_stamp_ns = stamp
+            return DriveCommand(0.0, cusp_steer)
         if near_goal and self.mode == "at_goal":
             self.last_answered_stamp_ns = stamp
             return DriveCommand(0.0, 0.0)  # arrived: held until the reference moves again
-        if self.mode == "at_goal":
-            self.tracker.reset()  # the reference moves again: start afresh
+        if self.mode in ("at_goal", "at_cusp", "stuck_at_cusp"):
+            self.tracker.reset()  # the reference moves again (or on past a cusp): start afresh
         self.mode, self.reason = "tracking", "tracking the reference"
         self.last_answered_stamp_ns = stamp
-        steer_angle = self.joints.steer_angle if self.joints is not None else 0.0
         out = self.tracker.step(
             VehicleState(odom.x, odom.y, odom.yaw, odom.speed, steer_angle, odom.stamp_ns / NS_PER_S,
                          odom.position_variance, odom.yaw_variance),
@@ -584,7 +600,8 @@ class ControllerLogic:
 
     def status(self, now_ns: int) -> StatusReport:
         """The /tractor/controller/status content at ``now_ns``."""
-        level = "ok" if self.mode in ("tracking", "at_goal", "disengaged") else ("warn" if self.mode == "waiting" else "error")
+        level = ("ok" if self.mode in ("tracking", "at_goal", "disengaged", "at_cusp")
+                 else ("warn" if self.mode == "waiting" else "error"))
         if self.mode == "tracking" and self.last_values.get("localisation_degraded"):
             level = "warn"
         values: dict[str, float | int | str] = {"controller": self.tracker.name, "mode": self.mode}
@@ -600,4 +617,6 @@ class ControllerLogic:
         )
         if self.parameters_revision:
             values["parameters_revision"] = self.parameters_revision
+        if self.cusps.seen:
+            values.update(self.cusps.values())
         return StatusReport(now_ns, level, self.reason, values)

@@ -10,6 +10,15 @@ import numpy as np
 from tractor_common.angles import wrap_angle
 
 
+def distinct_points(points: Sequence[tuple[float, float]]) -> list[tuple[float, float]]:
+    """The points without repeats (consecutive points closer than 1 nm)."""
+    cleaned: list[tuple[float, float]] = []
+    for x, y in points:
+        if not cleaned or math.hypot(x - cleaned[-1][0], y - cleaned[-1][1]) > 1e-9:
+            cleaned.append((float(x), float(y)))
+    return cleaned
+
+
 class PolylinePath:
     """A polyline with arc length, nearest-point search and look-ahead points.
 
@@ -18,10 +27,7 @@ class PolylinePath:
     """
 
     def __init__(self, points: Sequence[tuple[float, float]], window: int = 60) -> None:
-        cleaned: list[tuple[float, float]] = []
-        for x, y in points:
-            if not cleaned or math.hypot(x - cleaned[-1][0], y - cleaned[-1][1]) > 1e-9:
-                cleaned.append((float(x), float(y)))
+        cleaned = distinct_points(points)
         if len(cleaned) < 2:
             raise ValueError("planned path: expected at least 2 distinct points")
         self.points = cleaned
@@ -78,3 +84,24 @@ class PolylinePath:
         _, _, yaw_after = self.point_at(station + half_span)
         span = min(station + half_span, self.length) - max(station - half_span, 0.0)
         return wrap_angle(yaw_after - yaw_before) / span if span > 0 else 0.0
+
+
+CUSP_COSINE = -0.5  # consecutive pieces turning by more than 120 deg: a cusp, not a corner
+
+
+def split_at_cusps(points: Sequence[tuple[float, float]]) -> list[list[tuple[float, float]]]:
+    """The polyline cut where it folds back on itself (a cusp: the direction of travel
+    reverses there), each piece ending at the cusp and the next starting from it. A path
+    without cusps comes back as one piece. Planned paths turn by a few degrees between
+    samples; a cusp turns by 180 deg."""
+    cleaned = distinct_points(points)
+    pieces, current = [], cleaned[:2]
+    for k in range(2, len(cleaned)):
+        (ax, ay), (bx, by), (cx, cy) = cleaned[k - 2], cleaned[k - 1], cleaned[k]
+        ux, uy, wx, wy = bx - ax, by - ay, cx - bx, cy - by
+        if ux * wx + uy * wy < CUSP_COSINE * math.hypot(ux, uy) * math.hypot(wx, wy):
+            pieces.append(current)
+            current = [(bx, by)]
+        current.append((cx, cy))
+    pieces.append(current)
+    return pieces if len(pieces) > 1 else [list(points)]

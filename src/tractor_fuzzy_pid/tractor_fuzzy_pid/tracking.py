@@ -72,6 +72,9 @@ class Tracker(Protocol):
     name: str
     needs_path: bool  # True if it steers along /tractor/planned_path
     needs_joints: bool  # True if it needs the steering angle (/tractor/joint_states)
+    # True if it tracks a reference with negative speed (reversing, docs/controller.md); a
+    # tracker without the attribute cannot.
+    reverses: bool
 
     def reset(self) -> None: ...
 
@@ -113,6 +116,7 @@ class PaperTracker:
     name = "paper"
     needs_path = False
     needs_joints = False  # eqs. 22-23 use the pose alone
+    reverses = False  # eq. 22's distance loop has no notion of a direction of travel
 
     def __init__(
         self,
@@ -244,6 +248,7 @@ class ImprovedTracker:
     name = "improved"
     needs_path = False
     needs_joints = True
+    reverses = True
 
     def __init__(
         self,
@@ -258,6 +263,7 @@ class ImprovedTracker:
         self.along_pid = SelfTuningFuzzyPid(along_loop, use_fuzzy)
         self.lateral_pid = SelfTuningFuzzyPid(lateral_loop, use_fuzzy)
         self.omega = math.sqrt(lateral_loop.kp0) if lateral_loop.kp0 > 0 else 1.0
+        self.direction = 1  # of travel: the sign of the last moving reference (-1: reversing)
         self.reset()
 
     def reset(self) -> None:
@@ -333,6 +339,13 @@ class ImprovedTracker:
         # errors e_y + l e_psi (the linear design); for large ones the approach angle to the path
         # stays below 90 deg, so a big initial offset does not end in saturated overshoot.
         look = 2.0 * LATERAL_DAMPING * v / self.omega
+        if ref.speed != 0.0:
+            self.direction = 1 if ref.speed > 0.0 else -1
+        if self.direction < 0:
+            # Reversing: e_y' = v sin(e_psi) with v < 0, so e_y + l e_psi damps e_y only with
+            # l = 2 zeta v / omega signed; e_y'' = v^2 (kappa - kappa_ref) keeps its sign, so
+            # the curvature law below is the same (docs/controller.md, "Reversing").
+            look = -look
         # The heading term is the course error (heading plus crab): e_y' = v sin(course error),
         # so e_c = 0 means e_y -> 0 even while the tractor crabs on a slope.
         composite = look * (math.atan(e_y / look) + math.sin(e_psi + crab))
