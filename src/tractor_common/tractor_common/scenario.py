@@ -25,12 +25,15 @@ from tractor_common.errors import ScenarioError
 Point = tuple[float, float]
 
 _REQUIRED = ("waypoints", "v_max", "a_max")
-_OPTIONAL = ("name", "description", "initial_pose", "blend_half_length", "segments", "field")
+_OPTIONAL = ("name", "description", "initial_pose", "blend_half_length", "segments", "field", "cusp_steering")
 # A planned path (``tractor-sil plan``): rows of a segment's kind, index, start x [m], y [m],
 # yaw [rad], length [m], curvature at its start and end [1/m] and speed limit [m/s]
-# (tractor_path_planner.segments); the waypoints are then the path's start and end.
+# (tractor_path_planner.segments); the waypoints are then the path's start and end. A plan that
+# reverses adds a 10th column, the direction (+1 forward, -1 reverse), to every row, and
+# ``cusp_steering: {wheelbase: m, steer_rate: rad/s}``, what sizes the stop at each cusp
+# (tractor_path_planner.timed_path).
 SEGMENT_KINDS = ("swath", "turn", "headland", "transition")
-SegmentRow = tuple[str, int, float, float, float, float, float, float, float]
+SegmentRow = tuple  # (kind, index, x, y, yaw, length, k0, k1, speed[, direction])
 DEFAULT_BLEND_HALF_LENGTH = 2.0  # [m]
 
 
@@ -57,6 +60,7 @@ class Scenario:
     source: str = "<memory>"
     segments: tuple[SegmentRow, ...] = ()  # a planned path (empty: the paper's waypoint path)
     field: dict[str, Any] | None = dataclass_field(default=None, compare=False, hash=False)  # the plan's field
+    cusp_steering: tuple[float, float] | None = None  # (wheelbase [m], steer_rate [rad/s]) of a plan that reverses
 
     def __post_init__(self) -> None:
         validate_geometry(self.waypoints, self.blend_half_length, self.source)
@@ -167,6 +171,7 @@ def _scenario_from_document(document: Any, where: str, default_name: str) -> Sce
         source=where,
         segments=_segments(document.get("segments", []), where),
         field=_field_block(document.get("field"), where),
+        cusp_steering=_cusp_steering(document.get("cusp_steering"), where),
     )
 
 
@@ -176,16 +181,36 @@ def _segments(raw: Any, where: str) -> tuple[SegmentRow, ...]:
     rows = []
     for k, row in enumerate(raw):
         key = f"segments[{k}]"
-        if not isinstance(row, list) or len(row) != 9 or row[0] not in SEGMENT_KINDS:
+        if not isinstance(row, list) or len(row) not in (9, 10) or row[0] not in SEGMENT_KINDS:
             raise ScenarioError(f"{where}: '{key}': expected [kind, index, x, y, yaw, length, k0, k1, speed] "
-                                f"with kind one of {', '.join(SEGMENT_KINDS)}, got {row!r}")
+                                f"(and a direction, +1 or -1, in reverse) with kind one of {', '.join(SEGMENT_KINDS)}, "
+                                f"got {row!r}")
         if isinstance(row[1], bool) or not isinstance(row[1], int) or row[1] < 0:
             raise ScenarioError(f"{where}: '{key}': index: expected an integer >= 0, got {row[1]!r}")
-        numbers = [_number(v, f"{key}[{j}]", where) for j, v in enumerate(row[2:], start=2)]
+        numbers = [_number(v, f"{key}[{j}]", where) for j, v in enumerate(row[2:9], start=2)]
         if numbers[3] <= 0.0 or numbers[6] <= 0.0:
             raise ScenarioError(f"{where}: '{key}': length and speed must be > 0, got {numbers[3]!r}, {numbers[6]!r}")
-        rows.append((row[0], row[1], *numbers))
-    return tuple(rows)  # type: ignore[return-value]
+        if len(row) == 10:
+            if isinstance(row[9], bool) or row[9] not in (1, -1):
+                raise ScenarioError(f"{where}: '{key}[9]': direction: expected 1 (forward) or -1 (reverse), "
+                                    f"got {row[9]!r}")
+            rows.append((row[0], row[1], *numbers, int(row[9])))
+        else:
+            rows.append((row[0], row[1], *numbers))
+    return tuple(rows)
+
+
+def _cusp_steering(raw: Any, where: str) -> tuple[float, float] | None:
+    if raw is None:
+        return None
+    if not isinstance(raw, dict) or set(raw) != {"wheelbase", "steer_rate"}:
+        raise ScenarioError(f"{where}: 'cusp_steering': expected a mapping with wheelbase [m] and steer_rate [rad/s], "
+                            f"got {raw!r}")
+    values = tuple(_number(raw[k], f"cusp_steering.{k}", where) for k in ("wheelbase", "steer_rate"))
+    for name, value in zip(("wheelbase", "steer_rate"), values):
+        if value <= 0.0:
+            raise ScenarioError(f"{where}: 'cusp_steering.{name}': expected a number > 0, got {value!r}")
+    return values  # type: ignore[return-value]
 
 
 def _field_block(raw: Any, where: str) -> dict[str, Any] | None:

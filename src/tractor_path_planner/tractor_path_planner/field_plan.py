@@ -102,7 +102,13 @@ class FieldPlan:
     path: TimedPath = field(init=False)
 
     def __post_init__(self) -> None:
-        self.path = TimedPath(self.segments, self.options.a_max, self.field.source)
+        steering = self.limits.cusp_steering() if self.reverses else None
+        self.path = TimedPath(self.segments, self.options.a_max, self.field.source, steering)
+
+    @property
+    def reverses(self) -> bool:
+        """True if any segment is driven in reverse (the plan has cusps)."""
+        return any(s.direction < 0 for s in self.segments)
 
     def length_of(self, kind: str) -> float:
         return sum(s.length for s in self.segments if s.kind == kind)

@@ -36,7 +36,10 @@ def field_block(plan: FieldPlan) -> dict[str, Any]:
 def scenario_document(plan: FieldPlan) -> dict[str, Any]:
     first, last = plan.segments[0], plan.segments[-1]
     end = last.end()
-    return {
+    # a forward plan keeps its 9 columns (and its bags); a plan that reverses gives every row its direction
+    rows = [[s.kind, s.index, s.x, s.y, s.yaw, s.length, s.k0, s.k1, s.speed] + ([s.direction] if plan.reverses else [])
+            for s in plan.segments]
+    document = {
         "name": f"{plan.field.name}-plan",
         "description": f"Coverage plan of {plan.field.source}: {len(plan.swaths)} swaths, {plan.n_turns} turns "
                        f"(tractor-sil plan)",
@@ -45,9 +48,13 @@ def scenario_document(plan: FieldPlan) -> dict[str, Any]:
         "a_max": plan.options.a_max,
         "blend_half_length": 0.0,
         "waypoints": [[first.x, first.y], [end[0], end[1]]],
-        "segments": [[s.kind, s.index, s.x, s.y, s.yaw, s.length, s.k0, s.k1, s.speed] for s in plan.segments],
+        "segments": rows,
         "field": field_block(plan),
     }
+    if plan.reverses:
+        steering = plan.limits.cusp_steering()
+        document["cusp_steering"] = {"wheelbase": steering.wheelbase, "steer_rate": steering.steer_rate}
+    return document
 
 
 def geojson_document(plan: FieldPlan) -> dict[str, Any]:

@@ -10,12 +10,21 @@ Fresnel integrals for clothoids (``scipy.special.fresnel``), after completing th
     x + i y  = x0 + i y0 + sqrt(pi / |c|) e^(i theta_v) [dC + i sign(c) dS]
 
 where ``dC, dS`` are the Fresnel integrals between ``t = sqrt(|c| / pi) (s + k0 / c)`` at 0 and s.
+
+**Reverse.** A segment of ``direction = -1`` is driven backwards: ``yaw`` is still the tractor's
+heading, ``k0``/``k1`` still its steering curvature tan(delta)/L and ``s`` the arc length
+travelled, but the tractor moves along ``-(cos yaw, sin yaw)`` and turns by ``dyaw/ds = -kappa``
+(yaw' = v kappa with v < 0). The curve it traces is the forward segment from the same point
+with heading ``yaw + pi`` and curvatures ``-k0, -k1`` (:attr:`Segment.travelled`): one code path
+for the geometry; the heading is that curve's tangent turned back by pi.
 """
 
 from __future__ import annotations
 
+import functools
 import math
-from dataclasses import dataclass
+from collections.abc import Sequence
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -26,7 +35,12 @@ CLOTHOID_EPS = 1e-9  # [1/m^2] curvature rate below which a segment is an arc
 
 @dataclass(frozen=True)
 class Segment:
-    """One piece of a planned path (see the module docstring)."""
+    """One piece of a planned path (see the module docstring).
+
+    ``yaw`` is always the tractor's heading, ``k0``/``k1`` always the steering curvature
+    tan(delta)/L (delta = atan(L kappa) is the feed-forward steering angle in either direction),
+    ``s`` the arc length travelled (always increasing). ``direction`` is +1 (forward) or -1
+    (reverse: the tractor moves along -(cos yaw, sin yaw))."""
 
     kind: str  # one of SEGMENT_KINDS
     index: int  # the swath's or turn's number in the plan
@@ -37,6 +51,14 @@ class Segment:
     k0: float  # [1/m] curvature at the start (positive: left, REP-103)
     k1: float  # [1/m] curvature at the end
     speed: float  # [m/s] the speed limit on this segment
+    direction: int = 1  # +1 forward, -1 reverse
+
+    @functools.cached_property
+    def travelled(self) -> Segment:
+        """The forward segment that traces this one's curve (itself when forward)."""
+        if self.direction > 0:
+            return self
+        return replace(self, yaw=self.yaw + math.pi, k0=-self.k0, k1=-self.k1, direction=1)
 
     @property
     def sharpness(self) -> float:
@@ -47,10 +69,15 @@ class Segment:
         return self.k0 + self.sharpness * s
 
     def heading(self, s: np.ndarray | float) -> np.ndarray | float:
+        """The tractor's heading at arc length ``s`` [rad] (reverse: dyaw/ds = -kappa)."""
+        if self.direction < 0:
+            return self.yaw - (self.k0 * s + 0.5 * self.sharpness * s * s)
         return self.yaw + self.k0 * s + 0.5 * self.sharpness * s * s
 
     def position(self, s: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
         """(x, y) at arc length ``s`` from the segment's start [m] (arrays or floats)."""
+        if self.direction < 0:
+            return self.travelled.position(s)
         s = np.asarray(s, dtype=np.float64)
         c = self.sharpness
         if abs(c) < CLOTHOID_EPS:
@@ -74,6 +101,8 @@ class Segment:
 
     def point(self, s: float) -> tuple[float, float]:
         """(x, y) at one arc length ``s`` [m] as floats (the reference's every tick)."""
+        if self.direction < 0:
+            return self.travelled.point(s)
         k = 0.5 * (self.k0 + self.k1)
         if self.k0 == self.k1 == 0.0:
             return self.x + s * math.cos(self.yaw), self.y + s * math.sin(self.yaw)
@@ -96,16 +125,18 @@ class Segment:
         return np.column_stack([x, y, self.heading(s)])
 
 
-def chain(kind: str, index: int, start: tuple[float, float, float], pieces: list[tuple[float, float, float]],
+def chain(kind: str, index: int, start: tuple[float, float, float], pieces: Sequence[Sequence[float]],
           speed: float) -> list[Segment]:
     """Segments of ``kind`` joined end to start from ``start`` (x, y, yaw): each piece is
-    (length, k0, k1); pieces of zero length are left out."""
+    (length, k0, k1) forward or (length, k0, k1, direction); pieces of zero length are left out."""
     segments = []
     pose = start
-    for length, k0, k1 in pieces:
+    for piece in pieces:
+        length, k0, k1 = piece[:3]
         if length <= 1e-9:
             continue
-        segment = Segment(kind, index, pose[0], pose[1], pose[2], length, k0, k1, speed)
+        direction = int(piece[3]) if len(piece) > 3 else 1
+        segment = Segment(kind, index, pose[0], pose[1], pose[2], length, k0, k1, speed, direction)
         segments.append(segment)
         pose = segment.end()
     return segments

@@ -9,6 +9,20 @@ towards its end (at rest) -- the forward/backward pass of a time-optimal profile
 a run the speed accelerates, cruises and decelerates at ``a_max``. Every phase has constant
 acceleration, so ``s(t)`` is exact.
 
+**Cusps.** Where the direction changes (:attr:`Segment.direction`, a reverse segment) the path
+has a *cusp*: the runs split there, the speed goes to rest at the cusp (a joint speed of 0 in
+both passes) and the reference then *dwells*, at rest, while the steering turns from the
+previous segment's end angle to the next one's start angle (delta = atan(L kappa)) at the
+rate ``steer_rate`` of :class:`CuspSteering` (the tractor's ``max_steer_rate`` times the margin
+the turns are sized with, :class:`~tractor_path_planner.turns.TurnLimits`)::
+
+    dwell = |atan(L kappa_after) - atan(L kappa_before)| / steer_rate
+
+During the dwell the reference's steering angle moves linearly from the one to the other (its
+curvature is tan(delta)/L). In reverse the reference's speed, velocity and acceleration are
+signed (v < 0: the point moves along -(cos yaw, sin yaw)); its yaw is the tractor's heading
+and its curvature the steering curvature, so yaw' = v kappa in both directions.
+
 :class:`TimedPath` answers like :class:`~tractor_path_planner.trajectory.Trajectory`
 (``reference_at``, ``geometric_path``, ``duration``, ``length``), so the planner publishes it
 exactly as it publishes the paper's reference.
@@ -46,11 +60,49 @@ class Phase:
         return self.s0 + self.v0 * tau + 0.5 * self.a * tau * tau, self.v0 + self.a * tau, self.a
 
 
-def speed_phases(lengths: Sequence[float], limits: Sequence[float], a_max: float) -> list[Phase]:
+@dataclass(frozen=True)
+class CuspSteering:
+    """What sizes the dwell at a cusp (module docstring)."""
+
+    wheelbase: float  # [m] L
+    steer_rate: float  # [rad/s] the steering rate the dwell allows
+
+    def dwell(self, kappa_before: float, kappa_after: float) -> float:
+        """[s] the steering's travel from atan(L kappa_before) to atan(L kappa_after)."""
+        return abs(self.angle(kappa_after) - self.angle(kappa_before)) / self.steer_rate
+
+    def angle(self, kappa: float) -> float:
+        return math.atan(self.wheelbase * kappa)
+
+
+@dataclass(frozen=True)
+class Cusp:
+    """A change of direction: the reference arrives at rest at ``t_arrive`` and leaves at
+    ``t_leave``; the steering turns from ``kappa_before`` to ``kappa_after`` in between."""
+
+    t_arrive: float  # [s]
+    t_leave: float  # [s]
+    s: float  # [m] arc length of the cusp
+    x: float  # [m]
+    y: float  # [m]
+    yaw: float  # [rad] the tractor's heading
+    kappa_before: float  # [1/m] steering curvature at the end of the segment before
+    kappa_after: float  # [1/m] and at the start of the next
+    direction_after: int  # +1 / -1: the direction driven from the cusp
+    segment: int  # index of the segment that starts at the cusp
+
+
+def speed_phases(lengths: Sequence[float], limits: Sequence[float], a_max: float,
+                 stops: Sequence[float | None] | None = None) -> list[Phase]:
     """The time-optimal profile over runs of ``lengths`` [m] with speed ``limits`` [m/s], from
-    rest to rest, accelerations within ``a_max`` [m/s^2]."""
+    rest to rest, accelerations within ``a_max`` [m/s^2]. ``stops[k]`` (if given and not None)
+    makes the joint after run k a stop: at rest, for that dwell [s]."""
     n = len(lengths)
     joint = [0.0] + [min(limits[k], limits[k + 1]) for k in range(n - 1)] + [0.0]
+    if stops is not None:
+        for k, dwell in enumerate(stops):
+            if dwell is not None:
+                joint[k + 1] = 0.0
     for k in range(n):  # forward: what the acceleration allows from the start
         joint[k + 1] = min(joint[k + 1], math.sqrt(joint[k] ** 2 + 2.0 * a_max * lengths[k]))
     for k in range(n - 1, -1, -1):  # backward: what braking allows towards the end
@@ -71,6 +123,10 @@ def speed_phases(lengths: Sequence[float], limits: Sequence[float], a_max: float
             phases.append(Phase(t, s, v0, (v1 - v0) / duration, duration))
             t += duration
             s += distance
+        dwell = stops[k] if stops is not None and k < len(stops) else None
+        if dwell is not None and dwell > 0.0:
+            phases.append(Phase(t, s, 0.0, 0.0, dwell))
+            t += dwell
     return phases
 
 
@@ -79,7 +135,8 @@ class TimedPath:
 
     corners: tuple = ()  # no blended corners: the planner reports none
 
-    def __init__(self, segments: Sequence[Segment], a_max: float, where: str = "<timed path>") -> None:
+    def __init__(self, segments: Sequence[Segment], a_max: float, where: str = "<timed path>",
+                 cusp_steering: CuspSteering | None = None) -> None:
         if not segments:
             raise ScenarioError(f"{where}: 'segments': expected at least one segment")
         if not (math.isfinite(a_max) and a_max > 0.0):
@@ -97,14 +154,29 @@ class TimedPath:
         self.starts = [0.0]
         for segment in self.segments:
             self.starts.append(self.starts[-1] + segment.length)
+        cusp_at = [k for k in range(1, len(self.segments)) if self.segments[k].direction != self.segments[k - 1].direction]
+        if cusp_at and cusp_steering is None:
+            raise ScenarioError(f"{where}: 'cusp_steering': expected {{wheelbase: m, steer_rate: rad/s}} for a path "
+                                f"that changes direction (segment {cusp_at[0]})")
+        self.cusp_steering = cusp_steering
+        self.reverses = any(segment.direction < 0 for segment in self.segments)  # signed references
         runs: list[tuple[float, float]] = []
-        for segment in self.segments:
-            if runs and runs[-1][1] == segment.speed:
+        stops: list[float | None] = []  # per joint between runs: the dwell of a cusp, None if none
+        for k, segment in enumerate(self.segments):
+            if runs and k in cusp_at:
+                assert cusp_steering is not None
+                stops.append(cusp_steering.dwell(self.segments[k - 1].k1, segment.k0))
+                runs.append((segment.length, segment.speed))
+            elif runs and runs[-1][1] == segment.speed:
                 runs[-1] = (runs[-1][0] + segment.length, segment.speed)
             else:
+                if runs:
+                    stops.append(None)
                 runs.append((segment.length, segment.speed))
-        self.phases = speed_phases([r[0] for r in runs], [r[1] for r in runs], a_max)
+        self.phases = speed_phases([r[0] for r in runs], [r[1] for r in runs], a_max, stops if cusp_at else None)
         self._phase_starts = [p.t0 for p in self.phases]
+        self.cusps = tuple(self._cusp(k) for k in cusp_at)
+        self._cusp_arrivals = [c.t_arrive for c in self.cusps]
 
     @property
     def length(self) -> float:
@@ -125,11 +197,43 @@ class TimedPath:
         return phase.at(t)
 
     def segment_at(self, s: float) -> int:
-        """Index of the segment that holds arc length ``s``."""
+        """Index of the segment that holds arc length ``s`` (at a joint: the one that starts there)."""
         return min(max(bisect.bisect_right(self.starts, s) - 1, 0), len(self.segments) - 1)
+
+    def _cusp(self, k: int) -> Cusp:
+        """The cusp where segment ``k`` starts: it arrives where the phases reach its arc length
+        and leaves after the dwell (a phase at rest) that follows, if any."""
+        s = self.starts[k]
+        before, after = self.segments[k - 1], self.segments[k]
+        first = next(p for p in self.phases if p.s0 >= s - 1e-9)
+        leave = first.t0 + first.duration if first.v0 == 0.0 and first.a == 0.0 else first.t0
+        return Cusp(first.t0, leave, s, after.x, after.y, after.yaw, before.k1, after.k0, after.direction, k)
+
+    def cusp_at(self, t: float) -> Cusp | None:
+        """The cusp whose stop holds ``t`` (arrival to leaving, both included), else None."""
+        k = bisect.bisect_right(self._cusp_arrivals, t) - 1
+        if k >= 0 and t <= self.cusps[k].t_leave:
+            return self.cusps[k]
+        return None
+
+    def _place(self, t: float, s: float) -> tuple[int, float]:
+        """(segment index, arc length into it) of the reference at ``t``, ``s``: at a cusp the
+        segment that starts there."""
+        cusp = self.cusp_at(t) if self.cusps else None
+        if cusp is not None:
+            return cusp.segment, 0.0
+        k = self.segment_at(s)
+        return k, s - self.starts[k]
+
+    def direction_at(self, t: float) -> int:
+        """+1 / -1: the direction of the segment the reference is on at ``t``; from a cusp's
+        arrival on, the direction driven after it."""
+        return self.segments[self._place(t, self.distance_at(t)[0])[0]].direction
 
     def reference_at(self, t: float) -> TrajectoryPoint:
         s, v, a = self.distance_at(t)
+        if self.reverses:
+            return self._signed_reference(t, s, v, a)
         k = self.segment_at(s)
         segment = self.segments[k]
         local = s - self.starts[k]
@@ -138,6 +242,28 @@ class TimedPath:
         kappa = segment.k0 + segment.sharpness * local
         c, sn = math.cos(yaw), math.sin(yaw)
         # acceleration: tangential a, normal kappa v^2
+        return TrajectoryPoint(
+            t, x, y, math.atan2(sn, c), v, kappa, c * v, sn * v,
+            c * a - sn * kappa * v * v, sn * a + c * kappa * v * v, s,
+        )
+
+    def _signed_reference(self, t: float, s: float, v: float, a: float) -> TrajectoryPoint:
+        """The reference on a path with cusps: v and a signed by the direction (v < 0 in
+        reverse), yaw the heading, kappa the steering curvature (ramped during a dwell)."""
+        k, local = self._place(t, s)
+        segment = self.segments[k]
+        x, y = segment.point(local)
+        yaw = float(segment.heading(local))
+        kappa = segment.k0 + segment.sharpness * local
+        cusp = self.cusp_at(t)
+        if cusp is not None and cusp.t_leave > cusp.t_arrive:
+            assert self.cusp_steering is not None
+            share = (t - cusp.t_arrive) / (cusp.t_leave - cusp.t_arrive)
+            start, end = self.cusp_steering.angle(cusp.kappa_before), self.cusp_steering.angle(cusp.kappa_after)
+            kappa = math.tan(start + share * (end - start)) / self.cusp_steering.wheelbase
+        v, a = segment.direction * v, segment.direction * a
+        c, sn = math.cos(yaw), math.sin(yaw)
+        # (x', y') = v (cos yaw, sin yaw), yaw' = v kappa: x'' = a cos yaw - v^2 kappa sin yaw
         return TrajectoryPoint(
             t, x, y, math.atan2(sn, c), v, kappa, c * v, sn * v,
             c * a - sn * kappa * v * v, sn * a + c * kappa * v * v, s,
@@ -169,17 +295,23 @@ class TimedPath:
 def timed_path(scenario: Scenario) -> TimedPath:
     """The timed path of a planned scenario's segments (``tractor-sil plan``)."""
     segments = [Segment(*row) for row in scenario.segments]
-    return TimedPath(segments, scenario.a_max, scenario.source)
+    steering = None if scenario.cusp_steering is None else CuspSteering(*scenario.cusp_steering)
+    return TimedPath(segments, scenario.a_max, scenario.source, steering)
 
 
 def plan_structure(path: TimedPath, field: dict | None) -> dict:
     """What the planner adds to the bag's identity for a planned field: each span's kind,
-    index and arc length [m], and the implement and origin of the field."""
+    index and arc length [m], and the implement and origin of the field; with cusps, each
+    cusp's [t_arrive s, t_leave s, s m, direction after, kappa before 1/m, kappa after 1/m]."""
     field = field or {}
-    return {
+    structure = {
         "spans": [[kind, index, round(s0, 6), round(s1, 6)] for kind, index, s0, s1 in path.spans()],
         "implement_width": field.get("implement_width"),
         "overlap": field.get("overlap"),
         "headland_width": field.get("headland_width"),
         "origin": field.get("origin"),
     }
+    if path.cusps:  # only a plan that reverses: forward plans keep their identity
+        structure["cusps"] = [[round(c.t_arrive, 6), round(c.t_leave, 6), round(c.s, 6), c.direction_after,
+                               round(c.kappa_before, 9), round(c.kappa_after, 9)] for c in path.cusps]
+    return structure

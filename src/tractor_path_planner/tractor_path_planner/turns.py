@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from scipy.optimize import brentq
 
 from tractor_path_planner.segments import Segment, chain
+from tractor_path_planner.timed_path import CuspSteering
 
 Piece = tuple[float, float, float]  # (length [m], k0 [1/m], k1 [1/m])
 
@@ -41,12 +42,21 @@ class TurnLimits:
     kappa_max: float  # [1/m]
     sharpness: float  # [1/m^2] max dkappa/ds
     speed: float  # [m/s] turn speed
+    wheelbase: float = 0.0  # [m] L (0: unknown, no cusps)
+    steer_rate: float = 0.0  # [rad/s] the steering rate turns plan with (max_steer_rate times the margin)
 
     @classmethod
     def for_tractor(cls, wheelbase: float, max_steer_angle: float, max_steer_rate: float, turn_speed: float,
                     angle_margin: float = 0.8, rate_margin: float = 0.5) -> TurnLimits:
         return cls(math.tan(angle_margin * max_steer_angle) / wheelbase,
-                   rate_margin * max_steer_rate / (wheelbase * turn_speed), turn_speed)
+                   rate_margin * max_steer_rate / (wheelbase * turn_speed), turn_speed,
+                   wheelbase, rate_margin * max_steer_rate)
+
+    def cusp_steering(self) -> CuspSteering:
+        """What sizes the stop at a cusp: the steering turns at the rate the turns plan with."""
+        if not (self.wheelbase > 0.0 and self.steer_rate > 0.0):
+            raise ValueError("TurnLimits.cusp_steering: needs the wheelbase and steering rate (for_tractor)")
+        return CuspSteering(self.wheelbase, self.steer_rate)
 
     @property
     def kappa(self) -> float:
