@@ -125,9 +125,8 @@ class Legs:
         return np.array(rows)
 
 
-def reverse_run(legs, controller, start=(0.0, 0.0, 0.0), realism=None, overrides=None, **profile):
-    from tractor_sil.runner import Simulation
-
+def reverse_run(legs, controller, start=(0.0, 0.0, 0.0), realism=None, overrides=None, offset=(0.0, 0.0, 0.0),
+                **profile):
     reference = Legs(start, legs, **profile)
     path = scenario_path("straight")
     parameters = prepare_parameters(None, path, controller=controller, realism=realism, seed=1)
@@ -139,7 +138,7 @@ def reverse_run(legs, controller, start=(0.0, 0.0, 0.0), realism=None, overrides
 
     from tractor_common.scenario import Pose2D
 
-    scenario = replace(scenario, initial_pose=Pose2D(*start))
+    scenario = replace(scenario, initial_pose=Pose2D(*(a + b for a, b in zip(start, offset))))
     simulation = Simulation(parameters, scenario)
     simulation.planner.trajectory = reference
     builder = simulation.run().trace_builder
@@ -154,11 +153,145 @@ def path_errors(trace, reference):
     return np.array([line.distance(Point(x, y)) for x, y in zip(trace.x, trace.y)])
 
 
-def test_improved_mode_tracks_a_straight_line_backwards():
-    trace, reference, _ = reverse_run([(15.0, 0.0, -1)], "improved")
+@pytest.mark.parametrize("controller, start_max, settled_max", [("improved", 0.2, 0.005), ("pure_pursuit", 0.2, 0.01)])
+def test_a_straight_line_backwards_is_tracked_from_an_offset(controller, start_max, settled_max):
+    # 15 m backwards along +x's opposite, the tractor starting 0.2 m left of the line and 3 deg off.
+    trace, reference, _ = reverse_run([(15.0, 0.0, -1)], controller, offset=(0.0, 0.2, 0.05))
     errors = path_errors(trace, reference)
     end = reference.poses[-1]
-    print(f"straight backwards: max path error {errors.max():.4f} m, final x {trace.x[-1]:.3f} m")
-    assert trace.speed.min() < -0.9  # it did reverse, at the reference's 1 m/s
-    assert errors.max() < 0.01
+    settled = trace.t > 12.0  # after about 10 m
+    print(f"{controller} straight backwards: max {errors.max():.4f} m, after 10 m {errors[settled].max():.4f} m")
+    assert trace.speed.min() < -0.9  # it reversed, at the reference's 1 m/s
+    assert np.all(trace.x[trace.t > 3.0] < 0.0)
+    assert errors.max() <= start_max + 1e-6  # no overshoot beyond the start's offset
+    assert errors[settled].max() < settled_max
     assert math.hypot(trace.x[-1] - end[0], trace.y[-1] - end[1]) < 0.05
+
+
+REVERSE_ARC = [(2.0, 0.0, -1), (4.0 * math.pi / 2, 0.25, -1), (5.0, 0.0, -1)]  # 90 deg backwards on R = 4 m
+
+
+@pytest.mark.parametrize("controller, realism, bound", [
+    ("improved", None, 0.005), ("improved", "rtk", 0.01), ("pure_pursuit", None, 0.06)])
+def test_a_reverse_arc_is_tracked_with_a_small_error(controller, realism, bound):
+    trace, reference, _ = reverse_run(REVERSE_ARC, controller, realism=realism)
+    errors = path_errors(trace, reference)
+    end = reference.poses[-1]
+    print(f"{controller} reverse arc ({realism}): max path error {errors.max():.4f} m")
+    assert end[2] == pytest.approx(-math.pi / 2)  # steering left backwards turns the heading right
+    assert trace.speed.min() < -0.9
+    assert errors.max() < bound
+    assert math.hypot(trace.x[-1] - end[0], trace.y[-1] - end[1]) < 0.05
+    assert trace.yaw[-1] == pytest.approx(end[2], abs=0.02)
+
+
+# --- Through the planner's timed path: a K-turn of clothoids and arcs ------------------------
+
+KTURN_PIECES = [(10.0, 0.0, 0.0, 1), (2.0, 0.0, 0.25, 1), (2.0, 0.25, 0.25, 1), (4.0, -0.25, -0.25, -1),
+                (2.0, 0.25, 0.25, 1), (2.0, 0.25, 0.0, 1), (8.0, 0.0, 0.0, 1)]
+
+
+def kturn_scenario(tmp_path, pieces=KTURN_PIECES, name="kturn"):
+    """A scenario file whose segments drive ``pieces`` [(length, k0, k1, direction)]."""
+    from tractor_path_planner.segments import chain
+
+    segments = chain("turn", 0, (0.0, 0.0, 0.0), [tuple(p) for p in pieces], 1.0)
+    end = segments[-1].end()
+    rows = "\n".join(f"  - [turn, 0, {s.x!r}, {s.y!r}, {s.yaw!r}, {s.length!r}, {s.k0!r}, {s.k1!r}, {s.speed!r}, {s.direction}]"
+                     for s in segments)
+    path = tmp_path / f"{name}.yaml"
+    path.write_text(f"name: {name}\nv_max: 1.0\na_max: 0.5\ninitial_pose: {{x: 0.0, y: 0.0, yaw: 0.0}}\n"
+                    f"waypoints: [[0.0, 0.0], [{end[0]!r}, {end[1]!r}]]\ncusp_steering: {{wheelbase: 2.0, steer_rate: 0.5}}\n"
+                    f"segments:\n{rows}\n", encoding="utf-8")
+    return path
+
+
+def kturn_run(tmp_path, controller, realism=None, overrides=None):
+    path = kturn_scenario(tmp_path)
+    parameters = prepare_parameters(None, path, controller=controller, realism=realism, seed=1)
+    for key, value in (overrides or {}).items():
+        node, name = key.split(".")
+        parameters[node][name] = value
+    simulation = Simulation(parameters, load_scenario(path))
+    return simulation.run().trace_builder.build(), simulation
+
+
+@pytest.mark.parametrize("controller, realism", [("improved", None), ("improved", "field"), ("pure_pursuit", "rtk")])
+def test_at_each_cusp_the_tractor_stops_and_steers_to_the_next_angle_before_driving_on(tmp_path, controller, realism):
+    from shapely.geometry import LineString, Point
+
+    trace, simulation = kturn_run(tmp_path, controller, realism)
+    path = simulation.planner.trajectory
+    cusps = path.cusps
+    assert len(cusps) == 2
+    status, status_t = trace.status, trace.status_t
+    assert np.nanmax(status["cusps_passed"]) == 2 and np.nanmax(status["cusps_stuck"]) == 0
+    angle = np.interp(trace.t, trace.steer_angle_t, trace.steer_angle)
+    for cusp in cusps:
+        target = math.atan(2.0 * cusp.kappa_after)
+        # The wait: from the arrival to its release (the status's at_cusp back to 0).
+        waiting = (status_t > cusp.t_arrive) & (status["at_cusp"] == 1)
+        assert waiting.any()
+        released = status_t[(status_t > status_t[waiting][0]) & (status["at_cusp"] == 0)][0]
+        at_release = int(np.searchsorted(trace.t, released))
+        during = (trace.t > status_t[waiting][0] + 0.5) & (trace.t < released)
+        moved = (trace.t > cusp.t_arrive) & (trace.speed * cusp.direction_after > 0.1)
+        print(f"{controller} cusp at {cusp.t_arrive:.1f} s: released at {released:.2f} s (dwell ends {cusp.t_leave:.2f} s), "
+              f"steering {math.degrees(angle[at_release]):+.2f} deg for {math.degrees(target):+.2f} deg")
+        assert released >= cusp.t_leave - 0.05  # not before the planner's dwell ends
+        assert abs(angle[at_release] - target) < 0.025  # within the tolerance (plus the sensor's 0.1 deg)
+        assert np.max(np.abs(trace.speed[during])) < 0.15  # stood still while waiting
+        assert trace.t[np.argmax(moved)] >= released - 0.05  # and drove on only after the release
+    line = LineString(simulation.planner.planned_path()[:, :2])
+    errors = np.array([line.distance(Point(x, y)) for x, y in zip(trace.x, trace.y)])
+    print(f"{controller} ({realism}) K-turn: max path error {errors.max():.4f} m")
+    assert errors.max() < (0.06 if controller == "improved" else 0.2)
+    assert simulation.controller.mode == "at_goal"
+
+
+def test_a_cusp_the_steering_cannot_reach_is_a_stuck_mode_and_a_failed_check(tmp_path):
+    # The plant's steering stops at 12 deg (a fault: the end stops of a damaged linkage), the
+    # controller and planner think 35 deg: the K-turn's second cusp wants +26.6 deg.
+    trace, simulation = kturn_run(tmp_path, "improved", overrides={"dynamics_node.max_steer_angle": math.radians(12.0)})
+    status = trace.status
+    assert np.nanmax(status["cusps_stuck"]) >= 1
+    assert np.nanmax(status["cusps_passed"]) < 2
+    logic = simulation.controller
+    assert logic.mode == "stuck_at_cusp"
+    report = logic.status(0)
+    assert report.level == "error" and "stuck at cusp" in report.message
+    # Not a hang: the run ended on time, the tractor standing at the cusp.
+    assert trace.t[-1] == pytest.approx(simulation.planner.run_duration, abs=0.1)
+    assert abs(trace.speed[-1]) < 0.1
+
+
+@pytest.mark.parametrize("controller", ["paper", "stanley"])
+def test_a_controller_without_reverse_refuses_a_reversing_plan_in_one_line(tmp_path, capsys, controller):
+    from tractor_sil.cli import main
+
+    path = kturn_scenario(tmp_path)
+    out = tmp_path / "run"
+    assert main(["run", "--scenario", str(path), "--controller", controller, "--out", str(out), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1, err
+    assert str(path) in err and f"controller '{controller}' cannot reverse" in err and "from segment 3" in err
+    assert not (out / "bag").exists()  # refused before anything ran
+    backwards = kturn_scenario(tmp_path, [(5.0, 0.0, 0.0, -1)], name="backwards")
+    assert main(["run", "--scenario", str(backwards), "--controller", controller, "--quiet"]) == 2
+    assert "the plan reverses at its start" in capsys.readouterr().err
+
+
+def test_a_controller_without_reverse_stops_on_a_reference_moving_backwards():
+    # The ROS graph has no plan to check beforehand: the controller node refuses at run time.
+    from tractor_common.params import defaults
+    from tractor_common.samples import JointSample, OdometrySample, ReferenceSample
+    from tractor_fuzzy_pid.controller_logic import PARAMETERS, ControllerConfig, ControllerLogic
+
+    logic = ControllerLogic(ControllerConfig.from_parameters(dict(defaults(PARAMETERS), controller="paper")))
+    logic.on_reference(ReferenceSample(0, -0.01, 0.0, 0.0, -0.5, 0.0), 0)
+    logic.on_joints(JointSample(0, 0.0, 0.0, 0.0), 0)
+    record = logic.answer_odometry(OdometrySample(0, 0.0, 0.0, 0.0, 0.0, 0.0), 0)
+    assert record is not None and record.command == (0.0, 0.0)
+    assert logic.mode == "cannot_reverse"
+    report = logic.status(0)
+    assert report.level == "error" and "cannot reverse" in report.message

@@ -207,6 +207,18 @@ def _collector_skips_setup() -> Iterator[None]:
         gc.unfreeze()
 
 
+def check_can_reverse(planner: PlannerLogic, controller: ControllerLogic, source: str) -> None:
+    """Refuse, before anything runs, a plan that reverses for a controller that cannot
+    (the paper's and Stanley: docs/controller.md, "Reversing")."""
+    segments = getattr(planner.trajectory, "segments", ())
+    reverse = next((k for k, segment in enumerate(segments) if getattr(segment, "direction", 1) < 0), None)
+    if reverse is None or getattr(controller.tracker, "reverses", False):
+        return
+    start = "at its start" if reverse == 0 else f"from segment {reverse}"
+    raise ConfigError(f"{source}: the plan reverses {start}; controller '{controller.tracker.name}' cannot reverse "
+                      "(use improved or pure_pursuit)")
+
+
 class Simulation:
     """The closed loop: dynamics, planner and controller logic wired over a :class:`Bus`."""
 
@@ -229,6 +241,7 @@ class Simulation:
         self.dynamics = DynamicsLogic(self.dynamics_config, scenario.initial_pose)
         self.planner = PlannerLogic(scenario, self.planner_config)
         self.controller = ControllerLogic(self.controller_config, values=parameters["controller_node"])
+        check_can_reverse(self.planner, self.controller, scenario.source)
         check_actions(self.actions, parameters["controller_node"])
         self.types = typestore().types
 
