@@ -7,7 +7,10 @@ span (swath, turn, transition) its reference is on.
 
 * **cross-track** of a swath: the distance of each of its samples to the planned path around it
   (the swath and its neighbouring spans, so a late exit of the turn counts where it is);
-* **turns**: the largest path error while the reference is in the turn, and its duration;
+* **turns**: the largest path error while the reference is in the turn, and its duration; for
+  a turn that reverses (a K-turn) also the largest error of its forward and of its reverse
+  parts (each against its own part of the path, at the same point: the rear axle) and the time
+  stopped at its cusps;
 * **pass to pass**: the gap between neighbouring swaths' true tracks minus the planned spacing,
   at common stations every ``STATION_SPACING`` along the swaths;
 * **coverage**: the implement is a bar of the working width across the rear axle (the odometry
@@ -31,6 +34,7 @@ from tractor_sil.metrics import Trace, distance_to_polyline
 
 STATION_SPACING = 0.5  # [m] pass-to-pass stations
 SKIP_AREA_MIN = 1e-4  # [m^2] slivers below this are numerical noise, not skips
+CUSP_STOPPED_SPEED = 0.05  # [m/s] the tractor slower than this in a turn stands at a cusp
 
 
 def reference_distance(path: TimedPath, t: np.ndarray, origin_s: float) -> np.ndarray:
@@ -117,6 +121,7 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
         while k < len(path.segments) and path.starts[k] < s1 - 1e-9:
             k += 1
         segment_of_span.append((first, k - 1))
+    speed = true_speed(trace)
     swaths, turns, swept, swath_offsets = [], [], [], []
     turn_time = 0.0
     dt = np.diff(trace.t, append=trace.t[-1])
@@ -142,7 +147,12 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
         else:
             turn_time += duration
             if kind == "turn":
-                turns.append({"index": index, "max_path_error": _stats(errors)["max"], "duration_s": duration})
+                parts = _turn_by_direction(path, first, last, s_ref, xy, mask, speed, dt)
+                worst = _stats(errors)["max"]
+                if parts["cusps"]:  # each part against its own path (the parts of a K-turn cross)
+                    worst = max((e for e in (parts["max_path_error_forward"], parts["max_path_error_reverse"])
+                                 if e is not None), default=worst)
+                turns.append({"index": index, "max_path_error": worst, "duration_s": duration, **parts})
     planned = planned_coverage(path.segments, width, workable)
     covered = coverage(swept, workable)
     skips = covered.pop("_skips_geometry")
@@ -157,6 +167,8 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
         "swath_cross_track_max": worst,
         "swath_cross_track_rms": _rms([s["rms"] for s in swaths]),
         "turn_path_error_max": max((t["max_path_error"] for t in turns if t["max_path_error"] is not None), default=None),
+        "turn_reverse_path_error_max": max((t["max_path_error_reverse"] for t in turns
+                                            if t["max_path_error_reverse"] is not None), default=None),
         "pass_to_pass": pass_to_pass(swath_offsets, width - float(field.get("overlap", 0.0))),
         "coverage": covered,
         "planned_coverage": planned,
@@ -166,6 +178,47 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
         "_skips_geometry": skips,
         "_covered_geometry": covered_area,
     }
+
+
+def true_speed(trace: Trace) -> np.ndarray:
+    """|v| of the measured point [m/s] at each sample, from its positions (the true tractor's
+    under a realism profile, not the odometry's noisy speed)."""
+    if trace.t.size < 2:
+        return np.zeros(trace.t.size)
+    step = np.hypot(np.diff(trace.x), np.diff(trace.y)) / np.maximum(np.diff(trace.t), 1e-9)
+    return np.append(step, step[-1])
+
+
+def _turn_by_direction(path: TimedPath, first: int, last: int, s_ref: np.ndarray, xy: np.ndarray, mask: np.ndarray,
+                       speed: np.ndarray, dt: np.ndarray) -> dict[str, Any]:
+    """A turn's path error split into its forward and reverse parts, and its stops at cusps.
+
+    The turn's segments (with the spans either side) are cut where the direction changes;
+    each sample is measured against the part its reference is on, so the error of a reverse
+    part is the rear axle's distance to the reverse path, like the forward's (the K-turn's
+    parts cross each other, so the whole turn's polyline would understate it). The time
+    stopped at cusps is the time in the turn with |v| below CUSP_STOPPED_SPEED (in a turn
+    the tractor stops only at its cusps)."""
+    lo, hi = max(first - 1, 0), min(last + 1, len(path.segments) - 1)
+    parts: list[tuple[int, int, int]] = []  # (first segment, last segment, direction)
+    for k in range(lo, hi + 1):
+        direction = path.segments[k].direction
+        if parts and parts[-1][2] == direction:
+            parts[-1] = (parts[-1][0], k, direction)
+        else:
+            parts.append((k, k, direction))
+    segment = np.array([path.segment_at(float(s)) for s in s_ref[mask]], dtype=int)
+    points = xy[mask]
+    worst = {1: None, -1: None}
+    for a, b, direction in parts:
+        own = (segment >= a) & (segment <= b)
+        if own.any():
+            error = float(distance_to_polyline(points[own], _span_polyline(path, a, b)).max())
+            worst[direction] = error if worst[direction] is None else max(worst[direction], error)
+    cusps = sum(1 for k in range(first + 1, last + 1) if path.segments[k].direction != path.segments[k - 1].direction)
+    stopped = float(dt[mask][speed[mask] < CUSP_STOPPED_SPEED].sum()) if cusps else 0.0
+    return {"max_path_error_forward": worst[1], "max_path_error_reverse": worst[-1], "cusps": cusps,
+            "cusp_stop_s": stopped}
 
 
 def _rms(values: list[float | None]) -> float | None:

@@ -339,7 +339,7 @@ def compute_metrics(trace: Trace, goal: tuple[float, float] | None = None) -> di
         max_steer_rate = float(used.max())
     else:
         max_steer_rate = float(steer_rate.max()) if steer_rate.size else 0.0
-    return {
+    figures = {
         "measured_against": trace.measured_against,
         "sim_time_s": float(trace.t[-1] - trace.t[0]),
         "reached_goal": bool(final_distance is not None and final_distance <= GOAL_TOLERANCE),
@@ -353,6 +353,23 @@ def compute_metrics(trace: Trace, goal: tuple[float, float] | None = None) -> di
         "message_counts": dict(sorted(trace.counts.items())),
         "malformed_messages": trace.malformed,
     }
+    cusps = cusp_figures(trace)
+    if cusps is not None:
+        figures["cusps"] = cusps
+    return figures
+
+
+def cusp_figures(trace: Trace) -> dict[str, Any] | None:
+    """How the controller met the plan's cusps, from its status (docs/controller.md,
+    "Reversing"): cusps driven through, cusps stuck at, seconds waited. ``None`` for a run
+    without cusps (its status carries no cusp figures)."""
+    passed = trace.status.get("cusps_passed")
+    if passed is None or not np.isfinite(passed).any():
+        return None
+    last = {key: float(np.nanmax(trace.status[key])) for key in ("cusps_passed", "cusps_stuck", "cusp_wait_s")}
+    at_cusp = trace.status.get("at_cusp")
+    return {"passed": int(last["cusps_passed"]), "stuck": int(last["cusps_stuck"]), "wait_s": last["cusp_wait_s"],
+            "waiting_at_end": bool(at_cusp is not None and at_cusp.size and at_cusp[-1] == 1)}
 
 
 def _time_to_goal(trace: Trace, goal: tuple[float, float] | None) -> float | None:

@@ -100,6 +100,12 @@ def check_out_dir(out_dir: Path, what: str, outputs: tuple[str, ...]) -> None:
         raise ConfigError(f"--out {out_dir}: holds an earlier {what} already ({', '.join(there)}); choose another --out")
 
 
+def cusp_summary(watch: Any) -> dict[str, Any]:
+    """``metrics["cusps"]`` from the controller's cusp watch (tractor_fuzzy_pid/cusps.py)."""
+    return {"passed": watch.passed, "stuck": watch.stuck, "wait_s": watch.wait_time,
+            "waiting_at_end": watch.waiting_since is not None}
+
+
 def failed_checks(metrics: dict[str, Any], thresholds: Thresholds, full_run: bool) -> list[str]:
     """One sentence per check the run failed: the goal (when the run lasted the whole
     scenario) and the user's thresholds."""
@@ -115,6 +121,12 @@ def failed_checks(metrics: dict[str, Any], thresholds: Thresholds, full_run: boo
     if final_mode in STALE_MODES:  # a missing input stopped the tractor and it never came back
         topic = TOPIC_BY_KEY[STALE_MODES[final_mode]].name
         failures.append(f"the controller ended stopped, {topic} missing or stale: {metrics['controller_final_reason']}")
+    cusps = metrics.get("cusps") or {}
+    if cusps.get("stuck"):  # reversing: a cusp whose steering angle was not reached (cusps.py)
+        failures.append(f"stuck at {cusps['stuck']} cusp(s): the steering did not reach the next segment's angle"
+                        + (f" ({metrics['controller_final_reason']})" if final_mode == "stuck_at_cusp" else ""))
+    if final_mode == "cannot_reverse":
+        failures.append(f"the controller ended stopped: {metrics['controller_final_reason']}")
     for key, limit in (("path_error", thresholds.max_path_error), ("time_error", thresholds.max_time_error)):
         value = metrics[key]["max_after_10s"]
         if limit is not None and value is not None and value > limit:
@@ -335,6 +347,8 @@ def run_scenario(
         dynamics_watchdog_trips=simulation.dynamics.watchdog_trips,
         dynamics_rejected_commands=simulation.dynamics.rejected,
     )
+    if simulation.controller.cusps.seen:  # reversing: the logic's own count (the status trace may be off)
+        metrics["cusps"] = cusp_summary(simulation.controller.cusps)
     # An excitation programme drives no path to a goal: only the user's thresholds are checked.
     full_run = run_duration >= simulation.whole_run_duration and simulation.controller_config.controller != "excitation"
     metrics["failed_checks"] = failed_checks(metrics, thresholds, full_run)

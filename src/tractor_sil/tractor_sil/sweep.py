@@ -345,7 +345,7 @@ def _simulate(run: RunSpec) -> dict[str, Any]:
     from tractor_sil.field_metrics import add_field_figures
     from tractor_sil.metrics import compute_metrics
     from tractor_sil.session import Thresholds as RunThresholds
-    from tractor_sil.session import failed_checks, prepare_simulation
+    from tractor_sil.session import cusp_summary, failed_checks, prepare_simulation
 
     parameters = {k: v for k, v in run.overrides.items() if not k.startswith("initial_pose.")}
     pose = {k.partition(".")[2]: float(v) for k, v in run.overrides.items() if k.startswith("initial_pose.")}
@@ -365,6 +365,8 @@ def _simulate(run: RunSpec) -> dict[str, Any]:
     metrics["controller_stale_events"] = simulation.controller.stale_events
     metrics["controller_final_mode"] = simulation.controller.mode  # a run ended stopped for a missing input fails
     metrics["controller_final_reason"] = simulation.controller.reason
+    if simulation.controller.cusps.seen:  # a run stuck at a cusp fails (reversing)
+        metrics["cusps"] = cusp_summary(simulation.controller.cusps)
     thresholds = RunThresholds(run.thresholds.max_path_error, run.thresholds.max_time_error)
     metrics["failed_checks"] = failed_checks(metrics, thresholds, duration >= simulation.whole_run_duration)
     return metrics
