@@ -39,6 +39,7 @@ from tractor_path_planner.timed_path import TimedPath
 HEADLAND_STEP = 0.25  # [m] auto headland: widths tried this far apart
 HEADLAND_TRIES = 80
 OBJECTIVES = ("swaths", "time")
+TURNS = ("auto", "u", "omega", "k_turn")  # auto: forward (U or omega by distance), K-turn where that does not fit
 
 
 @dataclass(frozen=True)
@@ -53,6 +54,8 @@ class PlanOptions:
     a_max: float = 0.5  # [m/s^2]
     clearance: float | None = None  # [m] each side of a turn's path; None: half the width
     objective: str = "swaths"  # auto angle: "swaths" (fewest) or "time" (least estimated time)
+    turn: str = "auto"  # one of TURNS
+    allow_reverse: bool = False  # K-turns (reverse) where the forward turn does not fit, or with turn k_turn
 
     def check(self, where: str) -> None:
         for name in ("width", "working_speed", "turn_speed", "a_max"):
@@ -66,6 +69,10 @@ class PlanOptions:
         route.parse_order(self.order)
         if self.objective not in OBJECTIVES:
             raise FieldError(f"{where}: --objective: expected one of {', '.join(OBJECTIVES)}, got {self.objective!r}")
+        if self.turn not in TURNS:
+            raise FieldError(f"{where}: --turn: expected one of {', '.join(TURNS)}, got {self.turn!r}")
+        if self.turn == "k_turn" and not self.allow_reverse:
+            raise FieldError(f"{where}: --turn k_turn: a K-turn reverses; add --allow-reverse")
 
     @property
     def spacing(self) -> float:
@@ -81,7 +88,7 @@ class PlanOptions:
 class Manoeuvre:
     """A turn or transition of the plan, for the report and the check."""
 
-    kind: str  # "U", "omega", "lane change", "straight"
+    kind: str  # "U", "omega", "k_turn", "lane change", "straight"
     index: int  # turn number
     after_swath: int
     segments: tuple[Segment, ...]
@@ -115,7 +122,7 @@ class FieldPlan:
 
     @property
     def n_turns(self) -> int:
-        return sum(m.kind in ("U", "omega") for m in self.manoeuvres)
+        return sum(m.kind in ("U", "omega", "k_turn") for m in self.manoeuvres)
 
 
 class PlanRefused(FieldError):
@@ -174,8 +181,8 @@ def _assemble(field_: Field, options: PlanOptions, lines: SwathLines, limits: tu
                 new = add("transition", n_turn, [(lead, 0.0, 0.0)], options.turn_speed)
                 manoeuvres.append(Manoeuvre("straight", n_turn, n_swath - 1, tuple(new)))
             lateral = (y - previous_y) * -direction  # left of the old heading (-direction now)
-            shape, kind = turns.turn_pieces(abs(lateral), limits)
-            new = add("turn", n_turn, shape if lateral > 0 else turns.mirrored(shape), options.turn_speed)
+            shape, kind = _headland_turn(field_, options, limits, lateral, segments[-1].end(), n_turn, n_swath - 1)
+            new = add("turn", n_turn, shape, options.turn_speed)
             manoeuvres.append(Manoeuvre(kind, n_turn, n_swath - 1, tuple(new)))
             tail = abs(turn_x - first_x)
             if tail > 1e-9:
@@ -196,6 +203,28 @@ def _assemble(field_: Field, options: PlanOptions, lines: SwathLines, limits: tu
             pose_x = b
         direction = -direction
     return segments, swaths, manoeuvres
+
+
+def _headland_turn(field_: Field, options: PlanOptions, limits: turns.TurnLimits, lateral: float,
+                   start: tuple[float, float, float], n_turn: int, after_swath: int) -> tuple[list[turns.Piece], str]:
+    """The pieces and type of the turn onto a line ``lateral`` [m] to the left (right if < 0) from
+    ``start`` (odom): ``--turn`` picks it; ``auto`` takes the forward turn, or with reverse allowed
+    the K-turn where the forward turn's path would leave the field (or touch an obstacle)."""
+    side = (lambda pieces: pieces) if lateral > 0 else turns.mirrored
+    if options.turn == "k_turn":
+        shape, kind = turns.k_turn_pieces(abs(lateral), limits)
+        return side(shape), kind
+    shape, kind = turns.turn_pieces(abs(lateral), limits)
+    if options.turn in ("u", "omega") and kind.lower() != options.turn:
+        raise PlanRefused(
+            f"{field_.source}: turn {n_turn} after swath {after_swath}: a {options.turn} turn cannot reach the next "
+            f"line {abs(lateral):.2f} m away (a U needs about {2.0 / limits.kappa:.2f} m, twice the turning radius, "
+            f"an omega less); use --turn auto", math.inf)
+    if options.turn == "auto" and options.allow_reverse:
+        trial = Manoeuvre(kind, n_turn, after_swath, tuple(chain("turn", n_turn, start, side(shape), options.turn_speed)))
+        if outside(field_, [trial], options.clearance_m, first_only=True):
+            shape, kind = turns.k_turn_pieces(abs(lateral), limits)
+    return side(shape), kind
 
 
 def _lane_change_around(field_: Field, lines: SwathLines, line: int, from_x: float | None, to_x: float,
@@ -295,7 +324,9 @@ def plan_field(field_: Field, options: PlanOptions, limits: turns.TurnLimits) ->
             return _plan_with(field_, options, limits, options.headland_width, clearance)
         except _RefusedAt as refused:
             raise refused.refused from None
-    reach = turns.extent(turns.turn_pieces(options.spacing, limits)[0])
+    reverse = options.allow_reverse and options.turn in ("auto", "k_turn")
+    pieces = (turns.k_turn_pieces if reverse else turns.turn_pieces)(options.spacing, limits)[0]
+    reach = turns.extent(pieces)
     width = math.ceil((reach + clearance) / HEADLAND_STEP) * HEADLAND_STEP
     last: PlanRefused | None = None
     for _ in range(HEADLAND_TRIES):

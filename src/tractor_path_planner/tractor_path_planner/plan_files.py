@@ -74,16 +74,34 @@ def geojson_document(plan: FieldPlan) -> dict[str, Any]:
                          "geometry": {"type": "Polygon", "coordinates": [coords(polygon.exterior.coords)]
                                       + [coords(r.coords) for r in polygon.interiors]}})
     for segment_kind, index, s0, s1 in plan.path.spans():
-        rows = [seg.sample(0.5 if seg.k0 == seg.k1 == 0.0 else 0.1)[:, :2] for seg, a in
-                zip(plan.path.segments, plan.path.starts) if s0 - 1e-9 <= a < s1 - 1e-9]
-        points = [p for r in rows for p in r]
-        features.append({"type": "Feature", "properties": {"kind": segment_kind, "index": index,
-                                                           "s_start": round(s0, 3), "s_end": round(s1, 3)},
-                         "geometry": {"type": "LineString", "coordinates": coords(points)}})
+        chosen = [(seg, a) for seg, a in zip(plan.path.segments, plan.path.starts) if s0 - 1e-9 <= a < s1 - 1e-9]
+        # a plan that reverses: one feature per run of one direction, with its ``direction`` and arc lengths
+        runs = _direction_runs(chosen) if plan.reverses else [(chosen, None)]
+        for run, direction in runs:
+            rows = [seg.sample(0.5 if seg.k0 == seg.k1 == 0.0 else 0.1)[:, :2] for seg, _ in run]
+            points = [p for r in rows for p in r]
+            r0, r1 = (s0, s1) if direction is None else (run[0][1], run[-1][1] + run[-1][0].length)
+            properties: dict[str, Any] = {"kind": segment_kind, "index": index, "s_start": round(r0, 3),
+                                          "s_end": round(r1, 3)}
+            if direction is not None:
+                properties["direction"] = direction
+            features.append({"type": "Feature", "properties": properties,
+                             "geometry": {"type": "LineString", "coordinates": coords(points)}})
     document: dict[str, Any] = {"type": "FeatureCollection", "features": features}
     if origin is None:
         document["crs_note"] = "metric field file: coordinates are x, y [m] in the odom frame"
     return document
+
+
+def _direction_runs(segments: list) -> list[tuple[list, int]]:
+    """Consecutive (segment, arc length at its start) of one direction, with it."""
+    runs: list[tuple[list, int]] = []
+    for segment, start in segments:
+        if runs and runs[-1][1] == segment.direction:
+            runs[-1][0].append((segment, start))
+        else:
+            runs.append(([(segment, start)], segment.direction))
+    return runs
 
 
 def write_plan(plan: FieldPlan, out_dir: Path) -> list[Path]:
@@ -110,6 +128,9 @@ def summary(plan: FieldPlan) -> str:
         f"swaths {len(plan.swaths)} at {math.degrees(plan.lines.angle):.1f} deg, spacing {plan.options.spacing:.3f} m, "
         f"order {plan.options.order}",
         f"turns {plan.n_turns} ({kinds}); turning radius {1.0 / plan.limits.kappa:.2f} m at {plan.limits.speed:g} m/s",
+        *([f"reversing {sum(s.length for s in plan.segments if s.direction < 0):.1f} m, {len(plan.path.cusps)} cusps "
+           f"(stopped {sum(c.t_leave - c.t_arrive for c in plan.path.cusps):.1f} s for the steering)"]
+          if plan.reverses else []),
         f"headland width {plan.headland_width:.2f} m" + (" (auto)" if plan.options.headland_width is None else ""),
         f"working length {plan.length_of('swath'):.1f} m, turn length "
         f"{plan.length_of('turn') + plan.length_of('transition'):.1f} m, planned time {plan.path.duration:.1f} s",

@@ -196,6 +196,22 @@ class TimedPath:
         phase = self.phases[max(bisect.bisect_right(self._phase_starts, t) - 1, 0)]
         return phase.at(t)
 
+    def time_at(self, s: float) -> float:
+        """The first time [s] the reference reaches arc length ``s`` [m] (a cusp: its arrival)."""
+        if s <= 0.0:
+            return 0.0
+        for p in self.phases:
+            if p.v0 == 0.0 and p.a == 0.0:  # a dwell at a cusp: reached at its start
+                continue
+            if p.s0 + p.v0 * p.duration + 0.5 * p.a * p.duration * p.duration < s - 1e-12:
+                continue
+            if p.a == 0.0:
+                tau = (s - p.s0) / p.v0
+            else:  # s0 + v0 tau + a tau^2 / 2 = s, the root in [0, duration]
+                tau = (-p.v0 + math.sqrt(max(p.v0 * p.v0 + 2.0 * p.a * (s - p.s0), 0.0))) / p.a
+            return p.t0 + min(max(tau, 0.0), p.duration)
+        return self.duration
+
     def segment_at(self, s: float) -> int:
         """Index of the segment that holds arc length ``s`` (at a joint: the one that starts there)."""
         return min(max(bisect.bisect_right(self.starts, s) - 1, 0), len(self.segments) - 1)

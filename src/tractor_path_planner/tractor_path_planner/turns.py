@@ -19,6 +19,17 @@ on the midline y = d/2 heading +y. One parameter ``p`` moves continuously throug
 
 The midline height decreases monotonically with p, so ``brentq`` finds the turn for any d.
 A **lane change** (around an obstacle) is the point-symmetric S of two such halves.
+
+A **K-turn** (fishtail, with reverse) joins the same two poses with cusps. Its pattern is the
+shortest Reeds-Shepp word from ``rsplan`` at radius 1/kappa (for neighbouring lines
+L+ R- L+: forward left, reverse with the steering to the right, forward left). A Reeds-Shepp
+path jumps in curvature wherever two pieces meet; here a jump is allowed only at a cusp, where
+the tractor is at rest and the timed path waits for the steering
+(:class:`~tractor_path_planner.timed_path.CuspSteering`). Everywhere else -- off the swath,
+between two pieces driven in one direction, back onto the next swath -- a clothoid of the
+turns' sharpness is put in, and the pieces' lengths are solved again (``least_squares`` from
+the Reeds-Shepp lengths) so the chain still ends on the next line's start pose. Each piece is
+``(length, k0, k1, direction)``.
 """
 
 from __future__ import annotations
@@ -32,7 +43,8 @@ from scipy.optimize import brentq
 from tractor_path_planner.segments import Segment, chain
 from tractor_path_planner.timed_path import CuspSteering
 
-Piece = tuple[float, float, float]  # (length [m], k0 [1/m], k1 [1/m])
+Piece = tuple  # (length [m], k0 [1/m], k1 [1/m]) forward, or with a 4th element, the direction (+1 / -1)
+K_TURN_TOLERANCE = 1e-9  # [m], [rad] how close a K-turn must end to the next line's start
 
 
 @dataclass(frozen=True)
@@ -141,7 +153,71 @@ def lane_change_pieces(h: float, limits: TurnLimits, max_angle: float = 0.25 * m
 
 
 def mirrored(pieces: list[Piece]) -> list[Piece]:
-    return [(length, -k0, -k1) for length, k0, k1 in pieces]
+    """The manoeuvre reflected about its start heading (a turn to the right); the direction stays."""
+    return [(piece[0], -piece[1], -piece[2], *piece[3:]) for piece in pieces]
+
+
+def reeds_shepp_word(d: float, limits: TurnLimits) -> list[tuple[int, int, float]]:
+    """The shortest Reeds-Shepp path (``rsplan``) from (0, 0, 0) to (0, d, pi) at radius
+    1/kappa: per piece (steering sign: +1 left, -1 right, 0 straight; direction; length [m])."""
+    import rsplan  # only plans that reverse need it
+
+    path = rsplan.path((0.0, 0.0, 0.0), (0.0, d, math.pi), 1.0 / limits.kappa, 0.0, 0.05)
+    sign = {"left": 1, "right": -1, "straight": 0}
+    return [(sign[s.type], int(s.direction), float(abs(s.length))) for s in path.segments if abs(s.length) > 0.0]
+
+
+def _smoothed(word: list[tuple[int, int, float]], lengths: list[float], limits: TurnLimits) -> list[Piece]:
+    """The word's pieces with these lengths, and a clothoid wherever the curvature changes
+    while moving (off the swath at curvature 0, between pieces of one direction, back onto
+    the next swath); at a cusp the curvature jumps (the tractor is at rest)."""
+    k, sigma = limits.kappa, limits.sharpness
+    pieces: list[Piece] = []
+    curvature, direction = 0.0, 1
+    for (steer, new_direction, _), length in zip(word, lengths):
+        target = steer * k
+        if new_direction == direction and target != curvature:
+            pieces.append((abs(target - curvature) / sigma, curvature, target, direction))
+        pieces.append((length, target, target, new_direction))
+        curvature, direction = target, new_direction
+    if direction > 0 and curvature != 0.0:
+        pieces.append((abs(curvature) / sigma, curvature, 0.0, 1))
+    return pieces
+
+
+def end_pose(pieces: list[Piece]) -> tuple[float, float, float]:
+    """Where the manoeuvre ends, from (0, 0, 0)."""
+    segments = chain("turn", 0, (0.0, 0.0, 0.0), pieces, 1.0)
+    return segments[-1].end() if segments else (0.0, 0.0, 0.0)
+
+
+def k_turn_pieces(d: float, limits: TurnLimits) -> tuple[list[Piece], str]:
+    """The K-turn onto a line ``d`` [m] to the left (module docstring) and its type: "k_turn"
+    (or the forward turn's type where the shortest Reeds-Shepp path never reverses)."""
+    pieces, kind = _k_turn_pieces(d, limits)
+    return list(pieces), kind
+
+
+@functools.lru_cache(maxsize=256)
+def _k_turn_pieces(d: float, limits: TurnLimits) -> tuple[tuple[Piece, ...], str]:
+    from scipy.optimize import least_squares
+
+    if d <= 0.0:
+        raise ValueError("k_turn_pieces: d must be > 0")
+    word = reeds_shepp_word(d, limits)
+    if all(direction > 0 for _, direction, _ in word):
+        return _turn_pieces(d, limits)
+
+    def miss(lengths):  # noqa: ANN001, ANN202 - scipy's callback
+        x, y, yaw = end_pose(_smoothed(word, list(lengths), limits))
+        return [x, y - d, math.remainder(yaw - math.pi, math.tau)]
+
+    start = [length for _, _, length in word]
+    fit = least_squares(miss, start, bounds=(0.0, math.inf), xtol=1e-15, ftol=1e-15, gtol=1e-15, max_nfev=2000)
+    if max(abs(v) for v in miss(fit.x)) > K_TURN_TOLERANCE:
+        raise ValueError(f"k_turn_pieces: no curvature-continuous K-turn reaches a line {d:g} m away "
+                         f"(Reeds-Shepp word {word})")
+    return tuple(p for p in _smoothed(word, [float(v) for v in fit.x], limits) if p[0] > 1e-9), "k_turn"
 
 
 def build(kind: str, index: int, start: tuple[float, float, float], pieces: list[Piece], speed: float) -> list[Segment]:
@@ -153,10 +229,11 @@ def extent(pieces: list[Piece]) -> float:
     """How far the manoeuvre's path reaches ahead of its start, along the start heading [m]."""
     pose = (0.0, 0.0, 0.0)
     reach = 0.0
-    for length, k0, k1 in pieces:
+    for piece in pieces:
+        length, k0, k1 = piece[:3]
         if length <= 0.0:
             continue
-        segment = Segment("turn", 0, *pose, length, k0, k1, 1.0)
+        segment = Segment("turn", 0, *pose, length, k0, k1, 1.0, int(piece[3]) if len(piece) > 3 else 1)
         reach = max(reach, float(segment.sample(0.05)[:, 0].max()))
         pose = segment.end()
     return reach

@@ -23,6 +23,7 @@ TARGET_FIELD_COVERED = 99.0  # [%]
 TARGET_PLAN_60HA_S = 10.0  # [s]
 TARGET_FIELD_RTF = 300.0
 LONG_RUN_S = 1800.0  # [s] simulated: a ~30 min field run
+K_TURN_HEADLAND = 6.0  # [m] the rectangle's narrow headland: too narrow for a forward turn of this tractor
 
 
 def _fields_dir() -> Path:
@@ -79,6 +80,47 @@ def tracking(quick: bool, log: Callable[[str], None]) -> list[dict[str, Any]]:
     return rows
 
 
+def turn_times(plan: Any) -> dict[str, Any]:
+    """Per headland turn of ``plan`` (planned): mean time [s] from entry to exit, stops at cusps
+    included, its length and its reversing [m]."""
+    path = plan.path
+    spans = [(s0, s1) for kind, _, s0, s1 in path.spans() if kind == "turn"]
+    times = [path.time_at(s1) - path.time_at(s0) for s0, s1 in spans]
+    n = max(len(spans), 1)
+    return {"turns": len(spans), "headland_m": plan.headland_width, "turn_time_s": sum(times) / n,
+            "turn_length_m": plan.length_of("turn") / n,
+            "reverse_m": sum(s.length for s in plan.segments if s.direction < 0) / n,
+            "cusps_per_turn": len(path.cusps) / n,
+            "cusp_stop_s": sum(c.t_leave - c.t_arrive for c in path.cusps) / n, "planned_time_s": path.duration}
+
+
+def k_turns(log: Callable[[str], None]) -> dict[str, Any]:
+    """The rectangle with a 6 m headland: the forward turn does not fit (its refusal), K-turns
+    do; their turn time against the forward (omega) turns of the auto headland at the same angle."""
+    from tractor_path_planner.field_plan import PlanOptions, PlanRefused, outside
+    from tractor_sil.field_cli import make_plan
+
+    field = _fields_dir() / "rectangle.yaml"
+    try:
+        make_plan(field, PlanOptions(headland_width=K_TURN_HEADLAND))
+        forward_refused = ""
+    except PlanRefused as refused:
+        forward_refused = str(refused)
+    options = PlanOptions(headland_width=K_TURN_HEADLAND, allow_reverse=True)
+    narrow = make_plan(field, options)
+    wide = make_plan(field, PlanOptions(angle=narrow.lines.angle))  # auto headland, forward turns, same swaths' angle
+    k, w = turn_times(narrow), turn_times(wide)
+    kinds = sorted({m.kind for m in narrow.manoeuvres if m.kind not in ("straight", "lane change")})
+    k.update(kinds=kinds, outside=len(outside(narrow.field, narrow.manoeuvres, options.clearance_m)),
+             forward_refused=forward_refused)
+    log(f"  rectangle, {K_TURN_HEADLAND:g} m headland, reverse allowed: {k['turns']} turns ({', '.join(kinds)}), "
+        f"{k['outside']} outside; forward turn {'refused' if forward_refused else 'FITS'}")
+    log(f"  K-turn {k['turn_time_s']:.1f} s, {k['turn_length_m']:.1f} m ({k['reverse_m']:.1f} m reverse, "
+        f"{k['cusp_stop_s']:.1f} s stopped at cusps) vs omega {w['turn_time_s']:.1f} s, {w['turn_length_m']:.1f} m "
+        f"(headland {w['headland_m']:.2f} m); whole plan {k['planned_time_s']:.0f} s vs {w['planned_time_s']:.0f} s")
+    return {"k_turn": k, "forward": w}
+
+
 def sixty_hectares() -> Any:
     """An irregular pentagon of 60 ha in the odom frame (a metric field)."""
     from shapely import affinity
@@ -123,6 +165,7 @@ def long_run_rtf(log: Callable[[str], None]) -> dict[str, Any]:
 def field_section(quick: bool, log: Callable[[str], None]) -> dict[str, Any]:
     log("fields:")
     section = {"plans": example_plans(log), "tracking": tracking(quick, log), "planning": planning_time(log)}
+    section["k_turns"] = k_turns(log)
     section["long_run"] = None if quick else long_run_rtf(log)
     return section
 
@@ -155,6 +198,11 @@ def field_targets(section: dict[str, Any], target: Callable[..., Any]) -> list[A
                               row["swath_max"] <= TARGET_FIELD_SWATH_MAX))
             out.append(target(f"{where}: covered", row["covered_pct"], f">= {TARGET_FIELD_COVERED} %",
                               row["covered_pct"] >= TARGET_FIELD_COVERED))
+    if section.get("k_turns"):
+        k = section["k_turns"]["k_turn"]
+        fits = k["outside"] == 0 and k["kinds"] == ["k_turn"] and bool(k["forward_refused"])
+        out.append(target(f"fields: rectangle, {K_TURN_HEADLAND:g} m headland: K-turns outside the boundary "
+                          "(forward turns refused)", float(k["outside"]), "0", fits))
     wall = section["planning"]["wall_s"]
     out.append(target("fields: planning a 60 ha field, auto angle", wall, f"<= {TARGET_PLAN_60HA_S:g} s", wall <= TARGET_PLAN_60HA_S))
     if section.get("long_run"):
@@ -178,6 +226,13 @@ def markdown_lines(section: dict[str, Any]) -> list[str]:
     lines += [f"| {r['realism']} | {r['controller']} | {f(r['swath_max'])} | {f(r['swath_rms'])} | {f(r['turn_max'])} | "
               f"{f(r['pass_to_pass_max'])} | {f(r['covered_pct'], 3)} | {f(r['largest_skip_m2'], 3)} | "
               f"{f(r['field_efficiency'], 3)} | {'yes' if r['reached_goal'] else 'no'} |" for r in section["tracking"]]
+    if section.get("k_turns"):
+        k, w = section["k_turns"]["k_turn"], section["k_turns"]["forward"]
+        lines += ["", f"Rectangle with a {k['headland_m']:g} m headland (no forward turn fits), reverse allowed: "
+                  f"{k['turns']} K-turns of {k['turn_time_s']:.1f} s, {k['turn_length_m']:.1f} m "
+                  f"({k['reverse_m']:.1f} m reverse, {k['cusps_per_turn']:.0f} cusps, {k['cusp_stop_s']:.1f} s stopped), "
+                  f"against forward omega turns of {w['turn_time_s']:.1f} s, {w['turn_length_m']:.1f} m in a "
+                  f"{w['headland_m']:.2f} m headland; planned task {k['planned_time_s']:.0f} s vs {w['planned_time_s']:.0f} s."]
     p = section["planning"]
     lines += ["", f"Planning a {p['area_ha']:.0f} ha field with auto angle and headland: {p['wall_s']:.2f} s ({p['swaths']} swaths)."]
     if section.get("long_run"):

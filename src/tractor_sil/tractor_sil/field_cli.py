@@ -26,6 +26,11 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
     plan.add_argument("--turn-speed", default="1.0", metavar="M/S", help="speed in turns; sizes the clothoids (default 1)")
     plan.add_argument("--a-max", default="0.5", metavar="M/S2", help="acceleration limit (default 0.5)")
     plan.add_argument("--clearance", default=None, metavar="M", help="room each side of a turn's path (default: half the width)")
+    plan.add_argument("--turn", default="auto", metavar="auto|u|omega|k_turn",
+                      help="headland turns: auto (forward U or omega by the distance; with --allow-reverse a K-turn "
+                           "where the forward turn does not fit), u, omega, or k_turn (needs --allow-reverse)")
+    plan.add_argument("--allow-reverse", action="store_true",
+                      help="let turns reverse: K-turns with cusps in headlands too narrow for a forward turn")
     plan.add_argument("--no-plot", action="store_true", help="do not draw plan.png")
     plan.set_defaults(func=cmd_plan)
 
@@ -54,6 +59,8 @@ def plan_options(args: argparse.Namespace):  # noqa: ANN201
         a_max=_number(args.a_max, "--a-max"),
         clearance=None if args.clearance is None else _number(args.clearance, "--clearance"),
         objective=args.objective,
+        turn=args.turn,
+        allow_reverse=args.allow_reverse,
     )
 
 

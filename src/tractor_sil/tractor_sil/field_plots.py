@@ -53,10 +53,15 @@ def _field_axes(field: dict[str, Any], title: str) -> tuple[Any, Any]:
 def _planned(ax: Any, segments: list[Any]) -> None:
     for kind, color, label in (("swath", "tab:blue", "swaths"), ("turn", "tab:orange", "turns"),
                                ("transition", "tab:purple", "transitions")):
-        first = True
+        first = first_reverse = True
         for segment in segments:
             if segment.kind == kind:
                 rows = segment.sample(0.5 if segment.k0 == segment.k1 == 0.0 else 0.1)
+                if getattr(segment, "direction", 1) < 0:  # reversing: dashed
+                    ax.plot(rows[:, 0], rows[:, 1], color=color, lw=0.8, ls="--",
+                            label=f"{label} (reverse)" if first_reverse else None)
+                    first_reverse = False
+                    continue
                 ax.plot(rows[:, 0], rows[:, 1], color=color, lw=0.8, label=label if first else None)
                 first = False
 
