@@ -137,3 +137,23 @@ def test_forward_plans_are_unchanged_by_allowing_reverse_where_forward_turns_fit
     assert "cusp_steering" not in document and {len(row) for row in document["segments"]} == {9}
     assert forward.path.cusps == () and not forward.reverses
     assert np.all([forward.path.reference_at(t).speed >= 0.0 for t in np.linspace(0.0, forward.path.duration, 200)])
+
+
+def test_bench_turn_times_k_turn_against_the_omega_of_a_wide_headland():
+    from tractor_sil.field_bench import field_targets, k_turns, markdown_lines
+
+    figures = k_turns(lambda line: None)
+    k, w = figures["k_turn"], figures["forward"]
+    assert k["outside"] == 0 and k["kinds"] == ["k_turn"] and "needs a headland of at least" in k["forward_refused"]
+    assert k["cusps_per_turn"] == 2.0 and k["reverse_m"] > 0.0 and w["reverse_m"] == 0.0
+    assert w["turn_time_s"] == pytest.approx(w["turn_length_m"] / 1.0, rel=1e-9)  # omega: all at the 1 m/s turn speed
+    # a K-turn stops twice from rest to rest: its time is more than its length at turn speed plus the dwells
+    assert k["turn_time_s"] > k["turn_length_m"] / 1.0 + k["cusp_stop_s"]
+    assert k["turn_length_m"] < w["turn_length_m"] and k["headland_m"] < w["headland_m"]
+    plan_row = {"field": "rectangle.yaml", "swaths": 13, "turns": 12, "outside": 0, "headland_m": 11.5, "angle_deg": 0.0,
+                "planned_covered_pct": 100.0, "planned_time_s": 818.0}
+    section = {"k_turns": figures, "plans": [plan_row], "tracking": [],
+               "planning": {"wall_s": 1.0, "area_ha": 60.0, "swaths": 1}}
+    targets = [t for t in field_targets(section, lambda *a: a) if "K-turns" in t[0]]
+    assert len(targets) == 1 and targets[0][3] is True
+    assert any("K-turns of" in line for line in markdown_lines(section))

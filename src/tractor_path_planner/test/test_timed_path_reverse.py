@@ -139,7 +139,7 @@ waypoints: [[0, 0], [6, 0]]
 cusp_steering: {wheelbase: 2.0, steer_rate: 0.5}
 segments:
   - [turn, 0, 0.0, 0.0, 0.0, 10.0, 0.0, 0.0, 1.0, 1]
-  - [turn, 0, 10.0, 0.0, 0.0, 4.0, 0.0, 0.0, 1.0, -1]
+  - [turn, 0, 10.0, 0.0, 0.0, 4.0, 0.1, 0.1, 1.0, -1]
 """
 
 
@@ -150,14 +150,19 @@ def test_planner_publishes_negative_speed_in_reverse_and_the_heading_as_orientat
     cusp = timed_path(scenario).cusps[0]
     assert logic.reference(0).speed == 0.0  # the first tick starts the reference's clock
     sample = logic.reference(int((cusp.t_leave + 2.0) * 1e9))
-    assert sample.speed < 0.0 and sample.yaw == pytest.approx(0.0, abs=1e-12) and 6.0 < sample.x < 10.0
+    travelled = sample.x - 10.0  # < 0: backwards; the heading turns by -kappa per metre travelled
+    assert sample.speed < 0.0 and 6.0 < sample.x < 10.0 and -0.4 < sample.yaw < 0.0 and sample.curvature == 0.1
     twist = m.reference_twist_to_msg(sample, TYPES)
     pose = m.reference_to_msg(sample, TYPES)
     assert twist.twist.linear.x < 0.0  # REP-103: x forward, so reversing is negative
-    assert m.reference_from_msgs(pose, twist).yaw == pytest.approx(0.0, abs=1e-12)  # heading, not travel direction
+    assert twist.twist.angular.z == pytest.approx(sample.speed * 0.1) and twist.twist.angular.z < 0.0  # yaw' = v kappa
+    back = m.reference_from_msgs(pose, twist)
+    assert back.yaw == pytest.approx(sample.yaw, abs=1e-12)  # the heading, not the direction of travel (yaw + pi)
+    assert back.curvature == pytest.approx(0.1) and travelled < 0.0
     path = logic.planned_path()
-    assert np.all(np.abs(path[:, 2]) < 1e-12)  # the planned path's poses carry the heading
-    assert path[-1, 0] == pytest.approx(6.0)
+    end = Segment(*scenario.segments[1]).end()
+    assert path[-1] == pytest.approx(end, abs=1e-12)  # the planned path's poses carry the heading
+    assert end[2] == pytest.approx(-0.4) and end[0] < 10.0
 
 
 @pytest.mark.parametrize("row, message", [
@@ -166,7 +171,8 @@ def test_planner_publishes_negative_speed_in_reverse_and_the_heading_as_orientat
     ("[turn, 0, 10.0, 0.0, 0.0, 4.0, 0.0, 0.0, 1.0, -1, 3]", r"'segments\[1\]': expected \[kind"),
 ])
 def test_bad_direction_column_is_one_line_naming_file_and_key(row, message):
-    text = REVERSE_SCENARIO.replace("[turn, 0, 10.0, 0.0, 0.0, 4.0, 0.0, 0.0, 1.0, -1]", row)
+    text = REVERSE_SCENARIO.replace("[turn, 0, 10.0, 0.0, 0.0, 4.0, 0.1, 0.1, 1.0, -1]", row)
+    assert text != REVERSE_SCENARIO
     with pytest.raises(ScenarioError, match=r"^back\.yaml: " + message) as error:
         scenario_from_text(text, "back.yaml")
     assert "\n" not in str(error.value)
