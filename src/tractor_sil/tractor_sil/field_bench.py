@@ -24,6 +24,9 @@ TARGET_PLAN_60HA_S = 10.0  # [s]
 TARGET_FIELD_RTF = 300.0
 LONG_RUN_S = 1800.0  # [s] simulated: a ~30 min field run
 K_TURN_HEADLAND = 6.0  # [m] the rectangle's narrow headland: too narrow for a forward turn of this tractor
+K_TURN_TRACKERS = ("improved", "pure_pursuit")  # the trackers that reverse (paper and Stanley refuse)
+TARGET_RTK_K_TURN_MAX = 0.15  # [m] every K-turn's forward and reverse parts, improved under rtk
+TARGET_FIELD_K_TURN_MAX = 0.30  # [m] improved under field
 
 
 def _fields_dir() -> Path:
@@ -121,6 +124,44 @@ def k_turns(log: Callable[[str], None]) -> dict[str, Any]:
     return {"k_turn": k, "forward": w}
 
 
+def k_turn_tracking(quick: bool, log: Callable[[str], None]) -> list[dict[str, Any]]:
+    """The K-turn plan of the rectangle (6 m headland, 3 m implement, 0.05 m overlap) driven by
+    the trackers that reverse, under rtk and field: per turn the forward and reverse parts'
+    max path error, the cusps, the swaths as on the forward plan."""
+    from tractor_path_planner.field_plan import PlanOptions
+    from tractor_path_planner.plan_files import write_plan
+    from tractor_sil.field_cli import make_plan
+    from tractor_sil.session import run_scenario
+
+    rows = []
+    with tempfile.TemporaryDirectory() as folder:
+        plan = make_plan(_fields_dir() / "rectangle.yaml", PlanOptions(width=3.0, overlap=0.05, headland_width=K_TURN_HEADLAND,
+                                                                         allow_reverse=True))
+        scenario = str(write_plan(plan, Path(folder))[0])
+        for realism in (("rtk",) if quick else ("rtk", "field")):
+            for controller in (("improved",) if quick else K_TURN_TRACKERS):
+                m = run_scenario(scenario, controller=controller, realism=realism, seed=1, record=False, plots=False).metrics
+                f, cusps = m["field"], m.get("cusps") or {}
+                turns = f["turns"]
+
+                def worst(key: str, turns: list[dict[str, Any]] = turns) -> float | None:
+                    return max((t[key] for t in turns if t[key] is not None), default=None)
+
+                row = {"realism": realism, "controller": controller, "reached_goal": m["reached_goal"],
+                       "swath_max": f["swath_cross_track_max"], "turn_max": f["turn_path_error_max"],
+                       "turn_forward_max": worst("max_path_error_forward"), "turn_reverse_max": worst("max_path_error_reverse"),
+                       "cusps": cusps.get("passed", 0), "stuck": cusps.get("stuck", 0),
+                       "cusp_stop_s": sum(t["cusp_stop_s"] for t in turns) / max(len(turns), 1),
+                       "turn_time_s": sum(t["duration_s"] for t in turns) / max(len(turns), 1),
+                       "covered_pct": f["coverage"]["covered_pct"], "failed_checks": m["failed_checks"]}
+                rows.append(row)
+                log(f"  K-turns {realism:5s} {controller:12s} turn max forward {row['turn_forward_max']:.4f} m, reverse "
+                    f"{row['turn_reverse_max']:.4f} m; swath max {row['swath_max']:.4f} m; {row['cusps']} cusps, "
+                    f"{row['stuck']} stuck, {row['cusp_stop_s']:.1f} s stopped per turn, turn {row['turn_time_s']:.1f} s; "
+                    f"goal {m['reached_goal']}")
+    return rows
+
+
 def sixty_hectares() -> Any:
     """An irregular pentagon of 60 ha in the odom frame (a metric field)."""
     from shapely import affinity
@@ -166,6 +207,7 @@ def field_section(quick: bool, log: Callable[[str], None]) -> dict[str, Any]:
     log("fields:")
     section = {"plans": example_plans(log), "tracking": tracking(quick, log), "planning": planning_time(log)}
     section["k_turns"] = k_turns(log)
+    section["k_turn_tracking"] = k_turn_tracking(quick, log)
     section["long_run"] = None if quick else long_run_rtf(log)
     return section
 
@@ -203,6 +245,22 @@ def field_targets(section: dict[str, Any], target: Callable[..., Any]) -> list[A
         fits = k["outside"] == 0 and k["kinds"] == ["k_turn"] and bool(k["forward_refused"])
         out.append(target(f"fields: rectangle, {K_TURN_HEADLAND:g} m headland: K-turns outside the boundary "
                           "(forward turns refused)", float(k["outside"]), "0", fits))
+    for row in section.get("k_turn_tracking") or []:
+        if row["controller"] != "improved":
+            continue
+        where = f"fields: rectangle K-turns, improved, {row['realism']}"
+        if row["realism"] == "rtk":
+            for part in ("forward", "reverse"):
+                value = row[f"turn_{part}_max"]
+                out.append(target(f"{where}: max turn path error, {part} parts", value, f"<= {TARGET_RTK_K_TURN_MAX} m",
+                                  value is not None and value <= TARGET_RTK_K_TURN_MAX))
+            out.append(target(f"{where}: max swath cross-track", row["swath_max"], f"<= {TARGET_RTK_SWATH_MAX} m",
+                              row["swath_max"] <= TARGET_RTK_SWATH_MAX))
+            out.append(target(f"{where}: cusps stuck", float(row["stuck"]), "0", row["stuck"] == 0))
+        else:
+            out.append(target(f"{where}: max turn path error", row["turn_max"], f"<= {TARGET_FIELD_K_TURN_MAX} m",
+                              row["turn_max"] <= TARGET_FIELD_K_TURN_MAX))
+        out.append(target(f"{where}: goal reached", float(row["reached_goal"]), "1", bool(row["reached_goal"])))
     wall = section["planning"]["wall_s"]
     out.append(target("fields: planning a 60 ha field, auto angle", wall, f"<= {TARGET_PLAN_60HA_S:g} s", wall <= TARGET_PLAN_60HA_S))
     if section.get("long_run"):
@@ -233,6 +291,13 @@ def markdown_lines(section: dict[str, Any]) -> list[str]:
                   f"({k['reverse_m']:.1f} m reverse, {k['cusps_per_turn']:.0f} cusps, {k['cusp_stop_s']:.1f} s stopped), "
                   f"against forward omega turns of {w['turn_time_s']:.1f} s, {w['turn_length_m']:.1f} m in a "
                   f"{w['headland_m']:.2f} m headland; planned task {k['planned_time_s']:.0f} s vs {w['planned_time_s']:.0f} s."]
+    if section.get("k_turn_tracking"):
+        lines += ["", f"The K-turn plan ({K_TURN_HEADLAND:g} m headland) driven, seed 1; path errors of the true rear axle [m]:", "",
+                  "| realism | controller | turn max forward | turn max reverse | swath max | cusps | stuck | stopped per turn [s] | turn [s] | goal |",
+                  "|---|---|---|---|---|---|---|---|---|---|"]
+        lines += [f"| {r['realism']} | {r['controller']} | {f(r['turn_forward_max'])} | {f(r['turn_reverse_max'])} | "
+                  f"{f(r['swath_max'])} | {r['cusps']} | {r['stuck']} | {f(r['cusp_stop_s'], 1)} | {f(r['turn_time_s'], 1)} | "
+                  f"{'yes' if r['reached_goal'] else 'no'} |" for r in section["k_turn_tracking"]]
     p = section["planning"]
     lines += ["", f"Planning a {p['area_ha']:.0f} ha field with auto angle and headland: {p['wall_s']:.2f} s ({p['swaths']} swaths)."]
     if section.get("long_run"):
