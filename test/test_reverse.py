@@ -295,3 +295,34 @@ def test_a_controller_without_reverse_stops_on_a_reference_moving_backwards():
     assert logic.mode == "cannot_reverse"
     report = logic.status(0)
     assert report.level == "error" and "cannot reverse" in report.message
+
+
+def test_a_k_turn_plan_runs_and_its_metrics_split_forward_and_reverse_parts(tmp_path, capsys):
+    import json
+
+    from tractor_sil.cli import main
+
+    field = tmp_path / "small.yaml"
+    field.write_text("boundary: [[0, 0], [40, 0], [40, 24], [0, 24]]\n", encoding="utf-8")
+    assert main(["plan", str(field), "--out", str(tmp_path / "plan"), "--headland", "6", "--angle", "0",
+                 "--allow-reverse", "--turn", "k_turn", "--no-plot"]) == 0
+    capsys.readouterr()
+    scenario = tmp_path / "plan" / "scenario.yaml"
+    assert main(["run", "--scenario", str(scenario), "--controller", "improved", "--out", str(tmp_path / "run"),
+                 "--no-plots"]) == 0
+    out = capsys.readouterr().out
+    assert "turns reverse: path error max forward" in out
+    metrics = json.loads((tmp_path / "run" / "metrics.json").read_text())
+    assert metrics["reached_goal"] and metrics["failed_checks"] == []
+    turns = metrics["field"]["turns"]
+    cusps = sum(t["cusps"] for t in turns)
+    assert cusps >= 2 * len(turns) and metrics["cusps"]["passed"] == cusps and metrics["cusps"]["stuck"] == 0
+    for turn in turns:
+        assert turn["max_path_error_forward"] is not None and turn["max_path_error_reverse"] is not None
+        assert max(turn["max_path_error_forward"], turn["max_path_error_reverse"]) == turn["max_path_error"]
+        assert turn["max_path_error"] < 0.05
+        assert 0.5 < turn["cusp_stop_s"] < turn["duration_s"]  # it stood at its cusps
+    # A report of the bag splits the turns again, from the plan in the bag's identity.
+    assert main(["report", str(tmp_path / "run"), "--out", str(tmp_path / "report")]) == 0
+    again = json.loads((tmp_path / "report" / "metrics.json").read_text())["field"]["turns"]
+    assert [t["max_path_error_reverse"] for t in again] == pytest.approx([t["max_path_error_reverse"] for t in turns])

@@ -252,6 +252,15 @@ def summary_lines(figures: dict[str, Any]) -> list[str]:
         return "-" if value is None else f"{value:.{digits}f}"
 
     cov, p2p = figures["coverage"], figures["pass_to_pass"]
+    turns = figures["turns"]
+    reversing = [t for t in turns if t.get("cusps")]
+    extra = []
+    if reversing:
+        forward = max((t["max_path_error_forward"] for t in reversing if t["max_path_error_forward"] is not None), default=None)
+        extra = [f"field: {len(reversing)} turns reverse: path error max forward {f(forward, 4)} m, reverse "
+                 f"{f(figures['turn_reverse_path_error_max'], 4)} m; {sum(t['cusps'] for t in reversing)} cusps, "
+                 f"{f(sum(t['cusp_stop_s'] for t in reversing) / len(reversing), 1)} s stopped per turn, turn "
+                 f"{f(sum(t['duration_s'] for t in reversing) / len(reversing), 1)} s"]
     return [
         f"field: {len(figures['swaths'])} swaths, cross-track max {f(figures['swath_cross_track_max'], 4)} rms "
         f"{f(figures['swath_cross_track_rms'], 4)} m; {len(figures['turns'])} turns, path error max "
@@ -259,7 +268,7 @@ def summary_lines(figures: dict[str, Any]) -> list[str]:
         f"field: covered {f(cov['covered_pct'])} %, overlap {f(cov['overlap_pct'])} %, skipped {f(cov['skipped_m2'])} m^2 "
         f"(largest {f(cov['largest_skip_m2'])} m^2); {f(figures['time_in_turns_s'], 1)} s of "
         f"{f(figures['total_time_s'], 1)} s in turns, efficiency {f(figures['field_efficiency'])}",
-    ]
+    ] + extra
 
 
 def public(figures: dict[str, Any]) -> dict[str, Any]:
