@@ -326,3 +326,23 @@ def test_a_k_turn_plan_runs_and_its_metrics_split_forward_and_reverse_parts(tmp_
     assert main(["report", str(tmp_path / "run"), "--out", str(tmp_path / "report")]) == 0
     again = json.loads((tmp_path / "report" / "metrics.json").read_text())["field"]["turns"]
     assert [t["max_path_error_reverse"] for t in again] == pytest.approx([t["max_path_error_reverse"] for t in turns])
+
+
+def test_the_bench_reports_the_k_turn_tracking_with_its_targets():
+    from tractor_sil.field_bench import field_targets, markdown_lines
+
+    row = {"realism": "rtk", "controller": "improved", "reached_goal": True, "swath_max": 0.019, "turn_max": 0.016,
+           "turn_forward_max": 0.016, "turn_reverse_max": 0.2, "cusps": 32, "stuck": 0, "cusp_stop_s": 4.6,
+           "turn_time_s": 20.8, "covered_pct": 100.0, "failed_checks": []}
+    plan = {"field": "rectangle.yaml", "swaths": 17, "turns": 16, "outside": 0, "headland_m": 6.0, "angle_deg": 0.0,
+            "planned_covered_pct": 100.0, "planned_time_s": 1100.0}
+    section = {"plans": [plan], "tracking": [], "planning": {"wall_s": 1.0, "area_ha": 60.0, "swaths": 10},
+               "k_turn_tracking": [row, dict(row, controller="pure_pursuit"), dict(row, realism="field", turn_max=0.31)]}
+    results = field_targets(section, lambda name, value, limit, met: (name, met))
+    k_turn = {name: met for name, met in results if "K-turns" in name}
+    assert k_turn["fields: rectangle K-turns, improved, rtk: max turn path error, forward parts"]
+    assert not k_turn["fields: rectangle K-turns, improved, rtk: max turn path error, reverse parts"]  # 0.2 > 0.15
+    assert not k_turn["fields: rectangle K-turns, improved, field: max turn path error"]  # 0.31 > 0.30
+    assert not any("pure_pursuit" in name for name in k_turn)  # reported beside, no target
+    table = "\n".join(markdown_lines(section))
+    assert "| rtk | pure_pursuit | 0.0160 | 0.2000 | 0.0190 | 32 | 0 | 4.6 | 20.8 | yes |" in table
