@@ -274,8 +274,10 @@ def test_straight_backwards_moves_along_minus_the_heading(model):
     assert abs(-x * math.sin(heading) + y * math.cos(heading)) < 1e-12  # no sideways motion
     if model == "kinematic":
         assert travelled == pytest.approx(10.0, abs=1e-9)
-    else:  # the speed servo's lag from rest: 1/k_v-order metres short of the kinematic 10 m
-        assert 9.0 < travelled < 10.0
+    else:  # from rest through the speed servo: the kinematic path at the model's own speed
+        speeds = -states[:, 4]
+        assert travelled == pytest.approx(float(np.sum(0.5 * (speeds[1:] + speeds[:-1])) * 0.01), abs=1e-3)
+        assert 9.0 < travelled < 10.0  # the servo's lag from rest: a fraction of a metre short
 
 
 @pytest.mark.parametrize("model", ["dynamic", "kinematic"])
