@@ -216,7 +216,7 @@ def check_can_reverse(planner: PlannerLogic, controller: ControllerLogic, source
         return
     start = "at its start" if reverse == 0 else f"from segment {reverse}"
     raise ConfigError(f"{source}: the plan reverses {start}; controller '{controller.tracker.name}' cannot reverse "
-                      "(use improved or pure_pursuit)")
+                      "(--controller improved or pure_pursuit)")
 
 
 class Simulation:
