@@ -13,7 +13,9 @@ bootstrap_venv() {
   fi
   touch "$VENV/COLCON_IGNORE"
   local stamp="$VENV/.installed-$(basename "$requirements")"
-  if [[ ! -f "$stamp" || "$root/$requirements" -nt "$stamp" || -n "${TRACTOR_SIL_REINSTALL:-}" ]]; then
+  # requirements-test.txt includes requirements.txt: a change to either reinstalls
+  if [[ ! -f "$stamp" || "$root/$requirements" -nt "$stamp" || "$root/requirements.txt" -nt "$stamp" \
+        || -n "${TRACTOR_SIL_REINSTALL:-}" ]]; then
     echo "setting up $VENV ($requirements)..." >&2
     local log="$VENV/pip-install.log"
     {
