@@ -15,9 +15,9 @@ from typing import Any
 import numpy as np
 
 from tractor_common.angles import NS_PER_S
-from tractor_common.messages import MessageError, joint_state_from_msg
+from tractor_common.messages import MessageError, joint_names, joint_state_from_msg
 from tractor_common.samples import CommandRecord, JointSample, OdometrySample, ReferenceSample, StatusReport
-from tractor_common.topics import STEER_JOINT, TOPIC_BY_KEY, WHEEL_JOINT
+from tractor_common.topics import TOPIC_BY_KEY
 from tractor_common.wire import DECODE
 
 SKIP_SECONDS = 10.0  # "excluding the first 10 s" (docs/interfaces.md)
@@ -199,8 +199,7 @@ class TraceBuilder:
     def joint_names(self) -> tuple[str, str]:
         """The steering and wheel joints' names: the controller's parameters in the bag's
         identity, else the contract's."""
-        values = self.identity.get("controller_node", {}).get("parameters", {})
-        return str(values.get("steering_joint", STEER_JOINT)), str(values.get("wheel_joint", WHEEL_JOINT))
+        return joint_names(self.identity.get("controller_node", {}).get("parameters", {}))
 
     def _decode_joint_messages(self) -> None:
         steering, wheel = self.joint_names()
@@ -361,7 +360,7 @@ def compute_metrics(trace: Trace, goal: tuple[float, float] | None = None) -> di
         max_steer_rate = float(used.max())
     else:
         max_steer_rate = float(steer_rate.max()) if steer_rate.size else 0.0
-    return {
+    figures = {
         "measured_against": trace.measured_against,
         "sim_time_s": float(trace.t[-1] - trace.t[0]),
         "reached_goal": bool(final_distance is not None and final_distance <= GOAL_TOLERANCE),
@@ -375,6 +374,23 @@ def compute_metrics(trace: Trace, goal: tuple[float, float] | None = None) -> di
         "message_counts": dict(sorted(trace.counts.items())),
         "malformed_messages": trace.malformed,
     }
+    cusps = cusp_figures(trace)
+    if cusps is not None:
+        figures["cusps"] = cusps
+    return figures
+
+
+def cusp_figures(trace: Trace) -> dict[str, Any] | None:
+    """How the controller met the plan's cusps, from its status (docs/controller.md,
+    "Reversing"): cusps driven through, cusps stuck at, seconds waited. ``None`` for a run
+    without cusps (its status carries no cusp figures)."""
+    passed = trace.status.get("cusps_passed")
+    if passed is None or not np.isfinite(passed).any():
+        return None
+    last = {key: float(np.nanmax(trace.status[key])) for key in ("cusps_passed", "cusps_stuck", "cusp_wait_s")}
+    at_cusp = trace.status.get("at_cusp")
+    return {"passed": int(last["cusps_passed"]), "stuck": int(last["cusps_stuck"]), "wait_s": last["cusp_wait_s"],
+            "waiting_at_end": bool(at_cusp is not None and at_cusp.size and at_cusp[-1] == 1)}
 
 
 def _time_to_goal(trace: Trace, goal: tuple[float, float] | None) -> float | None:
