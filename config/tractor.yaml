@@ -75,6 +75,9 @@ dynamics_node:
     gnss_dropout_start: -1.0  # Sensors: start of a GNSS dropout, no fixes (negative: none); a number in [-1, 1e+06] s
     gnss_dropout_duration: 0.0  # Sensors: length of the GNSS dropout; a number in [0, 1e+06] s
     publish_odom_tf: true  # Publish odom -> base_link on /tf (false: a localisation, e.g. robot_localization's ekf_node, publishes it); a boolean
+    can_interface: "udp_multicast"  # python-can interface of the ISOBUS: socketcan on a tractor, udp_multicast between the SIL's processes, virtual within one process; one of 'socketcan', 'virtual', 'udp_multicast'
+    can_channel: "ff01::4953:4f42:5553"  # python-can channel of the ISOBUS: the socketcan device (can0) or the udp_multicast group (the SIL's is interface-local); a string
+    can_port: 43113  # udp_multicast only: the UDP port of the bus (a graph's own: two graphs on one machine must not share it); an integer in [1024, 65535]
 
 planner_node:
   ros__parameters:

@@ -4,6 +4,7 @@
 #   source /opt/ros/jazzy/setup.bash && source install/setup.bash
 #   scripts/launch_sil.sh [--rtf X] [--duration S] [--realism NAME|FILE] [--controller NAME]
 #                         [--feasible-blends] [--program NAME|FILE] [--localisation direct|robot_localization]
+#                         [--command-interface float64|ackermann|twist|isobus]
 #                         [--until-stopped] [SCENARIO] [BAG_DIR]
 #       SCENARIO   name in config/scenarios (of this source tree) or a YAML path (default n_shape)
 #       BAG_DIR    bag to create (default runs/ros-<time>/bag)
@@ -21,6 +22,11 @@
 #                      tractor's raw sensors (NavSatFix, Imu, wheel odometry), ekf_node and
 #                      navsat_transform_node (config/localisation/) fuse them, the controller
 #                      reads /odometry/filtered and the ekf publishes odom -> base_link
+#       --command-interface float64|ackermann|twist|isobus  what the controller sends and the
+#                      simulated tractor obeys (default: the parameter file's); isobus also starts
+#                      guidance_bridge_node (config/isobus.yaml): ISO 11783-7 curvature commands on
+#                      a CAN bus (python-can udp_multicast, this machine only, UDP port 6300 +
+#                      ROS_DOMAIN_ID) to the dynamics node's simulated steering ECU
 #   Environment: TRACTOR_SIL_CONFIG_DIR=DIR (default this tree's config/), TRACTOR_SIL_PARAMS=FILE
 #   (default DIR/tractor.yaml).
 #
@@ -45,6 +51,7 @@ rtf=1.0
 duration=0
 realism=ideal
 localisation=direct
+command_interface=""
 controller=""
 feasible_blends=""
 program=""
@@ -67,7 +74,10 @@ while [[ $# -gt 0 ]]; do
     --localisation)
       [[ $# -ge 2 ]] || { say "$1 needs direct or robot_localization (see --help)"; exit 2; }
       localisation="$2"; shift 2 ;;
-    -h|--help) sed -n '2,26p' "${BASH_SOURCE[0]}"; exit 0 ;;
+    --command-interface)
+      [[ $# -ge 2 ]] || { say "$1 needs float64, ackermann, twist or isobus (see --help)"; exit 2; }
+      command_interface="$2"; shift 2 ;;
+    -h|--help) sed -n '2,32p' "${BASH_SOURCE[0]}"; exit 0 ;;
     -*) say "unknown option $1 (see --help)"; exit 2 ;;
     *) positional+=("$1"); shift ;;
   esac
@@ -152,6 +162,10 @@ case "$localisation" in
   direct|robot_localization) ;;
   *) say "--localisation: expected direct or robot_localization, got '$localisation'"; exit 2 ;;
 esac
+case "$command_interface" in
+  ""|float64|ackermann|twist|isobus) ;;
+  *) say "--command-interface: expected float64, ackermann, twist or isobus, got '$command_interface'"; exit 2 ;;
+esac
 if [[ "$localisation" == robot_localization ]]; then
   ros2 pkg prefix robot_localization >/dev/null 2>&1 \
     || { say "--localisation robot_localization: the ROS package robot_localization is not installed"; exit 2; }
@@ -201,13 +215,19 @@ if [[ "$localisation" == robot_localization ]]; then
   waiters=1  # /tractor/odom: the recorder only (the controller reads the ekf's)
   sensors=", driver_sensors: true, publish_odom_tf: false"  # the raw sensors; the ekf's odom -> base_link
 fi
+interface_values=""
+can_port=$(( 6300 + ${ROS_DOMAIN_ID:-0} ))  # the ISOBUS of this graph: two graphs on one machine stay apart
+[[ -z "$command_interface" ]] || interface_values=", command_interface: $command_interface"
+[[ "$command_interface" != isobus ]] || interface_values+=", can_port: $can_port"
 cat >"$overrides" <<EOF
 dynamics_node:
-  ros__parameters: {scenario_file: "$scenario_file", use_sim_time: false, real_time_factor: $rtf, wait_for_subscribers: $waiters$sensors}
+  ros__parameters: {scenario_file: "$scenario_file", use_sim_time: false, real_time_factor: $rtf, wait_for_subscribers: $waiters$sensors$interface_values}
 planner_node:
   ros__parameters: {scenario_file: "$scenario_file", use_sim_time: true, exit_when_done: $self_stop, run_duration: $duration, wait_for_subscribers: 2${feasible_blends:+, feasible_blends: true}}
 controller_node:
-  ros__parameters: {use_sim_time: true, wait_for_subscribers: 1${controller:+, controller: "$controller"}${program_file:+, excitation_program: "$program_file"}}
+  ros__parameters: {use_sim_time: true, wait_for_subscribers: 1${controller:+, controller: "$controller"}${program_file:+, excitation_program: "$program_file"}${command_interface:+, command_interface: $command_interface}}
+guidance_bridge_node:
+  ros__parameters: {use_sim_time: true, can_port: $can_port}
 EOF
 controller_remap=()
 if [[ "$localisation" == robot_localization ]]; then
@@ -216,6 +236,10 @@ if [[ "$localisation" == robot_localization ]]; then
     --params-file "$config/localisation/ekf.yaml"
   start navsat_transform ros2 run robot_localization navsat_transform_node --ros-args -r __node:=navsat_transform \
     --params-file "$config/localisation/navsat.yaml" -r imu:=/tractor/imu/data -r gps/fix:=/tractor/gps/fix
+fi
+if [[ "$command_interface" == isobus ]]; then  # the guidance system on the ISOBUS, before the ECU's dynamics
+  start guidance_bridge_node ros2 run tractor_driver guidance_bridge_node --ros-args --params-file "$params" \
+    --params-file "$config/isobus.yaml" --params-file "$overrides"
 fi
 # The dynamics starts last and holds the clock until the controller and the recorder subscribe;
 # the controller subscribes its odometry once the recorder has its commands' topics.

@@ -174,28 +174,23 @@ def test_the_controller_sends_the_rate_command_as_an_angle_target_from_the_measu
 # --- ISOBUS: the Float64 commands through the guidance bridge, CAN and a steering ECU ---------
 
 
-def test_figures_through_the_isobus_bridge():
-    """The paper's controller: within 10 % of Float64 on the curve. The improved one (rtk) meets
-    its rtk targets through the bridge, but not the 10 % (0.0143 m max after 10 s vs 0.0097 m;
-    docs/real_tractor.md): asserted are the targets, the ratio is printed."""
-    for controller, realism, extra_delay in (("paper", None, 0.0), ("improved", "rtk", 0.0)):
+def test_figures_through_the_isobus_bridge_are_within_10_percent_of_float64():
+    """Both controllers on the curve, the improved one under rtk told nothing of the link: the
+    bridge sends the angle the rates ask for at the middle of the ECU's 100 ms hold, and the
+    improved mode's Smith predictor counts the 10 Hz machine info's age (docs/real_tractor.md)."""
+    for controller, realism in (("paper", None), ("improved", "rtk")):
         figures = {}
         for interface in ("float64", "isobus"):
-            parameters = parameters_for(interface, "curve", controller, realism)
-            if interface == "isobus":
-                parameters["controller_node"]["improved_actuation_delay"] += extra_delay
             loaded = load_scenario(scenario_path("curve"))
-            simulation = Simulation(parameters, loaded)
+            simulation = Simulation(parameters_for(interface, "curve", controller, realism), loaded)
             metrics = compute_metrics(simulation.run().trace_builder.build(), goal=loaded.waypoints[-1])
             assert metrics["reached_goal"] and simulation.dynamics.watchdog_trips == 0, (controller, interface)
             figures[interface] = metrics["path_error"]
-        # The figures after the first 10 s (the project's targets) and the whole run's maximum;
-        # the whole run's RMS, dominated by the approach from the start, is 10.1 % above for
-        # the improved mode (docs/real_tractor.md).
         print(controller, {k: (round(figures["isobus"][k], 4), round(figures["float64"][k], 4)) for k in figures["isobus"]})
+        for key in ("max_after_10s", "rms_after_10s"):  # the project's targets are after the first 10 s
+            assert figures["isobus"][key] <= 1.10 * figures["float64"][key], (controller, key)
         if controller == "paper":
-            for key in ("max_after_10s", "rms_after_10s", "max"):
-                assert figures["isobus"][key] == pytest.approx(figures["float64"][key], rel=0.10), (controller, key)
+            assert figures["isobus"]["max"] == pytest.approx(figures["float64"]["max"], rel=0.10)
         else:
             assert figures["isobus"]["max_after_10s"] <= 0.05 and figures["isobus"]["rms_after_10s"] <= 0.02
 
@@ -223,7 +218,7 @@ def test_an_isobus_tractor_stops_when_the_controller_stops():
                 link.bridge.on_steer(0.2, now)
             _, target = link.step(now, logic.state[3])
             if target is not None:
-                logic.on_steering_target(target, tractor.max_steer_rate, now)
+                logic.on_ecu_target(target, now)
             logic.step()
 
         while logic.time_ns < 3_000_000_000:
@@ -241,3 +236,33 @@ def test_an_isobus_tractor_stops_when_the_controller_stops():
         assert abs(logic.odometry().speed) < 0.01 and logic.state[3] == pytest.approx(angle, abs=0.02)
     finally:
         link.close()
+
+
+def test_the_steering_ecu_stops_the_wheels_on_its_target_through_the_valves_dead_time_and_lag():
+    """The ECU closes its position loop on the wheel angle: a new target every 100 ms while the
+    valve (rtk: 50 ms dead time, 0.1 s lag) still carries the last move ends on the target; a
+    move planned from the angle alone overshoots by what is in flight."""
+    from tractor_sil.config import load_realism, realism_path
+
+    values = load_parameters()["dynamics_node"] | load_realism(realism_path("rtk"))["dynamics_node"]
+    values |= {"command_interface": "isobus", "steer_sensor_noise": 0.0, "steer_sensor_resolution": 0.0}
+    ends = {}
+    for planned_from in ("in_flight", "angle"):
+        logic = DynamicsLogic(DynamicsConfig.from_parameters(values), Pose2D(0.0, 0.0, math.pi / 2))
+        limit, peak = logic.config.plant.tractor.max_steer_rate, 0.0
+        for k in range(20):  # a ramp of targets at 0.5 rad/s, one per 100 ms, then held
+            now = logic.time_ns
+            logic.on_drive(0.0, now)
+            target = min(0.05 * (k + 1), 0.3)
+            if planned_from == "in_flight":
+                logic.on_ecu_target(target, now)
+            else:
+                logic.on_steering_target(target, limit, now)
+            for _ in range(10):
+                logic.step()
+                peak = max(peak, logic.state[3])
+        ends[planned_from] = (logic.state[3], peak, logic.actuators.steer_in_flight())
+    angle, peak, in_flight = ends["in_flight"]
+    assert angle == pytest.approx(0.3, abs=2e-3) and peak < 0.3 + 2e-3 and in_flight == pytest.approx(0.0, abs=1e-4)
+    _, peak, _ = ends["angle"]
+    assert peak > 0.3 + 0.02  # each new target overshot by the valve's pending move

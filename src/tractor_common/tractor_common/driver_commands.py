@@ -34,6 +34,28 @@ INTERFACE_TOPICS = {"float64": ("cmd_drive", "cmd_steer"), "ackermann": ("cmd_ac
                     "isobus": ()}
 
 
+# The ISOBUS as python-can opens it. On a tractor: socketcan on can0. Between the SIL's
+# processes (the guidance bridge node, the dynamics node's simulated steering ECU): python-can's
+# udp_multicast interface on an interface-local IPv6 group (scope ff01::/16, which the kernel
+# delivers to this machine's own sockets and never puts on a network), on a port of the graph's
+# own. ``virtual``: python-can's in-process bus (one process only: the runner, tests).
+CAN_INTERFACES = ("socketcan", "virtual", "udp_multicast")
+SIL_CAN_GROUP = "ff01::4953:4f42:5553"  # interface-local multicast group of the SIL's ISOBUS
+SIL_CAN_PORT = 43113  # python-can's udp_multicast default port
+
+
+def can_bus_parameters(interface: str, channel: str) -> tuple[ParamSpec, ...]:
+    """The ``can_interface``, ``can_channel`` and ``can_port`` rows of a node on the ISOBUS."""
+    return (
+        ParamSpec("can_interface", interface, "python-can interface of the ISOBUS: socketcan on a tractor, udp_multicast "
+                  "between the SIL's processes, virtual within one process", choices=CAN_INTERFACES),
+        ParamSpec("can_channel", channel, "python-can channel of the ISOBUS: the socketcan device (can0) or the "
+                  "udp_multicast group (the SIL's is interface-local)"),
+        ParamSpec("can_port", SIL_CAN_PORT, "udp_multicast only: the UDP port of the bus (a graph's own: two graphs on "
+                  "one machine must not share it)", "", 1024, 65535),
+    )
+
+
 def twist_creep_parameter() -> ParamSpec:
     """The controller's ``twist_creep_speed`` row (:func:`twist_command`)."""
     return ParamSpec(

@@ -64,12 +64,35 @@ def test_a_left_steering_rate_becomes_a_negative_isobus_curvature_and_a_left_tar
         assert data[0] | data[1] << 8 < 32128  # ISOBUS: a left turn is a negative curvature
         joints, target = link.step(100 * MS, 0.1)
         # quantised twice: the estimate the target starts from, and the command
-        assert link.ecu.command.curvature == pytest.approx(curvature_of(0.15, L), abs=0.25e-3)
-        assert target == pytest.approx(0.15, abs=1e-3)  # the measured 0.1 rad plus 0.5 rad/s for 100 ms
+        assert link.ecu.command.curvature == pytest.approx(curvature_of(0.125, L), abs=0.25e-3)
+        # the measured 0.1 rad (engaging starts there) plus 0.5 rad/s for half the 100 ms hold
+        assert target == pytest.approx(0.125, abs=1e-3)
         assert [round(j.steer_angle, 3) for j in joints] == [0.1]
         assert link.frames == 4
     finally:
         link.close()
+
+
+def test_the_bridge_sends_every_rate_integrated_and_half_a_period_ahead():
+    """The angle asked for is every rate command integrated (not the period's last one alone),
+    sent for the middle of the 100 ms the ECU holds it; engaging again starts from the estimate."""
+    bridge = GuidanceBridge(GuidanceParams(wheelbase=L, command_timeout=0.5))
+    gmi = isobus.can_id(isobus.GUIDANCE_MACHINE_INFO_PGN, ECU_ADDRESS)
+    bridge.on_frame(gmi, isobus.encode_machine_info(isobus.MachineInfo(curvature_of(0.1, L))), 0)
+    bridge.on_steer(0.4, 0)
+    start = angle_of(bridge.command(0).curvature, L)  # engaged at the estimate: 0.1 + 0.4 x 0.05
+    assert start == pytest.approx(0.12, abs=1e-3)
+    for k in range(1, 5):  # 20 ms apart: 0.4 rad/s for 40 ms, then -0.4 rad/s for 40 ms
+        bridge.on_steer(0.4 if k < 3 else -0.4, k * 20 * MS)
+    bridge.on_frame(gmi, isobus.encode_machine_info(isobus.MachineInfo(curvature_of(0.3, L))), 90 * MS)
+    # 0.1 + 0.4 x 0.06 - 0.4 x 0.04 = 0.108 by 100 ms, then -0.4 rad/s for 50 ms more: 0.088.
+    # (The last rate over a whole period from the estimate would say 0.3 - 0.04 = 0.26.)
+    assert angle_of(bridge.command(100 * MS).curvature, L) == pytest.approx(0.088, abs=1e-3)
+    assert bridge.commanded_angle == pytest.approx(0.108, abs=1e-3)  # the estimate quantised to 0.25 km^-1
+    assert not bridge.command(600 * MS).intended_to_steer and bridge.commanded_angle is None  # commands stale
+    bridge.on_frame(gmi, isobus.encode_machine_info(isobus.MachineInfo(curvature_of(0.3, L))), 650 * MS)
+    bridge.on_steer(0.0, 650 * MS)
+    assert angle_of(bridge.command(700 * MS).curvature, L) == pytest.approx(0.3, abs=1e-3)  # from the estimate again
 
 
 def test_the_ecu_disengages_150_ms_after_the_last_command():

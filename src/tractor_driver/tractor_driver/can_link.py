@@ -1,5 +1,6 @@
 """Guidance frames over a CAN bus with python-can: socketcan on a tractor, python-can's
-in-process ``virtual`` bus in the SIL and the tests.
+``udp_multicast`` bus between the SIL's ROS processes (an interface-local group: this machine
+only), its in-process ``virtual`` bus in the runner and the tests.
 
 :class:`SimulatedGuidanceLink` runs the bridge and the simulated steering ECU over two ends of
 one virtual bus, stepped with the simulation: every frame really crosses python-can (its
@@ -25,9 +26,12 @@ class CanEndpoint:
         self.bus = bus
 
     @classmethod
-    def open(cls, interface: str, channel: str, **kwargs: Any) -> CanEndpoint:
+    def open(cls, interface: str, channel: str, port: int | None = None, **kwargs: Any) -> CanEndpoint:
+        """A python-can bus; ``port``: the UDP port of a udp_multicast bus (ignored otherwise)."""
         import can
 
+        if interface == "udp_multicast" and port is not None:
+            kwargs["port"] = port
         return cls(can.Bus(interface=interface, channel=channel, **kwargs))
 
     def send(self, frame: Frame) -> None:
@@ -55,6 +59,42 @@ def virtual_pair(channel: str | None = None) -> tuple[CanEndpoint, CanEndpoint]:
     return CanEndpoint.open("virtual", name), CanEndpoint.open("virtual", name)
 
 
+def bridge_send(bridge: GuidanceBridge, port: Any, now_ns: int) -> bool:
+    """The bridge's Guidance System Command onto ``port`` when one is due; True if sent."""
+    frame = bridge.tick(now_ns)
+    if frame is None:
+        return False
+    port.send(frame)
+    return True
+
+
+def bridge_receive(bridge: GuidanceBridge, port: Any, now_ns: int) -> list[JointSample]:
+    """The frames waiting on ``port`` into the bridge: the joint samples it makes of the
+    ECU's machine info (the bridge's own frames, echoed by a multicast bus, are ignored)."""
+    joints = []
+    for identifier, data in port.receive():
+        joint = bridge.on_frame(identifier, data, now_ns)
+        if joint is not None:
+            joints.append(joint)
+    return joints
+
+
+def ecu_exchange(ecu: SteeringEcu, port: Any, now_ns: int, measured_angle: float) -> tuple[float | None, bool]:
+    """The steering ECU's side at ``now_ns``: the guidance commands waiting on ``port``, then
+    its machine info when due. Returns the steering-angle target if a command reached it (None:
+    no new command; a command not intended to steer disengages the ECU: the wheels hold the
+    measured angle), and whether machine info was sent."""
+    target = None
+    for identifier, data in port.receive():
+        if ecu.on_frame(identifier, data, now_ns):
+            target = ecu.steering_target(now_ns)
+            target = measured_angle if target is None else target
+    info = ecu.tick(now_ns, measured_angle)
+    if info is not None:
+        port.send(info)
+    return target, info is not None
+
+
 class SimulatedGuidanceLink:
     """The guidance bridge and a simulated steering ECU on a virtual CAN bus."""
 
@@ -66,29 +106,14 @@ class SimulatedGuidanceLink:
 
     def step(self, now_ns: int, measured_angle: float) -> tuple[list[JointSample], float | None]:
         """One simulation step at ``now_ns``: the bridge's command and the ECU's machine info
-        when due, each delivered across the bus. Returns the joint samples the bridge makes of
-        the machine info, and the ECU's steering-angle target if a command reached it (None:
-        no new command). A command not intended to steer disengages the ECU: the wheels hold
-        the measured angle."""
-        target = None
-        frame = self.bridge.tick(now_ns)
-        if frame is not None:
-            self.bridge_end.send(frame)
-            self.frames += 1
-        for identifier, data in self.ecu_end.receive():
-            if self.ecu.on_frame(identifier, data, now_ns):
-                target = self.ecu.steering_target(now_ns)
-                target = measured_angle if target is None else target
-        joints = []
-        info = self.ecu.tick(now_ns, measured_angle)
-        if info is not None:
-            self.ecu_end.send(info)
-            self.frames += 1
-        for identifier, data in self.bridge_end.receive():
-            joint = self.bridge.on_frame(identifier, data, now_ns)
-            if joint is not None:
-                joints.append(joint)
-        return joints, target
+        when due, each delivered across the bus (:func:`bridge_send`, :func:`ecu_exchange`,
+        :func:`bridge_receive`). Returns the joint samples the bridge makes of the machine
+        info, and the ECU's steering-angle target if a command reached it (None: no new
+        command)."""
+        self.frames += bridge_send(self.bridge, self.bridge_end, now_ns)
+        target, informed = ecu_exchange(self.ecu, self.ecu_end, now_ns, measured_angle)
+        self.frames += informed
+        return bridge_receive(self.bridge, self.bridge_end, now_ns), target
 
     def close(self) -> None:
         self.bridge_end.close()
@@ -101,7 +126,8 @@ class J1939Port:
     receives guidance frames as that controller application. can-j1939 runs its own receive
     thread; received frames wait in a queue for :meth:`receive`."""
 
-    def __init__(self, interface: str, channel: str, address: int, identity_number: int = 0x1C5) -> None:
+    def __init__(self, interface: str, channel: str, address: int, identity_number: int = 0x1C5,
+                 port: int | None = None) -> None:
         import queue
 
         import j1939
@@ -112,7 +138,7 @@ class J1939Port:
                           vehicle_system_instance=0, vehicle_system=0, function=0, function_instance=0, ecu_instance=0,
                           manufacturer_code=0x7FF, identity_number=identity_number)
         self.ecu = j1939.ElectronicControlUnit()
-        self.ecu.connect(interface=interface, channel=channel)
+        self.ecu.connect(interface=interface, channel=channel, **({"port": port} if interface == "udp_multicast" else {}))
         self.ca = j1939.ControllerApplication(name, address)
         self.ecu.add_ca(controller_application=self.ca)
         self.ca.subscribe(self._on_message)

@@ -1,8 +1,8 @@
 """Both ends of the ISOBUS guidance link, without ROS and without a clock of their own (time
 is passed in as integer nanoseconds):
 
-* :class:`GuidanceBridge` -- the guidance system: the controller's steering-rate command
-  becomes a curvature command (PGN 44288) every 100 ms; the steering ECU's estimated curvature
+* :class:`GuidanceBridge` -- the guidance system: the controller's steering-rate commands,
+  integrated into the angle they ask for, become a curvature command (PGN 44288) every 100 ms; the steering ECU's estimated curvature
   (PGN 44032) becomes the steering angle of ``/tractor/joint_states``.
 * :class:`SteeringEcu` -- a simulated steering ECU for the SIL and the tests: it steers towards
   the commanded curvature while the command is fresh and intended, disengages 150 ms after the
@@ -25,6 +25,7 @@ BRIDGE_ADDRESS = 0x80  # the guidance system's preferred address (self-configura
 ECU_ADDRESS = 0x13  # SAE J1939 preferred address 19: steering controller
 
 Frame = tuple[int, bytes]  # (29-bit CAN identifier, 8 data bytes)
+HOLD_CENTRE = isobus.PERIOD_NS / 2e9  # [s] the middle of the 100 ms an ECU holds a command
 
 
 @dataclass(frozen=True)
@@ -61,12 +62,25 @@ class GuidanceBridge:
         self.rejected = 0
         self._last_joint: JointSample | None = None
         self._timeout_ns = round(params.command_timeout * 1e9)
+        # The steering angle the controller has asked for: its rate commands integrated, from
+        # the ECU's estimate at engagement on (None: not steering) [rad], and up to when [ns].
+        self.commanded_angle: float | None = None
+        self.integrated_ns: int | None = None
+
+    def _integrate(self, now_ns: int) -> None:
+        """Advance the commanded angle by the latest rate up to ``now_ns`` (phi_c' = v2)."""
+        if self.commanded_angle is not None and self.integrated_ns is not None and now_ns > self.integrated_ns:
+            limit = self.params.max_steer_angle
+            moved = self.commanded_angle + self.steer_rate * (now_ns - self.integrated_ns) / 1e9
+            self.commanded_angle = min(max(moved, -limit), limit)
+        self.integrated_ns = now_ns
 
     def on_steer(self, rate: float, now_ns: int) -> bool:
         """The controller's ``/tractor/cmd/steer`` [rad/s]."""
         if not math.isfinite(rate):
             self.rejected += 1
             return False
+        self._integrate(now_ns)
         self.steer_rate, self.steer_received_ns = rate, now_ns
         return True
 
@@ -77,14 +91,24 @@ class GuidanceBridge:
         return angle_of(self.estimate.estimated_curvature, self.params.wheelbase)
 
     def command(self, now_ns: int) -> isobus.GuidanceCommand:
-        """The curvature command now: the rate integrated over one 100 ms period from the
-        estimated angle; not intended to steer while the controller's commands or the ECU's
-        estimate are stale."""
+        """The curvature command now; not intended to steer while the controller's commands or
+        the ECU's estimate are stale.
+
+        The ECU holds each command for a period T = 100 ms, so the bridge sends the angle the
+        controller's rate commands ask for at the middle of that hold: the commanded angle
+        (every rate integrated as the Float64 plant would, not only the last one each period)
+        plus the latest rate times T / 2. The wheels then follow the rate commands with no
+        extra delay on average (sending the angle of now would add T / 2 of dead time), and
+        the controller needs no other delay than the tractor's own."""
         angle = self.measured_angle(now_ns)
         fresh = self.steer_received_ns is not None and now_ns - self.steer_received_ns <= self._timeout_ns
         if angle is None or not fresh:
+            self.commanded_angle = None  # engaging again starts from the wheels' estimate
             return isobus.GuidanceCommand(0.0 if angle is None else curvature_of(angle, self.params.wheelbase), False)
-        target = steering_angle_target(self.steer_rate, angle, isobus.PERIOD_NS / 1e9, self.params.max_steer_angle)
+        if self.commanded_angle is None:
+            self.commanded_angle, self.integrated_ns = angle, now_ns
+        self._integrate(now_ns)
+        target = steering_angle_target(self.steer_rate, self.commanded_angle, HOLD_CENTRE, self.params.max_steer_angle)
         return isobus.GuidanceCommand(curvature_of(target, self.params.wheelbase), True)
 
     def tick(self, now_ns: int) -> Frame | None:

@@ -13,13 +13,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
+from tractor_common.driver_commands import can_bus_parameters
 from tractor_common.node_support import declare_parameters, guarded, publish_parameters, qos_profile, spin_node
 from tractor_common.params import ParamSpec, tractor_parameter
 from tractor_driver.guidance import BRIDGE_ADDRESS, ECU_ADDRESS, GuidanceParams
 
 PARAMETERS: tuple[ParamSpec, ...] = (
-    ParamSpec("can_interface", "socketcan", "python-can interface of the ISOBUS", choices=("socketcan", "virtual", "udp_multicast")),
-    ParamSpec("can_channel", "can0", "python-can channel of the ISOBUS (e.g. can0)"),
+    *can_bus_parameters("socketcan", "can0"),
     ParamSpec("address_claim", True, "Claim the bridge's address with can-j1939 before sending (false: send raw frames)"),
     ParamSpec("bridge_address", BRIDGE_ADDRESS, "The bridge's source address on the bus", "", 0, 253),
     ParamSpec("ecu_address", ECU_ADDRESS, "The steering ECU's address (SAE J1939: 19, steering controller)", "", 0, 253),
@@ -35,7 +35,7 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
     from tractor_common.messages import ros_message_types
     from tractor_common.topics import TOPIC_BY_KEY
     from tractor_common.wire import DECODE, ENCODE
-    from tractor_driver.can_link import CanEndpoint, J1939Port
+    from tractor_driver.can_link import CanEndpoint, J1939Port, bridge_receive, bridge_send
     from tractor_driver.guidance import GuidanceBridge
 
     class GuidanceBridgeNode(Node):
@@ -45,9 +45,9 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             self.bridge = GuidanceBridge(GuidanceParams(
                 float(values["wheelbase"]), float(values["max_steer_angle"]), float(values["command_timeout"]),
                 int(values["bridge_address"]), int(values["ecu_address"])))
-            interface, channel = str(values["can_interface"]), str(values["can_channel"])
-            self.port = (J1939Port(interface, channel, int(values["bridge_address"])) if values["address_claim"]
-                         else CanEndpoint.open(interface, channel))
+            interface, channel, port = str(values["can_interface"]), str(values["can_channel"]), int(values["can_port"])
+            self.port = (J1939Port(interface, channel, int(values["bridge_address"]), port=port) if values["address_claim"]
+                         else CanEndpoint.open(interface, channel, port))
             self.types = ros_message_types()
             topic = TOPIC_BY_KEY
             self.joints_pub = self.create_publisher(self.types[topic["joint_states"].msgtype], topic["joint_states"].name,
@@ -68,12 +68,9 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
 
         def on_tick(self) -> None:
             now = self.now_ns()
-            frame = self.bridge.tick(now)
-            if frame is not None:
-                self.port.send(frame)
-            for identifier, data in self.port.receive():
-                joint = self.bridge.on_frame(identifier, data, now)
-                if joint is not None and math.isfinite(joint.steer_angle):
+            bridge_send(self.bridge, self.port, now)
+            for joint in bridge_receive(self.bridge, self.port, now):
+                if math.isfinite(joint.steer_angle):
                     self.joints_pub.publish(self.encode_joints(joint, self.types))
 
         def destroy_node(self) -> None:

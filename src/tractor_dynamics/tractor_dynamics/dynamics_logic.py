@@ -12,8 +12,10 @@ from dataclasses import dataclass
 
 from tractor_common.angles import seconds_to_ns
 from tractor_common.driver_commands import (
+    SIL_CAN_GROUP,
     AckermannCommand,
     TwistCommand,
+    can_bus_parameters,
     command_interface_parameter,
     steering_angle_of_twist,
 )
@@ -106,6 +108,10 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("tau_v_max", _SERVO.tau_v_max, "Drive torque limit", "N m", 0.0, 1e6, min_exclusive=True),
     ParamSpec("tau_sigma_max", _SERVO.tau_sigma_max, "Steering torque limit", "N m", 0.0, 1e6, min_exclusive=True),
 ) + REALISM_PARAMETERS + (command_interface_parameter("dynamics"),) + DRIVER_SENSOR_PARAMETERS
+# command_interface isobus, ROS node: the bus of its simulated steering ECU (the runner keeps
+# the ECU on an in-process virtual bus).
+ECU_BUS_PARAMETERS = can_bus_parameters("udp_multicast", SIL_CAN_GROUP)
+PARAMETERS += ECU_BUS_PARAMETERS
 
 
 @dataclass(frozen=True)
@@ -251,9 +257,10 @@ class DynamicsLogic:
         return self.on_steering_target(target, self.config.plant.tractor.max_steer_rate, now_ns) and self.on_drive(
             command.speed, now_ns)
 
-    def on_steering_target(self, target: float, velocity: float, now_ns: int) -> bool:
+    def on_steering_target(self, target: float, velocity: float, now_ns: int, in_flight: float = 0.0) -> bool:
         """A driver's steering-angle target [rad], moved to at ``velocity`` [rad/s] (the
-        ISOBUS steering ECU's, an Ackermann or a twist command's); non-finite: ignored."""
+        ISOBUS steering ECU's, an Ackermann or a twist command's) from the angle plus
+        ``in_flight`` [rad] (what the actuator will still turn); non-finite: ignored."""
         if not (math.isfinite(target) and math.isfinite(velocity)):
             self.rejected += 1
             return False
@@ -261,10 +268,18 @@ class DynamicsLogic:
         # From the measured angle to the target at the velocity, then hold: the move is planned
         # once (the controller closes the loop with its next command), so the actuator's dead
         # time and lag act on it as on a rate command.
-        move = min(max(target, -limit), limit) - self.state[3]
+        move = min(max(target, -limit), limit) - (self.state[3] + in_flight)
         self.steer_move = (math.copysign(velocity, move), abs(move))
         self.last_steer_ns = now_ns
         return True
+
+    def on_ecu_target(self, target: float, now_ns: int) -> bool:
+        """The ISOBUS steering ECU's angle target [rad], moved to at the steering's rate limit.
+        The ECU closes a position loop on the wheel angle: it plans the move from where the
+        valve's commands already given will take the wheels, so the wheels stop on the target
+        (a move planned from the angle alone would overshoot by that much at every new target)."""
+        return self.on_steering_target(target, self.config.plant.tractor.max_steer_rate, now_ns,
+                                       self.actuators.steer_in_flight() if self._actuated else 0.0)
 
     def commands_stale(self, now_ns: int) -> bool:
         """True until both commands have arrived, and whenever one is older than the timeout."""

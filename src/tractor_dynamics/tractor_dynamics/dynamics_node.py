@@ -43,10 +43,9 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             start_ns = 0 if self.config.publish_clock else self.get_clock().now().nanoseconds
             self.logic = DynamicsLogic(self.config, pose, start_ns)
             interface = self.config.command_interface
-            if interface == "isobus":
-                raise ConfigError(
-                    "dynamics_node: command_interface 'isobus': this node has no simulated steering ECU on a CAN bus; "
-                    "run it with tractor-sil run, or drive a tractor's ECU with guidance_bridge_node")
+            self.ecu_step = self.ecu_port = None
+            if interface == "isobus":  # the steering ECU on the ISOBUS: guidance_bridge_node steers it
+                self.ecu_step, self.ecu_port = self.open_ecu(values)
             self.types = ros_message_types(ACKERMANN_TYPES if interface == "ackermann" else ())
             topic = TOPIC_BY_KEY
             self.state_pubs = {
@@ -84,6 +83,29 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 f"real-time factor {self.config.real_time_factor:g}, start pose {pose}, commands: {interface}"
             )
 
+        def open_ecu(self, values):  # noqa: ANN001, ANN202 - tractor_driver's types, imported here
+            """A simulated steering ECU on the ISOBUS; (its step (now, measured angle) -> angle
+            target or None, its bus)."""
+            from tractor_driver.can_link import CanEndpoint, ecu_exchange
+            from tractor_driver.guidance import GuidanceParams, SteeringEcu
+
+            tractor = self.config.plant.tractor
+            interface, channel, port = str(values["can_interface"]), str(values["can_channel"]), int(values["can_port"])
+            try:
+                bus = CanEndpoint.open(interface, channel, port)
+            except Exception as exc:  # python-can's errors: the interface, the channel
+                raise ConfigError(f"dynamics_node: can_interface {interface!r}, can_channel {channel!r}: cannot open "
+                                  f"the ISOBUS ({exc})") from exc
+            self.get_logger().info(f"simulated steering ECU on {interface}:{channel}" +
+                                   (f" port {port}" if interface == "udp_multicast" else ""))
+            ecu = SteeringEcu(GuidanceParams(self.config.driver_wheelbase, tractor.max_steer_angle, self.config.command_timeout))
+            return (lambda now, angle: ecu_exchange(ecu, bus, now, angle)[0]), bus
+
+        def destroy_node(self) -> None:
+            if self.ecu_port is not None:
+                self.ecu_port.close()
+            super().destroy_node()
+
         def subscribers_ready(self) -> bool:
             needed = self.config.wait_for_subscribers
             if needed <= 0:
@@ -106,7 +128,8 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 self.next_publish_ns += self.config.publish_period_ns
                 truth = dynamics_io.truth_samples(self.logic)
                 for key, message in encoded(truth, self.types):
-                    self.state_pubs[key].publish(message)
+                    if self.ecu_step is None or key != "joint_states":  # isobus: the bridge publishes the joints
+                        self.state_pubs[key].publish(message)
                 if self.sensors is not None:
                     readings = self.sensors.samples(dict(truth)["ground_truth"], self.logic.state[3])
                     for key, message in encoded(readings, self.types):
@@ -114,6 +137,10 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             for sample in self.logic.localisation():  # delivered after the sensor's latency
                 for key, message in encoded(dynamics_io.localisation_samples(sample, self.config.publish_odom_tf), self.types):
                     self.state_pubs[key].publish(message)
+            if self.ecu_step is not None:
+                target = self.ecu_step(now, self.logic.state[3])
+                if target is not None:
+                    self.logic.on_ecu_target(target, now)
             self.logic.step()
 
     return DynamicsNode()

@@ -162,6 +162,14 @@ class Actuators:
         self._drive = 0.0  # after the lag [m/s]
         self._gap = 0.0  # position within the backlash, [-b/2, b/2] [rad]
 
+    def steer_in_flight(self) -> float:
+        """How far the steering will still turn on the rate commands already given [rad]: those
+        inside the dead time, and what the lag has yet to let through (rate x time constant);
+        the backlash's play aside."""
+        if self._ideal:
+            return 0.0
+        return sum(self._pipeline) * self.dt + self._steer_rate * self.params.steer_lag
+
     def apply(self, command: tuple[float, float]) -> tuple[float, float]:
         p = self.params
         if self._ideal:

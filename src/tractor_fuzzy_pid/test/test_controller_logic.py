@@ -288,3 +288,24 @@ def test_the_status_heading_error_is_the_one_the_mode_uses():
         logic.tick(0)
         heading = logic.status(0).values["heading_error"]
         assert abs(heading) < 1e-9, (controller, heading)
+
+
+def test_the_smith_predictor_counts_the_rates_sent_before_an_old_steering_angle_was_measured():
+    """A steering angle measured ``steer_age`` ago has not seen the rates sent within the delay
+    before its measurement either: the in-flight window is the delay plus that age, so the
+    same history and angle give a smaller correction when the angle is older."""
+    from tractor_fuzzy_pid.tracking import ImprovedParams, ImprovedTracker, Reference, VehicleState
+
+    def last_command(steer_age):
+        tracker = ImprovedTracker(ImprovedParams(actuation_delay=0.1))
+        dt, out = 0.02, None
+        for k in range(30):  # 1 cm right of a straight path north (the angle stays 0): it steers left
+            t = k * dt
+            ref = Reference(0.0, 1.0 * t, math.pi / 2, 1.0, 0.0, t)
+            state = VehicleState(0.01, 1.0 * t, math.pi / 2, 1.0, 0.0, t, steer_age=steer_age if k == 29 else 0.0)
+            out = tracker.step(state, ref, dt)
+        return out.steer
+
+    fresh, old = last_command(0.0), last_command(0.1)
+    assert fresh > 0.0  # left, towards the path
+    assert old < fresh - 0.05  # five more 20 ms steps of left rates counted as on their way

@@ -565,9 +565,10 @@ class ControllerLogic:
         self.mode, self.reason = "tracking", "tracking the reference"
         self.last_answered_stamp_ns = stamp
         steer_angle = self.joints.steer_angle if self.joints is not None else 0.0
+        steer_age = (now_ns - self.joints.stamp_ns) / NS_PER_S if self.joints is not None else 0.0
         out = self.tracker.step(
             VehicleState(odom.x, odom.y, odom.yaw, odom.speed, steer_angle, odom.stamp_ns / NS_PER_S,
-                         odom.position_variance, odom.yaw_variance),
+                         odom.position_variance, odom.yaw_variance, steer_age),
             Reference(ref.x, ref.y, ref.yaw, ref.speed, ref.curvature, ref.stamp_ns / NS_PER_S),
             dt,
         )

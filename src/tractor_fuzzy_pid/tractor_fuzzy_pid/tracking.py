@@ -4,6 +4,7 @@ into two self-tuning fuzzy PID loops, distance -> drive speed v1, heading -> ste
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections import deque
 from collections.abc import Sequence
@@ -26,6 +27,7 @@ class VehicleState(NamedTuple):
     stamp: float = 0.0  # [s] the instant the pose describes (the odometry's stamp)
     position_variance: float = 0.0  # [m^2] as the localisation reports it
     yaw_variance: float = 0.0  # [rad^2]
+    steer_age: float = 0.0  # [s] how much older the steering angle is than the command being computed
 
 
 class Reference(NamedTuple):
@@ -223,6 +225,7 @@ IMPROVED_LATERAL_LOOP = FuzzyPidParams(
 LATERAL_DAMPING = 1.0  # zeta of the lateral error dynamics
 STEER_GAP_FREE = 0.05  # [rad] steering-angle gap below which the speed is not reduced
 STEER_GAP_STOP = 0.25  # [rad] further gap at which the tractor waits for its steering
+MAX_STEER_AGE = 0.5  # [s] the oldest steering angle whose in-flight commands are kept (past the joints' timeout)
 STEER_GAIN_DELAY = 3.0  # steering-angle loop gain x actuation delay, at most (phase margin with the delay)
 SPEED_POWER = 2  # v1 ~ cos^2(e_psi): slow while the heading is far off (see step)
 
@@ -308,7 +311,11 @@ class ImprovedTracker:
             # A Smith predictor for the steering: the angle it will have once the rate
             # commands already sent have acted (their sum over the delay), and the tractor and
             # reference where they will be by then; the loops close on those, not on the past.
-            in_flight = sum(self._sent) * dt
+            # Rates sent within the delay before the angle was measured have not acted on it
+            # either: the window reaches back the delay plus the measurement's age (a joint state
+            # sent at 10 Hz, e.g. the ISOBUS machine info, is up to 0.1 s old).
+            window = int((p.actuation_delay + max(state.steer_age, 0.0)) / dt + 1e-9)
+            in_flight = sum(itertools.islice(reversed(self._sent), window)) * dt
             expected = state.steer_angle + in_flight
             ahead = predict(Pose(state.x, state.y, state.yaw), state.speed,
                             math.tan(expected) / p.wheelbase + curvature_offset, p.actuation_delay, crab)
@@ -347,7 +354,7 @@ class ImprovedTracker:
         steer = min(max(steer, -p.max_steer_rate), p.max_steer_rate)
         if p.actuation_delay > 0.0:
             self._sent.append(steer)
-            while len(self._sent) * dt > p.actuation_delay + 1e-9:
+            while len(self._sent) * dt > p.actuation_delay + MAX_STEER_AGE + 1e-9:
                 self._sent.popleft()
         # Do not outrun the steering: while the wheels are far from the angle the path needs
         # (start-up, a large correction), slow down; in normal tracking the gap is far below

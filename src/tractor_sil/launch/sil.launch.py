@@ -1,6 +1,7 @@
 """ros2 launch tractor_sil sil.launch.py [scenario:=n_shape] [params_file:=FILE] [record:=true]
     [bag:=DIR] [rtf:=1.0] [duration:=0] [realism:=ideal] [until_stopped:=false]
     [controller:=paper|improved|pure_pursuit|stanley] [feasible_blends:=true|false] [localisation:=direct|robot_localization]
+    [command_interface:=float64|ackermann|twist|isobus]
 
 Starts the closed loop on simulated time (the dynamics node publishes /clock, the others use
 it) and, with record:=true, `ros2 bag record -s mcap` of every contract topic into a new bag
@@ -17,7 +18,10 @@ prints which); any YAML path is taken as it is. `controller` and `feasible_blend
 file's) override the parameter file, and the bag's identity records them.
 With localisation:=robot_localization the dynamics publishes the raw sensors, ekf_node and
 navsat_transform_node (config/localisation/) fuse them, and the controller reads
-/odometry/filtered (docs/real_tractor.md).
+/odometry/filtered (docs/real_tractor.md). With command_interface:=isobus the controller's
+steering reaches the dynamics node's simulated steering ECU as ISO 11783-7 curvature commands
+from guidance_bridge_node (config/isobus.yaml) over a CAN bus between the processes (python-can
+udp_multicast, this machine only, UDP port 6300 + ROS_DOMAIN_ID).
 """
 
 import datetime
@@ -51,7 +55,9 @@ from tractor_sil.config import (
     scenario_path,
 )
 
-PACKAGES = {"dynamics_node": "tractor_dynamics", "planner_node": "tractor_path_planner", "controller_node": "tractor_fuzzy_pid"}
+PACKAGES = {"dynamics_node": "tractor_dynamics", "planner_node": "tractor_path_planner", "controller_node": "tractor_fuzzy_pid",
+            "guidance_bridge_node": "tractor_driver"}
+COMMAND_INTERFACES = ("float64", "ackermann", "twist", "isobus")
 
 
 ARGUMENTS = {
@@ -67,6 +73,8 @@ ARGUMENTS = {
     "feasible_blends": ("", "true: lengthen blends the tractor cannot follow (empty: the parameter file's)"),
     "localisation": ("direct", "direct: the controller reads /tractor/odom; robot_localization: ekf_node + "
                                "navsat_transform_node fuse the raw sensors (docs/real_tractor.md)"),
+    "command_interface": ("", "float64, ackermann, twist or isobus (empty: the parameter file's); isobus adds "
+                              "guidance_bridge_node (docs/real_tractor.md)"),
 }
 BOOLEAN = {"true": True, "1": True, "yes": True, "false": False, "0": False, "no": False}
 
@@ -159,6 +167,18 @@ def _graph(context, *args, **kwargs):
     fused = get("localisation") == "robot_localization"
     if get("localisation") not in ("direct", "robot_localization"):
         _refuse(f"localisation:={get('localisation')}: expected direct or robot_localization")
+    interface = get("command_interface")
+    if interface not in ("", *COMMAND_INTERFACES):
+        _refuse(f"command_interface:={interface}: expected {', '.join(COMMAND_INTERFACES)}")
+    nodes = ["controller_node", "planner_node", "dynamics_node"]
+    if interface:
+        for node in ("controller_node", "dynamics_node"):
+            node_values[node]["command_interface"] = interface
+    if interface == "isobus":  # the guidance system and the ECU's bus, a graph's own port
+        can_port = 6300 + int(os.environ.get("ROS_DOMAIN_ID", "0") or 0)
+        node_values["dynamics_node"]["can_port"] = can_port
+        node_values["guidance_bridge_node"] = {"use_sim_time": True, "can_port": can_port}
+        nodes.insert(2, "guidance_bridge_node")
     topics = [t.name for t in TOPICS]
     remappings = {}
     if fused:
@@ -183,9 +203,11 @@ def _graph(context, *args, **kwargs):
                                            recorder_qos, "-o", bag, *topics],
                                       output="screen", name="recorder"))
         actions.append(LogInfo(msg=f"tractor_sil: recording to {bag}"))
-    for node in ("controller_node", "planner_node", "dynamics_node"):
+    for node in nodes:
+        files = [params_file, realism_file] if node != "guidance_bridge_node" else [
+            params_file, os.path.join(str(config_dir()), "isobus.yaml")]
         actions.append(Node(package=PACKAGES[node], executable=node, name=node, output="screen",
-                            parameters=[params_file, realism_file, _node_parameter_file(node, node_values[node], folder)],
+                            parameters=[*files, _node_parameter_file(node, node_values[node], folder)],
                             remappings=remappings.get(node, [])))
     return actions
 

@@ -109,7 +109,7 @@ def realism(scenarios: tuple[str, ...], log: Callable[[str], None]) -> list[dict
 
 INTERFACES = ("float64", "ackermann", "twist", "isobus")
 TARGET_INTERFACE_RATIO = 1.10  # a driver's interface: figures within 10 % of float64's
-ISOBUS_EXTRA_DELAY = 0.0  # [s] told to the improved mode through ISOBUS (0.05, half the period, helped before the goal-hold/stale-joints controller; now it costs)
+ISOBUS_EXTRA_DELAY = 0.0  # [s] told to the improved mode through ISOBUS: none (the bridge leads by half its period, the Smith predictor counts the machine info's age)
 
 
 def command_interfaces(scenarios: tuple[str, ...], log: Callable[[str], None]) -> list[dict[str, Any]]:

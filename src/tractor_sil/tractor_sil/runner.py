@@ -454,7 +454,7 @@ class Simulation:
             for joint in joints:
                 bus.publish(joints_topic, now, joint)
             if target is not None:
-                dynamics.on_steering_target(target, tractor.max_steer_rate, now)
+                dynamics.on_ecu_target(target, now)
 
         return step, link.close
 
