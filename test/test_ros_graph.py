@@ -427,6 +427,7 @@ def test_a_node_that_does_not_stop_fails_the_launcher_and_is_named(workdir):
     (["straight", "bag", "extra"], "launch_sil.sh: unexpected argument extra"),
     (["--controller", "best"], "--controller: parameter 'controller': expected one of"),
     (["--controller"], "launch_sil.sh: --controller needs a value"),
+    (["--command-interface", "can"], "--command-interface: expected float64, ackermann, twist or isobus, got 'can'"),
 ])
 def test_the_launcher_refuses_bad_arguments_in_one_line(workdir, arguments, message):
     result = subprocess.run(["bash", str(LAUNCHER), *arguments], cwd=workdir, capture_output=True, text=True,
@@ -441,6 +442,7 @@ def test_the_launcher_refuses_bad_arguments_in_one_line(workdir, arguments, mess
     (["controller:=best"], "sil.launch.py: argument controller: parameter 'controller': expected one of"),
     (["feasible_blends:=maybe"], "sil.launch.py: feasible_blends:=maybe: expected true or false"),
     (["scenario:=nowhere"], "sil.launch.py: unknown scenario 'nowhere'"),
+    (["command_interface:=can"], "sil.launch.py: command_interface:=can: expected float64, ackermann, twist, isobus"),
 ])
 def test_the_launch_file_refuses_bad_arguments_in_one_line(workdir, arguments, message):
     result = subprocess.run(["ros2", "launch", "tractor_sil", "sil.launch.py", *arguments, "record:=false"],
@@ -519,6 +521,30 @@ def test_robot_localization_in_the_loop_on_the_curve(workdir):
             tx, ty = truth[nearest]
             errors.append(math.hypot(x - tx, y - ty))
     assert len(errors) > 1000 and max(errors) < 0.05, (len(errors), max(errors, default=None))
+
+
+def test_the_graph_over_isobus_follows_the_curve_to_its_goal(workdir):
+    """`--command-interface isobus`: the controller's steering reaches the dynamics node's
+    simulated steering ECU through guidance_bridge_node and a CAN bus between the processes
+    (udp_multicast, interface-local); the joints are the ECU's machine info at 10 Hz. The live
+    figures are printed (Float64 through the same live graph at --rtf 2 read 0.386 / 0.084 m,
+    ISOBUS 0.381 / 0.083 m, on a loaded machine); the bound asserted is one a tractor that
+    does not steer cannot meet and load cannot break."""
+    bag = workdir / "isobus" / "bag"
+    launched = Launched(["bash", str(LAUNCHER), "--rtf", "2", "--command-interface", "isobus", "curve", str(bag)], ROOT)
+    code = launched.finish(timeout=400)
+    assert code == 0 and "curve done" in launched.text, launched.text
+    assert "guidance_bridge_node 0" in launched.text and "simulated steering ECU on udp_multicast" in launched.text
+    assert not still_running(str(workdir)), "a node or the recorder outlived the launcher"
+    report = cli("report", str(bag), "--out", str(workdir / "report"))
+    assert report.returncode == 0, report.stderr
+    metrics = json.loads((workdir / "report" / "metrics.json").read_text())
+    print(f"isobus, curve (live): path error after 10 s max {metrics['path_error']['max_after_10s']:.3f} m, "
+          f"rms {metrics['path_error']['rms_after_10s']:.4f} m")
+    assert metrics["reached_goal"] is True and metrics["path_error"]["max_after_10s"] < 1.0
+    counts, sim = metrics["message_counts"], metrics["sim_time_s"]
+    assert counts["/tractor/joint_states"] / sim == pytest.approx(10.0, rel=0.05)  # the machine info, not the plant's 50 Hz
+    assert counts["/tractor/odom"] / sim == pytest.approx(50.0, rel=0.03)
 
 
 def test_an_unknown_localisation_is_refused_before_anything_starts(workdir):

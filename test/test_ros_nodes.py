@@ -288,3 +288,72 @@ def test_the_guidance_bridge_node_sends_curvature_and_publishes_the_ecus_estimat
             node.destroy_node()
         ecu_end.close()
         rclpy.try_shutdown()
+
+
+def _free_udp_port() -> int:
+    import socket
+
+    with socket.socket(socket.AF_INET6, socket.SOCK_DGRAM) as probe:
+        probe.bind(("::1", 0))
+        return probe.getsockname()[1]
+
+
+def test_over_isobus_the_dynamics_ecu_follows_the_bridge_and_the_tractor_stops_when_commands_stop():
+    """The dynamics node's simulated steering ECU and guidance_bridge_node on a udp_multicast
+    bus (an interface-local group: this machine only): the steering follows the commanded rate,
+    the joints come from the ECU's machine info, and when the commands stop the bridge stops
+    intending to steer and the drive's watchdog stops the tractor."""
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+    from sensor_msgs.msg import JointState
+    from std_msgs.msg import Float64
+
+    from tractor_common.driver_commands import SIL_CAN_GROUP
+    from tractor_driver.guidance_bridge_node import make_node as make_bridge
+    from tractor_dynamics.dynamics_node import make_node as make_dynamics
+
+    scenario = str(scenario_path("straight"))
+    rclpy.init(args=["--ros-args", "-p", f"scenario_file:={scenario}", "-p", "publish_clock:=false",
+                     "-p", "command_interface:=isobus", "-p", "can_interface:=udp_multicast",
+                     "-p", f"can_channel:={SIL_CAN_GROUP}", "-p", f"can_port:={_free_udp_port()}",
+                     "-p", "address_claim:=false"])
+    nodes = []
+    try:
+        dynamics, bridge = make_dynamics(), make_bridge()
+        probe = rclpy.create_node("probe")
+        nodes = [dynamics, bridge, probe]
+        truth, joints = [], []
+        probe.create_subscription(Odometry, "/tractor/ground_truth/odom", truth.append, 10)
+        probe.create_subscription(JointState, "/tractor/joint_states", joints.append, 10)
+        drive = probe.create_publisher(Float64, "/tractor/cmd/drive", 10)
+        steer = probe.create_publisher(Float64, "/tractor/cmd/steer", 10)
+        executor = SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+
+        def spin_until(condition, what, timeout=30.0, sending=False):
+            deadline = time.monotonic() + timeout  # a bound for a hung graph, not a speed
+            while time.monotonic() < deadline and not condition():
+                if sending:
+                    drive.publish(Float64(data=1.0))
+                    steer.publish(Float64(data=0.2))  # left
+                executor.spin_once(timeout_sec=0.01)
+            assert condition(), what
+
+        spin_until(lambda: truth and truth[-1].twist.twist.linear.x > 0.8 and dynamics.logic.state[3] > 0.15,
+                   "the tractor drives and steers left through the bridge", sending=True)
+        assert bridge.bridge.commanded_angle is not None  # the bridge is steering
+        assert joints and all(j.name[0] == "front_steer" for j in joints)
+        assert joints[-1].position[0] > 0.05  # the ECU's estimated curvature, left positive
+        assert dynamics.logic.watchdog_trips == 0
+        stopped_at = dynamics.logic.time_ns
+        timeout_ns = round(dynamics.config.command_timeout * 1e9)
+        spin_until(lambda: truth and abs(truth[-1].twist.twist.linear.x) < 0.01, "the tractor stops")
+        assert dynamics.logic.watchdog_trips == 1 and bridge.bridge.commanded_angle is None  # not intended to steer
+        # Stopped by the driver side's timeout: within the timeout and the drive's own braking,
+        # in the simulated time of the dynamics (whatever the machine's load).
+        assert stopped_at + timeout_ns < dynamics.logic.time_ns < stopped_at + timeout_ns + 3 * 10**9
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()

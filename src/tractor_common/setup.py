@@ -19,7 +19,11 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["setuptools", "numpy>=1.26", "pyyaml"],
+    # numpy >= 1.24: the ROS Python's (Debian bookworm, ROS 2 Jazzy) is 1.24, and the nodes run on
+    # it; Debian's python-can imports pkg_resources, which checks this requirement when a node's
+    # console script starts, and a higher floor there would stop the ISOBUS nodes. The venv's
+    # requirements.txt asks for 1.26 or newer.
+    install_requires=["setuptools", "numpy>=1.24", "pyyaml"],
     zip_safe=True,
     maintainer="tractor SIL team",
     maintainer_email="tractor-sil@example.com",

@@ -113,6 +113,8 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             ready = all(self.state_pubs[k].get_subscription_count() >= needed for k in ("odom", "joint_states"))
             # ... and the planner's reference has its subscribers too, so it starts with the clock.
             ready = ready and self.count_subscribers(TOPIC_BY_KEY["reference"].name) >= needed
+            if self.ecu_step is not None:  # isobus: and the guidance bridge, which publishes the joints, is up
+                ready = ready and self.count_publishers(TOPIC_BY_KEY["joint_states"].name) >= 2  # its and this node's
             if ready:
                 self.get_logger().info(f"{needed} subscribers on /tractor/odom, /tractor/joint_states, /tractor/reference: starting")
                 self.config = replace(self.config, wait_for_subscribers=0)
