@@ -307,9 +307,9 @@ def test_over_isobus_the_dynamics_ecu_follows_the_bridge_and_the_tractor_stops_w
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import JointState
     from std_msgs.msg import Float64
+    from tractor_driver.guidance_bridge_node import make_node as make_bridge
 
     from tractor_common.driver_commands import SIL_CAN_GROUP
-    from tractor_driver.guidance_bridge_node import make_node as make_bridge
     from tractor_dynamics.dynamics_node import make_node as make_dynamics
 
     scenario = str(scenario_path("straight"))
