@@ -470,9 +470,11 @@ def test_the_launch_file_exits_non_zero_when_a_node_fails_while_it_stops(workdir
 def test_robot_localization_in_the_loop_on_the_curve(workdir):
     """NavSatFix + Imu + wheel odometry fused by ekf_node and navsat_transform_node; the improved
     mode on /odometry/filtered under rtk reaches the goal, and the fused pose stays within 5 cm
-    of the truth after 10 s. The tracking targets (0.05 m max, 0.02 m RMS after 10 s) are not met
-    reliably by the live graph on a loaded machine (max 0.023-0.13 m, RMS 0.014-0.022 m measured
-    over four runs; docs/real_tractor.md): printed, not asserted."""
+    of the truth after 10 s. The tracking targets (0.05 m max, 0.02 m RMS after 10 s) are met by
+    the live graph (0.012 / 0.004 m on the curve at --rtf 2, load average 11 on 2 cores;
+    docs/real_tractor.md), but a live figure depends on the machine's load: printed, and
+    asserted only against a bound that a loop that does not track (an oscillating one was
+    1.6 m off) cannot meet and load cannot break."""
     params = workdir / "improved.yaml"
     text = (ROOT / "config" / "tractor.yaml").read_text()
     params.write_text(text.replace('controller: "paper"', 'controller: "improved"')
@@ -493,6 +495,7 @@ def test_robot_localization_in_the_loop_on_the_curve(workdir):
     assert metrics["measured_against"] == "ground_truth" and metrics["reached_goal"] is True
     print(f"robot_localization, curve: path error after 10 s max {metrics['path_error']['max_after_10s']:.3f} m, "
           f"rms {metrics['path_error']['rms_after_10s']:.4f} m")
+    assert metrics["path_error"]["max_after_10s"] < 0.5
     # The fused pose against the truth, read with rosbag2_py (the ROS Python has no rosbags).
     import math
 
