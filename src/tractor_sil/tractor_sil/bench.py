@@ -115,7 +115,7 @@ ISOBUS_EXTRA_DELAY = 0.0  # [s] told to the improved mode through ISOBUS: none (
 def command_interfaces(scenarios: tuple[str, ...], log: Callable[[str], None]) -> list[dict[str, Any]]:
     """The paper's controller (ideal world) and the improved one (rtk) against the plant driven
     through each command interface (docs/real_tractor.md); feasible blends, seed 1. Through
-    ISOBUS the improved mode is told the link's extra delay."""
+    ISOBUS the improved mode is told nothing more (``ISOBUS_EXTRA_DELAY``: 0)."""
     from tractor_common.scenario import load_scenario
     from tractor_sil.config import scenario_path
     from tractor_sil.metrics import compute_metrics
