@@ -189,7 +189,8 @@ class ImprovedParams:
         actuation_delay: The steering's dead time plus its lag time constant, as identified on
             the tractor (a steering step) [s]. The errors are taken that far ahead (tractor and
             reference predicted, the steering angle expected once the rates already commanded
-            have acted: a Smith predictor), and the steering-angle loop's gain is held below
+            have acted: a Smith predictor, whose window is the delay plus the age of the
+            measured angle, ``VehicleState.steer_age``), and the steering-angle loop's gain is held below
             3 / delay, so a slow steering does not make the loops oscillate. 0 (the default):
             an ideal actuator, the paper's world; a hydraulic steering needs 0.1-0.3 s
             (docs/plant.md; the realism profiles give the value identified for their tractor).
