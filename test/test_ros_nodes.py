@@ -345,11 +345,11 @@ def test_over_isobus_the_dynamics_ecu_follows_the_bridge_and_the_tractor_stops_w
         assert bridge.bridge.commanded_angle is not None  # the bridge is steering
         assert joints and all(j.name[0] == "front_steer" for j in joints)
         assert joints[-1].position[0] > 0.05  # the ECU's estimated curvature, left positive
-        assert dynamics.logic.watchdog_trips == 0
+        trips = dynamics.logic.watchdog_trips  # (at the start the drive may come before the ECU's first target)
         stopped_at = dynamics.logic.time_ns
         timeout_ns = round(dynamics.config.command_timeout * 1e9)
         spin_until(lambda: truth and abs(truth[-1].twist.twist.linear.x) < 0.01, "the tractor stops")
-        assert dynamics.logic.watchdog_trips == 1 and bridge.bridge.commanded_angle is None  # not intended to steer
+        assert dynamics.logic.watchdog_trips == trips + 1 and bridge.bridge.commanded_angle is None  # not intended to steer
         # Stopped by the driver side's timeout: within the timeout and the drive's own braking,
         # in the simulated time of the dynamics (whatever the machine's load).
         assert stopped_at + timeout_ns < dynamics.logic.time_ns < stopped_at + timeout_ns + 3 * 10**9
