@@ -11,12 +11,8 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from rosbags.rosbag2 import Reader, StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
 
 from tractor_sil.cli import main
-
-BAG_TYPES = get_typestore(Stores.ROS2_JAZZY)
 
 
 @pytest.fixture(scope="session")
@@ -89,8 +85,13 @@ def rewrite_bag(bag: Path, out: Path, *, log_time=None, keep=None, transform=Non
     """A copy of ``bag`` with new log times (``log_time(topic, index, t)``), without the
     messages ``keep(topic, index)`` refuses, as a recorder on a live graph would write it, and
     with each message ``transform(topic, message)`` changed in place."""
+    from rosbags.rosbag2 import Reader, StoragePlugin, Writer  # here: the ROS tests' Python has no rosbags
+    from rosbags.typesys import Stores, get_typestore
+
+    types = get_typestore(Stores.ROS2_JAZZY)
+
     with Reader(bag) as reader, Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
-        connections = {c.topic: writer.add_connection(c.topic, c.msgtype, typestore=BAG_TYPES) for c in reader.connections}
+        connections = {c.topic: writer.add_connection(c.topic, c.msgtype, typestore=types) for c in reader.connections}
         seen: dict[str, int] = {}
         for connection, t, raw in reader.messages():
             index = seen[connection.topic] = seen.get(connection.topic, -1) + 1
@@ -98,9 +99,9 @@ def rewrite_bag(bag: Path, out: Path, *, log_time=None, keep=None, transform=Non
                 continue
             stamp = log_time(connection.topic, index, t) if log_time is not None else t
             if transform is not None:
-                message = BAG_TYPES.deserialize_cdr(raw, connection.msgtype)
+                message = types.deserialize_cdr(raw, connection.msgtype)
                 transform(connection.topic, message)
-                raw = BAG_TYPES.serialize_cdr(message, connection.msgtype)
+                raw = types.serialize_cdr(message, connection.msgtype)
             writer.write(connections[connection.topic], stamp, raw)
     return out
 
