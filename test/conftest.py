@@ -85,11 +85,11 @@ def rewrite_bag(bag: Path, out: Path, *, log_time=None, keep=None, transform=Non
     """A copy of ``bag`` with new log times (``log_time(topic, index, t)``), without the
     messages ``keep(topic, index)`` refuses, as a recorder on a live graph would write it, and
     with each message ``transform(topic, message)`` changed in place."""
-    from rosbags.rosbag2 import Reader, StoragePlugin, Writer  # here: the ROS tests' Python has no rosbags
+    # rosbags where used: the ROS tests run these fixtures' module under the ROS Python, without it
+    from rosbags.rosbag2 import Reader, StoragePlugin, Writer
     from rosbags.typesys import Stores, get_typestore
 
     types = get_typestore(Stores.ROS2_JAZZY)
-
     with Reader(bag) as reader, Writer(out, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         connections = {c.topic: writer.add_connection(c.topic, c.msgtype, typestore=types) for c in reader.connections}
         seen: dict[str, int] = {}
