@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from tractor_common.driver_commands import AckermannCommand, TwistCommand  # noqa: E402
-from tractor_common.samples import JointSample, OdometrySample, ReferenceSample, StatusReport
+from tractor_common.samples import JointSample, OdometrySample, PathSample, ReferenceSample, StatusReport
 from tractor_common.wire import AS_RECEIVED, DECODE, ENCODE
 from tractor_dynamics import dynamics_io
 from tractor_fuzzy_pid.controller_logic import CONTROLLERS
@@ -72,6 +72,9 @@ def samples_of(key, rng):
     if key == "cmd_twist":
         return [TwistCommand(rng.randrange(0, 10**12), rng.uniform(-3, 3), rng.uniform(-1, 1)) for _ in range(100)] + [
             TwistCommand(0, -0.0, 0.0)]
+    if key == "planned_path":
+        rows = np.array([[rng.uniform(-500, 500), rng.uniform(-500, 500), yaw] for yaw in angles] + [[-0.0, 0.0, -0.0]])
+        return [PathSample(rng.randrange(0, 10**12), rows), PathSample(0, np.zeros((0, 3)))]
     raise AssertionError(f"no samples for {key}")
 
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import NamedTuple
+from typing import Any, NamedTuple
 
 
 class OdometrySample(NamedTuple):
@@ -52,6 +52,13 @@ class ReferenceSample(NamedTuple):
     def is_finite(self) -> bool:
         isfinite = math.isfinite
         return isfinite(self.x) and isfinite(self.y) and isfinite(self.yaw) and isfinite(self.speed) and isfinite(self.curvature)
+
+
+class PathSample(NamedTuple):
+    """The planned path (``/tractor/planned_path``): its stamp and (x, y, yaw) rows."""
+
+    stamp_ns: int
+    poses: Any  # (N, 3) rows of x [m], y [m], yaw [rad]
 
 
 class DriveCommand(NamedTuple):

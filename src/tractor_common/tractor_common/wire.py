@@ -43,6 +43,7 @@ from tractor_common.messages import (
     parameters_from_msg,
     parse_status_value,
     path_points_from_msg,
+    path_to_msg,
     reference_from_msgs,
     reference_to_msg,
     reference_twist_from_msg,
@@ -56,7 +57,7 @@ from tractor_common.messages import (
     wheel_odometry_from_msg,
     wheel_odometry_to_msg,
 )
-from tractor_common.samples import JointSample, OdometrySample, ReferenceSample, StatusReport
+from tractor_common.samples import JointSample, OdometrySample, PathSample, ReferenceSample, StatusReport
 from tractor_common.topics import TOPIC_BY_KEY
 
 
@@ -101,6 +102,17 @@ def _word_as_received(value: Any) -> float | int | str:
     return parse_status_value(format_status_value(value))
 
 
+def path_sample_to_msg(sample: PathSample, types: Any) -> Any:
+    return path_to_msg(sample.stamp_ns, [tuple(row) for row in sample.poses], types)
+
+
+def path_as_received(sample: PathSample) -> list[tuple[float, float]]:
+    """The path's (x, y) points: positions travel as float64, exactly."""
+    import numpy as np
+
+    return list(map(tuple, np.asarray(sample.poses, dtype=np.float64)[:, :2].tolist()))
+
+
 def _float64(key: str) -> Callable[[Any], float]:
     name = TOPIC_BY_KEY[key].name
     return lambda msg: float64_from_msg(msg, name)
@@ -113,6 +125,7 @@ ENCODE: dict[str, Callable[[Any, Any], Any]] = {
     "joint_states": joint_state_to_msg,
     "reference": reference_to_msg,
     "reference_twist": reference_twist_to_msg,
+    "planned_path": path_sample_to_msg,
     "cmd_drive": float64_to_msg,
     "cmd_steer": float64_to_msg,
     "command_log": command_record_to_msg,
@@ -152,6 +165,7 @@ AS_RECEIVED: dict[str, Callable[[Any], Any]] = {
     "joint_states": joints_as_received,
     "reference": reference_pose_as_received,
     "reference_twist": reference_twist_as_received,
+    "planned_path": path_as_received,
     "cmd_drive": float,
     "cmd_steer": float,
     "status": status_as_received,

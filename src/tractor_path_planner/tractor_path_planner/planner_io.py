@@ -4,7 +4,9 @@ from __future__ import annotations
 
 from typing import Any
 
-from tractor_common.messages import MessageTypes, path_to_msg
+from tractor_common.messages import MessageTypes
+from tractor_common.samples import PathSample
+from tractor_common.wire import path_sample_to_msg
 from tractor_path_planner.planner_logic import PlannerLogic
 
 
@@ -14,8 +16,13 @@ def reference_samples(logic: PlannerLogic, now_ns: int) -> tuple[tuple[str, Any]
     return (("reference", sample), ("reference_twist", sample))
 
 
+def planned_path_sample(logic: PlannerLogic, now_ns: int) -> PathSample:
+    """/tractor/planned_path stamped ``now_ns`` (``tractor_common.wire.ENCODE`` makes the message)."""
+    return PathSample(now_ns, logic.planned_path())
+
+
 def planned_path_msg(logic: PlannerLogic, now_ns: int, types: MessageTypes) -> Any:
-    return path_to_msg(now_ns, [tuple(row) for row in logic.planned_path()], types)
+    return path_sample_to_msg(planned_path_sample(logic, now_ns), types)
 
 
 def identity(logic: PlannerLogic) -> dict[str, str]:

@@ -105,6 +105,10 @@ class TimedPath:
                 runs.append((segment.length, segment.speed))
         self.phases = speed_phases([r[0] for r in runs], [r[1] for r in runs], a_max)
         self._phase_starts = [p.t0 for p in self.phases]
+        # The reference is asked for at every tick, mostly on the phase and segment of the
+        # last tick: those are tried before the bisection (the same index either way).
+        self._last_phase = 0
+        self._last_segment = 0
 
     @property
     def length(self) -> float:
@@ -121,12 +125,18 @@ class TimedPath:
             return 0.0, 0.0, 0.0
         if t >= self.duration:
             return self.length, 0.0, 0.0
-        phase = self.phases[max(bisect.bisect_right(self._phase_starts, t) - 1, 0)]
-        return phase.at(t)
+        k, starts = self._last_phase, self._phase_starts
+        if not (starts[k] <= t and (k + 1 == len(starts) or t < starts[k + 1])):
+            k = self._last_phase = max(bisect.bisect_right(starts, t) - 1, 0)
+        return self.phases[k].at(t)
 
     def segment_at(self, s: float) -> int:
         """Index of the segment that holds arc length ``s``."""
-        return min(max(bisect.bisect_right(self.starts, s) - 1, 0), len(self.segments) - 1)
+        k, starts = self._last_segment, self.starts
+        if starts[k] <= s < starts[k + 1]:
+            return k
+        k = self._last_segment = min(max(bisect.bisect_right(starts, s) - 1, 0), len(self.segments) - 1)
+        return k
 
     def reference_at(self, t: float) -> TrajectoryPoint:
         s, v, a = self.distance_at(t)

@@ -19,6 +19,7 @@ span (swath, turn, transition) its reference is on.
 from __future__ import annotations
 
 import math
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -222,8 +223,6 @@ def add_field_figures(metrics: dict[str, Any], scenario: Scenario | None, trace:
     figures = field_metrics(scenario, trace, start_delay)
     metrics["field"] = public(figures)
     if out_dir is not None and plots:
-        from pathlib import Path
-
         from tractor_path_planner.segments import Segment
         from tractor_sil.field_plots import plot_field, plot_swaths
 

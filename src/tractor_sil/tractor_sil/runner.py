@@ -378,7 +378,8 @@ class Simulation:
         now = dynamics.time_ns
         bus.publish(topic["engaged"], now, controller.engaged)  # latched: the controller's state at start-up
         planner.start(now)
-        bus.publish_message(topic["planned_path"], now, planner_io.planned_path_msg(planner, now, self.types))
+        # a sample like the others: unrecorded, its message is never built (~70 000 poses on a field)
+        bus.publish(topic["planned_path"], now, planner_io.planned_path_sample(planner, now))
         faults = self.faults
         noise = random.Random(faults.seed + 1) if (faults.odom_position_noise or faults.odom_yaw_noise) else None
         freezes = faults.freeze_start is not None
