@@ -30,7 +30,15 @@ def field_block(plan: FieldPlan) -> dict[str, Any]:
         "boundary": [list(p) for p in plan.field.boundary.exterior.coords],
         "obstacles": [[list(p) for p in o.exterior.coords] for o in plan.field.obstacles],
         "workable_wkt": shapely.to_wkt(plan.workable, rounding_precision=6),
+        **passes_block(plan),
     }
+
+
+def passes_block(plan: FieldPlan) -> dict[str, Any]:
+    """The headland passes' part of the field block (none without passes: the plan is as before)."""
+    if not getattr(plan, "passes", 0):
+        return {}
+    return {"headland_passes": plan.passes, "headland_ring_wkt": shapely.to_wkt(plan.pass_ring, rounding_precision=6)}
 
 
 def scenario_document(plan: FieldPlan) -> dict[str, Any]:
@@ -64,6 +72,11 @@ def geojson_document(plan: FieldPlan) -> dict[str, Any]:
                               + [coords(o.exterior.coords) for o in plan.field.obstacles]}}]
     for polygon in getattr(plan.workable, "geoms", [plan.workable]):
         features.append({"type": "Feature", "properties": {"kind": "workable"},
+                         "geometry": {"type": "Polygon", "coordinates": [coords(polygon.exterior.coords)]
+                                      + [coords(r.coords) for r in polygon.interiors]}})
+    ring = getattr(plan, "pass_ring", None)
+    for polygon in getattr(ring, "geoms", [ring]) if ring is not None else []:
+        features.append({"type": "Feature", "properties": {"kind": "headland_ring", "passes": plan.passes},
                          "geometry": {"type": "Polygon", "coordinates": [coords(polygon.exterior.coords)]
                                       + [coords(r.coords) for r in polygon.interiors]}})
     for segment_kind, index, s0, s1 in plan.path.spans():
@@ -104,6 +117,22 @@ def summary(plan: FieldPlan) -> str:
         f"order {plan.options.order}",
         f"turns {plan.n_turns} ({kinds}); turning radius {1.0 / plan.limits.kappa:.2f} m at {plan.limits.speed:g} m/s",
         f"headland width {plan.headland_width:.2f} m" + (" (auto)" if plan.options.headland_width is None else ""),
+        *passes_summary(plan),
         f"working length {plan.length_of('swath'):.1f} m, turn length "
         f"{plan.length_of('turn') + plan.length_of('transition'):.1f} m, planned time {plan.path.duration:.1f} s",
     ])
+
+
+def passes_summary(plan: FieldPlan) -> list[str]:
+    if not getattr(plan, "passes", 0):
+        return []
+    ring = plan.options.width - plan.options.overlap
+    worked = plan.passes * ring
+    lines = [f"headland passes {plan.passes} after the swaths: {plan.length_of('headland'):.1f} m, working a "
+             f"{worked:.2f} m ring ({plan.pass_ring.area:.0f} m^2); the corners leave {plan.pass_gaps.area:.1f} m^2 "
+             f"unworked; {sum(m.kind == 'loop' for m in plan.manoeuvres)} forward loops"]
+    if plan.headland_width > worked + 1e-6:
+        lines.append(f"the headland is {plan.headland_width:.2f} m (the turns need it): {plan.headland_width - worked:.2f} m "
+                     f"of it inside the passes is not worked (--headland-passes "
+                     f"{math.ceil(plan.headland_width / ring - 1e-9)} would)")
+    return lines

@@ -26,6 +26,8 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
     plan.add_argument("--turn-speed", default="1.0", metavar="M/S", help="speed in turns; sizes the clothoids (default 1)")
     plan.add_argument("--a-max", default="0.5", metavar="M/S2", help="acceleration limit (default 0.5)")
     plan.add_argument("--clearance", default=None, metavar="M", help="room each side of a turn's path (default: half the width)")
+    plan.add_argument("--headland-passes", default="0", metavar="N",
+                      help="passes of the implement round the field, after the swaths (default 0; docs/fields.md)")
     plan.add_argument("--no-plot", action="store_true", help="do not draw plan.png")
     plan.set_defaults(func=cmd_plan)
 
@@ -66,19 +68,29 @@ def tractor_limits(config: Path | None, turn_speed: float):  # noqa: ANN201
                                   float(planner["max_steer_rate"]), turn_speed)
 
 
-def make_plan(field_file: Path, options, config: Path | None = None):  # noqa: ANN001, ANN201
+def make_plan(field_file: Path, options, config: Path | None = None, headland_passes: int = 0):  # noqa: ANN001, ANN201
     """The plan of ``field_file`` with the tractor of ``config`` (shared by the CLI and the bench)."""
     from tractor_path_planner.field_file import load_field
-    from tractor_path_planner.field_plan import plan_field
+    from tractor_path_planner.headland_passes import plan_with_passes
 
     options.check(str(field_file))
-    return plan_field(load_field(field_file), options, tractor_limits(config, options.turn_speed))
+    return plan_with_passes(load_field(field_file), options, tractor_limits(config, options.turn_speed), headland_passes)
+
+
+def _passes(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        value = -1
+    if value < 0:
+        raise ConfigError(f"--headland-passes: expected a whole number >= 0, got {text!r}")
+    return value
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
     from tractor_path_planner.plan_files import summary, write_plan
 
-    plan = make_plan(args.field, plan_options(args), args.config)
+    plan = make_plan(args.field, plan_options(args), args.config, _passes(args.headland_passes))
     written = write_plan(plan, args.out)
     if not args.no_plot:
         from tractor_sil.field_plots import plot_plan

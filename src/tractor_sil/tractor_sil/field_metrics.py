@@ -79,9 +79,22 @@ def coverage(swept: list[Any], workable: Any) -> dict[str, float]:
 
 
 def planned_coverage(segments: Any, width: float, workable: Any) -> dict[str, Any]:
-    """:func:`coverage` of the planned swaths (the bar swept along each swath's line)."""
-    return coverage([swept_area(np.array([[s.x, s.y], s.end()[:2]]), width) for s in segments if s.kind == "swath"],
-                    workable)
+    """:func:`coverage` of the planned swaths and headland passes (the bar swept along each
+    swath's line and along each pass)."""
+    from tractor_path_planner.headland_passes import headland_runs
+
+    swept = [swept_area(np.array([[s.x, s.y], s.end()[:2]]), width) for s in segments if s.kind == "swath"]
+    swept += [swept_area(np.concatenate([s.sample(0.1)[:, :2] for s in run]), width) for run in headland_runs(list(segments))]
+    return coverage(swept, workable)
+
+
+def workable_of(field: dict[str, Any]) -> Any:
+    """What a plan means to work: inside the headland and out of the obstacles, and with
+    headland passes the ring they work too."""
+    workable = shapely.from_wkt(field["workable_wkt"])
+    if field.get("headland_ring_wkt"):
+        workable = shapely.union(workable, shapely.from_wkt(field["headland_ring_wkt"]))
+    return workable
 
 
 def _on_swath(xy: np.ndarray, segment: Any, pad: float = 0.0) -> np.ndarray:
@@ -105,7 +118,7 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
     field = scenario.field or {}
     width = float(field["implement_width"])
     angle = math.radians(float(field.get("angle_deg", 0.0)))
-    workable = shapely.from_wkt(field["workable_wkt"])
+    workable = workable_of(field)
     path = timed_path(scenario)
     origin = float(trace.ref_t[0]) + start_delay if trace.ref_t.size else float(trace.t[0])
     s_ref = reference_distance(path, trace.t, origin)
@@ -119,6 +132,7 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
             k += 1
         segment_of_span.append((first, k - 1))
     swaths, turns, swept, swath_offsets = [], [], [], []
+    passes: dict[int, list[np.ndarray]] = {}
     turn_time = 0.0
     dt = np.diff(trace.t, append=trace.t[-1])
     for (kind, index, s0, s1), (first, last) in zip(spans, segment_of_span):
@@ -140,6 +154,9 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
             frame = np.column_stack([c * track[:, 0] + s * track[:, 1], -s * track[:, 0] + c * track[:, 1]])
             line_y = -s * segment.x + c * segment.y
             swath_offsets.append((line_y, frame))
+        elif kind == "headland":  # lowered all along the pass
+            passes.setdefault(index, []).append(errors)
+            swept.append(swept_area(xy[mask], width))
         else:
             turn_time += duration
             if kind == "turn":
@@ -152,8 +169,10 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
     planned.pop("_covered_geometry")
     total = float(trace.t[-1] - trace.t[0])
     worst = max((s["max"] for s in swaths if s["max"] is not None), default=None)
+    headland = {"headland_passes": [{"index": k, **_stats(np.concatenate(e))} for k, e in sorted(passes.items())]} if passes else {}
     return {
         "swaths": swaths,
+        **headland,
         "turns": turns,
         "swath_cross_track_max": worst,
         "swath_cross_track_rms": _rms([s["rms"] for s in swaths]),

@@ -52,7 +52,7 @@ def _field_axes(field: dict[str, Any], title: str) -> tuple[Any, Any]:
 
 def _planned(ax: Any, segments: list[Any]) -> None:
     for kind, color, label in (("swath", "tab:blue", "swaths"), ("turn", "tab:orange", "turns"),
-                               ("transition", "tab:purple", "transitions")):
+                               ("transition", "tab:purple", "transitions"), ("headland", "tab:brown", "headland passes")):
         first = True
         for segment in segments:
             if segment.kind == kind:
