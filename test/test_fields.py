@@ -261,3 +261,22 @@ def test_skips_are_written_in_longitude_latitude(tmp_path):
     assert feature["properties"]["area_m2"] == pytest.approx(2.0)
     lon, lat = feature["geometry"]["coordinates"][0][0]
     assert abs(lon - field.origin.lon) < 1e-3 and abs(lat - field.origin.lat) < 1e-3
+
+
+def test_a_clothoids_point_is_its_position_bit_for_bit():
+    """The reference's every tick takes a clothoid's point with its constants kept: the same
+    floats as the closed form over arrays."""
+    import random
+
+    from tractor_path_planner.segments import Segment
+
+    rng = random.Random(7)
+    checked = 0
+    for _ in range(300):
+        segment = Segment("turn", 0, rng.uniform(-100, 100), rng.uniform(-100, 100), rng.uniform(-4, 4),
+                          rng.uniform(0.1, 20), rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), 1.0)
+        for s in (0.0, rng.uniform(0, segment.length), segment.length):
+            x, y = segment.position(s)
+            assert segment.point(s) == (float(x), float(y))
+            checked += 1
+    assert checked == 900

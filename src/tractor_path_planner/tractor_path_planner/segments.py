@@ -14,6 +14,7 @@ where ``dC, dS`` are the Fresnel integrals between ``t = sqrt(|c| / pi) (s + k0 
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -80,8 +81,24 @@ class Segment:
         if abs(self.k1 - self.k0) < CLOTHOID_EPS * self.length and abs(k) >= STRAIGHT_EPS:
             theta = self.yaw + k * s
             return self.x + (math.sin(theta) - math.sin(self.yaw)) / k, self.y - (math.cos(theta) - math.cos(self.yaw)) / k
-        x, y = self.position(s)
-        return float(x), float(y)
+        # a clothoid: position()'s arithmetic on one float, with the segment's constants kept
+        scale, shift, cos_v, sin_v, s_start, c_start, sign, fresnel = self._clothoid
+        s_end, c_end = fresnel((s + shift) / scale)
+        d_c = c_end - c_start
+        d_s = sign * (s_end - s_start)
+        return float(self.x + scale * (cos_v * d_c - sin_v * d_s)), float(self.y + scale * (sin_v * d_c + cos_v * d_s))
+
+    @functools.cached_property
+    def _clothoid(self) -> tuple:
+        """What :meth:`position` computes of a clothoid before its arc length comes in."""
+        from scipy.special import fresnel  # only clothoids need it: the paper's scenarios run without scipy
+
+        c = self.sharpness
+        scale = math.sqrt(math.pi / abs(c))
+        shift = self.k0 / c
+        theta_v = self.yaw - self.k0 * self.k0 / (2.0 * c)
+        s_start, c_start = fresnel((0.0 + shift) / scale)
+        return scale, shift, math.cos(theta_v), math.sin(theta_v), s_start, c_start, math.copysign(1.0, c), fresnel
 
     def end(self) -> tuple[float, float, float]:
         """(x, y, yaw) at the segment's end."""

@@ -114,15 +114,41 @@ def long_run_rtf(log: Callable[[str], None]) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as folder:
         plan = make_plan(_fields_dir() / "irregular.geojson", PlanOptions())
         scenario = str(write_plan(plan, Path(folder))[0])
+        started = time.perf_counter()
         simulation = prepare_simulation(scenario, controller="improved")
+        setup = time.perf_counter() - started  # loading and checking: not the run's
         result = simulation.run(None, min(LONG_RUN_S, simulation.default_duration))
-    log(f"  irregular field, {result.sim_time_s:.0f} s simulated unrecorded: {result.realtime_factor:.0f}x real time")
-    return {"sim_time_s": result.sim_time_s, "rtf": result.realtime_factor}
+    log(f"  irregular field, {result.sim_time_s:.0f} s simulated unrecorded: {result.realtime_factor:.0f}x real time "
+        f"({result.wall_time_s:.2f} s for the run, {setup:.2f} s of set-up not counted)")
+    return {"sim_time_s": result.sim_time_s, "rtf": result.realtime_factor, "setup_s": setup}
+
+
+def headland_pass_plans(log: Callable[[str], None]) -> list[dict[str, Any]]:
+    """The rectangle and the L with 1 and 2 headland passes: what the corners leave, and the
+    planned coverage of the whole workable area (swaths' area and the passes' ring)."""
+    from tractor_path_planner.field_plan import PlanOptions
+    from tractor_sil.field_cli import make_plan
+    from tractor_sil.field_metrics import planned_coverage
+
+    rows = []
+    for name in ("rectangle.yaml", "l_shape.yaml"):
+        for passes in (1, 2):
+            options = PlanOptions()
+            plan = make_plan(_fields_dir() / name, options, headland_passes=passes)
+            workable = plan.workable.union(plan.pass_ring)
+            planned = planned_coverage(plan.segments, options.width, workable)
+            loops = sum(m.kind == "loop" for m in plan.manoeuvres)
+            rows.append({"field": name, "passes": passes, "headland_m": plan.headland_width, "loops": loops,
+                         "corner_gaps_m2": plan.pass_gaps.area, "planned_covered_pct": planned["covered_pct"]})
+            log(f"  {name:18s} {passes} headland passes: headland {plan.headland_width:.2f} m, {loops} forward loops, "
+                f"corners leave {plan.pass_gaps.area:.1f} m^2, planned coverage {planned['covered_pct']:.3f} %")
+    return rows
 
 
 def field_section(quick: bool, log: Callable[[str], None]) -> dict[str, Any]:
     log("fields:")
-    section = {"plans": example_plans(log), "tracking": tracking(quick, log), "planning": planning_time(log)}
+    section = {"plans": example_plans(log), "headland_passes": headland_pass_plans(log), "tracking": tracking(quick, log),
+               "planning": planning_time(log)}
     section["long_run"] = None if quick else long_run_rtf(log)
     return section
 
@@ -172,6 +198,12 @@ def markdown_lines(section: dict[str, Any]) -> list[str]:
              "|---|---|---|---|---|---|---|---|"]
     lines += [f"| {p['field']} | {p['swaths']} | {p['turns']} | {p['outside']} | {p['headland_m']:.2f} | "
               f"{p['angle_deg']:.0f} | {p['planned_covered_pct']:.3f} | {p['planned_time_s']:.0f} |" for p in section["plans"]]
+    if section.get("headland_passes"):
+        lines += ["", "Headland passes (after the swaths; the corners beyond the outermost pass are not worked):", "",
+                  "| field | passes | headland [m] | forward loops | corner gaps [m^2] | planned coverage incl. the ring [%] |",
+                  "|---|---|---|---|---|---|"]
+        lines += [f"| {h['field']} | {h['passes']} | {h['headland_m']:.2f} | {h['loops']} | {h['corner_gaps_m2']:.1f} | "
+                  f"{h['planned_covered_pct']:.3f} |" for h in section["headland_passes"]]
     lines += ["", "Rectangle, 3 m implement, 0.05 m overlap, seed 1; errors of the true tractor [m]:", "",
               "| realism | controller | swath max | swath RMS | turn max | pass-to-pass max | covered [%] | largest skip [m^2] | efficiency | goal |",
               "|---|---|---|---|---|---|---|---|---|---|"]
@@ -182,5 +214,6 @@ def markdown_lines(section: dict[str, Any]) -> list[str]:
     lines += ["", f"Planning a {p['area_ha']:.0f} ha field with auto angle and headland: {p['wall_s']:.2f} s ({p['swaths']} swaths)."]
     if section.get("long_run"):
         r = section["long_run"]
-        lines.append(f"A {r['sim_time_s']:.0f} s field run, unrecorded: {r['rtf']:.0f}x real time.")
+        lines.append(f"A {r['sim_time_s']:.0f} s field run, unrecorded: {r['rtf']:.0f}x real time"
+                     + (f" (set-up of {r['setup_s']:.2f} s not counted)." if r.get("setup_s") is not None else "."))
     return lines
