@@ -122,8 +122,8 @@ def test_a_corner_too_sharp_is_refused_naming_the_pass_and_the_corner():
 
 
 @pytest.mark.parametrize("args, expected", [
-    (["--headland-passes", "-1"], "--headland-passes: expected a whole number >= 0, got '-1'"),
-    (["--headland-passes", "two"], "--headland-passes: expected a whole number >= 0, got 'two'"),
+    (["--headland-passes", "-1"], "--headland-passes: expected an integer >= 0, got '-1'"),
+    (["--headland-passes", "two"], "--headland-passes: expected an integer >= 0, got 'two'"),
     (["--headland-passes", "4", "--headland", "10"], "4 headland passes of a 3 m implement (0.05 m overlap) need a "
                                                      "headland of at least 11.80 m"),
 ])

@@ -77,20 +77,11 @@ def make_plan(field_file: Path, options, config: Path | None = None, headland_pa
     return plan_with_passes(load_field(field_file), options, tractor_limits(config, options.turn_speed), headland_passes)
 
 
-def _passes(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        value = -1
-    if value < 0:
-        raise ConfigError(f"--headland-passes: expected a whole number >= 0, got {text!r}")
-    return value
-
-
 def cmd_plan(args: argparse.Namespace) -> int:
     from tractor_path_planner.plan_files import summary, write_plan
+    from tractor_sil.cli import integer
 
-    plan = make_plan(args.field, plan_options(args), args.config, _passes(args.headland_passes))
+    plan = make_plan(args.field, plan_options(args), args.config, integer(args.headland_passes, "--headland-passes"))
     written = write_plan(plan, args.out)
     if not args.no_plot:
         from tractor_sil.field_plots import plot_plan
