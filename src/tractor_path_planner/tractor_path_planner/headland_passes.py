@@ -104,12 +104,8 @@ def corner_pieces(alpha: float, limits: turns.TurnLimits) -> list[turns.Piece]:
 
 def tangent_length(alpha: float, pieces: list[turns.Piece]) -> float:
     """How far before the vertex the corner leaves the incoming edge [m] (negative: after it)."""
-    x, y, _ = end_of(pieces)
+    _, y, _ = turns._end_of(pieces)
     return y / math.sin(alpha)
-
-
-def end_of(pieces: list[turns.Piece]) -> tuple[float, float, float]:
-    return turns._end_of(pieces)
 
 
 def with_radius(limits: turns.TurnLimits, radius: float) -> turns.TurnLimits:
@@ -248,7 +244,7 @@ def entry(ring: Ring, end: tuple[float, float, float], limits: turns.TurnLimits,
 
 
 def plan_passes(field_: Field, count: int, width: float, overlap: float, limits: turns.TurnLimits,
-                last_end: tuple[float, float, float], last_swath: int, clearance: float,
+                last_end: tuple[float, float, float], last_swath: int,
                 speed: float, first_turn: int, first_transition: int) -> list[Segment]:
     """The segments of ``count`` headland passes driven from the pose ``last_end`` (the end of
     swath ``last_swath``): a transition onto the first pass that can be reached, round it, a
@@ -375,7 +371,7 @@ def plan_with_passes(field_: Field, options: PlanOptions, limits: turns.TurnLimi
     last = plan.swaths[-1]
     numbers = [m.index for m in plan.manoeuvres] + [-1]
     passes = plan_passes(field_, count, options.width, options.overlap, limits, plan.segments[-1].end(), last.index,
-                         options.clearance_m, options.turn_speed, max(numbers) + 1, max(numbers) + 1)
+                         options.turn_speed, max(numbers) + 1, max(numbers) + 1)
     check_passes(field_, passes, options.width, options.clearance_m)
     manoeuvres = list(plan.manoeuvres)
     for kind, index in dict.fromkeys((s.kind, s.index) for s in passes if s.kind != "headland"):
