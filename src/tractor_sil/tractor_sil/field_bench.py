@@ -118,9 +118,12 @@ def long_run_rtf(log: Callable[[str], None]) -> dict[str, Any]:
         simulation = prepare_simulation(scenario, controller="improved")
         setup = time.perf_counter() - started  # loading and checking: not the run's
         result = simulation.run(None, min(LONG_RUN_S, simulation.default_duration))
-    log(f"  irregular field, {result.sim_time_s:.0f} s simulated unrecorded: {result.realtime_factor:.0f}x real time "
-        f"({result.wall_time_s:.2f} s for the run, {setup:.2f} s of set-up not counted)")
-    return {"sim_time_s": result.sim_time_s, "rtf": result.realtime_factor, "setup_s": setup}
+    # the loop's real-time factor: set-up, opening the bag and the identity are not the run's speed
+    log(f"  irregular field, {result.sim_time_s:.0f} s simulated unrecorded: {result.loop_realtime_factor:.0f}x real "
+        f"time ({result.loop_wall_time_s:.2f} s for the loop; {result.wall_time_s - result.loop_wall_time_s:.2f} s "
+        f"before it in the run and {setup:.2f} s of set-up not counted)")
+    return {"sim_time_s": result.sim_time_s, "rtf": result.loop_realtime_factor, "setup_s": setup,
+            "run_rtf": result.realtime_factor}
 
 
 def headland_pass_plans(log: Callable[[str], None]) -> list[dict[str, Any]]:

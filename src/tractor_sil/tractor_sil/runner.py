@@ -63,6 +63,11 @@ class RunResult:
     warnings: list[str]
     counts: dict[str, int] = field(default_factory=dict)
     dropped: int = 0
+    loop_wall_time_s: float = 0.0  # the loop alone: without opening the bag and publishing the identity
+
+    @property
+    def loop_realtime_factor(self) -> float:
+        return self.sim_time_s / self.loop_wall_time_s if self.loop_wall_time_s > 0 else float("inf")
 
     @property
     def realtime_factor(self) -> float:
@@ -300,7 +305,9 @@ class Simulation:
             bus = Bus(recorder, tracer, self.faults, wire)
             self._publish_identity(bus)
             with _collector_skips_setup():
+                loop_start = time.perf_counter()
                 interrupted = self._loop(bus, duration, progress, stop_requested)
+                loop_wall = time.perf_counter() - loop_start
         for name, n in bus.counts.items():  # the bus counts what the tracer was handed
             if n:
                 tracer.count(name, n)
@@ -313,6 +320,7 @@ class Simulation:
             warnings=self.planner.warnings,
             counts=dict(tracer.counts),
             dropped=bus.dropped,
+            loop_wall_time_s=loop_wall,
         )
 
     def _publish_identity(self, bus: Bus) -> None:
