@@ -166,3 +166,9 @@ def test_unrecorded_runs_use_the_sample_wire_and_leave_out_what_nobody_reads():
     assert result.counts == on_messages.counts  # ... but counted, as on messages (t = 0 .. 5 s at 10 Hz)
     assert result.counts["/tractor/controller/status"] == 51
     assert "/tf" not in result.counts and "/tractor/controller/command_log" not in result.counts
+
+
+def test_a_run_reports_its_loop_apart_from_what_comes_before_it():
+    result = prepare_simulation("straight").run(None, 2.0)
+    assert 0.0 < result.loop_wall_time_s <= result.wall_time_s
+    assert result.loop_realtime_factor >= result.realtime_factor
