@@ -160,7 +160,7 @@ def passes_summary(plan: FieldPlan) -> list[str]:
              f"{worked:.2f} m ring ({plan.pass_ring.area:.0f} m^2); the corners leave {plan.pass_gaps.area:.1f} m^2 "
              f"unworked; {sum(m.kind == 'loop' for m in plan.manoeuvres)} forward loops"]
     if plan.headland_width > worked + 1e-6:
-        lines.append(f"the headland is {plan.headland_width:.2f} m (the turns need it): {plan.headland_width - worked:.2f} m "
+        lines.append(f"the headland is {plan.headland_width:.2f} m: {plan.headland_width - worked:.2f} m "
                      f"of it inside the passes is not worked (--headland-passes "
                      f"{math.ceil(plan.headland_width / ring - 1e-9)} would)")
     return lines
