@@ -63,6 +63,11 @@ class RunResult:
     warnings: list[str]
     counts: dict[str, int] = field(default_factory=dict)
     dropped: int = 0
+    loop_wall_time_s: float = 0.0  # the loop alone: without opening the bag and publishing the identity
+
+    @property
+    def loop_realtime_factor(self) -> float:
+        return self.sim_time_s / self.loop_wall_time_s if self.loop_wall_time_s > 0 else float("inf")
 
     @property
     def realtime_factor(self) -> float:
@@ -313,7 +318,9 @@ class Simulation:
             bus = Bus(recorder, tracer, self.faults, wire)
             self._publish_identity(bus)
             with _collector_skips_setup():
+                loop_start = time.perf_counter()
                 interrupted = self._loop(bus, duration, progress, stop_requested)
+                loop_wall = time.perf_counter() - loop_start
         for name, n in bus.counts.items():  # the bus counts what the tracer was handed
             if n:
                 tracer.count(name, n)
@@ -326,6 +333,7 @@ class Simulation:
             warnings=self.planner.warnings,
             counts=dict(tracer.counts),
             dropped=bus.dropped,
+            loop_wall_time_s=loop_wall,
         )
 
     def _publish_identity(self, bus: Bus) -> None:
@@ -391,7 +399,8 @@ class Simulation:
         now = dynamics.time_ns
         bus.publish(topic["engaged"], now, controller.engaged)  # latched: the controller's state at start-up
         planner.start(now)
-        bus.publish_message(topic["planned_path"], now, planner_io.planned_path_msg(planner, now, self.types))
+        # a sample like the others: unrecorded, its message is never built (~70 000 poses on a field)
+        bus.publish(topic["planned_path"], now, planner_io.planned_path_sample(planner, now))
         faults = self.faults
         noise = random.Random(faults.seed + 1) if (faults.odom_position_noise or faults.odom_yaw_noise) else None
         freezes = faults.freeze_start is not None
