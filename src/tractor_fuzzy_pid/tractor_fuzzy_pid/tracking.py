@@ -298,9 +298,9 @@ class ImprovedTracker:
         self.observer.update(Pose(state.x, state.y, state.yaw), state.stamp, state.position_variance,
                              state.yaw_variance, state.speed, curvature)
         pose = self.observer.at(ref.stamp)
-        # state._replace(x=pose.x, y=pose.y, yaw=pose.yaw), built directly (every tick)
-        return VehicleState(pose.x, pose.y, pose.yaw, state.speed, state.steer_angle, state.stamp,
-                            state.position_variance, state.yaw_variance)
+        # state._replace(x=pose.x, y=pose.y, yaw=pose.yaw), built directly (every tick); the
+        # fields after the pose are passed on whatever they are, so none can be dropped
+        return VehicleState(pose.x, pose.y, pose.yaw, *state[3:])
 
     def step(self, state: VehicleState, ref: Reference, dt: float) -> TrackerOutput:
         p = self.params
