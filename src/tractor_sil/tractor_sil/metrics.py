@@ -65,6 +65,7 @@ class TraceBuilder:
         self._ref: list[ReferenceSample] = []
         self._joints: list[JointSample] = []
         self._joint_messages: list[Any] = []  # a bag's joint states, decoded in build() by the identity's joint names
+        self._joints_topic = TOPIC_BY_KEY["joint_states"].name
         self._status: list[tuple[float, dict[str, float]]] = []
         self._reports: list[StatusReport] = []  # the controller's statuses as received (their mode and reason)
         self._truth: list[OdometrySample] = []
@@ -96,7 +97,7 @@ class TraceBuilder:
         """A message of ``topic`` (full name) that a recorder got at ``log_time_ns``."""
         self.counts[topic] = self.counts.get(topic, 0) + 1
         entry = self._readers.get(topic)
-        if topic == TOPIC_BY_KEY["joint_states"].name:
+        if topic == self._joints_topic:
             # A driver names its joints as it likes (controller_node.steering_joint, wheel_joint);
             # the names are in /tractor/parameters, which the bag may hold after the first joints.
             self._joint_messages.append(msg)
