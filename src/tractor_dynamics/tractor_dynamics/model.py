@@ -307,10 +307,13 @@ def dynamic_derivatives(params: PlantParams) -> Callable[..., State]:
     L, I_w, I_th, m = p.L, p.I_w, p.inertia, p.m
     L2, inv_L = L * L, 1.0 / L
     # Constants of eqs. 12-13, folded once.
-    c12, c22, c_v12, c_v22 = 2.0 * I_w * L, 2.0 * I_w * L2, 4.0 * I_w * L2 * L, 4.0 * I_w * L2 * L2
+    c12, c22 = 2.0 * I_w * L, 2.0 * I_w * L2
+    neg_c_v12, neg_c_v22 = -(4.0 * I_w * L2 * L), -(4.0 * I_w * L2 * L2)  # V-bar_m's two negative terms
     k_v, ki_v, k_s, ki_s = servo.k_v, servo.ki_v, servo.k_sigma, servo.ki_sigma
     tau_v_max, tau_s_max = servo.tau_v_max, servo.tau_sigma_max
+    tau_v_min, tau_s_min = -tau_v_max, -tau_s_max
     limit_gain, phi_max, rate_max = servo.steer_limit_gain, p.max_steer_angle, p.max_steer_rate
+    phi_min, rate_min = -phi_max, -rate_max
     offset, slips = params.steer_offset, params.terrain.slips
     slip_rates = planar_rates_of(params)
     tan, cos, sin = math.tan, math.cos, math.sin
@@ -322,22 +325,23 @@ def dynamic_derivatives(params: PlantParams) -> Callable[..., State]:
         cut = limit_gain * (phi_max - phi)
         if v2 > cut:
             v2 = cut
-        cut = limit_gain * (-phi_max - phi)
+        cut = limit_gain * (phi_min - phi)
         if v2 < cut:
             v2 = cut
         sigma = tan(phi) * inv_L  # eq. 2
         ss = sigma * sigma
-        g = 1.0 + L2 * ss
+        l2ss = L2 * ss
+        g = 1.0 + l2ss
         inv_g = 1.0 / g
         rate_g = sigma_dot * inv_g
         s11 = m + I_th * ss  # eq. 12
         s12 = c12 * sigma * inv_g
         s22 = c22 * inv_g * inv_g
         v11 = I_th * sigma * sigma_dot  # eq. 13
-        v12 = -c_v12 * ss * rate_g * inv_g
+        v12 = neg_c_v12 * ss * rate_g * inv_g
         v21 = c12 * rate_g
-        v22 = -c_v22 * sigma * rate_g * inv_g * inv_g
-        z11 = 1.0 + L2 * ss * inv_g  # eq. 14: (1 + 2 L^2 sigma^2) / (1 + L^2 sigma^2)
+        v22 = neg_c_v22 * sigma * rate_g * inv_g * inv_g
+        z11 = 1.0 + l2ss * inv_g  # eq. 14: (1 + 2 L^2 sigma^2) / (1 + L^2 sigma^2)
         z22 = L * inv_g
         # The servo: a computed-torque PI loop, tau = Z-bar^-1 (S-bar a + V-bar_m V).
         e_v = v1_cmd - v1
@@ -348,8 +352,8 @@ def dynamic_derivatives(params: PlantParams) -> Callable[..., State]:
         coriolis_s = v21 * v1 + v22 * sigma_dot
         tau_v = (s11 * a_v + s12 * a_s + coriolis_v) / z11
         tau_s = (s12 * a_v + s22 * a_s + coriolis_s) / z22
-        sat_v = tau_v > tau_v_max or tau_v < -tau_v_max
-        sat_s = tau_s > tau_s_max or tau_s < -tau_s_max
+        sat_v = tau_v > tau_v_max or tau_v < tau_v_min
+        sat_s = tau_s > tau_s_max or tau_s < tau_s_min
         if sat_v or sat_s:  # eq. 11 under the saturated torques
             if sat_v:
                 tau_v = tau_v_max if tau_v > 0.0 else -tau_v_max
@@ -366,8 +370,8 @@ def dynamic_derivatives(params: PlantParams) -> Callable[..., State]:
         phi_dot = L * rate_g  # eq. 3, row 4
         if phi_dot > rate_max:
             phi_dot = rate_max
-        elif phi_dot < -rate_max:
-            phi_dot = -rate_max
+        elif phi_dot < rate_min:
+            phi_dot = rate_min
         if slips:  # the kinematic model extended by the sideslip angles
             x_dot, y_dot, theta_dot = slip_rates(theta, phi, v1)
         else:  # eq. 3, rows 1-3: planar_rates_of's, inline with sigma at hand (4 % of a run)
@@ -464,27 +468,32 @@ def plant_stepper(params: PlantParams, dt: float) -> Stepper:
     p = params.tractor
     rhs, stops = dynamic_derivatives(params), end_stops(p)
     v_max, rate_max = p.max_speed, p.max_steer_rate
+    v_min, rate_min = -v_max, -rate_max
     h2, h6 = 0.5 * dt, dt / 6.0
 
     def step_dynamic(state: State, command: Input) -> State:
         x, y, th, ph, v, sd, zv, zs = state
         v1_cmd, v2_cmd = command
-        v1_cmd = -v_max if v1_cmd < -v_max else (v_max if v1_cmd > v_max else v1_cmd)
-        v2_cmd = -rate_max if v2_cmd < -rate_max else (rate_max if v2_cmd > rate_max else v2_cmd)
-        a = rhs(th, ph, v, sd, zv, zs, v1_cmd, v2_cmd)
-        b = rhs(th + h2 * a[2], ph + h2 * a[3], v + h2 * a[4], sd + h2 * a[5], zv + h2 * a[6], zs + h2 * a[7], v1_cmd, v2_cmd)
-        c = rhs(th + h2 * b[2], ph + h2 * b[3], v + h2 * b[4], sd + h2 * b[5], zv + h2 * b[6], zs + h2 * b[7], v1_cmd, v2_cmd)
-        d = rhs(th + dt * c[2], ph + dt * c[3], v + dt * c[4], sd + dt * c[5], zv + dt * c[6], zs + dt * c[7], v1_cmd, v2_cmd)
-        ph, sd = stops(ph + h6 * (a[3] + 2.0 * b[3] + 2.0 * c[3] + d[3]), sd + h6 * (a[5] + 2.0 * b[5] + 2.0 * c[5] + d[5]))
+        v1_cmd = v_min if v1_cmd < v_min else (v_max if v1_cmd > v_max else v1_cmd)
+        v2_cmd = rate_min if v2_cmd < rate_min else (rate_max if v2_cmd > rate_max else v2_cmd)
+        # The four stages k1..k4 of rk4_step, one local per component (x' and y' only in the sum).
+        a0, a1, a2, a3, a4, a5, a6, a7 = rhs(th, ph, v, sd, zv, zs, v1_cmd, v2_cmd)
+        b0, b1, b2, b3, b4, b5, b6, b7 = rhs(th + h2 * a2, ph + h2 * a3, v + h2 * a4, sd + h2 * a5, zv + h2 * a6,
+                                             zs + h2 * a7, v1_cmd, v2_cmd)
+        c0, c1, c2, c3, c4, c5, c6, c7 = rhs(th + h2 * b2, ph + h2 * b3, v + h2 * b4, sd + h2 * b5, zv + h2 * b6,
+                                             zs + h2 * b7, v1_cmd, v2_cmd)
+        d0, d1, d2, d3, d4, d5, d6, d7 = rhs(th + dt * c2, ph + dt * c3, v + dt * c4, sd + dt * c5, zv + dt * c6,
+                                             zs + dt * c7, v1_cmd, v2_cmd)
+        ph, sd = stops(ph + h6 * (a3 + 2.0 * b3 + 2.0 * c3 + d3), sd + h6 * (a5 + 2.0 * b5 + 2.0 * c5 + d5))
         return (
-            x + h6 * (a[0] + 2.0 * b[0] + 2.0 * c[0] + d[0]),
-            y + h6 * (a[1] + 2.0 * b[1] + 2.0 * c[1] + d[1]),
-            th + h6 * (a[2] + 2.0 * b[2] + 2.0 * c[2] + d[2]),
+            x + h6 * (a0 + 2.0 * b0 + 2.0 * c0 + d0),
+            y + h6 * (a1 + 2.0 * b1 + 2.0 * c1 + d1),
+            th + h6 * (a2 + 2.0 * b2 + 2.0 * c2 + d2),
             ph,
-            v + h6 * (a[4] + 2.0 * b[4] + 2.0 * c[4] + d[4]),
+            v + h6 * (a4 + 2.0 * b4 + 2.0 * c4 + d4),
             sd,
-            zv + h6 * (a[6] + 2.0 * b[6] + 2.0 * c[6] + d[6]),
-            zs + h6 * (a[7] + 2.0 * b[7] + 2.0 * c[7] + d[7]),
+            zv + h6 * (a6 + 2.0 * b6 + 2.0 * c6 + d6),
+            zs + h6 * (a7 + 2.0 * b7 + 2.0 * c7 + d7),
         )
 
     return step_dynamic
