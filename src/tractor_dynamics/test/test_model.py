@@ -14,10 +14,17 @@ from tractor_dynamics.model import (
     TractorState,
     dynamic_rhs,
     enforce_limits,
+    free_steering_band,
+    joint_rates_of,
     kinematic_rhs,
+    limited_inputs,
+    planar_rates_of,
     plant_stepper,
     rk4_step,
+    steering_rate,
     step,
+    wheel_speed,
+    yaw_rate_of,
 )
 
 DYNAMIC = PlantParams(model="dynamic")
@@ -130,6 +137,47 @@ def test_unrolled_step_is_the_generic_rk4_step_bit_for_bit(params):
         generic = enforce_limits(rk4_step(dynamic_rhs, 0.0, generic, command, 0.01, params), command, params)
         assert state == generic
     assert abs(state[3]) > 0.3 and abs(state[4]) > 0.5  # it steered and drove
+
+
+@pytest.mark.parametrize("tractor, servo", [
+    (TractorParams(), ServoParams()),
+    (TractorParams(max_steer_rate=2.0), ServoParams(steer_limit_gain=3.0)),
+    (TractorParams(max_steer_angle=0.3, max_steer_rate=5.0), ServoParams(steer_limit_gain=2.0)),
+], ids=["paper", "wide cut", "no free band"])
+def test_the_steering_cut_is_skipped_only_where_it_cannot_bind(tractor, servo):
+    """The right-hand side skips the cut near the angle limit inside the free band: its result
+    must be the one for the command already cut by limited_inputs, at every angle."""
+    params = PlantParams(tractor, servo)
+    phi_max, rate = tractor.max_steer_angle, tractor.max_steer_rate
+    band = free_steering_band(servo.steer_limit_gain, phi_max, rate)
+    rng = np.random.default_rng(11)
+    edges = [band, -band, math.nextafter(band, math.inf), math.nextafter(-band, -math.inf), 0.0, phi_max, -phi_max]
+    binding = 0
+    for phi in edges + [float(a) for a in rng.uniform(-1.1 * phi_max, 1.1 * phi_max, 300)]:
+        state = (0.0, 0.0, 0.3, phi, 1.0, 0.01, 0.0, 0.0)
+        for v2 in (-rate, rate, float(rng.uniform(-rate, rate))):
+            cut = limited_inputs(state, (1.0, v2), tractor, servo)
+            binding += int(cut[1] != v2)
+            assert dynamic_rhs(0.0, state, (1.0, v2), params) == dynamic_rhs(0.0, state, cut, params)
+    assert binding > 50  # the cut did bind at angles outside the band
+    if band > 0.0:
+        assert band == pytest.approx(phi_max - rate / servo.steer_limit_gain, abs=1e-12)  # as wide as it can be
+        assert limited_inputs((0.0, 0.0, 0.0, band, 0.0, 0.0, 0.0, 0.0), (0.0, rate), tractor, servo)[1] == rate
+
+
+@pytest.mark.parametrize("params", [
+    DYNAMIC, PlantParams(steer_offset=0.02),
+    PlantParams(terrain=TerrainParams(slope=0.2, cornering_stiffness_front=6e4, cornering_stiffness_rear=8e4)),
+], ids=["paper", "steering offset", "slip"])
+def test_the_yaw_and_joint_rates_are_those_of_eqs_1_and_3(params):
+    rates, yaw, joints, p = planar_rates_of(params), yaw_rate_of(params), joint_rates_of(params.tractor), params.tractor
+    for theta, phi, v1, sigma_dot in [(0.3, 0.2, 1.5, 0.05), (-2.0, -0.5, -0.7, -0.2), (1.0, -0.0, 0.0, 0.0)]:
+        assert yaw(theta, phi, v1) == rates(theta, phi, v1)[2]
+        state = (0.0, 0.0, theta, phi, v1, sigma_dot, 0.0, 0.0)
+        assert joints(phi, sigma_dot, v1) == (steering_rate(state, p), wheel_speed(state, p))
+        sigma = math.tan(phi) / p.L
+        assert steering_rate(state, p) == pytest.approx(p.L * sigma_dot / (1.0 + (p.L * sigma) ** 2), rel=1e-15)
+        assert wheel_speed(state, p) == pytest.approx(v1 / p.wheel_radius, rel=1e-15)
 
 
 def test_rk4_is_fourth_order():

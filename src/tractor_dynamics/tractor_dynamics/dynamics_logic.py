@@ -31,10 +31,9 @@ from tractor_dynamics.model import (
     TerrainParams,
     TractorParams,
     TractorState,
-    planar_rates_of,
+    joint_rates_of,
     plant_stepper,
-    steering_rate,
-    wheel_speed,
+    yaw_rate_of,
 )
 from tractor_dynamics.realism import (
     ActuatorParams,
@@ -217,7 +216,8 @@ class DynamicsLogic:
         self._steering_sensor = None if config.steering_sensor.ideal else SteeringAngleSensor(config.steering_sensor)
         self._step_plant = plant_stepper(config.plant, config.physics_dt)
         self._actuated = not config.actuators.ideal  # ideal actuators pass the command through
-        self._planar_rates = planar_rates_of(config.plant)
+        self._yaw_rate = yaw_rate_of(config.plant)
+        self._joint_rates = joint_rates_of(config.plant.tractor)
         self._dt_ns = config.physics_dt_ns
         self._timeout_ns = seconds_to_ns(config.command_timeout)
         # A driver's steering-angle command (ackermann, twist) as the move it plans when the
@@ -317,8 +317,8 @@ class DynamicsLogic:
 
     def odometry(self) -> OdometrySample:
         """The plant's true state now (``/tractor/ground_truth/odom``)."""
-        s = self.state
-        return OdometrySample(self.time_ns, s[0], s[1], s[2], s[4], self._planar_rates(s[2], s[3], s[4])[2])
+        x, y, theta, phi, v1 = self.state[:5]
+        return OdometrySample(self.time_ns, x, y, theta, v1, self._yaw_rate(theta, phi, v1))
 
     def sample_localisation(self) -> OdometrySample:
         """The true state now, handed to the localisation sensor (delivered by :meth:`localisation`)."""
@@ -334,6 +334,6 @@ class DynamicsLogic:
     def joints(self) -> JointSample:
         """The joints now: the steering angle as its sensor reads it (noise, resolution), the
         steering rate and the rear-wheel speed."""
-        s, p = self.state, self.config.plant.tractor
-        angle = s[3] if self._steering_sensor is None else self._steering_sensor.measure(s[3])
-        return JointSample(self.time_ns, angle, steering_rate(s, p), wheel_speed(s, p))
+        _, _, _, phi, v1, sigma_dot, _, _ = self.state
+        angle = phi if self._steering_sensor is None else self._steering_sensor.measure(phi)
+        return JointSample(self.time_ns, angle, *self._joint_rates(phi, sigma_dot, v1))

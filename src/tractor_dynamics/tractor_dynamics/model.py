@@ -276,6 +276,18 @@ def limited_inputs(state: State, command: Input, p: TractorParams, servo: ServoP
     return v1, v2
 
 
+def free_steering_band(gain: float, phi_max: float, rate_max: float) -> float:
+    """The largest |phi| [rad] at which :func:`limited_inputs`' cut near the angle limit leaves
+    every rate in [-rate_max, rate_max] as it is: both cuts ``gain (+-phi_max - phi)`` lie beyond
+    the rates. The cuts fall monotonically with phi, in floating point too (rounding is
+    monotonic), so checking them at the band's edges, with the very operations of the cut,
+    proves it for every angle inside. Negative if there is no such band."""
+    band = phi_max - rate_max / gain
+    while band > 0.0 and not (gain * (phi_max - band) >= rate_max and gain * (-phi_max - -band) <= -rate_max):
+        band = math.nextafter(band, 0.0)
+    return band
+
+
 def kinematic_derivatives(params: PlantParams) -> Callable[[State, Input], State]:
     """``rhs(state, command)`` of eq. 1 for fixed ``params``: x' = cos(theta) v1,
     y' = sin(theta) v1, theta' = tan(phi)/L v1 (with slip: :func:`planar_rates_of`), phi' = v2."""
@@ -314,20 +326,25 @@ def dynamic_derivatives(params: PlantParams) -> Callable[..., State]:
     tau_v_min, tau_s_min = -tau_v_max, -tau_s_max
     limit_gain, phi_max, rate_max = servo.steer_limit_gain, p.max_steer_angle, p.max_steer_rate
     phi_min, rate_min = -phi_max, -rate_max
+    band = free_steering_band(limit_gain, phi_max, rate_max)
+    band_min = -band
     offset, slips = params.steer_offset, params.terrain.slips
+    aligned = offset == 0.0  # the wheels stand at the measured angle: theta' = sigma v1
     slip_rates = planar_rates_of(params)
     tan, cos, sin = math.tan, math.cos, math.sin
 
     def rhs(theta: float, phi: float, v1: float, sigma_dot: float, z_v: float, z_s: float,
             v1_cmd: float, v2_cmd: float) -> State:
-        # The steering rate is cut near the angle limit (limited_inputs).
+        # The steering rate is cut near the angle limit (limited_inputs); inside the free band
+        # the cut leaves the (saturated) command as it is.
         v2 = v2_cmd
-        cut = limit_gain * (phi_max - phi)
-        if v2 > cut:
-            v2 = cut
-        cut = limit_gain * (phi_min - phi)
-        if v2 < cut:
-            v2 = cut
+        if phi > band or phi < band_min:
+            cut = limit_gain * (phi_max - phi)
+            if v2 > cut:
+                v2 = cut
+            cut = limit_gain * (phi_min - phi)
+            if v2 < cut:
+                v2 = cut
         sigma = tan(phi) * inv_L  # eq. 2
         ss = sigma * sigma
         l2ss = L2 * ss
@@ -376,7 +393,7 @@ def dynamic_derivatives(params: PlantParams) -> Callable[..., State]:
             x_dot, y_dot, theta_dot = slip_rates(theta, phi, v1)
         else:  # eq. 3, rows 1-3: planar_rates_of's, inline with sigma at hand (4 % of a run)
             x_dot, y_dot = cos(theta) * v1, sin(theta) * v1
-            theta_dot = (sigma if offset == 0.0 else tan(phi + offset) * inv_L) * v1
+            theta_dot = (sigma if aligned else tan(phi + offset) * inv_L) * v1
         # Servo integrators, held while the torque saturates (anti-windup).
         return (x_dot, y_dot, theta_dot, phi_dot, v1_dot, sigma_ddot,
                 0.0 if sat_v else e_v, 0.0 if sat_s else e_s)
@@ -514,12 +531,34 @@ def yaw_rate(state: State, p: TractorParams) -> float:
     return math.tan(state[3]) / p.L * state[4]
 
 
+def yaw_rate_of(params: PlantParams) -> Callable[[float, float, float], float]:
+    """``theta'(theta, phi, v1)`` [rad/s], the third of :func:`planar_rates_of`'s rates for fixed
+    ``params``, without the other two (the odometry's yaw rate)."""
+    if params.terrain.slips:
+        rates = planar_rates_of(params)
+        return lambda theta, phi, v1: rates(theta, phi, v1)[2]
+    inv_L, offset, tan = 1.0 / params.tractor.L, params.steer_offset, math.tan
+    return lambda theta, phi, v1: tan(phi + offset) * inv_L * v1  # eq. 1, row 3
+
+
+def joint_rates_of(p: TractorParams) -> Callable[[float, float, float], tuple[float, float]]:
+    """``rates(phi, sigma_dot, v1) -> (phi', omega')`` for fixed ``p``: the steering rate
+    phi' = L sigma' / (1 + L^2 sigma^2) (eq. 3, row 4) and the rear-wheel speed omega' = v1 / a
+    (eq. 3, row 5; a = wheel radius) [rad/s]."""
+    L, L2, a, tan = p.L, p.L * p.L, p.wheel_radius, math.tan
+
+    def rates(phi: float, sigma_dot: float, v1: float) -> tuple[float, float]:
+        sigma = tan(phi) / L
+        return L * sigma_dot / (1.0 + L2 * sigma * sigma), v1 / a
+
+    return rates
+
+
 def steering_rate(state: State, p: TractorParams) -> float:
-    """phi' = L sigma' / (1 + L^2 sigma^2) (eq. 3, row 4) [rad/s]."""
-    sigma = math.tan(state[3]) / p.L
-    return p.L * state[5] / (1.0 + p.L * p.L * sigma * sigma)
+    """phi' = L sigma' / (1 + L^2 sigma^2) (eq. 3, row 4) [rad/s] (see :func:`joint_rates_of`)."""
+    return joint_rates_of(p)(state[3], state[5], state[4])[0]
 
 
 def wheel_speed(state: State, p: TractorParams) -> float:
-    """omega' = v1 / a (eq. 3, row 5; a = wheel radius) [rad/s]."""
-    return state[4] / p.wheel_radius
+    """omega' = v1 / a (eq. 3, row 5; a = wheel radius) [rad/s] (see :func:`joint_rates_of`)."""
+    return joint_rates_of(p)(state[3], state[5], state[4])[1]

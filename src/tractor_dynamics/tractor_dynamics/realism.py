@@ -82,9 +82,9 @@ class LocalisationSensor:
 
     def measure(self, truth: OdometrySample) -> OdometrySample:
         """The measurement of ``truth`` (same stamp), with noise, bias and covariance."""
-        p = self.params
         if self._ideal:
             return truth
+        p = self.params
         t = truth.stamp_ns / 1e9
         dt = 0.0 if self._last_t is None else max(0.0, t - self._last_t)
         self._last_t = t
@@ -118,6 +118,8 @@ class LocalisationSensor:
         queue = self._queue
         if not queue or queue[0][0] > now_ns:
             return ()  # most physics steps
+        if len(queue) == 1:  # the others: one measurement
+            return (queue.popleft()[1],)
         out = []
         while queue and queue[0][0] <= now_ns:
             out.append(queue.popleft()[1])
