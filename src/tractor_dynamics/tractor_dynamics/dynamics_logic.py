@@ -336,4 +336,5 @@ class DynamicsLogic:
         steering rate and the rear-wheel speed."""
         _, _, _, phi, v1, sigma_dot, _, _ = self.state
         angle = phi if self._steering_sensor is None else self._steering_sensor.measure(phi)
-        return JointSample(self.time_ns, angle, *self._joint_rates(phi, sigma_dot, v1))
+        steer_rate, wheel = self._joint_rates(phi, sigma_dot, v1)
+        return JointSample(self.time_ns, angle, steer_rate, wheel)

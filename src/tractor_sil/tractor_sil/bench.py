@@ -260,6 +260,31 @@ def _runner_rtf(scenario: str, record: bool, repeats: int = 1) -> float:
     return best
 
 
+def plant_step_cost(steps: int = 20000, repeats: int = 3) -> tuple[float, float]:
+    """CPU time [us] of one 10 ms plant step as the dynamics runs it (:func:`plant_stepper`, RK4
+    unrolled on the folded right-hand side) and of the generic :func:`rk4_step` on
+    :func:`dynamic_rhs` that it reproduces bit for bit, over the same commands (best of ``repeats``)."""
+    from tractor_dynamics.model import PlantParams, TractorState, dynamic_rhs, enforce_limits, plant_stepper, rk4_step
+
+    params, dt = PlantParams(), 0.01
+    commands = [(1.5 + 0.5 * math.sin(0.01 * k), 0.3 * math.sin(0.023 * k)) for k in range(steps)]
+    fast = plant_stepper(params, dt)
+
+    def generic(state: Any, command: Any) -> Any:
+        return enforce_limits(rk4_step(dynamic_rhs, 0.0, state, command, dt, params), command, params)
+
+    def cost(stepper: Callable[[Any, Any], Any]) -> float:
+        best = math.inf
+        for _ in range(repeats):
+            state, started = TractorState(theta=1.0).as_tuple(), time.process_time()
+            for command in commands:
+                state = stepper(state, command)
+            best = min(best, time.process_time() - started)
+        return best / steps * 1e6
+
+    return cost(fast), cost(generic)
+
+
 def process_over_loop(scenario: str) -> tuple[float, float, float]:
     """``tractor-sil run --scenario S`` as a user runs it (a new process: imports, recording,
     metrics, plots): its wall time, its loop's wall time (``metrics.json``), and their ratio."""
@@ -441,6 +466,7 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
     rtf_recorded = _runner_rtf(speed_scenario, record=True)
     ours, theirs, note = fuzzy_cost(5000 if quick else 50000)
     process_s, loop_s, overhead = process_over_loop(speed_scenario)
+    plant_us, generic_plant_us = plant_step_cost(5000 if quick else 20000)
     sweep = sweep_figures(8 if quick else 40, log)
     tuning = tuning_figures(3 if quick else 50, log)
     breakdown = profile_breakdown(speed_scenario)
@@ -457,6 +483,8 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
         "process_wall_s": process_s,
         "loop_wall_s": loop_s,
         "process_over_loop": overhead,
+        "plant_step_us": plant_us,
+        "generic_plant_step_us": generic_plant_us,
         "sweep": sweep,
         "tuning": tuning,
         "time_shares": breakdown,
@@ -466,6 +494,7 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
     if note:
         log(f"  {note}")
     log(f"  tractor-sil run process {process_s:.2f} s for a {loop_s:.2f} s loop ({overhead:.2f}x)")
+    log(f"  plant step {plant_us:.2f} us (generic rk4_step {generic_plant_us:.2f} us, {generic_plant_us / plant_us:.1f}x)")
     log(
         f"  runner ({speed_scenario}): {rtf_unrecorded:.0f}x real time unrecorded, {rtf_recorded:.0f}x recorded; "
         f"fuzzy inference {ours:.1f} us (scikit-fuzzy {theirs or float('nan'):.0f} us, "
@@ -575,6 +604,9 @@ def markdown(result: dict[str, Any]) -> str:
         f"| peak RSS of the bench process | {speed['peak_rss_mb']:.0f} MB |",
         f"| `tractor-sil run --scenario {speed['scenario']}`: process wall / loop wall | {speed['process_wall_s']:.2f} s / "
         f"{speed['loop_wall_s']:.2f} s = {speed['process_over_loop']:.2f} |",
+        *([f"| plant step (10 ms, RK4 unrolled) / generic `rk4_step`, CPU | {speed['plant_step_us']:.2f} us / "
+           f"{speed['generic_plant_step_us']:.2f} us = {speed['generic_plant_step_us'] / speed['plant_step_us']:.1f}x faster |"]
+          if "plant_step_us" in speed else []),
         f"| sweep of {speed['sweep']['runs']:.0f} runs, steady throughput: 1 worker / 2 workers | "
         f"{speed['sweep']['throughput_1']:.2f} / {speed['sweep']['throughput_2']:.2f} runs/s = {speed['sweep']['scaling']:.2f}x |",
         f"| the same sweeps' wall time (2 workers: their start-up included); overhead of 1 worker | "
