@@ -311,7 +311,8 @@ def dynamic_derivatives(params: PlantParams) -> Callable[..., State]:
 
     ``rhs(theta, phi, v1, sigma_dot, z_v, z_s, v1_cmd, v2_cmd)`` returns the state derivative;
     the commands are already saturated (:func:`limited_inputs` without the cut near the angle
-    limit, which depends on the state and is applied here). This is eq. 11 solved for
+    limit, which depends on the state and is applied here, outside :func:`free_steering_band`:
+    inside it no saturated rate is cut). This is eq. 11 solved for
     V' = S-bar^-1 (Z-bar tau - V-bar_m V) under the servo's torques, with the kinematics of eq. 3.
     It is the plant's hot loop (four calls per RK4 step), hence one flat function of locals.
     """
