@@ -176,5 +176,8 @@ controller_node:
     baseline_stanley_softening: 0.5  # pure pursuit / Stanley: Stanley speed softening; a number in (0, 1e+06] m/s
     baseline_stanley_heading_gain: 1.0  # pure pursuit / Stanley: Stanley weight of the heading error (1: Hoffmann's law); a number in [0, 1e+06]
     baseline_stanley_feedforward_gain: 1.0  # pure pursuit / Stanley: Stanley weight of the curvature feedforward atan(L kappa) (1: all of it); a number in [0, 1e+06]
+    baseline_integral_gain: 0.0  # pure pursuit / Stanley: pure pursuit integral gain on the cross-track error, as a heading offset per m of error and s (0: none); a number in [0, 1e+06] rad/(m s)
+    baseline_integral_offset_limit: 0.1  # pure pursuit / Stanley: pure pursuit clamp of the integral's heading offset (anti-windup); a number in (0, 0.5] rad
+    baseline_integral_zone: 0.3  # pure pursuit / Stanley: pure pursuit integral learns only while the cross-track error is within this; a number in (0, 1e+06] m
     command_interface: "float64"  # Commands published besides the two Float64 topics: float64 (/tractor/cmd/drive and /tractor/cmd/steer), ackermann (/tractor/cmd/ackermann, AckermannDriveStamped), twist (/tractor/cmd/twist, TwistStamped) or isobus (the Float64 commands through the guidance bridge: ISO 11783-7 curvature over CAN); the same for both nodes; one of 'float64', 'ackermann', 'twist', 'isobus'
     twist_creep_speed: 0.05  # twist: speed sent instead of a lower one while the wheels must still turn (a twist cannot steer at standstill; 0: send the speed as it is, and the wheels go straight at v = 0); a number in [0, 1] m/s

@@ -51,20 +51,28 @@ def test_three_nodes_close_the_loop_over_real_topics():
         rclpy.try_shutdown()
 
 
-def test_a_tuned_parameter_file_loads_in_the_controller_node_as_in_the_runner(tmp_path):
+TUNED_GAINS = {
+    "stanley": {"baseline_stanley_gain": 2.5, "baseline_stanley_softening": 1.25, "baseline_stanley_heading_gain": 0.5,
+                "baseline_stanley_feedforward_gain": 0.25, "baseline_steer_gain": 12.0},
+    "pure_pursuit": {"baseline_lookahead_min": 0.5, "baseline_lookahead_gain": 1.25, "baseline_steer_gain": 5.0,
+                     "baseline_integral_gain": 0.2, "baseline_integral_zone": 0.15},
+}
+
+
+@pytest.mark.parametrize("controller", sorted(TUNED_GAINS))
+def test_a_tuned_parameter_file_loads_in_the_controller_node_as_in_the_runner(tmp_path, controller):
     from tractor_fuzzy_pid.controller_logic import ControllerConfig
     from tractor_fuzzy_pid.controller_node import make_node as make_controller
     from tractor_sil.config import config_dir, load_parameters
     from tractor_sil.tune import load_tune_spec, tuned_parameter_file
 
-    spec = load_tune_spec(config_dir() / "tuning" / "stanley.yaml")
+    spec = load_tune_spec(config_dir() / "tuning" / f"{controller}.yaml")
     params = tmp_path / "tuned.yaml"
-    gains = {"baseline_stanley_gain": 2.5, "baseline_stanley_softening": 1.25, "baseline_stanley_heading_gain": 0.5,
-             "baseline_stanley_feedforward_gain": 0.25, "baseline_steer_gain": 12.0}
+    gains = TUNED_GAINS[controller]
     params.write_text(tuned_parameter_file(spec, gains, ["tuned by a test"]))
     runner = ControllerConfig.from_parameters(load_parameters(params)["controller_node"])
-    assert runner.controller == "stanley" and runner.baseline.stanley_gain == 2.5 and runner.baseline.steer_gain == 12.0
-    assert (runner.baseline.stanley_heading_gain, runner.baseline.stanley_feedforward_gain) == (0.5, 0.25)
+    assert runner.controller == controller
+    assert {name: getattr(runner.baseline, name.removeprefix("baseline_")) for name in gains} == gains
     rclpy.init(args=["--ros-args", "--params-file", str(params)])
     node = None
     try:

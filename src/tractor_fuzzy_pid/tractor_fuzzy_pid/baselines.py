@@ -4,6 +4,10 @@ Both steer along the planned path (``/tractor/planned_path``) and take their spe
 timed reference: v1 = v_ref + k_s e_s (along-track feedback), so that time error is comparable
 with the fuzzy PID modes. Both command the steering *rate* the plant takes, through the same
 steering-angle loop v2 = k (phi_target - phi). Tuning: docs/controller.md.
+
+Pure pursuit may add an integral of the cross-track error to its look-ahead angle (off by
+default), which a constant side pull (a slope, a steering offset) otherwise leaves as a steady
+offset; docs/controller.md, "Baselines".
 """
 
 from __future__ import annotations
@@ -32,6 +36,10 @@ class BaselineParams:
         stanley_softening: Stanley speed softening [m/s].
         stanley_heading_gain: Stanley's weight of the heading error (1: Hoffmann's).
         stanley_feedforward_gain: Stanley's weight of the curvature feedforward atan(L kappa) (1: all of it).
+        integral_gain: Pure pursuit's integral gain k_i on the rear axle's cross-track error, a
+            heading offset [rad/(m s)] (0: none, the classic law).
+        integral_offset_limit: The clamp of that heading offset [rad] (anti-windup).
+        integral_zone: The integral learns only while the cross-track error is within this [m].
     """
 
     wheelbase: float = 2.0
@@ -45,6 +53,19 @@ class BaselineParams:
     stanley_softening: float = 0.5
     stanley_heading_gain: float = 1.0
     stanley_feedforward_gain: float = 1.0
+    integral_gain: float = 0.0
+    integral_offset_limit: float = 0.1
+    integral_zone: float = 0.3
+
+
+# Pure pursuit's integral learns only while the tractor drives forwards at least this fast, and
+# starts afresh once the path's heading has turned this far from the line it learnt on (the
+# side pull of a slope depends on the heading: a new line needs its own correction).
+INTEGRAL_MIN_SPEED = 0.1  # [m/s]
+INTEGRAL_LINE_CHANGE = math.radians(20.0)  # [rad]
+# ... and only while the localisation reports a position sigma within this (an RTK fix, not
+# float: its decimetre noise would only make the integral wander).
+INTEGRAL_MAX_POSITION_SIGMA = 0.05  # [m]
 
 
 class _PathBaseline:
@@ -63,7 +84,7 @@ class _PathBaseline:
     def set_path(self, points: Sequence[tuple[float, float]]) -> None:
         self.path = PolylinePath(points)
 
-    def _steering_angle(self, state: VehicleState) -> float:
+    def _steering_angle(self, state: VehicleState, dt: float) -> float:
         raise NotImplementedError
 
     def step(self, state: VehicleState, ref: Reference, dt: float) -> TrackerOutput:
@@ -72,7 +93,7 @@ class _PathBaseline:
         drive = ref.speed + p.speed_gain * errors.along_track
         if self.path is None:  # no planned path yet: hold still, as when waiting
             return TrackerOutput(0.0, 0.0, {"cross_track_error": errors.cross_track})
-        phi_target = min(max(self._steering_angle(state), -p.max_steer_angle), p.max_steer_angle)
+        phi_target = min(max(self._steering_angle(state, dt), -p.max_steer_angle), p.max_steer_angle)
         steer = min(max(p.steer_gain * (phi_target - state.steer_angle), -p.max_steer_rate), p.max_steer_rate)
         return TrackerOutput(
             drive,
@@ -98,6 +119,17 @@ class PurePursuit(_PathBaseline):
     behind the tractor in reverse and never past the section's cusp. The control point stays
     the rear axle and the law is the same expression: with alpha measured from the heading
     (not from the direction of travel) sin(alpha) already has the sign reversing needs.
+
+    The integral correction (``integral_gain`` k_i > 0; docs/controller.md): the look-ahead
+    angle becomes alpha + psi_i with psi_i' = -k_i e_y (e_y the rear axle's cross-track error,
+    left positive), so the tractor aims off the path by the angle a constant side pull needs
+    (on a slope: its crab angle) and the steady offset e_y = l_d (crab + psi_i) goes to zero.
+    As in the integral of AgOpenGPS's pure pursuit, it learns only near the line
+    (|e_y| <= ``integral_zone``), forwards (v >= 0.1 m/s) and on a good fix (a reported position
+    sigma <= 0.05 m), holds otherwise, is clamped to
+    +-``integral_offset_limit`` and does not wind on while the steering target is at its lock; it
+    starts afresh with a new path, at a cusp (each section) and on a new line (the path's
+    heading 20 deg from the line it learnt on).
     """
 
     name = "pure_pursuit"
@@ -108,8 +140,14 @@ class PurePursuit(_PathBaseline):
         self.sections: list[PolylinePath] = []
         self.section = 0
         self.direction = 0  # of travel on the section being followed (0: not known yet)
+        self.heading_offset = 0.0  # psi_i [rad], the integral correction
+        self.line_yaw: float | None = None  # [rad] the path's heading where psi_i began to learn
+
+    def reset(self) -> None:
+        self.heading_offset, self.line_yaw = 0.0, None
 
     def set_path(self, points: Sequence[tuple[float, float]]) -> None:
+        self.reset()
         pieces = split_at_cusps(points)
         if len(pieces) == 1:
             self.sections, self.path = [], PolylinePath(points)  # no cusp: the path as it was
@@ -123,18 +161,39 @@ class PurePursuit(_PathBaseline):
             if self.direction and direction != self.direction and self.section + 1 < len(self.sections):
                 self.section += 1  # the reference has passed a cusp: the next section
                 self.path = self.sections[self.section]
+                self.reset()
             self.direction = direction
-        return super().step(state, ref, dt)
+        out = super().step(state, ref, dt)
+        if self.params.integral_gain > 0.0:
+            out.values["integral_heading_offset"] = self.heading_offset
+        return out
 
-    def _steering_angle(self, state: VehicleState) -> float:
+    def _steering_angle(self, state: VehicleState, dt: float) -> float:
         p, path = self.params, self.path
         assert path is not None
-        station, _, _, _ = path.nearest(state.x, state.y)
+        station, lateral, path_yaw, _ = path.nearest(state.x, state.y)
         lookahead = p.lookahead_min + p.lookahead_gain * abs(state.speed)
         gx, gy, _ = path.point_at(station + lookahead)
         alpha = wrap_angle(math.atan2(gy - state.y, gx - state.x) - state.yaw)
         distance = max(math.hypot(gx - state.x, gy - state.y), 1e-6)
-        return math.atan(2.0 * p.wheelbase * math.sin(alpha) / distance)
+        if p.integral_gain <= 0.0:  # the classic law, bit for bit
+            return math.atan(2.0 * p.wheelbase * math.sin(alpha) / distance)
+        phi_target = math.atan(2.0 * p.wheelbase * math.sin(alpha + self.heading_offset) / distance)
+        self._learn(lateral, path_yaw, state, phi_target, dt)  # psi_i for the next step
+        return phi_target
+
+    def _learn(self, lateral: float, path_yaw: float, state: VehicleState, phi_target: float, dt: float) -> None:
+        """One step of psi_i' = -k_i e_y, gated and clamped (class docstring)."""
+        p = self.params
+        if self.line_yaw is None or abs(wrap_angle(path_yaw - self.line_yaw)) > INTEGRAL_LINE_CHANGE:
+            self.heading_offset, self.line_yaw = 0.0, path_yaw  # a new line: learn afresh
+        if (state.speed < INTEGRAL_MIN_SPEED or abs(lateral) > p.integral_zone
+                or state.position_variance > INTEGRAL_MAX_POSITION_SIGMA ** 2):
+            return  # standing, reversing, far off the line (a start, a turn's entry), RTK float: hold
+        change = -p.integral_gain * lateral * dt
+        if abs(phi_target) >= p.max_steer_angle and change * phi_target > 0.0:
+            return  # the steering target is at its lock: winding on would only wind up
+        self.heading_offset = min(max(self.heading_offset + change, -p.integral_offset_limit), p.integral_offset_limit)
 
 
 class Stanley(_PathBaseline):
@@ -151,7 +210,7 @@ class Stanley(_PathBaseline):
 
     name = "stanley"
 
-    def _steering_angle(self, state: VehicleState) -> float:
+    def _steering_angle(self, state: VehicleState, dt: float) -> float:
         p, path = self.params, self.path
         assert path is not None
         fx = state.x + p.wheelbase * math.cos(state.yaw)

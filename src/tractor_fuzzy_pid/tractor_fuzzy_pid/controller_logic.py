@@ -87,6 +87,9 @@ _FIELD_DOC = {
     "stanley_softening": ("Stanley speed softening", "m/s"),
     "stanley_heading_gain": ("Stanley weight of the heading error (1: Hoffmann's law)", ""),
     "stanley_feedforward_gain": ("Stanley weight of the curvature feedforward atan(L kappa) (1: all of it)", ""),
+    "integral_gain": ("pure pursuit integral gain on the cross-track error, as a heading offset per m of error and s (0: none)", "rad/(m s)"),
+    "integral_offset_limit": ("pure pursuit clamp of the integral's heading offset (anti-windup)", "rad"),
+    "integral_zone": ("pure pursuit integral learns only while the cross-track error is within this", "m"),
 }
 _GAIN_UNITS = {"kp0": "1/s", "kp_scale": "1/s", "ki0": "1/s^2", "ki_scale": "1/s^2", "kd0": "", "kd_scale": ""}
 _LOOP_UNITS = {
@@ -100,7 +103,8 @@ _LOOP_UNITS = {
 _SHARED_GEOMETRY = ("wheelbase", "max_steer_angle", "max_steer_rate")  # declared once, below
 _POSITIVE = {"error_range", "error_rate_range", "output_limit", "integral_limit", "steer_gain", "min_speed",
              "position_process_noise", "heading_process_noise", "degraded_sigma",
-             "lookahead_min", "stanley_softening"}
+             "lookahead_min", "stanley_softening", "integral_offset_limit", "integral_zone"}
+_UPPER = {("baseline", "integral_offset_limit"): 0.5}  # [rad] a heading offset: below 30 deg (default bound 1e6)
 
 
 def _dataclass_specs(prefix: str, defaults: Any, label: str) -> tuple[ParamSpec, ...]:
@@ -112,8 +116,8 @@ def _dataclass_specs(prefix: str, defaults: Any, label: str) -> tuple[ParamSpec,
         text, unit = _FIELD_DOC[f.name]
         unit = _LOOP_UNITS.get(prefix, {}).get(f.name, unit)
         specs.append(
-            ParamSpec(f"{prefix}_{f.name}", float(getattr(defaults, f.name)), f"{label}: {text}", unit, 0.0, 1e6,
-                      min_exclusive=f.name in _POSITIVE)
+            ParamSpec(f"{prefix}_{f.name}", float(getattr(defaults, f.name)), f"{label}: {text}", unit, 0.0,
+                      _UPPER.get((prefix, f.name), 1e6), min_exclusive=f.name in _POSITIVE)
         )
     return tuple(specs)
 
