@@ -1,8 +1,10 @@
-# Pure pursuit's look-ahead (L = lookahead_min + lookahead_gain * v) and its steering-angle
-# loop's gain, for the `field` world on the paper's three scenarios: the tractor's mass, steering
-# calibration and start pose drawn as in config/sweeps/field_study.yaml, 3 seeds per trial
+# Pure pursuit's look-ahead (L = lookahead_min + lookahead_gain * v), its steering-angle loop's
+# gain and its integral correction of the cross-track error (gain and learning zone; its clamp
+# stays at the default 0.1 rad), for the `field` world on the paper's three scenarios: the
+# tractor's mass, steering calibration and start pose drawn as in
+# config/sweeps/field_study.yaml, 3 seeds per trial
 # (9 runs of 60 s), 50 trials; then the best gains and the defaults on 6 held-out seeds (18 runs each).
-#   tractor-sil tune config/tuning/pure_pursuit.yaml --workers 2 --out runs/tune-pure_pursuit
+#   tractor-sil tune config/tuning/pure_pursuit.yaml --workers 2 --out runs/tune-pp
 name: pure_pursuit_field
 controller: pure_pursuit
 sampler: tpe
@@ -13,6 +15,8 @@ parameters:
   controller_node.baseline_lookahead_min: {low: 0.05, high: 6.0, log: true}   # [m]
   controller_node.baseline_lookahead_gain: {low: 0.0, high: 2.0}             # [s]
   controller_node.baseline_steer_gain: {low: 0.5, high: 60.0, log: true}      # [1/s] steering-angle loop
+  controller_node.baseline_integral_gain: {low: 0.0, high: 0.6}              # [rad/(m s)] 0 (the default): no integral
+  controller_node.baseline_integral_zone: {low: 0.02, high: 0.5, log: true}  # [m] learns only this near the line
 evaluation:
   scenarios: [straight, curve, n_shape]
   realism: [field]
