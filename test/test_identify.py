@@ -192,9 +192,9 @@ def test_the_excitation_run_stays_in_its_area(tmp_path):
     assert abs(trace.speed[-1]) < 0.05  # at rest at the end
 
 
-def synthetic_steering(rate_limit: float, seed: int = 0):
-    """Signals whose measured angle is the steering model's own answer (plus a 0.1 deg sensor)
-    to rate pulses of 0.6 rad/s both ways."""
+def synthetic_steering(rate_limit: float, seed: int = 0, noise: float = 0.0017):
+    """Signals whose measured angle is the steering model's own answer (plus a sensor of
+    ``noise`` [rad] read to 0.1 deg) to rate pulses of 0.6 rad/s both ways."""
     import numpy as np
 
     from tractor_sil.identify import Grid, Servo, Signals, steering_angle_model
@@ -205,7 +205,7 @@ def synthetic_steering(rate_limit: float, seed: int = 0):
     grid = Grid(t, cmd, float(t[-1]))
     angle = steering_angle_model(grid, 0.12, 0.08, math.radians(0.4), 0.01, rate_limit, servo)[::2][: t.size]
     rng = np.random.default_rng(seed)
-    measured = np.round((angle + rng.normal(0.0, 0.0017, angle.size)) / 0.0017) * 0.0017
+    measured = np.round((angle + rng.normal(0.0, noise, angle.size)) / 0.0017) * 0.0017
     zeros = np.zeros_like(t)
     return Signals(t, zeros + 1.5, cmd, t, measured, zeros + 1.5, t, zeros, zeros, 2.0, 1.0, servo, Servo(10.0, 25.0))
 
@@ -294,8 +294,9 @@ def synthetic_yaw(offset: float, seed: int | None = None):
         rng = np.random.default_rng(seed)
         yaw_rate = yaw_rate + rng.normal(0.0, 0.003, t.size)
         measured = np.round((phi + rng.normal(0.0, 0.0017, t.size)) / 0.0017) * 0.0017
-    zeros = np.zeros_like(t)
-    return Signals(t, v, zeros, t, measured, v, t, yaw, yaw_rate, 2.0, 1.0, None, None)
+    # The steering commands are the angle's rate (where the steering stood still, the angle sensor's
+    # error is measured).
+    return Signals(t, v, np.gradient(phi, t), t, measured, v, t, yaw, yaw_rate, 2.0, 1.0, None, None)
 
 
 def test_the_yaw_model_is_the_plants_slip_at_both_axles():
@@ -343,3 +344,80 @@ def test_the_seed_study_summary_counts_errors_in_sigmas():
     assert summary["n"] == 3 and summary["mean_z"] == pytest.approx(1.0)
     assert summary["sd_z"] == pytest.approx(2.0) and summary["mean_z_se"] == pytest.approx(2.0 / math.sqrt(3))
     assert summary["inside"] == 2  # 3 sigma out once
+
+
+def test_the_angle_sensors_error_is_measured_from_the_bag():
+    """From the angle's second differences where the steering stood still: the noise and the
+    rounding of a 0.1 deg sensor with 0.1 deg of noise, sqrt(0.1^2 + 0.1^2 / 12) = 0.104 deg; the
+    same sensor without noise (its rounding of a still angle is constant) adds none."""
+    from tractor_sil.identify import angle_error_variance
+
+    measured = math.sqrt(angle_error_variance(synthetic_steering(rate_limit=1.0)))
+    assert measured == pytest.approx(0.0017 * math.sqrt(1.0 + 1.0 / 12.0), rel=0.05)
+    assert angle_error_variance(synthetic_steering(rate_limit=1.0, noise=0.0)) < (0.0017 * 0.01) ** 2
+
+
+def test_the_corrected_score_removes_the_angle_noises_bias_on_the_offset(monkeypatch):
+    """Errors in variables: the measured angle is the yaw fit's regressor, and its noise biases
+    least squares. With 0.5 deg of white noise (25 times the field sensor's variance: the bias,
+    which grows with the variance, then stands out of ten draws' spread, which grows with its
+    root) and the true yaw rate, least squares puts the offset 0.13 deg high; corrected with
+    the noise's variance measured in the signals, the mean error over the draws is within 3
+    standard errors of zero and under a tenth of the naive bias."""
+    from dataclasses import replace
+
+    import tractor_sil.identify as identify
+
+    offset, clean = math.radians(1.0), synthetic_yaw(math.radians(1.0))
+    rng = np.random.default_rng(7)
+    corrected, naive = [], []
+    for _ in range(10):
+        signals = replace(clean, steer_angle=clean.steer_angle + rng.normal(0.0, math.radians(0.5), clean.steer_angle.size))
+        corrected.append(identify.fit_yaw(signals).estimates[0].value - offset)
+        with monkeypatch.context() as patched:  # no correction: least squares on the noisy angle
+            patched.setattr(identify, "angle_error_variance", lambda signals: 0.0)
+            naive.append(identify.fit_yaw(signals).estimates[0].value - offset)
+    se = float(np.std(naive, ddof=1)) / math.sqrt(len(naive))
+    assert float(np.mean(naive)) > 5.0 * se > 0.0, naive
+    assert abs(float(np.mean(corrected))) < 3.0 * float(np.std(corrected, ddof=1)) / math.sqrt(len(corrected)), corrected
+    assert abs(float(np.mean(corrected))) < 0.1 * float(np.mean(naive))
+
+
+def test_the_corrected_score_is_the_classical_correction_of_a_straight_line():
+    """y = a + b x observed through w = x + u: least squares on w shrinks b by var(x) / (var(x) +
+    var(u)); the corrected score, given var(u), gives back a and b to the spread of the noise."""
+    from tractor_sil.identify import corrected_score
+
+    rng = np.random.default_rng(3)
+    x = rng.uniform(-1.0, 1.0, 20000)
+    w = x + rng.normal(0.0, 0.3, x.size)
+    y = 0.5 + 2.0 * x + rng.normal(0.0, 0.05, x.size)
+    design = np.column_stack([np.ones_like(w), w])
+    naive = np.linalg.lstsq(design, y, rcond=None)[0]
+    assert naive[1] == pytest.approx(2.0 / (1.0 + 0.09 / (1.0 / 3.0)), rel=0.02)  # attenuated
+
+    def line(p, regressor):
+        return p[0] + p[1] * regressor
+
+    fixed, _, _ = corrected_score(line, naive, w, y, np.full(w.size, 0.09), np.array([1e-4, 1e-4]))
+    assert fixed[0] == pytest.approx(0.5, abs=0.01) and fixed[1] == pytest.approx(2.0, abs=0.03)
+
+
+def test_the_sandwich_covariance_follows_heteroscedastic_residuals():
+    """A straight line with noise ten times as large at its ends (where the slope's information
+    is) as in its middle: the sandwich gives the slope's spread over 2000 draws within 10 %, the
+    homoscedastic s^2 (J^T J)^-1 is 30 % short of it."""
+    from tractor_sil.identify import hac_covariance
+
+    rng = np.random.default_rng(5)
+    x = np.linspace(-1.0, 1.0, 400)
+    scale = 0.1 + 0.9 * x**2
+    jac = np.column_stack([np.ones_like(x), x])
+    slopes = [np.linalg.lstsq(jac, x + rng.normal(0.0, scale), rcond=None)[0][1] for _ in range(2000)]
+    spread = float(np.std(slopes))
+    e = rng.normal(0.0, scale)
+    residual = e - jac @ np.linalg.lstsq(jac, e, rcond=None)[0]
+    sandwich = math.sqrt(hac_covariance(jac, jac * residual[:, None])[1, 1])
+    homoscedastic = math.sqrt(float(residual @ residual) / (x.size - 2) * np.linalg.inv(jac.T @ jac)[1, 1])
+    assert sandwich == pytest.approx(spread, rel=0.1)
+    assert homoscedastic < 0.7 * spread

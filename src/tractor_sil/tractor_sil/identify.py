@@ -338,6 +338,7 @@ def nrmse(measured: np.ndarray, modelled: np.ndarray, where: np.ndarray) -> floa
 class _Fit:
     x: np.ndarray
     sigma: np.ndarray  # 1-sigma, widened for correlated residuals; inf where unconstrained
+    covariance: np.ndarray | None = None  # of x, where the fit gives it whole
 
 
 def _least_squares(residuals: Callable[[np.ndarray], np.ndarray], x0: Sequence[float],
@@ -501,6 +502,99 @@ def fit_drive(signals: Signals) -> FitReport:
 MIN_HEADING_SPAN = math.radians(120.0)  # headings needed to tell a slope's side slip from the offset
 MIN_SPEED_RATIO = 1.2  # fastest over slowest speed (95th / 5th percentile) to fit the understeer gradient
 FRONT_SLIP_SHARE_BOUND = 20.0  # |beta_F / (beta_F - beta_R)|: 1.5 for equal tyres and 3/4 of the load in front
+QUIET_AFTER_STEERING = 0.5  # [s] the angle's error is measured where no steering was commanded for this long
+MIN_QUIET_SAMPLES = 200  # fewer such samples: measured on all of them
+YAW_STEP_SHARE = 1e-4  # the yaw fit's difference steps, as a share of each parameter's scale
+
+
+def yaw_rate_of(x: np.ndarray, phi: np.ndarray, v: np.ndarray, psi: np.ndarray, wheelbase: float) -> np.ndarray:
+    """The yaw rate eq. 1 gives with the sideslip at both axles (docs/plant.md) [rad/s]: the net slip
+    n = beta_F - beta_R of the turn's tyre force and the slope's pull, shared as beta_F = f n,
+    beta_R = (f - 1) n; ``x`` = (gain, offset, understeer, A, B, f)."""
+    gain, offset, understeer, a, b, share = x
+    steered = np.tan(phi + offset)
+    net = -understeer * v**2 * steered + a * np.cos(psi) + b * np.sin(psi)
+    front, rear = share * net, (share - 1.0) * net
+    return v * gain * np.cos(rear) * (np.tan(phi + offset + front) - np.tan(rear)) / wheelbase
+
+
+def angle_error_variance(signals: Signals) -> float:
+    """The variance of the measured steering angle's error [rad^2] (the sensor's noise and its
+    rounding), from the bag itself: the second differences ``w_{k+1} - 2 w_k + w_{k-1}`` of white
+    errors have 6 times their variance, and the angle's own curvature hardly adds to them where the
+    steering stood still (no steering command since QUIET_AFTER_STEERING before; all samples if the
+    bag has too few such, as in a closed loop that steers all the time)."""
+    w, t = signals.steer_angle, signals.joint_t
+    if w.size < 3:
+        return 0.0
+    second = w[2:] - 2.0 * w[1:-1] + w[:-2]
+    moves = signals.cmd_t[np.abs(signals.steer_cmd) > 0.0]
+    last_move = np.searchsorted(moves, t[2:], side="right") - 1
+    quiet = (last_move < 0) | (moves[np.clip(last_move, 0, None)] < t[:-2] - QUIET_AFTER_STEERING) if moves.size else (
+        np.ones(second.size, bool))
+    chosen = second[quiet] if quiet.sum() >= MIN_QUIET_SAMPLES else second
+    return float(np.mean(chosen**2) / 6.0)
+
+
+def interpolation_variance_share(t_from: np.ndarray, t_to: np.ndarray) -> np.ndarray:
+    """The share of a white error's variance left in ``np.interp(t_to, t_from, w)``: (1 - a)^2 + a^2
+    for an instant a of the way between two samples (1 on the samples themselves)."""
+    i = np.clip(np.searchsorted(t_from, t_to, side="right") - 1, 0, max(t_from.size - 2, 0))
+    gap = np.diff(t_from)[i] if t_from.size > 1 else np.ones_like(t_to)
+    a = np.clip((t_to - t_from[i]) / np.where(gap > 0, gap, 1.0), 0.0, 1.0)
+    return (1.0 - a) ** 2 + a**2
+
+
+def central_jacobian(model: Callable[[np.ndarray], np.ndarray], x: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """d model / d x by central differences, one column per parameter."""
+    columns = []
+    for j, h in enumerate(step):
+        e = np.zeros_like(x)
+        e[j] = h
+        columns.append((model(x + e) - model(x - e)) / (2.0 * h))
+    return np.stack(columns, axis=1)
+
+
+def corrected_score(model: Callable[[np.ndarray, np.ndarray], np.ndarray], x: np.ndarray, w: np.ndarray,
+                    y: np.ndarray, variance: np.ndarray, step: np.ndarray, dw: float = 1e-3,
+                    iterations: int = 20) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Least squares of ``y`` on ``model(x, w)`` with an error of ``variance`` in the regressor
+    ``w`` (errors in variables), corrected to first order in the variance, from the naive
+    solution ``x``. The naive estimating equation ``sum_i e_i J_i`` (``e = f(w) - y``,
+    ``J = df/dx``) has the expected value ``sum_i c_i``, ``c = var (f_w J_w + f_ww J / 2)``,
+    instead of 0 (expand ``f(w + u)`` to second order in ``u``); the corrected score
+    ``sum_i (e_i J_i - c_i) = 0`` is solved by Gauss-Newton steps (Carroll et al., Measurement
+    Error in Nonlinear Models, ch. 7; for a straight line it is the classical correction of
+    ``X^T X`` by ``n var``). Returns the solution, ``J`` there and the per-sample estimating
+    functions ``e_i J_i - c_i`` (rows) for the covariance."""
+    for _ in range(iterations):
+        jac = central_jacobian(lambda p: model(p, w), x, step)
+        ahead, behind, here = model(x, w + dw), model(x, w - dw), model(x, w)
+        slope, curvature = (ahead - behind) / (2.0 * dw), (ahead - 2.0 * here + behind) / dw**2
+        cross = (central_jacobian(lambda p: model(p, w + dw), x, step)
+                 - central_jacobian(lambda p: model(p, w - dw), x, step)) / (2.0 * dw)
+        scores = jac * (here - y)[:, None] - variance[:, None] * (slope[:, None] * cross + 0.5 * curvature[:, None] * jac)
+        shift = -np.linalg.solve(jac.T @ jac, scores.sum(axis=0))
+        x = x + shift
+        if np.all(np.abs(shift) <= 1e-3 * step):
+            break
+    return x, jac, scores
+
+
+def hac_covariance(jac: np.ndarray, scores: np.ndarray) -> np.ndarray:
+    """The sandwich ``(J^T J)^-1 S (J^T J)^-1`` of an M-estimator whose per-sample estimating
+    functions are the rows of ``scores`` (in time order), ``S`` their long-run covariance with
+    Bartlett weights up to Newey and West's lag ``floor(4 (n / 100)^(2/9))``: honest under
+    heteroscedastic and autocorrelated residuals (Newey & West 1987, 1994)."""
+    n = scores.shape[0]
+    lags = int(4.0 * (n / 100.0) ** (2.0 / 9.0))
+    centred = scores - scores.mean(axis=0)
+    meat = centred.T @ centred
+    for lag in range(1, min(lags, n - 1) + 1):
+        gamma = centred[lag:].T @ centred[:-lag]
+        meat += (1.0 - lag / (lags + 1.0)) * (gamma + gamma.T)
+    bread = np.linalg.inv(jac.T @ jac)
+    return bread @ meat @ bread
 
 
 def fit_yaw(signals: Signals) -> FitReport:
@@ -526,15 +620,6 @@ def fit_yaw(signals: Signals) -> FitReport:
     # inside the front tangent; a turn's slip alone hardly tells it (it is then taken as 1).
     with_share = with_slope
 
-    def curvature_term(x: np.ndarray) -> np.ndarray:  # rL/v as the model says
-        """eq. 1 with the sideslip at both axles (docs/plant.md): the net slip n = beta_F - beta_R
-        of the turn's tyre force and the slope's pull, shared as beta_F = f n, beta_R = (f - 1) n."""
-        gain, offset, understeer, a, b, share = x
-        steered = np.tan(phi + offset)
-        net = -understeer * v**2 * steered + a * np.cos(psi) + b * np.sin(psi)
-        front, rear = share * net, (share - 1.0) * net
-        return gain * np.cos(rear) * (np.tan(phi + offset + front) - np.tan(rear))
-
     def unpack(x: np.ndarray) -> np.ndarray:
         full = [x[0], x[1], 0.0, 0.0, 0.0, 1.0]
         i = 2
@@ -555,7 +640,27 @@ def fit_yaw(signals: Signals) -> FitReport:
              + ([FRONT_SLIP_SHARE_BOUND] if with_share else []))
     # Residual in yaw rate [rad/s]: the odometry's noise is in yaw rate.
     scale = [0.1, 0.005] + ([0.01] if with_understeer else []) + ([0.01, 0.01] if with_slope else []) + ([0.5] if with_share else [])
-    fit = _least_squares(lambda x: (v * curvature_term(unpack(x)) / L - r)[train], x0, (lower, upper), scale)
+
+    def model(x: np.ndarray, angle: np.ndarray) -> np.ndarray:
+        return yaw_rate_of(unpack(x), angle, v[train], psi[train], L)
+
+    naive = _least_squares(lambda x: model(x, phi[train]) - r[train], x0, (lower, upper), scale)
+    # The measured angle is a regressor here, and its error biases least squares (errors in
+    # variables): corrected with the error's variance measured in the bag (section 4).
+    angle_variance = angle_error_variance(signals)
+    fit = replace(naive, covariance=np.diag(naive.sigma**2))
+    corrected = bool(np.isfinite(naive.sigma).all())  # a parameter the data leave free keeps its infinite sigma
+    if corrected:
+        variance = angle_variance * interpolation_variance_share(signals.joint_t, signals.odom_t)[train]
+        fitted, jac, scores = corrected_score(model, naive.x, phi[train], r[train], variance,
+                                              YAW_STEP_SHARE * np.asarray(scale))
+        fitted = np.clip(fitted, lower, upper)
+        # Its covariance: the sandwich of the corrected estimating functions (section 3).
+        covariance = hac_covariance(jac, scores) * scores.shape[0] / max(1, scores.shape[0] - fitted.size)
+        fit = _Fit(fitted, np.sqrt(np.clip(np.diag(covariance), 0.0, None)), covariance)
+    if angle_variance > 0.0 and corrected:
+        notes.append(f"steering-angle error {math.degrees(math.sqrt(angle_variance)):.3g} deg (1 sigma, from the bag): "
+                     f"the yaw fit's offset corrected by {math.degrees(fitted[1] - naive.x[1]):+.2g} deg for it")
     x, sigma = unpack(fit.x), np.zeros(6)
     sigma[:2] = fit.sigma[:2]
     estimates = [_estimate("steer_offset", x[1], sigma[1]), _estimate("yaw_gain", x[0], sigma[0])]
@@ -572,13 +677,15 @@ def fit_yaw(signals: Signals) -> FitReport:
         a, b = x[3], x[4]
         s = math.hypot(a, b)
         # The (A, B) covariance, propagated to the magnitude and the azimuth (first order).
-        sa, sb = fit.sigma[i], fit.sigma[i + 1]
-        s_sigma = math.hypot(a * sa, b * sb) / s if s > 0 else max(sa, sb)
+        ab = fit.covariance[i:i + 2, i:i + 2]
+        s_sigma = math.sqrt(max(float(np.array([a, b]) @ ab @ np.array([a, b])), 0.0)) / s if s > 0 else float(
+            np.sqrt(ab.diagonal().max()))
         slip = _estimate("side_slip", s, s_sigma, 0.0)
         estimates.append(slip)
         if slip.identified and s > CONFIDENCE_Z * s_sigma:
             azimuth = math.atan2(a, -b)  # s sin(psi_d - psi) = A cos(psi) + B sin(psi)
-            az_sigma = math.hypot(b * sa, a * sb) / (s * s)
+            turn = np.array([-b, a]) / (s * s)  # d azimuth / d (A, B)
+            az_sigma = math.sqrt(max(float(turn @ ab @ turn), 0.0))
             estimates.append(Estimate("side_slip_downhill_azimuth", azimuth, azimuth - CONFIDENCE_Z * az_sigma,
                                       azimuth + CONFIDENCE_Z * az_sigma))
         else:
@@ -597,7 +704,7 @@ def fit_yaw(signals: Signals) -> FitReport:
     else:
         estimates.append(Estimate("front_slip_share", None, reason=(
             "needs a slope's side slip over headings of 120 deg: taken as 1 (all the slip at the front axle)")))
-    modelled = v * curvature_term(x) / L
+    modelled = yaw_rate_of(x, phi, v, psi, L)
     report = FitReport("yaw", estimates, samples=int(train.sum()), t=signals.odom_t, measured=r, modelled=modelled,
                        held_out=held & use, notes=notes)
     report.nrmse_train = nrmse(r, modelled, train)
