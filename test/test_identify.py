@@ -405,19 +405,21 @@ def test_the_corrected_score_is_the_classical_correction_of_a_straight_line():
 
 def test_the_sandwich_covariance_follows_heteroscedastic_residuals():
     """A straight line with noise ten times as large at its ends (where the slope's information
-    is) as in its middle: the sandwich gives the slope's spread over 2000 draws within 10 %, the
-    homoscedastic s^2 (J^T J)^-1 is 30 % short of it."""
-    from tractor_sil.identify import hac_covariance
+    is) as in its middle: over 4000 draws the sandwich's variance of the slope is on average
+    within 5 % of the slopes' own variance; the homoscedastic s^2 (J^T J)^-1 is half of it."""
+    from tractor_sil.identify import sandwich_covariance
 
     rng = np.random.default_rng(5)
     x = np.linspace(-1.0, 1.0, 400)
-    scale = 0.1 + 0.9 * x**2
     jac = np.column_stack([np.ones_like(x), x])
-    slopes = [np.linalg.lstsq(jac, x + rng.normal(0.0, scale), rcond=None)[0][1] for _ in range(2000)]
-    spread = float(np.std(slopes))
-    e = rng.normal(0.0, scale)
-    residual = e - jac @ np.linalg.lstsq(jac, e, rcond=None)[0]
-    sandwich = math.sqrt(hac_covariance(jac, jac * residual[:, None])[1, 1])
-    homoscedastic = math.sqrt(float(residual @ residual) / (x.size - 2) * np.linalg.inv(jac.T @ jac)[1, 1])
-    assert sandwich == pytest.approx(spread, rel=0.1)
-    assert homoscedastic < 0.7 * spread
+    slopes, sandwich, homoscedastic = [], [], []
+    for _ in range(4000):
+        y = x + rng.normal(0.0, 0.1 + 0.9 * x**2)
+        fit = np.linalg.lstsq(jac, y, rcond=None)[0]
+        residual = y - jac @ fit
+        slopes.append(fit[1])
+        sandwich.append(sandwich_covariance(jac, jac * residual[:, None])[1, 1])
+        homoscedastic.append(float(residual @ residual) / (x.size - 2) * np.linalg.inv(jac.T @ jac)[1, 1])
+    spread = float(np.var(slopes))
+    assert float(np.mean(sandwich)) == pytest.approx(spread, rel=0.05)
+    assert float(np.mean(homoscedastic)) < 0.6 * spread

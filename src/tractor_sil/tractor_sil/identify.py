@@ -341,6 +341,15 @@ class _Fit:
     covariance: np.ndarray | None = None  # of x, where the fit gives it whole
 
 
+def correlation_inflation(residuals: np.ndarray) -> float:
+    """``(1 + rho) / (1 - rho)`` for the residuals' lag-1 correlation ``rho`` (0 to 0.99): the
+    variance of a mean of AR(1) samples over that of white ones. Residuals of a step response
+    are correlated, and then their information is that of fewer samples."""
+    r = residuals
+    rho = float(np.clip(np.corrcoef(r[:-1], r[1:])[0, 1], 0.0, 0.99)) if r.size > 3 and np.std(r) > 0 else 0.0
+    return (1.0 + rho) / (1.0 - rho)
+
+
 def _least_squares(residuals: Callable[[np.ndarray], np.ndarray], x0: Sequence[float],
                    bounds: tuple[Sequence[float], Sequence[float]], x_scale: Sequence[float],
                    diff_step: Sequence[float] | None = None) -> _Fit:
@@ -352,9 +361,7 @@ def _least_squares(residuals: Callable[[np.ndarray], np.ndarray], x0: Sequence[f
     r = result.fun
     n, p = r.size, result.x.size
     s2 = float(r @ r) / max(1, n - p)
-    # Residuals of a step response are correlated: the information is that of fewer samples.
-    rho = float(np.clip(np.corrcoef(r[:-1], r[1:])[0, 1], 0.0, 0.99)) if n > 3 and np.std(r) > 0 else 0.0
-    inflation = (1.0 + rho) / (1.0 - rho)
+    inflation = correlation_inflation(r)
     jac = np.asarray(result.jac, dtype=float)
     norms = np.linalg.norm(jac, axis=0)
     # A parameter the residuals do not depend on (no reversal for the play, say) is unconstrained.
@@ -581,20 +588,15 @@ def corrected_score(model: Callable[[np.ndarray, np.ndarray], np.ndarray], x: np
     return x, jac, scores
 
 
-def hac_covariance(jac: np.ndarray, scores: np.ndarray) -> np.ndarray:
-    """The sandwich ``(J^T J)^-1 S (J^T J)^-1`` of an M-estimator whose per-sample estimating
-    functions are the rows of ``scores`` (in time order), ``S`` their long-run covariance with
-    Bartlett weights up to Newey and West's lag ``floor(4 (n / 100)^(2/9))``: honest under
-    heteroscedastic and autocorrelated residuals (Newey & West 1987, 1994)."""
-    n = scores.shape[0]
-    lags = int(4.0 * (n / 100.0) ** (2.0 / 9.0))
+def sandwich_covariance(jac: np.ndarray, scores: np.ndarray) -> np.ndarray:
+    """The sandwich ``(J^T J)^-1 (sum_i s_i s_i^T) (J^T J)^-1 n / (n - p)`` of an estimator whose
+    per-sample estimating functions ``s_i`` are the rows of ``scores``: honest where the
+    residuals' variance changes from sample to sample (White 1980, HC1), as the angle error's
+    share of the yaw fit's residuals does with speed and angle."""
+    n, p = scores.shape
     centred = scores - scores.mean(axis=0)
-    meat = centred.T @ centred
-    for lag in range(1, min(lags, n - 1) + 1):
-        gamma = centred[lag:].T @ centred[:-lag]
-        meat += (1.0 - lag / (lags + 1.0)) * (gamma + gamma.T)
     bread = np.linalg.inv(jac.T @ jac)
-    return bread @ meat @ bread
+    return bread @ (centred.T @ centred) @ bread * n / max(1, n - p)
 
 
 def fit_yaw(signals: Signals) -> FitReport:
@@ -656,7 +658,7 @@ def fit_yaw(signals: Signals) -> FitReport:
                                               YAW_STEP_SHARE * np.asarray(scale))
         fitted = np.clip(fitted, lower, upper)
         # Its covariance: the sandwich of the corrected estimating functions (section 3).
-        covariance = hac_covariance(jac, scores) * scores.shape[0] / max(1, scores.shape[0] - fitted.size)
+        covariance = sandwich_covariance(jac, scores) * correlation_inflation(model(fitted, phi[train]) - r[train])
         fit = _Fit(fitted, np.sqrt(np.clip(np.diag(covariance), 0.0, None)), covariance)
     if angle_variance > 0.0 and corrected:
         notes.append(f"steering-angle error {math.degrees(math.sqrt(angle_variance)):.3g} deg (1 sigma, from the bag): "
