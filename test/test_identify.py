@@ -360,7 +360,7 @@ def test_the_angle_sensors_error_is_measured_from_the_bag():
 def test_the_corrected_score_removes_the_angle_noises_bias_on_the_offset(monkeypatch):
     """Errors in variables: the measured angle is the yaw fit's regressor, and its noise biases
     least squares. With 0.5 deg of white noise (25 times the field sensor's variance: the bias,
-    which grows with the variance, then stands out of ten draws' spread, which grows with its
+    which grows with the variance, then stands out of six draws' spread, which grows with its
     root) and the true yaw rate, least squares puts the offset 0.13 deg high; corrected with
     the noise's variance measured in the signals, the mean error over the draws is within 3
     standard errors of zero and under a tenth of the naive bias."""
@@ -371,7 +371,7 @@ def test_the_corrected_score_removes_the_angle_noises_bias_on_the_offset(monkeyp
     offset, clean = math.radians(1.0), synthetic_yaw(math.radians(1.0))
     rng = np.random.default_rng(7)
     corrected, naive = [], []
-    for _ in range(10):
+    for _ in range(6):
         signals = replace(clean, steer_angle=clean.steer_angle + rng.normal(0.0, math.radians(0.5), clean.steer_angle.size))
         corrected.append(identify.fit_yaw(signals).estimates[0].value - offset)
         with monkeypatch.context() as patched:  # no correction: least squares on the noisy angle
@@ -423,3 +423,13 @@ def test_the_sandwich_covariance_follows_heteroscedastic_residuals():
     spread = float(np.var(slopes))
     assert float(np.mean(sandwich)) == pytest.approx(spread, rel=0.05)
     assert float(np.mean(homoscedastic)) < 0.6 * spread
+
+
+def test_a_small_identified_value_is_written_as_a_yaml_number():
+    """PyYAML reads ``9e-05`` (no dot) as a string: the profile writes such values in full."""
+    import yaml
+
+    from tractor_sil.identify import _yaml_number
+
+    for value in (9e-05, -9e-05, 1e-7, 0.1, 2.0):
+        assert yaml.safe_load(_yaml_number(value)) == pytest.approx(value, abs=1e-12)

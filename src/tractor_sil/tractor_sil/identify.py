@@ -845,6 +845,14 @@ def summary_lines(result: Identification) -> list[str]:
     return lines
 
 
+def _yaml_number(value: float) -> str:
+    """``value`` as YAML reads a float: PyYAML takes ``9e-05`` (no dot) for a string."""
+    text = repr(float(value))
+    if "e" in text:
+        text = f"{value:.12f}".rstrip("0")
+    return text + "0" if text.endswith(".") else text
+
+
 def profile_text(result: Identification) -> str:
     """identified.yaml: a realism profile (config/realism format) of the identified tractor."""
     values, numbers = result.profile_values(), result.controller_numbers()
@@ -860,13 +868,13 @@ def profile_text(result: Identification) -> str:
     lines += ["dynamics_node:", "  ros__parameters:"]
     for name, value in values.items():
         e = result.estimates[name]
-        lines.append(f"    {name}: {value!r}  # [{UNITS[name]}] 95 % interval [{e.low:.5g}, {e.high:.5g}]"
+        lines.append(f"    {name}: {_yaml_number(value)}  # [{UNITS[name]}] 95 % interval [{e.low:.5g}, {e.high:.5g}]"
                      + (f"; {e.reason}" if e.reason else ""))
     if not values:
         lines[-1] = "  ros__parameters: {}"
     lines += ["controller_node:", "  ros__parameters:"]
     for name, value in numbers.items():
-        lines.append(f"    {name}: {value!r}  # [s]")
+        lines.append(f"    {name}: {_yaml_number(value)}  # [s]")
     if not numbers:
         lines[-1] = "  ros__parameters: {}"
     return "\n".join(lines) + "\n"
