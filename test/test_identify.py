@@ -41,7 +41,7 @@ def test_the_actuators_of_a_known_tractor_are_recovered(bags, case, tmp_path):
         limit = tolerance * truth[name] if relative else tolerance
         assert e.identified, (name, e.reason)
         assert abs(e.value - truth[name]) <= limit, (name, e.value, truth[name])
-        if name != "steer_offset":  # seed 1's yaw-rate noise puts it 2 sigma high: see the next test
+        if name != "steer_offset":  # seed 1's noise puts it 2.4 sigma high: see the next test
             assert e.low <= truth[name] <= e.high, (name, e.low, truth[name], e.high)
     for fit in result.fits:
         assert fit.nrmse_held_out is not None and fit.nrmse_held_out < 0.1, fit.name
@@ -55,11 +55,12 @@ def test_the_actuators_of_a_known_tractor_are_recovered(bags, case, tmp_path):
 
 
 def test_the_offset_of_seed_1_is_as_far_out_as_its_yaw_rate_noise_puts_it(bags):
-    """Seed 1's draw of the odometry's yaw-rate noise moves every case's offset by about
-    +0.015 deg, two of its sigmas (its 95 % interval misses the true value in the field case;
-    over seeds the intervals cover, test_the_offset_over_noisy_seeds_is_unbiased_and_its_intervals_cover).
-    The same bag with the true yaw rate (the bag's ground truth, never used by identify) puts
-    the true offset well inside the interval: the miss is that noise, not a bias."""
+    """Seed 1's draw of the odometry's yaw-rate noise moves the field case's offset by +0.015 deg
+    (1.8 sigma of that noise's share) and its draw of the angle sensor's noise by a further
+    +0.006 deg: 2.4 sigma in all, and its 95 % interval misses the true value (over seeds the
+    intervals cover: docs/identification.md, section 4). The same bag with the true yaw rate
+    (the bag's ground truth, never used by identify) puts the true offset inside the interval:
+    the miss is that noise, not a bias."""
     import numpy as np
 
     from tractor_common.messages import odometry_from_msg

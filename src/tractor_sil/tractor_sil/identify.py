@@ -20,10 +20,13 @@ rate); never the ground truth. Three models, each fitted with ``scipy.optimize.l
   (tyre slip, needs several speeds), ``delta`` the steering offset, ``(A, B)`` the constant side
   slip of a slope (fixed in the field's frame; needs headings over a wide arc to be told from the
   offset), ``f`` the front axle's share of the slip (a turn at a steady angle over the slope's
-  headings tells it: the front slip acts inside the tangent).
+  headings tells it: the front slip acts inside the tangent). Its regressor is the *measured*
+  angle, whose noise would bias least squares (errors in variables): the fit solves the
+  corrected score instead, with the noise's variance measured in the bag.
 
-The 95 % intervals come from the fit's covariance ``s^2 (J^T J)^-1``, widened for the residuals'
-correlation (an AR(1) effective sample size). Every fifth block of 5 s is held out of the fits
+The 95 % intervals come from the fit's covariance ``s^2 (J^T J)^-1`` (for the yaw fit the
+sandwich of its corrected score), widened for the residuals' correlation (an AR(1) effective
+sample size). Every fifth block of 5 s is held out of the fits
 and the model's NRMSE on it is the fit quality. A parameter the bag does not constrain (its
 interval wider than :data:`USEFUL_HALF_WIDTH`, or no excitation at all) is reported with the
 reason instead of a number.
