@@ -434,3 +434,11 @@ def test_a_small_identified_value_is_written_as_a_yaml_number():
 
     for value in (9e-05, -9e-05, 1e-7, 0.1, 2.0):
         assert yaml.safe_load(_yaml_number(value)) == pytest.approx(value, abs=1e-12)
+
+
+def test_an_interpolated_angle_keeps_less_of_the_sensors_noise():
+    """Halfway between two samples the interpolated angle averages two errors: half the variance."""
+    from tractor_sil.identify import interpolation_variance_share
+
+    share = interpolation_variance_share(np.array([0.0, 0.02, 0.04]), np.array([0.0, 0.01, 0.015, 0.04]))
+    np.testing.assert_allclose(share, [1.0, 0.5, 0.625, 1.0])

@@ -538,10 +538,11 @@ def angle_error_variance(signals: Signals) -> float:
     if w.size < 3:
         return 0.0
     second = w[2:] - 2.0 * w[1:-1] + w[:-2]
-    moves = signals.cmd_t[np.abs(signals.steer_cmd) > 0.0]
-    last_move = np.searchsorted(moves, t[2:], side="right") - 1
-    quiet = (last_move < 0) | (moves[np.clip(last_move, 0, None)] < t[:-2] - QUIET_AFTER_STEERING) if moves.size else (
-        np.ones(second.size, bool))
+    moves = signals.cmd_t[signals.steer_cmd != 0.0]
+    quiet = np.ones(second.size, bool)
+    if moves.size:
+        last = np.searchsorted(moves, t[2:], side="right") - 1  # the last steering command up to each difference's end
+        quiet = (last < 0) | (moves[np.maximum(last, 0)] < t[:-2] - QUIET_AFTER_STEERING)
     chosen = second[quiet] if quiet.sum() >= MIN_QUIET_SAMPLES else second
     return float(np.mean(chosen**2) / 6.0)
 
@@ -549,8 +550,10 @@ def angle_error_variance(signals: Signals) -> float:
 def interpolation_variance_share(t_from: np.ndarray, t_to: np.ndarray) -> np.ndarray:
     """The share of a white error's variance left in ``np.interp(t_to, t_from, w)``: (1 - a)^2 + a^2
     for an instant a of the way between two samples (1 on the samples themselves)."""
-    i = np.clip(np.searchsorted(t_from, t_to, side="right") - 1, 0, max(t_from.size - 2, 0))
-    gap = np.diff(t_from)[i] if t_from.size > 1 else np.ones_like(t_to)
+    if t_from.size < 2:
+        return np.ones_like(t_to)
+    i = np.clip(np.searchsorted(t_from, t_to, side="right") - 1, 0, t_from.size - 2)
+    gap = np.diff(t_from)[i]
     a = np.clip((t_to - t_from[i]) / np.where(gap > 0, gap, 1.0), 0.0, 1.0)
     return (1.0 - a) ** 2 + a**2
 
@@ -651,7 +654,7 @@ def fit_yaw(signals: Signals) -> FitReport:
 
     naive = _least_squares(lambda x: model(x, phi[train]) - r[train], x0, (lower, upper), scale)
     # The measured angle is a regressor here, and its error biases least squares (errors in
-    # variables): corrected with the error's variance measured in the bag (section 4).
+    # variables): corrected with the error's variance measured in the bag (docs/identification.md, 3).
     angle_variance = angle_error_variance(signals)
     fit = replace(naive, covariance=np.diag(naive.sigma**2))
     corrected = bool(np.isfinite(naive.sigma).all())  # a parameter the data leave free keeps its infinite sigma
@@ -660,7 +663,7 @@ def fit_yaw(signals: Signals) -> FitReport:
         fitted, jac, scores = corrected_score(model, naive.x, phi[train], r[train], variance,
                                               YAW_STEP_SHARE * np.asarray(scale))
         fitted = np.clip(fitted, lower, upper)
-        # Its covariance: the sandwich of the corrected estimating functions (section 3).
+        # Its covariance: the sandwich of the corrected estimating functions.
         covariance = sandwich_covariance(jac, scores) * correlation_inflation(model(fitted, phi[train]) - r[train])
         fit = _Fit(fitted, np.sqrt(np.clip(np.diag(covariance), 0.0, None)), covariance)
     if angle_variance > 0.0 and corrected:
