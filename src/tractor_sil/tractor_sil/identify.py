@@ -20,10 +20,13 @@ rate); never the ground truth. Three models, each fitted with ``scipy.optimize.l
   (tyre slip, needs several speeds), ``delta`` the steering offset, ``(A, B)`` the constant side
   slip of a slope (fixed in the field's frame; needs headings over a wide arc to be told from the
   offset), ``f`` the front axle's share of the slip (a turn at a steady angle over the slope's
-  headings tells it: the front slip acts inside the tangent).
+  headings tells it: the front slip acts inside the tangent). Its regressor is the *measured*
+  angle, whose noise would bias least squares (errors in variables): the fit solves the
+  corrected score instead, with the noise's variance measured in the bag.
 
-The 95 % intervals come from the fit's covariance ``s^2 (J^T J)^-1``, widened for the residuals'
-correlation (an AR(1) effective sample size). Every fifth block of 5 s is held out of the fits
+The 95 % intervals come from the fit's covariance ``s^2 (J^T J)^-1`` (for the yaw fit the
+sandwich of its corrected score), widened for the residuals' correlation (an AR(1) effective
+sample size). Every fifth block of 5 s is held out of the fits
 and the model's NRMSE on it is the fit quality. A parameter the bag does not constrain (its
 interval wider than :data:`USEFUL_HALF_WIDTH`, or no excitation at all) is reported with the
 reason instead of a number.
@@ -338,6 +341,16 @@ def nrmse(measured: np.ndarray, modelled: np.ndarray, where: np.ndarray) -> floa
 class _Fit:
     x: np.ndarray
     sigma: np.ndarray  # 1-sigma, widened for correlated residuals; inf where unconstrained
+    covariance: np.ndarray | None = None  # of x, where the fit gives it whole
+
+
+def correlation_inflation(residuals: np.ndarray) -> float:
+    """``(1 + rho) / (1 - rho)`` for the residuals' lag-1 correlation ``rho`` (0 to 0.99): the
+    variance of a mean of AR(1) samples over that of white ones. Residuals of a step response
+    are correlated, and then their information is that of fewer samples."""
+    r = residuals
+    rho = float(np.clip(np.corrcoef(r[:-1], r[1:])[0, 1], 0.0, 0.99)) if r.size > 3 and np.std(r) > 0 else 0.0
+    return (1.0 + rho) / (1.0 - rho)
 
 
 def _least_squares(residuals: Callable[[np.ndarray], np.ndarray], x0: Sequence[float],
@@ -351,9 +364,7 @@ def _least_squares(residuals: Callable[[np.ndarray], np.ndarray], x0: Sequence[f
     r = result.fun
     n, p = r.size, result.x.size
     s2 = float(r @ r) / max(1, n - p)
-    # Residuals of a step response are correlated: the information is that of fewer samples.
-    rho = float(np.clip(np.corrcoef(r[:-1], r[1:])[0, 1], 0.0, 0.99)) if n > 3 and np.std(r) > 0 else 0.0
-    inflation = (1.0 + rho) / (1.0 - rho)
+    inflation = correlation_inflation(r)
     jac = np.asarray(result.jac, dtype=float)
     norms = np.linalg.norm(jac, axis=0)
     # A parameter the residuals do not depend on (no reversal for the play, say) is unconstrained.
@@ -501,6 +512,97 @@ def fit_drive(signals: Signals) -> FitReport:
 MIN_HEADING_SPAN = math.radians(120.0)  # headings needed to tell a slope's side slip from the offset
 MIN_SPEED_RATIO = 1.2  # fastest over slowest speed (95th / 5th percentile) to fit the understeer gradient
 FRONT_SLIP_SHARE_BOUND = 20.0  # |beta_F / (beta_F - beta_R)|: 1.5 for equal tyres and 3/4 of the load in front
+QUIET_AFTER_STEERING = 0.5  # [s] the angle's error is measured where no steering was commanded for this long
+MIN_QUIET_SAMPLES = 200  # fewer such samples: measured on all of them
+YAW_STEP_SHARE = 1e-4  # the yaw fit's difference steps, as a share of each parameter's scale
+
+
+def yaw_rate_of(x: np.ndarray, phi: np.ndarray, v: np.ndarray, psi: np.ndarray, wheelbase: float) -> np.ndarray:
+    """The yaw rate eq. 1 gives with the sideslip at both axles (docs/plant.md) [rad/s]: the net slip
+    n = beta_F - beta_R of the turn's tyre force and the slope's pull, shared as beta_F = f n,
+    beta_R = (f - 1) n; ``x`` = (gain, offset, understeer, A, B, f)."""
+    gain, offset, understeer, a, b, share = x
+    steered = np.tan(phi + offset)
+    net = -understeer * v**2 * steered + a * np.cos(psi) + b * np.sin(psi)
+    front, rear = share * net, (share - 1.0) * net
+    return v * gain * np.cos(rear) * (np.tan(phi + offset + front) - np.tan(rear)) / wheelbase
+
+
+def angle_error_variance(signals: Signals) -> float:
+    """The variance of the measured steering angle's error [rad^2] (the sensor's noise and its
+    rounding), from the bag itself: the second differences ``w_{k+1} - 2 w_k + w_{k-1}`` of white
+    errors have 6 times their variance, and the angle's own curvature hardly adds to them where the
+    steering stood still (no steering command since QUIET_AFTER_STEERING before; all samples if the
+    bag has too few such, as in a closed loop that steers all the time)."""
+    w, t = signals.steer_angle, signals.joint_t
+    if w.size < 3:
+        return 0.0
+    second = w[2:] - 2.0 * w[1:-1] + w[:-2]
+    moves = signals.cmd_t[signals.steer_cmd != 0.0]
+    quiet = np.ones(second.size, bool)
+    if moves.size:
+        last = np.searchsorted(moves, t[2:], side="right") - 1  # the last steering command up to each difference's end
+        quiet = (last < 0) | (moves[np.maximum(last, 0)] < t[:-2] - QUIET_AFTER_STEERING)
+    chosen = second[quiet] if quiet.sum() >= MIN_QUIET_SAMPLES else second
+    return float(np.mean(chosen**2) / 6.0)
+
+
+def interpolation_variance_share(t_from: np.ndarray, t_to: np.ndarray) -> np.ndarray:
+    """The share of a white error's variance left in ``np.interp(t_to, t_from, w)``: (1 - a)^2 + a^2
+    for an instant a of the way between two samples (1 on the samples themselves)."""
+    if t_from.size < 2:
+        return np.ones_like(t_to)
+    i = np.clip(np.searchsorted(t_from, t_to, side="right") - 1, 0, t_from.size - 2)
+    gap = np.diff(t_from)[i]
+    a = np.clip((t_to - t_from[i]) / np.where(gap > 0, gap, 1.0), 0.0, 1.0)
+    return (1.0 - a) ** 2 + a**2
+
+
+def central_jacobian(model: Callable[[np.ndarray], np.ndarray], x: np.ndarray, step: np.ndarray) -> np.ndarray:
+    """d model / d x by central differences, one column per parameter."""
+    columns = []
+    for j, h in enumerate(step):
+        e = np.zeros_like(x)
+        e[j] = h
+        columns.append((model(x + e) - model(x - e)) / (2.0 * h))
+    return np.stack(columns, axis=1)
+
+
+def corrected_score(model: Callable[[np.ndarray, np.ndarray], np.ndarray], x: np.ndarray, w: np.ndarray,
+                    y: np.ndarray, variance: np.ndarray, step: np.ndarray, dw: float = 1e-3,
+                    iterations: int = 20) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Least squares of ``y`` on ``model(x, w)`` with an error of ``variance`` in the regressor
+    ``w`` (errors in variables), corrected to first order in the variance, from the naive
+    solution ``x``. The naive estimating equation ``sum_i e_i J_i`` (``e = f(w) - y``,
+    ``J = df/dx``) has the expected value ``sum_i c_i``, ``c = var (f_w J_w + f_ww J / 2)``,
+    instead of 0 (expand ``f(w + u)`` to second order in ``u``); the corrected score
+    ``sum_i (e_i J_i - c_i) = 0`` is solved by Gauss-Newton steps (Carroll et al., Measurement
+    Error in Nonlinear Models, ch. 7; for a straight line it is the classical correction of
+    ``X^T X`` by ``n var``). Returns the solution, ``J`` there and the per-sample estimating
+    functions ``e_i J_i - c_i`` (rows) for the covariance."""
+    for _ in range(iterations):
+        jac = central_jacobian(lambda p: model(p, w), x, step)
+        ahead, behind, here = model(x, w + dw), model(x, w - dw), model(x, w)
+        slope, curvature = (ahead - behind) / (2.0 * dw), (ahead - 2.0 * here + behind) / dw**2
+        cross = (central_jacobian(lambda p: model(p, w + dw), x, step)
+                 - central_jacobian(lambda p: model(p, w - dw), x, step)) / (2.0 * dw)
+        scores = jac * (here - y)[:, None] - variance[:, None] * (slope[:, None] * cross + 0.5 * curvature[:, None] * jac)
+        shift = -np.linalg.solve(jac.T @ jac, scores.sum(axis=0))
+        x = x + shift
+        if np.all(np.abs(shift) <= 1e-3 * step):
+            break
+    return x, jac, scores
+
+
+def sandwich_covariance(jac: np.ndarray, scores: np.ndarray) -> np.ndarray:
+    """The sandwich ``(J^T J)^-1 (sum_i s_i s_i^T) (J^T J)^-1 n / (n - p)`` of an estimator whose
+    per-sample estimating functions ``s_i`` are the rows of ``scores``: honest where the
+    residuals' variance changes from sample to sample (White 1980, HC1), as the angle error's
+    share of the yaw fit's residuals does with speed and angle."""
+    n, p = scores.shape
+    centred = scores - scores.mean(axis=0)
+    bread = np.linalg.inv(jac.T @ jac)
+    return bread @ (centred.T @ centred) @ bread * n / max(1, n - p)
 
 
 def fit_yaw(signals: Signals) -> FitReport:
@@ -526,15 +628,6 @@ def fit_yaw(signals: Signals) -> FitReport:
     # inside the front tangent; a turn's slip alone hardly tells it (it is then taken as 1).
     with_share = with_slope
 
-    def curvature_term(x: np.ndarray) -> np.ndarray:  # rL/v as the model says
-        """eq. 1 with the sideslip at both axles (docs/plant.md): the net slip n = beta_F - beta_R
-        of the turn's tyre force and the slope's pull, shared as beta_F = f n, beta_R = (f - 1) n."""
-        gain, offset, understeer, a, b, share = x
-        steered = np.tan(phi + offset)
-        net = -understeer * v**2 * steered + a * np.cos(psi) + b * np.sin(psi)
-        front, rear = share * net, (share - 1.0) * net
-        return gain * np.cos(rear) * (np.tan(phi + offset + front) - np.tan(rear))
-
     def unpack(x: np.ndarray) -> np.ndarray:
         full = [x[0], x[1], 0.0, 0.0, 0.0, 1.0]
         i = 2
@@ -555,7 +648,27 @@ def fit_yaw(signals: Signals) -> FitReport:
              + ([FRONT_SLIP_SHARE_BOUND] if with_share else []))
     # Residual in yaw rate [rad/s]: the odometry's noise is in yaw rate.
     scale = [0.1, 0.005] + ([0.01] if with_understeer else []) + ([0.01, 0.01] if with_slope else []) + ([0.5] if with_share else [])
-    fit = _least_squares(lambda x: (v * curvature_term(unpack(x)) / L - r)[train], x0, (lower, upper), scale)
+
+    def model(x: np.ndarray, angle: np.ndarray) -> np.ndarray:
+        return yaw_rate_of(unpack(x), angle, v[train], psi[train], L)
+
+    naive = _least_squares(lambda x: model(x, phi[train]) - r[train], x0, (lower, upper), scale)
+    # The measured angle is a regressor here, and its error biases least squares (errors in
+    # variables): corrected with the error's variance measured in the bag (docs/identification.md, 3).
+    angle_variance = angle_error_variance(signals)
+    fit = replace(naive, covariance=np.diag(naive.sigma**2))
+    corrected = bool(np.isfinite(naive.sigma).all())  # a parameter the data leave free keeps its infinite sigma
+    if corrected:
+        variance = angle_variance * interpolation_variance_share(signals.joint_t, signals.odom_t)[train]
+        fitted, jac, scores = corrected_score(model, naive.x, phi[train], r[train], variance,
+                                              YAW_STEP_SHARE * np.asarray(scale))
+        fitted = np.clip(fitted, lower, upper)
+        # Its covariance: the sandwich of the corrected estimating functions.
+        covariance = sandwich_covariance(jac, scores) * correlation_inflation(model(fitted, phi[train]) - r[train])
+        fit = _Fit(fitted, np.sqrt(np.clip(np.diag(covariance), 0.0, None)), covariance)
+    if angle_variance > 0.0 and corrected:
+        notes.append(f"steering-angle error {math.degrees(math.sqrt(angle_variance)):.3g} deg (1 sigma, from the bag): "
+                     f"the yaw fit's offset corrected by {math.degrees(fitted[1] - naive.x[1]):+.2g} deg for it")
     x, sigma = unpack(fit.x), np.zeros(6)
     sigma[:2] = fit.sigma[:2]
     estimates = [_estimate("steer_offset", x[1], sigma[1]), _estimate("yaw_gain", x[0], sigma[0])]
@@ -572,13 +685,15 @@ def fit_yaw(signals: Signals) -> FitReport:
         a, b = x[3], x[4]
         s = math.hypot(a, b)
         # The (A, B) covariance, propagated to the magnitude and the azimuth (first order).
-        sa, sb = fit.sigma[i], fit.sigma[i + 1]
-        s_sigma = math.hypot(a * sa, b * sb) / s if s > 0 else max(sa, sb)
+        ab = fit.covariance[i:i + 2, i:i + 2]
+        s_sigma = math.sqrt(max(float(np.array([a, b]) @ ab @ np.array([a, b])), 0.0)) / s if s > 0 else float(
+            np.sqrt(ab.diagonal().max()))
         slip = _estimate("side_slip", s, s_sigma, 0.0)
         estimates.append(slip)
         if slip.identified and s > CONFIDENCE_Z * s_sigma:
             azimuth = math.atan2(a, -b)  # s sin(psi_d - psi) = A cos(psi) + B sin(psi)
-            az_sigma = math.hypot(b * sa, a * sb) / (s * s)
+            turn = np.array([-b, a]) / (s * s)  # d azimuth / d (A, B)
+            az_sigma = math.sqrt(max(float(turn @ ab @ turn), 0.0))
             estimates.append(Estimate("side_slip_downhill_azimuth", azimuth, azimuth - CONFIDENCE_Z * az_sigma,
                                       azimuth + CONFIDENCE_Z * az_sigma))
         else:
@@ -597,7 +712,7 @@ def fit_yaw(signals: Signals) -> FitReport:
     else:
         estimates.append(Estimate("front_slip_share", None, reason=(
             "needs a slope's side slip over headings of 120 deg: taken as 1 (all the slip at the front axle)")))
-    modelled = v * curvature_term(x) / L
+    modelled = yaw_rate_of(x, phi, v, psi, L)
     report = FitReport("yaw", estimates, samples=int(train.sum()), t=signals.odom_t, measured=r, modelled=modelled,
                        held_out=held & use, notes=notes)
     report.nrmse_train = nrmse(r, modelled, train)
@@ -736,6 +851,14 @@ def summary_lines(result: Identification) -> list[str]:
     return lines
 
 
+def _yaml_number(value: float) -> str:
+    """``value`` as YAML reads a float: PyYAML takes ``9e-05`` (no dot) for a string."""
+    text = repr(float(value))
+    if "e" in text:
+        text = f"{value:.12f}".rstrip("0")
+    return text + "0" if text.endswith(".") else text
+
+
 def profile_text(result: Identification) -> str:
     """identified.yaml: a realism profile (config/realism format) of the identified tractor."""
     values, numbers = result.profile_values(), result.controller_numbers()
@@ -751,13 +874,13 @@ def profile_text(result: Identification) -> str:
     lines += ["dynamics_node:", "  ros__parameters:"]
     for name, value in values.items():
         e = result.estimates[name]
-        lines.append(f"    {name}: {value!r}  # [{UNITS[name]}] 95 % interval [{e.low:.5g}, {e.high:.5g}]"
+        lines.append(f"    {name}: {_yaml_number(value)}  # [{UNITS[name]}] 95 % interval [{e.low:.5g}, {e.high:.5g}]"
                      + (f"; {e.reason}" if e.reason else ""))
     if not values:
         lines[-1] = "  ros__parameters: {}"
     lines += ["controller_node:", "  ros__parameters:"]
     for name, value in numbers.items():
-        lines.append(f"    {name}: {value!r}  # [s]")
+        lines.append(f"    {name}: {_yaml_number(value)}  # [s]")
     if not numbers:
         lines[-1] = "  ros__parameters: {}"
     return "\n".join(lines) + "\n"
