@@ -54,6 +54,7 @@ CONTROLLER_MODES = CONTROLLERS + ("excitation",)
 # the topic each names.
 GOAL_SETTLE_TIME = 0.5  # [s] near the goal: the shortest approach, and the low-pass of speed and drive
 STALE_MODES = {"stale_odometry": "odom", "stale_reference": "reference", "stale_joints": "joint_states"}
+STALE_EVENT_NAMES = {mode: f"{mode}_events" for mode in STALE_MODES}  # the status's count of entries into each
 
 _FIELD_DOC = {
     # FuzzyPidParams
@@ -437,11 +438,12 @@ class ControllerLogic:
     def _check_inputs(self, now_ns: int) -> str | None:
         """None if the inputs are fresh, else the mode that says what is missing."""
         needs_reference = getattr(self.tracker, "needs_reference", True)  # an excitation programme does not
-        missing = [name for name, value in (("odometry", self.odometry), ("reference", self.reference))
-                   if value is None and (needs_reference or name != "reference")]
-        if self.tracker.needs_path and not self.has_path:
-            missing.append("planned path")
-        if missing:
+        needs_path = self.tracker.needs_path and not self.has_path
+        if self.odometry is None or (self.reference is None and needs_reference) or needs_path:
+            missing = [name for name, value in (("odometry", self.odometry), ("reference", self.reference))
+                       if value is None and (needs_reference or name != "reference")]
+            if needs_path:
+                missing.append("planned path")
             self.reason = "waiting for " + " and ".join(missing)
             return "waiting"
         assert self.odometry is not None and self.odom_received_ns is not None
@@ -517,12 +519,11 @@ class ControllerLogic:
             return None
         command = self.tick(now_ns)
         self.commands_sent += 1
-        return CommandRecord(
+        return CommandRecord(  # positional: one per odometry message (engaged, parameters_revision last)
             command, "odometry", now_ns, sample.stamp_ns,
             self.joints.stamp_ns if self.joints is not None else -1,
             self.reference.stamp_ns if self.reference is not None else -1,
-            self.twist_stamp_ns, self.commands_sent - 1, engaged=self.engaged,
-            parameters_revision=self.parameters_revision,
+            self.twist_stamp_ns, self.commands_sent - 1, self.engaged, self.parameters_revision,
         )
 
     def watchdog(self, now_ns: int) -> CommandRecord | None:
@@ -609,15 +610,15 @@ class ControllerLogic:
             level = "warn"
         values: dict[str, float | int | str] = {"controller": self.tracker.name, "mode": self.mode}
         values.update(self.last_values)
-        values.update(
-            rejected_total=self.rejected.total,
-            rejected_non_finite=self.rejected.non_finite,
-            rejected_stamp_backwards=self.rejected.stamp_backwards,
-            rejected_reference_jump=self.rejected.reference_jump,
-            rejected_malformed=self.rejected.malformed,
-            stale_events=self.stale_events,
-            **{f"{mode}_events": count for mode, count in self.stale_counts.items()},
-        )
+        rejected = self.rejected
+        values["rejected_total"] = rejected.total
+        values["rejected_non_finite"] = rejected.non_finite
+        values["rejected_stamp_backwards"] = rejected.stamp_backwards
+        values["rejected_reference_jump"] = rejected.reference_jump
+        values["rejected_malformed"] = rejected.malformed
+        values["stale_events"] = self.stale_events
+        for mode, count in self.stale_counts.items():
+            values[STALE_EVENT_NAMES[mode]] = count
         if self.parameters_revision:
             values["parameters_revision"] = self.parameters_revision
         if self.cusps.seen:

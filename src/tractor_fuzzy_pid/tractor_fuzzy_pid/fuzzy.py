@@ -136,7 +136,19 @@ def infer(e: float, e_dot: float, outputs: tuple[bool, bool, bool] = (True, True
 def gain_tuner(outputs: tuple[bool, bool, bool] = (True, True, True)) -> Callable[[float, float], list[float]]:
     """:func:`infer` for one selection of outputs, as ``tune(e, e_dot) -> [dKp, dKi, dKd]``
     (each PID loop holds one: it runs at every control step)."""
-    tables = tuple((out, _RULE_TABLES[out]) for out in range(3) if outputs[out])
+    # Table 1's cells as the tuner reads them: for e' in set j and e in set i, the output sets
+    # of the four rules that can fire, (j, i), (j, i + 1), (j + 1, i), (j + 1, i + 1), for each
+    # selected output (looked up once per step instead of four times per output).
+    tables = tuple(_RULE_TABLES[out] for out in range(3) if outputs[out])
+    selected = tuple(out for out in range(3) if outputs[out])
+    cells = tuple(
+        tuple(
+            tuple((out, rules[j][i], rules[j][i + 1], rules[j + 1][i], rules[j + 1][i + 1])
+                  for out, rules in zip(selected, tables))
+            for i in range(6)
+        )
+        for j in range(6)
+    )
 
     def tune(e: float, e_dot: float) -> list[float]:
         # The four rules that can fire: e in sets i, i + 1 and e' in sets j, j + 1 (a rule
@@ -148,21 +160,15 @@ def gain_tuner(outputs: tuple[bool, bool, bool] = (True, True, True)) -> Callabl
         s01 = e_low if e_low < de_high else de_high
         s11 = e_high if e_high < de_high else de_high
         crisp = [0.0, 0.0, 0.0]
-        for out, rules in tables:
-            row0, row1 = rules[j], rules[j + 1]  # rows by e', columns by e
+        for out, k00, k10, k01, k11 in cells[j][i]:
             clips = [0.0, 0.0, 0.0]  # N, Z, P; aggregation = max
-            k = row0[i]
-            if s00 > clips[k]:
-                clips[k] = s00
-            k = row0[i + 1]
-            if s10 > clips[k]:
-                clips[k] = s10
-            k = row1[i]
-            if s01 > clips[k]:
-                clips[k] = s01
-            k = row1[i + 1]
-            if s11 > clips[k]:
-                clips[k] = s11
+            clips[k00] = s00  # the first rule: every clip is still 0, s00 >= 0
+            if s10 > clips[k10]:
+                clips[k10] = s10
+            if s01 > clips[k01]:
+                clips[k01] = s01
+            if s11 > clips[k11]:
+                clips[k11] = s11
             crisp[out] = centroid(clips[0], clips[1], clips[2])
         return crisp
 

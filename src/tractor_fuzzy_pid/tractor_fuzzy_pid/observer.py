@@ -22,6 +22,7 @@ course, heading plus crab, is what the positions say it is.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -48,6 +49,13 @@ class ObserverParams:
     crab_process_noise: float = 0.0
     curvature_process_noise: float = 0.0
     max_prediction: float = 0.5
+
+    @functools.cached_property
+    def variance_rates(self) -> tuple[float, float, float, float]:
+        """The process noises squared: the variance each adds per second of prediction, of the
+        position, heading, crab angle and curvature offset [m^2/s, rad^2/s, rad^2/s, 1/m^2/s]."""
+        return (self.position_process_noise**2, self.heading_process_noise**2, self.crab_process_noise**2,
+                self.curvature_process_noise**2)
 
 
 class Pose(NamedTuple):
@@ -102,23 +110,21 @@ class PoseObserver:
     def update(self, measured: Pose, stamp: float, position_var: float, yaw_var: float,
                speed: float, curvature: float) -> Pose:
         """Take a measurement of the pose at ``stamp`` [s] with its variances [m^2, rad^2]."""
-        p = self.params
+        q_position, q_heading, q_crab, q_curvature = self.params.variance_rates
         if self.pose is None or stamp <= self.stamp or (position_var <= 0.0 and yaw_var <= 0.0):
             self.pose, self.position_var = measured, position_var
-            self.lateral = (position_var, 0.0, p.crab_process_noise**2)
-            self.heading = (yaw_var, 0.0, p.curvature_process_noise**2)
+            self.lateral = (position_var, 0.0, q_crab)
+            self.heading = (yaw_var, 0.0, q_curvature)
         else:
             dt = stamp - self.stamp
             prior = predict(self.pose, self.speed, self.curvature + self.curvature_offset, dt, self.crab)
-            p_pos = self.position_var + p.position_process_noise**2 * dt
+            p_pos = self.position_var + q_position * dt
             k_pos = p_pos / (p_pos + position_var) if position_var > 0.0 else 1.0
             # Across the course: lateral position and crab (lateral' = v crab).
             self.lateral, k_lat, k_crab = _two_state_update(
-                self.lateral, self.speed * dt, p.position_process_noise**2 * dt, p.crab_process_noise**2 * dt,
-                position_var)
+                self.lateral, self.speed * dt, q_position * dt, q_crab * dt, position_var)
             self.heading, k_yaw, k_offset = _two_state_update(
-                self.heading, self.speed * dt, p.heading_process_noise**2 * dt, p.curvature_process_noise**2 * dt,
-                yaw_var)
+                self.heading, self.speed * dt, q_heading * dt, q_curvature * dt, yaw_var)
             course = prior.yaw + self.crab
             c, s = math.cos(course), math.sin(course)
             dx, dy = measured.x - prior.x, measured.y - prior.y

@@ -60,9 +60,9 @@ class Segment:
             return self
         return replace(self, yaw=self.yaw + math.pi, k0=-self.k0, k1=-self.k1, direction=1)
 
-    @property
+    @functools.cached_property
     def sharpness(self) -> float:
-        """dkappa/ds [1/m^2]."""
+        """dkappa/ds [1/m^2] (kept: the reference asks for it at every tick)."""
         return (self.k1 - self.k0) / self.length if self.length > 0.0 else 0.0
 
     def curvature(self, s: np.ndarray | float) -> np.ndarray | float:

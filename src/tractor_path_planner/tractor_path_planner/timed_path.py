@@ -31,6 +31,7 @@ exactly as it publishes the paper's reference.
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -186,7 +187,7 @@ class TimedPath:
     def length(self) -> float:
         return self.starts[-1]
 
-    @property
+    @functools.cached_property
     def duration(self) -> float:
         last = self.phases[-1]
         return last.t0 + last.duration

@@ -49,6 +49,7 @@ from tractor_sil.faults import FaultPlan
 from tractor_sil.metrics import TraceBuilder
 
 Handler = Callable[[Any, int], None]
+FULL_COLLECTIONS_NEVER = 2**30  # gc threshold of the oldest generation during the loop: no full collection
 EXCITATION_STOP_TIME = 3.0  # [s] recorded after an excitation programme ends: the tractor comes to rest
 
 
@@ -200,15 +201,21 @@ class Bus:
 def _collector_skips_setup() -> Iterator[None]:
     """During the loop, Python's cyclic garbage collector no longer walks the objects that
     exist before it (the typestore, numpy, shapely: the bulk of the heap) at each of its
-    collections (``gc.freeze``); the loop's own garbage is collected as usual. About 5 %
-    of an unrecorded run. Left alone if the program has frozen objects of its own."""
+    collections (``gc.freeze``), nor, in full collections, the samples the loop keeps for the
+    metrics (named tuples, which the collector tracks for good: some 400 000 on a 30 min field
+    run, walked again at every full collection, about 4 % of the run); the loop's own garbage
+    is collected as usual by the younger generations. About 9 % of an unrecorded run. Left
+    alone if the program has frozen objects of its own."""
     if gc.get_freeze_count():
         yield
         return
+    thresholds = gc.get_threshold()
     gc.freeze()
+    gc.set_threshold(thresholds[0], thresholds[1], FULL_COLLECTIONS_NEVER)
     try:
         yield
     finally:
+        gc.set_threshold(*thresholds)
         gc.unfreeze()
 
 
@@ -362,12 +369,13 @@ class Simulation:
 
         interface = str(self.parameters["controller_node"].get("command_interface", "float64"))
         creep = float(self.parameters["controller_node"].get("twist_creep_speed", 0.0))
+        driver_form = interface != "float64"  # with float64 the two Float64 commands are all there is
 
         def publish_commands(record: CommandRecord | None, now: int) -> None:
             if record is not None:
                 for key, value in controller_io.command_samples(record, with_log=recording):
                     bus.publish(topic[key], now, value)
-                driver = controller_io.driver_command(controller, record, interface, creep)
+                driver = controller_io.driver_command(controller, record, interface, creep) if driver_form else None
                 if driver is not None:  # a driver's form of the command (command_interface)
                     bus.publish(topic[driver[0]], now, driver[1])
 
