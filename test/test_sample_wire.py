@@ -172,3 +172,27 @@ def test_a_run_reports_its_loop_apart_from_what_comes_before_it():
     result = prepare_simulation("straight").run(None, 2.0)
     assert 0.0 < result.loop_wall_time_s <= result.wall_time_s
     assert result.loop_realtime_factor >= result.realtime_factor
+
+
+@pytest.mark.parametrize("record", [False, True])
+def test_the_loop_leaves_nothing_for_the_paused_garbage_collector(tmp_path, record):
+    """The runner pauses Python's cyclic collector during its loop (runner._collector_paused):
+    safe only while the loop makes no reference cycles. A run of 40 s leaves no more cyclic
+    garbage than one of 1 s (what a run sets up, the same for both), on either wire."""
+    import gc
+
+    def cyclic_garbage(duration, name):
+        simulation = prepare_simulation("n_shape", controller="improved")
+        gc.collect()
+        gc.disable()
+        try:
+            result = simulation.run(tmp_path / name if record else None, duration)
+            found = gc.collect()
+        finally:
+            gc.enable()
+        assert result.sim_time_s == pytest.approx(duration)
+        return found
+
+    cyclic_garbage(1.0, "warm-up")  # first-time imports and caches
+    assert cyclic_garbage(40.0, "long") == cyclic_garbage(1.0, "short")
+    assert gc.isenabled()

@@ -49,7 +49,6 @@ from tractor_sil.faults import FaultPlan
 from tractor_sil.metrics import TraceBuilder
 
 Handler = Callable[[Any, int], None]
-FULL_COLLECTIONS_NEVER = 2**30  # gc threshold of the oldest generation during the loop: no full collection
 EXCITATION_STOP_TIME = 3.0  # [s] recorded after an excitation programme ends: the tractor comes to rest
 
 
@@ -198,25 +197,19 @@ class Bus:
 
 
 @contextlib.contextmanager
-def _collector_skips_setup() -> Iterator[None]:
-    """During the loop, Python's cyclic garbage collector no longer walks the objects that
-    exist before it (the typestore, numpy, shapely: the bulk of the heap) at each of its
-    collections (``gc.freeze``), nor, in full collections, the samples the loop keeps for the
-    metrics (named tuples, which the collector tracks for good: some 400 000 on a 30 min field
-    run, walked again at every full collection, about 4 % of the run); the loop's own garbage
-    is collected as usual by the younger generations. About 9 % of an unrecorded run. Left
-    alone if the program has frozen objects of its own."""
-    if gc.get_freeze_count():
-        yield
-        return
-    thresholds = gc.get_threshold()
-    gc.freeze()
-    gc.set_threshold(thresholds[0], thresholds[1], FULL_COLLECTIONS_NEVER)
+def _collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector is paused during the loop. The loop makes no reference
+    cycles (its garbage goes by reference counting; tested), so the collector's runs would find
+    nothing and only walk what the loop keeps: the heap set up before it (the typestore, numpy,
+    shapely) and the samples kept for the metrics (named tuples, tracked for good: some 400 000
+    on a 30 min field run). About 8 % of an unrecorded run."""
+    was_enabled = gc.isenabled()
+    gc.disable()
     try:
         yield
     finally:
-        gc.set_threshold(*thresholds)
-        gc.unfreeze()
+        if was_enabled:
+            gc.enable()
 
 
 def check_can_reverse(planner: PlannerLogic, controller: ControllerLogic, source: str) -> None:
@@ -324,7 +317,7 @@ class Simulation:
                 wire = "messages" if recorder is not None else "samples"
             bus = Bus(recorder, tracer, self.faults, wire)
             self._publish_identity(bus)
-            with _collector_skips_setup():
+            with _collector_paused():
                 loop_start = time.perf_counter()
                 interrupted = self._loop(bus, duration, progress, stop_requested)
                 loop_wall = time.perf_counter() - loop_start
