@@ -104,17 +104,23 @@ class Segment:
         if self.direction < 0:
             return self.travelled.point(s)
         k = 0.5 * (self.k0 + self.k1)
+        cos_yaw, sin_yaw = self._start_direction
         if self.k0 == self.k1 == 0.0:
-            return self.x + s * math.cos(self.yaw), self.y + s * math.sin(self.yaw)
+            return self.x + s * cos_yaw, self.y + s * sin_yaw
         if abs(self.k1 - self.k0) < CLOTHOID_EPS * self.length and abs(k) >= STRAIGHT_EPS:
             theta = self.yaw + k * s
-            return self.x + (math.sin(theta) - math.sin(self.yaw)) / k, self.y - (math.cos(theta) - math.cos(self.yaw)) / k
+            return self.x + (math.sin(theta) - sin_yaw) / k, self.y - (math.cos(theta) - cos_yaw) / k
         # a clothoid: position()'s arithmetic on one float, with the segment's constants kept
         scale, shift, cos_v, sin_v, s_start, c_start, sign, fresnel = self._clothoid
         s_end, c_end = fresnel((s + shift) / scale)
         d_c = c_end - c_start
         d_s = sign * (s_end - s_start)
         return float(self.x + scale * (cos_v * d_c - sin_v * d_s)), float(self.y + scale * (sin_v * d_c + cos_v * d_s))
+
+    @functools.cached_property
+    def _start_direction(self) -> tuple[float, float]:
+        """(cos yaw, sin yaw) of the start heading: what :meth:`point` of a line or an arc needs."""
+        return math.cos(self.yaw), math.sin(self.yaw)
 
     @functools.cached_property
     def _clothoid(self) -> tuple:

@@ -57,7 +57,9 @@ class Phase:
     duration: float  # [s]
 
     def at(self, t: float) -> tuple[float, float, float]:
-        tau = min(max(t - self.t0, 0.0), self.duration)
+        tau = t - self.t0
+        tau = 0.0 if 0.0 > tau else tau  # min(max(tau, 0), duration), without the builtins' calls
+        tau = self.duration if self.duration < tau else tau
         return self.s0 + self.v0 * tau + 0.5 * self.a * tau * tau, self.v0 + self.a * tau, self.a
 
 
