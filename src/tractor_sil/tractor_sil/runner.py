@@ -110,6 +110,7 @@ class Bus:
         self._drop = {TOPIC_BY_KEY[k].name: v for k, v in self.faults.drop.items()}
         self._delay_ns = {TOPIC_BY_KEY[k].name: seconds_to_ns(v) for k, v in self.faults.delay.items()}
         self._faulty = bool(self._drop or self._delay_ns)
+        self._direct = self.on_samples and not self._faulty  # publish's hot path: straight to the readers
         self.in_flight: list[tuple[int, int, TopicSpec, Any, bool]] = []  # (due, order, topic, payload, encoded)
         self._order = 0
         self._routes: dict[str, tuple[Callable[[Any], Any], list[Handler]]] = {}  # see _route
@@ -121,9 +122,7 @@ class Bus:
 
     def publish(self, topic: TopicSpec, stamp_ns: int, sample: Any) -> None:
         """Publish a sample of ``topic`` (one ``tractor_common.wire.ENCODE`` takes)."""
-        if self._faulty:
-            self._send(topic, stamp_ns, sample, False)
-        elif self.on_samples:  # the hot path: _deliver's sample branch, inline (about 3 % of a run)
+        if self._direct:  # the hot path: _deliver's sample branch, inline (about 3 % of a run)
             name = topic.name
             self.counts[name] += 1
             as_received, sinks = self._routes.get(name) or self._route(topic)
@@ -131,6 +130,8 @@ class Bus:
                 value = as_received(sample)
                 for sink in sinks:
                     sink(value, stamp_ns)
+        elif self._faulty:
+            self._send(topic, stamp_ns, sample, False)
         else:
             self._deliver(topic, stamp_ns, sample, False)
 
@@ -358,7 +359,7 @@ class Simulation:
         dynamics, planner, controller = self.dynamics, self.planner, self.controller
 
         recording = bus.recorder is not None  # unrecorded, /tf and the command log have no reader
-        odom_tf = self.dynamics_config.publish_odom_tf
+        with_tf = recording and self.dynamics_config.publish_odom_tf
 
         interface = str(self.parameters["controller_node"].get("command_interface", "float64"))
         creep = float(self.parameters["controller_node"].get("twist_creep_speed", 0.0))
@@ -430,7 +431,7 @@ class Simulation:
                 for sample in localisation():
                     if noise is not None:
                         sample = dynamics_io.noisy_odometry(sample, noise, faults.odom_position_noise, faults.odom_yaw_noise)
-                    for key, value in dynamics_io.localisation_samples(sample, with_tf=recording and odom_tf):
+                    for key, value in dynamics_io.localisation_samples(sample, with_tf):
                         if freezes and key == "odom":
                             if faults.frozen(now / NS_PER_S) and last_odom is not None:
                                 value = last_odom  # a hung driver republishes its last message
