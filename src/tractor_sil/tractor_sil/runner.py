@@ -203,7 +203,7 @@ def _collector_paused() -> Iterator[None]:
     cycles (its garbage goes by reference counting; tested), so the collector's runs would find
     nothing and only walk what the loop keeps: the heap set up before it (the typestore, numpy,
     shapely) and the samples kept for the metrics (named tuples, tracked for good: some 400 000
-    on a 30 min field run). About 8 % of an unrecorded run."""
+    on a 30 min field run): about 6 % of that run's time."""
     was_enabled = gc.isenabled()
     gc.disable()
     try:
