@@ -179,12 +179,13 @@ class TraceBuilder:
 
     def _add_status(self, report: StatusReport, log_time_ns: int) -> None:
         self._reports.append(report)
-        numbers = {}  # the numeric values as floats (most are floats already: taken as they are)
+        numbers = dict(report.values)  # the numeric values as floats (most are floats already: kept as they are)
         for k, v in report.values.items():
-            if type(v) is float:
-                numbers[k] = v
-            elif isinstance(v, (int, float)):
-                numbers[k] = float(v)
+            if type(v) is not float:
+                if isinstance(v, (int, float)):
+                    numbers[k] = float(v)
+                else:
+                    del numbers[k]
         self._status.append((report.stamp_ns / NS_PER_S, numbers))
 
     def final_status(self) -> StatusReport | None:
