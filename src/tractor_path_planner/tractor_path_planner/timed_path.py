@@ -31,6 +31,7 @@ exactly as it publishes the paper's reference.
 from __future__ import annotations
 
 import bisect
+import functools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -56,7 +57,9 @@ class Phase:
     duration: float  # [s]
 
     def at(self, t: float) -> tuple[float, float, float]:
-        tau = min(max(t - self.t0, 0.0), self.duration)
+        tau = t - self.t0
+        tau = 0.0 if 0.0 > tau else tau  # min(max(tau, 0), duration), without the builtins' calls
+        tau = self.duration if self.duration < tau else tau
         return self.s0 + self.v0 * tau + 0.5 * self.a * tau * tau, self.v0 + self.a * tau, self.a
 
 
@@ -186,7 +189,7 @@ class TimedPath:
     def length(self) -> float:
         return self.starts[-1]
 
-    @property
+    @functools.cached_property
     def duration(self) -> float:
         last = self.phases[-1]
         return last.t0 + last.duration

@@ -110,6 +110,7 @@ class Bus:
         self._drop = {TOPIC_BY_KEY[k].name: v for k, v in self.faults.drop.items()}
         self._delay_ns = {TOPIC_BY_KEY[k].name: seconds_to_ns(v) for k, v in self.faults.delay.items()}
         self._faulty = bool(self._drop or self._delay_ns)
+        self._direct = self.on_samples and not self._faulty  # publish's hot path: straight to the readers
         self.in_flight: list[tuple[int, int, TopicSpec, Any, bool]] = []  # (due, order, topic, payload, encoded)
         self._order = 0
         self._routes: dict[str, tuple[Callable[[Any], Any], list[Handler]]] = {}  # see _route
@@ -121,9 +122,7 @@ class Bus:
 
     def publish(self, topic: TopicSpec, stamp_ns: int, sample: Any) -> None:
         """Publish a sample of ``topic`` (one ``tractor_common.wire.ENCODE`` takes)."""
-        if self._faulty:
-            self._send(topic, stamp_ns, sample, False)
-        elif self.on_samples:  # the hot path: _deliver's sample branch, inline (about 3 % of a run)
+        if self._direct:  # the hot path: _deliver's sample branch, inline (about 3 % of a run)
             name = topic.name
             self.counts[name] += 1
             as_received, sinks = self._routes.get(name) or self._route(topic)
@@ -131,6 +130,8 @@ class Bus:
                 value = as_received(sample)
                 for sink in sinks:
                     sink(value, stamp_ns)
+        elif self._faulty:
+            self._send(topic, stamp_ns, sample, False)
         else:
             self._deliver(topic, stamp_ns, sample, False)
 
@@ -197,19 +198,19 @@ class Bus:
 
 
 @contextlib.contextmanager
-def _collector_skips_setup() -> Iterator[None]:
-    """During the loop, Python's cyclic garbage collector no longer walks the objects that
-    exist before it (the typestore, numpy, shapely: the bulk of the heap) at each of its
-    collections (``gc.freeze``); the loop's own garbage is collected as usual. About 5 %
-    of an unrecorded run. Left alone if the program has frozen objects of its own."""
-    if gc.get_freeze_count():
-        yield
-        return
-    gc.freeze()
+def _collector_paused() -> Iterator[None]:
+    """Python's cyclic garbage collector is paused during the loop. The loop makes no reference
+    cycles (its garbage goes by reference counting; tested), so the collector's runs would find
+    nothing and only walk what the loop keeps: the heap set up before it (the typestore, numpy,
+    shapely) and the samples kept for the metrics (named tuples, tracked for good: some 400 000
+    on a 30 min field run): about 6 % of that run's time."""
+    was_enabled = gc.isenabled()
+    gc.disable()
     try:
         yield
     finally:
-        gc.unfreeze()
+        if was_enabled:
+            gc.enable()
 
 
 def check_can_reverse(planner: PlannerLogic, controller: ControllerLogic, source: str) -> None:
@@ -317,7 +318,7 @@ class Simulation:
                 wire = "messages" if recorder is not None else "samples"
             bus = Bus(recorder, tracer, self.faults, wire)
             self._publish_identity(bus)
-            with _collector_skips_setup():
+            with _collector_paused():
                 loop_start = time.perf_counter()
                 interrupted = self._loop(bus, duration, progress, stop_requested)
                 loop_wall = time.perf_counter() - loop_start
@@ -358,16 +359,17 @@ class Simulation:
         dynamics, planner, controller = self.dynamics, self.planner, self.controller
 
         recording = bus.recorder is not None  # unrecorded, /tf and the command log have no reader
-        odom_tf = self.dynamics_config.publish_odom_tf
+        with_tf = recording and self.dynamics_config.publish_odom_tf
 
         interface = str(self.parameters["controller_node"].get("command_interface", "float64"))
         creep = float(self.parameters["controller_node"].get("twist_creep_speed", 0.0))
+        driver_form = interface != "float64"  # with float64 the two Float64 commands are all there is
 
         def publish_commands(record: CommandRecord | None, now: int) -> None:
             if record is not None:
                 for key, value in controller_io.command_samples(record, with_log=recording):
                     bus.publish(topic[key], now, value)
-                driver = controller_io.driver_command(controller, record, interface, creep)
+                driver = controller_io.driver_command(controller, record, interface, creep) if driver_form else None
                 if driver is not None:  # a driver's form of the command (command_interface)
                     bus.publish(topic[driver[0]], now, driver[1])
 
@@ -429,7 +431,7 @@ class Simulation:
                 for sample in localisation():
                     if noise is not None:
                         sample = dynamics_io.noisy_odometry(sample, noise, faults.odom_position_noise, faults.odom_yaw_noise)
-                    for key, value in dynamics_io.localisation_samples(sample, with_tf=recording and odom_tf):
+                    for key, value in dynamics_io.localisation_samples(sample, with_tf):
                         if freezes and key == "odom":
                             if faults.frozen(now / NS_PER_S) and last_odom is not None:
                                 value = last_odom  # a hung driver republishes its last message
