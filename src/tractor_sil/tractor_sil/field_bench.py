@@ -188,7 +188,9 @@ def planning_time(log: Callable[[str], None]) -> dict[str, Any]:
     return {"area_ha": field.boundary.area / 1e4, "wall_s": wall, "swaths": len(plan.swaths)}
 
 
-def long_run_rtf(log: Callable[[str], None]) -> dict[str, Any]:
+def long_run_rtf(log: Callable[[str], None], repeats: int = 3) -> dict[str, Any]:
+    """The ~30 min field run's loop real-time factor, the best of ``repeats`` runs of the same plan
+    (as the runner's other speed figures: a shared machine's noise only ever slows a run down)."""
     from tractor_path_planner.field_plan import PlanOptions
     from tractor_path_planner.plan_files import write_plan
     from tractor_sil.field_cli import make_plan
@@ -197,16 +199,21 @@ def long_run_rtf(log: Callable[[str], None]) -> dict[str, Any]:
     with tempfile.TemporaryDirectory() as folder:
         plan = make_plan(_fields_dir() / "irregular.geojson", PlanOptions())
         scenario = str(write_plan(plan, Path(folder))[0])
-        started = time.perf_counter()
-        simulation = prepare_simulation(scenario, controller="improved")
-        setup = time.perf_counter() - started  # loading and checking: not the run's
-        result = simulation.run(None, min(LONG_RUN_S, simulation.default_duration))
+        best = None
+        for _ in range(repeats):
+            started = time.perf_counter()
+            simulation = prepare_simulation(scenario, controller="improved")
+            setup = time.perf_counter() - started  # loading and checking: not the run's
+            result = simulation.run(None, min(LONG_RUN_S, simulation.default_duration))
+            if best is None or result.loop_realtime_factor > best[0].loop_realtime_factor:
+                best = (result, setup)
+    result, setup = best
     # the loop's real-time factor: set-up, opening the bag and the identity are not the run's speed
-    log(f"  irregular field, {result.sim_time_s:.0f} s simulated unrecorded: {result.loop_realtime_factor:.0f}x real "
-        f"time ({result.loop_wall_time_s:.2f} s for the loop; {result.wall_time_s - result.loop_wall_time_s:.2f} s "
-        f"before it in the run and {setup:.2f} s of set-up not counted)")
+    log(f"  irregular field, {result.sim_time_s:.0f} s simulated unrecorded, best of {repeats}: "
+        f"{result.loop_realtime_factor:.0f}x real time ({result.loop_wall_time_s:.2f} s for the loop; "
+        f"{result.wall_time_s - result.loop_wall_time_s:.2f} s before it in the run and {setup:.2f} s of set-up not counted)")
     return {"sim_time_s": result.sim_time_s, "rtf": result.loop_realtime_factor, "setup_s": setup,
-            "run_rtf": result.realtime_factor}
+            "run_rtf": result.realtime_factor, "repeats": repeats}
 
 
 def headland_pass_plans(log: Callable[[str], None]) -> list[dict[str, Any]]:
@@ -337,6 +344,6 @@ def markdown_lines(section: dict[str, Any]) -> list[str]:
     lines += ["", f"Planning a {p['area_ha']:.0f} ha field with auto angle and headland: {p['wall_s']:.2f} s ({p['swaths']} swaths)."]
     if section.get("long_run"):
         r = section["long_run"]
-        lines.append(f"A {r['sim_time_s']:.0f} s field run, unrecorded: {r['rtf']:.0f}x real time"
+        lines.append(f"A {r['sim_time_s']:.0f} s field run, unrecorded, best of {r.get('repeats', 1)}: {r['rtf']:.0f}x real time"
                      + (f" (set-up of {r['setup_s']:.2f} s not counted)." if r.get("setup_s") is not None else "."))
     return lines
