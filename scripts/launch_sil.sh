@@ -5,7 +5,7 @@
 #   scripts/launch_sil.sh [--rtf X] [--duration S] [--realism NAME|FILE] [--controller NAME]
 #                         [--feasible-blends] [--program NAME|FILE] [--localisation direct|robot_localization]
 #                         [--command-interface float64|ackermann|twist|isobus]
-#                         [--until-stopped] [SCENARIO] [BAG_DIR]
+#                         [--until-stopped] [--disengaged] [SCENARIO] [BAG_DIR]
 #       SCENARIO   name in config/scenarios (of this source tree) or a YAML path (default n_shape)
 #       BAG_DIR    bag to create (default runs/ros-<time>/bag)
 #       --rtf X    simulated seconds per wall second (default 1; 5 runs a 400 s scenario in 80 s)
@@ -17,6 +17,9 @@
 #       --program NAME|FILE  play the excitation programme config/excitation/NAME.yaml instead of
 #                      tracking (controller: excitation; docs/identification.md); lasts the programme
 #       --until-stopped  run until Ctrl-C instead
+#       --disengaged   start as a real tractor does: zero commands and the reference held at its
+#                      start until `ros2 service call /tractor/controller/engage std_srvs/srv/SetBool
+#                      "{data: true}"` (controller_node.engage_on_start false, planner_node.wait_for_engage true)
 #       --localisation direct|robot_localization  direct (default): the controller reads the
 #                      dynamics' /tractor/odom; robot_localization: the dynamics publishes a real
 #                      tractor's raw sensors (NavSatFix, Imu, wheel odometry), ekf_node and
@@ -56,6 +59,7 @@ controller=""
 feasible_blends=""
 program=""
 self_stop=true
+disengaged=""
 positional=()
 while [[ $# -gt 0 ]]; do
   case "$1" in
@@ -71,13 +75,14 @@ while [[ $# -gt 0 ]]; do
       shift 2 ;;
     --feasible-blends) feasible_blends=true; shift ;;
     --until-stopped) self_stop=false; shift ;;
+    --disengaged) disengaged=true; shift ;;
     --localisation)
       [[ $# -ge 2 ]] || { say "$1 needs direct or robot_localization (see --help)"; exit 2; }
       localisation="$2"; shift 2 ;;
     --command-interface)
       [[ $# -ge 2 ]] || { say "$1 needs float64, ackermann, twist or isobus (see --help)"; exit 2; }
       command_interface="$2"; shift 2 ;;
-    -h|--help) sed -n '2,32p' "${BASH_SOURCE[0]}"; exit 0 ;;
+    -h|--help) sed -n '2,35p' "${BASH_SOURCE[0]}"; exit 0 ;;
     -*) say "unknown option $1 (see --help)"; exit 2 ;;
     *) positional+=("$1"); shift ;;
   esac
@@ -223,9 +228,9 @@ cat >"$overrides" <<EOF
 dynamics_node:
   ros__parameters: {scenario_file: "$scenario_file", use_sim_time: false, real_time_factor: $rtf, wait_for_subscribers: $waiters$sensors$interface_values}
 planner_node:
-  ros__parameters: {scenario_file: "$scenario_file", use_sim_time: true, exit_when_done: $self_stop, run_duration: $duration, wait_for_subscribers: 2${feasible_blends:+, feasible_blends: true}}
+  ros__parameters: {scenario_file: "$scenario_file", use_sim_time: true, exit_when_done: $self_stop, run_duration: $duration, wait_for_subscribers: 2${feasible_blends:+, feasible_blends: true}${disengaged:+, wait_for_engage: true}}
 controller_node:
-  ros__parameters: {use_sim_time: true, wait_for_subscribers: 1${controller:+, controller: "$controller"}${program_file:+, excitation_program: "$program_file"}${command_interface:+, command_interface: $command_interface}}
+  ros__parameters: {use_sim_time: true, wait_for_subscribers: 1${controller:+, controller: "$controller"}${program_file:+, excitation_program: "$program_file"}${command_interface:+, command_interface: $command_interface}${disengaged:+, engage_on_start: false}}
 guidance_bridge_node:
   ros__parameters: {use_sim_time: true, can_port: $can_port}
 EOF

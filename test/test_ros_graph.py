@@ -282,12 +282,9 @@ def test_engage_service_and_ros2_param_set_on_a_live_graph_and_its_bag_replays_e
 
     from tractor_common.messages import command_record_from_msg, status_from_msg
 
-    params = workdir / "engage.yaml"
-    params.write_text("controller_node:\n  ros__parameters:\n    engage_on_start: false\n"
-                      "planner_node:\n  ros__parameters:\n    wait_for_engage: true\n")
     bag = workdir / "run" / "bag"
-    launched = Launched(["bash", str(LAUNCHER), "--until-stopped", "straight", str(bag)], ROOT,
-                        env={**os.environ, "TRACTOR_SIL_PARAMS": str(params)})
+    # --disengaged: controller_node.engage_on_start false and planner_node.wait_for_engage true
+    launched = Launched(["bash", str(LAUNCHER), "--until-stopped", "--disengaged", "straight", str(bag)], ROOT)
     launched.wait_for("starting", timeout=60)
     try:
         # Disengaged: the controller answers odometry with zero commands (logged with engaged 0).
@@ -443,12 +440,34 @@ def test_the_launcher_refuses_bad_arguments_in_one_line(workdir, arguments, mess
     (["feasible_blends:=maybe"], "sil.launch.py: feasible_blends:=maybe: expected true or false"),
     (["scenario:=nowhere"], "sil.launch.py: unknown scenario 'nowhere'"),
     (["command_interface:=can"], "sil.launch.py: command_interface:=can: expected float64, ackermann, twist, isobus"),
+    (["engage_on_start:=later"], "sil.launch.py: engage_on_start:=later: expected true or false"),
 ])
 def test_the_launch_file_refuses_bad_arguments_in_one_line(workdir, arguments, message):
     result = subprocess.run(["ros2", "launch", "tractor_sil", "sil.launch.py", *arguments, "record:=false"],
                             cwd=workdir, capture_output=True, text=True, check=False, timeout=120)
     assert result.returncode == 2, result.stdout + result.stderr
     assert message in result.stderr and len(result.stderr.strip().splitlines()) == 1, result.stderr
+
+
+def test_the_launch_file_starts_disengaged_with_engage_on_start_false(workdir):
+    """engage_on_start:=false: the controller answers odometry with zero commands, logged as not
+    engaged, until /tractor/controller/engage is called (the engagement itself: the launcher's test)."""
+    launched = Launched(["ros2", "launch", "tractor_sil", "sil.launch.py", "scenario:=straight", "until_stopped:=true",
+                         "record:=false", "engage_on_start:=false"], workdir)
+    launched.wait_for("starting", timeout=90)
+    try:
+        waiting = ros2("topic", "echo", "--once", "--no-daemon", "/tractor/controller/command_log",
+                       "diagnostic_msgs/msg/DiagnosticArray", "--filter",
+                       "any(v.key == 'engaged' and v.value == '0' for v in m.status[0].values)")
+        assert waiting.returncode == 0, waiting.stderr
+        engaged = ros2("param", "get", "/controller_node", "engage_on_start")
+        assert "False" in engaged.stdout, engaged.stdout + engaged.stderr
+        held = ros2("param", "get", "/planner_node", "wait_for_engage")
+        assert "True" in held.stdout, held.stdout + held.stderr
+    finally:
+        launched.process.send_signal(signal.SIGINT)
+        assert launched.finish(timeout=120) == 0, launched.text
+    assert not still_running(str(workdir))
 
 
 def test_the_launch_file_exits_non_zero_when_a_node_fails_while_it_stops(workdir):

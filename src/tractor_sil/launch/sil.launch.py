@@ -1,7 +1,7 @@
 """ros2 launch tractor_sil sil.launch.py [scenario:=n_shape] [params_file:=FILE] [record:=true]
     [bag:=DIR] [rtf:=1.0] [duration:=0] [realism:=ideal] [until_stopped:=false]
     [controller:=paper|improved|pure_pursuit|stanley] [feasible_blends:=true|false] [localisation:=direct|robot_localization]
-    [command_interface:=float64|ackermann|twist|isobus]
+    [command_interface:=float64|ackermann|twist|isobus] [engage_on_start:=true|false]
 
 Starts the closed loop on simulated time (the dynamics node publishes /clock, the others use
 it) and, with record:=true, `ros2 bag record -s mcap` of every contract topic into a new bag
@@ -21,7 +21,9 @@ navsat_transform_node (config/localisation/) fuse them, and the controller reads
 /odometry/filtered (docs/real_tractor.md). With command_interface:=isobus the controller's
 steering reaches the dynamics node's simulated steering ECU as ISO 11783-7 curvature commands
 from guidance_bridge_node (config/isobus.yaml) over a CAN bus between the processes (python-can
-udp_multicast, this machine only, UDP port 6300 + ROS_DOMAIN_ID).
+udp_multicast, this machine only, UDP port 6300 + ROS_DOMAIN_ID). With engage_on_start:=false
+the graph starts as a real tractor does: zero commands and the reference held at its start until
+`ros2 service call /tractor/controller/engage std_srvs/srv/SetBool "{data: true}"`.
 """
 
 import datetime
@@ -75,6 +77,8 @@ ARGUMENTS = {
                                "navsat_transform_node fuse the raw sensors (docs/real_tractor.md)"),
     "command_interface": ("", "float64, ackermann, twist or isobus (empty: the parameter file's); isobus adds "
                               "guidance_bridge_node (docs/real_tractor.md)"),
+    "engage_on_start": ("true", "false: start disengaged (zero commands, the reference held) until "
+                                "/tractor/controller/engage is called"),
 }
 BOOLEAN = {"true": True, "1": True, "yes": True, "false": False, "0": False, "no": False}
 
@@ -160,6 +164,9 @@ def _graph(context, *args, **kwargs):
         node_values["controller_node"]["controller"] = controller
     if feasible_blends is not None:
         node_values["planner_node"]["feasible_blends"] = feasible_blends
+    if _flag(get, "engage_on_start") is False:  # the reference's clock waits for the engagement too
+        node_values["controller_node"]["engage_on_start"] = False
+        node_values["planner_node"]["wait_for_engage"] = True
     import tempfile
 
     folder = tempfile.mkdtemp(prefix="tractor_sil_launch_")
