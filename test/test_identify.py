@@ -193,18 +193,20 @@ def test_the_excitation_run_stays_in_its_area(tmp_path):
     assert abs(trace.speed[-1]) < 0.05  # at rest at the end
 
 
-def synthetic_steering(rate_limit: float, seed: int = 0, noise: float = 0.0017):
+def synthetic_steering(rate_limit: float, seed: int = 0, noise: float = 0.0017, dead_time: float = 0.12,
+                       lag: float = 0.08, pulse: float = 0.25, rate: float = 0.6):
     """Signals whose measured angle is the steering model's own answer (plus a sensor of
-    ``noise`` [rad] read to 0.1 deg) to rate pulses of 0.6 rad/s both ways."""
+    ``noise`` [rad] read to 0.1 deg) to rate pulses of ``rate`` [rad/s] for ``pulse`` [s] both ways."""
     import numpy as np
 
     from tractor_sil.identify import Grid, Servo, Signals, steering_angle_model
 
     t = np.arange(0.0, 40.0, 0.02)
-    cmd = np.where((t % 4.0 > 1.0) & (t % 4.0 < 1.25), 0.6, 0.0) - np.where((t % 4.0 > 3.0) & (t % 4.0 < 3.25), 0.6, 0.0)
+    cmd = rate * (np.where((t % 4.0 > 1.0) & (t % 4.0 < 1.0 + pulse), 1.0, 0.0)
+                  - np.where((t % 4.0 > 3.0) & (t % 4.0 < 3.0 + pulse), 1.0, 0.0))
     servo = Servo(40.0, 400.0)
     grid = Grid(t, cmd, float(t[-1]))
-    angle = steering_angle_model(grid, 0.12, 0.08, math.radians(0.4), 0.01, rate_limit, servo)[::2][: t.size]
+    angle = steering_angle_model(grid, dead_time, lag, math.radians(0.4), 0.01, rate_limit, servo)[::2][: t.size]
     rng = np.random.default_rng(seed)
     measured = np.round((angle + rng.normal(0.0, noise, angle.size)) / 0.0017) * 0.0017
     zeros = np.zeros_like(t)
@@ -222,6 +224,21 @@ def test_a_rate_limit_below_what_was_asked_is_identified():
     # The same tractor with a limit it never reaches: a lower bound, no number.
     free = {estimate.name: estimate for estimate in fit_steering(synthetic_steering(rate_limit=1.0)).estimates}
     assert not free["steer_rate_limit"].identified and "at least" in free["steer_rate_limit"].reason
+
+
+def test_a_fast_actuators_rounded_peaks_are_no_rate_limit():
+    """Short pulses through a fast actuator: the servo and the rate's window round the angle's
+    fastest motion well below what was asked, with no limit reached. The shortfall is measured
+    against the model's own fastest motion over the same window, so no limit is made up (a
+    made-up limit pulled the dead time down and the lag up, outside their intervals)."""
+    from tractor_sil.identify import fit_steering
+
+    for seed in (0, 1):
+        signals = synthetic_steering(rate_limit=1.0, seed=seed, dead_time=0.03, lag=0.05, pulse=0.06, rate=0.9)
+        e = {estimate.name: estimate for estimate in fit_steering(signals).estimates}
+        assert not e["steer_rate_limit"].identified and "at least" in e["steer_rate_limit"].reason
+        assert e["steer_dead_time"].value == pytest.approx(0.03, abs=0.005)
+        assert e["steer_lag"].value == pytest.approx(0.05, rel=0.1)
 
 
 @pytest.mark.parametrize("args, expected", [

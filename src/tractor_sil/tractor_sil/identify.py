@@ -444,10 +444,18 @@ def fit_steering(signals: Signals) -> FitReport:
     asking = np.abs(play(first_order_lag(grid.delayed(fit.x[0]), fit.x[1], grid.h), fit.x[2], grid.h))
     asked = float(asking[grid.t >= first_move_end].max()) if (grid.t >= first_move_end).any() else 0.0
     window = max(1, round(RATE_WINDOW / float(np.median(np.diff(signals.joint_t)))))
-    moved = np.abs(measured[window:] - measured[:-window]) / (signals.joint_t[window:] - signals.joint_t[:-window])
-    fastest = float(moved[scored[window:]].max()) if scored[window:].any() else 0.0
+
+    def fastest_rate(angle: np.ndarray) -> float:
+        """The angle's fastest motion over RATE_WINDOW on the scored samples [rad/s]."""
+        moved = np.abs(angle[window:] - angle[:-window]) / (signals.joint_t[window:] - signals.joint_t[:-window])
+        return float(moved[scored[window:]].max()) if scored[window:].any() else 0.0
+
+    fastest = fastest_rate(measured)
+    # Compared with the unlimited model's fastest motion over the same window and samples: the
+    # servo and the window round off a short pulse's peak, which is no limit (a fast actuator's
+    # peaks fall short of what was asked by more than the noise, limit or not).
     rate_limit = None
-    if fastest < RATE_SHORTFALL * min(asked, limit) and fastest > MIN_LIMITED_RATE:
+    if fastest < RATE_SHORTFALL * min(fastest_rate(modelled), limit) and fastest > MIN_LIMITED_RATE:
         limited = _least_squares(
             lambda x: (steering_angle_model(grid, x[0], x[1], x[2], x[3], x[4], signals.steer_servo)[index] - measured)[train],
             (*fit.x, fastest), ((0.0, 0.0, 0.0, -1.0, MIN_LIMITED_RATE), (1.0, 2.0, 0.2, 1.0, min(asked, limit))),
