@@ -459,3 +459,24 @@ def test_an_interpolated_angle_keeps_less_of_the_sensors_noise():
 
     share = interpolation_variance_share(np.array([0.0, 0.02, 0.04]), np.array([0.0, 0.01, 0.015, 0.04]))
     np.testing.assert_allclose(share, [1.0, 0.5, 0.625, 1.0])
+
+
+def test_a_parameter_fitted_to_its_bound_zero_keeps_an_exact_jacobian():
+    """A straight line whose slope is bounded at 0 and fitted there (as the play of a tractor
+    without any): scipy's relative difference step would be ~1e-15 of nothing, rounding noise;
+    the step's floor (a share of the parameter's scale) gives the line's exact Jacobian, so the
+    sigmas are those of the linear fit's covariance."""
+    import numpy as np
+
+    from tractor_sil.identify import _least_squares, correlation_inflation
+
+    t = np.linspace(0.0, 1.0, 400)
+    y = 1.0 - 0.2 * t + np.random.default_rng(0).normal(0.0, 0.01, t.size)
+    fit = _least_squares(lambda x: x[0] + x[1] * t - y, (0.5, 0.1), ((-5.0, 0.0), (5.0, 5.0)), (1.0, 0.1),
+                         diff_step=(1e-3, 1e-3))
+    assert fit.x[1] == pytest.approx(0.0, abs=1e-9)
+    jac = np.stack([np.ones_like(t), t], axis=1)
+    residuals = fit.x[0] + fit.x[1] * t - y
+    expected = np.sqrt(np.diag(np.linalg.inv(jac.T @ jac)) * float(residuals @ residuals) / (t.size - 2)
+                       * correlation_inflation(residuals))
+    assert fit.sigma == pytest.approx(expected, rel=1e-3)

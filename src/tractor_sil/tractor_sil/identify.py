@@ -356,11 +356,31 @@ def correlation_inflation(residuals: np.ndarray) -> float:
 def _least_squares(residuals: Callable[[np.ndarray], np.ndarray], x0: Sequence[float],
                    bounds: tuple[Sequence[float], Sequence[float]], x_scale: Sequence[float],
                    diff_step: Sequence[float] | None = None) -> _Fit:
-    """scipy's trust-region least squares, and the covariance of its solution."""
+    """scipy's trust-region least squares, and the covariance of its solution. ``diff_step`` is
+    each forward difference's step relative to the parameter, but never below that share of its
+    ``x_scale``: scipy's own relative step is ``diff_step |x|``, which for a parameter at its bound
+    0 (no play) is a step of ~1e-18, rounding noise, and a Jacobian that breaks the covariance."""
     from scipy.optimize import least_squares
 
-    result = least_squares(residuals, np.asarray(x0, float), bounds=bounds, x_scale=np.asarray(x_scale, float),
-                           diff_step=None if diff_step is None else np.asarray(diff_step, float), method="trf")
+    scale = np.asarray(x_scale, float)
+    jac: Any = "2-point"
+    if diff_step is not None:
+        low, high = (np.broadcast_to(np.asarray(b, float), scale.shape) for b in bounds)
+        relative = np.asarray(diff_step, float)
+
+        def jac(x: np.ndarray) -> np.ndarray:  # scipy's forward differences, with the step's floor
+            f0 = residuals(x)
+            columns = []
+            for j in range(x.size):
+                step = relative[j] * max(abs(float(x[j])), scale[j])
+                if x[j] + step > high[j]:
+                    step = -step  # backwards at the upper bound, as scipy does
+                shifted = x.copy()
+                shifted[j] = x[j] + step
+                columns.append((residuals(shifted) - f0) / (shifted[j] - x[j]))
+            return np.stack(columns, axis=1)
+
+    result = least_squares(residuals, np.asarray(x0, float), jac=jac, bounds=bounds, x_scale=scale, method="trf")
     r = result.fun
     n, p = r.size, result.x.size
     s2 = float(r @ r) / max(1, n - p)
