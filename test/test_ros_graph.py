@@ -272,6 +272,14 @@ def bag_messages(bag: Path, topic: str, msgtype: type) -> list:
     return messages
 
 
+def wait_for_a_disengaged_command() -> None:
+    """Disengaged: the controller answers odometry with zero commands, logged with engaged 0."""
+    waiting = ros2("topic", "echo", "--once", "--no-daemon", "/tractor/controller/command_log",
+                   "diagnostic_msgs/msg/DiagnosticArray", "--filter",
+                   "any(v.key == 'engaged' and v.value == '0' for v in m.status[0].values)")
+    assert waiting.returncode == 0, waiting.stderr
+
+
 def test_engage_service_and_ros2_param_set_on_a_live_graph_and_its_bag_replays_exactly(workdir):
     """Started disengaged (zero commands, the reference held at the start), engaged with
     `ros2 service call`, retuned with `ros2 param set` (a refused change says why); the bag
@@ -287,11 +295,7 @@ def test_engage_service_and_ros2_param_set_on_a_live_graph_and_its_bag_replays_e
     launched = Launched(["bash", str(LAUNCHER), "--until-stopped", "--disengaged", "straight", str(bag)], ROOT)
     launched.wait_for("starting", timeout=60)
     try:
-        # Disengaged: the controller answers odometry with zero commands (logged with engaged 0).
-        waiting = ros2("topic", "echo", "--once", "--no-daemon", "/tractor/controller/command_log",
-                       "diagnostic_msgs/msg/DiagnosticArray", "--filter",
-                       "any(v.key == 'engaged' and v.value == '0' for v in m.status[0].values)")
-        assert waiting.returncode == 0, waiting.stderr
+        wait_for_a_disengaged_command()
         call = ros2("service", "call", "/tractor/controller/engage", "std_srvs/srv/SetBool", "{data: true}")
         assert call.returncode == 0 and "success=True" in call.stdout and "message='engaged'" in call.stdout, call.stdout + call.stderr
         launched.wait_for("/tractor/controller/engage: engaged", timeout=30)
@@ -456,10 +460,7 @@ def test_the_launch_file_starts_disengaged_with_engage_on_start_false(workdir):
                          "record:=false", "engage_on_start:=false"], workdir)
     launched.wait_for("starting", timeout=90)
     try:
-        waiting = ros2("topic", "echo", "--once", "--no-daemon", "/tractor/controller/command_log",
-                       "diagnostic_msgs/msg/DiagnosticArray", "--filter",
-                       "any(v.key == 'engaged' and v.value == '0' for v in m.status[0].values)")
-        assert waiting.returncode == 0, waiting.stderr
+        wait_for_a_disengaged_command()
         engaged = ros2("param", "get", "/controller_node", "engage_on_start")
         assert "False" in engaged.stdout, engaged.stdout + engaged.stderr
         held = ros2("param", "get", "/planner_node", "wait_for_engage")
