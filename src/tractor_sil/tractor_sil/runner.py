@@ -363,13 +363,12 @@ class Simulation:
 
         interface = str(self.parameters["controller_node"].get("command_interface", "float64"))
         creep = float(self.parameters["controller_node"].get("twist_creep_speed", 0.0))
-        driver_form = interface != "float64"  # with float64 the two Float64 commands are all there is
 
         def publish_commands(record: CommandRecord | None, now: int) -> None:
             if record is not None:
                 for key, value in controller_io.command_samples(record, with_log=recording):
                     bus.publish(topic[key], now, value)
-                driver = controller_io.driver_command(controller, record, interface, creep) if driver_form else None
+                driver = controller_io.driver_command(controller, record, interface, creep)
                 if driver is not None:  # a driver's form of the command (command_interface)
                     bus.publish(topic[driver[0]], now, driver[1])
 
