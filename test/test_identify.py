@@ -364,6 +364,46 @@ def test_the_seed_study_summary_counts_errors_in_sigmas():
     assert summary["inside"] == 2  # 3 sigma out once
 
 
+def test_the_coverage_pools_the_noisy_intervals_and_counts_the_seeds_that_hold_all():
+    """An interval at the optimiser's resolution (a noise-free signal's fit) is left out of the
+    pooled share, but a seed holds all only if it too holds the true value."""
+    from tractor_sil.bench import interval_coverage
+    from tractor_sil.identify import CONFIDENCE_Z, RESOLUTION, USEFUL_HALF_WIDTH
+
+    def row(seed, offset, lag):
+        half = CONFIDENCE_Z * 0.01
+        floor = RESOLUTION * USEFUL_HALF_WIDTH["drive_lag"]
+        return {"seed": seed, "case": "slow", "parameters": {
+            "steer_offset": {"true": 1.0, "value": offset, "interval_95": [offset - half, offset + half]},
+            "drive_lag": {"true": 0.3, "value": lag, "interval_95": [lag - floor, lag + floor]}}}
+
+    coverage = interval_coverage([row(1, 1.01, 0.3), row(2, 1.03, 0.3), row(3, 0.99, 0.3 + 1e-3)])
+    assert coverage["intervals"] == 3 and coverage["inside"] == 2  # the drive lag's three are not counted
+    assert coverage["share"] == pytest.approx(2 / 3)
+    assert coverage["seeds"] == 3 and coverage["seeds_all_inside"] == 1  # seed 2's offset, seed 3's drive lag
+
+
+def test_the_bench_targets_the_pooled_coverage_and_prints_it_per_parameter():
+    from tractor_sil.bench import TARGET_IDENTIFY_COVERAGE, identify_markdown, identify_targets, seed_study_summary
+
+    def section(share):
+        rows = [{"seed": 1, "case": "field", "parameters": {"steer_lag": {"true": 0.2, "value": 0.201,
+                                                                          "interval_95": [0.199, 0.203]}}}]
+        coverage = {"seeds": 16, "intervals": 256, "inside": round(256 * share), "share": share, "noisy_per_seed": 16.0,
+                    "seeds_all_inside": 7, "summary": seed_study_summary(rows)}
+        return {"recovery": [], "closed_loop": [], "coverage": coverage}
+
+    [met] = identify_targets(section(0.95))
+    [missed] = identify_targets(section(TARGET_IDENTIFY_COVERAGE - 0.01))
+    assert met.met and not missed.met and "seeds 1-16" in met.name
+    few = section(0.5)
+    few["coverage"]["intervals"] = 8  # a quick bench's two seeds: printed, no target
+    assert identify_targets(few) == []
+    text = "\n".join(identify_markdown(section(0.95)))
+    assert "| field | steer_lag | +0.98 |" in text and "1/1 |" in text
+    assert "every interval held on 7 of 16 seeds" in text
+
+
 def test_the_angle_sensors_error_is_measured_from_the_bag():
     """From the angle's second differences where the steering stood still: the noise and the
     rounding of a 0.1 deg sensor with 0.1 deg of noise, sqrt(0.1^2 + 0.1^2 / 12) = 0.104 deg; the

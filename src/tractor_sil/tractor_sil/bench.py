@@ -456,8 +456,8 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
     rows = accuracy(SCENARIOS, (True,) if quick else (False, True), log)
     log("realism profiles (feasible blends, ground truth):")
     realism_rows = realism(("curve",) if quick else SCENARIOS, log)
-    log("identify (the steering programme under known tractors, seed 1):")
-    identify = identify_section(log, {"field": IDENTIFY_CASES["field"]} if quick else None)
+    log(f"identify (the steering programme under known tractors, seed 1; coverage over seeds 1-{IDENTIFY_COVERAGE_SEEDS}):")
+    identify = identify_section(log, {"field": IDENTIFY_CASES["field"]} if quick else None, 2 if quick else IDENTIFY_COVERAGE_SEEDS)
     log("command interfaces (feasible blends; paper ideal, improved rtk):")
     interface_rows = command_interfaces(("curve",) if quick else SCENARIOS, log)
     log("speed:")
@@ -662,6 +662,11 @@ IDENTIFY_TOLERANCE = {"steer_dead_time": (0.020, False), "steer_lag": (0.15, Tru
                       "steer_backlash": (math.radians(0.2), False), "steer_offset": (math.radians(0.1), False),
                       "drive_lag": (0.15, True)}
 TARGET_IDENTIFY_WALL_S = 10.0  # identify of a 60 s bag
+IDENTIFY_COVERAGE_SEEDS = 16  # the bench's coverage study: seeds 1 to this
+# Pooled share of the 95 % intervals over those seeds that hold the true value: a calibrated
+# interval gives 0.95 (about +-0.015 over 16 seeds); 0.9 is what intervals ~20 % too narrow give.
+TARGET_IDENTIFY_COVERAGE = 0.90
+MIN_COVERAGE_INTERVALS = 100  # fewer (the quick bench's) make the share too noisy for a target
 TARGET_IDENTIFIED_LOOP = 0.10  # path RMS with the identified numbers over that with the true ones, minus 1
 
 
@@ -713,18 +718,52 @@ def identify_recovery(cases: dict[str, dict[str, float]], folder: Path, log: Cal
     return rows
 
 
+def identify_seed_rows(cases: dict[str, dict[str, float]], seeds: Sequence[int],
+                      log: Callable[[str], None] = print) -> list[dict[str, Any]]:
+    """:func:`identify_recovery`'s rows for each of ``seeds``, each row with its ``seed``."""
+    rows = []
+    for seed in seeds:
+        with tempfile.TemporaryDirectory(prefix="tractor-sil-identify-seeds-") as tmp:
+            rows += [{**row, "seed": seed} for row in identify_recovery(cases, Path(tmp), lambda line: None, seed=seed)]
+        log(f"  seed {seed} done")
+    return rows
+
+
 def identify_seed_study(cases: dict[str, dict[str, float]], seeds: Sequence[int],
                         log: Callable[[str], None] = print) -> dict[str, dict[str, dict[str, float]]]:
     """The recovery over several seeds (docs/identification.md, section 4): for each case and
     parameter the error in units of its interval's sigma, its mean (with the mean's standard
     error) and spread, and how often the interval held the true value. A bias shows as a mean
     beyond about 2 standard errors, intervals of the wrong width as a spread away from 1."""
-    rows = []
-    for seed in seeds:
-        with tempfile.TemporaryDirectory(prefix="tractor-sil-identify-seeds-") as tmp:
-            rows += identify_recovery(cases, Path(tmp), lambda line: None, seed=seed)
-        log(f"  seed {seed} done")
-    return seed_study_summary(rows)
+    return seed_study_summary(identify_seed_rows(cases, seeds, log))
+
+
+def at_resolution(key: str, low: float, high: float) -> bool:
+    """True for an interval at the optimiser's resolution (identify's floor): the fit of a
+    noise-free signal, whose interval says nothing about coverage."""
+    from tractor_sil.identify import RESOLUTION, USEFUL_HALF_WIDTH
+
+    return 0.5 * (high - low) <= RESOLUTION * USEFUL_HALF_WIDTH[key] * (1.0 + 1e-6)
+
+
+def interval_coverage(rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """How often the 95 % intervals of :func:`identify_seed_rows`' rows held the true value:
+    pooled over every interval wider than the optimiser's resolution (nominal 0.95), and the
+    seeds on which every interval of every case held it (for k such intervals a seed holds all
+    with about 0.95^k, correlated through the noise the cases share)."""
+    held = noisy = 0
+    whole: dict[int, bool] = {}
+    for row in rows:
+        for key, p in row["parameters"].items():
+            low, high = p["interval_95"]
+            inside = p["value"] is not None and low <= p["true"] <= high
+            whole[row["seed"]] = whole.get(row["seed"], True) and inside
+            if p["value"] is not None and not at_resolution(key, low, high):
+                noisy += 1
+                held += inside
+    seeds = len(whole)
+    return {"seeds": seeds, "intervals": noisy, "inside": held, "share": held / noisy if noisy else math.nan,
+            "noisy_per_seed": noisy / seeds if seeds else 0.0, "seeds_all_inside": sum(whole.values())}
 
 
 def seed_study_summary(rows: list[dict[str, Any]]) -> dict[str, dict[str, dict[str, float]]]:
@@ -781,15 +820,22 @@ def identified_closed_loop(identified: Path, truth: Path, log: Callable[[str], N
     return rows
 
 
-def identify_section(log: Callable[[str], None], cases: dict[str, dict[str, float]] | None = None) -> dict[str, Any]:
-    """The bench's identify section: the recovery table, the closed loop on the field profile's
-    identified numbers, identify's wall time."""
+def identify_section(log: Callable[[str], None], cases: dict[str, dict[str, float]] | None = None,
+                     seeds: int = IDENTIFY_COVERAGE_SEEDS) -> dict[str, Any]:
+    """The bench's identify section: the recovery table (seed 1), the closed loop on the field
+    profile's identified numbers, identify's wall time, and the intervals' coverage over seeds
+    1 to ``seeds``."""
+    cases = cases or IDENTIFY_CASES
     with tempfile.TemporaryDirectory(prefix="tractor-sil-identify-") as tmp:
         folder = Path(tmp)
-        recovery = identify_recovery(cases or IDENTIFY_CASES, folder, log)
+        recovery = identify_recovery(cases, folder, log)
         field = next((r for r in recovery if r["case"] == "field"), recovery[0])
         loop = identified_closed_loop(Path(field["identified"]), Path(field["profile"]), log)
-    return {"recovery": recovery, "closed_loop": loop}
+    rows = [{**row, "seed": 1} for row in recovery] + identify_seed_rows(cases, range(2, seeds + 1), lambda line: None)
+    coverage = {**interval_coverage(rows), "summary": seed_study_summary(rows)}
+    log(f"  seeds 1-{seeds}: {coverage['inside']} of {coverage['intervals']} intervals held the true value "
+        f"({coverage['share']:.1%}); every interval held on {coverage['seeds_all_inside']} of {seeds} seeds")
+    return {"recovery": recovery, "closed_loop": loop, "coverage": coverage}
 
 
 def identify_targets(section: dict[str, Any]) -> list[Target]:
@@ -802,6 +848,11 @@ def identify_targets(section: dict[str, Any]) -> list[Target]:
         targets.append(Target(f"identify {row['case']}: CPU time for a {row['duration_s']:.0f} s bag "
                               f"(wall {row['wall_time_s']:.1f} s)", row["cpu_time_s"], f"<= {TARGET_IDENTIFY_WALL_S:g} s",
                               row["cpu_time_s"] <= TARGET_IDENTIFY_WALL_S))
+    coverage = section.get("coverage")
+    if coverage and coverage["intervals"] >= MIN_COVERAGE_INTERVALS:
+        targets.append(Target(f"identify over seeds 1-{coverage['seeds']}: share of the {coverage['intervals']} 95 % "
+                              "intervals (wider than the optimiser's resolution) holding the true value",
+                              coverage["share"], f">= {TARGET_IDENTIFY_COVERAGE:g}", coverage["share"] >= TARGET_IDENTIFY_COVERAGE))
     for row in section["closed_loop"]:
         targets.append(Target(f"identify: {row['scenario']} improved with identified numbers, RMS over true numbers'",
                               row["ratio"], f"<= {1 + TARGET_IDENTIFIED_LOOP:g}", row["ratio"] <= 1 + TARGET_IDENTIFIED_LOOP))
@@ -832,4 +883,17 @@ def identify_markdown(section: dict[str, Any] | None) -> list[str]:
               "and with the true ones:", "", "| scenario | true numbers [m] | identified [m] | ratio |", "|---|---|---|---|"]
     lines += [f"| {r['scenario']} | {r['rms_true_numbers']:.4f} | {r['rms_identified_numbers']:.4f} | {r['ratio']:.3f} |"
               for r in section["closed_loop"]]
+    coverage = section.get("coverage")
+    if coverage:
+        n = coverage["seeds"]
+        lines += ["", f"The same programme over seeds 1-{n}: the error in sigmas of its interval (mean, spread) and how "
+                  "often the interval held the true value. A calibrated 95 % interval holds it 19 times in 20; a seed "
+                  f"holds all {coverage['noisy_per_seed']:.0f} noisy intervals (the drive lag's is the optimiser's resolution, "
+                  f"the wheel speed being noise-free) about {0.95 ** coverage['noisy_per_seed']:.0%} of the time.", "",
+                  "| case | parameter | mean error / sigma | spread | inside |", "|---|---|---|---|---|"]
+        for case, by_key in coverage["summary"].items():
+            lines += [f"| {case} | {key} | {s['mean_z']:+.2f} | {s['sd_z']:.2f} | {s['inside']:.0f}/{s['n']:.0f} |"
+                      for key, s in by_key.items()]
+        lines += ["", f"Pooled: {coverage['inside']} of {coverage['intervals']} intervals held the true value "
+                  f"({coverage['share']:.1%}); every interval held on {coverage['seeds_all_inside']} of {n} seeds."]
     return lines + [""]
