@@ -456,8 +456,9 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
     rows = accuracy(SCENARIOS, (True,) if quick else (False, True), log)
     log("realism profiles (feasible blends, ground truth):")
     realism_rows = realism(("curve",) if quick else SCENARIOS, log)
-    log(f"identify (the steering programme under known tractors, seed 1; coverage over seeds 1-{IDENTIFY_COVERAGE_SEEDS}):")
-    identify = identify_section(log, {"field": IDENTIFY_CASES["field"]} if quick else None, 2 if quick else IDENTIFY_COVERAGE_SEEDS)
+    coverage_seeds = 2 if quick else IDENTIFY_COVERAGE_SEEDS
+    log(f"identify (the steering programme under known tractors, seed 1; coverage over seeds 1-{coverage_seeds}):")
+    identify = identify_section(log, {"field": IDENTIFY_CASES["field"]} if quick else None, coverage_seeds)
     log("command interfaces (feasible blends; paper ideal, improved rtk):")
     interface_rows = command_interfaces(("curve",) if quick else SCENARIOS, log)
     log("speed:")
