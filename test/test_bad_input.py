@@ -44,6 +44,7 @@ BAD_INPUTS = [
     ("dt above the control period", "dynamics_node:\n  ros__parameters:\n    physics_dt: 0.05\n", None, "physics_dt: 0.05 s is longer than the period"),
     ("rate <= 0", "controller_node:\n  ros__parameters:\n    control_rate: 0.0\n", None, "parameter 'control_rate'"),
     ("bad choice", "dynamics_node:\n  ros__parameters:\n    model: bicycle\n", None, "expected one of 'dynamic', 'kinematic'"),
+    ("misspelt choice", "controller_node:\n  ros__parameters:\n    controller: stanly\n", None, "got 'stanly'; did you mean 'stanley'?"),
     ("boolean as string", "planner_node:\n  ros__parameters:\n    feasible_blends: 'yes'\n", None, "expected a boolean"),
     ("unreadable YAML", "controller_node:\n  ros__parameters:\n    control_rate: [50\n", None, "not valid YAML"),
     ("no ros__parameters", "controller_node:\n  control_rate: 50.0\n", None, "expected exactly one key 'ros__parameters'"),
@@ -93,6 +94,7 @@ BAD_OPTIONS = [
     (["--delay", "odom:inf"], "--delay odom: expected seconds >= 0"),
     (["--freeze-odom", "10:nan"], "--freeze-odom 10:nan: expected START:DURATION"),
     (["--controller", "pid"], "--controller: parameter 'controller': expected one of 'paper', 'improved'"),
+    (["--controller", "excitatoin"], "got 'excitatoin'; did you mean 'excitation'?"),
 ]
 
 

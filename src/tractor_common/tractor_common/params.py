@@ -81,8 +81,10 @@ class ParamSpec:
                 raise ConfigError(bad)
             return value
         if kind is str:
-            if not isinstance(value, str) or (self.choices and value not in self.choices):
+            if not isinstance(value, str):
                 raise ConfigError(bad)
+            if self.choices and value not in self.choices:
+                raise ConfigError(bad + did_you_mean(value, self.choices))
             return value
         # Numbers: ROS 2 would refuse an integer for a double parameter from YAML only when it
         # is declared with a strict type; accept ints for floats as rclpy's YAML loader does.
@@ -128,12 +130,18 @@ def tractor_parameter(name: str) -> ParamSpec:
     return rows[name]
 
 
-def unknown_parameter(key: str, known: Sequence[str], where: str) -> ConfigError:
-    """The error for an unknown parameter, with the closest known name when there is one."""
+def did_you_mean(word: str, known: Sequence[str]) -> str:
+    """``"; did you mean 'NAME'?"`` with the known name closest to a misspelt ``word``, or
+    ``""`` when none is close: the tail of an error message."""
     import difflib
 
-    close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
-    hint = f"; did you mean '{close[0]}'?" if close else f" ({len(known)} known: `tractor-sil params` lists them)"
+    close = difflib.get_close_matches(word, known, n=1, cutoff=0.6)
+    return f"; did you mean '{close[0]}'?" if close else ""
+
+
+def unknown_parameter(key: str, known: Sequence[str], where: str) -> ConfigError:
+    """The error for an unknown parameter, with the closest known name when there is one."""
+    hint = did_you_mean(key, known) or f" ({len(known)} known: `tractor-sil params` lists them)"
     return ConfigError(f"{where}: unknown parameter '{key}'{hint}")
 
 

@@ -73,6 +73,21 @@ def test_a_bad_programme_is_one_line_naming_file_and_key(change, expected):
     assert expected in str(info.value) and "\n" not in str(info.value)
 
 
+@pytest.mark.parametrize("segment", [{"hold": 1.0, "steer": 3}, {"prsb": {"amplitude_deg": 4.0}},
+                                     {"prbs": {"amplitude_deg": 4.0, "bit": 0.8, "bits": 9}, "hold": 1.0}])
+def test_an_unknown_segment_key_lists_every_key_a_segment_accepts(segment):
+    with pytest.raises(ConfigError) as info:
+        programme([segment])
+    message = str(info.value)
+    listed = message.partition("(expected ")[2]
+    for key in ("hold", "steer_deg", "steer_rate", "speed", "prbs", "chirp"):
+        assert key in listed, message
+    # and each kind listed is one the loader takes
+    programme([{"hold": 1.0, "steer_deg": 2.0, "steer_rate": 0.5, "speed": 1.0},
+               {"prbs": {"amplitude_deg": 2.0, "bit": 0.8, "bits": 4}},
+               {"chirp": {"amplitude_deg": 2.0, "f0": 0.1, "f1": 0.5, "duration": 5}}])
+
+
 def test_a_missing_programme_file_is_named(tmp_path):
     with pytest.raises(ConfigError, match="needs a programme file"):
         load_programme("", **LIMITS)

@@ -117,12 +117,15 @@ def _number(value: Any, where: str, *, minimum: float | None = None, maximum: fl
     return value
 
 
-def _mapping(value: Any, where: str, required: Sequence[str], optional: Sequence[str] = ()) -> Mapping[str, Any]:
+def _mapping(value: Any, where: str, required: Sequence[str], optional: Sequence[str] = (),
+             expected: str | None = None) -> Mapping[str, Any]:
+    """``value`` as a mapping of the given keys; ``expected`` says what is accepted when it is
+    more than these keys (a segment's other kinds)."""
     if not isinstance(value, Mapping):
         raise ConfigError(f"{where}: expected a mapping with {', '.join(required)}, got {value!r}")
     unknown = sorted(set(map(str, value)) - set(required) - set(optional))
     if unknown:
-        raise ConfigError(f"{where}: unknown key '{unknown[0]}' (expected {', '.join([*required, *optional])})")
+        raise ConfigError(f"{where}: unknown key '{unknown[0]}' (expected {expected or ', '.join([*required, *optional])})")
     missing = [key for key in required if key not in value]
     if missing:
         raise ConfigError(f"{where}: missing key '{missing[0]}'")
@@ -183,6 +186,11 @@ class _Builder:
         return duration
 
 
+_STEP_OPTIONAL = ("steer_deg", "steer_rate", "speed")
+# Every key a segment may have: a step's, or one of the generated inputs (a key of its own).
+SEGMENT_KEYS = f"a step of hold with {', '.join(_STEP_OPTIONAL)}, or a prbs or chirp segment"
+
+
 def compile_programme(document: Any, where: str, *, max_steer_angle: float, max_steer_rate: float) -> Programme:
     """A validated, compiled programme from a parsed YAML document; errors name ``where`` and the key."""
     top = _mapping(document, where, ("speed", "steer_rate", "area", "segments"),
@@ -203,11 +211,11 @@ def compile_programme(document: Any, where: str, *, max_steer_angle: float, max_
         build.segment = index
         build.where = at
         if isinstance(segment, Mapping) and "prbs" in segment:
-            _prbs(build, _mapping(segment, at, ("prbs",))["prbs"], f"{at}.prbs")
+            _prbs(build, _mapping(segment, at, ("prbs",), expected=f"prbs alone; {SEGMENT_KEYS}")["prbs"], f"{at}.prbs")
         elif isinstance(segment, Mapping) and "chirp" in segment:
-            _chirp(build, _mapping(segment, at, ("chirp",))["chirp"], f"{at}.chirp")
+            _chirp(build, _mapping(segment, at, ("chirp",), expected=f"chirp alone; {SEGMENT_KEYS}")["chirp"], f"{at}.chirp")
         else:
-            step = _mapping(segment, at, ("hold",), ("steer_deg", "steer_rate", "speed"))
+            step = _mapping(segment, at, ("hold",), _STEP_OPTIONAL, expected=SEGMENT_KEYS)
             if "speed" in step:
                 build.speed_to(_number(step["speed"], f"{at}.speed", minimum=0.0, maximum=MAX_WORKING_SPEED))
             if "steer_deg" in step:

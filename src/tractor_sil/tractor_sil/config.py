@@ -128,11 +128,10 @@ def _named_file(name_or_path: str, folder_name: str, what: str) -> Path:
     folder = config_dir() / folder_name
     path = folder / f"{name_or_path}.yaml"
     if not path.is_file():
-        import difflib
+        from tractor_common.params import did_you_mean
 
         names = [p.stem for p in sorted(folder.glob("*.yaml"))]
-        close = difflib.get_close_matches(name_or_path, names, n=1, cutoff=0.6)
-        hint = f"; did you mean '{close[0]}'?" if close else ""
+        hint = did_you_mean(name_or_path, names)
         raise ConfigError(f"unknown {what.removesuffix(' file')} '{name_or_path}'{hint} (in {folder}: {', '.join(names)})")
     return path
 
