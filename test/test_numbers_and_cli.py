@@ -203,3 +203,28 @@ def test_gains_png_draws_the_heading_error_the_controller_uses_in_degrees(monkey
     line = heading_ax.get_lines()[0]
     late = line.get_xdata() > 15.0
     assert np.abs(line.get_ydata()[late]).max() < 0.5  # degrees: it tracks within millimetres
+
+
+def test_gains_png_without_joint_states_draws_no_empty_legend(monkeypatch, tmp_path):
+    """All of /tractor/joint_states dropped: the steering axes say so, and no "No artists with
+    labels" warning (it showed even with --quiet)."""
+    import dataclasses
+    import warnings
+
+    from matplotlib.figure import Figure
+
+    from tractor_sil.plots import plot_gains
+
+    simulation = Simulation(prepare_parameters(None, scenario_path("straight"), controller="improved"),
+                            load_scenario(scenario_path("straight")))
+    trace = simulation.run(None, 5.0).trace_builder.build()
+    empty = np.zeros(0)
+    trace = dataclasses.replace(trace, steer_angle_t=empty, steer_angle=empty, steer_rate=empty)
+    drawn = []
+    monkeypatch.setattr(Figure, "savefig", lambda self, *args, **kwargs: drawn.append(self))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert plot_gains(trace, tmp_path / "gains.png", "straight")
+    steer_ax = next(ax for ax in drawn[0].axes if ax.get_ylabel() == "deg, deg/s")
+    assert steer_ax.get_legend() is None
+    assert "no /tractor/joint_states" in [text.get_text() for text in steer_ax.texts]

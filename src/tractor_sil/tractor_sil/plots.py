@@ -41,6 +41,12 @@ def _mark_first_seconds(ax, t0: float) -> None:
     ax.axvspan(t0, t0 + SKIP_SECONDS, color="0.9", zorder=0, label=f"first {SKIP_SECONDS:g} s (left out of *_after_10s)")
 
 
+def _legend(ax, **options) -> None:
+    """The axes' legend, when something on them is labelled (an empty legend is a warning)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(**options)
+
+
 def plot_paths(trace: Trace, path: Path, title: str) -> None:
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 6))
@@ -117,8 +123,10 @@ def plot_gains(trace: Trace, path: Path, title: str) -> bool:
         t, angle, rate = decimate(trace.steer_angle_t, trace.steer_angle, trace.steer_rate)
         steer_ax.plot(t, np.degrees(angle), color="tab:blue", label="steering angle [deg]")
         steer_ax.plot(t, np.degrees(rate), color="tab:orange", lw=0.8, label="steering rate [deg/s]")
+    else:
+        steer_ax.text(0.5, 0.5, "no /tractor/joint_states", transform=steer_ax.transAxes, ha="center", va="center")
     steer_ax.set_ylabel("deg, deg/s")
-    steer_ax.legend(loc="upper right", fontsize="small", ncol=2)
+    _legend(steer_ax, loc="upper right", fontsize="small", ncol=2)
     steer_ax.grid(True, alpha=0.3)
     speed_ax = axes[len(loops) + 1]
     speed_ax.plot(*decimate(trace.t, trace.speed), color="tab:green", label="speed v1")
