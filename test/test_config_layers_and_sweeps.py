@@ -77,6 +77,33 @@ def test_run_with_two_config_files_records_the_layered_result_in_the_bag(tmp_pat
     assert main(["replay", str(out), "--config", str(same), "--config", str(other)]) == 1
 
 
+def test_a_profile_replacing_a_config_value_says_so_per_value_and_still_wins(tmp_path, capsys):
+    """--realism is layered over --config (the bench relies on it): each value of a --config file
+    the profile replaces is one warning line naming the file, the profile and both values."""
+    from tractor_sil.session import profile_replacements
+
+    mine = write(tmp_path / "mine.yaml", "controller_node:\n  ros__parameters:\n    improved_actuation_delay: 0.6\n"
+                 "    distance_kp0: 0.9\ndynamics_node:\n  ros__parameters:\n    steer_lag: 0.5\n")
+    same = write(tmp_path / "same.yaml", "controller_node:\n  ros__parameters:\n    improved_speed_lead: 0.34\n")
+    lines = profile_replacements([mine, same], "field")
+    assert len(lines) == 2, lines  # improved_speed_lead 0.34 is the profile's own: nothing replaced
+    delay = next(line for line in lines if line.startswith("controller_node.improved_actuation_delay:"))
+    assert f"{mine} sets 0.6" in delay and "field.yaml replaces it with 0.3" in delay
+    assert any(line.startswith("dynamics_node.steer_lag:") and "sets 0.5" in line and "with 0.2" in line for line in lines)
+    # A later file that sets the profile's value back leaves nothing replaced; without a profile, nothing.
+    back = write(tmp_path / "back.yaml", "controller_node:\n  ros__parameters:\n    improved_actuation_delay: 0.3\n")
+    assert not any("improved_actuation_delay" in line for line in profile_replacements([mine, back], "field"))
+    assert profile_replacements([mine], None) == [] and profile_replacements(None, "field") == []
+    out = tmp_path / "run"
+    assert main(["run", "--scenario", "straight", "--duration", "2", "--realism", "field", "--config", str(mine),
+                 "--out", str(out), "--quiet", "--no-plots"]) == 0
+    warnings = [line for line in capsys.readouterr().err.splitlines() if "realism profile" in line]
+    assert len(warnings) == 2 and all(line.startswith("tractor-sil: warning: ") for line in warnings), warnings
+    recorded = bag_parameters(out / "bag")
+    assert recorded["controller_node"]["improved_actuation_delay"] == 0.3  # the precedence is unchanged
+    assert recorded["controller_node"]["distance_kp0"] == 0.9
+
+
 def test_params_prints_the_layered_values(tmp_path, capsys):
     a = write(tmp_path / "a.yaml", "planner_node:\n  ros__parameters:\n    settle_time: 5\n")
     b = write(tmp_path / "b.yaml", "planner_node:\n  ros__parameters:\n    feasible_blends: true\n")

@@ -233,6 +233,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     progress = ProgressBar(f"{Path(args.scenario).stem}", not args.quiet)
 
     def announce(simulation: Any, total_s: float) -> None:
+        print_profile_replacements(args.config, args.realism)
         print_planner_warnings(simulation)
         if simulation.planner_config.feasible_blends and not args.quiet:
             lengths = ", ".join(f"{h:.2f}" for h in simulation.planner.blend_half_lengths)
@@ -281,6 +282,14 @@ def operator_actions(args: argparse.Namespace) -> list[Any]:
             + [parse_set_param(item) for item in args.set_param_at or []])
 
 
+def print_profile_replacements(config: Any, realism: str | None) -> None:
+    """One warning line for each --config value the realism profile replaces (session.profile_replacements)."""
+    from tractor_sil.session import profile_replacements
+
+    for line in profile_replacements(config, realism):
+        print(f"tractor-sil: warning: {line}", file=sys.stderr)
+
+
 def print_planner_warnings(simulation: Any) -> None:
     """The planner's warnings, one line each, the scenario's path shown from here when it is below."""
     source = Path(simulation.scenario.source)
@@ -310,6 +319,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
     for folder, *_ in COMPARED_RUNS:  # every folder checked before the first run writes anything
         check_out_dir(out / folder, "run", ("bag", "metrics.json"))
     outcomes = []
+    print_profile_replacements(args.config, args.realism)
     for folder, controller, feasible, label in COMPARED_RUNS:
         progress = ProgressBar(label, True)
 

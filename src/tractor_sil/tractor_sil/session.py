@@ -201,6 +201,33 @@ def prepare_parameters(
     return parameters
 
 
+def profile_replacements(config: ConfigFiles, realism: str | None) -> list[str]:
+    """What the realism profile replaces of the ``--config`` files' values, one line each (the
+    parameter, the file that set it and its value, the profile and its value): the profile is
+    layered over the files (:func:`prepare_parameters`), so its numbers win. A file "sets" a
+    value when, applied over the files before it with the profile's values in place, it changes
+    it."""
+    from tractor_common.params import apply_parameter_file
+
+    files = config_files(config)
+    if realism is None or not files:
+        return []
+    profile_file = realism_path(realism)
+    profile = load_realism(profile_file)
+    final = load_parameters(files)
+    below = load_parameters(None)
+    set_by: dict[tuple[str, str], Path] = {}
+    for path in files:
+        probe = {node: {**values, **profile.get(node, {})} for node, values in below.items()}
+        probed = apply_parameter_file(probe, path, NODE_PARAMETERS)
+        for node, values in profile.items():
+            set_by.update({(node, key): path for key, value in values.items() if probed[node][key] != value})
+        below = apply_parameter_file(below, path, NODE_PARAMETERS)
+    return [f"{node}.{key}: {path} sets {final[node][key]!r}, but the realism profile {profile_file} replaces it "
+            f"with {profile[node][key]!r} (a profile wins over --config; to keep yours, put it in a copy of the profile)"
+            for (node, key), path in set_by.items() if final[node][key] != profile[node][key]]
+
+
 class StopRequest:
     """Set by SIGINT or SIGTERM while a run is in progress; the runner polls it between steps."""
 
