@@ -6,6 +6,7 @@
 #                         [--feasible-blends] [--program NAME|FILE] [--localisation direct|robot_localization]
 #                         [--command-interface float64|ackermann|twist|isobus]
 #                         [--until-stopped] [--disengaged] [SCENARIO] [BAG_DIR]
+#   scripts/launch_sil.sh --program NAME|FILE [options] [BAG_DIR]      (or [SCENARIO BAG_DIR])
 #       SCENARIO   name in config/scenarios (of this source tree) or a YAML path (default n_shape)
 #       BAG_DIR    bag to create (default runs/ros-<time>/bag)
 #       --rtf X    simulated seconds per wall second (default 1; 5 runs a 400 s scenario in 80 s)
@@ -15,7 +16,9 @@
 #       --controller NAME    paper, improved, pure_pursuit or stanley (default: the parameter file's)
 #       --feasible-blends    lengthen the blends the tractor cannot follow (as `tractor-sil run`)
 #       --program NAME|FILE  play the excitation programme config/excitation/NAME.yaml instead of
-#                      tracking (controller: excitation; docs/identification.md); lasts the programme
+#                      tracking (controller: excitation; docs/identification.md); lasts the programme.
+#                      It follows no scenario: one argument is the BAG_DIR; with two, the first is
+#                      the scenario whose start pose (and planned path, in the bag) the run takes
 #       --until-stopped  run until Ctrl-C instead
 #       --disengaged   start as a real tractor does: zero commands and the reference held at its
 #                      start until `ros2 service call /tractor/controller/engage std_srvs/srv/SetBool
@@ -82,14 +85,25 @@ while [[ $# -gt 0 ]]; do
     --command-interface)
       [[ $# -ge 2 ]] || { say "$1 needs float64, ackermann, twist or isobus (see --help)"; exit 2; }
       command_interface="$2"; shift 2 ;;
-    -h|--help) sed -n '2,35p' "${BASH_SOURCE[0]}"; exit 0 ;;
+    -h|--help) sed -n '2,37p' "${BASH_SOURCE[0]}"; exit 0 ;;
     -*) say "unknown option $1 (see --help)"; exit 2 ;;
     *) positional+=("$1"); shift ;;
   esac
 done
 [[ ${#positional[@]} -le 2 ]] || { say "unexpected argument ${positional[2]} (expected [SCENARIO] [BAG_DIR]; see --help)"; exit 2; }
+if [[ -n "$program" && -n "$controller" && "$controller" != excitation ]]; then
+  say "--program: plays with --controller excitation only (or without --controller), not with --controller $controller"; exit 2
+fi
+if [[ -n "$program" && ${#positional[@]} -eq 1 ]]; then
+  positional=(n_shape "${positional[0]}")  # an excitation programme follows no scenario: the argument is the bag
+fi
 scenario="${positional[0]:-n_shape}"
 bag="${positional[1]:-runs/ros-$(date +%Y%m%d-%H%M%S)/bag}"
+what="$scenario"  # what runs, for the messages
+if [[ -n "$program" ]]; then
+  what="$(basename "$program")"
+  what="excitation programme ${what%.y*ml}"
+fi
 config="${TRACTOR_SIL_CONFIG_DIR:-$here/config}"  # the config folder tractor-sil uses
 params="${TRACTOR_SIL_PARAMS:-$config/tractor.yaml}"
 scenario_file="$scenario"
@@ -150,7 +164,7 @@ summary() {
   [[ -z "$failed" ]] || say "failed: $failed"
   [[ -d "$bag" ]] || return 0
   count="$(sed -n 's/^  message_count: //p' "$bag/metadata.yaml" 2>/dev/null | head -n 1)"
-  say "$scenario: bag closed: $bag (${count:-?} messages); inspect: ros2 bag info $bag; report: tractor-sil report $bag"
+  say "$what: bag closed: $bag (${count:-?} messages); inspect: ros2 bag info $bag; report: tractor-sil report $bag"
 }
 
 # From here on a Ctrl-C stops whatever has started (nothing yet: the script just ends).
@@ -260,7 +274,7 @@ for node in controller_node planner_node dynamics_node; do
     --params-file "$overrides" "${remap[@]}"
 done
 
-say "running $scenario at ${rtf}x real time, recording to $bag; Ctrl-C to stop"
+say "running $what at ${rtf}x real time, recording to $bag; Ctrl-C to stop"
 # Wait for the first process to end: the planner ending with status 0 is the run being done;
 # anything else is a failure, named.
 ended_pid=""
@@ -273,7 +287,7 @@ for i in "${!pids[@]}"; do
   if [[ "${pids[i]}" == "$ended_pid" ]]; then ended="${names[i]}"; statuses[i]=$first; fi
 done
 if [[ "$ended" == planner_node && $first -eq 0 ]]; then
-  say "$scenario done"
+  say "$what done"
 else
   say "${ended:-a process} exited with status $first; stopping the others"
   failed="${ended:-a process} exited with status $first"

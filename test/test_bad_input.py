@@ -218,3 +218,12 @@ def test_a_wildcard_block_reaches_every_node_that_declares_the_parameter(tmp_pat
     values = load_parameters(path)
     assert [values[node]["wheelbase"] for node in ("dynamics_node", "planner_node", "controller_node")] == [3.0] * 3
     assert "max_speed" not in values["controller_node"]
+
+
+def test_the_launcher_refuses_a_programme_with_a_tracking_controller_in_one_line():
+    """Checked before ROS is needed: --program plays with the excitation controller only."""
+    result = subprocess.run(["bash", str(ROOT / "scripts" / "launch_sil.sh"), "--program", "steering", "--controller",
+                             "paper", "bag"], capture_output=True, text=True, check=False, timeout=60)
+    assert result.returncode == 2
+    assert result.stderr.strip() == ("launch_sil.sh: --program: plays with --controller excitation only (or without "
+                                     "--controller), not with --controller paper")

@@ -228,3 +228,12 @@ def test_gains_png_without_joint_states_draws_no_empty_legend(monkeypatch, tmp_p
     steer_ax = next(ax for ax in drawn[0].axes if ax.get_ylabel() == "deg, deg/s")
     assert steer_ax.get_legend() is None
     assert "no /tractor/joint_states" in [text.get_text() for text in steer_ax.texts]
+
+
+def test_program_alone_implies_the_excitation_controller_and_its_help_says_so(capsys):
+    with pytest.raises(SystemExit):
+        main(["run", "--help"])
+    assert "implies --controller excitation" in " ".join(capsys.readouterr().out.split())
+    parameters = prepare_parameters(None, scenario_path("straight"), program="steering")
+    assert parameters["controller_node"]["controller"] == "excitation"
+    assert parameters["controller_node"]["excitation_program"].endswith("steering.yaml")

@@ -194,6 +194,20 @@ def test_ctrl_c_twice_while_stopping_closes_the_bag_and_leaves_nothing_running(w
     assert info.returncode == 0 and "/tractor/odom" in info.stdout
 
 
+def test_launcher_plays_a_programme_with_only_its_bag_folder_and_says_what_ran(workdir):
+    """--program follows no scenario: the one argument is the bag folder (it was taken for a
+    scenario, "scenario file .../config/scenarios//tmp/.../bag.yaml not found")."""
+    bag = workdir / "excitation" / "bag"
+    launched = Launched(["bash", str(LAUNCHER), "--program", "steering", "--rtf", "5", "--duration", "8", str(bag)], ROOT)
+    assert launched.finish(timeout=180) == 0, launched.text
+    assert "excitation programme steering done" in launched.text and "n_shape done" not in launched.text
+    assert "running excitation programme steering" in launched.text
+    assert not still_running(str(workdir)), "a node or the recorder outlived the launcher"
+    report = cli("report", str(bag), "--out", str(workdir / "report"))
+    assert report.returncode == 0, report.stderr
+    assert json.loads((workdir / "report" / "metrics.json").read_text())["controller"] == "excitation"
+
+
 def test_a_node_that_dies_stops_the_launcher_which_names_it_and_exits_non_zero(workdir):
     bag = workdir / "run" / "bag"
     launched = Launched(["bash", str(LAUNCHER), "--until-stopped", "straight", str(bag)], ROOT)

@@ -58,8 +58,8 @@ def build_parser() -> argparse.ArgumentParser:
                      help="the world's imperfections: a profile in config/realism (ideal, rtk, field) or a YAML path "
                           "(default: ideal, the perfect world)")
     run.add_argument("--program", default=None, metavar="NAME|FILE",
-                     help="the excitation controller's programme: config/excitation/NAME.yaml (steering, drive) or a "
-                          "YAML path (with --controller excitation; docs/identification.md)")
+                     help="play an excitation programme: config/excitation/NAME.yaml (steering, drive) or a YAML "
+                          "path; implies --controller excitation (docs/identification.md)")
     run.add_argument("--no-bag", action="store_true", help="do not record a bag (metrics and plots only)")
     run.add_argument("--no-plots", action="store_true", help="do not draw path.png and errors.png")
     run.add_argument("--quiet", action="store_true", help="no progress bar and no summary")
