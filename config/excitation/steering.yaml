@@ -1,7 +1,10 @@
-# The steering programme (about 64 s): everything `tractor-sil identify` estimates from one bag.
-# Drive it on open, level ground if you can (a slope is estimated too, but costs accuracy),
-# with the tractor's front pointing along the longest free direction; the area is measured
-# from where the programme starts (docs/identification.md).
+# The steering programme (63.5 s; its run's bag 66.5 s): everything `tractor-sil identify`
+# estimates from one bag. Drive it on open, level ground if you can (a slope is estimated too,
+# but costs accuracy), with the tractor's front pointing along the longest free direction; the
+# area is measured from where the programme starts. Measured: 47-61 m ahead, up to 30 m to the
+# left (the U-turn) and 21 m to the right; plan for 65 m ahead, 35 m left and 25 m right
+# (docs/identification.md). The area below (30 m left) can cut it on a tractor with an offset
+# of -0.8 deg: copy this file, set `area` to the free ground and play the copy.
 # - the start from rest and two speed steps: the drive's dead time and lag;
 # - steps of 3 and 6 deg left and right, each held 2.5 s to settle (the steering's dead time,
 #   lag and the play in the linkage at every reversal); one at the tractor's full rate;
