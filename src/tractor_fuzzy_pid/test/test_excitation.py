@@ -82,6 +82,7 @@ def test_an_unknown_segment_key_lists_every_key_a_segment_accepts(segment):
     listed = message.partition("(expected ")[2]
     for key in ("hold", "steer_deg", "steer_rate", "speed", "prbs", "chirp"):
         assert key in listed, message
+    assert ("did you mean 'prbs'?" in message) == ("prsb" in segment) and "did you mean 'hold'" not in message
     # and each kind listed is one the loader takes
     programme([{"hold": 1.0, "steer_deg": 2.0, "steer_rate": 0.5, "speed": 1.0},
                {"prbs": {"amplitude_deg": 2.0, "bit": 0.8, "bits": 4}},

@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 from tractor_common.errors import ConfigError
+from tractor_common.params import did_you_mean
 from tractor_fuzzy_pid.tracking import Reference, TrackerOutput, VehicleState
 
 MAX_WORKING_SPEED = 3.0  # [m/s] an excitation programme is driven at a working speed, never faster
@@ -118,14 +119,16 @@ def _number(value: Any, where: str, *, minimum: float | None = None, maximum: fl
 
 
 def _mapping(value: Any, where: str, required: Sequence[str], optional: Sequence[str] = (),
-             expected: str | None = None) -> Mapping[str, Any]:
+             expected: str | None = None, elsewhere: Sequence[str] = ()) -> Mapping[str, Any]:
     """``value`` as a mapping of the given keys; ``expected`` says what is accepted when it is
-    more than these keys (a segment's other kinds)."""
+    more than these keys, ``elsewhere`` the keys of the other kinds (a segment's), for the hint."""
     if not isinstance(value, Mapping):
         raise ConfigError(f"{where}: expected a mapping with {', '.join(required)}, got {value!r}")
     unknown = sorted(set(map(str, value)) - set(required) - set(optional))
     if unknown:
-        raise ConfigError(f"{where}: unknown key '{unknown[0]}' (expected {expected or ', '.join([*required, *optional])})")
+        hint = did_you_mean(unknown[0], [key for key in (*required, *optional, *elsewhere) if key != unknown[0]])
+        raise ConfigError(f"{where}: unknown key '{unknown[0]}'{hint} "
+                          f"(expected {expected or ', '.join([*required, *optional])})")
     missing = [key for key in required if key not in value]
     if missing:
         raise ConfigError(f"{where}: missing key '{missing[0]}'")
@@ -189,6 +192,7 @@ class _Builder:
 _STEP_OPTIONAL = ("steer_deg", "steer_rate", "speed")
 # Every key a segment may have: a step's, or one of the generated inputs (a key of its own).
 SEGMENT_KEYS = f"a step of hold with {', '.join(_STEP_OPTIONAL)}, or a prbs or chirp segment"
+_ALL_SEGMENT_KEYS = ("hold", *_STEP_OPTIONAL, "prbs", "chirp")
 
 
 def compile_programme(document: Any, where: str, *, max_steer_angle: float, max_steer_rate: float) -> Programme:
@@ -210,12 +214,12 @@ def compile_programme(document: Any, where: str, *, max_steer_angle: float, max_
         at = f"{where}: segments[{index}]"
         build.segment = index
         build.where = at
-        if isinstance(segment, Mapping) and "prbs" in segment:
-            _prbs(build, _mapping(segment, at, ("prbs",), expected=f"prbs alone; {SEGMENT_KEYS}")["prbs"], f"{at}.prbs")
-        elif isinstance(segment, Mapping) and "chirp" in segment:
-            _chirp(build, _mapping(segment, at, ("chirp",), expected=f"chirp alone; {SEGMENT_KEYS}")["chirp"], f"{at}.chirp")
+        kind = next((k for k in ("prbs", "chirp") if isinstance(segment, Mapping) and k in segment), None)
+        if kind is not None:  # a generated input: its key alone
+            spec = _mapping(segment, at, (kind,), expected=f"{kind} alone; {SEGMENT_KEYS}", elsewhere=_ALL_SEGMENT_KEYS)
+            (_prbs if kind == "prbs" else _chirp)(build, spec[kind], f"{at}.{kind}")
         else:
-            step = _mapping(segment, at, ("hold",), _STEP_OPTIONAL, expected=SEGMENT_KEYS)
+            step = _mapping(segment, at, ("hold",), _STEP_OPTIONAL, expected=SEGMENT_KEYS, elsewhere=_ALL_SEGMENT_KEYS)
             if "speed" in step:
                 build.speed_to(_number(step["speed"], f"{at}.speed", minimum=0.0, maximum=MAX_WORKING_SPEED))
             if "steer_deg" in step:
