@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 
+from tractor_common.errors import BagError
 from tractor_sil.bag import typestore
 from tractor_sil.bench import IDENTIFY_CASES, IDENTIFY_TOLERANCE, identify_profile
 from tractor_sil.cli import main
@@ -52,6 +53,12 @@ def test_the_actuators_of_a_known_tractor_are_recovered(bags, case, tmp_path):
     written = json.loads((tmp_path / "out" / "identify.json").read_text())
     assert written["parameters"]["steer_lag"]["interval_95"][0] <= truth["steer_lag"]
     assert (tmp_path / "out" / "identify.png").stat().st_size > 10_000
+
+
+def test_a_whole_programme_says_it_played_to_its_end(bags):
+    metrics = json.loads((bags["field"][0].parent / "metrics.json").read_text())
+    assert metrics["excitation"]["ended"] == "complete"
+    assert metrics["excitation"]["programme_time_s"] > 60.0
 
 
 def test_the_offset_of_seed_1_is_as_far_out_as_its_yaw_rate_noise_puts_it(bags):
@@ -173,14 +180,47 @@ def test_a_drivers_own_joint_names_identify_as_the_contracts(bags, rewrite, driv
     np.testing.assert_array_equal(named.steer_angle, original.steer_angle)
 
 
+WALL_CLOCK_NS = 1_797_366_430_000_000_000  # a recorder's wall clock, December 2026
+
+
+def test_a_wall_clock_recording_of_a_simulated_graph_is_timed_by_the_command_log_or_clock(bags, rewrite, tmp_path):
+    """``ros2 bag record`` of the graph on /clock writes its receive times (wall clock), while
+    the joints and the odometry carry simulated stamps: the commands are timed by the command
+    log's controller clock, or without it mapped onto /clock, and without either refused."""
+    original = signals_from_bag(bags["field"][0])
+    wall = rewrite(bags["field"][0], tmp_path / "wall", log_time=lambda topic, index, t: t + WALL_CLOCK_NS)
+    logged = signals_from_bag(wall)
+    np.testing.assert_array_equal(logged.cmd_t, original.cmd_t)
+    np.testing.assert_array_equal(logged.steer_cmd, original.steer_cmd)
+    np.testing.assert_array_equal(logged.drive_cmd, original.drive_cmd)
+    clocked = signals_from_bag(rewrite(bags["field"][0], tmp_path / "clocked", log_time=lambda topic, index, t: t + WALL_CLOCK_NS,
+                                       keep=lambda topic, index: topic != "/tractor/controller/command_log"))
+    np.testing.assert_allclose(clocked.cmd_t, original.cmd_t, atol=1e-6)  # float64 of the wall clock: ~0.3 us
+    np.testing.assert_array_equal(clocked.steer_cmd, original.steer_cmd)
+    assert any("mapped onto /clock" in note for note in clocked.notes)
+    unclocked = rewrite(bags["field"][0], tmp_path / "unclocked", log_time=lambda topic, index, t: t + WALL_CLOCK_NS,
+                        keep=lambda topic, index: topic not in ("/tractor/controller/command_log", "/clock"))
+    with pytest.raises(BagError, match="are on different clocks: record /tractor/controller/command_log"):
+        signals_from_bag(unclocked)
+
+
 def test_the_excitation_run_stays_in_its_area(tmp_path):
     """The programme's area bound in the closed loop: a field 25 m long stops the programme early."""
     programme = tmp_path / "short_field.yaml"
     text = (Path(__file__).resolve().parents[1] / "config" / "excitation" / "steering.yaml").read_text()
     programme.write_text(text.replace("area: {ahead: 80.0", "area: {ahead: 25.0"))
     outcome = run_scenario("straight", controller="excitation", program=str(programme), realism="field",
-                           out_dir=tmp_path / "run", record=False, plots=False)
+                           out_dir=tmp_path / "run", plots=False)
     assert outcome.failed_checks == []
+    # The run, its summary and identify say so: the programme's later steps were not driven.
+    assert outcome.metrics["excitation"]["ended"] == "area bound"
+    assert 5.0 < outcome.metrics["excitation"]["programme_time_s"] < 30.0
+    from tractor_sil.cli import summary_table
+
+    summary = summary_table(outcome.metrics)
+    assert "excitation programme stopped at its area bound after" in summary and "reached goal" not in summary
+    notes = identify_bag(tmp_path / "run" / "bag", None, plots=False).notes
+    assert any("stopped at its area bound after" in note for note in notes), notes
     from tractor_sil.session import prepare_simulation
 
     simulation = prepare_simulation("straight", controller="excitation", program=str(programme), realism="field")

@@ -169,6 +169,23 @@ def test_launcher_runs_the_scenario_stops_by_itself_and_the_bag_reports_and_repl
     assert counts["/tractor/controller/command_log"] - 2 <= compared <= counts["/tractor/controller/command_log"]
 
 
+def test_an_excitation_bag_of_the_live_graph_identifies_on_the_stamps_clock(workdir):
+    """ros2 bag record writes the commands at its wall-clock receive times while the graph
+    stamps its joints and odometry in simulated time; identify times the commands by the
+    command log's controller clock (a crash or a dead time of decades before)."""
+    bag = workdir / "excitation" / "bag"
+    launched = Launched(["bash", str(LAUNCHER), "--rtf", "2", "--duration", "30", "--program", "steering",
+                         "--realism", "field", "straight", str(bag)], ROOT)
+    assert launched.finish(timeout=180) == 0, launched.text
+    identified = cli("identify", str(bag), "--out", str(workdir / "identified"))
+    assert identified.returncode == 0, identified.stdout + identified.stderr
+    estimates = json.loads((workdir / "identified" / "identify.json").read_text())["parameters"]
+    dead_time = estimates["steer_dead_time"]
+    # The field tractor's 0.1 s, and the graph's own latency to the plant's next physics step
+    # on top (about 10 ms at real time; more on a loaded machine).
+    assert dead_time["identified"] and 0.09 < dead_time["value"] < 0.2, dead_time
+
+
 def test_ctrl_c_twice_while_stopping_closes_the_bag_and_leaves_nothing_running(workdir):
     bag = workdir / "run" / "bag"
     launched = Launched(["bash", str(LAUNCHER), "--until-stopped", "curve", str(bag)], ROOT)

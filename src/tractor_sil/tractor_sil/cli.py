@@ -380,8 +380,13 @@ def summary_table(metrics: dict[str, Any]) -> str:
     rows = [
         f"scenario {metrics.get('scenario')}  controller {metrics.get('controller')}  model {metrics.get('model')}"
         + (f"  realism {metrics['realism']}" if metrics.get("realism") not in (None, "ideal") else ""),
-        f"{'':12s} {'max':>8s} {'rms':>8s} {'max>10s':>8s} {'rms>10s':>8s}   [m]",
     ]
+    wall = f"  wall {metrics['wall_time_s']:.2f} s  RTF {metrics['realtime_factor']:.0f}x" if "wall_time_s" in metrics else ""
+    if metrics.get("excitation"):  # a programme drives no path: how it ended, not path errors
+        from tractor_sil.metrics import excitation_line
+
+        return "\n".join([*rows, excitation_line(metrics["excitation"]), f"sim {metrics['sim_time_s']:.1f} s{wall}"])
+    rows.append(f"{'':12s} {'max':>8s} {'rms':>8s} {'max>10s':>8s} {'rms>10s':>8s}   [m]")
     for key in ("path_error", "time_error"):
         e = metrics[key]
         rows.append(f"{key:12s} {f(e['max']):>8s} {f(e['rms']):>8s} {f(e['max_after_10s']):>8s} {f(e['rms_after_10s']):>8s}")
@@ -394,10 +399,7 @@ def summary_table(metrics: dict[str, Any]) -> str:
         from tractor_sil.field_metrics import summary_lines
 
         rows.extend(summary_lines(metrics["field"]))
-    rows.append(
-        f"reached goal {metrics['reached_goal']}  sim {metrics['sim_time_s']:.1f} s"
-        + (f"  wall {metrics['wall_time_s']:.2f} s  RTF {metrics['realtime_factor']:.0f}x" if "wall_time_s" in metrics else "")
-    )
+    rows.append(f"reached goal {metrics['reached_goal']}  sim {metrics['sim_time_s']:.1f} s{wall}")
     return "\n".join(rows)
 
 

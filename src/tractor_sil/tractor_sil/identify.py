@@ -154,10 +154,12 @@ def signals_from_bag(bag: Path) -> Signals:
     """The aligned signals of ``bag``; :class:`BagError` naming the topic if one is missing."""
     from tractor_common.messages import (
         MessageError,
+        command_record_from_msg,
         joint_names,
         joint_state_from_msg,
         odometry_from_msg,
         parameters_from_msg,
+        status_from_msg,
     )
     from tractor_common.topics import TOPIC_BY_KEY
     from tractor_sil.bag import read_bag
@@ -165,10 +167,12 @@ def signals_from_bag(bag: Path) -> Signals:
     from tractor_sil.session import bag_identity, resolve_bag
 
     bag = resolve_bag(bag)
-    names = {key: TOPIC_BY_KEY[key].name for key in ("cmd_drive", "cmd_steer", "joint_states", "odom", "parameters")}
+    names = {key: TOPIC_BY_KEY[key].name
+             for key in ("cmd_drive", "cmd_steer", "joint_states", "odom", "parameters", "command_log", "clock", "status")}
     opened = read_bag(bag, names.values())
+    logged = names["command_log"] in opened.topic_types  # the commands on the controller's own clock
     for key in ("joint_states", "cmd_steer", "cmd_drive", "odom"):
-        if names[key] not in opened.topic_types:
+        if names[key] not in opened.topic_types and not (logged and key.startswith("cmd_")):
             what = {"joint_states": "the measured steering angle and wheel speed",
                     "cmd_steer": "the steering commands", "cmd_drive": "the drive commands",
                     "odom": "the yaw rate and heading"}[key]
@@ -178,6 +182,9 @@ def signals_from_bag(bag: Path) -> Signals:
     joints: list[tuple[int, float, float]] = []
     joint_messages: list[Any] = []
     odom: list[tuple[int, float, float]] = []
+    records: list[tuple[int, float, float]] = []  # the command log's (controller clock, drive, steer)
+    clock: list[tuple[int, int]] = []  # (the recorder's receive time, /clock's time)
+    area_stop: float | None = None  # the programme's time when it stopped at its area bound [s]
     documents: dict[str, dict[str, Any]] = {}
     malformed = 0
     for message in opened.messages:
@@ -187,6 +194,15 @@ def signals_from_bag(bag: Path) -> Signals:
                 drive.append((message.log_time_ns, float(msg.data)))
             elif topic == names["cmd_steer"]:
                 steer.append((message.log_time_ns, float(msg.data)))
+            elif topic == names["command_log"]:
+                record = command_record_from_msg(msg)
+                records.append((record.receive_ns, record.command.drive, record.command.steer))
+            elif topic == names["clock"]:
+                clock.append((message.log_time_ns, int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)))
+            elif topic == names["status"] and area_stop is None:
+                values = status_from_msg(msg, topic).values
+                if values.get("stopped_at_area_bound") == 1.0:
+                    area_stop = float(values.get("programme_time", math.nan))
             elif topic == names["joint_states"]:
                 joint_messages.append(msg)  # decoded below, by the controller's joint names
             elif topic == names["odom"]:
@@ -204,10 +220,15 @@ def signals_from_bag(bag: Path) -> Signals:
             joints.append((j.stamp_ns, j.steer_angle, j.wheel_speed))
         except (MessageError, AttributeError, TypeError, ValueError):
             malformed += 1
+    notes = list(opened.notes)
+    if area_stop is not None:
+        notes.append(f"the excitation programme stopped at its area bound after {area_stop:.1f} s: its later steps "
+                     "are not in this bag (widen `area` in the programme file)")
+    drive, steer = command_times(drive, steer, records, clock, notes)
     for key, rows in (("joint_states", joints), ("cmd_steer", steer), ("cmd_drive", drive), ("odom", odom)):
         if len(rows) < 10:
-            raise BagError(f"{bag}: topic {names[key]} has {len(rows)} messages; identify needs a recorded run")
-    notes = list(opened.notes)
+            raise BagError(f"{bag}: topic {names[key]} has {len(rows)} messages; identify needs at least 10")
+    check_one_clock(bag, steer, joints, names["joint_states"])
     if malformed:
         notes.append(f"{malformed} messages could not be read and were left out")
     identity = bag_identity(documents, opened.custom_data, bag)
@@ -238,6 +259,45 @@ def signals_from_bag(bag: Path) -> Signals:
         drive_servo=Servo(float(dynamics["servo_k_v"]), float(dynamics["servo_ki_v"])) if dynamic else None,
         notes=notes,
     )
+
+
+def command_times(drive: list[tuple[int, float]], steer: list[tuple[int, float]], records: list[tuple[int, float, float]],
+                  clock: list[tuple[int, int]], notes: list[str]) -> tuple[list[tuple[int, float]], list[tuple[int, float]]]:
+    """The commands, each at its time on the clock of the joints' and the odometry's stamps.
+
+    ``std_msgs/Float64`` commands carry no stamp, so a bag gives only the times a recorder got
+    them. The runner records them at the simulated instant they were sent; ``ros2 bag record``
+    at its wall clock, while a graph on ``/clock`` stamps its joints and odometry in simulated
+    time. The command log (each command with the controller's clock when it computed it) gives
+    them on the stamps' clock either way, so it is used where the bag has it; otherwise the
+    recorder's times are mapped onto ``/clock`` through the bag's clock messages (when the
+    recorder got each), or taken as they are (a tractor's own clock)."""
+    if len(records) >= 10:
+        records = sorted(records, key=lambda r: r[0])
+        return [(t, d) for t, d, _ in records], [(t, s) for t, _, s in records]
+    if len(clock) >= 2:
+        received, simulated = (np.asarray(c, dtype=float) for c in zip(*sorted(clock)))
+        if float(np.ptp(simulated)) > 0.0:
+
+            def on_clock(rows: list[tuple[int, float]]) -> list[tuple[int, float]]:
+                times = np.interp([t for t, _ in rows], received, simulated)
+                return [(int(t), value) for t, (_, value) in zip(times, rows)]
+
+            notes.append("the commands' times are the recorder's, mapped onto /clock (the bag has no command log): "
+                         "their jitter is in the dead time's and the lag's intervals")
+            return on_clock(drive), on_clock(steer)
+    return drive, steer
+
+
+def check_one_clock(bag: Path, steer: list[tuple[int, float]], joints: list[tuple[int, float, float]], topic: str) -> None:
+    """:class:`BagError` if the commands' times and the joints' stamps cannot be on one clock
+    (no overlap within an hour: e.g. a wall-clock recording of a graph on simulated time)."""
+    commands = (min(t for t, _ in steer), max(t for t, _ in steer))
+    stamps = (min(j[0] for j in joints), max(j[0] for j in joints))
+    if commands[0] > stamps[1] + 3.6e12 or stamps[0] > commands[1] + 3.6e12:
+        raise BagError(f"{bag}: the commands' times ({commands[0] / 1e9:.3f}-{commands[1] / 1e9:.3f} s) and the stamps "
+                       f"of {topic} ({stamps[0] / 1e9:.3f}-{stamps[1] / 1e9:.3f} s) are on different clocks: record "
+                       "/tractor/controller/command_log (or /clock) with them")
 
 
 def _align_commands(drive: np.ndarray, steer: np.ndarray) -> np.ndarray:

@@ -384,7 +384,43 @@ def compute_metrics(trace: Trace, goal: tuple[float, float] | None = None) -> di
     cusps = cusp_figures(trace)
     if cusps is not None:
         figures["cusps"] = cusps
+    excitation = excitation_figures(trace)
+    if excitation is not None:
+        figures["excitation"] = excitation
     return figures
+
+
+EXCITATION_ENDS = {"complete": "played to its end", "area bound": "stopped at its area bound",
+                   "playing": "still playing when the run ended"}
+
+
+def excitation_figures(trace: Trace) -> dict[str, Any] | None:
+    """How an excitation programme ended, from the controller's status (docs/identification.md):
+    ``ended`` is "complete", "area bound" (it stopped before leaving its area, and its later
+    steps were not driven) or "playing" (the run ended first), with the programme's time then
+    [s]. ``None`` for a run of another controller (its status has no programme)."""
+    ended = trace.status.get("programme_ended")
+    if ended is None or not np.isfinite(ended).any():
+        return None
+    finished = np.flatnonzero(ended == 1.0)
+    area = trace.status.get("stopped_at_area_bound")
+    if finished.size:
+        i = int(finished[0])
+        how = "area bound" if area is not None and area[i] == 1.0 else "complete"
+    else:
+        i = int(np.flatnonzero(np.isfinite(ended))[-1])
+        how = "playing"
+    clock = trace.status.get("programme_time")
+    return {"ended": how, "programme_time_s": float(clock[i]) if clock is not None and np.isfinite(clock[i]) else None}
+
+
+def excitation_line(figures: dict[str, Any]) -> str:
+    """The run summary's line for an excitation programme's end (:func:`excitation_figures`)."""
+    at = figures["programme_time_s"]
+    line = f"excitation programme {EXCITATION_ENDS[figures['ended']]}" + (f" after {at:.1f} s" if at is not None else "")
+    if figures["ended"] == "area bound":
+        line += ": its later steps were not driven (widen `area` in the programme file, docs/identification.md)"
+    return line
 
 
 def cusp_figures(trace: Trace) -> dict[str, Any] | None:

@@ -316,7 +316,9 @@ def run_scenario(
     if announce is not None:
         announce(simulation, run_duration)
     with stop_on_signals() as stop:
-        result = simulation.run(bag_path, run_duration, progress, stop, status_trace=plots and out_dir is not None)
+        # The status trace feeds the plots, and says how an excitation programme ended.
+        status_trace = (plots and out_dir is not None) or simulation.controller_config.controller == "excitation"
+        result = simulation.run(bag_path, run_duration, progress, stop, status_trace=status_trace)
     trace = result.trace_builder.build()
     metrics: dict[str, Any] = {
         "scenario": loaded.name,
