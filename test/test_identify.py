@@ -148,7 +148,7 @@ def test_a_play_without_reversals_is_not_identified(tmp_path):
     run_scenario("straight", controller="improved", realism="rtk", duration=25.0, out_dir=tmp_path / "run", plots=False)
     result = identify_bag(tmp_path / "run", None, plots=False)
     backlash = result.estimates["steer_backlash"]
-    assert not backlash.identified and "constrains it only to" in backlash.reason
+    assert not backlash.identified and "does not constrain it" in backlash.reason
 
 
 def copy_bag_without(source: Path, target: Path, topic: str) -> None:
@@ -560,3 +560,72 @@ def test_a_parameter_fitted_to_its_bound_zero_keeps_an_exact_jacobian():
     expected = np.sqrt(np.diag(np.linalg.inv(jac.T @ jac)) * float(residuals @ residuals) / (t.size - 2)
                        * correlation_inflation(residuals))
     assert fit.sigma == pytest.approx(expected, rel=1e-3)
+
+
+def test_the_steering_limit_cuts_the_servos_overshoot_as_the_plants_cylinder_does():
+    """A step of the rate command to the limit: the servo overshoots it, and the cylinder (after
+    the servo) cuts the overshoot, so the wheels turn less than the command asked."""
+    from tractor_sil.identify import Grid, Servo, servo_response, steering_angle_model
+
+    t = np.arange(0.0, 3.0, 0.02)
+    command = np.where((t > 0.5) & (t < 1.5), 1.0, 0.0)
+    asked = float(np.sum(command[:-1] * np.diff(t)))  # [rad]
+    grid = Grid(t, command, 3.0)
+    servo = Servo(40.0, 400.0)
+    angle = steering_angle_model(grid, 0.0, 0.0, 0.0, 0.0, 1.0, servo)
+    wheels = servo_response(grid.delayed(0.0), servo, grid.h)
+    assert wheels.max() > 1.1  # the overshoot
+    assert angle[-1] == pytest.approx(float(np.sum(np.clip(wheels, -1.0, 1.0)[:-1])) * grid.h, abs=1e-9)
+    assert angle[-1] < asked - 0.01
+    unlimited = steering_angle_model(grid, 0.0, 0.0, 0.0, 0.0, 2.0, servo)
+    assert unlimited[-1] == pytest.approx(asked, abs=1e-6)
+
+
+def test_the_profile_bounds_a_parameter_from_above_with_the_others_refitted():
+    from tractor_sil.identify import profile_upper_end
+
+    n = 100
+    u, v = np.ones(n), np.linspace(-1.0, 1.0, n)
+    noise = np.random.default_rng(0).normal(0.0, 0.1, n)
+    noise -= noise.mean()  # the sum of squares then rises by n theta^2 alone
+
+    def alone(x):
+        return x[0] * u + noise
+
+    assert profile_upper_end(alone, np.array([0.0]), 0, np.zeros((n, 0)), 10.0, 4.0) == pytest.approx(0.2, rel=1e-6)
+    # With a second parameter whose regressor overlaps the first's, only the part of u outside v counts.
+    mixed = u + 0.5 * v
+
+    def both(x):
+        return x[0] * mixed + x[1] * v + noise - noise @ v / (v @ v) * v
+
+    outside = mixed - (mixed @ v) / (v @ v) * v
+    expected = math.sqrt(4.0 / float(outside @ outside))
+    assert profile_upper_end(both, np.array([0.0, 0.0]), 0, v[:, None], 10.0, 4.0) == pytest.approx(expected, rel=1e-6)
+    assert profile_upper_end(alone, np.array([0.0]), 0, np.zeros((n, 0)), 0.1, 4.0) == math.inf  # not by the bound
+
+
+def test_a_lag_below_the_grids_step_gets_a_one_sided_interval_and_the_controller_numbers():
+    """No drive lag: the model is nearly flat near zero (a lag far below the 10 ms step behaves
+    as none), so its slope gives a sigma of seconds; the interval is one-sided, from the fit's
+    profile, and the dead time's is the one with the lag at its bound."""
+    from tractor_sil.identify import Grid, Servo, Signals, fit_drive, speed_model
+
+    t = np.arange(0.0, 30.0, 0.02)
+    command = np.select([t < 2.0, t < 10.0, t < 18.0], [0.0, 1.0, 1.6], 0.6)
+    servo, zeros = Servo(10.0, 25.0), np.zeros_like(t)
+    grid = Grid(t, command, float(t[-1]))
+    inside = {"dead time": 0, "lag": 0}
+    one_sided = 0
+    for seed in range(4):
+        speed = speed_model(grid, 0.05, 0.0, servo)[: t.size * 2 : 2] + np.random.default_rng(seed).normal(0.0, 0.003, t.size)
+        signals = Signals(t, command, zeros, t, zeros, speed, t, zeros, zeros, 2.0, 1.0, Servo(40.0, 400.0), servo)
+        dead_time, lag = fit_drive(signals).estimates
+        assert lag.identified and 0.0 < lag.high < 0.01, lag
+        assert dead_time.identified and dead_time.high - dead_time.low < 0.01, dead_time
+        inside["dead time"] += dead_time.low <= 0.05 <= dead_time.high
+        inside["lag"] += lag.low == 0.0
+        if "one-sided" in lag.reason:  # else the fit landed off the flat part (a lag of a few ms)
+            one_sided += 1
+            assert lag.low == 0.0 and lag.value < 0.005
+    assert one_sided >= 1 and min(inside.values()) >= 3, inside

@@ -460,8 +460,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 def cmd_identify(args: argparse.Namespace) -> int:
     from tractor_sil.identify import identify_bag, summary_lines
+    from tractor_sil.session import check_out_dir
 
     out = args.out or args.bag.with_name(args.bag.name + "_identified")
+    check_out_dir(out, "identification", ("identified.yaml", "identify.json", "identify.png"))
     result = identify_bag(args.bag, out, plots=not args.no_plots)
     for note in result.notes:
         print(f"tractor-sil: note: {note}", file=sys.stderr)

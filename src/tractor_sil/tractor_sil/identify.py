@@ -402,6 +402,10 @@ class _Fit:
     x: np.ndarray
     sigma: np.ndarray  # 1-sigma, widened for correlated residuals; inf where unconstrained
     covariance: np.ndarray | None = None  # of x, where the fit gives it whole
+    upper: np.ndarray | None = None  # one-sided 95 % upper ends where a parameter sits on a flat bound (else nan)
+
+    def upper_of(self, i: int) -> float | None:
+        return None if self.upper is None or not math.isfinite(self.upper[i]) else float(self.upper[i])
 
 
 def correlation_inflation(residuals: np.ndarray) -> float:
@@ -440,7 +444,8 @@ def _least_squares(residuals: Callable[[np.ndarray], np.ndarray], x0: Sequence[f
                 columns.append((residuals(shifted) - f0) / (shifted[j] - x[j]))
             return np.stack(columns, axis=1)
 
-    result = least_squares(residuals, np.asarray(x0, float), jac=jac, bounds=bounds, x_scale=scale, method="trf")
+    start = np.clip(np.asarray(x0, float), *bounds)  # a first guess from the data (the angle's first reading) may lie beyond
+    result = least_squares(residuals, start, jac=jac, bounds=bounds, x_scale=scale, method="trf")
     r = result.fun
     n, p = r.size, result.x.size
     s2 = float(r @ r) / max(1, n - p)
@@ -449,20 +454,83 @@ def _least_squares(residuals: Callable[[np.ndarray], np.ndarray], x0: Sequence[f
     norms = np.linalg.norm(jac, axis=0)
     # A parameter the residuals do not depend on (no reversal for the play, say) is unconstrained.
     free = norms > 1e-9 * max(float(norms.max()), 1e-300)
-    sigma = np.full(p, np.inf)
-    if free.any():
-        jtj = jac[:, free].T @ jac[:, free]
-        if np.linalg.cond(jtj) < 1e14:
-            sigma[free] = np.sqrt(np.clip(np.diag(np.linalg.inv(jtj)), 0.0, None) * s2 * inflation)
-    return _Fit(result.x, sigma)
 
 
-def _estimate(name: str, value: float, sigma: float, lower: float = -math.inf, reason_if_wide: str = "") -> Estimate:
-    """The estimate with its 95 % interval ``value +- z sigma`` (not below ``lower``)."""
+    def sigmas(used: np.ndarray) -> np.ndarray:
+        sigma = np.full(p, np.inf)
+        if used.any():
+            jtj = jac[:, used].T @ jac[:, used]
+            if np.linalg.cond(jtj) < 1e14:
+                sigma[used] = np.sqrt(np.clip(np.diag(np.linalg.inv(jtj)), 0.0, None) * s2 * inflation)
+        return sigma
+
+    sigma = sigmas(free)
+    # A parameter at its lower bound gets a one-sided interval from the fit's profile: where the
+    # model is flat there (a lag far below the grid's step behaves as none) the slope gives no
+    # sigma, or a meaningless one, but the data still bound the parameter from above. Where its
+    # sigma exceeds its scale (flat), the others' are those with it held at the bound: its
+    # slope would only add noise to them.
+    low, high = (np.broadcast_to(np.asarray(b, float), scale.shape) for b in bounds)
+    upper = np.full(p, np.nan)
+    at_bound = (result.x <= low + FLAT_NEAR_BOUND * scale) & ~(result.x - CONFIDENCE_Z * sigma >= low)
+    flat = at_bound & ~(sigma <= scale)
+    if flat.any():
+        sigma = np.where(flat, sigma, sigmas(free & ~flat))
+    for j in np.flatnonzero(at_bound):
+        others = free & ~flat & (np.arange(p) != j)
+        upper[j] = profile_upper_end(residuals, result.x, j, jac[:, others], float(high[j]),
+                                     ONE_SIDED_CHI2 * s2 * inflation)
+    return _Fit(result.x, sigma, upper=upper)
+
+
+ONE_SIDED_CHI2 = 2.705543  # chi-square (1 degree of freedom) at 0.90: the rise at a one-sided 95 % bound
+FLAT_NEAR_BOUND = 0.05  # a parameter within this share of its scale of its lower bound is at the bound
+
+
+def profile_upper_end(residuals: Callable[[np.ndarray], np.ndarray], x: np.ndarray, j: int, others: np.ndarray,
+                      high: float, rise: float, steps: int = 40) -> float:
+    """The one-sided upper end of parameter ``j`` (fitted to its lower bound): the least value
+    at which the residuals' sum of squares, the other parameters refitted to first order (the
+    residuals' part outside the span of their Jacobian ``others``), has risen by ``rise``
+    (a profile likelihood bound); inf if it has not by ``high``. Bisection: the rise grows with
+    the distance from the bound."""
+    basis = np.linalg.qr(others)[0] if others.shape[1] else None
+
+    def risen(value: float) -> float:
+        shifted = x.copy()
+        shifted[j] = value
+        r = residuals(shifted)
+        if basis is not None:
+            r = r - basis @ (basis.T @ r)
+        return float(r @ r)
+
+    floor = risen(float(x[j]))
+    if risen(high) - floor < rise:
+        return math.inf
+    below, above = float(x[j]), high
+    for _ in range(steps):
+        middle = 0.5 * (below + above)
+        below, above = (middle, above) if risen(middle) - floor < rise else (below, middle)
+    return above
+
+
+def _estimate(name: str, value: float, sigma: float, lower: float = -math.inf, reason_if_wide: str = "",
+              upper: float | None = None) -> Estimate:
+    """The estimate with its 95 % interval ``value +- z sigma`` (not below ``lower``), or with
+    ``upper`` (a value on a bound where the model is flat) the one-sided ``[value, upper]``."""
+    unit, factor = DISPLAY.get(UNITS[name], (UNITS[name], 1.0))
+    if upper is not None:
+        if 0.5 * (upper - value) > USEFUL_HALF_WIDTH[name]:
+            return Estimate(name, None, reason=f"the bag bounds it only to below {upper * factor:.3g} {unit} "
+                                               f"(95 %){reason_if_wide}".replace("  ", " "))
+        return Estimate(name, float(value), float(lower if math.isfinite(lower) else value), float(upper), reason=(
+            "at its bound: a one-sided 95 % interval (the fit's profile)"))
     # Never narrower than the optimiser's resolution (a noise-free bag fits to its tolerance only).
     half = max(CONFIDENCE_Z * sigma, RESOLUTION * USEFUL_HALF_WIDTH[name])
-    if not math.isfinite(half) or half > USEFUL_HALF_WIDTH[name]:
-        width = "unbounded" if not math.isfinite(half) else f"+-{half:.3g} {UNITS[name]}".strip()
+    if not math.isfinite(half):
+        return Estimate(name, None, reason=f"the bag does not constrain it (its 95 % interval is unbounded){reason_if_wide}")
+    if half > USEFUL_HALF_WIDTH[name]:
+        width = f"+-{half * factor:.3g} {unit}".strip()
         return Estimate(name, None, reason=f"the bag constrains it only to {width} (95 %){reason_if_wide}")
     return Estimate(name, float(value), float(max(lower, value - half)), float(value + half))
 
@@ -479,8 +547,14 @@ def steering_angle_model(grid: Grid, dead_time: float, lag: float, backlash: flo
     """The modelled steering angle on ``grid`` [rad] (module docstring)."""
     rate = first_order_lag(grid.delayed(dead_time), lag, grid.h)
     rate = play(rate, backlash, grid.h)
-    rate = np.clip(rate, -rate_limit, rate_limit)
-    return phi0 + servo_response(rate, servo, grid.h, integrate=True)
+    angle = phi0 + servo_response(rate, servo, grid.h, integrate=True)
+    # The limit acts on the wheels' rate, after the servo (the plant's steering cylinder), so
+    # a servo's overshoot of a step to the limit is cut too: the excess is taken off the angle.
+    wheels = servo_response(rate, servo, grid.h)
+    excess = wheels - np.clip(wheels, -rate_limit, rate_limit)
+    if excess.any():
+        angle = angle - np.concatenate([[0.0], np.cumsum(excess[:-1])]) * grid.h
+    return angle
 
 
 def fit_steering(signals: Signals) -> FitReport:
@@ -514,10 +588,10 @@ def fit_steering(signals: Signals) -> FitReport:
                          diff_step=(1e-3, 1e-3, 1e-2, 1e-3))
     modelled = model(fit.x)
     estimates = [
-        _estimate("steer_dead_time", fit.x[0], fit.sigma[0], 0.0),
-        _estimate("steer_lag", fit.x[1], fit.sigma[1], 0.0),
+        _estimate("steer_dead_time", fit.x[0], fit.sigma[0], 0.0, upper=fit.upper_of(0)),
+        _estimate("steer_lag", fit.x[1], fit.sigma[1], 0.0, upper=fit.upper_of(1)),
         _estimate("steer_backlash", fit.x[2], fit.sigma[2], 0.0,
-                  "" if reversals >= 2 else f"; the steering reversed {reversals} times"),
+                  "" if reversals >= 2 else f"; the steering reversed {reversals} times", upper=fit.upper_of(2)),
     ]
     # The rate limit shows only where the actuator was asked for more than it gave: then the
     # angle's fastest motion falls short of what the unlimited model asks, and the limit is fitted.
@@ -535,7 +609,7 @@ def fit_steering(signals: Signals) -> FitReport:
     # servo and the window round off a short pulse's peak, which is no limit (a fast actuator's
     # peaks fall short of what was asked by more than the noise, limit or not).
     rate_limit = None
-    if fastest < RATE_SHORTFALL * min(fastest_rate(modelled), limit) and fastest > MIN_LIMITED_RATE:
+    if MIN_LIMITED_RATE < fastest < RATE_SHORTFALL * min(fastest_rate(modelled), limit, asked):
         limited = _least_squares(
             lambda x: (steering_angle_model(grid, x[0], x[1], x[2], x[3], x[4], signals.steer_servo)[index] - measured)[train],
             (*fit.x, fastest), ((0.0, 0.0, 0.0, -1.0, MIN_LIMITED_RATE), (1.0, 2.0, 0.2, 1.0, min(asked, limit))),
@@ -544,7 +618,7 @@ def fit_steering(signals: Signals) -> FitReport:
         if rate_limit.identified:  # the limit acts: the other values are those of the limited model
             fit = limited
             modelled = steering_angle_model(grid, *fit.x, signals.steer_servo)[index]
-            estimates = [_estimate(name, fit.x[i], fit.sigma[i], 0.0) for i, name in enumerate(names)]
+            estimates = [_estimate(name, fit.x[i], fit.sigma[i], 0.0, upper=fit.upper_of(i)) for i, name in enumerate(names)]
     estimates.append(rate_limit if rate_limit is not None and rate_limit.identified else Estimate(
         "steer_rate_limit", None, reason=(
             f"never reached: the actuator was asked for at most {asked:.3g} rad/s and the wheels followed "
@@ -586,8 +660,8 @@ def fit_drive(signals: Signals) -> FitReport:
     fit = _least_squares(lambda x: (model(x) - measured)[~held], (0.05, 0.2), ((0.0, 0.0), (1.0, 5.0)),
                          (0.05, 0.1), diff_step=(1e-3, 1e-3))
     modelled = model(fit.x)
-    report = FitReport("drive", [_estimate("drive_dead_time", fit.x[0], fit.sigma[0], 0.0),
-                                 _estimate("drive_lag", fit.x[1], fit.sigma[1], 0.0)],
+    report = FitReport("drive", [_estimate("drive_dead_time", fit.x[0], fit.sigma[0], 0.0, upper=fit.upper_of(0)),
+                                 _estimate("drive_lag", fit.x[1], fit.sigma[1], 0.0, upper=fit.upper_of(1))],
                        samples=int((~held).sum()), t=signals.joint_t, measured=measured, modelled=modelled, held_out=held)
     report.nrmse_train = nrmse(measured, modelled, ~held)
     report.nrmse_held_out = nrmse(measured, modelled, held)
