@@ -43,8 +43,8 @@ from shapely.geometry.polygon import orient
 
 from tractor_path_planner import turns
 from tractor_path_planner.field_file import Field, FieldError
-from tractor_path_planner.field_plan import FieldPlan, Manoeuvre, PlanOptions, plan_field
-from tractor_path_planner.segments import Segment, chain
+from tractor_path_planner.field_plan import HEADLAND_STEP, FieldPlan, Manoeuvre, PlanOptions, plan_field
+from tractor_path_planner.segments import Segment, chain, driven_backwards
 
 MITRE_LIMIT = 20.0  # shapely's mitre limit: keep the field's sharp corners as one vertex
 COLLINEAR = 1e-6  # [rad] vertices turning less than this are not corners
@@ -53,6 +53,10 @@ EDGE_TOLERANCE = 1e-3  # [m] how far a pass's implement edge may reach over the 
 
 class HeadlandPassError(FieldError):
     """A headland pass that cannot be driven (one line naming the pass and the corner)."""
+
+
+class NoWayOff(HeadlandPassError):
+    """Passes driven first: no corner fits from the innermost pass onto the first swath."""
 
 
 @dataclass(frozen=True)
@@ -212,27 +216,34 @@ def pose_on(ring: Ring, place: OnRing) -> tuple[float, float, float]:
     return a[0] + place.along * math.cos(heading), a[1] + place.along * math.sin(heading), heading
 
 
+def crossing(ring: Ring, pose: tuple[float, float, float]) -> tuple[float, int, float, float] | None:
+    """Where the line straight ahead of ``pose`` first meets ``ring``: how far ahead [m], the
+    edge, how far along it [m] and its heading [rad]; None if it never does."""
+    x, y, yaw = pose
+    ray = LineString([(x, y), (x + 1e4 * math.cos(yaw), y + 1e4 * math.sin(yaw))])
+    best = None
+    for i in range(len(ring.vertices)):
+        a, b, length, heading = ring.edge(i)
+        point = ray.intersection(LineString([a, b]))
+        if point.is_empty or point.geom_type != "Point":
+            continue
+        ahead = math.dist((x, y), (point.x, point.y))
+        if best is None or ahead < best[0]:
+            best = (ahead, i, math.dist(a, (point.x, point.y)), heading)
+    return best
+
+
 def entry(ring: Ring, end: tuple[float, float, float], limits: turns.TurnLimits,
           room_after: float) -> tuple[list[turns.Piece], OnRing] | None:
     """From the pose ``end`` (the last swath's end) straight on to ``ring`` and one corner onto
     it: the pieces and where on the ring they end, or None if the corner does not fit (the
     pass must be at least the corner's tangent ahead, and the edge must have the corner's
     tangent plus ``room_after`` of straight after the crossing)."""
-    x, y, yaw = end
-    ray = LineString([(x, y), (x + 1e4 * math.cos(yaw), y + 1e4 * math.sin(yaw))])
-    best = None
-    for i in range(len(ring.vertices)):
-        a, b, length, heading = ring.edge(i)
-        crossing = ray.intersection(LineString([a, b]))
-        if crossing.is_empty or crossing.geom_type != "Point":
-            continue
-        ahead = math.dist((x, y), (crossing.x, crossing.y))
-        if best is None or ahead < best[0]:
-            best = (ahead, i, math.dist(a, (crossing.x, crossing.y)), heading)
+    best = crossing(ring, end)
     if best is None:
         return None
     ahead, i, at, heading = best
-    alpha = math.remainder(heading - yaw, math.tau)
+    alpha = math.remainder(heading - end[2], math.tau)
     if abs(alpha) < COLLINEAR or abs(alpha) > 0.9 * math.pi:
         return None
     pieces = corner_pieces(alpha, limits)
@@ -245,12 +256,16 @@ def entry(ring: Ring, end: tuple[float, float, float], limits: turns.TurnLimits,
 
 def plan_passes(field_: Field, count: int, width: float, overlap: float, limits: turns.TurnLimits,
                 last_end: tuple[float, float, float], last_swath: int,
-                speed: float, first_turn: int, first_transition: int) -> list[Segment]:
+                speed: float, first_turn: int, first_transition: int, before_swaths: bool = False) -> list[Segment]:
     """The segments of ``count`` headland passes driven from the pose ``last_end`` (the end of
     swath ``last_swath``): a transition onto the first pass that can be reached, round it, a
     lane change to the next pass, round it, ... (the passes outwards first, then any inside
     the first). Forward loops are turns numbered from ``first_turn``, the transitions from
-    ``first_transition``."""
+    ``first_transition``.
+
+    ``before_swaths``: ``last_end`` is the first swath's start turned round, and only the
+    innermost pass may be entered, so that these passes driven backwards
+    (:func:`passes_before`) go outermost first and end on the first swath."""
     spacing = width - overlap
     errors = []
     for direction in (1.0, -1.0):
@@ -261,7 +276,8 @@ def plan_passes(field_: Field, count: int, width: float, overlap: float, limits:
             errors.append(error)
             continue
         change = turns.extent(turns.lane_change_pieces(spacing, limits))
-        for first in reversed(range(count)):  # the innermost first: the nearest to the last swath
+        # the innermost first: the nearest to the last swath
+        for first in [count - 1] if before_swaths else reversed(range(count)):
             found = entry(rings[first], last_end, limits, change * count)
             if found is None:
                 continue
@@ -286,11 +302,56 @@ def plan_passes(field_: Field, count: int, width: float, overlap: float, limits:
                         turn += 1
                     segments += chain(kind, j if kind == "headland" else turn - 1, segments[-1].end(), [piece], speed)
             return segments
+        if before_swaths:
+            errors.append(NoWayOff(no_way_off(field_, rings[-1], last_end, last_swath, limits, change * count,
+                                                       -direction)))
+            continue
         errors.append(HeadlandPassError(
             f"{field_.source}: headland passes: the end of the last swath (swath {last_swath}) leads onto no pass "
             f"with room for a corner ({'counter-clockwise' if direction > 0 else 'clockwise'}); "
             f"try another --angle or --headland"))
     raise errors[0]
+
+
+def no_way_off(field_: Field, ring: Ring, back: tuple[float, float, float], first_swath: int,
+               limits: turns.TurnLimits, room_before: float, direction: float) -> str:
+    """Why no corner leads from the innermost pass ``ring`` (driven ``direction``: +1
+    counter-clockwise) onto the first swath, whose start turned round is ``back`` (one line)."""
+    what = (f"{field_.source}: headland passes before the swaths: no corner fits from the innermost pass (pass "
+            f"{ring.index}, {'counter-clockwise' if direction > 0 else 'clockwise'}) onto the first swath "
+            f"(swath {first_swath}): ")
+    met = crossing(ring, back)
+    alpha = math.remainder(met[3] - back[2], math.tau) if met is not None else 0.0
+    if met is None or abs(alpha) < COLLINEAR or abs(alpha) > 0.9 * math.pi:
+        return what + "the swath's line does not cross the pass; try another --angle"
+    ahead, edge, at, _ = met
+    tangent = tangent_length(alpha, corner_pieces(alpha, limits))
+    straight = ring.straight(edge)[1] - at  # driven backwards: the pass's straight up to the crossing
+    return what + (f"the swath starts {ahead:.2f} m from the pass, the corner needs {tangent:.2f} m; the pass's "
+                   f"straight up to the swath's line is {straight:.2f} m, the corner and the lane changes need "
+                   f"{tangent + room_before:.2f} m; use fewer --headland-passes or a wider --headland")
+
+
+def passes_before(field_: Field, count: int, width: float, overlap: float, limits: turns.TurnLimits,
+                  first_start: tuple[float, float, float], first_swath: int, speed: float,
+                  first_turn: int, first_transition: int) -> list[Segment]:
+    """The segments of ``count`` headland passes driven before the swaths, from the plan's
+    start to ``first_start`` (the start of swath ``first_swath``): the outermost pass first,
+    a lane change inwards to the next, ..., and from the innermost one corner onto the first
+    swath's line and straight on to its start. These are :func:`plan_passes` from the first
+    swath's start turned round, driven backwards (:func:`segments.driven_backwards`: the same
+    curves, the same limits); forward loops and transitions are numbered in the order driven."""
+    x, y, yaw = first_start
+    back = (x, y, math.remainder(yaw + math.pi, math.tau))
+    segments = driven_backwards(plan_passes(field_, count, width, overlap, limits, back, first_swath, speed, 0, 0,
+                                            before_swaths=True))
+    numbers: dict[tuple[str, int], int] = {}
+    following = {"turn": first_turn, "transition": first_transition}
+    for s in segments:
+        if s.kind != "headland" and (s.kind, s.index) not in numbers:
+            numbers[(s.kind, s.index)] = following[s.kind]
+            following[s.kind] += 1
+    return [s if s.kind == "headland" else replace(s, index=numbers[(s.kind, s.index)]) for s in segments]
 
 
 def worked_ring(field_: Field, count: int, width: float, overlap: float) -> Polygon:
@@ -344,19 +405,26 @@ def headland_runs(segments: list[Segment]) -> list[list[Segment]]:
 
 @dataclass
 class PlanWithPasses(FieldPlan):
-    """A field plan whose headland is worked by ``passes`` passes after the swaths."""
+    """A field plan whose headland is worked by ``passes`` passes after the swaths (before
+    them with ``passes_first``)."""
 
     passes: int = 0
+    passes_first: bool = False  # the passes driven before the swaths
     pass_ring: Polygon | None = None  # the ring the passes work
     pass_gaps: Polygon | None = None  # what they leave of it (the field's corners)
 
 
-def plan_with_passes(field_: Field, options: PlanOptions, limits: turns.TurnLimits, count: int) -> FieldPlan:
-    """:func:`plan_field` and ``count`` headland passes after its swaths; ``count`` 0 gives
-    :func:`plan_field`'s plan itself. The headland is at least the passes' ring wide: with
-    ``auto``, the wider of what the turns need and the ring; a fixed one narrower is refused."""
+def plan_with_passes(field_: Field, options: PlanOptions, limits: turns.TurnLimits, count: int,
+                     first: bool = False) -> FieldPlan:
+    """:func:`plan_field` and ``count`` headland passes after its swaths (``first``: before
+    them, :func:`passes_before`); ``count`` 0 gives :func:`plan_field`'s plan itself. The
+    headland is at least the passes' ring wide: with ``auto``, the wider of what the turns
+    need and the ring; a fixed one narrower is refused."""
     if isinstance(count, bool) or not isinstance(count, int) or count < 0:
         raise FieldError(f"{field_.source}: --headland-passes: expected a whole number >= 0, got {count!r}")
+    if first and count == 0:
+        raise FieldError(f"{field_.source}: --headland-first: there are no headland passes to drive first; "
+                         f"add --headland-passes N (N >= 1)")
     if count == 0:
         return plan_field(field_, options, limits)
     options.check(field_.source)
@@ -370,15 +438,38 @@ def plan_with_passes(field_: Field, options: PlanOptions, limits: turns.TurnLimi
         plan = plan_field(field_, replace(options, headland_width=ring_width), limits)
     last = plan.swaths[-1]
     numbers = [m.index for m in plan.manoeuvres] + [-1]
-    passes = plan_passes(field_, count, options.width, options.overlap, limits, plan.segments[-1].end(), last.index,
-                         options.turn_speed, max(numbers) + 1, max(numbers) + 1)
+    if first:
+        while True:
+            start = plan.segments[0]
+            try:
+                passes = passes_before(field_, count, options.width, options.overlap, limits,
+                                       (start.x, start.y, start.yaw), plan.swaths[0].index, options.turn_speed,
+                                       max(numbers) + 1, max(numbers) + 1)
+                break
+            except NoWayOff:
+                # auto: a wider headland moves the swaths' starts away from the innermost pass, as
+                # long as it leaves less than one pass's spacing unworked inside the passes
+                wider = plan.headland_width + HEADLAND_STEP
+                if options.headland_width is not None or wider > ring_width + options.spacing:
+                    raise
+                plan = plan_field(field_, replace(options, headland_width=wider), limits)
+                last = plan.swaths[-1]
+                numbers = [m.index for m in plan.manoeuvres] + [-1]
+        joins = [s.index for s in passes if s.kind == "transition"]
+        join, after = (max(joins) if joins else None), -1  # the last transition leads onto the first swath
+    else:
+        passes = plan_passes(field_, count, options.width, options.overlap, limits, plan.segments[-1].end(),
+                             last.index, options.turn_speed, max(numbers) + 1, max(numbers) + 1)
+        join, after = max(numbers) + 1, last.index
     check_passes(field_, passes, options.width, options.clearance_m)
     manoeuvres = list(plan.manoeuvres)
     for kind, index in dict.fromkeys((s.kind, s.index) for s in passes if s.kind != "headland"):
-        what = "loop" if kind == "turn" else ("onto the headland" if index == max(numbers) + 1 else "pass change")
-        manoeuvres.append(Manoeuvre(what, index, last.index,
-                                    tuple(s for s in passes if (s.kind, s.index) == (kind, index))))
+        what = "loop" if kind == "turn" else "pass change"
+        if kind == "transition" and index == join:
+            what = "onto the swaths" if first else "onto the headland"
+        manoeuvres.append(Manoeuvre(what, index, after, tuple(s for s in passes if (s.kind, s.index) == (kind, index))))
     ring = worked_ring(field_, count, options.width, options.overlap)
-    return PlanWithPasses(field_, options, plan.headland_width, plan.lines, plan.workable, plan.segments + passes,
+    segments = passes + plan.segments if first else plan.segments + passes
+    return PlanWithPasses(field_, options, plan.headland_width, plan.lines, plan.workable, segments,
                           plan.swaths, manoeuvres, limits, plan.obstacle_headland, passes=count, pass_ring=ring,
-                          pass_gaps=corner_gaps(field_, passes, options.width, ring))
+                          pass_gaps=corner_gaps(field_, passes, options.width, ring), passes_first=first)

@@ -162,3 +162,17 @@ def chain(kind: str, index: int, start: tuple[float, float, float], pieces: Sequ
         segments.append(segment)
         pose = segment.end()
     return segments
+
+
+def driven_backwards(segments: Sequence[Segment]) -> list[Segment]:
+    """The same curve driven forward the other way round: the segments in reverse order, each
+    from its end with the heading turned by pi and the curvatures ``-k1 .. -k0`` (the curve's
+    points, |kappa| and |dkappa/ds| unchanged). Forward segments only."""
+    if any(s.direction < 0 for s in segments):
+        raise ValueError("driven_backwards: forward segments only")
+    out = []
+    for segment in reversed(segments):
+        x, y, yaw = segment.end()
+        out.append(replace(segment, x=x, y=y, yaw=math.remainder(yaw + math.pi, math.tau),
+                           k0=-segment.k1, k1=-segment.k0))
+    return out
