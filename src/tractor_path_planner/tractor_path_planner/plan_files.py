@@ -38,7 +38,9 @@ def passes_block(plan: FieldPlan) -> dict[str, Any]:
     """The headland passes' part of the field block (none without passes: the plan is as before)."""
     if not getattr(plan, "passes", 0):
         return {}
-    return {"headland_passes": plan.passes, "headland_ring_wkt": shapely.to_wkt(plan.pass_ring, rounding_precision=6)}
+    # the passes' order only when they come first: a plan driving them after the swaths is as before
+    return {"headland_passes": plan.passes, **({"headland_first": True} if plan.passes_first else {}),
+            "headland_ring_wkt": shapely.to_wkt(plan.pass_ring, rounding_precision=6)}
 
 
 def scenario_document(plan: FieldPlan) -> dict[str, Any]:
@@ -156,7 +158,8 @@ def passes_summary(plan: FieldPlan) -> list[str]:
         return []
     ring = plan.options.width - plan.options.overlap
     worked = plan.passes * ring
-    lines = [f"headland passes {plan.passes} after the swaths: {plan.length_of('headland'):.1f} m, working a "
+    order = "before the swaths, the outermost first" if plan.passes_first else "after the swaths"
+    lines = [f"headland passes {plan.passes} {order}: {plan.length_of('headland'):.1f} m, working a "
              f"{worked:.2f} m ring ({plan.pass_ring.area:.0f} m^2); the corners leave {plan.pass_gaps.area:.1f} m^2 "
              f"unworked; {sum(m.kind == 'loop' for m in plan.manoeuvres)} forward loops"]
     if plan.headland_width > worked + 1e-6:

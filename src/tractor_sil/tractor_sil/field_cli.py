@@ -28,6 +28,8 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
     plan.add_argument("--clearance", default=None, metavar="M", help="room each side of a turn's path (default: half the width)")
     plan.add_argument("--headland-passes", default="0", metavar="N",
                       help="passes of the implement round the field, after the swaths (default 0; docs/fields.md)")
+    plan.add_argument("--headland-first", action="store_true",
+                      help="drive the headland passes before the swaths, the outermost first (needs --headland-passes)")
     plan.add_argument("--turn", default="auto", metavar="auto|u|omega|k_turn",
                       help="headland turns: auto (forward U or omega by the distance; with --allow-reverse a K-turn "
                            "where the forward turn does not fit), u, omega, or k_turn (needs --allow-reverse)")
@@ -75,20 +77,23 @@ def tractor_limits(config: Path | None, turn_speed: float):  # noqa: ANN201
                                   float(planner["max_steer_rate"]), turn_speed)
 
 
-def make_plan(field_file: Path, options, config: Path | None = None, headland_passes: int = 0):  # noqa: ANN001, ANN201
+def make_plan(field_file: Path, options, config: Path | None = None, headland_passes: int = 0,  # noqa: ANN001, ANN201
+              headland_first: bool = False):
     """The plan of ``field_file`` with the tractor of ``config`` (shared by the CLI and the bench)."""
     from tractor_path_planner.field_file import load_field
     from tractor_path_planner.headland_passes import plan_with_passes
 
     options.check(str(field_file))
-    return plan_with_passes(load_field(field_file), options, tractor_limits(config, options.turn_speed), headland_passes)
+    return plan_with_passes(load_field(field_file), options, tractor_limits(config, options.turn_speed), headland_passes,
+                            headland_first)
 
 
 def cmd_plan(args: argparse.Namespace) -> int:
     from tractor_path_planner.plan_files import summary, write_plan
     from tractor_sil.cli import integer
 
-    plan = make_plan(args.field, plan_options(args), args.config, integer(args.headland_passes, "--headland-passes"))
+    plan = make_plan(args.field, plan_options(args), args.config, integer(args.headland_passes, "--headland-passes"),
+                     args.headland_first)
     written = write_plan(plan, args.out)
     if not args.no_plot:
         from tractor_sil.field_plots import plot_plan

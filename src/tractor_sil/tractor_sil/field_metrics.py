@@ -179,7 +179,8 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
     planned.pop("_covered_geometry")
     total = float(trace.t[-1] - trace.t[0])
     worst = max((s["max"] for s in swaths if s["max"] is not None), default=None)
-    headland = {"headland_passes": [{"index": k, **_stats(np.concatenate(e))} for k, e in sorted(passes.items())]} if passes else {}
+    headland = {"headland_passes": [{"index": k, **_stats(np.concatenate(e))} for k, e in sorted(passes.items())],
+                "headland_first": bool(field.get("headland_first", False))} if passes else {}
     return {
         "swaths": swaths,
         **headland,
