@@ -1,5 +1,5 @@
 """Headland passes: N passes of the implement round the field, inside the boundary, driven
-after the swaths.
+after the swaths (or before them, the outermost first: :func:`passes_before`).
 
 Pass j (0: the outermost) follows the boundary offset inwards by ``width / 2 + j * spacing``
 (shapely ``buffer`` with a negative distance and mitre joins, so that every corner of the
@@ -29,6 +29,11 @@ A corner whose tangent lengths do not fit its edges (too sharp for the turning r
 edges too short) is refused in one line naming the pass and the corner. The last swath's end
 is joined to a pass by one corner (a ``transition``: straight on to the pass, turn onto it),
 and pass to pass by a lane change along an edge (:func:`turns.lane_change_pieces`).
+
+Driven **before** the swaths, the passes are those same pieces planned from the first swath's
+start turned round (only the innermost pass may be entered) and driven the other way round
+(:func:`segments.driven_backwards`): outermost first, inwards, and from the innermost one
+corner onto the first swath's line.
 """
 
 from __future__ import annotations

@@ -27,7 +27,8 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
     plan.add_argument("--a-max", default="0.5", metavar="M/S2", help="acceleration limit (default 0.5)")
     plan.add_argument("--clearance", default=None, metavar="M", help="room each side of a turn's path (default: half the width)")
     plan.add_argument("--headland-passes", default="0", metavar="N",
-                      help="passes of the implement round the field, after the swaths (default 0; docs/fields.md)")
+                      help="passes of the implement round the field, after the swaths (before with --headland-first; "
+                           "default 0; docs/fields.md)")
     plan.add_argument("--headland-first", action="store_true",
                       help="drive the headland passes before the swaths, the outermost first (needs --headland-passes)")
     plan.add_argument("--turn", default="auto", metavar="auto|u|omega|k_turn",
