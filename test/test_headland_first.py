@@ -168,10 +168,15 @@ def test_an_auto_headland_widens_until_the_innermost_pass_reaches_the_first_swat
 def test_a_connection_that_cannot_fit_is_refused_in_one_line(tmp_path, capsys):
     # four passes fill the headland: the swaths start right at the innermost pass, and widening
     # the headland by less than a pass's spacing does not leave room for the corner
+    # (auto widened to 14.55 m: the corner still misses 0.11 m, and the lane changes 2.78 m of the
+    # straight; of the two senses round the field the counter-clockwise one comes nearer)
     with pytest.raises(NoWayOff, match=r"rectangle.yaml: headland passes before the swaths: no corner fits from the "
-                                       r"innermost pass \(pass 3, (counter-)?clockwise\) onto the first swath "
-                                       r"\(swath 0\): the swath starts \d+\.\d\d m from the pass, the corner needs"):
+                                       r"innermost pass \(pass 3, counter-clockwise\) onto the first swath "
+                                       r"\(swath 0\): the swath starts 4\.20 m from the pass, the corner needs "
+                                       r"4\.31 m; the pass's straight up to the swath's line is 30\.09 m, the corner "
+                                       r"and the lane changes need 32\.87 m; use fewer --headland-passes") as refused:
         _plan("rectangle.yaml", 4, True)
+    assert refused.value.short == pytest.approx((4.31 - 4.20) + (32.87 - 30.09), abs=0.01)
     args = ["plan", str(FIELDS / "rectangle.yaml"), "--out", str(tmp_path / "out"), "--no-plot"]
     assert main([*args, "--headland-passes", "4", "--headland-first"]) == 2
     err = capsys.readouterr().err.strip()

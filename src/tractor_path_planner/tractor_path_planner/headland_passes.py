@@ -61,7 +61,12 @@ class HeadlandPassError(FieldError):
 
 
 class NoWayOff(HeadlandPassError):
-    """Passes driven first: no corner fits from the innermost pass onto the first swath."""
+    """Passes driven first: no corner fits from the innermost pass onto the first swath;
+    ``short`` [m]: how much room is missing."""
+
+    def __init__(self, message: str, short: float) -> None:
+        super().__init__(message)
+        self.short = short
 
 
 @dataclass(frozen=True)
@@ -308,18 +313,19 @@ def plan_passes(field_: Field, count: int, width: float, overlap: float, limits:
                     segments += chain(kind, j if kind == "headland" else turn - 1, segments[-1].end(), [piece], speed)
             return segments
         if before_swaths:
-            errors.append(NoWayOff(no_way_off(field_, rings[-1], last_end, last_swath, limits, change * count,
-                                                       -direction)))
+            errors.append(no_way_off(field_, rings[-1], last_end, last_swath, limits, change * count, -direction))
             continue
         errors.append(HeadlandPassError(
             f"{field_.source}: headland passes: the end of the last swath (swath {last_swath}) leads onto no pass "
             f"with room for a corner ({'counter-clockwise' if direction > 0 else 'clockwise'}); "
             f"try another --angle or --headland"))
+    if before_swaths:  # the direction that came nearest to fitting
+        raise min(errors, key=lambda e: e.short if isinstance(e, NoWayOff) else math.inf)
     raise errors[0]
 
 
 def no_way_off(field_: Field, ring: Ring, back: tuple[float, float, float], first_swath: int,
-               limits: turns.TurnLimits, room_before: float, direction: float) -> str:
+               limits: turns.TurnLimits, room_before: float, direction: float) -> NoWayOff:
     """Why no corner leads from the innermost pass ``ring`` (driven ``direction``: +1
     counter-clockwise) onto the first swath, whose start turned round is ``back`` (one line)."""
     what = (f"{field_.source}: headland passes before the swaths: no corner fits from the innermost pass (pass "
@@ -328,13 +334,15 @@ def no_way_off(field_: Field, ring: Ring, back: tuple[float, float, float], firs
     met = crossing(ring, back)
     alpha = math.remainder(met[3] - back[2], math.tau) if met is not None else 0.0
     if met is None or abs(alpha) < COLLINEAR or abs(alpha) > 0.9 * math.pi:
-        return what + "the swath's line does not cross the pass; try another --angle"
+        return NoWayOff(what + "the swath's line does not cross the pass; try another --angle", math.inf)
     ahead, edge, at, _ = met
     tangent = tangent_length(alpha, corner_pieces(alpha, limits))
     straight = ring.straight(edge)[1] - at  # driven backwards: the pass's straight up to the crossing
-    return what + (f"the swath starts {ahead:.2f} m from the pass, the corner needs {tangent:.2f} m; the pass's "
-                   f"straight up to the swath's line is {straight:.2f} m, the corner and the lane changes need "
-                   f"{tangent + room_before:.2f} m; use fewer --headland-passes or a wider --headland")
+    return NoWayOff(what + (f"the swath starts {ahead:.2f} m from the pass, the corner needs {tangent:.2f} m; the "
+                            f"pass's straight up to the swath's line is {straight:.2f} m, the corner and the lane "
+                            f"changes need {tangent + room_before:.2f} m; use fewer --headland-passes or a wider "
+                            f"--headland"),
+                    max(tangent - ahead, 0.0) + max(tangent + room_before - straight, 0.0))
 
 
 def passes_before(field_: Field, count: int, width: float, overlap: float, limits: turns.TurnLimits,
