@@ -217,24 +217,27 @@ def long_run_rtf(log: Callable[[str], None], repeats: int = 3) -> dict[str, Any]
 
 
 def headland_pass_plans(log: Callable[[str], None]) -> list[dict[str, Any]]:
-    """The rectangle and the L with 1 and 2 headland passes: what the corners leave, and the
-    planned coverage of the whole workable area (swaths' area and the passes' ring)."""
+    """The rectangle and the L with 1 and 2 headland passes, after and before the swaths: what
+    the corners leave, and the planned coverage of the whole workable area (swaths' area and
+    the passes' ring)."""
     from tractor_path_planner.field_plan import PlanOptions
     from tractor_sil.field_cli import make_plan
     from tractor_sil.field_metrics import planned_coverage
 
     rows = []
     for name in ("rectangle.yaml", "l_shape.yaml"):
-        for passes in (1, 2):
+        for passes, first in ((1, False), (2, False), (2, True)):
             options = PlanOptions()
-            plan = make_plan(_fields_dir() / name, options, headland_passes=passes)
+            plan = make_plan(_fields_dir() / name, options, headland_passes=passes, headland_first=first)
             workable = plan.workable.union(plan.pass_ring)
             planned = planned_coverage(plan.segments, options.width, workable)
             loops = sum(m.kind == "loop" for m in plan.manoeuvres)
-            rows.append({"field": name, "passes": passes, "headland_m": plan.headland_width, "loops": loops,
-                         "corner_gaps_m2": plan.pass_gaps.area, "planned_covered_pct": planned["covered_pct"]})
-            log(f"  {name:18s} {passes} headland passes: headland {plan.headland_width:.2f} m, {loops} forward loops, "
-                f"corners leave {plan.pass_gaps.area:.1f} m^2, planned coverage {planned['covered_pct']:.3f} %")
+            order = "first" if first else "after"
+            rows.append({"field": name, "passes": passes, "order": order, "headland_m": plan.headland_width,
+                         "loops": loops, "corner_gaps_m2": plan.pass_gaps.area,
+                         "planned_covered_pct": planned["covered_pct"]})
+            log(f"  {name:18s} {passes} headland passes ({order}): headland {plan.headland_width:.2f} m, {loops} forward "
+                f"loops, corners leave {plan.pass_gaps.area:.1f} m^2, planned coverage {planned['covered_pct']:.3f} %")
     return rows
 
 
@@ -315,11 +318,12 @@ def markdown_lines(section: dict[str, Any]) -> list[str]:
     lines += [f"| {p['field']} | {p['swaths']} | {p['turns']} | {p['outside']} | {p['headland_m']:.2f} | "
               f"{p['angle_deg']:.0f} | {p['planned_covered_pct']:.3f} | {p['planned_time_s']:.0f} |" for p in section["plans"]]
     if section.get("headland_passes"):
-        lines += ["", "Headland passes (after the swaths; the corners beyond the outermost pass are not worked):", "",
-                  "| field | passes | headland [m] | forward loops | corner gaps [m^2] | planned coverage incl. the ring [%] |",
-                  "|---|---|---|---|---|---|"]
-        lines += [f"| {h['field']} | {h['passes']} | {h['headland_m']:.2f} | {h['loops']} | {h['corner_gaps_m2']:.1f} | "
-                  f"{h['planned_covered_pct']:.3f} |" for h in section["headland_passes"]]
+        lines += ["", "Headland passes (after the swaths, or first: before them; the corners beyond the outermost "
+                  "pass are not worked):", "",
+                  "| field | passes | order | headland [m] | forward loops | corner gaps [m^2] | planned coverage incl. the ring [%] |",
+                  "|---|---|---|---|---|---|---|"]
+        lines += [f"| {h['field']} | {h['passes']} | {h.get('order', 'after')} | {h['headland_m']:.2f} | {h['loops']} | "
+                  f"{h['corner_gaps_m2']:.1f} | {h['planned_covered_pct']:.3f} |" for h in section["headland_passes"]]
     lines += ["", "Rectangle, 3 m implement, 0.05 m overlap, seed 1; errors of the true tractor [m]:", "",
               "| realism | controller | swath max | swath RMS | turn max | pass-to-pass max | covered [%] | largest skip [m^2] | efficiency | goal |",
               "|---|---|---|---|---|---|---|---|---|---|"]
