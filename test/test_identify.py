@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 
+from tractor_common.errors import BagError
 from tractor_sil.bag import typestore
 from tractor_sil.bench import IDENTIFY_CASES, IDENTIFY_TOLERANCE, identify_profile
 from tractor_sil.cli import main
@@ -52,6 +53,12 @@ def test_the_actuators_of_a_known_tractor_are_recovered(bags, case, tmp_path):
     written = json.loads((tmp_path / "out" / "identify.json").read_text())
     assert written["parameters"]["steer_lag"]["interval_95"][0] <= truth["steer_lag"]
     assert (tmp_path / "out" / "identify.png").stat().st_size > 10_000
+
+
+def test_a_whole_programme_says_it_played_to_its_end(bags):
+    metrics = json.loads((bags["field"][0].parent / "metrics.json").read_text())
+    assert metrics["excitation"]["ended"] == "complete"
+    assert metrics["excitation"]["programme_time_s"] > 60.0
 
 
 def test_the_offset_of_seed_1_is_as_far_out_as_its_yaw_rate_noise_puts_it(bags):
@@ -141,7 +148,7 @@ def test_a_play_without_reversals_is_not_identified(tmp_path):
     run_scenario("straight", controller="improved", realism="rtk", duration=25.0, out_dir=tmp_path / "run", plots=False)
     result = identify_bag(tmp_path / "run", None, plots=False)
     backlash = result.estimates["steer_backlash"]
-    assert not backlash.identified and "constrains it only to" in backlash.reason
+    assert not backlash.identified and "does not constrain it" in backlash.reason
 
 
 def copy_bag_without(source: Path, target: Path, topic: str) -> None:
@@ -173,14 +180,47 @@ def test_a_drivers_own_joint_names_identify_as_the_contracts(bags, rewrite, driv
     np.testing.assert_array_equal(named.steer_angle, original.steer_angle)
 
 
+WALL_CLOCK_NS = 1_797_366_430_000_000_000  # a recorder's wall clock, December 2026
+
+
+def test_a_wall_clock_recording_of_a_simulated_graph_is_timed_by_the_command_log_or_clock(bags, rewrite, tmp_path):
+    """``ros2 bag record`` of the graph on /clock writes its receive times (wall clock), while
+    the joints and the odometry carry simulated stamps: the commands are timed by the command
+    log's controller clock, or without it mapped onto /clock, and without either refused."""
+    original = signals_from_bag(bags["field"][0])
+    wall = rewrite(bags["field"][0], tmp_path / "wall", log_time=lambda topic, index, t: t + WALL_CLOCK_NS)
+    logged = signals_from_bag(wall)
+    np.testing.assert_array_equal(logged.cmd_t, original.cmd_t)
+    np.testing.assert_array_equal(logged.steer_cmd, original.steer_cmd)
+    np.testing.assert_array_equal(logged.drive_cmd, original.drive_cmd)
+    clocked = signals_from_bag(rewrite(bags["field"][0], tmp_path / "clocked", log_time=lambda topic, index, t: t + WALL_CLOCK_NS,
+                                       keep=lambda topic, index: topic != "/tractor/controller/command_log"))
+    np.testing.assert_allclose(clocked.cmd_t, original.cmd_t, atol=1e-6)  # float64 of the wall clock: ~0.3 us
+    np.testing.assert_array_equal(clocked.steer_cmd, original.steer_cmd)
+    assert any("mapped onto /clock" in note for note in clocked.notes)
+    unclocked = rewrite(bags["field"][0], tmp_path / "unclocked", log_time=lambda topic, index, t: t + WALL_CLOCK_NS,
+                        keep=lambda topic, index: topic not in ("/tractor/controller/command_log", "/clock"))
+    with pytest.raises(BagError, match="are on different clocks: record /tractor/controller/command_log"):
+        signals_from_bag(unclocked)
+
+
 def test_the_excitation_run_stays_in_its_area(tmp_path):
     """The programme's area bound in the closed loop: a field 25 m long stops the programme early."""
     programme = tmp_path / "short_field.yaml"
     text = (Path(__file__).resolve().parents[1] / "config" / "excitation" / "steering.yaml").read_text()
     programme.write_text(text.replace("area: {ahead: 80.0", "area: {ahead: 25.0"))
     outcome = run_scenario("straight", controller="excitation", program=str(programme), realism="field",
-                           out_dir=tmp_path / "run", record=False, plots=False)
+                           out_dir=tmp_path / "run", plots=False)
     assert outcome.failed_checks == []
+    # The run, its summary and identify say so: the programme's later steps were not driven.
+    assert outcome.metrics["excitation"]["ended"] == "area bound"
+    assert 5.0 < outcome.metrics["excitation"]["programme_time_s"] < 30.0
+    from tractor_sil.cli import summary_table
+
+    summary = summary_table(outcome.metrics)
+    assert "excitation programme stopped at its area bound after" in summary and "reached goal" not in summary
+    notes = identify_bag(tmp_path / "run" / "bag", None, plots=False).notes
+    assert any("stopped at its area bound after" in note for note in notes), notes
     from tractor_sil.session import prepare_simulation
 
     simulation = prepare_simulation("straight", controller="excitation", program=str(programme), realism="field")
@@ -520,3 +560,72 @@ def test_a_parameter_fitted_to_its_bound_zero_keeps_an_exact_jacobian():
     expected = np.sqrt(np.diag(np.linalg.inv(jac.T @ jac)) * float(residuals @ residuals) / (t.size - 2)
                        * correlation_inflation(residuals))
     assert fit.sigma == pytest.approx(expected, rel=1e-3)
+
+
+def test_the_steering_limit_cuts_the_servos_overshoot_as_the_plants_cylinder_does():
+    """A step of the rate command to the limit: the servo overshoots it, and the cylinder (after
+    the servo) cuts the overshoot, so the wheels turn less than the command asked."""
+    from tractor_sil.identify import Grid, Servo, servo_response, steering_angle_model
+
+    t = np.arange(0.0, 3.0, 0.02)
+    command = np.where((t > 0.5) & (t < 1.5), 1.0, 0.0)
+    asked = float(np.sum(command[:-1] * np.diff(t)))  # [rad]
+    grid = Grid(t, command, 3.0)
+    servo = Servo(40.0, 400.0)
+    angle = steering_angle_model(grid, 0.0, 0.0, 0.0, 0.0, 1.0, servo)
+    wheels = servo_response(grid.delayed(0.0), servo, grid.h)
+    assert wheels.max() > 1.1  # the overshoot
+    assert angle[-1] == pytest.approx(float(np.sum(np.clip(wheels, -1.0, 1.0)[:-1])) * grid.h, abs=1e-9)
+    assert angle[-1] < asked - 0.01
+    unlimited = steering_angle_model(grid, 0.0, 0.0, 0.0, 0.0, 2.0, servo)
+    assert unlimited[-1] == pytest.approx(asked, abs=1e-6)
+
+
+def test_the_profile_bounds_a_parameter_from_above_with_the_others_refitted():
+    from tractor_sil.identify import profile_upper_end
+
+    n = 100
+    u, v = np.ones(n), np.linspace(-1.0, 1.0, n)
+    noise = np.random.default_rng(0).normal(0.0, 0.1, n)
+    noise -= noise.mean()  # the sum of squares then rises by n theta^2 alone
+
+    def alone(x):
+        return x[0] * u + noise
+
+    assert profile_upper_end(alone, np.array([0.0]), 0, np.zeros((n, 0)), 10.0, 4.0) == pytest.approx(0.2, rel=1e-6)
+    # With a second parameter whose regressor overlaps the first's, only the part of u outside v counts.
+    mixed = u + 0.5 * v
+
+    def both(x):
+        return x[0] * mixed + x[1] * v + noise - noise @ v / (v @ v) * v
+
+    outside = mixed - (mixed @ v) / (v @ v) * v
+    expected = math.sqrt(4.0 / float(outside @ outside))
+    assert profile_upper_end(both, np.array([0.0, 0.0]), 0, v[:, None], 10.0, 4.0) == pytest.approx(expected, rel=1e-6)
+    assert profile_upper_end(alone, np.array([0.0]), 0, np.zeros((n, 0)), 0.1, 4.0) == math.inf  # not by the bound
+
+
+def test_a_lag_below_the_grids_step_gets_a_one_sided_interval_and_the_controller_numbers():
+    """No drive lag: the model is nearly flat near zero (a lag far below the 10 ms step behaves
+    as none), so its slope gives a sigma of seconds; the interval is one-sided, from the fit's
+    profile, and the dead time's is the one with the lag at its bound."""
+    from tractor_sil.identify import Grid, Servo, Signals, fit_drive, speed_model
+
+    t = np.arange(0.0, 30.0, 0.02)
+    command = np.select([t < 2.0, t < 10.0, t < 18.0], [0.0, 1.0, 1.6], 0.6)
+    servo, zeros = Servo(10.0, 25.0), np.zeros_like(t)
+    grid = Grid(t, command, float(t[-1]))
+    inside = {"dead time": 0, "lag": 0}
+    one_sided = 0
+    for seed in range(4):
+        speed = speed_model(grid, 0.05, 0.0, servo)[: t.size * 2 : 2] + np.random.default_rng(seed).normal(0.0, 0.003, t.size)
+        signals = Signals(t, command, zeros, t, zeros, speed, t, zeros, zeros, 2.0, 1.0, Servo(40.0, 400.0), servo)
+        dead_time, lag = fit_drive(signals).estimates
+        assert lag.identified and 0.0 < lag.high < 0.01, lag
+        assert dead_time.identified and dead_time.high - dead_time.low < 0.01, dead_time
+        inside["dead time"] += dead_time.low <= 0.05 <= dead_time.high
+        inside["lag"] += lag.low == 0.0
+        if "one-sided" in lag.reason:  # else the fit landed off the flat part (a lag of a few ms)
+            one_sided += 1
+            assert lag.low == 0.0 and lag.value < 0.005
+    assert one_sided >= 1 and min(inside.values()) >= 3, inside
