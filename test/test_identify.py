@@ -629,3 +629,13 @@ def test_a_lag_below_the_grids_step_gets_a_one_sided_interval_and_the_controller
             one_sided += 1
             assert lag.low == 0.0 and lag.value < 0.005
     assert one_sided >= 1 and min(inside.values()) >= 3, inside
+
+
+def test_a_model_that_does_not_explain_the_bag_says_so():
+    from tractor_sil.identify import GOOD_NRMSE, identify_signals
+
+    clean = identify_signals(synthetic_steering(rate_limit=1.0))
+    assert clean.fits[0].nrmse_held_out < GOOD_NRMSE and not any("does not explain" in n for n in clean.notes)
+    noisy = identify_signals(synthetic_steering(rate_limit=1.0, noise=0.01))  # 0.6 deg of noise: no good bag
+    assert noisy.fits[0].nrmse_held_out > GOOD_NRMSE
+    assert any(note.startswith("the steering model leaves NRMSE") for note in noisy.notes), noisy.notes

@@ -48,6 +48,7 @@ from tractor_common.errors import BagError
 
 HOLD_OUT_BLOCK = 5.0  # [s] every fifth block of this length is held out of the fits
 HOLD_OUT_EVERY = 5
+GOOD_NRMSE = 0.05  # the steering and drive models' held-out NRMSE on a good bag stays below this
 GRID_STEP = 0.01  # [s] the models' step (the simulator's physics step)
 RATE_WINDOW = 0.1  # [s] the measured angle's rate is taken over this window (the sensor's steps average out)
 RATE_SHORTFALL = 0.9  # the rate limit is fitted where the wheels moved slower than this share of what was asked
@@ -961,6 +962,9 @@ def identify_signals(signals: Signals, bag: str = "<signals>") -> Identification
     started = time.perf_counter()
     fits = [_guarded(name, fit, signals) for name, fit in (("steering", fit_steering), ("drive", fit_drive), ("yaw", fit_yaw))]
     notes = list(signals.notes) + [note for fit in fits for note in fit.notes]
+    notes += [f"the {fit.name} model leaves NRMSE {fit.nrmse_held_out:.3f} on the held-out blocks (a good bag: below "
+              f"{GOOD_NRMSE:g}): it does not explain this bag well, so its values are doubtful (docs/identification.md, 2)"
+              for fit in fits if fit.name in ("steering", "drive") and (fit.nrmse_held_out or 0.0) > GOOD_NRMSE]
     result = Identification(bag, fits, notes, signals.duration)
     result.wall_time_s = time.perf_counter() - started
     return result
