@@ -34,7 +34,7 @@ from tractor_path_planner.swaths import (
     swath_lines,
     workable_area,
 )
-from tractor_path_planner.timed_path import TimedPath
+from tractor_path_planner.timed_path import TimedPath, drive_time
 
 HEADLAND_STEP = 0.25  # [m] auto headland: widths tried this far apart
 HEADLAND_TRIES = 80
@@ -56,12 +56,18 @@ class PlanOptions:
     objective: str = "swaths"  # auto angle: "swaths" (fewest) or "time" (least estimated time)
     turn: str = "auto"  # one of TURNS
     allow_reverse: bool = False  # K-turns (reverse) where the forward turn does not fit, or with turn k_turn
+    reverse_speed: float | None = None  # [m/s] on every reverse segment, in (0, turn_speed]; None: the turn speed
 
     def check(self, where: str) -> None:
         for name in ("width", "working_speed", "turn_speed", "a_max"):
             value = getattr(self, name)
             if not (math.isfinite(value) and value > 0.0):
                 raise FieldError(f"{where}: --{name.replace('_', '-')}: expected a number > 0, got {value!r}")
+        if self.reverse_speed is not None and not (math.isfinite(self.reverse_speed) and self.reverse_speed > 0.0):
+            raise FieldError(f"{where}: --reverse-speed: expected a number > 0 m/s, got {self.reverse_speed!r}")
+        if self.reverse_speed is not None and self.reverse_speed > self.turn_speed:
+            raise FieldError(f"{where}: --reverse-speed: expected at most the turn speed {self.turn_speed:g} m/s "
+                             f"(the turns' clothoids are sized for it), got {self.reverse_speed!r}")
         if not (0.0 <= self.overlap < self.width):
             raise FieldError(f"{where}: --overlap: expected a number in [0, width {self.width:g}) m, got {self.overlap!r}")
         if self.headland_width is not None and not (self.headland_width >= 0.0 and math.isfinite(self.headland_width)):
@@ -77,6 +83,11 @@ class PlanOptions:
     @property
     def spacing(self) -> float:
         return self.width - self.overlap
+
+    @property
+    def reverse_speed_m_s(self) -> float:
+        """The speed limit in reverse [m/s]: ``reverse_speed``, or the turn speed."""
+        return self.turn_speed if self.reverse_speed is None else self.reverse_speed
 
     @property
     def clearance_m(self) -> float:
@@ -162,7 +173,7 @@ def _assemble(field_: Field, options: PlanOptions, lines: SwathLines, limits: tu
             first: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> list[Segment]:
         # from where the path is, so segments join exactly; ``first`` (swath frame) starts the path
         start = segments[-1].end() if segments else _pose(*first, angle)
-        new = chain(kind, index, start, pieces, speed)
+        new = chain(kind, index, start, pieces, speed, options.reverse_speed_m_s)
         segments.extend(new)
         return new
 
@@ -357,6 +368,32 @@ def obstacle_headland(field_: Field, limits: turns.TurnLimits, clearance: float)
                for swing in (0.25 * math.pi, 0.5 * math.pi)) + clearance
 
 
+def estimated_turn_pieces(options: PlanOptions, limits: turns.TurnLimits, headland: float) -> list[turns.Piece]:
+    """The turn between neighbouring lines the plan will drive in a ``headland`` [m] wide one:
+    the K-turn with ``--turn k_turn``, or with ``--allow-reverse`` and ``--turn auto`` where the
+    forward turn reaches further ahead of a swath's end than the headland leaves it (less the
+    clearance); else the forward turn. An estimate: :func:`_headland_turn` checks each turn
+    against the field itself (a turn at an edge oblique to the swaths may need more room)."""
+    forward = turns.turn_pieces(options.spacing, limits)[0]
+    if options.turn == "k_turn" or (options.turn == "auto" and options.allow_reverse
+                                    and turns.extent(forward) + options.clearance_m > headland):
+        return turns.k_turn_pieces(options.spacing, limits)[0]
+    return forward
+
+
+def estimated_turn_time(options: PlanOptions, limits: turns.TurnLimits, headland: float) -> float:
+    """[s] What ``--objective time`` charges per turn: the turn of :func:`estimated_turn_pieces`
+    timed by the timed path's own profile (:func:`~tractor_path_planner.timed_path.drive_time`),
+    entered and left at the joint speed with the swaths (the lower of working and turn speed),
+    its reverse legs at the reverse speed, each cusp's braking to rest, dwell and starting again
+    included: on a plan of long swaths, exactly the time its timed path spends in such a turn."""
+    pieces = estimated_turn_pieces(options, limits, headland)
+    segments = chain("turn", 0, (0.0, 0.0, 0.0), pieces, options.turn_speed, options.reverse_speed_m_s)
+    steering = limits.cusp_steering() if any(s.direction < 0 for s in segments) else None
+    joint = min(options.working_speed, options.turn_speed)
+    return drive_time(segments, options.a_max, steering, joint, joint)
+
+
 def _plan_with(field_: Field, options: PlanOptions, limits: turns.TurnLimits, headland: float,
                clearance: float) -> FieldPlan:
     around = obstacle_headland(field_, limits, clearance)
@@ -367,8 +404,7 @@ def _plan_with(field_: Field, options: PlanOptions, limits: turns.TurnLimits, he
         inner = field_.boundary.buffer(-headland, join_style="mitre") if concave else None
         objective = fewest_swaths
         if options.objective == "time":
-            turn = turns.turn_pieces(options.spacing, limits)[0]
-            objective = least_time(options.working_speed, sum(p[0] for p in turn) / options.turn_speed)
+            objective = least_time(options.working_speed, estimated_turn_time(options, limits, headland))
         lines = best_angle(workable, options.width, options.overlap, inner=inner, objective=objective)
         angle = lines.angle
     else:

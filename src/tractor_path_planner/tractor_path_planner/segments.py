@@ -148,9 +148,10 @@ class Segment:
 
 
 def chain(kind: str, index: int, start: tuple[float, float, float], pieces: Sequence[Sequence[float]],
-          speed: float) -> list[Segment]:
+          speed: float, reverse_speed: float | None = None) -> list[Segment]:
     """Segments of ``kind`` joined end to start from ``start`` (x, y, yaw): each piece is
-    (length, k0, k1) forward or (length, k0, k1, direction); pieces of zero length are left out."""
+    (length, k0, k1) forward or (length, k0, k1, direction); pieces of zero length are left out.
+    Forward pieces get the speed limit ``speed`` [m/s], reverse ones ``reverse_speed`` (None: ``speed``)."""
     segments = []
     pose = start
     for piece in pieces:
@@ -158,7 +159,8 @@ def chain(kind: str, index: int, start: tuple[float, float, float], pieces: Sequ
         if length <= 1e-9:
             continue
         direction = int(piece[3]) if len(piece) > 3 else 1
-        segment = Segment(kind, index, pose[0], pose[1], pose[2], length, k0, k1, speed, direction)
+        limit = reverse_speed if direction < 0 and reverse_speed is not None else speed
+        segment = Segment(kind, index, pose[0], pose[1], pose[2], length, k0, k1, limit, direction)
         segments.append(segment)
         pose = segment.end()
     return segments

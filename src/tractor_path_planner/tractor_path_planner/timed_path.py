@@ -96,12 +96,14 @@ class Cusp:
 
 
 def speed_phases(lengths: Sequence[float], limits: Sequence[float], a_max: float,
-                 stops: Sequence[float | None] | None = None) -> list[Phase]:
+                 stops: Sequence[float | None] | None = None, v_start: float = 0.0,
+                 v_end: float = 0.0) -> list[Phase]:
     """The time-optimal profile over runs of ``lengths`` [m] with speed ``limits`` [m/s], from
-    rest to rest, accelerations within ``a_max`` [m/s^2]. ``stops[k]`` (if given and not None)
-    makes the joint after run k a stop: at rest, for that dwell [s]."""
+    rest to rest (or from ``v_start`` to ``v_end`` [m/s], as far as ``a_max`` allows: a piece
+    of a longer path), accelerations within ``a_max`` [m/s^2]. ``stops[k]`` (if given and not
+    None) makes the joint after run k a stop: at rest, for that dwell [s]."""
     n = len(lengths)
-    joint = [0.0] + [min(limits[k], limits[k + 1]) for k in range(n - 1)] + [0.0]
+    joint = [v_start] + [min(limits[k], limits[k + 1]) for k in range(n - 1)] + [v_end]
     if stops is not None:
         for k, dwell in enumerate(stops):
             if dwell is not None:
@@ -133,6 +135,44 @@ def speed_phases(lengths: Sequence[float], limits: Sequence[float], a_max: float
     return phases
 
 
+def cusps_of(segments: Sequence[Segment]) -> list[int]:
+    """Indices of the segments that start at a cusp (the direction changes there)."""
+    return [k for k in range(1, len(segments)) if segments[k].direction != segments[k - 1].direction]
+
+
+def speed_runs(segments: Sequence[Segment], cusp_steering: CuspSteering | None
+               ) -> tuple[list[float], list[float], list[float | None] | None]:
+    """(lengths, limits, stops) of :func:`speed_phases` for ``segments``: consecutive segments
+    of one speed limit form a run; a cusp splits them and is a stop for its dwell (stops is
+    None on a path without cusps)."""
+    cusp_at = cusps_of(segments)
+    runs: list[tuple[float, float]] = []
+    stops: list[float | None] = []  # per joint between runs: the dwell of a cusp, None if none
+    for k, segment in enumerate(segments):
+        if runs and k in cusp_at:
+            if cusp_steering is None:
+                raise ValueError(f"speed_runs: segment {k} starts at a cusp; the dwell needs the cusp steering")
+            stops.append(cusp_steering.dwell(segments[k - 1].k1, segment.k0))
+            runs.append((segment.length, segment.speed))
+        elif runs and runs[-1][1] == segment.speed:
+            runs[-1] = (runs[-1][0] + segment.length, segment.speed)
+        else:
+            if runs:
+                stops.append(None)
+            runs.append((segment.length, segment.speed))
+    return [r[0] for r in runs], [r[1] for r in runs], (stops if cusp_at else None)
+
+
+def drive_time(segments: Sequence[Segment], a_max: float, cusp_steering: CuspSteering | None,
+               v_start: float, v_end: float) -> float:
+    """[s] how long :class:`TimedPath`'s profile takes over ``segments`` entered at ``v_start``
+    and left at ``v_end`` [m/s] (a piece of a longer path: a headland turn between two swaths),
+    the cusps' stops and dwells included."""
+    lengths, limits, stops = speed_runs(segments, cusp_steering)
+    last = speed_phases(lengths, limits, a_max, stops, v_start, v_end)[-1]
+    return last.t0 + last.duration
+
+
 class TimedPath:
     """Segments joined end to start, driven with the speed profile of :func:`speed_phases`."""
 
@@ -157,26 +197,14 @@ class TimedPath:
         self.starts = [0.0]
         for segment in self.segments:
             self.starts.append(self.starts[-1] + segment.length)
-        cusp_at = [k for k in range(1, len(self.segments)) if self.segments[k].direction != self.segments[k - 1].direction]
+        cusp_at = cusps_of(self.segments)
         if cusp_at and cusp_steering is None:
             raise ScenarioError(f"{where}: 'cusp_steering': expected {{wheelbase: m, steer_rate: rad/s}} for a path "
                                 f"that changes direction (segment {cusp_at[0]})")
         self.cusp_steering = cusp_steering
         self.reverses = any(segment.direction < 0 for segment in self.segments)  # signed references
-        runs: list[tuple[float, float]] = []
-        stops: list[float | None] = []  # per joint between runs: the dwell of a cusp, None if none
-        for k, segment in enumerate(self.segments):
-            if runs and k in cusp_at:
-                assert cusp_steering is not None
-                stops.append(cusp_steering.dwell(self.segments[k - 1].k1, segment.k0))
-                runs.append((segment.length, segment.speed))
-            elif runs and runs[-1][1] == segment.speed:
-                runs[-1] = (runs[-1][0] + segment.length, segment.speed)
-            else:
-                if runs:
-                    stops.append(None)
-                runs.append((segment.length, segment.speed))
-        self.phases = speed_phases([r[0] for r in runs], [r[1] for r in runs], a_max, stops if cusp_at else None)
+        lengths, limits, stops = speed_runs(self.segments, cusp_steering)
+        self.phases = speed_phases(lengths, limits, a_max, stops)
         self._phase_starts = [p.t0 for p in self.phases]
         # The reference is asked for at every tick, mostly on the phase and segment of the
         # last tick: those are tried before the bisection (the same index either way).
