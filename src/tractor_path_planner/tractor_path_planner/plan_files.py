@@ -26,6 +26,8 @@ def field_block(plan: FieldPlan) -> dict[str, Any]:
         "order": plan.options.order,
         "working_speed": plan.options.working_speed,
         "turn_speed": plan.options.turn_speed,
+        # only a plan that reverses: forward plans keep their scenario.yaml
+        **({"reverse_speed": plan.options.reverse_speed_m_s} if plan.reverses else {}),
         "origin": None if origin is None else {"lon": origin.lon, "lat": origin.lat, "proj": origin.proj},
         "boundary": [list(p) for p in plan.field.boundary.exterior.coords],
         "obstacles": [[list(p) for p in o.exterior.coords] for o in plan.field.obstacles],
@@ -141,7 +143,8 @@ def summary(plan: FieldPlan) -> str:
         f"swaths {len(plan.swaths)} at {math.degrees(plan.lines.angle):.1f} deg, spacing {plan.options.spacing:.3f} m, "
         f"order {plan.options.order}",
         f"turns {plan.n_turns} ({kinds}); turning radius {1.0 / plan.limits.kappa:.2f} m at {plan.limits.speed:g} m/s",
-        *([f"reversing {sum(s.length for s in plan.segments if s.direction < 0):.1f} m, {len(plan.path.cusps)} cusps "
+        *([f"reversing {sum(s.length for s in plan.segments if s.direction < 0):.1f} m at "
+           f"{plan.options.reverse_speed_m_s:g} m/s, {len(plan.path.cusps)} cusps "
            f"(stopped {sum(c.t_leave - c.t_arrive for c in plan.path.cusps):.1f} s for the steering)"]
           if plan.reverses else []),
         f"headland width {plan.headland_width:.2f} m" + (" (auto)" if plan.options.headland_width is None else ""),

@@ -24,6 +24,9 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
     plan.add_argument("--order", default="boustrophedon", help="boustrophedon or skip-N (default boustrophedon)")
     plan.add_argument("--working-speed", default="2.0", metavar="M/S", help="speed on swaths (default 2)")
     plan.add_argument("--turn-speed", default="1.0", metavar="M/S", help="speed in turns; sizes the clothoids (default 1)")
+    plan.add_argument("--reverse-speed", default=None, metavar="M/S",
+                      help="speed on every reverse segment (K-turn legs), > 0 and at most the turn speed "
+                           "(default: the turn speed)")
     plan.add_argument("--a-max", default="0.5", metavar="M/S2", help="acceleration limit (default 0.5)")
     plan.add_argument("--clearance", default=None, metavar="M", help="room each side of a turn's path (default: half the width)")
     plan.add_argument("--headland-passes", default="0", metavar="N",
@@ -58,6 +61,7 @@ def plan_options(args: argparse.Namespace):  # noqa: ANN201
         order=args.order,
         working_speed=_number(args.working_speed, "--working-speed"),
         turn_speed=_number(args.turn_speed, "--turn-speed"),
+        reverse_speed=None if args.reverse_speed is None else _number(args.reverse_speed, "--reverse-speed"),
         a_max=_number(args.a_max, "--a-max"),
         clearance=None if args.clearance is None else _number(args.clearance, "--clearance"),
         objective=args.objective,

@@ -9,8 +9,8 @@ span (swath, turn, transition) its reference is on.
   (the swath and its neighbouring spans, so a late exit of the turn counts where it is);
 * **turns**: the largest path error while the reference is in the turn, and its duration; for
   a turn that reverses (a K-turn) also the largest error of its forward and of its reverse
-  parts (each against its own part of the path, at the same point: the rear axle) and the time
-  stopped at its cusps;
+  parts (each against its own part of the path, at the same point: the rear axle), the time
+  stopped at its cusps and the fastest the tractor reversed (``reverse_speed_max``, m/s);
 * **pass to pass**: the gap between neighbouring swaths' true tracks minus the planned spacing,
   at common stations every ``STATION_SPACING`` along the swaths;
 * **coverage**: the implement is a bar of the working width across the rear axle (the odometry
@@ -228,17 +228,20 @@ def _turn_by_direction(path: TimedPath, first: int, last: int, s_ref: np.ndarray
         else:
             parts.append((k, k, direction))
     segment = np.array([path.segment_at(float(s)) for s in s_ref[mask]], dtype=int)
-    points = xy[mask]
+    points, speeds = xy[mask], speed[mask]
     worst = {1: None, -1: None}
+    reverse_speed = None  # the true tractor's fastest |v| while its reference is on a reverse part
     for a, b, direction in parts:
         own = (segment >= a) & (segment <= b)
         if own.any():
             error = float(distance_to_polyline(points[own], _span_polyline(path, a, b)).max())
             worst[direction] = error if worst[direction] is None else max(worst[direction], error)
+            if direction < 0:
+                reverse_speed = max(float(speeds[own].max()), reverse_speed or 0.0)
     cusps = sum(1 for k in range(first + 1, last + 1) if path.segments[k].direction != path.segments[k - 1].direction)
     stopped = float(dt[mask][speed[mask] < CUSP_STOPPED_SPEED].sum()) if cusps else 0.0
     return {"max_path_error_forward": worst[1], "max_path_error_reverse": worst[-1], "cusps": cusps,
-            "cusp_stop_s": stopped}
+            "cusp_stop_s": stopped, "reverse_speed_max": reverse_speed}
 
 
 def _rms(values: list[float | None]) -> float | None:
@@ -279,7 +282,8 @@ def summary_lines(figures: dict[str, Any]) -> list[str]:
         extra = [f"field: {len(reversing)} turns reverse: path error max forward {f(forward, 4)} m, reverse "
                  f"{f(figures['turn_reverse_path_error_max'], 4)} m; {sum(t['cusps'] for t in reversing)} cusps, "
                  f"{f(sum(t['cusp_stop_s'] for t in reversing) / len(reversing), 1)} s stopped per turn, turn "
-                 f"{f(sum(t['duration_s'] for t in reversing) / len(reversing), 1)} s"]
+                 f"{f(sum(t['duration_s'] for t in reversing) / len(reversing), 1)} s, reversing at up to "
+                 f"{f(max(t.get('reverse_speed_max') or 0.0 for t in reversing), 2)} m/s"]
     return [
         f"field: {len(figures['swaths'])} swaths, cross-track max {f(figures['swath_cross_track_max'], 4)} rms "
         f"{f(figures['swath_cross_track_rms'], 4)} m; {len(figures['turns'])} turns, path error max "
