@@ -136,6 +136,7 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
             k += 1
         segment_of_span.append((first, k - 1))
     speed = true_speed(trace)
+    backward = backward_speed(trace)
     swaths, turns, swept, swath_offsets = [], [], [], []
     passes: dict[int, list[np.ndarray]] = {}
     turn_time = 0.0
@@ -165,7 +166,7 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
         else:
             turn_time += duration
             if kind == "turn":
-                parts = _turn_by_direction(path, first, last, s_ref, xy, mask, speed, dt)
+                parts = _turn_by_direction(path, first, last, s_ref, xy, mask, speed, dt, backward)
                 worst = _stats(errors)["max"]
                 if parts["cusps"]:  # each part against its own path (the parts of a K-turn cross)
                     worst = max((e for e in (parts["max_path_error_forward"], parts["max_path_error_reverse"])
@@ -209,8 +210,18 @@ def true_speed(trace: Trace) -> np.ndarray:
     return np.append(step, step[-1])
 
 
+def backward_speed(trace: Trace) -> np.ndarray:
+    """How fast the measured point moves backwards [m/s] at each sample: its velocity from its
+    positions against its heading (0 while it moves forwards)."""
+    if trace.t.size < 2:
+        return np.zeros(trace.t.size)
+    along = np.diff(trace.x) * np.cos(trace.yaw[:-1]) + np.diff(trace.y) * np.sin(trace.yaw[:-1])
+    step = np.maximum(-along, 0.0) / np.maximum(np.diff(trace.t), 1e-9)
+    return np.append(step, step[-1])
+
+
 def _turn_by_direction(path: TimedPath, first: int, last: int, s_ref: np.ndarray, xy: np.ndarray, mask: np.ndarray,
-                       speed: np.ndarray, dt: np.ndarray) -> dict[str, Any]:
+                       speed: np.ndarray, dt: np.ndarray, backward: np.ndarray) -> dict[str, Any]:
     """A turn's path error split into its forward and reverse parts, and its stops at cusps.
 
     The turn's segments (with the spans either side) are cut where the direction changes;
@@ -228,16 +239,18 @@ def _turn_by_direction(path: TimedPath, first: int, last: int, s_ref: np.ndarray
         else:
             parts.append((k, k, direction))
     segment = np.array([path.segment_at(float(s)) for s in s_ref[mask]], dtype=int)
-    points, speeds = xy[mask], speed[mask]
+    points, backwards = xy[mask], backward[mask]
     worst = {1: None, -1: None}
-    reverse_speed = None  # the true tractor's fastest |v| while its reference is on a reverse part
+    # the true tractor's fastest backwards while its reference is on a reverse part (not its forward
+    # arrival at the cusp while the reference already waits there)
+    reverse_speed = None
     for a, b, direction in parts:
         own = (segment >= a) & (segment <= b)
         if own.any():
             error = float(distance_to_polyline(points[own], _span_polyline(path, a, b)).max())
             worst[direction] = error if worst[direction] is None else max(worst[direction], error)
             if direction < 0:
-                reverse_speed = max(float(speeds[own].max()), reverse_speed or 0.0)
+                reverse_speed = max(float(backwards[own].max()), reverse_speed or 0.0)
     cusps = sum(1 for k in range(first + 1, last + 1) if path.segments[k].direction != path.segments[k - 1].direction)
     stopped = float(dt[mask][speed[mask] < CUSP_STOPPED_SPEED].sum()) if cusps else 0.0
     return {"max_path_error_forward": worst[1], "max_path_error_reverse": worst[-1], "cusps": cusps,
