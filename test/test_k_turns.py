@@ -150,10 +150,12 @@ def test_bench_turn_times_k_turn_against_the_omega_of_a_wide_headland():
     # a K-turn stops twice from rest to rest: its time is more than its length at turn speed plus the dwells
     assert k["turn_time_s"] > k["turn_length_m"] / 1.0 + k["cusp_stop_s"]
     assert k["turn_length_m"] < w["turn_length_m"] and k["headland_m"] < w["headland_m"]
+    slower = k["turn_time_s_by_reverse_speed"]  # slower reverse legs: longer K-turns
+    assert list(slower) == ["0.5", "0.25"] and k["turn_time_s"] < slower["0.5"] < slower["0.25"]
     plan_row = {"field": "rectangle.yaml", "swaths": 13, "turns": 12, "outside": 0, "headland_m": 11.5, "angle_deg": 0.0,
                 "planned_covered_pct": 100.0, "planned_time_s": 818.0}
     section = {"k_turns": figures, "plans": [plan_row], "tracking": [],
                "planning": {"wall_s": 1.0, "area_ha": 60.0, "swaths": 1}}
     targets = [t for t in field_targets(section, lambda *a: a) if "K-turns" in t[0]]
     assert len(targets) == 1 and targets[0][3] is True
-    assert any("K-turns of" in line for line in markdown_lines(section))
+    assert any("K-turns of" in line and "reverse leg at 0.5 m/s" in line for line in markdown_lines(section))

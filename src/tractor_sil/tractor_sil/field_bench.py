@@ -8,6 +8,7 @@ import math
 import tempfile
 import time
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -27,6 +28,7 @@ K_TURN_HEADLAND = 6.0  # [m] the rectangle's narrow headland: too narrow for a f
 K_TURN_TRACKERS = ("improved", "pure_pursuit")  # the trackers that reverse (paper and Stanley refuse)
 TARGET_RTK_K_TURN_MAX = 0.15  # [m] every K-turn's forward and reverse parts, improved under rtk
 TARGET_FIELD_K_TURN_MAX = 0.30  # [m] improved under field
+K_TURN_REVERSE_SPEEDS = (0.5, 0.25)  # [m/s] the K-turn plan again with these reverse speeds (default: the turn speed)
 
 
 def _fields_dir() -> Path:
@@ -113,6 +115,8 @@ def k_turns(log: Callable[[str], None]) -> dict[str, Any]:
     narrow = make_plan(field, options)
     wide = make_plan(field, PlanOptions(angle=narrow.lines.angle))  # auto headland, forward turns, same swaths' angle
     k, w = turn_times(narrow), turn_times(wide)
+    k["turn_time_s_by_reverse_speed"] = {
+        f"{v:g}": turn_times(make_plan(field, replace(options, reverse_speed=v)))["turn_time_s"] for v in K_TURN_REVERSE_SPEEDS}
     kinds = sorted({m.kind for m in narrow.manoeuvres if m.kind not in ("straight", "lane change")})
     k.update(kinds=kinds, outside=len(outside(narrow.field, narrow.manoeuvres, options.clearance_m)),
              forward_refused=forward_refused)
@@ -121,6 +125,7 @@ def k_turns(log: Callable[[str], None]) -> dict[str, Any]:
     log(f"  K-turn {k['turn_time_s']:.1f} s, {k['turn_length_m']:.1f} m ({k['reverse_m']:.1f} m reverse, "
         f"{k['cusp_stop_s']:.1f} s stopped at cusps) vs omega {w['turn_time_s']:.1f} s, {w['turn_length_m']:.1f} m "
         f"(headland {w['headland_m']:.2f} m); whole plan {k['planned_time_s']:.0f} s vs {w['planned_time_s']:.0f} s")
+    log("  K-turn at reverse speed " + ", ".join(f"{v} m/s {t:.1f} s" for v, t in k["turn_time_s_by_reverse_speed"].items()))
     return {"k_turn": k, "forward": w}
 
 
@@ -333,6 +338,9 @@ def markdown_lines(section: dict[str, Any]) -> list[str]:
                   f"({k['reverse_m']:.1f} m reverse, {k['cusps_per_turn']:.0f} cusps, {k['cusp_stop_s']:.1f} s stopped), "
                   f"against forward omega turns of {w['turn_time_s']:.1f} s, {w['turn_length_m']:.1f} m in a "
                   f"{w['headland_m']:.2f} m headland; planned task {k['planned_time_s']:.0f} s vs {w['planned_time_s']:.0f} s."]
+        if k.get("turn_time_s_by_reverse_speed"):  # reverse at the turn speed above; slower reverse legs
+            lines[-1] += " A K-turn with its reverse leg at " + ", ".join(
+                f"{v} m/s: {t:.1f} s" for v, t in k["turn_time_s_by_reverse_speed"].items()) + "."
     if section.get("k_turn_tracking"):
         lines += ["", f"The K-turn plan ({K_TURN_HEADLAND:g} m headland) driven, seed 1; path errors of the true rear axle [m]:", "",
                   "| realism | controller | turn max forward | turn max reverse | swath max | cusps | stuck | stopped per turn [s] | turn [s] | goal |",
