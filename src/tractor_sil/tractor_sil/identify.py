@@ -2,16 +2,18 @@
 -> grey-box fits -> a realism profile.
 
 Only what a real tractor's bag holds is used: the commands (``/tractor/cmd/drive`` [m/s],
-``/tractor/cmd/steer`` [rad/s], at the times they were recorded), ``/tractor/joint_states``
+``/tractor/cmd/steer`` [rad/s], at the controller's clock from the command log, else at the
+times they were recorded: :func:`command_times`), ``/tractor/joint_states``
 (the measured steering angle and the rear-wheel speed) and ``/tractor/odom`` (yaw and yaw
 rate); never the ground truth. Three models, each fitted with ``scipy.optimize.least_squares``:
 
 * **steering** (output error on the measured angle): the rate command, delayed by the dead time
   ``T_s`` (sub-sample: the command's average over each step, shifted), through the first-order
   lag ``tau_s`` (exact discretisation), the linkage's play ``b`` (the wheels move once the play
-  is taken up), the rate limit, the simulator's steering servo (so that the profile, replayed
-  through it, gives back the response), integrated from a free initial angle:
-  ``phi(t) = phi_0 + int servo(limit(play(lag(u(t - T_s)))))``;
+  is taken up), the simulator's steering servo (so that the profile, replayed through it, gives
+  back the response), the rate limit on the wheels (the plant's cylinder, after the servo),
+  integrated from a free initial angle:
+  ``phi(t) = phi_0 + int limit(servo(play(lag(u(t - T_s)))))``;
 * **drive** (output error on the wheel speed): ``v = servo(lag(u(t - T_d)))``;
 * **yaw** (equation error on the yaw rate, eq. 1 with the sideslip at both axles, docs/plant.md):
   ``r L / v = g cos(beta_R) (tan(phi + delta + beta_F) - tan(beta_R))`` with the net slip
@@ -26,7 +28,7 @@ rate); never the ground truth. Three models, each fitted with ``scipy.optimize.l
 
 The 95 % intervals come from the fit's covariance ``s^2 (J^T J)^-1`` (for the yaw fit the
 sandwich of its corrected score), widened for the residuals' correlation (an AR(1) effective
-sample size). Every fifth block of 5 s is held out of the fits
+sample size); a parameter at its lower bound gets a one-sided interval from the fit's profile. Every fifth block of 5 s is held out of the fits
 and the model's NRMSE on it is the fit quality. A parameter the bag does not constrain (its
 interval wider than :data:`USEFUL_HALF_WIDTH`, or no excitation at all) is reported with the
 reason instead of a number.
