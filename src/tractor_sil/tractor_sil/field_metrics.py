@@ -9,8 +9,8 @@ span (swath, turn, transition) its reference is on.
   (the swath and its neighbouring spans, so a late exit of the turn counts where it is);
 * **turns**: the largest path error while the reference is in the turn, and its duration; for
   a turn that reverses (a K-turn) also the largest error of its forward and of its reverse
-  parts (each against its own part of the path, at the same point: the rear axle) and the time
-  stopped at its cusps;
+  parts (each against its own part of the path, at the same point: the rear axle), the time
+  stopped at its cusps and the fastest the tractor reversed (``reverse_speed_max``, m/s);
 * **pass to pass**: the gap between neighbouring swaths' true tracks minus the planned spacing,
   at common stations every ``STATION_SPACING`` along the swaths;
 * **coverage**: the implement is a bar of the working width across the rear axle (the odometry
@@ -136,6 +136,7 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
             k += 1
         segment_of_span.append((first, k - 1))
     speed = true_speed(trace)
+    backward = backward_speed(trace)
     swaths, turns, swept, swath_offsets = [], [], [], []
     passes: dict[int, list[np.ndarray]] = {}
     turn_time = 0.0
@@ -165,7 +166,7 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
         else:
             turn_time += duration
             if kind == "turn":
-                parts = _turn_by_direction(path, first, last, s_ref, xy, mask, speed, dt)
+                parts = _turn_by_direction(path, first, last, s_ref, xy, mask, speed, dt, backward)
                 worst = _stats(errors)["max"]
                 if parts["cusps"]:  # each part against its own path (the parts of a K-turn cross)
                     worst = max((e for e in (parts["max_path_error_forward"], parts["max_path_error_reverse"])
@@ -210,8 +211,18 @@ def true_speed(trace: Trace) -> np.ndarray:
     return np.append(step, step[-1])
 
 
+def backward_speed(trace: Trace) -> np.ndarray:
+    """How fast the measured point moves backwards [m/s] at each sample: its velocity from its
+    positions against its heading (0 while it moves forwards)."""
+    if trace.t.size < 2:
+        return np.zeros(trace.t.size)
+    along = np.diff(trace.x) * np.cos(trace.yaw[:-1]) + np.diff(trace.y) * np.sin(trace.yaw[:-1])
+    step = np.maximum(-along, 0.0) / np.maximum(np.diff(trace.t), 1e-9)
+    return np.append(step, step[-1])
+
+
 def _turn_by_direction(path: TimedPath, first: int, last: int, s_ref: np.ndarray, xy: np.ndarray, mask: np.ndarray,
-                       speed: np.ndarray, dt: np.ndarray) -> dict[str, Any]:
+                       speed: np.ndarray, dt: np.ndarray, backward: np.ndarray) -> dict[str, Any]:
     """A turn's path error split into its forward and reverse parts, and its stops at cusps.
 
     The turn's segments (with the spans either side) are cut where the direction changes;
@@ -229,17 +240,22 @@ def _turn_by_direction(path: TimedPath, first: int, last: int, s_ref: np.ndarray
         else:
             parts.append((k, k, direction))
     segment = np.array([path.segment_at(float(s)) for s in s_ref[mask]], dtype=int)
-    points = xy[mask]
+    points, backwards = xy[mask], backward[mask]
     worst = {1: None, -1: None}
+    # the true tractor's fastest backwards while its reference is on a reverse part (not its forward
+    # arrival at the cusp while the reference already waits there)
+    reverse_speed = None
     for a, b, direction in parts:
         own = (segment >= a) & (segment <= b)
         if own.any():
             error = float(distance_to_polyline(points[own], _span_polyline(path, a, b)).max())
             worst[direction] = error if worst[direction] is None else max(worst[direction], error)
+            if direction < 0:
+                reverse_speed = max(float(backwards[own].max()), reverse_speed or 0.0)
     cusps = sum(1 for k in range(first + 1, last + 1) if path.segments[k].direction != path.segments[k - 1].direction)
     stopped = float(dt[mask][speed[mask] < CUSP_STOPPED_SPEED].sum()) if cusps else 0.0
     return {"max_path_error_forward": worst[1], "max_path_error_reverse": worst[-1], "cusps": cusps,
-            "cusp_stop_s": stopped}
+            "cusp_stop_s": stopped, "reverse_speed_max": reverse_speed}
 
 
 def _rms(values: list[float | None]) -> float | None:
@@ -280,7 +296,8 @@ def summary_lines(figures: dict[str, Any]) -> list[str]:
         extra = [f"field: {len(reversing)} turns reverse: path error max forward {f(forward, 4)} m, reverse "
                  f"{f(figures['turn_reverse_path_error_max'], 4)} m; {sum(t['cusps'] for t in reversing)} cusps, "
                  f"{f(sum(t['cusp_stop_s'] for t in reversing) / len(reversing), 1)} s stopped per turn, turn "
-                 f"{f(sum(t['duration_s'] for t in reversing) / len(reversing), 1)} s"]
+                 f"{f(sum(t['duration_s'] for t in reversing) / len(reversing), 1)} s, reversing at up to "
+                 f"{f(max(t.get('reverse_speed_max') or 0.0 for t in reversing), 2)} m/s"]
     return [
         f"field: {len(figures['swaths'])} swaths, cross-track max {f(figures['swath_cross_track_max'], 4)} rms "
         f"{f(figures['swath_cross_track_rms'], 4)} m; {len(figures['turns'])} turns, path error max "
