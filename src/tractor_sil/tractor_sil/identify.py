@@ -28,8 +28,8 @@ rate); never the ground truth. Three models, each fitted with ``scipy.optimize.l
 
 The 95 % intervals come from the fit's covariance ``s^2 (J^T J)^-1`` (for the yaw fit the
 sandwich of its corrected score), widened for the residuals' correlation (an AR(1) effective
-sample size); a parameter at its lower bound gets a one-sided interval from the fit's profile. Every fifth block of 5 s is held out of the fits
-and the model's NRMSE on it is the fit quality. A parameter the bag does not constrain (its
+sample size); a parameter at its lower bound gets a one-sided interval from the fit's profile.
+Every fifth block of 5 s is held out of the fits and the model's NRMSE on it is the fit quality. A parameter the bag does not constrain (its
 interval wider than :data:`USEFUL_HALF_WIDTH`, or no excitation at all) is reported with the
 reason instead of a number.
 """
@@ -405,7 +405,7 @@ class _Fit:
     x: np.ndarray
     sigma: np.ndarray  # 1-sigma, widened for correlated residuals; inf where unconstrained
     covariance: np.ndarray | None = None  # of x, where the fit gives it whole
-    upper: np.ndarray | None = None  # one-sided 95 % upper ends where a parameter sits on a flat bound (else nan)
+    upper: np.ndarray | None = None  # one-sided 95 % upper ends of parameters at their lower bound (else nan)
 
     def upper_of(self, i: int) -> float | None:
         return None if self.upper is None or not math.isfinite(self.upper[i]) else float(self.upper[i])
@@ -457,7 +457,6 @@ def _least_squares(residuals: Callable[[np.ndarray], np.ndarray], x0: Sequence[f
     norms = np.linalg.norm(jac, axis=0)
     # A parameter the residuals do not depend on (no reversal for the play, say) is unconstrained.
     free = norms > 1e-9 * max(float(norms.max()), 1e-300)
-
 
     def sigmas(used: np.ndarray) -> np.ndarray:
         sigma = np.full(p, np.inf)
@@ -520,7 +519,7 @@ def profile_upper_end(residuals: Callable[[np.ndarray], np.ndarray], x: np.ndarr
 def _estimate(name: str, value: float, sigma: float, lower: float = -math.inf, reason_if_wide: str = "",
               upper: float | None = None) -> Estimate:
     """The estimate with its 95 % interval ``value +- z sigma`` (not below ``lower``), or with
-    ``upper`` (a value on a bound where the model is flat) the one-sided ``[value, upper]``."""
+    ``upper`` (a value at its lower bound, :func:`profile_upper_end`) the one-sided ``[lower, upper]``."""
     unit, factor = DISPLAY.get(UNITS[name], (UNITS[name], 1.0))
     if upper is not None:
         if 0.5 * (upper - value) > USEFUL_HALF_WIDTH[name]:
