@@ -639,3 +639,15 @@ def test_a_model_that_does_not_explain_the_bag_says_so():
     noisy = identify_signals(synthetic_steering(rate_limit=1.0, noise=0.01))  # 0.6 deg of noise: no good bag
     assert noisy.fits[0].nrmse_held_out > GOOD_NRMSE
     assert any(note.startswith("the steering model leaves NRMSE") for note in noisy.notes), noisy.notes
+
+
+def test_a_flat_parameter_lets_its_partner_range_over_its_one_sided_interval(tmp_path):
+    """The drive programme's one steering step leaves the steering dead time flat at its bound 0
+    and bounded only loosely (below about 0.16 s): the lag, which trades with it, must not get
+    the narrow interval of a dead time held at 0 (0.227-0.256 s, missing the true 0.2 s)."""
+    run_scenario("straight", controller="excitation", program="drive", realism="field", out_dir=tmp_path / "run",
+                 plots=False)
+    estimates = identify_bag(tmp_path / "run" / "bag", None, plots=False).estimates
+    assert not estimates["steer_dead_time"].identified and "below" in estimates["steer_dead_time"].reason
+    lag = estimates["steer_lag"]
+    assert not lag.identified or lag.low <= 0.2 <= lag.high, lag

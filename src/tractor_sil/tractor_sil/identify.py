@@ -469,19 +469,30 @@ def _least_squares(residuals: Callable[[np.ndarray], np.ndarray], x0: Sequence[f
     sigma = sigmas(free)
     # A parameter at its lower bound gets a one-sided interval from the fit's profile: where the
     # model is flat there (a lag far below the grid's step behaves as none) the slope gives no
-    # sigma, or a meaningless one, but the data still bound the parameter from above. Where its
-    # sigma exceeds its scale (flat), the others' are those with it held at the bound: its
-    # slope would only add noise to them.
+    # sigma, or a meaningless one, but the data still bound the parameter from above.
     low, high = (np.broadcast_to(np.asarray(b, float), scale.shape) for b in bounds)
     upper = np.full(p, np.nan)
     at_bound = (result.x <= low + FLAT_NEAR_BOUND * scale) & ~(result.x - CONFIDENCE_Z * sigma >= low)
-    flat = at_bound & ~(sigma <= scale)
-    if flat.any():
-        sigma = np.where(flat, sigma, sigmas(free & ~flat))
+    flat = at_bound & ~(sigma <= scale)  # its slope says nothing: sigma beyond its scale
     for j in np.flatnonzero(at_bound):
         others = free & ~flat & (np.arange(p) != j)
         upper[j] = profile_upper_end(residuals, result.x, j, jac[:, others], float(high[j]),
                                      ONE_SIDED_CHI2 * s2 * inflation)
+    # The others' sigmas then let a flat parameter range over its one-sided interval (as a
+    # normal of that 95 % half-width about the bound) instead of over its slope's seconds:
+    # tight where the data hold it at the bound, wide where they only bound it loosely.
+    ranged = flat & np.isfinite(upper)
+    if ranged.any():
+        used = free | ranged
+        columns = jac[:, used]
+        precision = columns.T @ columns / (s2 * inflation)
+        spread = (upper[ranged] - low[ranged]) / CONFIDENCE_Z
+        where = np.flatnonzero(ranged[used])
+        precision[where, where] += 1.0 / spread**2
+        if np.linalg.cond(precision) < 1e14:
+            ranged_sigma = np.full(p, np.inf)
+            ranged_sigma[used] = np.sqrt(np.clip(np.diag(np.linalg.inv(precision)), 0.0, None))
+            sigma = np.where(flat, sigma, ranged_sigma)
     return _Fit(result.x, sigma, upper=upper)
 
 
