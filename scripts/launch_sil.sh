@@ -7,7 +7,7 @@
 #                         [--command-interface float64|ackermann|twist|isobus]
 #                         [--until-stopped] [--disengaged] [SCENARIO] [BAG_DIR]
 #   scripts/launch_sil.sh --program NAME|FILE [options] [BAG_DIR]      (or [SCENARIO BAG_DIR])
-#       SCENARIO   name in config/scenarios (of this source tree) or a YAML path (default n_shape)
+#       SCENARIO   name in config/scenarios (of this source tree) or a YAML path (default n_shape; straight with --program)
 #       BAG_DIR    bag to create (default runs/ros-<time>/bag)
 #       --rtf X    simulated seconds per wall second (default 1; 5 runs a 400 s scenario in 80 s)
 #       --duration S   stop after S simulated seconds (default: when the scenario is done:
@@ -94,10 +94,12 @@ done
 if [[ -n "$program" && -n "$controller" && "$controller" != excitation ]]; then
   say "--program: plays with --controller excitation only (or without --controller), not with --controller $controller"; exit 2
 fi
+# An excitation programme follows no path: a single argument is its bag, and its scenario (only
+# the start pose is used) is the straight line, whose plan has no corners to warn about.
 if [[ -n "$program" && ${#positional[@]} -eq 1 ]]; then
-  positional=(n_shape "${positional[0]}")  # an excitation programme follows no scenario: the argument is the bag
+  positional=(straight "${positional[0]}")
 fi
-scenario="${positional[0]:-n_shape}"
+scenario="${positional[0]:-$([[ -n "$program" ]] && echo straight || echo n_shape)}"
 bag="${positional[1]:-runs/ros-$(date +%Y%m%d-%H%M%S)/bag}"
 what="$scenario"  # what runs, for the messages
 if [[ -n "$program" ]]; then

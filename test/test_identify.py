@@ -651,3 +651,20 @@ def test_a_flat_parameter_lets_its_partner_range_over_its_one_sided_interval(tmp
     assert not estimates["steer_dead_time"].identified and "below" in estimates["steer_dead_time"].reason
     lag = estimates["steer_lag"]
     assert not lag.identified or lag.low <= 0.2 <= lag.high, lag
+
+
+def test_a_programme_cut_by_the_runs_end_is_noted_by_identify(bags, tmp_path):
+    run_scenario("straight", controller="excitation", program="steering", realism="field", duration=20.0,
+                 out_dir=tmp_path / "run", plots=False)
+    notes = identify_bag(tmp_path / "run" / "bag", None, plots=False).notes
+    assert any("was still playing when the bag ends" in note for note in notes), notes
+    whole = identify_bag(bags["field"][0], None, plots=False).notes
+    assert not any("still playing" in note or "area bound" in note for note in whole), whole
+
+
+def test_an_excitation_run_follows_no_scenario_so_it_warns_of_no_corners(tmp_path, capsys):
+    assert main(["run", "--program", "steering", "--duration", "2", "--no-bag", "--no-plots",
+                 "--out", str(tmp_path / "run")]) == 0
+    captured = capsys.readouterr()
+    assert "blend too sharp" not in captured.err
+    assert json.loads((tmp_path / "run" / "metrics.json").read_text())["scenario"] == "straight"

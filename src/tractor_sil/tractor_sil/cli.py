@@ -41,7 +41,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     run = sub.add_parser("run", help="simulate a scenario, record the bag, write metrics and plots")
-    run.add_argument("--scenario", default="n_shape", help="scenario name in config/scenarios or a YAML path (default: n_shape)")
+    run.add_argument("--scenario", default=None, help="scenario name in config/scenarios or a YAML path (default: n_shape; "
+                     "straight for an excitation programme, which follows no path: only its start pose is used)")
     run.add_argument("--config", type=Path, action="append", default=None, metavar="FILE",
                      help="ROS 2 parameter file layered on config/tractor.yaml; repeat it to layer several (later wins)")
     run.add_argument("--out", type=Path, default=None, help="output folder (default: a new folder under runs/)")
@@ -229,6 +230,8 @@ def cmd_run(args: argparse.Namespace) -> int:
     faults = fault_plan(args)
     thresholds = Thresholds(number(args.max_path_error, "--max-path-error"), number(args.max_time_error, "--max-time-error"))
     duration = number(args.duration, "--duration")
+    if args.scenario is None:
+        args.scenario = "straight" if args.program or args.controller == "excitation" else "n_shape"
     out = args.out or _new_run_dir(Path(args.scenario).stem)
     progress = ProgressBar(f"{Path(args.scenario).stem}", not args.quiet)
 

@@ -188,6 +188,8 @@ def signals_from_bag(bag: Path) -> Signals:
     records: list[tuple[int, float, float]] = []  # the command log's (controller clock, drive, steer)
     clock: list[tuple[int, int]] = []  # (the recorder's receive time, /clock's time)
     area_stop: float | None = None  # the programme's time when it stopped at its area bound [s]
+    playing: float | None = None  # the programme's time in its last status before it ended [s]
+    ended = False
     documents: dict[str, dict[str, Any]] = {}
     malformed = 0
     for message in opened.messages:
@@ -202,10 +204,13 @@ def signals_from_bag(bag: Path) -> Signals:
                 records.append((record.receive_ns, record.command.drive, record.command.steer))
             elif topic == names["clock"]:
                 clock.append((message.log_time_ns, int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)))
-            elif topic == names["status"] and area_stop is None:
+            elif topic == names["status"] and not ended:
                 values = status_from_msg(msg, topic).values
-                if values.get("stopped_at_area_bound") == 1.0:
-                    area_stop = float(values.get("programme_time", math.nan))
+                if "programme_ended" in values:  # an excitation programme's status
+                    playing = float(values.get("programme_time", math.nan))
+                    ended = values["programme_ended"] == 1.0
+                    if values.get("stopped_at_area_bound") == 1.0:
+                        area_stop = playing
             elif topic == names["joint_states"]:
                 joint_messages.append(msg)  # decoded below, by the controller's joint names
             elif topic == names["odom"]:
@@ -227,6 +232,9 @@ def signals_from_bag(bag: Path) -> Signals:
     if area_stop is not None:
         notes.append(f"the excitation programme stopped at its area bound after {area_stop:.1f} s: its later steps "
                      "are not in this bag (widen `area` in the programme file)")
+    elif playing is not None and not ended:
+        notes.append(f"the excitation programme was still playing when the bag ends ({playing:.1f} s into it): its "
+                     "later steps are not in this bag")
     drive, steer = command_times(drive, steer, records, clock, notes)
     for key, rows in (("joint_states", joints), ("cmd_steer", steer), ("cmd_drive", drive), ("odom", odom)):
         if len(rows) < 10:
