@@ -219,6 +219,7 @@ def test_launcher_plays_a_programme_with_only_its_bag_folder_and_says_what_ran(w
     assert launched.finish(timeout=180) == 0, launched.text
     assert "excitation programme steering done" in launched.text and "n_shape done" not in launched.text
     assert "running excitation programme steering" in launched.text
+    assert "blend too sharp" not in launched.text  # the straight scenario's start pose: no corners to warn of
     assert not still_running(str(workdir)), "a node or the recorder outlived the launcher"
     report = cli("report", str(bag), "--out", str(workdir / "report"))
     assert report.returncode == 0, report.stderr
