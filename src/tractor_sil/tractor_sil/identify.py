@@ -50,6 +50,7 @@ from tractor_common.errors import BagError
 
 HOLD_OUT_BLOCK = 5.0  # [s] every fifth block of this length is held out of the fits
 HOLD_OUT_EVERY = 5
+CLOCKS_APART = 3600.0  # [s] commands and joint stamps further apart than this are on different clocks
 GOOD_NRMSE = 0.05  # the steering and drive models' held-out NRMSE on a good bag stays below this
 GRID_STEP = 0.01  # [s] the models' step (the simulator's physics step)
 RATE_WINDOW = 0.1  # [s] the measured angle's rate is taken over this window (the sensor's steps average out)
@@ -167,6 +168,7 @@ def signals_from_bag(bag: Path) -> Signals:
     from tractor_common.topics import TOPIC_BY_KEY
     from tractor_sil.bag import read_bag
     from tractor_sil.config import load_parameters
+    from tractor_sil.metrics import PROGRAMME_STATUS, programme_end
     from tractor_sil.session import bag_identity, resolve_bag
 
     bag = resolve_bag(bag)
@@ -187,9 +189,7 @@ def signals_from_bag(bag: Path) -> Signals:
     odom: list[tuple[int, float, float]] = []
     records: list[tuple[int, float, float]] = []  # the command log's (controller clock, drive, steer)
     clock: list[tuple[int, int]] = []  # (the recorder's receive time, /clock's time)
-    area_stop: float | None = None  # the programme's time when it stopped at its area bound [s]
-    playing: float | None = None  # the programme's time in its last status before it ended [s]
-    ended = False
+    programme: list[tuple[float, float, float]] = []  # an excitation programme's statuses (metrics.programme_end)
     documents: dict[str, dict[str, Any]] = {}
     malformed = 0
     for message in opened.messages:
@@ -204,13 +204,10 @@ def signals_from_bag(bag: Path) -> Signals:
                 records.append((record.receive_ns, record.command.drive, record.command.steer))
             elif topic == names["clock"]:
                 clock.append((message.log_time_ns, int(msg.clock.sec) * 1_000_000_000 + int(msg.clock.nanosec)))
-            elif topic == names["status"] and not ended:
+            elif topic == names["status"]:
                 values = status_from_msg(msg, topic).values
                 if "programme_ended" in values:  # an excitation programme's status
-                    playing = float(values.get("programme_time", math.nan))
-                    ended = values["programme_ended"] == 1.0
-                    if values.get("stopped_at_area_bound") == 1.0:
-                        area_stop = playing
+                    programme.append(tuple(float(values.get(key, math.nan)) for key in PROGRAMME_STATUS))
             elif topic == names["joint_states"]:
                 joint_messages.append(msg)  # decoded below, by the controller's joint names
             elif topic == names["odom"]:
@@ -229,12 +226,14 @@ def signals_from_bag(bag: Path) -> Signals:
         except (MessageError, AttributeError, TypeError, ValueError):
             malformed += 1
     notes = list(opened.notes)
-    if area_stop is not None:
-        notes.append(f"the excitation programme stopped at its area bound after {area_stop:.1f} s: its later steps "
-                     "are not in this bag (widen `area` in the programme file)")
-    elif playing is not None and not ended:
-        notes.append(f"the excitation programme was still playing when the bag ends ({playing:.1f} s into it): its "
-                     "later steps are not in this bag")
+    end = programme_end(programme)
+    at = f"{end['programme_time_s']:.1f} s" if end and end["programme_time_s"] is not None else "some time"
+    if end and end["ended"] == "area bound":
+        notes.append(f"the excitation programme stopped at its area bound after {at}: its later steps are not in "
+                     "this bag (widen `area` in the programme file)")
+    elif end and end["ended"] == "playing":
+        notes.append(f"the excitation programme was still playing when the bag ends ({at} into it): its later "
+                     "steps are not in this bag")
     drive, steer = command_times(drive, steer, records, clock, notes)
     for key, rows in (("joint_states", joints), ("cmd_steer", steer), ("cmd_drive", drive), ("odom", odom)):
         if len(rows) < 10:
@@ -305,7 +304,8 @@ def check_one_clock(bag: Path, steer: list[tuple[int, float]], joints: list[tupl
     (no overlap within an hour: e.g. a wall-clock recording of a graph on simulated time)."""
     commands = (min(t for t, _ in steer), max(t for t, _ in steer))
     stamps = (min(j[0] for j in joints), max(j[0] for j in joints))
-    if commands[0] > stamps[1] + 3.6e12 or stamps[0] > commands[1] + 3.6e12:
+    apart = CLOCKS_APART * 1e9
+    if commands[0] > stamps[1] + apart or stamps[0] > commands[1] + apart:
         raise BagError(f"{bag}: the commands' times ({commands[0] / 1e9:.3f}-{commands[1] / 1e9:.3f} s) and the stamps "
                        f"of {topic} ({stamps[0] / 1e9:.3f}-{stamps[1] / 1e9:.3f} s) are on different clocks: record "
                        "/tractor/controller/command_log (or /clock) with them")

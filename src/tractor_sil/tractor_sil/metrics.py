@@ -394,24 +394,32 @@ EXCITATION_ENDS = {"complete": "played to its end", "area bound": "stopped at it
                    "playing": "still playing when the run ended"}
 
 
+PROGRAMME_STATUS = ("programme_ended", "stopped_at_area_bound", "programme_time")  # an excitation status's keys
+
+
 def excitation_figures(trace: Trace) -> dict[str, Any] | None:
-    """How an excitation programme ended, from the controller's status (docs/identification.md):
-    ``ended`` is "complete", "area bound" (it stopped before leaving its area, and its later
-    steps were not driven) or "playing" (the run ended first), with the programme's time then
-    [s]. ``None`` for a run of another controller (its status has no programme)."""
+    """How an excitation programme ended, from the controller's status trace
+    (:func:`programme_end`); ``None`` for a run of another controller (its status has no programme)."""
     ended = trace.status.get("programme_ended")
     if ended is None or not np.isfinite(ended).any():
         return None
-    finished = np.flatnonzero(ended == 1.0)
-    area = trace.status.get("stopped_at_area_bound")
-    if finished.size:
-        i = int(finished[0])
-        how = "area bound" if area is not None and area[i] == 1.0 else "complete"
-    else:
-        i = int(np.flatnonzero(np.isfinite(ended))[-1])
-        how = "playing"
-    clock = trace.status.get("programme_time")
-    return {"ended": how, "programme_time_s": float(clock[i]) if clock is not None and np.isfinite(clock[i]) else None}
+    none = np.full(ended.shape, np.nan)
+    columns = [trace.status.get(key, none) for key in PROGRAMME_STATUS]
+    return programme_end([row for row in zip(*(c.tolist() for c in columns)) if math.isfinite(row[0])])
+
+
+def programme_end(statuses: list[tuple[float, float, float]]) -> dict[str, Any] | None:
+    """How an excitation programme ended (docs/identification.md), from its statuses in order,
+    each (``programme_ended``, ``stopped_at_area_bound``, ``programme_time``; NaN where absent):
+    ``ended`` is "complete", "area bound" (it stopped before leaving its area, and its later
+    steps were not driven) or "playing" (the run ended first), with the programme's time then
+    [s]; ``None`` without statuses."""
+    if not statuses:
+        return None
+    finished = next((row for row in statuses if row[0] == 1.0), None)
+    row = finished if finished is not None else statuses[-1]
+    how = "playing" if finished is None else ("area bound" if row[1] == 1.0 else "complete")
+    return {"ended": how, "programme_time_s": row[2] if math.isfinite(row[2]) else None}
 
 
 def excitation_line(figures: dict[str, Any]) -> str:
