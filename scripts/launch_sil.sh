@@ -192,7 +192,7 @@ if [[ "$localisation" == robot_localization ]]; then
     || { say "--localisation robot_localization: the ROS package robot_localization is not installed"; exit 2; }
 fi
 # The same checks as `tractor-sil run` (one line naming the file and key), before anything starts.
-check=(python3 -m tractor_sil.config check "$params" "$scenario_file" --real-time-factor "$rtf" --duration "$duration"
+check=(python3 -m tractor_sil.cli.launch_check check "$params" "$scenario_file" --real-time-factor "$rtf" --duration "$duration"
        --realism "$realism_file")
 [[ -z "$controller" ]] || check+=(--controller "$controller")
 [[ -z "$feasible_blends" ]] || check+=(--feasible-blends)
@@ -207,18 +207,18 @@ if [[ -n "$program" ]]; then  # an excitation programme: the controller plays it
 fi
 "${check[@]}" || exit 2
 if [[ -n "$program_file" && "$duration" == 0 ]]; then
-  duration="$(python3 -m tractor_sil.config duration "$params" "$program_file")"
+  duration="$(python3 -m tractor_sil.cli.launch_check duration "$params" "$program_file")"
 fi
 mkdir -p "$(dirname "$bag")"
 
-topics=($(python3 -m tractor_sil.config topics))
+topics=($(python3 -m tractor_sil.cli.launch_check topics))
 if [[ "$localisation" == robot_localization ]]; then
   topics+=(/tractor/gps/fix /tractor/imu/data /tractor/wheel/odometry /tf_static /odometry/filtered /odometry/gps)
 fi
 start() { local name="$1"; shift; setsid "$@" & pids+=("$!"); names+=("$name"); }
 
 recorder_qos="$(dirname "$bag")/recorder_qos.yaml"  # a queue deep enough for a loaded machine
-python3 -m tractor_sil.config recorder-qos >"$recorder_qos"
+python3 -m tractor_sil.cli.launch_check recorder-qos >"$recorder_qos"
 start recorder ros2 bag record -s mcap --qos-profile-overrides-path "$recorder_qos" -o "$bag" "${topics[@]}"
 # Wait until the recorder has subscribed (it prints this once its subscriptions exist), so the
 # latched topics published at start-up are in the bag; bounded, and the recorder must live.

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from tractor_sil.cli import main
+from tractor_sil.cli.main import main
 
 
 @pytest.fixture(scope="session")

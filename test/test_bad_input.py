@@ -11,7 +11,7 @@ from rosbags.typesys import Stores, get_typestore
 
 from tractor_common.messages import odometry_to_msg, reference_to_msg
 from tractor_common.samples import OdometrySample, ReferenceSample
-from tractor_sil.cli import main
+from tractor_sil.cli.main import main
 
 ROOT = Path(__file__).resolve().parents[1]
 STORE = get_typestore(Stores.ROS2_JAZZY)
@@ -194,7 +194,7 @@ def test_bad_fault_flags(args, capsys):
 def test_a_file_written_by_ros2_param_dump_is_accepted(tmp_path):
     """Leading slashes, ROS's own parameters, the tractor parameters repeated under every node
     (as a dump of the three nodes writes them), integers for floats."""
-    from tractor_sil.config import load_parameters
+    from tractor_sil.config.parameters import load_parameters
 
     dump = tmp_path / "dump.yaml"
     dump.write_text(
@@ -211,7 +211,7 @@ def test_a_file_written_by_ros2_param_dump_is_accepted(tmp_path):
 
 
 def test_a_wildcard_block_reaches_every_node_that_declares_the_parameter(tmp_path):
-    from tractor_sil.config import load_parameters
+    from tractor_sil.config.parameters import load_parameters
 
     path = tmp_path / "p.yaml"
     path.write_text("/**:\n  ros__parameters:\n    wheelbase: 3.0\n    use_sim_time: true\n")

@@ -4,7 +4,7 @@ import json
 import subprocess
 import sys
 
-from tractor_sil.cli import main
+from tractor_sil.cli.main import main
 
 
 def test_report_gives_the_runs_own_metrics(main_job_run, tmp_path):
@@ -66,7 +66,7 @@ def test_report_on_a_missing_bag_exits_2(tmp_path, capsys):
 def test_the_parameter_file_documents_every_declared_parameter():
     from pathlib import Path
 
-    from tractor_sil.config import render_parameter_file
+    from tractor_sil.config.parameters import render_parameter_file
 
     committed = (Path(__file__).resolve().parents[1] / "config" / "tractor.yaml").read_text()
     # The committed file is the generated one: no parameter undocumented, no default drifted.

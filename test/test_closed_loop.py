@@ -3,10 +3,11 @@
 import pytest
 
 from tractor_common.scenario import load_scenario
-from tractor_sil.config import load_parameters, scenario_path
-from tractor_sil.metrics import compute_metrics
-from tractor_sil.runner import Simulation
-from tractor_sil.session import prepare_parameters
+from tractor_sil.analyse.metrics import compute_metrics
+from tractor_sil.config.files import scenario_path
+from tractor_sil.config.parameters import load_parameters
+from tractor_sil.run.runner import Simulation
+from tractor_sil.run.session import prepare_parameters
 
 PAPER_MAX_PATH_ERROR = 1.02  # [m], after the first 10 s (the paper's abstract)
 PAPER_MAX_TIME_ERROR = 2.89  # [m], over the whole run

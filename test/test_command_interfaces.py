@@ -14,11 +14,12 @@ from tractor_common.scenario import Pose2D, load_scenario
 from tractor_common.topics import DRIVER_TOPICS, TOPICS
 from tractor_common.wire import AS_RECEIVED, DECODE, ENCODE
 from tractor_dynamics.dynamics_logic import DynamicsConfig, DynamicsLogic
-from tractor_sil.bag import typestore
-from tractor_sil.config import check_consistency, load_parameters, scenario_path
-from tractor_sil.metrics import compute_metrics
-from tractor_sil.runner import Simulation
-from tractor_sil.session import prepare_parameters
+from tractor_sil.analyse.metrics import compute_metrics
+from tractor_sil.config.files import scenario_path
+from tractor_sil.config.parameters import check_consistency, load_parameters
+from tractor_sil.record.bag import typestore
+from tractor_sil.run.runner import Simulation
+from tractor_sil.run.session import prepare_parameters
 
 INTERFACES = ("float64", "ackermann", "twist")
 
@@ -242,7 +243,8 @@ def test_the_steering_ecu_stops_the_wheels_on_its_target_through_the_valves_dead
     """The ECU closes its position loop on the wheel angle: a new target every 100 ms while the
     valve (rtk: 50 ms dead time, 0.1 s lag) still carries the last move ends on the target; a
     move planned from the angle alone overshoots by what is in flight."""
-    from tractor_sil.config import load_realism, realism_path
+    from tractor_sil.config.files import realism_path
+    from tractor_sil.config.realism import load_realism
 
     values = load_parameters()["dynamics_node"] | load_realism(realism_path("rtk"))["dynamics_node"]
     values |= {"command_interface": "isobus", "steer_sensor_noise": 0.0, "steer_sensor_resolution": 0.0}

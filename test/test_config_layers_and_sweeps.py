@@ -11,11 +11,11 @@ from pathlib import Path
 import pytest
 
 from tractor_common.errors import ConfigError
-from tractor_sil.bag import read_bag
-from tractor_sil.cli import main
-from tractor_sil.config import load_parameters
-from tractor_sil.session import prepare_simulation
-from tractor_sil.sweep import load_spec, plan, read_results
+from tractor_sil.cli.main import main
+from tractor_sil.config.parameters import load_parameters
+from tractor_sil.record.bag import read_bag
+from tractor_sil.run.session import prepare_simulation
+from tractor_sil.study.sweep import load_spec, plan, read_results
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -80,7 +80,7 @@ def test_run_with_two_config_files_records_the_layered_result_in_the_bag(tmp_pat
 def test_a_profile_replacing_a_config_value_says_so_per_value_and_still_wins(tmp_path, capsys):
     """--realism is layered over --config (the bench relies on it): each value of a --config file
     the profile replaces is one warning line naming the file, the profile and both values."""
-    from tractor_sil.session import profile_replacements
+    from tractor_sil.config.realism import profile_replacements
 
     mine = write(tmp_path / "mine.yaml", "controller_node:\n  ros__parameters:\n    improved_actuation_delay: 0.6\n"
                  "    distance_kp0: 0.9\ndynamics_node:\n  ros__parameters:\n    steer_lag: 0.5\n")

@@ -9,10 +9,10 @@ from tractor_common.scenario import load_scenario
 from tractor_common.topics import TOPICS
 from tractor_common.wire import DECODE
 from tractor_dynamics.driver_sensors import LocalTangentPlane, antenna_position
-from tractor_sil.bag import typestore
-from tractor_sil.config import scenario_path
-from tractor_sil.runner import Simulation
-from tractor_sil.session import prepare_parameters
+from tractor_sil.config.files import scenario_path
+from tractor_sil.record.bag import typestore
+from tractor_sil.run.runner import Simulation
+from tractor_sil.run.session import prepare_parameters
 
 
 def test_a_run_with_driver_sensors_records_them_and_they_agree_with_the_truth(tmp_path):

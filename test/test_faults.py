@@ -12,9 +12,9 @@ from tractor_common.params import defaults
 from tractor_common.scenario import Pose2D
 from tractor_dynamics.dynamics_logic import PARAMETERS as DYNAMICS_PARAMETERS
 from tractor_dynamics.dynamics_logic import DynamicsConfig, DynamicsLogic
-from tractor_sil.faults import FaultPlan
-from tractor_sil.metrics import error_series
-from tractor_sil.session import run_scenario
+from tractor_sil.analyse.metrics import error_series
+from tractor_sil.run.faults import FaultPlan
+from tractor_sil.run.session import run_scenario
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 CONTROL_PERIOD = 0.02  # [s] controller_node.control_rate 50 Hz
@@ -47,8 +47,8 @@ def test_frozen_odometry_stops_the_tractor_within_one_control_period_and_trackin
     metrics = outcome.metrics
     assert metrics["controller_stale_events"] == 1 and metrics["reached_goal"]
     # Tracking recovers: 10 s after the freeze the tractor is back within 1 cm of its path.
-    from tractor_sil.bag import read_bag
-    from tractor_sil.metrics import TraceBuilder
+    from tractor_sil.analyse.metrics import TraceBuilder
+    from tractor_sil.record.bag import read_bag
 
     builder = TraceBuilder()
     for message in read_bag(tmp_path / "run" / "bag").messages:
@@ -128,7 +128,7 @@ def test_recovery_is_shown_in_the_status(tmp_path):
 
 
 def test_without_joint_states_the_run_fails_naming_the_topic(tmp_path, capsys):
-    from tractor_sil.cli import main
+    from tractor_sil.cli.main import main
 
     code = main(["run", "--scenario", "curve", "--controller", "improved", "--feasible-blends", "--duration", "5",
                  "--drop", "joint_states:1.0", "--no-bag", "--no-plots", "--quiet", "--out", str(tmp_path / "run")])
@@ -142,7 +142,7 @@ def test_without_joint_states_the_run_fails_naming_the_topic(tmp_path, capsys):
 
 
 def test_joint_names_the_simulated_tractor_does_not_publish_are_refused(tmp_path, capsys):
-    from tractor_sil.cli import main
+    from tractor_sil.cli.main import main
 
     config = tmp_path / "names.yaml"
     config.write_text("controller_node:\n  ros__parameters:\n    steering_joint: steering_cylinder\n")

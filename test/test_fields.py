@@ -18,8 +18,8 @@ from tractor_path_planner.field_file import load_field
 from tractor_path_planner.field_plan import PlanOptions, plan_field
 from tractor_path_planner.planner_logic import PARAMETERS, PlannerConfig, PlannerLogic
 from tractor_path_planner.turns import TurnLimits
-from tractor_sil.cli import main
-from tractor_sil.field_metrics import coverage, pass_to_pass, swept_area
+from tractor_sil.analyse.field_metrics import coverage, pass_to_pass, swept_area
+from tractor_sil.cli.main import main
 
 FIELDS = Path(__file__).resolve().parents[1] / "config" / "fields"
 LIMITS = TurnLimits.for_tractor(2.0, math.radians(35.0), 1.0, 1.0)
@@ -176,7 +176,7 @@ def test_coverage_of_straight_passes_is_exact():
 
 
 def test_a_sweep_row_of_a_planned_field_has_its_field_figures(tmp_path):
-    from tractor_sil.sweep import RunSpec, execute
+    from tractor_sil.study.sweep import RunSpec, execute
 
     field = _write(tmp_path, "tiny.yaml", "boundary: [[0, 0], [40, 0], [40, 30], [0, 30]]\n")
     assert main(["plan", str(field), "--out", str(tmp_path / "plan"), "--headland", "12", "--angle", "0", "--no-plot"]) == 0
@@ -218,7 +218,7 @@ def test_angle_objectives_fewest_swaths_and_least_time():
 
 def test_plan_structure_travels_in_the_planner_identity_and_the_launchers_accept_the_plan(tmp_path):
     from tractor_path_planner.planner_io import identity
-    from tractor_sil.config import main as config_main
+    from tractor_sil.cli.launch_check import main as config_main
 
     field = _write(tmp_path, "tiny.yaml", "boundary: [[0, 0], [40, 0], [40, 30], [0, 30]]\n")
     assert main(["plan", str(field), "--out", str(tmp_path / "plan"), "--headland", "12", "--angle", "0", "--no-plot"]) == 0
@@ -251,7 +251,7 @@ def test_geojson_field_maps_to_ground_metres_and_back():
 
 
 def test_skips_are_written_in_longitude_latitude(tmp_path):
-    from tractor_sil.field_metrics import write_skips
+    from tractor_sil.analyse.field_metrics import write_skips
 
     field = load_field(FIELDS / "irregular.geojson")
     skip = box(0.0, 0.0, 2.0, 1.0)

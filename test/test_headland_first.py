@@ -21,8 +21,8 @@ from tractor_path_planner.headland_passes import EDGE_TOLERANCE, NoWayOff, pass_
 from tractor_path_planner.plan_files import scenario_document, summary
 from tractor_path_planner.segments import chain, driven_backwards
 from tractor_path_planner.turns import TurnLimits, lane_change_pieces
-from tractor_sil.cli import main
-from tractor_sil.field_metrics import planned_coverage, workable_of
+from tractor_sil.analyse.field_metrics import planned_coverage, workable_of
+from tractor_sil.cli.main import main
 
 FIELDS = Path(__file__).resolve().parents[1] / "config" / "fields"
 LIMITS = TurnLimits.for_tractor(2.0, math.radians(35.0), 1.0, 1.0)

@@ -17,7 +17,7 @@ from tractor_path_planner.plan_files import scenario_document
 from tractor_path_planner.segments import chain
 from tractor_path_planner.timed_path import timed_path
 from tractor_path_planner.turns import TurnLimits, end_pose, k_turn_pieces, reeds_shepp_word
-from tractor_sil.cli import main
+from tractor_sil.cli.main import main
 
 FIELDS = Path(__file__).resolve().parents[1] / "config" / "fields"
 MAX_STEER, MAX_RATE, WHEELBASE = math.radians(35.0), 1.0, 2.0  # config/tractor.yaml
@@ -140,7 +140,7 @@ def test_forward_plans_are_unchanged_by_allowing_reverse_where_forward_turns_fit
 
 
 def test_bench_turn_times_k_turn_against_the_omega_of_a_wide_headland():
-    from tractor_sil.field_bench import field_targets, k_turns, markdown_lines
+    from tractor_sil.study.field_bench import field_targets, k_turns, markdown_lines
 
     figures = k_turns(lambda line: None)
     k, w = figures["k_turn"], figures["forward"]

@@ -13,11 +13,11 @@ import pytest
 from tractor_common.scenario import load_scenario
 from tractor_fuzzy_pid.controller_logic import CONTROLLERS
 from tractor_sil import cli
-from tractor_sil.cli import main
-from tractor_sil.config import scenario_path
-from tractor_sil.metrics import signed_cross_track
-from tractor_sil.runner import Simulation
-from tractor_sil.session import prepare_parameters
+from tractor_sil.analyse.metrics import signed_cross_track
+from tractor_sil.cli.main import main
+from tractor_sil.config.files import scenario_path
+from tractor_sil.run.runner import Simulation
+from tractor_sil.run.session import prepare_parameters
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -111,15 +111,15 @@ def test_the_warning_is_printed_before_the_loop_starts(monkeypatch, tmp_path, ca
 
 
 def _empty_result(simulation):
-    from tractor_sil.metrics import TraceBuilder
-    from tractor_sil.runner import RunResult
+    from tractor_sil.analyse.metrics import TraceBuilder
+    from tractor_sil.run.runner import RunResult
 
     return RunResult(TraceBuilder(), 0.0, 0.01, False, simulation.planner.warnings)
 
 
 def test_an_interrupted_run_says_so_in_its_summary(monkeypatch, tmp_path, capsys):
-    from tractor_sil.metrics import TraceBuilder
-    from tractor_sil.runner import RunResult
+    from tractor_sil.analyse.metrics import TraceBuilder
+    from tractor_sil.run.runner import RunResult
 
     monkeypatch.setattr(Simulation, "run", lambda self, *a, **k: RunResult(TraceBuilder(), 1.0, 0.1, True, []))
     assert main(["run", "--scenario", "straight", "--no-bag", "--no-plots", "--out", str(tmp_path / "a")]) == 130
@@ -189,7 +189,7 @@ def test_bench_without_scikit_fuzzy_says_how_to_get_it(monkeypatch):
 def test_gains_png_draws_the_heading_error_the_controller_uses_in_degrees(monkeypatch, tmp_path):
     from matplotlib.figure import Figure
 
-    from tractor_sil.plots import plot_gains
+    from tractor_sil.analyse.plots import plot_gains
 
     simulation = Simulation(prepare_parameters(None, scenario_path("straight"), controller="improved"),
                             load_scenario(scenario_path("straight")))
@@ -213,7 +213,7 @@ def test_gains_png_without_joint_states_draws_no_empty_legend(monkeypatch, tmp_p
 
     from matplotlib.figure import Figure
 
-    from tractor_sil.plots import plot_gains
+    from tractor_sil.analyse.plots import plot_gains
 
     simulation = Simulation(prepare_parameters(None, scenario_path("straight"), controller="improved"),
                             load_scenario(scenario_path("straight")))

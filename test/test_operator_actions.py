@@ -8,9 +8,9 @@ import pytest
 from rosbags.rosbag2 import Reader
 
 from tractor_common import messages as m
-from tractor_sil.bag import typestore
-from tractor_sil.cli import main
-from tractor_sil.session import replay_bag
+from tractor_sil.analyse.replay import replay_bag
+from tractor_sil.cli.main import main
+from tractor_sil.record.bag import typestore
 
 STORE = typestore()
 S = 1_000_000_000

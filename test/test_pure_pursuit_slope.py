@@ -7,8 +7,8 @@ import math
 import numpy as np
 import pytest
 
-from tractor_sil.metrics import signed_cross_track
-from tractor_sil.session import prepare_simulation
+from tractor_sil.analyse.metrics import signed_cross_track
+from tractor_sil.run.session import prepare_simulation
 
 # The first leg of the N runs along +y for 100 m, across a field that falls towards +x
 # (slope_downhill_azimuth 0): the full side slope, on soil (config/realism/field.yaml's tyres).

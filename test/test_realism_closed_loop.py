@@ -10,11 +10,11 @@ import pytest
 from rosbags.rosbag2 import Reader
 
 from tractor_common.scenario import load_scenario
-from tractor_sil.cli import main
-from tractor_sil.config import scenario_path
-from tractor_sil.metrics import compute_metrics
-from tractor_sil.runner import Simulation
-from tractor_sil.session import prepare_parameters
+from tractor_sil.analyse.metrics import compute_metrics
+from tractor_sil.cli.main import main
+from tractor_sil.config.files import scenario_path
+from tractor_sil.run.runner import Simulation
+from tractor_sil.run.session import prepare_parameters
 
 # Targets of the improved mode (dynamic model, feasible blends, after the first 10 s, ground truth).
 RTK_MAX, RTK_RMS = 0.05, 0.02

@@ -13,10 +13,11 @@ from rosbags.typesys import Stores, get_typestore
 from tractor_common import messages as m
 from tractor_common.samples import CommandRecord, DriveCommand, OdometrySample
 from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
-from tractor_sil.bag import read_bag
-from tractor_sil.cli import main
-from tractor_sil.config import load_parameters
-from tractor_sil.session import replay_bag, report_bag
+from tractor_sil.analyse.replay import replay_bag
+from tractor_sil.analyse.report import report_bag
+from tractor_sil.cli.main import main
+from tractor_sil.config.parameters import load_parameters
+from tractor_sil.record.bag import read_bag
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 MS = 1_000_000

@@ -9,9 +9,9 @@ import pytest
 
 from tractor_common.scenario import load_scenario
 from tractor_dynamics.model import PlantParams, TerrainParams, TractorState, plant_stepper
-from tractor_sil.config import scenario_path
-from tractor_sil.runner import Simulation
-from tractor_sil.session import prepare_parameters
+from tractor_sil.config.files import scenario_path
+from tractor_sil.run.runner import Simulation
+from tractor_sil.run.session import prepare_parameters
 
 # sha256 of the closed-loop traces (t, x, y, yaw, speed, steering angle, steering command, as
 # little-endian doubles) of forward runs, measured before the plant and the controllers could
@@ -267,7 +267,7 @@ def test_a_cusp_the_steering_cannot_reach_is_a_stuck_mode_and_a_failed_check(tmp
 
 @pytest.mark.parametrize("controller", ["paper", "stanley"])
 def test_a_controller_without_reverse_refuses_a_reversing_plan_in_one_line(tmp_path, capsys, controller):
-    from tractor_sil.cli import main
+    from tractor_sil.cli.main import main
 
     path = kturn_scenario(tmp_path)
     out = tmp_path / "run"
@@ -300,7 +300,7 @@ def test_a_controller_without_reverse_stops_on_a_reference_moving_backwards():
 def test_a_k_turn_plan_runs_and_its_metrics_split_forward_and_reverse_parts(tmp_path, capsys):
     import json
 
-    from tractor_sil.cli import main
+    from tractor_sil.cli.main import main
 
     field = tmp_path / "small.yaml"
     field.write_text("boundary: [[0, 0], [40, 0], [40, 24], [0, 24]]\n", encoding="utf-8")
@@ -329,7 +329,7 @@ def test_a_k_turn_plan_runs_and_its_metrics_split_forward_and_reverse_parts(tmp_
 
 
 def test_the_bench_reports_the_k_turn_tracking_with_its_targets():
-    from tractor_sil.field_bench import field_targets, markdown_lines
+    from tractor_sil.study.field_bench import field_targets, markdown_lines
 
     row = {"realism": "rtk", "controller": "improved", "reached_goal": True, "swath_max": 0.019, "turn_max": 0.016,
            "turn_forward_max": 0.016, "turn_reverse_max": 0.2, "cusps": 32, "stuck": 0, "cusp_stop_s": 4.6,

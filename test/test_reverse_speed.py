@@ -11,17 +11,12 @@ import pytest
 import yaml
 
 from tractor_path_planner.field_file import load_field
-from tractor_path_planner.field_plan import (
-    PlanOptions,
-    estimated_turn_pieces,
-    estimated_turn_time,
-    plan_field,
-)
+from tractor_path_planner.field_plan import PlanOptions, estimated_turn_pieces, estimated_turn_time, plan_field
 from tractor_path_planner.plan_files import scenario_document, summary
 from tractor_path_planner.segments import Segment
 from tractor_path_planner.timed_path import TimedPath, drive_time
 from tractor_path_planner.turns import TurnLimits, k_turn_pieces, turn_pieces
-from tractor_sil.cli import main
+from tractor_sil.cli.main import main
 
 FIELDS = Path(__file__).resolve().parents[1] / "config" / "fields"
 LIMITS = TurnLimits.for_tractor(2.0, math.radians(35.0), 1.0, 1.0)  # config/tractor.yaml, 1 m/s turn speed

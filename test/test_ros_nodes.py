@@ -10,7 +10,7 @@ rclpy = pytest.importorskip(
     "rclpy", reason="rclpy is not installed (needs a ROS 2 Jazzy install); the node logic is covered without ROS"
 )
 
-from tractor_sil.config import scenario_path  # noqa: E402
+from tractor_sil.config.files import scenario_path  # noqa: E402
 
 
 def test_three_nodes_close_the_loop_over_real_topics():
@@ -63,8 +63,9 @@ TUNED_GAINS = {
 def test_a_tuned_parameter_file_loads_in_the_controller_node_as_in_the_runner(tmp_path, controller):
     from tractor_fuzzy_pid.controller_logic import ControllerConfig
     from tractor_fuzzy_pid.controller_node import make_node as make_controller
-    from tractor_sil.config import config_dir, load_parameters
-    from tractor_sil.tune import load_tune_spec, tuned_parameter_file
+    from tractor_sil.config.files import config_dir
+    from tractor_sil.config.parameters import load_parameters
+    from tractor_sil.study.tune import load_tune_spec, tuned_parameter_file
 
     spec = load_tune_spec(config_dir() / "tuning" / f"{controller}.yaml")
     params = tmp_path / "tuned.yaml"
@@ -86,7 +87,7 @@ def test_a_tuned_parameter_file_loads_in_the_controller_node_as_in_the_runner(tm
 
 def test_a_float_parameter_given_as_an_integer_is_accepted_as_by_the_runner(tmp_path):
     from tractor_fuzzy_pid.controller_node import make_node as make_controller
-    from tractor_sil.config import load_parameters
+    from tractor_sil.config.parameters import load_parameters
 
     params = tmp_path / "params.yaml"
     # As `ros2 param dump` writes it (leading slash) and as users write rates (an integer).

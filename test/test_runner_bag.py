@@ -11,8 +11,9 @@ from rosbags.typesys import Stores, get_typestore
 
 from tractor_common.topics import TOPIC_BY_KEY, TOPICS
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
-from tractor_sil.cli import main
-from tractor_sil.config import load_parameters, resolve_scenario
+from tractor_sil.cli.main import main
+from tractor_sil.config.files import resolve_scenario
+from tractor_sil.config.parameters import load_parameters
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 

@@ -15,12 +15,12 @@ from tractor_common.samples import JointSample, OdometrySample, PathSample, Refe
 from tractor_common.wire import AS_RECEIVED, DECODE, ENCODE
 from tractor_dynamics import dynamics_io
 from tractor_fuzzy_pid.controller_logic import CONTROLLERS
-from tractor_sil.bag import typestore
-from tractor_sil.config import config_dir, list_scenarios
-from tractor_sil.faults import FaultPlan
-from tractor_sil.metrics import compute_metrics
-from tractor_sil.runner import Bus
-from tractor_sil.session import prepare_simulation
+from tractor_sil.analyse.metrics import compute_metrics
+from tractor_sil.config.files import config_dir, list_scenarios
+from tractor_sil.record.bag import typestore
+from tractor_sil.run.faults import FaultPlan
+from tractor_sil.run.runner import Bus
+from tractor_sil.run.session import prepare_simulation
 
 TYPES = typestore().types
 PROFILES = sorted(p.stem for p in (config_dir() / "realism").glob("*.yaml"))
@@ -94,8 +94,8 @@ def test_every_topic_a_subscriber_reads_can_travel_on_either_wire():
 
 
 def test_a_recorded_run_cannot_use_the_sample_wire(tmp_path):
-    from tractor_sil.bag import BagRecorder
-    from tractor_sil.metrics import TraceBuilder
+    from tractor_sil.analyse.metrics import TraceBuilder
+    from tractor_sil.record.bag import BagRecorder
 
     with pytest.raises(ValueError, match="recorded run needs the messages wire"):
         Bus(BagRecorder(tmp_path / "bag", typestore()), TraceBuilder(), wire="samples")

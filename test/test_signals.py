@@ -12,8 +12,8 @@ from pathlib import Path
 import pytest
 from rosbags.rosbag2 import Reader
 
-from tractor_sil.bag import scan_mcap
-from tractor_sil.cli import main
+from tractor_sil.cli.main import main
+from tractor_sil.record.bag import scan_mcap
 
 CHUNK = 1 << 20  # rosbags closes an MCAP chunk once it exceeds 1 MiB
 

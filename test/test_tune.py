@@ -15,8 +15,8 @@ import pytest
 
 pytest.importorskip("optuna", reason="optuna is not installed (requirements.txt has it)")
 
-from tractor_sil.cli import main  # noqa: E402
-from tractor_sil.tune import JOURNAL, load_tune_spec, score  # noqa: E402
+from tractor_sil.cli.main import main  # noqa: E402
+from tractor_sil.study.tune import JOURNAL, load_tune_spec, score  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 TRIALS = 8
@@ -80,8 +80,8 @@ def test_a_study_writes_its_outputs_and_starts_from_the_defaults(one_worker_stud
 def test_the_tuned_file_loads_with_run_config_and_its_values_take_effect(one_worker_study, tmp_path):
     import yaml
 
-    from tractor_sil.config import load_parameters
-    from tractor_sil.sweep import RunSpec, execute
+    from tractor_sil.config.parameters import load_parameters
+    from tractor_sil.study.sweep import RunSpec, execute
 
     tuned = one_worker_study / "tuned.yaml"
     document = yaml.safe_load(tuned.read_text())
@@ -155,7 +155,7 @@ def test_a_dask_cluster_on_loopback_gives_the_same_trials(one_worker_study, tmp_
 
 
 def test_a_trial_whose_run_raises_is_pruned_with_its_reason(tmp_path, monkeypatch):
-    import tractor_sil.sweep as sweep
+    import tractor_sil.study.sweep as sweep
 
     simulate = sweep._simulate
 
@@ -206,7 +206,7 @@ def test_a_p95_term_is_the_tail_of_the_trials_runs(tmp_path):
 
 
 def test_the_example_studies_minimise_the_p95_and_their_tuned_files_load():
-    from tractor_sil.config import load_parameters
+    from tractor_sil.config.parameters import load_parameters
 
     for spec_path in sorted((ROOT / "config" / "tuning").glob("*.yaml")):
         spec = load_tune_spec(spec_path)  # held-out seeds that overlap the search's are refused here
@@ -273,7 +273,7 @@ def test_resume_refuses_a_study_made_from_another_spec(one_worker_study, tmp_pat
 
 
 def test_the_benchs_tuning_study_counts_its_trials_and_runs():
-    from tractor_sil.bench import tuning_figures
+    from tractor_sil.study.bench import tuning_figures
 
     lines = []
     figures = tuning_figures(1, lines.append, duration=11.0)

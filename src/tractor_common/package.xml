@@ -7,6 +7,8 @@
   <maintainer email="tractor-sil@example.com">tractor SIL team</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>rclpy</exec_depend>  <!-- node_support: the nodes' shared rclpy helpers -->
+  <exec_depend>rcl_interfaces</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>std_msgs</exec_depend>

@@ -23,7 +23,7 @@ setup(
     # it; Debian's python-can imports pkg_resources, which checks this requirement when a node's
     # console script starts, and a higher floor there would stop the ISOBUS nodes. The venv's
     # requirements.txt asks for 1.26 or newer.
-    install_requires=["setuptools", "numpy>=1.24", "pyyaml"],
+    install_requires=["numpy>=1.24", "pyyaml"],
     zip_safe=True,
     maintainer="tractor SIL team",
     maintainer_email="tractor-sil@example.com",

@@ -12,6 +12,7 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>python3-can</exec_depend>
+  <!-- the bridge's address claim: can-j1939 from PyPI (no rosdep key); without it, address_claim: false -->
 
   <test_depend>python3-pytest</test_depend>
 

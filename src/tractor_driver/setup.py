@@ -19,7 +19,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["tractor_common", "python-can"],
+    install_requires=["tractor_common", "python-can>=4.0", "can-j1939>=2.0"],
     zip_safe=True,
     maintainer="tractor SIL team",
     maintainer_email="tractor-sil@example.com",

@@ -16,6 +16,8 @@
   <exec_depend>ackermann_msgs</exec_depend>  <!-- command_interface: ackermann -->
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <!-- skfuzzy_reference (tests and the bench only): scikit-fuzzy from PyPI, no rosdep key -->
 
   <test_depend>python3-pytest</test_depend>
 

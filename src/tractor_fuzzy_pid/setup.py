@@ -19,7 +19,9 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["tractor_common"],
+    install_requires=["tractor_common", "numpy>=1.24"],
+    # skfuzzy_reference: scikit-fuzzy checks the fuzzy inference (tests, the bench), never the controller
+    extras_require={"reference": ["scikit-fuzzy>=0.4.2"]},
     zip_safe=True,
     maintainer="tractor SIL team",
     maintainer_email="tractor-sil@example.com",

@@ -16,6 +16,8 @@
   <exec_depend>python3-scipy</exec_depend>
   <exec_depend>python3-pyproj</exec_depend>
   <exec_depend>python3-shapely</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <!-- K-turns (tractor-sil plan, reverse allowed): rsplan from PyPI (requirements.txt), no rosdep
        key; only plans that reverse import it -->
 

@@ -19,7 +19,7 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["tractor_common", "scipy>=1.10", "pyproj>=3.4", "shapely>=2.0"],
+    install_requires=["tractor_common", "numpy>=1.24", "pyyaml", "scipy>=1.10", "pyproj>=3.4", "shapely>=2.0", "rsplan>=1.0.10"],
     zip_safe=True,
     maintainer="tractor SIL team",
     maintainer_email="tractor-sil@example.com",

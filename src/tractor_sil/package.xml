@@ -20,6 +20,12 @@
   <exec_depend>ros2bag</exec_depend>
   <exec_depend>rosbag2_storage_mcap</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
+  <exec_depend>python3-numpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
+  <exec_depend>python3-shapely</exec_depend>
+  <exec_depend>python3-tqdm</exec_depend>
+  <!-- no rosdep key, pip-installed (requirements.txt): rosbags and mcap (bags without ROS), optuna
+       and cmaes (tune); optional: dask (sweeps on a cluster) and pyarrow (results.parquet) -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -32,12 +32,14 @@ setup(
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
         *config_data_files(),
     ],
-    install_requires=["tractor_common", "tractor_dynamics", "tractor_path_planner", "tractor_fuzzy_pid", "tractor_driver", "rosbags>=0.11", "mcap>=1.1", "matplotlib>=3.5", "shapely>=2.0", "tqdm>=4.60", "optuna>=4.0", "cmaes>=0.12", "scipy>=1.10"],
+    install_requires=["tractor_common", "tractor_dynamics", "tractor_path_planner", "tractor_fuzzy_pid", "tractor_driver", "rosbags>=0.11", "mcap>=1.1", "matplotlib>=3.5", "shapely>=2.0", "tqdm>=4.60", "optuna>=4.0", "cmaes>=0.12", "scipy>=1.10", "numpy>=1.24", "pyyaml"],
+    # sweeps and tuning on a Dask cluster (--scheduler), and results.parquet beside results.csv
+    extras_require={"dask": ["dask[distributed]>=2024.1"], "parquet": ["pyarrow>=14"]},
     zip_safe=True,
     maintainer="tractor SIL team",
     maintainer_email="tractor-sil@example.com",
     description="Bringup of the tractor SIL: launch file, ROS-free simulation runner, bag tools, metrics and CLI.",
     license="Apache-2.0",
     python_requires=">=3.10",
-    entry_points={"console_scripts": ["tractor-sil = tractor_sil.cli:main"]},
+    entry_points={"console_scripts": ["tractor-sil = tractor_sil.cli.main:main"]},
 )

@@ -138,7 +138,7 @@ def test_model_mismatch_changes_the_plant_only():
 
 def test_realism_parameters_are_validated_like_every_other(tmp_path):
     from tractor_common.errors import ConfigError
-    from tractor_sil.config import load_realism
+    from tractor_sil.config.realism import load_realism
 
     path = tmp_path / "bad.yaml"
     path.write_text("dynamics_node:\n  ros__parameters:\n    sensor_latency: -0.1\n")

@@ -215,7 +215,7 @@ def test_the_paper_controller_needs_no_joint_states():
 def test_joint_names_are_parameters():
     from tractor_common.messages import joint_state_to_msg
     from tractor_fuzzy_pid import controller_io
-    from tractor_sil.bag import typestore
+    from tractor_sil.record.bag import typestore
 
     types = typestore().types
     msg = joint_state_to_msg(JointSample(0, 0.1, 0.0, 2.0), types)

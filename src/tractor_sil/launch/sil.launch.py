@@ -48,14 +48,8 @@ from launch_ros.actions import Node
 
 from tractor_common.errors import TractorSilError
 from tractor_common.topics import TOPICS
-from tractor_sil.config import (
-    check_launch,
-    config_dir,
-    default_parameter_file,
-    realism_path,
-    recorder_qos_overrides,
-    scenario_path,
-)
+from tractor_sil.cli.launch_check import check_launch, recorder_qos_overrides
+from tractor_sil.config.files import config_dir, default_parameter_file, realism_path, scenario_path
 
 PACKAGES = {"dynamics_node": "tractor_dynamics", "planner_node": "tractor_path_planner", "controller_node": "tractor_fuzzy_pid",
             "guidance_bridge_node": "tractor_driver"}

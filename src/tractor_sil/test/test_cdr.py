@@ -13,7 +13,7 @@ from tractor_common.samples import (
     ReferenceSample,
     StatusReport,
 )
-from tractor_sil.cdr import ENCODERS, serializer
+from tractor_sil.record.cdr import ENCODERS, serializer
 
 STORE = get_typestore(Stores.ROS2_JAZZY)
 TYPES = STORE.types

@@ -3,7 +3,7 @@
 import numpy as np
 import pytest
 
-from tractor_sil.metrics import Trace, compute_metrics, distance_to_polyline
+from tractor_sil.analyse.metrics import Trace, compute_metrics, distance_to_polyline
 
 
 def make_trace(t, x, y, ref_x, ref_y, path):

@@ -32,20 +32,33 @@ K_TURN_REVERSE_SPEEDS = (0.5, 0.25)  # [m/s] the K-turn plan again with these re
 
 
 def _fields_dir() -> Path:
-    from tractor_sil.config import config_dir
+    from tractor_sil.config.files import config_dir
 
     return config_dir() / "fields"
 
 
+def _tractor() -> dict[str, Any]:
+    """The default tractor: the planner node's parameters of ``config/tractor.yaml``."""
+    from tractor_sil.config.parameters import load_parameters
+
+    return load_parameters(None)["planner_node"]
+
+
+def _plan(field_file: Path, options: Any, headland_passes: int = 0, headland_first: bool = False) -> Any:
+    """The plan of ``field_file`` for the default tractor."""
+    from tractor_path_planner.field_planner import plan_field_file
+
+    return plan_field_file(field_file, options, _tractor(), headland_passes, headland_first)
+
+
 def example_plans(log: Callable[[str], None]) -> list[dict[str, Any]]:
     from tractor_path_planner.field_plan import PlanOptions, outside
-    from tractor_sil.field_cli import make_plan
-    from tractor_sil.field_metrics import planned_coverage
+    from tractor_sil.analyse.field_metrics import planned_coverage
 
     rows = []
     for name in EXAMPLE_FIELDS:
         options = PlanOptions()
-        plan = make_plan(_fields_dir() / name, options)
+        plan = _plan(_fields_dir() / name, options)
         out = outside(plan.field, plan.manoeuvres, options.clearance_m)
         planned = planned_coverage(plan.segments, options.width, plan.workable)
         rows.append({"field": name, "swaths": len(plan.swaths), "turns": plan.n_turns,
@@ -62,12 +75,11 @@ def tracking(quick: bool, log: Callable[[str], None]) -> list[dict[str, Any]]:
     """Every tracker on the rectangle (3 m implement, 0.05 m overlap) under rtk and field."""
     from tractor_path_planner.field_plan import PlanOptions
     from tractor_path_planner.plan_files import write_plan
-    from tractor_sil.field_cli import make_plan
-    from tractor_sil.session import run_scenario
+    from tractor_sil.run.session import run_scenario
 
     rows = []
     with tempfile.TemporaryDirectory() as folder:
-        plan = make_plan(_fields_dir() / "rectangle.yaml", PlanOptions(width=3.0, overlap=0.05))
+        plan = _plan(_fields_dir() / "rectangle.yaml", PlanOptions(width=3.0, overlap=0.05))
         scenario = str(write_plan(plan, Path(folder))[0])
         for realism in (("rtk",) if quick else ("rtk", "field")):
             for controller in (("improved",) if quick else TRACKERS):
@@ -103,20 +115,19 @@ def k_turns(log: Callable[[str], None]) -> dict[str, Any]:
     """The rectangle with a 6 m headland: the forward turn does not fit (its refusal), K-turns
     do; their turn time against the forward (omega) turns of the auto headland at the same angle."""
     from tractor_path_planner.field_plan import PlanOptions, PlanRefused, outside
-    from tractor_sil.field_cli import make_plan
 
     field = _fields_dir() / "rectangle.yaml"
     try:
-        make_plan(field, PlanOptions(headland_width=K_TURN_HEADLAND))
+        _plan(field, PlanOptions(headland_width=K_TURN_HEADLAND))
         forward_refused = ""
     except PlanRefused as refused:
         forward_refused = str(refused)
     options = PlanOptions(headland_width=K_TURN_HEADLAND, allow_reverse=True)
-    narrow = make_plan(field, options)
-    wide = make_plan(field, PlanOptions(angle=narrow.lines.angle))  # auto headland, forward turns, same swaths' angle
+    narrow = _plan(field, options)
+    wide = _plan(field, PlanOptions(angle=narrow.lines.angle))  # auto headland, forward turns, same swaths' angle
     k, w = turn_times(narrow), turn_times(wide)
     k["turn_time_s_by_reverse_speed"] = {
-        f"{v:g}": turn_times(make_plan(field, replace(options, reverse_speed=v)))["turn_time_s"] for v in K_TURN_REVERSE_SPEEDS}
+        f"{v:g}": turn_times(_plan(field, replace(options, reverse_speed=v)))["turn_time_s"] for v in K_TURN_REVERSE_SPEEDS}
     kinds = sorted({m.kind for m in narrow.manoeuvres if m.kind not in ("straight", "lane change")})
     k.update(kinds=kinds, outside=len(outside(narrow.field, narrow.manoeuvres, options.clearance_m)),
              forward_refused=forward_refused)
@@ -135,12 +146,11 @@ def k_turn_tracking(quick: bool, log: Callable[[str], None]) -> list[dict[str, A
     max path error, the cusps, the swaths as on the forward plan."""
     from tractor_path_planner.field_plan import PlanOptions
     from tractor_path_planner.plan_files import write_plan
-    from tractor_sil.field_cli import make_plan
-    from tractor_sil.session import run_scenario
+    from tractor_sil.run.session import run_scenario
 
     rows = []
     with tempfile.TemporaryDirectory() as folder:
-        plan = make_plan(_fields_dir() / "rectangle.yaml", PlanOptions(width=3.0, overlap=0.05, headland_width=K_TURN_HEADLAND,
+        plan = _plan(_fields_dir() / "rectangle.yaml", PlanOptions(width=3.0, overlap=0.05, headland_width=K_TURN_HEADLAND,
                                                                          allow_reverse=True))
         scenario = str(write_plan(plan, Path(folder))[0])
         for realism in (("rtk",) if quick else ("rtk", "field")):
@@ -181,12 +191,12 @@ def sixty_hectares() -> Any:
 
 def planning_time(log: Callable[[str], None]) -> dict[str, Any]:
     from tractor_path_planner.field_plan import PlanOptions, plan_field
-    from tractor_sil.field_cli import tractor_limits
+    from tractor_path_planner.field_planner import tractor_turn_limits
 
     field = sixty_hectares()
     options = PlanOptions()
     started = time.perf_counter()
-    plan = plan_field(field, options, tractor_limits(None, options.turn_speed))
+    plan = plan_field(field, options, tractor_turn_limits(_tractor(), options.turn_speed))
     wall = time.perf_counter() - started
     log(f"  60 ha, auto angle and headland: {wall:.2f} s for {len(plan.swaths)} swaths at "
         f"{math.degrees(plan.lines.angle):.0f} deg, headland {plan.headland_width:.2f} m")
@@ -198,11 +208,10 @@ def long_run_rtf(log: Callable[[str], None], repeats: int = 3) -> dict[str, Any]
     (as the runner's other speed figures: a shared machine's noise only ever slows a run down)."""
     from tractor_path_planner.field_plan import PlanOptions
     from tractor_path_planner.plan_files import write_plan
-    from tractor_sil.field_cli import make_plan
-    from tractor_sil.session import prepare_simulation
+    from tractor_sil.run.session import prepare_simulation
 
     with tempfile.TemporaryDirectory() as folder:
-        plan = make_plan(_fields_dir() / "irregular.geojson", PlanOptions())
+        plan = _plan(_fields_dir() / "irregular.geojson", PlanOptions())
         scenario = str(write_plan(plan, Path(folder))[0])
         best = None
         for _ in range(repeats):
@@ -226,14 +235,13 @@ def headland_pass_plans(log: Callable[[str], None]) -> list[dict[str, Any]]:
     the corners leave, and the planned coverage of the whole workable area (swaths' area and
     the passes' ring)."""
     from tractor_path_planner.field_plan import PlanOptions
-    from tractor_sil.field_cli import make_plan
-    from tractor_sil.field_metrics import planned_coverage
+    from tractor_sil.analyse.field_metrics import planned_coverage
 
     rows = []
     for name in ("rectangle.yaml", "l_shape.yaml"):
         for passes, first in ((1, False), (2, False), (2, True)):
             options = PlanOptions()
-            plan = make_plan(_fields_dir() / name, options, headland_passes=passes, headland_first=first)
+            plan = _plan(_fields_dir() / name, options, headland_passes=passes, headland_first=first)
             workable = plan.workable.union(plan.pass_ring)
             planned = planned_coverage(plan.segments, options.width, workable)
             loops = sum(m.kind == "loop" for m in plan.manoeuvres)

@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from tractor_common.errors import ConfigError
-from tractor_sil.sweep import (
+from tractor_sil.study.sweep import (
     FIGURES,
     GOAL_FAILURE,
     STATUS_ERROR,
@@ -194,7 +194,8 @@ def _number(value: Any, label: str) -> float:
 
 def _parameters(block: Any, where: str) -> tuple[TunedParameter, ...]:
     """``controller_node.NAME: {low, high[, log][, step]}`` or ``{choice: [values]}``."""
-    from tractor_sil.config import IDENTIFIED_CONTROLLER_PARAMETERS, NODE_PARAMETERS
+    from tractor_sil.config.parameters import NODE_PARAMETERS
+    from tractor_sil.config.realism import IDENTIFIED_CONTROLLER_PARAMETERS
 
     if not isinstance(block, dict) or not block:
         raise ConfigError(f"{where}: 'parameters': expected a mapping of controller_node.NAME to "
@@ -514,7 +515,7 @@ def _best(study: Any) -> Any | None:
 def default_gains(spec: TuneSpec) -> dict[str, Any]:
     """The tuned parameters' values in config/tractor.yaml with the evaluation's ``config`` files
     layered on it (what the controller runs without tuning)."""
-    from tractor_sil.config import load_parameters
+    from tractor_sil.config.parameters import load_parameters
 
     values = load_parameters([Path(f) for f in spec.evaluation.config] or None)["controller_node"]
     return {p.name: values[p.name] for p in spec.parameters}
@@ -580,7 +581,7 @@ def tuned_parameter_file(spec: TuneSpec, gains: Mapping[str, Any], header: Seque
 
 
 def write_outputs(spec: TuneSpec, study: Any, best: Any | None, heldout: dict[str, Any] | None, out_dir: Path) -> None:
-    from tractor_sil.sweep import COLUMNS
+    from tractor_sil.study.sweep import COLUMNS
 
     if best is not None:
         header = [f"Tuned by `tractor-sil tune {spec.source}`: study '{spec.name}', trial {best.number} of "
@@ -622,7 +623,7 @@ def _importances(study: Any) -> dict[str, float]:
 def _plot_history(spec: TuneSpec, trials: Sequence[Any], path: Path) -> None:
     from optuna.trial import TrialState
 
-    from tractor_sil.plots import DPI, _pyplot
+    from tractor_sil.analyse.plots import DPI, _pyplot
 
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(8.0, 4.5))
@@ -655,7 +656,7 @@ def _plot_history(spec: TuneSpec, trials: Sequence[Any], path: Path) -> None:
 
 
 def _plot_importance(spec: TuneSpec, importances: Mapping[str, float], path: Path) -> None:
-    from tractor_sil.plots import DPI, _pyplot
+    from tractor_sil.analyse.plots import DPI, _pyplot
 
     plt = _pyplot()
     names = list(importances)[::-1]

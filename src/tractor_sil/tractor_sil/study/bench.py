@@ -55,7 +55,7 @@ def machine() -> dict[str, Any]:
 
 
 def accuracy(scenarios: tuple[str, ...], blend_modes: tuple[bool, ...], log: Callable[[str], None]) -> list[dict[str, Any]]:
-    from tractor_sil.session import run_scenario
+    from tractor_sil.run.session import run_scenario
 
     rows = []
     for scenario in scenarios:
@@ -90,7 +90,7 @@ REALISM_TARGETS = {"rtk": (0.05, 0.02), "field": (0.15, 0.05)}
 def realism(scenarios: tuple[str, ...], log: Callable[[str], None]) -> list[dict[str, Any]]:
     """Every controller on every scenario under each realism profile (feasible blends, seed 1):
     the true tractor's errors (ground truth) and what its localisation said."""
-    from tractor_sil.session import run_scenario
+    from tractor_sil.run.session import run_scenario
 
     rows = []
     for profile in REALISM_PROFILES:
@@ -117,10 +117,10 @@ def command_interfaces(scenarios: tuple[str, ...], log: Callable[[str], None]) -
     through each command interface (docs/real_tractor.md); feasible blends, seed 1. Through
     ISOBUS the improved mode is told nothing more (``ISOBUS_EXTRA_DELAY``: 0)."""
     from tractor_common.scenario import load_scenario
-    from tractor_sil.config import scenario_path
-    from tractor_sil.metrics import compute_metrics
-    from tractor_sil.runner import Simulation
-    from tractor_sil.session import prepare_parameters
+    from tractor_sil.analyse.metrics import compute_metrics
+    from tractor_sil.config.files import scenario_path
+    from tractor_sil.run.runner import Simulation
+    from tractor_sil.run.session import prepare_parameters
 
     rows = []
     for controller, profile in (("paper", None), ("improved", "rtk")):
@@ -170,7 +170,7 @@ def sweep_figures(runs: int, log: Callable[[str], None], repeats: int = 3) -> di
     wall times are reported too; with 2 workers theirs includes the workers' start-up (a fresh
     interpreter each, about half a second). Overhead: the fastest 1-worker sweep's wall time
     beyond its runs' own (start, scheduling, writing results and the summary), over the runs' own."""
-    from tractor_sil.sweep import load_spec, run_sweep
+    from tractor_sil.study.sweep import load_spec, run_sweep
 
     walls: dict[int, float] = {}
     throughput: dict[int, float] = {}
@@ -215,7 +215,7 @@ def tuning_figures(trials: int, log: Callable[[str], None], duration: float = 60
     On a shared machine the wall time follows the load; the CPU time does not, and
     ``idle_estimate_s`` (the workers' CPU shared by two, plus this process's, which runs while
     they wait) is what the study would take on the machine alone."""
-    from tractor_sil.tune import load_tune_spec, run_study
+    from tractor_sil.study.tune import load_tune_spec, run_study
 
     own: list[float] = []
     with tempfile.TemporaryDirectory() as folder:
@@ -250,7 +250,7 @@ def _cpu_s(who: int) -> float:
 def _runner_rtf(scenario: str, record: bool, repeats: int = 1) -> float:
     """The run's simulated over its loop's wall time, the best of ``repeats`` runs (a shared
     machine's noise only ever slows a run down)."""
-    from tractor_sil.session import run_scenario
+    from tractor_sil.run.session import run_scenario
 
     best = 0.0
     for _ in range(repeats):
@@ -341,10 +341,10 @@ COMPONENTS = (
     ("tractor_dynamics/", "dynamics node logic"),
     ("tractor_common/wire.py", "sample wire (values as received)"),
     ("tractor_common/", "message conversion"),
-    ("tractor_sil/cdr.py", "CDR serialisation"),
+    ("tractor_sil/record/cdr.py", "CDR serialisation"),
     ("rosbags/", "bag writing (rosbags)"),
-    ("tractor_sil/metrics.py", "metrics trace"),
-    ("tractor_sil/runner.py", "runner loop and bus"),
+    ("tractor_sil/analyse/metrics.py", "metrics trace"),
+    ("tractor_sil/run/runner.py", "runner loop and bus"),
 )
 
 
@@ -354,7 +354,7 @@ def profile_breakdown(scenario: str, record: bool = True) -> dict[str, float]:
     import cProfile
     import pstats
 
-    from tractor_sil.session import run_scenario
+    from tractor_sil.run.session import run_scenario
 
     profiler = cProfile.Profile()
     with tempfile.TemporaryDirectory() as folder:
@@ -501,7 +501,7 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
         f"fuzzy inference {ours:.1f} us (scikit-fuzzy {theirs or float('nan'):.0f} us, "
         f"{speed['fuzzy_speedup'] or float('nan'):.0f}x); peak RSS {speed['peak_rss_mb']:.0f} MB"
     )
-    from tractor_sil.field_bench import field_section, field_targets
+    from tractor_sil.study.field_bench import field_section, field_targets
 
     fields = field_section(quick, log)
     targets = (check_targets(rows, speed) + realism_targets(realism_rows) + interface_targets(interface_rows)
@@ -529,7 +529,7 @@ def run_bench(quick: bool = False, log: Callable[[str], None] = print) -> dict[s
 
 
 def _field_lines(result: dict[str, Any]) -> list[str]:
-    from tractor_sil.field_bench import markdown_lines
+    from tractor_sil.study.field_bench import markdown_lines
 
     return markdown_lines(result["fields"]) if result.get("fields") else []
 
@@ -676,7 +676,8 @@ def identify_profile(case: dict[str, float], folder: Path, name: str) -> tuple[P
     true numbers; returns it and its true actuator values."""
     import yaml
 
-    from tractor_sil.config import load_realism, realism_path
+    from tractor_sil.config.files import realism_path
+    from tractor_sil.config.realism import load_realism
 
     field = load_realism(realism_path("field"))
     world = {**field["dynamics_node"], **case}
@@ -692,8 +693,8 @@ def identify_recovery(cases: dict[str, dict[str, float]], folder: Path, log: Cal
                       seed: int = 1) -> list[dict[str, Any]]:
     """For each case: drive the steering programme under it, record, identify; the true and the
     identified values, the intervals and whether each is within its tolerance."""
-    from tractor_sil.identify import identify_bag
-    from tractor_sil.session import run_scenario
+    from tractor_sil.analyse.identify import identify_bag
+    from tractor_sil.run.session import run_scenario
 
     rows = []
     for name, case in cases.items():
@@ -742,7 +743,7 @@ def identify_seed_study(cases: dict[str, dict[str, float]], seeds: Sequence[int]
 def at_resolution(key: str, low: float, high: float) -> bool:
     """True for an interval at the optimiser's resolution (identify's floor): the fit of a
     noise-free signal, whose interval says nothing about coverage."""
-    from tractor_sil.identify import RESOLUTION, USEFUL_HALF_WIDTH
+    from tractor_sil.analyse.identify import RESOLUTION, USEFUL_HALF_WIDTH
 
     return 0.5 * (high - low) <= RESOLUTION * USEFUL_HALF_WIDTH[key] * (1.0 + 1e-6)
 
@@ -771,7 +772,7 @@ def seed_study_summary(rows: list[dict[str, Any]]) -> dict[str, dict[str, dict[s
     """:func:`identify_recovery`'s rows of several seeds, summarised per case and parameter."""
     import numpy as np
 
-    from tractor_sil.identify import CONFIDENCE_Z
+    from tractor_sil.analyse.identify import CONFIDENCE_Z
 
     errors: dict[str, dict[str, list[tuple[float, bool]]]] = {}
     for row in rows:
@@ -798,8 +799,8 @@ def identified_closed_loop(identified: Path, truth: Path, log: Callable[[str], N
     with the identified controller numbers, against the true numbers."""
     import yaml
 
-    from tractor_sil.config import load_realism
-    from tractor_sil.session import run_scenario
+    from tractor_sil.config.realism import load_realism
+    from tractor_sil.run.session import run_scenario
 
     world = load_realism(truth)
     numbers = load_realism(identified)["controller_node"]

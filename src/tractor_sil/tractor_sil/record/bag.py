@@ -16,7 +16,7 @@ from typing import Any
 
 from tractor_common.errors import BagError
 from tractor_common.topics import TOPICS, TopicSpec, qos_of
-from tractor_sil.cdr import serializer
+from tractor_sil.record.cdr import serializer
 
 BAG_VERSION = 9
 

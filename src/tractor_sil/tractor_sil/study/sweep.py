@@ -116,7 +116,8 @@ def load_spec(path: Path | str, document: Any = None) -> SweepSpec:
     from tractor_common.yaml_file import read_yaml
     from tractor_dynamics.model import MODELS
     from tractor_fuzzy_pid.controller_logic import CONTROLLERS
-    from tractor_sil.config import load_parameters, realism_path, scenario_path
+    from tractor_sil.config.files import realism_path, scenario_path
+    from tractor_sil.config.parameters import load_parameters
 
     where = str(path)
     if document is None:
@@ -220,8 +221,7 @@ def load_spec(path: Path | str, document: Any = None) -> SweepSpec:
 
 def _parameter_spec(key: str, where: str) -> Any:
     """The declaration of a SPEC's parameter key (``NODE.PARAMETER`` or ``/**.PARAMETER``)."""
-    from tractor_sil.config import NODE_PARAMETERS
-    from tractor_sil.session import override_targets
+    from tractor_sil.config.parameters import NODE_PARAMETERS, override_targets
 
     try:
         node, name = override_targets(key)[0]
@@ -342,10 +342,11 @@ def execute(run: RunSpec) -> dict[str, Any]:
 
 def _simulate(run: RunSpec) -> dict[str, Any]:
     from tractor_common.scenario import Pose2D
-    from tractor_sil.field_metrics import add_field_figures
-    from tractor_sil.metrics import compute_metrics
-    from tractor_sil.session import Thresholds as RunThresholds
-    from tractor_sil.session import cusp_summary, failed_checks, prepare_simulation
+    from tractor_sil.analyse.checks import Thresholds as RunThresholds
+    from tractor_sil.analyse.checks import cusp_summary, failed_checks
+    from tractor_sil.analyse.field_metrics import add_field_figures
+    from tractor_sil.analyse.metrics import compute_metrics
+    from tractor_sil.run.session import prepare_simulation
 
     parameters = {k: v for k, v in run.overrides.items() if not k.startswith("initial_pose.")}
     pose = {k.partition(".")[2]: float(v) for k, v in run.overrides.items() if k.startswith("initial_pose.")}
@@ -525,7 +526,7 @@ def run_sweep(spec: SweepSpec, out_dir: Path, *, workers: int = 1, scheduler: st
     rows as they finish, then ``results.parquet``, ``summary.md``, ``summary.png``."""
     out_dir = Path(out_dir)
     results = out_dir / "results.csv"
-    from tractor_sil.session import check_out_dir
+    from tractor_sil.config.options import check_out_dir
 
     check_out_dir(out_dir, "sweep", ())
     if results.exists() and not resume:
@@ -618,8 +619,8 @@ def _check_resumable(spec: SweepSpec, saved: Path) -> list[str]:
 def _reevaluate(results: Path, thresholds: Thresholds) -> None:
     """Each row's status under new thresholds (its figures are the same runs'): the goal check
     stays, the threshold checks are made again."""
-    from tractor_sil.session import Thresholds as RunThresholds
-    from tractor_sil.session import failed_checks
+    from tractor_sil.analyse.checks import Thresholds as RunThresholds
+    from tractor_sil.analyse.checks import failed_checks
 
     rows = read_results(results)
     limits = RunThresholds(thresholds.max_path_error, thresholds.max_time_error)
@@ -651,7 +652,7 @@ def group_axes(spec: SweepSpec) -> list[str]:
 
 def _scenario_label(scenario: str) -> str:
     """A scenario by its name, whether the SPEC named it or gave its path."""
-    from tractor_sil.config import resolve_scenario
+    from tractor_sil.config.files import resolve_scenario
 
     try:
         return resolve_scenario(scenario).name
@@ -737,7 +738,7 @@ def _write_parquet(rows: Sequence[Mapping[str, Any]], path: Path) -> None:
 
 
 def _plot_summary(spec: SweepSpec, rows: Sequence[Mapping[str, Any]], path: Path) -> None:
-    from tractor_sil.plots import DPI, _pyplot
+    from tractor_sil.analyse.plots import DPI, _pyplot
 
     title = spec.name
     labels_of: dict[str, str] = {}

@@ -42,14 +42,14 @@ from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
 from tractor_fuzzy_pid.live_parameters import change_parameters
 from tractor_path_planner import planner_io
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
-from tractor_sil.actions import OperatorAction, check_actions, engaged_run_end, in_order
-from tractor_sil.bag import BagRecorder, typestore
-from tractor_sil.config import Parameters, check_consistency
-from tractor_sil.faults import FaultPlan
-from tractor_sil.metrics import TraceBuilder
+from tractor_sil.analyse.metrics import TraceBuilder
+from tractor_sil.config.parameters import Parameters, check_consistency
+from tractor_sil.config.programmes import EXCITATION_STOP_TIME
+from tractor_sil.record.bag import BagRecorder, typestore
+from tractor_sil.run.actions import OperatorAction, check_actions, engaged_run_end, in_order
+from tractor_sil.run.faults import FaultPlan
 
 Handler = Callable[[Any, int], None]
-EXCITATION_STOP_TIME = 3.0  # [s] recorded after an excitation programme ends: the tractor comes to rest
 
 
 @dataclass
@@ -75,6 +75,8 @@ class RunResult:
 
 
 WIRES = ("messages", "samples")
+
+
 NEVER_ENGAGED = ("the controller is never engaged for the planner's run (controller_node.engage_on_start is false): "
                  "give --engage-at SECONDS or --duration SECONDS")
 

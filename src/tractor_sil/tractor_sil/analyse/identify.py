@@ -166,10 +166,10 @@ def signals_from_bag(bag: Path) -> Signals:
         status_from_msg,
     )
     from tractor_common.topics import TOPIC_BY_KEY
-    from tractor_sil.bag import read_bag
-    from tractor_sil.config import load_parameters
-    from tractor_sil.metrics import PROGRAMME_STATUS, programme_end
-    from tractor_sil.session import bag_identity, resolve_bag
+    from tractor_sil.analyse.metrics import PROGRAMME_STATUS, programme_end
+    from tractor_sil.config.parameters import load_parameters
+    from tractor_sil.record.bag import read_bag
+    from tractor_sil.record.identity import bag_identity, resolve_bag
 
     bag = resolve_bag(bag)
     names = {key: TOPIC_BY_KEY[key].name

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
-from tractor_sil.metrics import SKIP_SECONDS, Trace, error_series, signed_cross_track
+from tractor_sil.analyse.metrics import SKIP_SECONDS, Trace, error_series, signed_cross_track
 
 MAX_POINTS = 2000  # per series: ~3 points per pixel column of an 8-inch figure at 110 dpi
 DPI = 110

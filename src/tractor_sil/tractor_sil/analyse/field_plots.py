@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from tractor_sil.plots import DPI, _pyplot, decimate
+from tractor_sil.analyse.plots import DPI, _pyplot, decimate
 
 
 def _covered_patch(part: Any, **style: Any) -> Any:

@@ -31,7 +31,7 @@ from shapely.geometry import LineString
 
 from tractor_common.scenario import Scenario
 from tractor_path_planner.timed_path import TimedPath, timed_path
-from tractor_sil.metrics import Trace, distance_to_polyline
+from tractor_sil.analyse.metrics import Trace, distance_to_polyline
 
 STATION_SPACING = 0.5  # [m] pass-to-pass stations
 SKIP_AREA_MIN = 1e-4  # [m^2] slivers below this are numerical noise, not skips
@@ -323,7 +323,7 @@ def add_field_figures(metrics: dict[str, Any], scenario: Scenario | None, trace:
     metrics["field"] = public(figures)
     if out_dir is not None and plots:
         from tractor_path_planner.segments import Segment
-        from tractor_sil.field_plots import plot_field, plot_swaths
+        from tractor_sil.analyse.field_plots import plot_field, plot_swaths
 
         title = f"{scenario.name}: {metrics.get('controller', '')} controller"
         cov = figures["coverage"]

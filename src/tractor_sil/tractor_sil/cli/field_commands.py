@@ -73,35 +73,17 @@ def plan_options(args: argparse.Namespace):  # noqa: ANN201
     )
 
 
-def tractor_limits(config: Path | None, turn_speed: float):  # noqa: ANN201
-    from tractor_path_planner.turns import TurnLimits
-    from tractor_sil.config import load_parameters
-
-    planner = load_parameters(config)["planner_node"]
-    return TurnLimits.for_tractor(float(planner["wheelbase"]), float(planner["max_steer_angle"]),
-                                  float(planner["max_steer_rate"]), turn_speed)
-
-
-def make_plan(field_file: Path, options, config: Path | None = None, headland_passes: int = 0,  # noqa: ANN001, ANN201
-              headland_first: bool = False):
-    """The plan of ``field_file`` with the tractor of ``config`` (shared by the CLI and the bench)."""
-    from tractor_path_planner.field_file import load_field
-    from tractor_path_planner.headland_passes import plan_with_passes
-
-    options.check(str(field_file))
-    return plan_with_passes(load_field(field_file), options, tractor_limits(config, options.turn_speed), headland_passes,
-                            headland_first)
-
-
 def cmd_plan(args: argparse.Namespace) -> int:
+    from tractor_path_planner.field_planner import plan_field_file
     from tractor_path_planner.plan_files import summary, write_plan
-    from tractor_sil.cli import integer
+    from tractor_sil.cli.common import integer
+    from tractor_sil.config.parameters import load_parameters
 
-    plan = make_plan(args.field, plan_options(args), args.config, integer(args.headland_passes, "--headland-passes"),
-                     args.headland_first)
+    plan = plan_field_file(args.field, plan_options(args), load_parameters(args.config)["planner_node"],
+                           integer(args.headland_passes, "--headland-passes"), args.headland_first)
     written = write_plan(plan, args.out)
     if not args.no_plot:
-        from tractor_sil.field_plots import plot_plan
+        from tractor_sil.analyse.field_plots import plot_plan
 
         written.append(plot_plan(plan, args.out / "plan.png"))
     print(summary(plan))

@@ -1,0 +1,157 @@
+"""The parameter files: ``config/tractor.yaml`` with ``--config`` files layered on it, checked as the
+nodes check them, and single overrides of a node's parameter.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from tractor_common.errors import ConfigError
+from tractor_common.params import (
+    TRACTOR_PARAMETERS,
+    WILDCARD,
+    ParamSpec,
+    ParamValue,
+    apply_parameter_file,
+    load_parameter_file,
+    tractor_parameter,
+)
+from tractor_dynamics.dynamics_logic import PARAMETERS as DYNAMICS_PARAMETERS
+from tractor_fuzzy_pid.controller_logic import PARAMETERS as CONTROLLER_PARAMETERS
+from tractor_path_planner.planner_logic import PARAMETERS as PLANNER_PARAMETERS
+from tractor_sil.config.files import default_parameter_file
+
+NODE_PARAMETERS = {
+    "dynamics_node": DYNAMICS_PARAMETERS,
+    "planner_node": PLANNER_PARAMETERS,
+    "controller_node": CONTROLLER_PARAMETERS,
+}
+
+
+Parameters = dict[str, dict[str, ParamValue]]
+
+
+ConfigFiles = Path | str | Sequence[Path | str] | None
+
+
+def config_files(config: ConfigFiles) -> list[Path]:
+    """The parameter files a user gave (``--config A --config B``), in order."""
+    if config is None:
+        return []
+    if isinstance(config, (str, Path)):
+        return [Path(config)]
+    return [Path(c) for c in config]
+
+
+def load_parameters(config: ConfigFiles = None) -> Parameters:
+    """Every node's parameters: ``config/tractor.yaml``, then each file of ``config`` on top
+    (later wins, per node and ``/**``, as ROS layers several ``--params-file``s), validated."""
+    parameters = load_parameter_file(default_parameter_file(), NODE_PARAMETERS)
+    return layer_parameters(parameters, config, str(default_parameter_file()))
+
+
+def layer_parameters(parameters: Parameters, config: ConfigFiles, where: str = "parameters") -> Parameters:
+    """``parameters`` with each file of ``config`` layered on top, then checked across nodes."""
+    files = config_files(config)
+    for path in files:
+        parameters = apply_parameter_file(parameters, path, NODE_PARAMETERS)
+    check_consistency(parameters, str(files[-1]) if files else where)
+    return parameters
+
+
+def check_consistency(parameters: Parameters, where: str) -> None:
+    """Checks across parameters: the physics step may not be longer than any node's period, the
+    centre of mass lies between the axles (L_r < wheelbase), and the controller publishes the
+    command interface the dynamics obeys."""
+    interfaces = [parameters[node].get("command_interface", "float64") for node in ("controller_node", "dynamics_node")]
+    if interfaces[0] != interfaces[1]:
+        raise ConfigError(
+            f"{where}: command_interface: controller_node publishes {interfaces[0]!r} but dynamics_node obeys "
+            f"{interfaces[1]!r}; expected the same for both"
+        )
+    dt = float(parameters["dynamics_node"]["physics_dt"])
+    for node, key in (("dynamics_node", "publish_rate"), ("planner_node", "publish_rate"),
+                      ("controller_node", "control_rate"), ("controller_node", "status_rate")):
+        period = 1.0 / float(parameters[node][key])
+        if dt > period + 1e-12:
+            raise ConfigError(
+                f"{where}: dynamics_node.physics_dt: {dt:g} s is longer than the period of "
+                f"{node}.{key} ({period:g} s); expected physics_dt <= 1/{key}"
+            )
+    # A controller that starts disengaged with a planner whose reference runs from the start:
+    # the reference would be far ahead by the engagement.
+    if not parameters["controller_node"].get("engage_on_start", True) and not parameters["planner_node"].get("wait_for_engage", False):
+        raise ConfigError(
+            f"{where}: controller_node.engage_on_start is false but planner_node.wait_for_engage is false: the "
+            "reference would start before the tractor is engaged; set planner_node.wait_for_engage: true"
+        )
+    dynamics = parameters["dynamics_node"]
+    if float(dynamics["L_r"]) >= float(dynamics["wheelbase"]):
+        raise ConfigError(
+            f"{where}: dynamics_node.L_r: {float(dynamics['L_r']):g} m puts the centre of mass at or behind the "
+            f"front axle (wheelbase {float(dynamics['wheelbase']):g} m); expected L_r < wheelbase"
+        )
+
+
+def render_parameter_file() -> str:
+    """``config/tractor.yaml`` as generated from the declared parameters: every parameter with
+    its default, description, unit and range (``tractor-sil params`` prints it)."""
+    lines = [
+        "# Parameters of the three tractor SIL nodes, in the ROS 2 format (node: ros__parameters:).",
+        "# Read by the rclpy nodes (--params-file, scripts/launch_sil.sh) and by tractor-sil run.",
+        "# Every value is validated against its declared type and range; an unknown key is an error.",
+        "# Units are SI (REP-103); angles in radians. scenario_file is set by the launchers.",
+        "# Generated by `tractor-sil params` from the declared parameters; edit values freely.",
+        "",
+    ]
+    def row(spec: ParamSpec) -> str:
+        value = spec.default
+        if isinstance(value, bool):
+            text = "true" if value else "false"
+        elif isinstance(value, str):
+            text = f'"{value}"'
+        else:
+            text = repr(value)
+        return f"    {spec.name}: {text}  # {spec.description}; {spec.expected()}"
+
+    lines += ["# The tractor: one value for every node that declares it (ROS applies /** to all nodes).",
+              f"{WILDCARD}:", "  ros__parameters:"]
+    lines += [row(tractor_parameter(name)) for name in TRACTOR_PARAMETERS]
+    lines.append("")
+    for node, specs in NODE_PARAMETERS.items():
+        lines += [f"{node}:", "  ros__parameters:"]
+        lines += [row(spec) for spec in specs if spec.name not in TRACTOR_PARAMETERS]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def set_parameter(parameters: Parameters, node: str, key: str, value: Any, where: str) -> None:
+    """Override one parameter, validated like the file's values."""
+    spec = next((s for s in NODE_PARAMETERS[node] if s.name == key), None)
+    if spec is None:
+        raise ConfigError(f"{where}: unknown parameter '{key}' of {node}")
+    parameters[node][key] = spec.check(value, where)
+
+
+def override_targets(key: str) -> list[tuple[str, str]]:
+    """The (node, parameter) pairs an override ``NODE.PARAMETER`` or ``/**.PARAMETER`` sets: a
+    ``/**`` key sets every node that declares it, as ROS applies ``/**``. A tractor parameter
+    (the geometry and limits every node shares) is refused for one node: it would simulate one
+    tractor and plan and steer for another."""
+    from tractor_common.params import TRACTOR_PARAMETERS, WILDCARD
+
+    node, _, name = key.partition(".")
+    if node == WILDCARD:
+        targets = [(n, name) for n, specs in NODE_PARAMETERS.items() if any(s.name == name for s in specs)]
+        if not targets:
+            raise ConfigError(f"parameter {key}: no node declares '{name}' (`tractor-sil params` lists them)")
+        return targets
+    if node not in NODE_PARAMETERS or not name:
+        raise ConfigError(f"parameter {key}: expected NODE.PARAMETER or {WILDCARD}.PARAMETER, "
+                          f"NODE one of {', '.join(NODE_PARAMETERS)}")
+    if name in TRACTOR_PARAMETERS:
+        raise ConfigError(f"parameter {key}: '{name}' is a tractor parameter shared by every node; "
+                          f"vary it as {WILDCARD}.{name}")
+    return [(node, name)]
