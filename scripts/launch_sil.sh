@@ -177,7 +177,11 @@ command -v ros2 >/dev/null || { say "ros2 not found: source /opt/ros/jazzy/setup
 [[ -f "$scenario_file" ]] || { say "scenario file $scenario_file not found"; exit 2; }
 realism_file="$realism"
 [[ "$realism_file" == *.yaml || "$realism_file" == *.yml ]] || realism_file="$config/realism/$realism.yaml"
-[[ -f "$realism_file" ]] || { say "realism profile $realism_file not found"; exit 2; }
+if [[ ! -f "$realism_file" ]]; then
+  profiles=("$config"/realism/*.yaml); profiles=("${profiles[@]##*/}"); profiles=("${profiles[@]%.yaml}")
+  hint="$(python3 -c 'import difflib, sys; m = difflib.get_close_matches(sys.argv[1], sys.argv[2:], 1, 0.6); print(f" (did you mean {m[0]}?)" if m else "")' "$realism" "${profiles[@]}")"
+  say "realism profile $realism_file not found$hint (profiles: ${profiles[*]})"; exit 2
+fi
 [[ ! -e "$bag" ]] || { say "$bag exists already; give another BAG_DIR"; exit 2; }
 case "$localisation" in
   direct|robot_localization) ;;
@@ -196,6 +200,8 @@ check=(python3 -m tractor_sil.cli.launch_check check "$params" "$scenario_file" 
        --realism "$realism_file")
 [[ -z "$controller" ]] || check+=(--controller "$controller")
 [[ -z "$feasible_blends" ]] || check+=(--feasible-blends)
+[[ -z "$command_interface" ]] || check+=(--command-interface "$command_interface")
+[[ "$localisation" != robot_localization ]] || check+=(--driver-sensors)
 program_file=""
 if [[ -n "$program" ]]; then  # an excitation programme: the controller plays it, the run lasts it
   program_file="$program"
@@ -219,7 +225,8 @@ start() { local name="$1"; shift; setsid "$@" & pids+=("$!"); names+=("$name"); 
 
 recorder_qos="$(dirname "$bag")/recorder_qos.yaml"  # a queue deep enough for a loaded machine
 python3 -m tractor_sil.cli.launch_check recorder-qos >"$recorder_qos"
-start recorder ros2 bag record -s mcap --qos-profile-overrides-path "$recorder_qos" -o "$bag" "${topics[@]}"
+# zstd_fast: zstd chunk compression inside the MCAP file (ros2 bag and Foxglove read it as it is)
+start recorder ros2 bag record -s mcap --storage-preset-profile zstd_fast --qos-profile-overrides-path "$recorder_qos" -o "$bag" "${topics[@]}"
 # Wait until the recorder has subscribed (it prints this once its subscriptions exist), so the
 # latched topics published at start-up are in the bag; bounded, and the recorder must live.
 for _ in $(seq 100); do

@@ -10,6 +10,8 @@ bootstrap_venv requirements-test.txt
 
 echo "== ruff"
 ruff check src test scripts
+echo "== lint-imports (the layers of .importlinter: packages, the bringup's floors, each node's core <- logic <- adapters)"
+lint-imports --no-cache --no-logo | sed -n '/^Contracts:/p;/Broken contracts/,$p'
 echo "== colcon list / colcon build (ament_python packages, no ROS needed to build)"
 colcon list
 build="$(mktemp -d)"

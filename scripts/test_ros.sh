@@ -31,11 +31,13 @@ if ! command -v colcon >/dev/null || ! python3 -c 'import pytest' 2>/dev/null; t
     exit 2
   fi
 fi
-# The nodes' Python dependencies beyond ROS (driver sensors: pyproj; ISOBUS bridge: python-can).
-if ! python3 -c 'import pyproj, can' 2>/dev/null && [[ $(id -u) -eq 0 ]] && command -v apt-get >/dev/null; then
-  echo "test_ros.sh: installing python3-pyproj and python3-can for the system Python (apt)" >&2
-  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends python3-pyproj python3-can >/dev/null \
-    || { apt-get update -qq >/dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends python3-pyproj python3-can >/dev/null; }
+# The nodes' Python dependencies beyond ROS (package.xml's rosdep keys: a field plan's turns need scipy,
+# the driver sensors pyproj, the ISOBUS bridge python-can).
+node_debs=(python3-scipy python3-pyproj python3-can)
+if ! python3 -c 'import scipy, pyproj, can' 2>/dev/null && [[ $(id -u) -eq 0 ]] && command -v apt-get >/dev/null; then
+  echo "test_ros.sh: installing ${node_debs[*]} for the system Python (apt)" >&2
+  DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${node_debs[@]}" >/dev/null \
+    || { apt-get update -qq >/dev/null && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends "${node_debs[@]}" >/dev/null; }
 fi
 set +u  # the colcon-generated setup scripts read unset variables
 source "$ros/setup.bash"

@@ -196,6 +196,20 @@ def test_figures_through_the_isobus_bridge_are_within_10_percent_of_float64():
             assert figures["isobus"]["max_after_10s"] <= 0.05 and figures["isobus"]["rms_after_10s"] <= 0.02
 
 
+def test_the_improved_mode_over_isobus_in_the_ideal_world_counts_the_links_own_delay():
+    """Told no delay of the tractor (the ideal world), the improved mode still adds the ISOBUS
+    link's half period: without it the steering swung at full rate and the goal was missed."""
+    from tractor_fuzzy_pid.controller_logic import ControllerConfig
+
+    assert ControllerConfig.from_parameters(parameters_for("isobus", controller="improved")["controller_node"]) \
+        .improved.actuation_delay == pytest.approx(0.05)
+    assert ControllerConfig.from_parameters(parameters_for("float64", controller="improved")["controller_node"]) \
+        .improved.actuation_delay == 0.0
+    metrics, _, simulation = run("isobus", controller="improved")
+    assert metrics["reached_goal"] and simulation.dynamics.watchdog_trips == 0
+    assert metrics["path_error"]["max_after_10s"] < 0.01
+
+
 def test_an_isobus_run_records_the_bridges_joints_at_10_hz(tmp_path):
     run("isobus", bag=tmp_path / "bag", duration=5.0)
     with Reader(tmp_path / "bag") as reader:

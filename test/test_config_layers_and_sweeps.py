@@ -15,7 +15,8 @@ from tractor_sil.cli.main import main
 from tractor_sil.config.parameters import load_parameters
 from tractor_sil.record.bag import read_bag
 from tractor_sil.run.session import prepare_simulation
-from tractor_sil.study.sweep import load_spec, plan, read_results
+from tractor_sil.study.sweep.results import read_results
+from tractor_sil.study.sweep.spec import load_spec, plan
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -17,33 +17,17 @@ from pathlib import Path
 import pytest
 from catkin_pkg.package import parse_package
 
+from tractor_common.dependencies import DISTRIBUTIONS
+
 ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = sorted(p.name for p in (ROOT / "src").iterdir() if (p / "package.xml").is_file())
 
-# import name -> (pip distribution, rosdep key or None where rosdep has none: pip only)
-DISTRIBUTIONS = {
-    "numpy": ("numpy", "python3-numpy"),
-    "yaml": ("pyyaml", "python3-yaml"),
-    "scipy": ("scipy", "python3-scipy"),
-    "shapely": ("shapely", "python3-shapely"),
-    "pyproj": ("pyproj", "python3-pyproj"),
-    "matplotlib": ("matplotlib", "python3-matplotlib"),
-    "tqdm": ("tqdm", "python3-tqdm"),
-    "can": ("python-can", "python3-can"),
-    "j1939": ("can-j1939", None),
-    "rsplan": ("rsplan", None),
-    "rosbags": ("rosbags", None),
-    "mcap": ("mcap", None),
-    "optuna": ("optuna", None),
-    "skfuzzy": ("scikit-fuzzy", None),
-    "distributed": ("dask", None),
-    "pyarrow": ("pyarrow", None),
-}
 # Imported only through the ROS install (rclpy and the message packages: package.xml's exec_depends,
 # checked in test_packaging.py), never from PyPI.
 ROS_MODULES = {"rclpy", "rcl_interfaces", "std_srvs", "launch", "launch_ros", "ament_index_python"}
 # Declared, but imported by another distribution on the package's behalf.
-INDIRECT = {"tractor_sil": {"cmaes": "optuna's CMA-ES sampler (tune's `sampler: cmaes`) imports it"}}
+INDIRECT = {"tractor_sil": {"cmaes": "optuna's CMA-ES sampler (tune's `sampler: cmaes`) imports it",
+                           "zstandard": "mcap's reader decompresses the bags' zstd chunks with it"}}
 
 
 def imported_modules(package: str) -> dict[str, set[str]]:

@@ -176,7 +176,8 @@ def test_coverage_of_straight_passes_is_exact():
 
 
 def test_a_sweep_row_of_a_planned_field_has_its_field_figures(tmp_path):
-    from tractor_sil.study.sweep import RunSpec, execute
+    from tractor_sil.study.sweep.runs import execute
+    from tractor_sil.study.sweep.spec import RunSpec
 
     field = _write(tmp_path, "tiny.yaml", "boundary: [[0, 0], [40, 0], [40, 30], [0, 30]]\n")
     assert main(["plan", str(field), "--out", str(tmp_path / "plan"), "--headland", "12", "--angle", "0", "--no-plot"]) == 0

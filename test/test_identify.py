@@ -12,12 +12,13 @@ import pytest
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 
 from tractor_common.errors import BagError
-from tractor_sil.analyse.identify import identify_bag, signals_from_bag
+from tractor_sil.analyse.identify.bag import signals_from_bag
+from tractor_sil.analyse.identify.pipeline import identify_bag
 from tractor_sil.cli.main import main
 from tractor_sil.config.realism import load_realism
 from tractor_sil.record.bag import typestore
 from tractor_sil.run.session import run_scenario
-from tractor_sil.study.bench import IDENTIFY_CASES, IDENTIFY_TOLERANCE, identify_profile
+from tractor_sil.study.bench.identification import IDENTIFY_CASES, IDENTIFY_TOLERANCE, identify_profile
 
 
 def excitation_bag(folder: Path, case: str, seed: int = 1) -> tuple[Path, dict[str, float]]:
@@ -71,7 +72,9 @@ def test_the_offset_of_seed_1_is_as_far_out_as_its_yaw_rate_noise_puts_it(bags):
     import numpy as np
 
     from tractor_common.messages import odometry_from_msg
-    from tractor_sil.analyse.identify import CONFIDENCE_Z, fit_yaw, signals_from_bag
+    from tractor_sil.analyse.identify.bag import signals_from_bag
+    from tractor_sil.analyse.identify.estimates import CONFIDENCE_Z
+    from tractor_sil.analyse.identify.yaw import fit_yaw
     from tractor_sil.record.bag import read_bag
     from tractor_sil.record.identity import resolve_bag
 
@@ -239,7 +242,9 @@ def synthetic_steering(rate_limit: float, seed: int = 0, noise: float = 0.0017, 
     ``noise`` [rad] read to 0.1 deg) to rate pulses of ``rate`` [rad/s] for ``pulse`` [s] both ways."""
     import numpy as np
 
-    from tractor_sil.analyse.identify import Grid, Servo, Signals, steering_angle_model
+    from tractor_sil.analyse.identify.models import Grid
+    from tractor_sil.analyse.identify.signals import Servo, Signals
+    from tractor_sil.analyse.identify.steering import steering_angle_model
 
     t = np.arange(0.0, 40.0, 0.02)
     cmd = rate * (np.where((t % 4.0 > 1.0) & (t % 4.0 < 1.0 + pulse), 1.0, 0.0)
@@ -254,7 +259,7 @@ def synthetic_steering(rate_limit: float, seed: int = 0, noise: float = 0.0017, 
 
 
 def test_a_rate_limit_below_what_was_asked_is_identified():
-    from tractor_sil.analyse.identify import fit_steering
+    from tractor_sil.analyse.identify.steering import fit_steering
 
     report = fit_steering(synthetic_steering(rate_limit=0.3))
     e = {estimate.name: estimate for estimate in report.estimates}
@@ -271,7 +276,7 @@ def test_a_fast_actuators_rounded_peaks_are_no_rate_limit():
     fastest motion well below what was asked, with no limit reached. The shortfall is measured
     against the model's own fastest motion over the same window, so no limit is made up (a
     made-up limit pulled the dead time down and the lag up, outside their intervals)."""
-    from tractor_sil.analyse.identify import fit_steering
+    from tractor_sil.analyse.identify.steering import fit_steering
 
     for seed in (0, 1):
         signals = synthetic_steering(rate_limit=1.0, seed=seed, dead_time=0.03, lag=0.05, pulse=0.06, rate=0.9)
@@ -309,7 +314,7 @@ def test_an_excitation_bag_replays_with_the_programme_it_was_recorded_with(tmp_p
 
 
 def test_a_fit_the_optimiser_cannot_do_names_its_parameters_instead_of_crashing(monkeypatch):
-    import tractor_sil.analyse.identify as identify
+    import tractor_sil.analyse.identify.result as identify  # identify_signals looks fit_drive up here
 
     def degenerate(signals):
         raise ValueError("Residuals are not finite in the initial point.")
@@ -329,7 +334,7 @@ def synthetic_yaw(offset: float, seed: int | None = None):
     import numpy as np
 
     from tractor_dynamics.model import PlantParams, TerrainParams, TractorParams, planar_rates_of
-    from tractor_sil.analyse.identify import Signals
+    from tractor_sil.analyse.identify.signals import Signals
 
     plant = PlantParams(TractorParams(m_p=595.0 * 1.3, m_w=90.0 * 1.3), model="kinematic",
                         terrain=TerrainParams(0.1396, 0.0, 30000.0, 30000.0), steer_offset=offset)
@@ -362,7 +367,7 @@ def test_the_yaw_model_is_the_plants_slip_at_both_axles():
     the plant shares it (front 2.4 deg, rear 0.8 deg on this slope). A model with all the slip at
     one axle (or an interval spanning the front and the rear form) misses by 0.002 deg here, a
     third of the interval's sigma on a noisy bag: the bias the seeds showed."""
-    from tractor_sil.analyse.identify import fit_yaw
+    from tractor_sil.analyse.identify.yaw import fit_yaw
 
     offset = math.radians(1.0)
     e = {estimate.name: estimate for estimate in fit_yaw(synthetic_yaw(offset)).estimates}
@@ -377,7 +382,8 @@ def test_the_offset_over_noisy_seeds_is_unbiased_and_its_intervals_cover():
     and the interval holds the true value at least 10 times in 12."""
     import numpy as np
 
-    from tractor_sil.analyse.identify import CONFIDENCE_Z, fit_yaw
+    from tractor_sil.analyse.identify.estimates import CONFIDENCE_Z
+    from tractor_sil.analyse.identify.yaw import fit_yaw
 
     offset, z, inside = math.radians(1.0), [], 0
     for seed in range(12):
@@ -390,8 +396,8 @@ def test_the_offset_over_noisy_seeds_is_unbiased_and_its_intervals_cover():
 
 
 def test_the_seed_study_summary_counts_errors_in_sigmas():
-    from tractor_sil.analyse.identify import CONFIDENCE_Z
-    from tractor_sil.study.bench import seed_study_summary
+    from tractor_sil.analyse.identify.estimates import CONFIDENCE_Z
+    from tractor_sil.study.bench.identification import seed_study_summary
 
     def row(value):  # an interval of sigma 0.01 about the value
         half = CONFIDENCE_Z * 0.01
@@ -407,8 +413,8 @@ def test_the_seed_study_summary_counts_errors_in_sigmas():
 def test_the_coverage_pools_the_noisy_intervals_and_counts_the_seeds_that_hold_all():
     """An interval at the optimiser's resolution (a noise-free signal's fit) is left out of the
     pooled share, but a seed holds all only if it too holds the true value."""
-    from tractor_sil.analyse.identify import CONFIDENCE_Z, RESOLUTION, USEFUL_HALF_WIDTH
-    from tractor_sil.study.bench import interval_coverage
+    from tractor_sil.analyse.identify.estimates import CONFIDENCE_Z, RESOLUTION, USEFUL_HALF_WIDTH
+    from tractor_sil.study.bench.identification import interval_coverage
 
     def row(seed, offset, lag):
         half = CONFIDENCE_Z * 0.01
@@ -424,7 +430,7 @@ def test_the_coverage_pools_the_noisy_intervals_and_counts_the_seeds_that_hold_a
 
 
 def test_the_bench_targets_the_pooled_coverage_and_prints_it_per_parameter():
-    from tractor_sil.study.bench import (
+    from tractor_sil.study.bench.identification import (
         TARGET_IDENTIFY_COVERAGE,
         identify_markdown,
         identify_targets,
@@ -453,7 +459,7 @@ def test_the_angle_sensors_error_is_measured_from_the_bag():
     """From the angle's second differences where the steering stood still: the noise and the
     rounding of a 0.1 deg sensor with 0.1 deg of noise, sqrt(0.1^2 + 0.1^2 / 12) = 0.104 deg; the
     same sensor without noise (its rounding of a still angle is constant) adds none."""
-    from tractor_sil.analyse.identify import angle_error_variance
+    from tractor_sil.analyse.identify.yaw import angle_error_variance
 
     measured = math.sqrt(angle_error_variance(synthetic_steering(rate_limit=1.0)))
     assert measured == pytest.approx(0.0017 * math.sqrt(1.0 + 1.0 / 12.0), rel=0.05)
@@ -469,7 +475,7 @@ def test_the_corrected_score_removes_the_angle_noises_bias_on_the_offset(monkeyp
     standard errors of zero and under a tenth of the naive bias."""
     from dataclasses import replace
 
-    import tractor_sil.analyse.identify as identify
+    import tractor_sil.analyse.identify.yaw as identify  # fit_yaw and angle_error_variance
 
     offset, clean = math.radians(1.0), synthetic_yaw(math.radians(1.0))
     rng = np.random.default_rng(7)
@@ -489,7 +495,7 @@ def test_the_corrected_score_removes_the_angle_noises_bias_on_the_offset(monkeyp
 def test_the_corrected_score_is_the_classical_correction_of_a_straight_line():
     """y = a + b x observed through w = x + u: least squares on w shrinks b by var(x) / (var(x) +
     var(u)); the corrected score, given var(u), gives back a and b to the spread of the noise."""
-    from tractor_sil.analyse.identify import corrected_score
+    from tractor_sil.analyse.identify.fitting import corrected_score
 
     rng = np.random.default_rng(3)
     x = rng.uniform(-1.0, 1.0, 20000)
@@ -510,7 +516,7 @@ def test_the_sandwich_covariance_follows_heteroscedastic_residuals():
     """A straight line with noise ten times as large at its ends (where the slope's information
     is) as in its middle: over 4000 draws the sandwich's variance of the slope is on average
     within 5 % of the slopes' own variance; the homoscedastic s^2 (J^T J)^-1 is half of it."""
-    from tractor_sil.analyse.identify import sandwich_covariance
+    from tractor_sil.analyse.identify.fitting import sandwich_covariance
 
     rng = np.random.default_rng(5)
     x = np.linspace(-1.0, 1.0, 400)
@@ -532,7 +538,7 @@ def test_a_small_identified_value_is_written_as_a_yaml_number():
     """PyYAML reads ``9e-05`` (no dot) as a string: the profile writes such values in full."""
     import yaml
 
-    from tractor_sil.analyse.identify import _yaml_number
+    from tractor_sil.analyse.identify.report import _yaml_number
 
     for value in (9e-05, -9e-05, 1e-7, 0.1, 2.0):
         assert yaml.safe_load(_yaml_number(value)) == pytest.approx(value, abs=1e-12)
@@ -540,7 +546,7 @@ def test_a_small_identified_value_is_written_as_a_yaml_number():
 
 def test_an_interpolated_angle_keeps_less_of_the_sensors_noise():
     """Halfway between two samples the interpolated angle averages two errors: half the variance."""
-    from tractor_sil.analyse.identify import interpolation_variance_share
+    from tractor_sil.analyse.identify.yaw import interpolation_variance_share
 
     share = interpolation_variance_share(np.array([0.0, 0.02, 0.04]), np.array([0.0, 0.01, 0.015, 0.04]))
     np.testing.assert_allclose(share, [1.0, 0.5, 0.625, 1.0])
@@ -553,7 +559,7 @@ def test_a_parameter_fitted_to_its_bound_zero_keeps_an_exact_jacobian():
     sigmas are those of the linear fit's covariance."""
     import numpy as np
 
-    from tractor_sil.analyse.identify import _least_squares, correlation_inflation
+    from tractor_sil.analyse.identify.fitting import _least_squares, correlation_inflation
 
     t = np.linspace(0.0, 1.0, 400)
     y = 1.0 - 0.2 * t + np.random.default_rng(0).normal(0.0, 0.01, t.size)
@@ -570,7 +576,9 @@ def test_a_parameter_fitted_to_its_bound_zero_keeps_an_exact_jacobian():
 def test_the_steering_limit_cuts_the_servos_overshoot_as_the_plants_cylinder_does():
     """A step of the rate command to the limit: the servo overshoots it, and the cylinder (after
     the servo) cuts the overshoot, so the wheels turn less than the command asked."""
-    from tractor_sil.analyse.identify import Grid, Servo, servo_response, steering_angle_model
+    from tractor_sil.analyse.identify.models import Grid, servo_response
+    from tractor_sil.analyse.identify.signals import Servo
+    from tractor_sil.analyse.identify.steering import steering_angle_model
 
     t = np.arange(0.0, 3.0, 0.02)
     command = np.where((t > 0.5) & (t < 1.5), 1.0, 0.0)
@@ -587,7 +595,7 @@ def test_the_steering_limit_cuts_the_servos_overshoot_as_the_plants_cylinder_doe
 
 
 def test_the_profile_bounds_a_parameter_from_above_with_the_others_refitted():
-    from tractor_sil.analyse.identify import profile_upper_end
+    from tractor_sil.analyse.identify.fitting import profile_upper_end
 
     n = 100
     u, v = np.ones(n), np.linspace(-1.0, 1.0, n)
@@ -614,7 +622,9 @@ def test_a_lag_below_the_grids_step_gets_a_one_sided_interval_and_the_controller
     """No drive lag: the model is nearly flat near zero (a lag far below the 10 ms step behaves
     as none), so its slope gives a sigma of seconds; the interval is one-sided, from the fit's
     profile, and the dead time's is the one with the lag at its bound."""
-    from tractor_sil.analyse.identify import Grid, Servo, Signals, fit_drive, speed_model
+    from tractor_sil.analyse.identify.drive import fit_drive, speed_model
+    from tractor_sil.analyse.identify.models import Grid
+    from tractor_sil.analyse.identify.signals import Servo, Signals
 
     t = np.arange(0.0, 30.0, 0.02)
     command = np.select([t < 2.0, t < 10.0, t < 18.0], [0.0, 1.0, 1.6], 0.6)
@@ -637,7 +647,7 @@ def test_a_lag_below_the_grids_step_gets_a_one_sided_interval_and_the_controller
 
 
 def test_a_model_that_does_not_explain_the_bag_says_so():
-    from tractor_sil.analyse.identify import GOOD_NRMSE, identify_signals
+    from tractor_sil.analyse.identify.result import GOOD_NRMSE, identify_signals
 
     clean = identify_signals(synthetic_steering(rate_limit=1.0))
     assert clean.fits[0].nrmse_held_out < GOOD_NRMSE and not any("does not explain" in n for n in clean.notes)

@@ -140,7 +140,8 @@ def test_forward_plans_are_unchanged_by_allowing_reverse_where_forward_turns_fit
 
 
 def test_bench_turn_times_k_turn_against_the_omega_of_a_wide_headland():
-    from tractor_sil.study.field_bench import field_targets, k_turns, markdown_lines
+    from tractor_sil.study.bench.field_report import field_targets, markdown_lines
+    from tractor_sil.study.bench.fields import k_turns
 
     figures = k_turns(lambda line: None)
     k, w = figures["k_turn"], figures["forward"]

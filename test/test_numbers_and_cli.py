@@ -12,8 +12,8 @@ import pytest
 
 from tractor_common.scenario import load_scenario
 from tractor_fuzzy_pid.controller_logic import CONTROLLERS
-from tractor_sil import cli
 from tractor_sil.analyse.metrics import signed_cross_track
+from tractor_sil.cli.common import ProgressBar
 from tractor_sil.cli.main import main
 from tractor_sil.config.files import scenario_path
 from tractor_sil.run.runner import Simulation
@@ -127,7 +127,7 @@ def test_an_interrupted_run_says_so_in_its_summary(monkeypatch, tmp_path, capsys
 
 
 def test_no_progress_bar_when_stderr_is_not_a_terminal(capsys):
-    bar = cli.ProgressBar("straight", enabled=True)
+    bar = ProgressBar("straight", enabled=True)
     bar.start(100.0)
     bar(0.5)
     bar.close()
@@ -156,7 +156,7 @@ def test_every_run_draws_the_paths_the_errors_and_the_self_tuned_gains(main_job_
 
 
 def test_bench_quick_never_writes_the_docs_and_check_fails_on_a_missed_target(monkeypatch, tmp_path, capsys):
-    from tractor_sil import bench
+    from tractor_sil.study.bench import run as bench
 
     result = {"targets": [{"name": "a", "value": 1.0, "limit": "<= 2", "met": True},
                           {"name": "b", "value": 3.0, "limit": "<= 2", "met": False}], "accuracy": [], "speed": {}}
@@ -177,7 +177,7 @@ def test_bench_quick_never_writes_the_docs_and_check_fails_on_a_missed_target(mo
 def test_bench_without_scikit_fuzzy_says_how_to_get_it(monkeypatch):
     import importlib.util
 
-    from tractor_sil import bench
+    from tractor_sil.study.bench import speed as bench
 
     real = importlib.util.find_spec
     monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name == "skfuzzy" else real(name, *a))

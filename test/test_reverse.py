@@ -329,7 +329,7 @@ def test_a_k_turn_plan_runs_and_its_metrics_split_forward_and_reverse_parts(tmp_
 
 
 def test_the_bench_reports_the_k_turn_tracking_with_its_targets():
-    from tractor_sil.study.field_bench import field_targets, markdown_lines
+    from tractor_sil.study.bench.field_report import field_targets, markdown_lines
 
     row = {"realism": "rtk", "controller": "improved", "reached_goal": True, "swath_max": 0.019, "turn_max": 0.016,
            "turn_forward_max": 0.016, "turn_reverse_max": 0.2, "cusps": 32, "stuck": 0, "cusp_stop_s": 4.6,

@@ -336,6 +336,9 @@ def test_engage_service_and_ros2_param_set_on_a_live_graph_and_its_bag_replays_e
         assert moving.returncode == 0, moving.stderr
         refused = ros2("param", "set", "--no-daemon", "/controller_node", "controller", "improved")
         assert "parameter 'controller' cannot change while the controller runs" in refused.stdout + refused.stderr
+        misspelt = ros2("param", "set", "--no-daemon", "/controller_node", "lateral_kpp", "1")
+        assert "unknown parameter 'lateral_kpp'" in misspelt.stdout + misspelt.stderr, misspelt.stdout + misspelt.stderr
+        assert "did you mean 'lateral_kp0'" in misspelt.stdout + misspelt.stderr
         changed = ros2("param", "set", "--no-daemon", "/controller_node", "distance_kp0", "1.5")
         assert changed.returncode == 0 and "successful" in changed.stdout, changed.stdout + changed.stderr
         launched.wait_for("parameters changed (revision 1)", timeout=30)
@@ -461,6 +464,7 @@ def test_a_node_that_does_not_stop_fails_the_launcher_and_is_named(workdir):
     (["--controller", "best"], "--controller: parameter 'controller': expected one of"),
     (["--controller"], "launch_sil.sh: --controller needs a value"),
     (["--command-interface", "can"], "--command-interface: expected float64, ackermann, twist or isobus, got 'can'"),
+    (["--realism", "feild"], "feild.yaml not found (did you mean field?)"),
 ])
 def test_the_launcher_refuses_bad_arguments_in_one_line(workdir, arguments, message):
     result = subprocess.run(["bash", str(LAUNCHER), *arguments], cwd=workdir, capture_output=True, text=True,
@@ -583,6 +587,10 @@ def test_robot_localization_in_the_loop_on_the_curve(workdir):
     print(f"fused pose - truth after 10 s: cross-track max {max(cross, default=0):.3f} m, "
           f"along-track max {max(along, default=0):.3f} m")
     assert len(cross) > 1000 and max(cross) < 0.05, (len(cross), max(cross, default=None))
+    # The controller's identity names its remapping: replay reads /odometry/filtered as it did.
+    replay = cli("replay", str(bag), "--tolerance", "1e-9")
+    assert replay.returncode == 0, replay.stdout + replay.stderr
+    assert metrics["sensed_topic"] == "/odometry/filtered"
 
 
 def test_the_graph_over_isobus_follows_the_curve_to_its_goal(workdir):

@@ -65,7 +65,8 @@ def test_a_tuned_parameter_file_loads_in_the_controller_node_as_in_the_runner(tm
     from tractor_fuzzy_pid.controller_node import make_node as make_controller
     from tractor_sil.config.files import config_dir
     from tractor_sil.config.parameters import load_parameters
-    from tractor_sil.study.tune import load_tune_spec, tuned_parameter_file
+    from tractor_sil.study.tune.outputs import tuned_parameter_file
+    from tractor_sil.study.tune.spec import load_tune_spec
 
     spec = load_tune_spec(config_dir() / "tuning" / f"{controller}.yaml")
     params = tmp_path / "tuned.yaml"
@@ -364,6 +365,53 @@ def test_over_isobus_the_dynamics_ecu_follows_the_bridge_and_the_tractor_stops_w
         # Stopped by the driver side's timeout: within the timeout and the drive's own braking,
         # in the simulated time of the dynamics (whatever the machine's load).
         assert stopped_at + timeout_ns < dynamics.logic.time_ns < stopped_at + timeout_ns + 3 * 10**9
+    finally:
+        for node in nodes:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+def test_the_clock_waits_for_the_planners_reference_publisher_however_long_the_planner_takes():
+    """The dynamics holds /clock until the controller's subscriptions exist and the planner has
+    made its reference publisher, which it does only once its timed path is built: a field that
+    takes the planner seconds to build never meets a clock that already runs."""
+    from geometry_msgs.msg import PoseStamped
+    from nav_msgs.msg import Odometry
+    from rclpy.executors import SingleThreadedExecutor
+    from rosgraph_msgs.msg import Clock
+    from sensor_msgs.msg import JointState
+
+    from tractor_dynamics.dynamics_node import make_node as make_dynamics
+
+    rclpy.init(args=["--ros-args", "-p", f"scenario_file:={scenario_path('straight')}", "-p", "wait_for_subscribers:=1"])
+    nodes = []
+    try:
+        dynamics = make_dynamics()
+        controller = rclpy.create_node("controller_probe")  # the controller's subscriptions, no planner yet
+        clocks = []
+        controller.create_subscription(Odometry, "/tractor/odom", lambda msg: None, 10)
+        controller.create_subscription(JointState, "/tractor/joint_states", lambda msg: None, 10)
+        controller.create_subscription(PoseStamped, "/tractor/reference", lambda msg: None, 10)
+        controller.create_subscription(Clock, "/clock", clocks.append, 10)
+        nodes = [dynamics, controller]
+        executor = SingleThreadedExecutor()
+        for node in nodes:
+            executor.add_node(node)
+        # the controller's subscriptions are seen (discovery), and the clock still holds
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and dynamics.count_subscribers("/tractor/reference") < 1:
+            executor.spin_once(timeout_sec=0.05)
+        for _ in range(40):
+            executor.spin_once(timeout_sec=0.05)
+        assert dynamics.count_subscribers("/tractor/reference") >= 1 and not clocks
+        planner = rclpy.create_node("planner_probe")  # the planner, its timed path built
+        planner.create_publisher(PoseStamped, "/tractor/reference", 10)
+        nodes.append(planner)
+        executor.add_node(planner)
+        deadline = time.monotonic() + 60.0
+        while time.monotonic() < deadline and not clocks:
+            executor.spin_once(timeout_sec=0.05)
+        assert clocks and clocks[0].clock.sec == 0 and clocks[0].clock.nanosec < 50_000_000
     finally:
         for node in nodes:
             node.destroy_node()

@@ -90,6 +90,21 @@ def test_mcap_library_alone_reads_the_bag(main_job_run):
     assert odom.pose.pose.orientation.z == pytest.approx(math.sin(math.pi / 4))  # yaw pi/2
 
 
+def test_the_bag_is_zstd_compressed_chunk_by_chunk_and_the_metadata_says_no_file_compression(main_job_run):
+    """Chunk compression inside the MCAP (what ros2 bag, Foxglove and the mcap library read as
+    they are), not rosbag2's file or message compression (which Foxglove cannot read)."""
+    import yaml
+    from mcap.reader import make_reader
+
+    with open(main_job_run / "bag" / "bag.mcap", "rb") as stream:
+        summary = make_reader(stream).get_summary()
+    chunks = summary.chunk_indexes
+    assert chunks and {chunk.compression for chunk in chunks} == {"zstd"}
+    assert sum(c.compressed_size for c in chunks) < 0.5 * sum(c.uncompressed_size for c in chunks)
+    info = yaml.safe_load((main_job_run / "bag" / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["compression_mode"] == "" and info["compression_format"] == ""
+
+
 def test_same_inputs_give_identical_payloads(tmp_path):
     payloads = []
     for index in range(2):

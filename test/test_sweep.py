@@ -11,7 +11,8 @@ from pathlib import Path
 import pytest
 
 from tractor_sil.cli.main import main
-from tractor_sil.study.sweep import load_spec, plan, read_results
+from tractor_sil.study.sweep.results import read_results
+from tractor_sil.study.sweep.spec import load_spec, plan
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = """name: small
@@ -68,7 +69,7 @@ def test_one_and_two_workers_give_identical_tables_and_a_summary(tmp_path, capsy
 
 
 def test_a_sweep_row_has_the_figures_of_the_same_run_alone(tmp_path):
-    from tractor_sil.study.sweep import execute
+    from tractor_sil.study.sweep.runs import execute
 
     run = plan(load_spec(spec_file(tmp_path)))[4]
     assert execute(run)["path_max_after_10s"] == execute(run)["path_max_after_10s"]  # deterministic
@@ -190,7 +191,7 @@ def test_the_example_specs_are_valid():
 
 
 def test_results_csv_columns_are_documented():
-    from tractor_sil.study.sweep import COLUMNS
+    from tractor_sil.study.sweep.spec import COLUMNS
 
     docs = (ROOT / "docs" / "sweeps.md").read_text()
     missing = [column for column in COLUMNS if f"`{column}`" not in docs]

@@ -16,7 +16,8 @@ import pytest
 pytest.importorskip("optuna", reason="optuna is not installed (requirements.txt has it)")
 
 from tractor_sil.cli.main import main  # noqa: E402
-from tractor_sil.study.tune import JOURNAL, load_tune_spec, score  # noqa: E402
+from tractor_sil.study.tune.spec import load_tune_spec  # noqa: E402
+from tractor_sil.study.tune.study import JOURNAL, score  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 TRIALS = 8
@@ -59,6 +60,16 @@ def one_worker_study(tmp_path_factory) -> Path:
     return out
 
 
+def test_the_held_out_check_runs_whole_scenarios_and_the_summary_says_the_search_window(one_worker_study):
+    with open(one_worker_study / "heldout.csv", newline="") as stream:
+        heldout = list(csv.DictReader(stream))
+    assert all(float(r["sim_time_s"]) > 60.0 for r in heldout)  # the 83 s curve, not the search's 12 s
+    assert all(r["reached_goal"] == "True" for r in heldout)
+    summary = (one_worker_study / "summary.md").read_text()
+    assert "**each searched over its first 12 s only**" in summary and "whole scenarios" in summary
+    assert f"From {TRIALS} complete trials (few: read it as a hint)." in summary
+
+
 def test_a_study_writes_its_outputs_and_starts_from_the_defaults(one_worker_study):
     rows = trials_of(one_worker_study)
     assert [int(r["number"]) for r in rows] == list(range(TRIALS))
@@ -81,7 +92,8 @@ def test_the_tuned_file_loads_with_run_config_and_its_values_take_effect(one_wor
     import yaml
 
     from tractor_sil.config.parameters import load_parameters
-    from tractor_sil.study.sweep import RunSpec, execute
+    from tractor_sil.study.sweep.runs import execute
+    from tractor_sil.study.sweep.spec import RunSpec
 
     tuned = one_worker_study / "tuned.yaml"
     document = yaml.safe_load(tuned.read_text())
@@ -155,7 +167,7 @@ def test_a_dask_cluster_on_loopback_gives_the_same_trials(one_worker_study, tmp_
 
 
 def test_a_trial_whose_run_raises_is_pruned_with_its_reason(tmp_path, monkeypatch):
-    import tractor_sil.study.sweep as sweep
+    import tractor_sil.study.sweep.runs as sweep
 
     simulate = sweep._simulate
 
@@ -273,7 +285,7 @@ def test_resume_refuses_a_study_made_from_another_spec(one_worker_study, tmp_pat
 
 
 def test_the_benchs_tuning_study_counts_its_trials_and_runs():
-    from tractor_sil.study.bench import tuning_figures
+    from tractor_sil.study.bench.sweeps import tuning_figures
 
     lines = []
     figures = tuning_figures(1, lines.append, duration=11.0)

@@ -18,6 +18,8 @@
   <exec_depend>python3-shapely</exec_depend>
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
+  <!-- a field at sea (longitude and latitude swapped): global-land-mask from PyPI, no rosdep key;
+       without it the field file is read without that warning -->
   <!-- K-turns (tractor-sil plan, reverse allowed): rsplan from PyPI (requirements.txt), no rosdep
        key; only plans that reverse import it -->
 

@@ -32,6 +32,12 @@ COMMAND_INTERFACES = ("float64", "ackermann", "twist", "isobus")
 # Float64 commands reach tractor_driver's guidance bridge, which sends curvature over CAN.
 INTERFACE_TOPICS = {"float64": ("cmd_drive", "cmd_steer"), "ackermann": ("cmd_ackermann",), "twist": ("cmd_twist",),
                     "isobus": ()}
+# [s] What an interface's own link adds to the steering's delay, whatever the tractor: ISO
+# 11783-7 holds each curvature command for its 100 ms period (the bridge sends the angle of the
+# hold's middle, so half a period on average) and reports the wheels' angle once a period. A
+# controller that models the steering's delay (the improved mode's Smith predictor) adds it to
+# the tractor's own, so over ISOBUS it is never told "no delay" (its steering loop oscillates).
+INTERFACE_DELAY = {"float64": 0.0, "ackermann": 0.0, "twist": 0.0, "isobus": 0.05}
 
 
 # The ISOBUS as python-can opens it. On a tractor: socketcan on can0. Between the SIL's

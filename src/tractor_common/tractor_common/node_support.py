@@ -73,6 +73,14 @@ def declare_parameters(
     names = {spec.name for spec in specs}
 
     def check_changes(parameters: list[Any]) -> Any:
+        # The nodes allow undeclared parameters only so that a misspelt `ros2 param set` reaches
+        # this check and gets its name and a "did you mean" (rclpy's own refusal names nothing).
+        for parameter in parameters:
+            if parameter.name not in names and not node.has_parameter(parameter.name):
+                from tractor_common.params import unknown_parameter
+
+                reason = str(unknown_parameter(parameter.name, sorted(names), where))
+                return SetParametersResult(successful=False, reason=reason)
         changes = {parameter.name: parameter.value for parameter in parameters if parameter.name in names}
         if not changes:
             return SetParametersResult(successful=True)
@@ -90,8 +98,13 @@ def publish_parameters(node: Any, values: dict[str, ParamValue], types: Any, **e
     """Publish the node's parameters once on the latched /tractor/parameters (the bag's record
     of what ran); returns the publisher, which the node must keep."""
     from tractor_common.messages import parameters_to_msg
-    from tractor_common.topics import TOPIC_BY_KEY
+    from tractor_common.topics import TOPIC_BY_KEY, TOPICS
 
+    # The contract topics this node reaches under another name (a remapping at launch, e.g. the
+    # controller's odometry from robot_localization), so a bag says what each node really read.
+    remapped = {t.name: node.resolve_topic_name(t.name) for t in TOPICS if node.resolve_topic_name(t.name) != t.name}
+    if remapped:
+        extra = {**extra, "remapped": remapped}
     topic = TOPIC_BY_KEY["parameters"]
     publisher = node.create_publisher(types[topic.msgtype], topic.name, qos_profile(topic))
     publisher.publish(parameters_to_msg(node.get_name(), values, types, **extra))

@@ -40,7 +40,7 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
 
     class GuidanceBridgeNode(Node):
         def __init__(self) -> None:
-            super().__init__("guidance_bridge_node")
+            super().__init__("guidance_bridge_node", allow_undeclared_parameters=True)  # a misspelt name: see declare_parameters
             values = declare_parameters(self, PARAMETERS)
             self.bridge = GuidanceBridge(GuidanceParams(
                 float(values["wheelbase"]), float(values["max_steer_angle"]), float(values["command_timeout"]),

@@ -34,7 +34,7 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
 
     class DynamicsNode(Node):
         def __init__(self) -> None:
-            super().__init__("dynamics_node")
+            super().__init__("dynamics_node", allow_undeclared_parameters=True)  # a misspelt name: see declare_parameters
             values = declare_parameters(self, PARAMETERS)
             self.config = DynamicsConfig.from_parameters(values)
             pose = Pose2D(0.0, 0.0, 1.5707963267948966)
@@ -111,12 +111,16 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             if needed <= 0:
                 return True
             ready = all(self.state_pubs[k].get_subscription_count() >= needed for k in ("odom", "joint_states"))
-            # ... and the planner's reference has its subscribers too, so it starts with the clock.
+            # ... and the planner's reference has its subscribers too, so it starts with the clock,
+            # and its publisher: the planner makes it once its timed path is built (seconds for a
+            # large field), so the clock never runs while the planner cannot follow it yet.
             ready = ready and self.count_subscribers(TOPIC_BY_KEY["reference"].name) >= needed
+            ready = ready and self.count_publishers(TOPIC_BY_KEY["reference"].name) >= 1
             if self.ecu_step is not None:  # isobus: and the guidance bridge, which publishes the joints, is up
                 ready = ready and self.count_publishers(TOPIC_BY_KEY["joint_states"].name) >= 2  # its and this node's
             if ready:
-                self.get_logger().info(f"{needed} subscribers on /tractor/odom, /tractor/joint_states, /tractor/reference: starting")
+                self.get_logger().info(f"{needed} subscribers on /tractor/odom, /tractor/joint_states, /tractor/reference "
+                                       "and the planner's reference published: starting")
                 self.config = replace(self.config, wait_for_subscribers=0)
             return ready
 

@@ -13,12 +13,12 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from math import isfinite
 from typing import Any
 
 from tractor_common.angles import NS_PER_S, seconds_to_ns
-from tractor_common.driver_commands import command_interface_parameter, twist_creep_parameter
+from tractor_common.driver_commands import INTERFACE_DELAY, command_interface_parameter, twist_creep_parameter
 from tractor_common.params import ParamSpec, ParamValue, tractor_parameter
 from tractor_common.samples import (
     CommandRecord,
@@ -208,7 +208,8 @@ class ControllerConfig:
             near_radius=float(values["near_radius"]),
             distance_loop=_from_prefixed(FuzzyPidParams, "distance", values),
             heading_loop=_from_prefixed(FuzzyPidParams, "heading", values),
-            improved=_from_prefixed(ImprovedParams, "improved", values, **geometry),
+            improved=_with_link_delay(_from_prefixed(ImprovedParams, "improved", values, **geometry),
+                                      str(values.get("command_interface", "float64"))),
             along_loop=_from_prefixed(FuzzyPidParams, "along", values),
             lateral_loop=_from_prefixed(FuzzyPidParams, "lateral", values),
             baseline=_from_prefixed(BaselineParams, "baseline", values, **geometry),
@@ -225,6 +226,13 @@ class ControllerConfig:
     @property
     def status_period_ns(self) -> int:
         return seconds_to_ns(1.0 / self.status_rate)
+
+
+def _with_link_delay(improved: ImprovedParams, command_interface: str) -> ImprovedParams:
+    """The improved mode's steering delay: the tractor's (``improved_actuation_delay``) plus what
+    the command interface's link adds (tractor_common.driver_commands.INTERFACE_DELAY)."""
+    extra = INTERFACE_DELAY.get(command_interface, 0.0)
+    return replace(improved, actuation_delay=improved.actuation_delay + extra) if extra else improved
 
 
 def build_tracker(config: ControllerConfig) -> Tracker:

@@ -26,7 +26,7 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
 
     class ControllerNode(Node):
         def __init__(self) -> None:
-            super().__init__("controller_node")
+            super().__init__("controller_node", allow_undeclared_parameters=True)  # a misspelt name: see declare_parameters
             values = declare_parameters(self, PARAMETERS, on_change=self.on_parameter_change)
             self.config = ControllerConfig.from_parameters(values)
             self.logic = ControllerLogic(self.config, values=values)

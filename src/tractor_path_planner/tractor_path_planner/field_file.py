@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -64,6 +64,7 @@ class Field:
     obstacles: tuple[Polygon, ...]
     origin: Origin | None
     source: str
+    warnings: tuple[str, ...] = ()  # what the file's own geometry makes doubtful (e.g. a field at sea)
 
     @property
     def area(self) -> Polygon:
@@ -82,10 +83,20 @@ def load_field(path: Path | str) -> Field:
             document = json.loads(path.read_text(encoding="utf-8"))
         except (OSError, ValueError) as exc:
             raise FieldError(f"{where}: not valid JSON: {exc}") from None
-        return field_from_geojson(document, where, path.stem)
+        return field_from_geojson(document, where, _feature_name(document) or path.stem)
     from tractor_common.yaml_file import read_yaml
 
     return field_from_metric(read_yaml(path, "field file", FieldError), where, path.stem)
+
+
+def _feature_name(document: Any) -> str | None:
+    """The field's ``properties.name`` (a Feature, or the one Feature of a FeatureCollection)."""
+    if isinstance(document, dict) and document.get("type") == "FeatureCollection":
+        features = document.get("features") or []
+        document = features[0] if len(features) == 1 else None
+    properties = document.get("properties") if isinstance(document, dict) else None
+    name = properties.get("name") if isinstance(properties, dict) else None
+    return str(name).strip() or None if name is not None else None
 
 
 def _polygon_coordinates(document: Any, where: str) -> list[Any]:
@@ -146,7 +157,31 @@ def field_from_geojson(document: Any, where: str, name: str = "field") -> Field:
         x, y = forward.transform(*zip(*ring))
         return list(zip(x, y))
 
-    return _field(name, project(rings[0]), [project(r) for r in rings[1:]], origin, where)
+    field_ = _field(name, project(rings[0]), [project(r) for r in rings[1:]], origin, where)
+    return replace(field_, warnings=at_sea_warnings(rings[0], where))
+
+
+def at_sea_warnings(ring: list[tuple[float, float]], where: str) -> tuple[str, ...]:
+    """A warning where no vertex nor the centre of the ring [lon, lat] lies on land, by a coarse
+    (1 km) global land mask (``global-land-mask``): most often longitude and latitude swapped,
+    which in Europe or Africa still gives a valid position. Says whether the swapped reading
+    lies on land. None where the mask is not installed (the nodes' Python need not have it)."""
+    try:
+        from global_land_mask import globe
+    except ImportError:
+        return ()
+    centre = Polygon(ring).centroid
+    points = [*ring, (centre.x, centre.y)]
+    if any(bool(globe.is_land(lat, lon)) for lon, lat in points):
+        return ()
+    here = f"{abs(centre.y):.5f} {'N' if centre.y >= 0 else 'S'}, {abs(centre.x):.5f} {'E' if centre.x >= 0 else 'W'}"
+    swapped = [(lat, lon) for lon, lat in points if abs(lon) <= 90.0]
+    if len(swapped) == len(points) and any(bool(globe.is_land(lat, lon)) for lon, lat in swapped):
+        return (f"{where}: the field lies at sea ({here}); read the other way round it would lie on land "
+                f"({abs(centre.x):.5f} {'N' if centre.x >= 0 else 'S'}, {abs(centre.y):.5f} "
+                f"{'E' if centre.y >= 0 else 'W'}): GeoJSON positions are [longitude, latitude]; swap them if so",)
+    return (f"{where}: the field lies at sea ({here}) by a coarse land mask: check its coordinates "
+            "(GeoJSON positions are [longitude, latitude], WGS84 degrees)",)
 
 
 def field_from_metric(document: Any, where: str, name: str = "field") -> Field:

@@ -334,7 +334,10 @@ def plan_field(field_: Field, options: PlanOptions, limits: turns.TurnLimits) ->
         try:
             return _plan_with(field_, options, limits, options.headland_width, clearance)
         except _RefusedAt as refused:
-            raise refused.refused from None
+            works = narrowest_fixed_headland(field_, options, limits, refused.refused.needed)
+            advice = (f"; a headland of {works:.2f} m plans (--headland {works:.2f}, or --headland auto)"
+                      if works is not None else "")
+            raise PlanRefused(f"{refused.refused}{advice}", refused.refused.needed) from None
     reverse = options.allow_reverse and options.turn in ("auto", "k_turn")
     pieces = (turns.k_turn_pieces if reverse else turns.turn_pieces)(options.spacing, limits)[0]
     reach = turns.extent(pieces)
@@ -351,6 +354,29 @@ def plan_field(field_: Field, options: PlanOptions, limits: turns.TurnLimits) ->
             width = max(width + HEADLAND_STEP, math.ceil(last.needed / HEADLAND_STEP) * HEADLAND_STEP)
     assert last is not None
     raise last
+
+
+def narrowest_fixed_headland(field_: Field, options: PlanOptions, limits: turns.TurnLimits,
+                             needed: float) -> float | None:
+    """A ``--headland`` [m, whole cm] that plans, searched from a refusal's ``needed`` upwards:
+    a wider headland shortens the swaths and moves every turn, so what one refusal says a turn
+    needs is a lower bound only (following it by hand never ends). Each refusal's new bound is
+    tried (at least 5 cm further) until a width plans, exactly as ``--headland`` that width
+    would; None if no headland helps or none is found within ``HEADLAND_TRIES``."""
+    clearance = options.clearance_m
+    width = options.headland_width
+    for _ in range(HEADLAND_TRIES):
+        if not math.isfinite(needed):
+            return None
+        width = math.ceil(max(needed, width + 0.05) * 100.0 - 1e-6) / 100.0
+        try:
+            _plan_with(field_, replace(options, headland_width=width), limits, width, clearance)
+            return width
+        except _RefusedAt as refused:
+            needed = refused.refused.needed
+        except FieldError:  # no swath fits any more: wider does not help
+            return None
+    return None
 
 
 def obstacle_headland(field_: Field, limits: turns.TurnLimits, clearance: float) -> float:

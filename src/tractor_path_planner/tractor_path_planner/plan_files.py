@@ -135,24 +135,64 @@ def write_plan(plan: FieldPlan, out_dir: Path) -> list[Path]:
     return [scenario, geojson]
 
 
+TURN_KINDS = ("U", "omega", "k_turn")
+
+
+def where_line(plan: FieldPlan) -> str:
+    """The field's name, where it lies (its origin in latitude/longitude, for a georeferenced
+    field) and its area: a field in the wrong place (longitude and latitude swapped) shows here."""
+    field_ = plan.field
+    place = ""
+    if field_.origin is not None:
+        lat, lon = field_.origin.lat, field_.origin.lon
+        place = f" at {abs(lat):.5f} {'N' if lat >= 0 else 'S'}, {abs(lon):.5f} {'E' if lon >= 0 else 'W'}"
+    area = field_.area.area
+    return f"field {field_.name}{place}: {area:.0f} m^2 ({area / 1e4:.2f} ha) inside the boundary, less obstacles"
+
+
+def areas_line(plan: FieldPlan) -> str:
+    """The workable area (inside the headland, out of the obstacles' headlands), and what the
+    plan leaves unworked outside it (the headland, less what headland passes work)."""
+    area = plan.field.area.area
+    workable = plan.workable.area
+    ring = plan.pass_ring.area if getattr(plan, "pass_ring", None) is not None else 0.0
+    unworked = max(area - workable - ring, 0.0)
+    line = f"workable {workable:.0f} m^2 ({100.0 * workable / area:.1f} %)"
+    if ring > 0.0:
+        line += f", headland passes {ring:.0f} m^2 ({100.0 * ring / area:.1f} %)"
+    line += f"; headland left unworked {unworked:.0f} m^2 ({100.0 * unworked / area:.1f} % of the field)"
+    if ring == 0.0 and unworked > 0.0:
+        line += " (--headland-passes N works it)"
+    return line
+
+
 def summary(plan: FieldPlan) -> str:
     turns_by_kind: dict[str, int] = {}
+    others: dict[str, int] = {}
     for m in plan.manoeuvres:
-        turns_by_kind[m.kind] = turns_by_kind.get(m.kind, 0) + 1
+        counts = turns_by_kind if m.kind in TURN_KINDS else others
+        counts[m.kind] = counts.get(m.kind, 0) + 1
     kinds = ", ".join(f"{n} {k}" for k, n in sorted(turns_by_kind.items()))
+    transitions = ", ".join(f"{n} {k}" for k, n in sorted(others.items()))
+    passes = plan.length_of("headland")
+    working = plan.length_of("swath") + passes
     return "\n".join([
-        f"field {plan.field.name}: {plan.field.boundary.area:.0f} m^2, workable {plan.workable.area:.0f} m^2",
+        where_line(plan),
+        areas_line(plan),
         f"swaths {len(plan.swaths)} at {math.degrees(plan.lines.angle):.1f} deg, spacing {plan.options.spacing:.3f} m, "
         f"order {plan.options.order}",
-        f"turns {plan.n_turns} ({kinds}); turning radius {1.0 / plan.limits.kappa:.2f} m at {plan.limits.speed:g} m/s",
+        f"turns {plan.n_turns} ({kinds}); turning radius {1.0 / plan.limits.kappa:.2f} m at {plan.limits.speed:g} m/s"
+        + (f"; transitions {sum(others.values())} ({transitions})" if others else ""),
         *([f"reversing {sum(s.length for s in plan.segments if s.direction < 0):.1f} m at "
            f"{plan.options.reverse_speed_m_s:g} m/s, {len(plan.path.cusps)} cusps "
            f"(stopped {sum(c.t_leave - c.t_arrive for c in plan.path.cusps):.1f} s for the steering)"]
           if plan.reverses else []),
         f"headland width {plan.headland_width:.2f} m" + (" (auto)" if plan.options.headland_width is None else ""),
         *passes_summary(plan),
-        f"working length {plan.length_of('swath'):.1f} m, turn length "
-        f"{plan.length_of('turn') + plan.length_of('transition'):.1f} m, planned time {plan.path.duration:.1f} s",
+        f"working length {working:.1f} m" + (f" (swaths {plan.length_of('swath'):.1f} m at {plan.options.working_speed:g} m/s, "
+                                              f"headland passes {passes:.1f} m at {plan.options.turn_speed:g} m/s)"
+                                              if passes else f" at {plan.options.working_speed:g} m/s")
+        + f", turn length {plan.length_of('turn') + plan.length_of('transition'):.1f} m, planned time {plan.path.duration:.1f} s",
     ])
 
 
@@ -162,7 +202,8 @@ def passes_summary(plan: FieldPlan) -> list[str]:
     ring = plan.options.width - plan.options.overlap
     worked = plan.passes * ring
     order = "before the swaths, the outermost first" if plan.passes_first else "after the swaths"
-    lines = [f"headland passes {plan.passes} {order}: {plan.length_of('headland'):.1f} m, working a "
+    lines = [f"headland passes {plan.passes} {order}: {plan.length_of('headland'):.1f} m at the turn speed "
+             f"{plan.options.turn_speed:g} m/s, working a "
              f"{worked:.2f} m ring ({plan.pass_ring.area:.0f} m^2); the corners leave {plan.pass_gaps.area:.1f} m^2 "
              f"unworked; {sum(m.kind == 'loop' for m in plan.manoeuvres)} forward loops"]
     if plan.headland_width > worked + 1e-6:

@@ -21,7 +21,7 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
 
     class PlannerNode(Node):
         def __init__(self) -> None:
-            super().__init__("planner_node")
+            super().__init__("planner_node", allow_undeclared_parameters=True)  # a misspelt name: see declare_parameters
             values = declare_parameters(self, PARAMETERS)
             self.config = PlannerConfig.from_parameters(values)
             if not self.config.scenario_file:

@@ -200,7 +200,8 @@ def _graph(context, *args, **kwargs):
         recorder_qos = os.path.join(folder, "recorder_qos.yaml")  # a queue deep enough for a loaded machine
         with open(recorder_qos, "w", encoding="utf-8") as stream:
             yaml.safe_dump(recorder_qos_overrides(), stream, sort_keys=False)
-        actions.append(ExecuteProcess(cmd=["ros2", "bag", "record", "-s", "mcap", "--qos-profile-overrides-path",
+        actions.append(ExecuteProcess(cmd=["ros2", "bag", "record", "-s", "mcap", "--storage-preset-profile", "zstd_fast",
+                                           "--qos-profile-overrides-path",
                                            recorder_qos, "-o", bag, *topics],
                                       output="screen", name="recorder"))
         actions.append(LogInfo(msg=f"tractor_sil: recording to {bag}"))

@@ -36,6 +36,7 @@ from tractor_sil.analyse.metrics import Trace, distance_to_polyline
 STATION_SPACING = 0.5  # [m] pass-to-pass stations
 SKIP_AREA_MIN = 1e-4  # [m^2] slivers below this are numerical noise, not skips
 CUSP_STOPPED_SPEED = 0.05  # [m/s] the tractor slower than this in a turn stands at a cusp
+DRIVEN_SLACK_M = 0.5  # [m] a reference that came within this of the plan's end drove the whole plan
 
 
 def reference_distance(path: TimedPath, t: np.ndarray, origin_s: float) -> np.ndarray:
@@ -141,7 +142,10 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
     passes: dict[int, list[np.ndarray]] = {}
     turn_time = 0.0
     dt = np.diff(trace.t, append=trace.t[-1])
-    for (kind, index, s0, s1), (first, last) in zip(spans, segment_of_span):
+    reached = float(np.nanmax(s_ref)) if s_ref.size else 0.0  # how far along the plan the reference came [m]
+    whole = reached >= path.length - DRIVEN_SLACK_M
+    driven = [(span, ends) for span, ends in zip(spans, segment_of_span) if whole or span[2] < reached]
+    for (kind, index, s0, s1), (first, last) in driven:
         mask = (s_ref >= s0) & (s_ref < s1) if s1 < path.length else (s_ref >= s0)
         local = _span_polyline(path, first - 1, last + 1)
         errors = distance_to_polyline(xy[mask], local) if mask.any() else np.zeros(0)
@@ -173,7 +177,10 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
                                  if e is not None), default=worst)
                 turns.append({"index": index, "max_path_error": worst, "duration_s": duration, **parts})
     planned = planned_coverage(path.segments, width, workable)
+    if not whole:  # a partial run: measured against what the driven part of the plan would cover
+        workable = shapely.intersection(workable, _planned_swept(path, width, reached))
     covered = coverage(swept, workable)
+    areas = field_areas(field, swept)
     skips = covered.pop("_skips_geometry")
     covered_area = covered.pop("_covered_geometry")
     planned.pop("_skips_geometry")
@@ -182,7 +189,12 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
     worst = max((s["max"] for s in swaths if s["max"] is not None), default=None)
     headland = {"headland_passes": [{"index": k, **_stats(np.concatenate(e))} for k, e in sorted(passes.items())],
                 "headland_first": bool(field.get("headland_first", False))} if passes else {}
+    counts = {kind: sum(span[0] == kind for span in spans) for kind in ("swath", "turn")}
     return {
+        "driven": {"whole_plan": whole, "plan_fraction": min(reached / path.length, 1.0) if path.length else 1.0,
+                   "swaths": len(swaths), "swaths_planned": counts["swath"],
+                   "turns": len(turns), "turns_planned": counts["turn"]},
+        "areas": areas,
         "swaths": swaths,
         **headland,
         "turns": turns,
@@ -200,6 +212,42 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
         "_skips_geometry": skips,
         "_covered_geometry": covered_area,
     }
+
+
+def _planned_swept(path: TimedPath, width: float, reached: float) -> Any:
+    """What the plan's swaths and headland passes sweep up to arc length ``reached`` [m] (a
+    swath the reference is on counts to where it came)."""
+    from tractor_path_planner.headland_passes import headland_runs
+
+    parts = []
+    for segment, s0 in zip(path.segments, path.starts):
+        if s0 >= reached or segment.kind not in ("swath", "headland"):
+            continue
+        length = min(segment.length, reached - s0)
+        if segment.kind == "swath":
+            c, sn = math.cos(segment.yaw), math.sin(segment.yaw)
+            parts.append(swept_area(np.array([[segment.x, segment.y],
+                                              [segment.x + length * c, segment.y + length * sn]]), width))
+    done = [run for run in headland_runs(list(path.segments)) if all(
+        s0 < reached for segment, s0 in zip(path.segments, path.starts) if segment in run)]
+    parts += [swept_area(np.concatenate([s.sample(0.1)[:, :2] for s in run]), width) for run in done]
+    return shapely.union_all(parts) if parts else shapely.Polygon()
+
+
+def field_areas(field: dict[str, Any], swept: list[Any]) -> dict[str, float]:
+    """The field's own areas [m^2] and what the run worked of the whole field: inside the
+    boundary less obstacles, the workable area, the headland outside it (less what headland
+    passes work: their ring is part of what the plan works) and the share of the field worked."""
+    from shapely.geometry import Polygon
+
+    field_area = Polygon(field["boundary"], [o for o in field.get("obstacles") or []])
+    inside = shapely.from_wkt(field["workable_wkt"])
+    ring = shapely.from_wkt(field["headland_ring_wkt"]) if field.get("headland_ring_wkt") else shapely.Polygon()
+    worked = shapely.intersection(shapely.union_all(swept), field_area) if swept else shapely.Polygon()
+    unworked = max(field_area.area - inside.area - ring.area, 0.0)
+    return {"field_m2": float(field_area.area), "workable_m2": float(inside.area),
+            "headland_passes_m2": float(ring.area), "headland_unworked_m2": float(unworked),
+            "worked_of_field_pct": 100.0 * float(worked.area) / field_area.area if field_area.area else 0.0}
 
 
 def true_speed(trace: Trace) -> np.ndarray:
@@ -298,11 +346,23 @@ def summary_lines(figures: dict[str, Any]) -> list[str]:
                  f"{f(sum(t['cusp_stop_s'] for t in reversing) / len(reversing), 1)} s stopped per turn, turn "
                  f"{f(sum(t['duration_s'] for t in reversing) / len(reversing), 1)} s, reversing at up to "
                  f"{f(max(t.get('reverse_speed_max') or 0.0 for t in reversing), 2)} m/s"]
-    return [
+    driven, areas = figures.get("driven"), figures.get("areas")
+    head = []
+    if driven and not driven["whole_plan"]:
+        head.append(f"field: a partial run: {driven['swaths']} of {driven['swaths_planned']} swaths and "
+                        f"{driven['turns']} of {driven['turns_planned']} turns driven ({100.0 * driven['plan_fraction']:.1f} % "
+                        "of the plan's length); the figures and the coverage are of the driven part")
+    if areas:
+        extra.append(f"field: {f(areas['field_m2'], 0)} m^2 inside the boundary, workable {f(areas['workable_m2'], 0)} m^2"
+                     + (f", headland passes {f(areas['headland_passes_m2'], 0)} m^2" if areas["headland_passes_m2"] else "")
+                     + f"; headland left unworked by the plan {f(areas['headland_unworked_m2'], 0)} m^2; "
+                       f"worked {f(areas['worked_of_field_pct'])} % of the whole field")
+    what = "the driven part's workable area" if driven and not driven["whole_plan"] else "the workable area"
+    return head + [
         f"field: {len(figures['swaths'])} swaths, cross-track max {f(figures['swath_cross_track_max'], 4)} rms "
         f"{f(figures['swath_cross_track_rms'], 4)} m; {len(figures['turns'])} turns, path error max "
         f"{f(figures['turn_path_error_max'], 4)} m; pass-to-pass max {f(p2p['max'], 4)} m",
-        f"field: covered {f(cov['covered_pct'])} %, overlap {f(cov['overlap_pct'])} %, skipped {f(cov['skipped_m2'])} m^2 "
+        f"field: covered {f(cov['covered_pct'])} % of {what}, overlap {f(cov['overlap_pct'])} %, skipped {f(cov['skipped_m2'])} m^2 "
         f"(largest {f(cov['largest_skip_m2'])} m^2); {f(figures['time_in_turns_s'], 1)} s of "
         f"{f(figures['total_time_s'], 1)} s in turns, efficiency {f(figures['field_efficiency'])}",
     ] + extra

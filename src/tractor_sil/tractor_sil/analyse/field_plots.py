@@ -66,12 +66,63 @@ def _planned(ax: Any, segments: list[Any]) -> None:
                 first = False
 
 
+def _scale_and_north(ax: Any) -> None:
+    """A scale bar (a round length near a fifth of the view) and a north arrow (the frame's y is
+    north: REP-103's ENU), so a plan reads without its axes."""
+    from matplotlib.offsetbox import AnchoredText
+    from mpl_toolkits.axes_grid1.anchored_artists import AnchoredSizeBar
+
+    x0, x1 = ax.get_xlim()
+    span = 0.2 * (x1 - x0)
+    length = max(b * 10 ** e for e in range(-1, 6) for b in (1, 2, 5) if b * 10 ** e <= span)
+    ax.add_artist(AnchoredSizeBar(ax.transData, length, f"{length:g} m", "lower right", pad=0.4, frameon=False,
+                                  size_vertical=0.004 * (x1 - x0)))
+    ax.add_artist(AnchoredText("N\n\u2191", loc="upper right", frameon=False, prop={"fontsize": 12, "ha": "center"}))
+
+
+def _travel(ax: Any, segments: list[Any], every: int) -> None:
+    """Where the plan starts and ends, and which way the tractor drives every ``every``-th swath."""
+    swaths = [s for s in segments if s.kind == "swath"]
+    for swath in swaths[::every]:
+        x, y = (float(v) for v in swath.position(np.array(0.5 * swath.length)))
+        step = 0.08 * swath.length
+        ax.annotate("", xy=(x + step * np.cos(swath.yaw), y + step * np.sin(swath.yaw)), xytext=(x, y),
+                    arrowprops={"arrowstyle": "-|>", "color": "tab:blue", "lw": 1.0}, zorder=4)
+    start, end = segments[0], segments[-1].end()
+    ax.plot(start.x, start.y, marker="o", color="tab:green", ms=8, ls="", label="start", zorder=5)
+    ax.plot(end[0], end[1], marker="s", color="tab:red", ms=8, ls="", label="end", zorder=5)
+
+
+def _turn_inset(ax: Any, plan: Any) -> None:
+    """A zoom on one turn (the first K-turn, else the first turn): at field scale a turn is a speck."""
+    turns = [m for m in plan.manoeuvres if m.kind == "k_turn"] or [m for m in plan.manoeuvres if m.kind in ("U", "omega")]
+    if not turns:
+        return
+    turn = turns[0]
+    rows = np.concatenate([s.sample(0.05)[:, :2] for s in turn.segments])
+    pad = max(2.0, 0.3 * float(np.ptp(rows, axis=0).max()))
+    inset = ax.inset_axes((0.02, 0.02, 0.3, 0.3))
+    for segment in (s for s in plan.segments if s.index in (turn.after_swath, turn.after_swath + 1) or s in turn.segments):
+        drawn = segment.sample(0.05)
+        inset.plot(drawn[:, 0], drawn[:, 1], color="tab:orange" if segment in turn.segments else "tab:blue", lw=1.0,
+                   ls="--" if getattr(segment, "direction", 1) < 0 else "-")
+    inset.set_xlim(rows[:, 0].min() - pad, rows[:, 0].max() + pad)
+    inset.set_ylim(rows[:, 1].min() - pad, rows[:, 1].max() + pad)
+    inset.set_aspect("equal")
+    inset.set_title(f"turn {turn.index} ({turn.kind})", fontsize=7)
+    inset.tick_params(labelsize=6)
+    ax.indicate_inset_zoom(inset, edgecolor="0.3")
+
+
 def plot_plan(plan: Any, path: Path) -> Path:
     from tractor_path_planner.plan_files import field_block
 
     fig, ax = _field_axes(field_block(plan), f"{plan.field.name}: {len(plan.swaths)} swaths, {plan.n_turns} turns, "
                                             f"headland {plan.headland_width:.2f} m")
     _planned(ax, plan.segments)
+    _travel(ax, plan.segments, every=max(1, len(plan.swaths) // 12) | 1)  # odd: both directions show
+    _scale_and_north(ax)
+    _turn_inset(ax, plan)
     ax.legend(loc="upper left", bbox_to_anchor=(1.01, 1.0), fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=DPI)

@@ -24,7 +24,7 @@ from tractor_common.topics import TOPIC_BY_KEY
 from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
 from tractor_fuzzy_pid.excitation import ExcitationTracker, programme_from_text
 from tractor_sil.config.parameters import ConfigFiles, load_parameters
-from tractor_sil.record.bag import read_bag, remapped
+from tractor_sil.record.bag import identity_remaps, read_bag, remapped
 from tractor_sil.record.identity import bag_identity, bag_parameters, resolve_bag
 
 
@@ -51,7 +51,8 @@ def replay_bag(bag: Path, *, config: ConfigFiles = None, remap: Mapping[str, str
     record`` bag of the live graph replays as exactly as the runner's own.
     """
     bag = resolve_bag(bag)
-    opened = remapped(read_bag(bag), remap or {})
+    remaps = identity_remaps(bag, remap or {})  # as the controller read it (a launch-time remapping)
+    opened = remapped(read_bag(bag), remaps)
     topic = {key: spec.name for key, spec in TOPIC_BY_KEY.items()}
     if topic["command_log"] not in opened.topic_types:
         raise BagError(

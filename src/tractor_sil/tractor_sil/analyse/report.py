@@ -20,7 +20,7 @@ from tractor_sil.config.files import scenario_path
 from tractor_sil.config.options import check_number, check_out_dir
 from tractor_sil.config.parameters import ConfigFiles, config_files
 from tractor_sil.config.realism import identify_realism
-from tractor_sil.record.bag import read_bag, remapped
+from tractor_sil.record.bag import identity_remaps, read_bag, remapped
 from tractor_sil.record.identity import bag_identity, bag_parameters, resolve_bag
 
 
@@ -47,7 +47,8 @@ def report_bag(
     check_number(thresholds.max_time_error, "--max-time-error")
     bag = resolve_bag(bag)
     check_out_dir(Path(out_dir), "report", ())
-    opened = remapped(read_bag(bag), remap or {})
+    remaps = identity_remaps(bag, remap or {})  # as the controller read it (a launch-time remapping)
+    opened = remapped(read_bag(bag), remaps)
     notes: list[str] = list(opened.notes)
     for topic, msgtype in opened.topic_types.items():
         spec = TOPIC_BY_NAME.get(topic)
@@ -115,6 +116,8 @@ def report_bag(
     }
     metrics.update(compute_metrics(trace, goal=goal))
     metrics["sensed"] = sensed_metrics(builder, trace)
+    # what the controller read as its odometry (a launch-time remapping, or the user's --remap)
+    metrics["sensed_topic"] = next((s for s, t in remaps.items() if t == TOPIC_BY_KEY["odom"].name), TOPIC_BY_KEY["odom"].name)
     metrics["odometry_to_command_latency_ms"] = builder.command_latency_ms()
     metrics["command_answers"] = builder.command_answers()
     metrics["report_notes"] = notes

@@ -58,15 +58,25 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
 
 def cmd_identify(args: argparse.Namespace) -> int:
-    from tractor_sil.analyse.identify import identify_bag, summary_lines
+    from tractor_sil.analyse.identify.pipeline import identify_bag
+    from tractor_sil.analyse.identify.report import summary_lines
     from tractor_sil.config.options import check_out_dir
 
     out = args.out or args.bag.with_name(args.bag.name + "_identified")
     check_out_dir(out, "identification", ("identified.yaml", "identify.json", "identify.png"))
-    result = identify_bag(args.bag, out, plots=not args.no_plots)
+    result = identify_bag(args.bag, out, plots=not args.no_plots, force=args.force)
     for note in result.notes:
         print(f"tractor-sil: note: {note}", file=sys.stderr)
     print("\n".join(summary_lines(result)))
+    if result.all_doubtful:
+        why = "; ".join(f"{fit.name}: {result.doubtful(fit)}" for fit in result.fits)
+        if not args.force:
+            print(f"tractor-sil: every model is doubtful on this bag ({why}): nothing written; "
+                  "record an excitation run (tractor-sil run --program steering), or --force to write it anyway",
+                  file=sys.stderr)
+            return EXIT_CHECK_FAILED
+        print(f"tractor-sil: warning: every model is doubtful on this bag ({why}); written anyway (--force)",
+              file=sys.stderr)
     print(f"wrote {out / 'identified.yaml'} (tractor-sil run --realism {out / 'identified.yaml'}), identify.json"
           + ("" if args.no_plots else ", identify.png"))
     return EXIT_OK

@@ -4,9 +4,13 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 from pathlib import Path
+from typing import Any
 
 from tractor_common.errors import ConfigError
+
+PLAN_OUTPUTS = ("scenario.yaml", "plan.geojson", "plan.png")  # what a plan writes to --out
 
 
 def add_plan_parser(sub: argparse._SubParsersAction) -> None:
@@ -77,15 +81,45 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from tractor_path_planner.field_planner import plan_field_file
     from tractor_path_planner.plan_files import summary, write_plan
     from tractor_sil.cli.common import integer
+    from tractor_sil.config.options import check_out_dir
     from tractor_sil.config.parameters import load_parameters
 
+    check_out_dir(args.out, "plan", PLAN_OUTPUTS)
     plan = plan_field_file(args.field, plan_options(args), load_parameters(args.config)["planner_node"],
                            integer(args.headland_passes, "--headland-passes"), args.headland_first)
+    for warning in plan.field.warnings:
+        print(f"tractor-sil: warning: {warning}", file=sys.stderr)
     written = write_plan(plan, args.out)
     if not args.no_plot:
         from tractor_sil.analyse.field_plots import plot_plan
 
         written.append(plot_plan(plan, args.out / "plan.png"))
     print(summary(plan))
+    print(planned_skips_line(plan))
     print("wrote " + ", ".join(str(p) for p in written))
     return 0
+
+
+def planned_skips_line(plan: Any) -> str:
+    """What the plan itself leaves unworked inside what it means to work (the workable area and
+    the headland passes' ring): its coverage and its skips, the largest with its size and place,
+    apart from what a run's tracking may add."""
+    import shapely
+
+    from tractor_sil.analyse.field_metrics import planned_coverage
+
+    workable = plan.workable
+    if getattr(plan, "pass_ring", None) is not None:
+        workable = shapely.union(workable, plan.pass_ring)
+    figures = planned_coverage(plan.segments, plan.options.width, workable)
+    line = f"planned coverage {figures['covered_pct']:.4f} % of what the plan works"
+    if not figures["skips"]:
+        return line + "; no planned skips"
+    skips = figures["_skips_geometry"]
+    largest = max(getattr(skips, "geoms", [skips]), key=lambda g: g.area)
+    corners = list(largest.minimum_rotated_rectangle.exterior.coords)
+    sides = sorted(math.dist(corners[k], corners[k + 1]) for k in range(2))
+    centre = largest.centroid
+    return (line + f"; planned skips {figures['skipped_m2']:.1f} m^2 in {figures['skips']}, the largest "
+            f"{figures['largest_skip_m2']:.1f} m^2 ({sides[1]:.1f} m x {sides[0]:.1f} m at x {centre.x:.1f}, "
+            f"y {centre.y:.1f} m)")

@@ -17,7 +17,8 @@ from tractor_sil.config.realism import load_realism
 def check_launch(params_file: Path, scenario_file: Path, real_time_factor: str, duration: str,
                  realism_file: Path | None = None, controller: str | None = None,
                  feasible_blends: bool | None = None, spelling: str = "--{}",
-                 program_file: Path | None = None) -> list[str]:
+                 program_file: Path | None = None, command_interface: str | None = None,
+                 driver_sensors: bool | None = None) -> list[str]:
     """What the launchers check before starting any node: the parameter file, the scenario and
     the launcher's own arguments (``controller`` and ``feasible_blends``: None keeps the
     file's), exactly as ``tractor-sil run`` checks them; ``spelling`` names a launcher argument
@@ -41,10 +42,33 @@ def check_launch(params_file: Path, scenario_file: Path, real_time_factor: str, 
         except ValueError:
             value = text
         spec.check(value, option)
+    for node in ("dynamics_node", "controller_node"):  # the launcher's own choices, as it will set them
+        if command_interface is not None:
+            parameters[node] = {**parameters[node], "command_interface": command_interface}
+    if driver_sensors is not None:
+        parameters["dynamics_node"] = {**parameters["dynamics_node"], "driver_sensors": driver_sensors}
+    probe_node_imports(parameters)
     if feasible_blends is not None:
         parameters["planner_node"] = {**parameters["planner_node"], "feasible_blends": feasible_blends}
     planner = PlannerLogic(load_scenario(scenario_file), PlannerConfig.from_parameters(parameters["planner_node"]))
     return planner.warnings
+
+
+def probe_node_imports(parameters: dict[str, dict[str, Any]]) -> None:
+    """Import what the nodes import only once running, for what these parameters ask: the
+    planner's field chain is exercised by planning the scenario in :func:`check_launch`; the
+    dynamics' raw driver sensors need pyproj, an ISOBUS link python-can. Raises
+    ModuleNotFoundError naming the module."""
+    import importlib
+
+    dynamics = parameters["dynamics_node"]
+    wanted = []
+    if dynamics.get("driver_sensors"):
+        wanted.append("pyproj")
+    if "isobus" in (dynamics.get("command_interface"), parameters["controller_node"].get("command_interface")):
+        wanted.append("can")
+    for module in wanted:
+        importlib.import_module(module)
 
 
 def recorder_qos_overrides() -> dict[str, dict[str, Any]]:
@@ -86,6 +110,8 @@ def main(argv: list[str] | None = None) -> int:
     check.add_argument("--controller", default=None)
     check.add_argument("--feasible-blends", action="store_true", default=None)
     check.add_argument("--program", type=Path, default=None)
+    check.add_argument("--command-interface", default=None)
+    check.add_argument("--driver-sensors", action="store_true", default=None)
     duration = sub.add_parser("duration")  # an excitation programme's run [s], for the launchers
     duration.add_argument("params", type=Path)
     duration.add_argument("program", type=Path)
@@ -107,12 +133,25 @@ def main(argv: list[str] | None = None) -> int:
             print(f"{load_excitation(load_parameters(args.params), args.program).duration + EXCITATION_STOP_TIME:.2f}")
             return 0
         for warning in check_launch(args.params, args.scenario, args.real_time_factor, args.duration, args.realism,
-                                    args.controller, args.feasible_blends, program_file=args.program):
+                                    args.controller, args.feasible_blends, program_file=args.program,
+                                    command_interface=args.command_interface, driver_sensors=args.driver_sensors):
             print(f"warning: {warning}", file=sys.stderr)
     except TractorSilError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
+    except ModuleNotFoundError as exc:  # the nodes' Python (a ROS install's) lacks what this run needs
+        print(f"error: {missing_module_line(exc)}", file=sys.stderr)
+        return 2
     return 0
+
+
+def missing_module_line(exc: ModuleNotFoundError) -> str:
+    """One line for a module the nodes will import but this Python lacks: which, and how to install it."""
+    from tractor_common.dependencies import install_hint
+
+    module = (exc.name or str(exc)).split(".")[0]
+    return (f"the nodes of this run import the Python module '{module}', which {sys.executable} lacks: "
+            f"{install_hint(module)}")
 
 
 if __name__ == "__main__":

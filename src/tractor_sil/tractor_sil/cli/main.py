@@ -23,7 +23,9 @@ from tractor_sil.cli.study_commands import cmd_bench, cmd_sweep, cmd_tune
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    args, extras = parser.parse_known_args(argv)
+    if extras:  # argparse's own message, with the option a misspelt one most likely meant
+        parser.error(f"unrecognized arguments: {' '.join(extras)}{option_hint(parser, args, extras)}")
     try:
         return int(args.func(args))
     except TractorSilError as exc:
@@ -32,6 +34,21 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("tractor-sil: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+
+
+def option_hint(parser: argparse.ArgumentParser, args: argparse.Namespace, extras: Sequence[str]) -> str:
+    """"; did you mean --width?" for the first unknown option close to one the command takes."""
+    import difflib
+
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    command = sub.choices.get(getattr(args, "command", None) or "")
+    known = [o for a in (command or parser)._actions for o in a.option_strings if o.startswith("--")]
+    for extra in extras:
+        if extra.startswith("--"):
+            close = difflib.get_close_matches(extra.split("=", 1)[0], known, n=1, cutoff=0.6)
+            if close:
+                return f" (did you mean {close[0]}?)"
+    return ""
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -120,6 +137,9 @@ def build_parser() -> argparse.ArgumentParser:
     identify.add_argument("bag", type=Path, help="a rosbag2 bag directory, a run folder (with bag/) or the bag's .mcap file")
     identify.add_argument("--out", type=Path, default=None, help="output folder (default: <bag>_identified)")
     identify.add_argument("--no-plots", action="store_true", help="do not draw identify.png")
+    identify.add_argument("--force", action="store_true",
+                          help="write identified.yaml even when every model is doubtful on the bag (default: nothing "
+                               "is written, exit 1)")
     identify.set_defaults(func=cmd_identify)
 
     bench = sub.add_parser("bench", help="accuracy of every controller on every scenario, and the speed figures")

@@ -206,7 +206,7 @@ def summary_table(metrics: dict[str, Any]) -> str:
     sensed = metrics.get("sensed")
     if sensed:
         e = sensed["path_error"]
-        rows.append(f"(measured against ground truth; /tractor/odom said path_error max>10s {f(e['max_after_10s'])} "
+        rows.append(f"(measured against ground truth; {metrics.get('sensed_topic', '/tractor/odom')} said path_error max>10s {f(e['max_after_10s'])} "
                     f"rms>10s {f(e['rms_after_10s'])})")
     if metrics.get("field"):  # a planned field's figures
         from tractor_sil.analyse.field_metrics import summary_lines

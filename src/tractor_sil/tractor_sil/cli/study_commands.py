@@ -12,7 +12,7 @@ from tractor_sil.cli.common import EXIT_CHECK_FAILED, EXIT_INTERRUPTED, EXIT_OK,
 
 def cmd_bench(args: argparse.Namespace) -> int:
     from tractor_sil.config.files import config_dir
-    from tractor_sil.study.bench import markdown, run_bench
+    from tractor_sil.study.bench.run import markdown, run_bench
 
     if args.write_docs and args.quick:
         raise ConfigError("--write-docs: only a full bench may rewrite docs/benchmarks.md; drop --quick")
@@ -39,7 +39,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 def cmd_sweep(args: argparse.Namespace) -> int:
     from tractor_sil.run.session import stop_on_signals
-    from tractor_sil.study.sweep import STATUS_ERROR, STATUS_OK, load_spec, plan, run_sweep
+    from tractor_sil.study.sweep.results import run_sweep
+    from tractor_sil.study.sweep.spec import STATUS_ERROR, STATUS_OK, load_spec, plan
 
     workers = integer(args.workers, "--workers")
     if workers < 1:
@@ -87,8 +88,9 @@ def cmd_tune(args: argparse.Namespace) -> int:
     from dataclasses import replace
 
     from tractor_sil.run.session import stop_on_signals
-    from tractor_sil.study.sweep import plan
-    from tractor_sil.study.tune import load_tune_spec, run_study
+    from tractor_sil.study.sweep.spec import plan
+    from tractor_sil.study.tune.spec import load_tune_spec
+    from tractor_sil.study.tune.study import run_study
 
     workers = integer(args.workers, "--workers")
     if workers < 1:

@@ -39,6 +39,8 @@ def default_parameter_file() -> Path:
 def _named_file(name_or_path: str, folder_name: str, what: str) -> Path:
     """A YAML file of ``config/<folder_name>/`` from its name, or a path to a YAML file."""
     candidate = Path(name_or_path)
+    if folder_name == "scenarios" and candidate.suffix.lower() in (".geojson", ".json"):
+        raise ConfigError(field_file_hint(candidate))
     if candidate.suffix in (".yaml", ".yml"):
         if not candidate.is_file():
             raise ConfigError(f"{candidate}: no such {what}")
@@ -52,6 +54,16 @@ def _named_file(name_or_path: str, folder_name: str, what: str) -> Path:
         hint = did_you_mean(name_or_path, names)
         raise ConfigError(f"unknown {what.removesuffix(' file')} '{name_or_path}'{hint} (in {folder}: {', '.join(names)})")
     return path
+
+
+def field_file_hint(path: Path) -> str:
+    """What to run instead of a field file or a plan's GeoJSON given as a scenario."""
+    beside = path.parent / "scenario.yaml"
+    if beside.is_file():
+        return (f"{path}: is a plan's GeoJSON (or a field file), not a scenario; run the plan's scenario: "
+                f"--scenario {beside}")
+    return (f"{path}: is a field file, not a scenario; plan it first (tractor-sil plan {path} --out DIR), "
+            f"then run DIR/scenario.yaml")
 
 
 def scenario_path(name_or_path: str) -> Path:

@@ -79,13 +79,17 @@ class BagRecorder:
     """
 
     def __init__(self, path: Path, types: Any, topics: Iterable[TopicSpec] = TOPICS) -> None:
-        from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
+        from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer, WriterError
 
         path = Path(path)
         try:
             self._writer = Writer(path, version=BAG_VERSION, storage_plugin=StoragePlugin.MCAP)
         except WriterError as exc:
             raise BagError(f"{path}: cannot create bag: {exc}") from exc
+        # zstd inside the MCAP file, chunk by chunk (the storage's own compression, which ros2 bag,
+        # Foxglove and the mcap library read as they are): a field run's bag shrinks about 5x, and
+        # a killed recording still keeps every complete chunk.
+        self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self.path = path
         self._types = types
         self._topics = tuple(topics)
@@ -372,21 +376,51 @@ def parse_remaps(texts: Iterable[str] | None, option: str = "--remap") -> dict[s
 
 def remapped(opened: OpenBag, remaps: Mapping[str, str], option: str = "--remap") -> OpenBag:
     """``opened`` with its topics renamed by ``remaps`` (FROM -> TO); every FROM must be in the
-    bag and no TO may be a topic the bag already has under that name."""
+    bag. A TO the bag already has under that name (``/odometry/filtered:=/tractor/odom`` in a
+    bag that also holds the dynamics' own ``/tractor/odom``) is replaced: the bag's own topic
+    of that name is left out, as a remapped subscriber would never have seen it, and a note says so."""
     if not remaps:
         return opened
     for source, target in remaps.items():
         if source not in opened.topic_types:
             raise BagError(f"{opened.path}: {option} {source}:={target}: the bag has no topic {source} "
                            f"(it has {', '.join(sorted(opened.topic_types))})")
-        if target in opened.topic_types and target not in remaps:
-            raise BagError(f"{opened.path}: {option} {source}:={target}: the bag has a topic {target} already")
-    topic_types = {remaps.get(topic, topic): msgtype for topic, msgtype in opened.topic_types.items()}
+        if target in opened.topic_types and target not in remaps and opened.topic_types[target] != opened.topic_types[source]:
+            raise BagError(f"{opened.path}: {option} {source}:={target}: {source} is {opened.topic_types[source]} but "
+                           f"the bag's {target} is {opened.topic_types[target]}")
+    hidden = {target for target in remaps.values() if target in opened.topic_types and target not in remaps}
+    topic_types = {remaps.get(topic, topic): msgtype for topic, msgtype in opened.topic_types.items() if topic not in hidden}
 
     def messages() -> Iterator[BagMessage]:
         for message in opened.messages:
+            if message.topic in hidden:
+                continue
             target = remaps.get(message.topic)
             yield message if target is None else BagMessage(target, message.msgtype, message.log_time_ns, message.message)
 
     notes = [*opened.notes, "topics remapped: " + ", ".join(f"{s}:={t}" for s, t in remaps.items())]
+    notes += [f"the bag's own {topic} is left out: {next(s for s, t in remaps.items() if t == topic)} is read "
+              f"under that name" for topic in sorted(hidden)]
     return OpenBag(opened.path, topic_types, opened.custom_data, messages(), notes)
+
+
+def identity_remaps(path: Path, remaps: Mapping[str, str]) -> dict[str, str]:
+    """The remaps to read a bag as its controller read it: every contract topic the controller
+    node subscribed under another name (its ``remapped`` entry in ``/tractor/parameters``, e.g.
+    ``/tractor/odom`` remapped to robot_localization's ``/odometry/filtered``) is read under its
+    contract name; the user's own ``remaps`` win over them."""
+    from tractor_common.messages import MessageError, parameters_from_msg
+    from tractor_common.topics import TOPIC_BY_KEY
+
+    opened = read_bag(path, [TOPIC_BY_KEY["parameters"].name])
+    found: dict[str, str] = {}
+    for message in opened.messages:
+        try:
+            document = parameters_from_msg(message.message)
+        except MessageError:
+            continue
+        if document["node"] == "controller_node" and isinstance(document.get("remapped"), dict):
+            found = {str(v): str(k) for k, v in document["remapped"].items() if v in opened.topic_types}
+            break
+    taken = set(remaps) | set(remaps.values())
+    return {**{s: t for s, t in found.items() if s not in taken and t not in taken}, **remaps}

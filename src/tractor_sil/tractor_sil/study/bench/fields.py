@@ -1,6 +1,7 @@
-"""The ``fields`` section of ``tractor-sil bench``: plans of the example fields, tracking on the
-rectangle under the realism profiles, the planning time of a 60 ha field and the real-time
-factor of a ~30 min field run."""
+"""The bench's fields section (measured): the plans of the example fields and their headland
+passes, tracking on the rectangle under the realism profiles, the K-turns of a narrow headland
+planned and driven, the planning time of a 60 ha field and the real-time factor of a ~30 min
+field run. Its targets and its page: :mod:`.field_report`."""
 
 from __future__ import annotations
 
@@ -14,20 +15,9 @@ from typing import Any
 
 EXAMPLE_FIELDS = ("rectangle.yaml", "l_shape.yaml", "obstacle.yaml", "irregular.geojson")
 TRACKERS = ("improved", "pure_pursuit", "stanley")
-TARGET_PLANNED_COVERAGE = 99.9  # [%]
-TARGET_RTK_SWATH_MAX = 0.025  # [m]
-TARGET_RTK_TURN_MAX = 0.10  # [m]
-TARGET_RTK_COVERED = 99.5  # [%]
-TARGET_RTK_LARGEST_SKIP = 0.1  # [m^2]
-TARGET_FIELD_SWATH_MAX = 0.10  # [m]
-TARGET_FIELD_COVERED = 99.0  # [%]
-TARGET_PLAN_60HA_S = 10.0  # [s]
-TARGET_FIELD_RTF = 300.0
 LONG_RUN_S = 1800.0  # [s] simulated: a ~30 min field run
 K_TURN_HEADLAND = 6.0  # [m] the rectangle's narrow headland: too narrow for a forward turn of this tractor
 K_TURN_TRACKERS = ("improved", "pure_pursuit")  # the trackers that reverse (paper and Stanley refuse)
-TARGET_RTK_K_TURN_MAX = 0.15  # [m] every K-turn's forward and reverse parts, improved under rtk
-TARGET_FIELD_K_TURN_MAX = 0.30  # [m] improved under field
 K_TURN_REVERSE_SPEEDS = (0.5, 0.25)  # [m/s] the K-turn plan again with these reverse speeds (default: the turn speed)
 
 
@@ -262,108 +252,3 @@ def field_section(quick: bool, log: Callable[[str], None]) -> dict[str, Any]:
     section["k_turn_tracking"] = k_turn_tracking(quick, log)
     section["long_run"] = None if quick else long_run_rtf(log)
     return section
-
-
-def field_targets(section: dict[str, Any], target: Callable[..., Any]) -> list[Any]:
-    """The targets of the fields section, as ``target(name, value, limit, met)``."""
-    out = []
-    plans = section["plans"]
-    outside = sum(p["outside"] for p in plans)
-    out.append(target("fields: turns of the example plans outside the boundary or touching obstacles", float(outside), "0", outside == 0))
-    worst = min(p["planned_covered_pct"] for p in plans)
-    out.append(target("fields: planned coverage of the workable area (worst example)", worst,
-                      f">= {TARGET_PLANNED_COVERAGE} %", worst >= TARGET_PLANNED_COVERAGE))
-    for row in section["tracking"]:
-        if row["controller"] != "improved":
-            continue
-        where = f"fields: rectangle, improved, {row['realism']}"
-        if row["realism"] == "rtk":
-            out.append(target(f"{where}: max swath cross-track", row["swath_max"], f"<= {TARGET_RTK_SWATH_MAX} m",
-                              row["swath_max"] <= TARGET_RTK_SWATH_MAX))
-            out.append(target(f"{where}: max turn path error", row["turn_max"], f"<= {TARGET_RTK_TURN_MAX} m",
-                              row["turn_max"] <= TARGET_RTK_TURN_MAX))
-            out.append(target(f"{where}: covered", row["covered_pct"], f">= {TARGET_RTK_COVERED} %",
-                              row["covered_pct"] >= TARGET_RTK_COVERED))
-            out.append(target(f"{where}: largest skip", row["largest_skip_m2"], f"<= {TARGET_RTK_LARGEST_SKIP} m^2",
-                              row["largest_skip_m2"] <= TARGET_RTK_LARGEST_SKIP))
-            out.append(target(f"{where}: goal reached", float(row["reached_goal"]), "1", bool(row["reached_goal"])))
-        else:
-            out.append(target(f"{where}: max swath cross-track", row["swath_max"], f"<= {TARGET_FIELD_SWATH_MAX} m",
-                              row["swath_max"] <= TARGET_FIELD_SWATH_MAX))
-            out.append(target(f"{where}: covered", row["covered_pct"], f">= {TARGET_FIELD_COVERED} %",
-                              row["covered_pct"] >= TARGET_FIELD_COVERED))
-    if section.get("k_turns"):
-        k = section["k_turns"]["k_turn"]
-        fits = k["outside"] == 0 and k["kinds"] == ["k_turn"] and bool(k["forward_refused"])
-        out.append(target(f"fields: rectangle, {K_TURN_HEADLAND:g} m headland: K-turns outside the boundary "
-                          "(forward turns refused)", float(k["outside"]), "0", fits))
-    for row in section.get("k_turn_tracking") or []:
-        if row["controller"] != "improved":
-            continue
-        where = f"fields: rectangle K-turns, improved, {row['realism']}"
-        if row["realism"] == "rtk":
-            for part in ("forward", "reverse"):
-                value = row[f"turn_{part}_max"]
-                out.append(target(f"{where}: max turn path error, {part} parts", value, f"<= {TARGET_RTK_K_TURN_MAX} m",
-                                  value is not None and value <= TARGET_RTK_K_TURN_MAX))
-            out.append(target(f"{where}: max swath cross-track", row["swath_max"], f"<= {TARGET_RTK_SWATH_MAX} m",
-                              row["swath_max"] <= TARGET_RTK_SWATH_MAX))
-            out.append(target(f"{where}: cusps stuck", float(row["stuck"]), "0", row["stuck"] == 0))
-        else:
-            out.append(target(f"{where}: max turn path error", row["turn_max"], f"<= {TARGET_FIELD_K_TURN_MAX} m",
-                              row["turn_max"] <= TARGET_FIELD_K_TURN_MAX))
-        out.append(target(f"{where}: goal reached", float(row["reached_goal"]), "1", bool(row["reached_goal"])))
-    wall = section["planning"]["wall_s"]
-    out.append(target("fields: planning a 60 ha field, auto angle", wall, f"<= {TARGET_PLAN_60HA_S:g} s", wall <= TARGET_PLAN_60HA_S))
-    if section.get("long_run"):
-        rtf = section["long_run"]["rtf"]
-        out.append(target("fields: ~30 min field run, unrecorded RTF", rtf, f">= {TARGET_FIELD_RTF:g}x", rtf >= TARGET_FIELD_RTF))
-    return out
-
-
-def markdown_lines(section: dict[str, Any]) -> list[str]:
-    def f(x: Any, digits: int = 4) -> str:
-        return "-" if x is None else f"{x:.{digits}f}"
-
-    lines = ["", "## Fields (`tractor-sil plan`, docs/fields.md)", "",
-             "| field | swaths | turns | outside | headland [m] | angle [deg] | planned coverage [%] | planned time [s] |",
-             "|---|---|---|---|---|---|---|---|"]
-    lines += [f"| {p['field']} | {p['swaths']} | {p['turns']} | {p['outside']} | {p['headland_m']:.2f} | "
-              f"{p['angle_deg']:.0f} | {p['planned_covered_pct']:.3f} | {p['planned_time_s']:.0f} |" for p in section["plans"]]
-    if section.get("headland_passes"):
-        lines += ["", "Headland passes (after the swaths, or first: before them; the corners beyond the outermost "
-                  "pass are not worked):", "",
-                  "| field | passes | order | headland [m] | forward loops | corner gaps [m^2] | planned coverage incl. the ring [%] |",
-                  "|---|---|---|---|---|---|---|"]
-        lines += [f"| {h['field']} | {h['passes']} | {h.get('order', 'after')} | {h['headland_m']:.2f} | {h['loops']} | "
-                  f"{h['corner_gaps_m2']:.1f} | {h['planned_covered_pct']:.3f} |" for h in section["headland_passes"]]
-    lines += ["", "Rectangle, 3 m implement, 0.05 m overlap, seed 1; errors of the true tractor [m]:", "",
-              "| realism | controller | swath max | swath RMS | turn max | pass-to-pass max | covered [%] | largest skip [m^2] | efficiency | goal |",
-              "|---|---|---|---|---|---|---|---|---|---|"]
-    lines += [f"| {r['realism']} | {r['controller']} | {f(r['swath_max'])} | {f(r['swath_rms'])} | {f(r['turn_max'])} | "
-              f"{f(r['pass_to_pass_max'])} | {f(r['covered_pct'], 3)} | {f(r['largest_skip_m2'], 3)} | "
-              f"{f(r['field_efficiency'], 3)} | {'yes' if r['reached_goal'] else 'no'} |" for r in section["tracking"]]
-    if section.get("k_turns"):
-        k, w = section["k_turns"]["k_turn"], section["k_turns"]["forward"]
-        lines += ["", f"Rectangle with a {k['headland_m']:g} m headland (no forward turn fits), reverse allowed: "
-                  f"{k['turns']} K-turns of {k['turn_time_s']:.1f} s, {k['turn_length_m']:.1f} m "
-                  f"({k['reverse_m']:.1f} m reverse, {k['cusps_per_turn']:.0f} cusps, {k['cusp_stop_s']:.1f} s stopped), "
-                  f"against forward omega turns of {w['turn_time_s']:.1f} s, {w['turn_length_m']:.1f} m in a "
-                  f"{w['headland_m']:.2f} m headland; planned task {k['planned_time_s']:.0f} s vs {w['planned_time_s']:.0f} s."]
-        if k.get("turn_time_s_by_reverse_speed"):  # reverse at the turn speed above; slower reverse legs
-            lines[-1] += " A K-turn with its reverse leg at " + ", ".join(
-                f"{v} m/s: {t:.1f} s" for v, t in k["turn_time_s_by_reverse_speed"].items()) + "."
-    if section.get("k_turn_tracking"):
-        lines += ["", f"The K-turn plan ({K_TURN_HEADLAND:g} m headland) driven, seed 1; path errors of the true rear axle [m]:", "",
-                  "| realism | controller | turn max forward | turn max reverse | swath max | cusps | stuck | stopped per turn [s] | turn [s] | goal |",
-                  "|---|---|---|---|---|---|---|---|---|---|"]
-        lines += [f"| {r['realism']} | {r['controller']} | {f(r['turn_forward_max'])} | {f(r['turn_reverse_max'])} | "
-                  f"{f(r['swath_max'])} | {r['cusps']} | {r['stuck']} | {f(r['cusp_stop_s'], 1)} | {f(r['turn_time_s'], 1)} | "
-                  f"{'yes' if r['reached_goal'] else 'no'} |" for r in section["k_turn_tracking"]]
-    p = section["planning"]
-    lines += ["", f"Planning a {p['area_ha']:.0f} ha field with auto angle and headland: {p['wall_s']:.2f} s ({p['swaths']} swaths)."]
-    if section.get("long_run"):
-        r = section["long_run"]
-        lines.append(f"A {r['sim_time_s']:.0f} s field run, unrecorded, best of {r.get('repeats', 1)}: {r['rtf']:.0f}x real time"
-                     + (f" (set-up of {r['setup_s']:.2f} s not counted)." if r.get("setup_s") is not None else "."))
-    return lines

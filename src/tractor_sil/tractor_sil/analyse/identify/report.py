@@ -1,0 +1,70 @@
+"""An identification as text: the table ``tractor-sil identify`` prints, and identified.yaml, a
+realism profile (config/realism format) of the identified tractor.
+"""
+
+from __future__ import annotations
+
+import math
+
+from tractor_sil.analyse.identify.estimates import DISPLAY, UNITS
+from tractor_sil.analyse.identify.result import Identification
+
+
+def summary_lines(result: Identification) -> list[str]:
+    """The table ``tractor-sil identify`` prints: each parameter, its 95 % interval or why not."""
+    lines = [f"identified from {result.duration_s:.1f} s of bag in {result.wall_time_s:.1f} s "
+             f"({result.cpu_time_s:.1f} s CPU)",
+             f"{'parameter':28s} {'value':>10s} {'95 % interval':>23s}  unit"]
+    for name, e in result.estimates.items():
+        unit, scale = DISPLAY.get(UNITS.get(name, ""), (UNITS.get(name, ""), 1.0))
+        if name == "side_slip_downhill_azimuth":
+            unit, scale = "deg", math.degrees(1.0)
+        if e.identified:
+            assert e.value is not None and e.low is not None and e.high is not None
+            lines.append(f"{name:28s} {e.value * scale:10.4g} [{e.low * scale:10.4g}, {e.high * scale:10.4g}]  {unit}"
+                         + (f"  ({e.reason})" if e.reason else ""))
+        else:
+            lines.append(f"{name:28s} {'-':>10s} not identified: {e.reason}")
+    for fit in result.fits:
+        if fit.nrmse_held_out is not None:
+            lines.append(f"{fit.name} model: NRMSE {fit.nrmse_held_out:.4f} on the held-out blocks "
+                         f"({fit.nrmse_train:.4f} on the fitted ones)")
+    numbers = result.controller_numbers()
+    if numbers:
+        lines.append("controller: " + ", ".join(f"{k} {v:g} s" for k, v in numbers.items()))
+    return lines
+
+
+def _yaml_number(value: float) -> str:
+    """``value`` as YAML reads a float: PyYAML takes ``9e-05`` (no dot) for a string."""
+    text = repr(float(value))
+    if "e" in text:
+        text = f"{value:.12f}".rstrip("0")
+    return text + "0" if text.endswith(".") else text
+
+
+def profile_text(result: Identification) -> str:
+    """identified.yaml: a realism profile (config/realism format) of the identified tractor."""
+    values, numbers = result.profile_values(), result.controller_numbers()
+    lines = [
+        f"# Identified by `tractor-sil identify` from {result.bag}",
+        "# (docs/identification.md). Only the actuators and the steering offset are identified; the",
+        "# localisation's noise, the slope and the tyres are not (add them from your receiver's and",
+        "# field's figures: docs/plant.md).",
+    ]
+    for name, estimate in result.estimates.items():
+        if not estimate.identified:
+            lines.append(f"# {name}: not identified: {estimate.reason}")
+    lines += ["dynamics_node:", "  ros__parameters:"]
+    for name, value in values.items():
+        e = result.estimates[name]
+        lines.append(f"    {name}: {_yaml_number(value)}  # [{UNITS[name]}] 95 % interval [{e.low:.5g}, {e.high:.5g}]"
+                     + (f"; {e.reason}" if e.reason else ""))
+    if not values:
+        lines[-1] = "  ros__parameters: {}"
+    lines += ["controller_node:", "  ros__parameters:"]
+    for name, value in numbers.items():
+        lines.append(f"    {name}: {_yaml_number(value)}  # [s]")
+    if not numbers:
+        lines[-1] = "  ros__parameters: {}"
+    return "\n".join(lines) + "\n"

@@ -1,0 +1,114 @@
+"""The fits of one :class:`Signals` gathered into an :class:`Identification`: its estimates, the
+improved controller's numbers and the realism profile's values. A fit the optimiser cannot do
+names its parameters as not identified instead of ending the identification. A new model's fit
+joins :func:`identify_signals` (and its parameters FIT_PARAMETERS).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tractor_sil.analyse.identify.drive import fit_drive
+from tractor_sil.analyse.identify.estimates import FIT_PARAMETERS, Estimate, FitReport, _not_identified
+from tractor_sil.analyse.identify.signals import Signals
+from tractor_sil.analyse.identify.steering import fit_steering
+from tractor_sil.analyse.identify.yaw import fit_yaw
+
+GOOD_NRMSE = 0.05  # the steering and drive models' held-out NRMSE on a good bag stays below this
+SERVO_SPEED_LEAD = 0.04  # [s] the speed servo's own share of improved_speed_lead (ImprovedParams' default)
+
+
+@dataclass
+class Identification:
+    """Everything ``identify`` found in one bag."""
+
+    bag: str
+    fits: list[FitReport]
+    notes: list[str]
+    duration_s: float
+    wall_time_s: float = 0.0  # reading the bag and fitting
+    cpu_time_s: float = 0.0  # the same in CPU time of this process
+
+    @property
+    def estimates(self) -> dict[str, Estimate]:
+        return {e.name: e for fit in self.fits for e in fit.estimates}
+
+    def value(self, name: str) -> float | None:
+        estimate = self.estimates.get(name)
+        return None if estimate is None else estimate.value
+
+    def controller_numbers(self) -> dict[str, float]:
+        """The improved controller's two numbers from what was identified (docs/plant.md): the
+        steering's delay (dead time plus lag) and the speed look-ahead (drive dead time plus lag
+        plus the servo's share)."""
+        out = {}
+        dead, lag = self.value("steer_dead_time"), self.value("steer_lag")
+        if dead is not None and lag is not None:
+            out["improved_actuation_delay"] = round(dead + lag, 4)
+        drive_dead, drive_lag = self.value("drive_dead_time"), self.value("drive_lag")
+        if drive_lag is not None:
+            out["improved_speed_lead"] = round((drive_dead or 0.0) + drive_lag + SERVO_SPEED_LEAD, 4)
+        return out
+
+    def profile_values(self) -> dict[str, float]:
+        """The realism parameters (dynamics_node) this identification gives."""
+        out = {}
+        for name in ("steer_dead_time", "steer_lag", "steer_backlash", "steer_offset", "drive_dead_time", "drive_lag"):
+            value = self.value(name)
+            if value is not None:
+                limit = 0.2 if name in ("steer_backlash", "steer_offset") else 2.0
+                out[name] = round(float(min(max(value, -limit if name == "steer_offset" else 0.0), limit)), 5)
+        return out
+
+    def doubtful(self, fit: FitReport) -> str | None:
+        """Why ``fit``'s values cannot be trusted on this bag, or None: it identified nothing, or
+        (steering, drive) its held-out NRMSE is above :data:`GOOD_NRMSE`."""
+        if not any(e.identified for e in fit.estimates):
+            return "identified nothing"
+        if fit.name in ("steering", "drive") and (fit.nrmse_held_out or 0.0) > GOOD_NRMSE:
+            return f"NRMSE {fit.nrmse_held_out:.3f} on the held-out blocks"
+        return None
+
+    @property
+    def all_doubtful(self) -> bool:
+        """Every model doubtful: a profile written from it would be a guess (``identify`` writes
+        nothing then, unless ``--force``)."""
+        return all(self.doubtful(fit) is not None for fit in self.fits)
+
+    def as_json(self) -> dict[str, Any]:
+        return {
+            "bag": self.bag,
+            "duration_s": self.duration_s,
+            "wall_time_s": self.wall_time_s,
+            "cpu_time_s": self.cpu_time_s,
+            "parameters": {name: e.as_json() for name, e in self.estimates.items()},
+            "fits": {fit.name: fit.as_json() for fit in self.fits},
+            "controller_node": self.controller_numbers(),
+            "notes": self.notes,
+        }
+
+
+def _guarded(name: str, fit: Callable[[Signals], FitReport], signals: Signals) -> FitReport:
+    """One model's fit; a fit the optimiser cannot do (degenerate data) names its parameters
+    as not identified instead of ending the whole identification."""
+    try:
+        return fit(signals)
+    except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
+        return FitReport(name, _not_identified(FIT_PARAMETERS[name], f"the {name} fit failed on this bag: {exc}"))
+
+
+def identify_signals(signals: Signals, bag: str = "<signals>") -> Identification:
+    started = time.perf_counter()
+    fits = [_guarded(name, fit, signals) for name, fit in (("steering", fit_steering), ("drive", fit_drive), ("yaw", fit_yaw))]
+    notes = list(signals.notes) + [note for fit in fits for note in fit.notes]
+    notes += [f"the {fit.name} model leaves NRMSE {fit.nrmse_held_out:.3f} on the held-out blocks (a good bag: below "
+              f"{GOOD_NRMSE:g}): it does not explain this bag well, so its values are doubtful (docs/identification.md, 2)"
+              for fit in fits if fit.name in ("steering", "drive") and (fit.nrmse_held_out or 0.0) > GOOD_NRMSE]
+    result = Identification(bag, fits, notes, signals.duration)
+    result.wall_time_s = time.perf_counter() - started
+    return result

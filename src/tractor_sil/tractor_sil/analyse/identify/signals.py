@@ -1,0 +1,44 @@
+"""What a log source gives the fits: the commands, the measured steering angle and wheel speed and
+the odometry as arrays on one clock, and the plant's configuration (wheelbase, steering rate
+limit, the simulator's servos). A new log source is a module that returns :class:`Signals`, as
+:mod:`.bag` does.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class Servo:
+    """The simulator's PI velocity servo between the actuator and the plant (model.py's
+    ServoParams): ``x' = k (u - x) + k_i z, z' = u - x``; None where the plant has none."""
+
+    k: float  # [1/s]
+    ki: float  # [1/s^2]
+
+
+@dataclass
+class Signals:
+    """What a bag says, as arrays on the bag's clock [s from its first command]."""
+
+    cmd_t: np.ndarray
+    drive_cmd: np.ndarray  # [m/s]
+    steer_cmd: np.ndarray  # [rad/s]
+    joint_t: np.ndarray
+    steer_angle: np.ndarray  # measured [rad]
+    speed: np.ndarray  # measured rear-wheel speed [m/s]
+    odom_t: np.ndarray
+    yaw: np.ndarray  # [rad]
+    yaw_rate: np.ndarray  # [rad/s]
+    wheelbase: float  # [m] the configured one
+    max_steer_rate: float  # [rad/s] the plant's configured limit
+    steer_servo: Servo | None
+    drive_servo: Servo | None
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def duration(self) -> float:
+        return float(max(self.joint_t[-1], self.cmd_t[-1]) - min(self.joint_t[0], self.cmd_t[0]))
