@@ -134,6 +134,29 @@ def test_no_progress_bar_when_stderr_is_not_a_terminal(capsys):
     assert capsys.readouterr().err == ""
 
 
+def test_off_a_terminal_a_long_run_and_each_later_stage_say_where_they_are_once_a_quiet_while(monkeypatch, capsys):
+    """A line a minute (here a line every 50 ms) off a terminal: never silent for long, and a
+    run shorter than that prints nothing (the test above)."""
+    import time
+
+    monkeypatch.setattr(ProgressBar, "QUIET_S", 0.05)
+    bar = ProgressBar("field", enabled=True)
+    bar.start(9000.0)
+    bar(0.25)
+    seen = ""
+    deadline = time.monotonic() + 30.0
+    while "simulated 2250 of 9000 s (25 %)" not in seen and time.monotonic() < deadline:
+        time.sleep(0.01)
+        seen += capsys.readouterr().err
+    bar.stage("field figures (swaths, turns, coverage)")
+    while "field figures (swaths, turns, coverage) (" not in seen and time.monotonic() < deadline:
+        time.sleep(0.01)
+        seen += capsys.readouterr().err
+    bar.close()
+    assert "tractor-sil: field: simulated 2250 of 9000 s (25 %)" in seen
+    assert "tractor-sil: field: field figures (swaths, turns, coverage) (" in seen
+
+
 def test_params_checks_a_file_and_prints_every_nodes_values(tmp_path, capsys):
     params = tmp_path / "p.yaml"
     params.write_text("/**:\n  ros__parameters:\n    wheelbase: 2.5\n/controller_node:\n  ros__parameters:\n    control_rate: 50\n")

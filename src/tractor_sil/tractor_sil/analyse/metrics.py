@@ -256,26 +256,44 @@ def _columns(samples: list[Any], names: tuple[str, ...]) -> np.ndarray:
     return out
 
 
+def _segment_tree(polyline: np.ndarray) -> tuple[Any, np.ndarray]:
+    """An STR-tree of the polyline's segments (N-1 two-point lines) and their start points."""
+    import shapely
+
+    segments = shapely.linestrings(np.stack([polyline[:-1], polyline[1:]], axis=1))
+    return shapely.STRtree(segments), polyline
+
+
+def _nearest_segments(points: np.ndarray, polyline: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """For the finite ``points``: which they are, the index of each one's nearest segment of
+    ``polyline`` and the distance to it [m], by an STR-tree of the segments."""
+    import shapely
+
+    tree, _ = _segment_tree(polyline)
+    finite = np.flatnonzero(np.isfinite(points).all(axis=1))
+    (which, segment), distance = tree.query_nearest(shapely.points(points[finite]), return_distance=True,
+                                                    all_matches=False)
+    order = np.argsort(which, kind="stable")
+    return finite[which[order]], segment[order], distance[order]
+
+
 def distance_to_polyline(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
     """Distance of each of ``points`` (M, 2) to the nearest point of ``polyline`` (N, 2) [m].
 
-    Exact point-to-segment distances by GEOS (shapely 2's vectorised ``distance``): about
-    O(M log N) where a brute force over every segment is O(M N), which for a 400 s run took
-    longer than the run itself.
+    Exact point-to-segment distances (GEOS), each point against its nearest segment found in an
+    STR-tree of the segments: O(M log N). GEOS's distance to the whole line is O(N) per point,
+    which on a field's plan (10^5 vertices) and a field's run (10^5-10^6 samples) took longer
+    than the run; a brute force over every segment likewise.
     """
-    import shapely
-
     points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     polyline = np.asarray(polyline, dtype=np.float64).reshape(-1, 2)
     if len(polyline) == 0:
         return np.full(len(points), np.nan)
     if len(polyline) == 1:
         return np.hypot(*(points - polyline[0]).T)
-    line = shapely.linestrings(polyline)
-    shapely.prepare(line)
     result = np.full(len(points), np.nan)
-    finite = np.isfinite(points).all(axis=1)
-    result[finite] = shapely.distance(shapely.points(points[finite]), line)
+    which, _, distance = _nearest_segments(points, polyline)
+    result[which] = distance
     return result
 
 
@@ -296,24 +314,18 @@ def _summary(values: np.ndarray, t: np.ndarray) -> dict[str, float | None]:
 
 
 def signed_cross_track(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
-    """Signed distance of ``points`` to ``polyline`` [m]: positive left of the path (REP-103)."""
-    import shapely
-
-    distance = distance_to_polyline(points, polyline)
+    """Signed distance of ``points`` to ``polyline`` [m]: positive left of the path (REP-103),
+    the side taken from the nearest segment's direction."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     polyline = np.asarray(polyline, dtype=np.float64).reshape(-1, 2)
     if len(polyline) < 2:
-        return distance
-    line = shapely.linestrings(polyline)
-    finite = np.isfinite(points).all(axis=1)
-    along = shapely.line_locate_point(line, shapely.points(points[finite]))
-    eps = 1e-3
-    ahead = shapely.get_coordinates(shapely.line_interpolate_point(line, np.minimum(along + eps, line.length)))
-    behind = shapely.get_coordinates(shapely.line_interpolate_point(line, np.maximum(along - eps, 0.0)))
-    tangent = ahead - behind
-    offset = points[finite] - 0.5 * (ahead + behind)
+        return distance_to_polyline(points, polyline)
+    result = np.full(len(points), np.nan)
+    which, segment, distance = _nearest_segments(points, polyline)
+    start, end = polyline[segment], polyline[segment + 1]
+    tangent, offset = end - start, points[which] - start
     side = np.sign(tangent[:, 0] * offset[:, 1] - tangent[:, 1] * offset[:, 0])
-    result = distance.copy()
-    result[finite] = np.where(side < 0.0, -distance[finite], distance[finite])
+    result[which] = np.where(side < 0.0, -distance, distance)
     return result
 
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -37,6 +37,7 @@ def _offset_from(points: np.ndarray, path: np.ndarray) -> float:
 def report_bag(
     bag: Path, out_dir: Path, *, scenario: str | None = None, config: ConfigFiles = None,
     remap: Mapping[str, str] | None = None, thresholds: Thresholds = Thresholds(),
+    stage: Callable[[str], None] | None = None,
 ) -> tuple[dict[str, Any], list[str]]:
     """Metrics and plots from a bag; returns the metrics and notes on what was missing or
     overridden. The path, goal and identity come from the bag itself unless ``scenario`` or
@@ -66,6 +67,8 @@ def report_bag(
             builder.add(message.topic, message.log_time_ns, message.message)
     except BagError as exc:
         notes.append(f"{exc}; reporting on the {sum(builder.counts.values())} messages read before it")
+    stage = stage or (lambda name: None)
+    stage("measuring")
     trace = builder.build()
     if trace.t.size == 0:
         raise BagError(f"{bag}: no /tractor/odom messages could be read")
@@ -134,8 +137,11 @@ def report_bag(
     field_scenario = loaded if (scenario is not None or config is not None) else identity.scenario
     from tractor_sil.analyse.field_metrics import add_field_figures  # shapely 2, which a ROS Python may lack
 
+    if field_scenario is not None and field_scenario.field:
+        stage("field figures (swaths, turns, coverage)")
     add_field_figures(metrics, field_scenario, trace,
                       float(identity.parameters.get("planner_node", {}).get("start_delay", 0.0)), out_dir)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
+    stage("plots")
     write_plots(trace, out_dir, f"{scenario_name}: report of {Path(bag).name}")
     return metrics, notes

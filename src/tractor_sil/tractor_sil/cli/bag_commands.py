@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from tractor_sil.cli.common import EXIT_CHECK_FAILED, EXIT_OK, number
+from tractor_sil.cli.common import EXIT_CHECK_FAILED, EXIT_OK, ProgressBar, number
 from tractor_sil.cli.run_commands import summary_table
 
 
@@ -16,8 +16,14 @@ def cmd_report(args: argparse.Namespace) -> int:
 
     thresholds = Thresholds(number(args.max_path_error, "--max-path-error"), number(args.max_time_error, "--max-time-error"))
     out = args.out or args.bag.with_name(args.bag.name + "_report")
-    metrics, notes = report_bag(args.bag, out, scenario=args.scenario, config=args.config,
-                                remap=parse_remaps(args.remap), thresholds=thresholds)
+    progress = ProgressBar(f"report {args.bag.name}", True)
+    progress.start(0.0)
+    progress.stage("reading the bag")
+    try:
+        metrics, notes = report_bag(args.bag, out, scenario=args.scenario, config=args.config,
+                                    remap=parse_remaps(args.remap), thresholds=thresholds, stage=progress.stage)
+    finally:
+        progress.close()
     for note in notes:
         print(f"tractor-sil: warning: {note}", file=sys.stderr)
     print(summary_table(metrics))

@@ -29,8 +29,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     duration = number(args.duration, "--duration")
     if args.scenario is None:
         args.scenario = "straight" if args.program or args.controller == "excitation" else "n_shape"
-    out = args.out or _new_run_dir(Path(args.scenario).stem)
-    progress = ProgressBar(f"{Path(args.scenario).stem}", not args.quiet)
+    label = run_label(args.scenario)
+    out = args.out or _new_run_dir(label)
+    progress = ProgressBar(label, not args.quiet)
 
     def announce(simulation: Any, total_s: float) -> None:
         print_profile_replacements(args.config, args.realism)
@@ -53,6 +54,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             record=not args.no_bag,
             plots=not args.no_plots,
             progress=progress,
+            stage=progress.stage,
             faults=faults,
             thresholds=thresholds,
             announce=announce,
@@ -73,6 +75,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     if interrupted:
         return EXIT_INTERRUPTED
     return EXIT_CHECK_FAILED if outcome.failed_checks else EXIT_OK
+
+
+def run_label(scenario: str) -> str:
+    """A run's name for its folder and progress: the scenario's, or for a plan's scenario.yaml
+    the plan's folder (every plan's scenario file has the same name)."""
+    path = Path(scenario)
+    return path.parent.name if path.name == "scenario.yaml" and path.parent.name else path.stem
 
 
 def operator_actions(args: argparse.Namespace) -> list[Any]:
@@ -132,7 +141,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
         try:
             outcomes.append(run_scenario(args.scenario, config=args.config, out_dir=out / folder, controller=controller,
-                                         feasible_blends=feasible, progress=progress, announce=announce,
+                                         feasible_blends=feasible, progress=progress, stage=progress.stage,
+                                         announce=announce,
                                          realism=args.realism, seed=seed))
         finally:
             progress.close()

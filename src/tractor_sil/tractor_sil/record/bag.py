@@ -408,12 +408,15 @@ def identity_remaps(path: Path, remaps: Mapping[str, str]) -> dict[str, str]:
     """The remaps to read a bag as its controller read it: every contract topic the controller
     node subscribed under another name (its ``remapped`` entry in ``/tractor/parameters``, e.g.
     ``/tractor/odom`` remapped to robot_localization's ``/odometry/filtered``) is read under its
-    contract name; the user's own ``remaps`` win over them."""
+    contract name; the user's own ``remaps`` win over them. A bag without ``metadata.yaml`` (a
+    recording cut short) is read as it is: give ``--remap`` for it."""
     from tractor_common.messages import MessageError, parameters_from_msg
     from tractor_common.topics import TOPIC_BY_KEY
 
-    opened = read_bag(path, [TOPIC_BY_KEY["parameters"].name])
     found: dict[str, str] = {}
+    if not (Path(path) / "metadata.yaml").exists():  # a cut recording: reading it here would reindex it first
+        return dict(remaps)
+    opened = read_bag(path, [TOPIC_BY_KEY["parameters"].name])
     for message in opened.messages:
         try:
             document = parameters_from_msg(message.message)

@@ -158,6 +158,7 @@ def run_scenario(
     record: bool = True,
     plots: bool = True,
     progress: Callable[[float], None] | None = None,
+    stage: Callable[[str], None] | None = None,
     faults: FaultPlan | None = None,
     thresholds: Thresholds = Thresholds(),
     announce: Callable[[Simulation, float], None] | None = None,
@@ -193,6 +194,8 @@ def run_scenario(
         # The status trace feeds the plots, and says how an excitation programme ended.
         status_trace = (plots and out_dir is not None) or simulation.controller_config.controller == "excitation"
         result = simulation.run(bag_path, run_duration, progress, stop, status_trace=status_trace)
+    stage = stage or (lambda name: None)
+    stage("measuring the run")
     trace = result.trace_builder.build()
     metrics: dict[str, Any] = {
         "scenario": loaded.name,
@@ -230,9 +233,12 @@ def run_scenario(
     metrics["failed_checks"] = failed_checks(metrics, thresholds, full_run)
     from tractor_sil.analyse.field_metrics import add_field_figures  # shapely 2, which a ROS Python may lack
 
+    if loaded.field:
+        stage("field figures (swaths, turns, coverage)")
     add_field_figures(metrics, loaded, trace, simulation.planner_config.start_delay, out_dir, plots)
     if out_dir is not None:
         (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
         if plots and trace.t.size:
+            stage("plots")
             write_plots(trace, out_dir, f"{loaded.name}: {metrics['controller']} controller, {metrics['model']} model")
     return RunOutcome(metrics, result.warnings, out_dir or Path("."))
