@@ -93,6 +93,11 @@ class TraceBuilder:
             del readers["status"]
         self._readers = {TOPIC_BY_KEY[key].name: (DECODE[key], reader) for key, reader in readers.items()}
 
+    @property
+    def topics_read(self) -> set[str]:
+        """The topics whose messages the trace is made of; every other topic is only counted."""
+        return {*self._readers, self._joints_topic}
+
     def add(self, topic: str, log_time_ns: int, msg: Any) -> None:
         """A message of ``topic`` (full name) that a recorder got at ``log_time_ns``."""
         self.counts[topic] = self.counts.get(topic, 0) + 1

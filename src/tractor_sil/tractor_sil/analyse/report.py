@@ -49,7 +49,12 @@ def report_bag(
     bag = resolve_bag(bag)
     check_out_dir(Path(out_dir), "report", ())
     remaps = identity_remaps(bag, remap or {})  # as the controller read it (a launch-time remapping)
-    opened = remapped(read_bag(bag), remaps)
+    builder = TraceBuilder()
+    # only what the trace is made of is decoded (half a field run's messages are only counted)
+    needed = builder.topics_read
+    wanted = {source for source, target in remaps.items() if target in needed} | {
+        topic for topic in needed if topic not in remaps and topic not in remaps.values()}
+    opened = remapped(read_bag(bag, wanted), remaps)
     notes: list[str] = list(opened.notes)
     for topic, msgtype in opened.topic_types.items():
         spec = TOPIC_BY_NAME.get(topic)
@@ -61,12 +66,14 @@ def report_bag(
     for spec in TOPIC_BY_NAME.values():
         if spec.name not in opened.topic_types:
             notes.append(f"{bag}: topic {spec.name} is not in the bag")
-    builder = TraceBuilder()
     try:
         for message in opened.messages:
             builder.add(message.topic, message.log_time_ns, message.message)
     except BagError as exc:
         notes.append(f"{exc}; reporting on the {sum(builder.counts.values())} messages read before it")
+    for topic, count in opened.counts.items():  # the topics only counted: from the bag's index
+        if topic not in needed and count:
+            builder.counts[topic] = count
     stage = stage or (lambda name: None)
     stage("measuring")
     trace = builder.build()

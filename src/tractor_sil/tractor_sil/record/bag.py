@@ -10,7 +10,7 @@ from __future__ import annotations
 import functools
 import struct
 from collections.abc import Iterable, Iterator, Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -148,6 +148,7 @@ class OpenBag:
     custom_data: dict[str, str]
     messages: Iterator[BagMessage]
     notes: list[str]
+    counts: dict[str, int] = field(default_factory=dict)  # messages per topic, all of them (also those not read)
 
 
 @dataclass
@@ -307,7 +308,8 @@ def read_bag(path: Path, topics: Iterable[str] | None = None) -> OpenBag:
         notes.append(f"{path}: metadata.yaml was missing; reindexed {sum(scan.counts.values())} messages")
         if scan.complete:  # read it record by record: the index rosbags wants is not rebuilt
             files = sorted(path.glob("*.mcap"))
-            return OpenBag(path, scan.topic_types, _custom_data(path), _stream_messages(files[0], store, wanted), notes)
+            return OpenBag(path, scan.topic_types, _custom_data(path), _stream_messages(files[0], store, wanted), notes,
+                           dict(scan.counts))
     try:
         reader = Reader(path)
         reader.open()
@@ -324,7 +326,8 @@ def read_bag(path: Path, topics: Iterable[str] | None = None) -> OpenBag:
                 f"{files[0]}: file ends early ({scan.problem or 'no footer'}); read the "
                 f"{sum(scan.counts.values())} messages of its complete chunks"
             )
-        return OpenBag(path, scan.topic_types, _custom_data(path), _stream_messages(files[0], store, wanted), notes)
+        return OpenBag(path, scan.topic_types, _custom_data(path), _stream_messages(files[0], store, wanted), notes,
+                       dict(scan.counts))
     topic_types = {c.topic: c.msgtype for c in reader.connections}
     connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
 
@@ -342,7 +345,10 @@ def read_bag(path: Path, topics: Iterable[str] | None = None) -> OpenBag:
         finally:
             reader.close()
 
-    return OpenBag(path, topic_types, _custom_data(path), messages(), notes)
+    counts: dict[str, int] = {}
+    for c in reader.connections:
+        counts[c.topic] = counts.get(c.topic, 0) + int(c.msgcount)
+    return OpenBag(path, topic_types, _custom_data(path), messages(), notes, counts)
 
 
 def _custom_data(path: Path) -> dict[str, str]:
@@ -401,7 +407,8 @@ def remapped(opened: OpenBag, remaps: Mapping[str, str], option: str = "--remap"
     notes = [*opened.notes, "topics remapped: " + ", ".join(f"{s}:={t}" for s, t in remaps.items())]
     notes += [f"the bag's own {topic} is left out: {next(s for s, t in remaps.items() if t == topic)} is read "
               f"under that name" for topic in sorted(hidden)]
-    return OpenBag(opened.path, topic_types, opened.custom_data, messages(), notes)
+    counts = {remaps.get(topic, topic): n for topic, n in opened.counts.items() if topic not in hidden}
+    return OpenBag(opened.path, topic_types, opened.custom_data, messages(), notes, counts)
 
 
 def identity_remaps(path: Path, remaps: Mapping[str, str]) -> dict[str, str]:

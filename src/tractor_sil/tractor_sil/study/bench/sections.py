@@ -21,6 +21,7 @@ from tractor_sil.study.bench.accuracy import accuracy_markdown, accuracy_section
 from tractor_sil.study.bench.common import Target
 from tractor_sil.study.bench.field_report import field_page, field_targets
 from tractor_sil.study.bench.fields import field_section
+from tractor_sil.study.bench.full_field import full_field_markdown, full_field_section, full_field_targets
 from tractor_sil.study.bench.identification import identify_page, identify_section, identify_targets
 from tractor_sil.study.bench.interfaces import interface_targets, interfaces_markdown, interfaces_section
 from tractor_sil.study.bench.realism import realism_markdown, realism_section, realism_targets
@@ -42,6 +43,7 @@ SECTIONS = (
     Section("command_interfaces", interfaces_section, interface_targets, interfaces_markdown),
     Section("speed", speed_section, speed_targets, speed_markdown),
     Section("fields", field_section, partial(field_targets, target=Target), field_page),
+    Section("full_field", full_field_section, full_field_targets, full_field_markdown),
 )
 TARGET_ORDER = ("accuracy", "speed", "realism", "command_interfaces", "fields", "identify")
 PAGE_ORDER = ("accuracy", "realism", "command_interfaces", "speed", "fields", "identify")
