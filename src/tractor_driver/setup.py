@@ -19,7 +19,11 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["tractor_common", "python-can>=4.0", "can-j1939>=2.0"],
+    install_requires=["tractor_common", "python-can>=4.0"],
+    # can-j1939 has no rosdep key: a hard requirement would stop every node that imports python-can
+    # in a ROS install without it (colcon's entry points resolve each requirement once a library
+    # imports pkg_resources, as Debian's python-can does); the bridge runs with address_claim: false
+    extras_require={"address-claim": ["can-j1939>=2.0"]},
     zip_safe=True,
     maintainer="tractor SIL team",
     maintainer_email="tractor-sil@example.com",

@@ -19,8 +19,11 @@ setup(
         ("share/ament_index/resource_index/packages", ["resource/" + package_name]),
         ("share/" + package_name, ["package.xml"]),
     ],
-    install_requires=["tractor_common", "numpy>=1.24", "pyyaml", "scipy>=1.10", "pyproj>=3.4", "shapely>=2.0", "rsplan>=1.0.10",
-                      "global-land-mask>=1.0"],
+    install_requires=["tractor_common", "numpy>=1.24", "pyyaml", "scipy>=1.10", "pyproj>=3.4", "shapely>=2.0"],
+    # No rosdep key for these two: as hard requirements they would stop planner_node in a ROS install
+    # without them (colcon's entry points resolve every requirement once a library imports
+    # pkg_resources); `pip install tractor_path_planner[fields]` brings them (requirements.txt does)
+    extras_require={"fields": ["rsplan>=1.0.10", "global-land-mask>=1.0"]},
     zip_safe=True,
     maintainer="tractor SIL team",
     maintainer_email="tractor-sil@example.com",

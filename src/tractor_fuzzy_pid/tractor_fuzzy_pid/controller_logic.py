@@ -53,6 +53,13 @@ CONTROLLER_MODES = CONTROLLERS + ("excitation",)
 # The modes in which an input the controller needs is missing or too old (zero commands), and
 # the topic each names.
 GOAL_SETTLE_TIME = 0.5  # [s] near the goal: the shortest approach, and the low-pass of speed and drive
+# Braking to a stop (the reference's speed falling below STOP_HOLD_SPEED, or resting at the goal):
+# the steering is kept within STOP_ANGLE_BAND of the path's own angle. The lateral loops' gains
+# grow as the speed falls, so near standstill the pose's noise would swing the wheels (to 19 deg
+# on a straight under `field`), and a stopped tractor holds them wherever they are.
+STOP_HOLD_SPEED = 0.8  # [m/s] of the braking reference: 2 deg from 0.3 m/s on needs the steering's delay to have passed
+STOP_ANGLE_BAND = math.radians(1.0)  # [rad] (the play adds up to half its own)
+COMMANDED_ANCHOR_TIME = 10.0  # [s] the commanded angle drifts back to the measured one this slowly
 STALE_MODES = {"stale_odometry": "odom", "stale_reference": "reference", "stale_joints": "joint_states"}
 STALE_EVENT_NAMES = {mode: f"{mode}_events" for mode in STALE_MODES}  # the status's count of entries into each
 
@@ -330,6 +337,13 @@ class ControllerLogic:
         self.stale_counts = dict.fromkeys(STALE_MODES, 0)  # entries into each stale mode
         self.first_odom_stamp_ns: int | None = None
         self.reference_moved = False  # the reference has moved since the start
+        # The angle the steering rates sent ask for (every rate integrated, as a rate-following
+        # steering does): unlike the measured angle, it includes what the steering's dead time
+        # and lag have not delivered yet. None: re-anchored on the measured angle at the next step.
+        self.commanded_angle: float | None = None
+        self._previous_reference = (-1, 0.0)  # stamp [ns] and |speed| [m/s] of the last reference
+        self._braking = False  # the reference's speed fell from its previous sample to its last
+        self._step_dt = 0.0  # [s] the last step's length
         self._settling: tuple[float, float, float] | None = None  # near the goal: time there [s], low-passed |speed|, |drive| [m/s]
         self.has_path = False
         # Reversing (cusps.py): the wait at each cusp of the plan.
@@ -430,6 +444,7 @@ class ControllerLogic:
             return False
         self.engaged = engaged
         self.tracker.reset()
+        self.commanded_angle = None  # a driver may have turned the wheels meanwhile
         if engaged:
             self.mode, self.reason = "waiting", "engaged: tracking from the next control step"
         else:
@@ -499,7 +514,8 @@ class ControllerLogic:
             return False  # a reference that has not started yet (a start delay)
         return self.mode == "at_goal" or math.hypot(ref.x - odom.x, ref.y - odom.y) <= self.config.goal_tolerance
 
-    def _approach_goal(self, odom: OdometrySample, ref: ReferenceSample, drive: float, dt: float) -> DriveCommand:
+    def _approach_goal(self, odom: OdometrySample, ref: ReferenceSample, drive: float, dt: float,
+                       steer: float = 0.0) -> DriveCommand:
         """Near the goal: the tracker's drive with the steering held, until it has arrived.
 
         Arrived once the drive has had GOAL_SETTLE_TIME to finish the approach and the measured
@@ -516,7 +532,49 @@ class ControllerLogic:
             self.mode, self.reason = "at_goal", f"at the goal ({distance:.3f} m from it): stopped, steering held"
             return DriveCommand(0.0, 0.0)
         self.reason = f"approaching the goal ({distance:.3f} m from it), steering held"
-        return DriveCommand(drive, 0.0)
+        return DriveCommand(drive, steer)
+
+    def _held_while_stopping(self, steer_rate: float, steer_angle: float, ref: ReferenceSample, dt: float) -> float:
+        """The steering rate, limited while the tractor brakes to a stop so that the angle the
+        rates ask for (:attr:`commanded_angle`, which the wheels reach once the steering's delay
+        has passed) stays within STOP_ANGLE_BAND of the path's angle at the reference
+        (atan(L kappa)), whatever the tracker: while the reference brakes below
+        STOP_HOLD_SPEED, and from the moment it rests at its goal (a tractor that lags its
+        reference stops on the path's angle too). Outside the band the wheels are brought back
+        at up to the rate limit. Not while the reference keeps or gains speed (starting off,
+        after a cusp, creeping), when the steering must act at low speed."""
+        if ref.stamp_ns != self._previous_reference[0]:  # a new reference: is it braking?
+            self._braking = abs(ref.speed) < self._previous_reference[1] - 1e-9
+            self._previous_reference = (ref.stamp_ns, abs(ref.speed))
+        if self.commanded_angle is None:
+            self.commanded_angle = steer_angle
+        resting = ref.speed == 0.0 and self.reference_moved
+        if not (resting or (self._braking and abs(ref.speed) < STOP_HOLD_SPEED)):
+            return steer_rate
+        path_angle = math.atan(self.config.improved.wheelbase * ref.curvature)
+        step = max(dt, 1e-6)
+        low = (path_angle - STOP_ANGLE_BAND - self.commanded_angle) / step
+        high = (path_angle + STOP_ANGLE_BAND - self.commanded_angle) / step
+        limit = self.config.max_steer_rate
+        return min(max(min(max(steer_rate, low), high), -limit), limit)
+
+    def command_now(self, now_ns: int) -> DriveCommand:
+        """One control step as it is sent: :meth:`tick`, its steering rate integrated into
+        :attr:`commanded_angle` (what every command the node sends goes through)."""
+        return self._sent(self.tick(now_ns))
+
+    def _sent(self, command: DriveCommand) -> DriveCommand:
+        """Integrate the steering rate sent into :attr:`commanded_angle` (within the steering's
+        limit), drifting back to the measured angle over COMMANDED_ANCHOR_TIME (what the
+        integral cannot know: play, a rate the steering could not reach)."""
+        if self.commanded_angle is not None:
+            dt = self._step_dt
+            measured = self.joints.steer_angle if self.joints is not None else self.commanded_angle
+            angle = self.commanded_angle + command.steer * dt
+            angle += (measured - angle) * min(1.0, dt / COMMANDED_ANCHOR_TIME)
+            limit = self.config.max_steer_angle
+            self.commanded_angle = min(max(angle, -limit), limit)
+        return command
 
     def _odometry_stale(self, now_ns: int) -> bool:
         """No odometry yet, or none with a new stamp for longer than ``odom_timeout``."""
@@ -529,7 +587,7 @@ class ControllerLogic:
         (no command) if the message is rejected."""
         if not self.on_odometry(sample, now_ns):
             return None
-        command = self.tick(now_ns)
+        command = self.command_now(now_ns)
         self.commands_sent += 1
         return CommandRecord(  # positional: one per odometry message (engaged, parameters_revision last)
             command, "odometry", now_ns, sample.stamp_ns,
@@ -545,7 +603,7 @@ class ControllerLogic:
             return None
         if self.last_command_ns is not None and now_ns - self.last_command_ns < self.config.control_period_ns:
             return None
-        command = self.tick(now_ns)
+        command = self.command_now(now_ns)
         self.commands_sent += 1
         return CommandRecord(command, "watchdog", now_ns, sequence=self.commands_sent - 1, engaged=self.engaged,
                              parameters_revision=self.parameters_revision)
@@ -559,6 +617,7 @@ class ControllerLogic:
         if stamp is not None and self.last_answered_stamp_ns is not None:
             elapsed = (stamp - self.last_answered_stamp_ns) / NS_PER_S
             dt = elapsed if 0.0 < elapsed < 5.0 * period else period
+        self._step_dt = dt
         if not self.engaged:
             self.mode, self.reason = "disengaged", DISENGAGED
             return DriveCommand(0.0, 0.0)
@@ -569,6 +628,7 @@ class ControllerLogic:
                 self.stale_counts[problem] += 1
             if self.mode in ("tracking", "at_goal"):
                 self.tracker.reset()  # resume without the integral wound up meanwhile
+            self.commanded_angle = None
             self.mode = problem
             return DriveCommand(0.0, 0.0)
         odom, ref = self.odometry, self.reference or ReferenceSample(0, 0.0, 0.0, 0.0)  # excitation: none needed
@@ -604,15 +664,17 @@ class ControllerLogic:
             dt,
         )
         self.last_values = out.values
+        # near the goal the steering holds (0 rate), but never out of the path angle's band
+        steer = self._held_while_stopping(0.0 if near_goal else out.steer, steer_angle, ref, dt)
         if near_goal:
-            return self._approach_goal(odom, ref, out.drive, dt)
+            return self._approach_goal(odom, ref, out.drive, dt, steer)
         if out.values.get("localisation_degraded"):
             # Keep tracking (the observer dead-reckons through it), and say so.
             self.reason = (
                 f"tracking; localisation degraded (position sigma {out.values['position_sigma']:.3f} m, "
                 "e.g. RTK float): weighing it by its covariance"
             )
-        return DriveCommand(out.drive, out.steer)
+        return DriveCommand(out.drive, steer)
 
     def status(self, now_ns: int) -> StatusReport:
         """The /tractor/controller/status content at ``now_ns``."""

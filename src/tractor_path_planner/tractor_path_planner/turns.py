@@ -160,7 +160,13 @@ def mirrored(pieces: list[Piece]) -> list[Piece]:
 def reeds_shepp_word(d: float, limits: TurnLimits) -> list[tuple[int, int, float]]:
     """The shortest Reeds-Shepp path (``rsplan``) from (0, 0, 0) to (0, d, pi) at radius
     1/kappa: per piece (steering sign: +1 left, -1 right, 0 straight; direction; length [m])."""
-    import rsplan  # only plans that reverse need it
+    try:
+        import rsplan  # only plans that reverse need it
+    except ImportError:
+        from tractor_common.errors import ScenarioError
+
+        raise ScenarioError("K-turns (--allow-reverse) need the Python package rsplan, which this Python lacks: "
+                            "pip install 'rsplan>=1.0.10' (or the planner's extra: tractor_path_planner[fields])") from None
 
     path = rsplan.path((0.0, 0.0, 0.0), (0.0, d, math.pi), 1.0 / limits.kappa, 0.0, 0.05)
     sign = {"left": 1, "right": -1, "straight": 0}

@@ -154,7 +154,7 @@ def replay_bag(bag: Path, *, config: ConfigFiles = None, remap: Mapping[str, str
             command = answer.command if answer is not None else None
             compared += 1
         else:
-            command = logic.tick(record.receive_ns)
+            command = logic.command_now(record.receive_ns)
             if missing:
                 unpaired[missing] = unpaired.get(missing, 0) + 1
                 continue
