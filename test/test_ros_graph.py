@@ -630,3 +630,36 @@ def test_an_unknown_localisation_is_refused_before_anything_starts(workdir):
     assert result.returncode == 2
     assert "--localisation: expected direct or robot_localization, got 'gps_only'" in result.stderr
     assert not (workdir / "bag").exists()
+
+
+def test_a_planned_field_on_the_live_graph_starts_with_the_clock_and_tracks_as_in_the_runner(workdir):
+    """A field's plan (K-turns) on the live graph: the planner builds its timed path and its
+    planned path before the clock starts, so the first reference is stamped at the clock's start
+    and the figures are the runner's for the same plan and seed (once 5.77 m and a turn of
+    18.7 m, reversing at 2.71 m/s for a plan's 1 m/s, with the first reference 5 s late)."""
+    from geometry_msgs.msg import PoseStamped
+
+    plan = workdir / "plan"
+    planned = cli("plan", str(ROOT / "config/fields/rectangle.yaml"), "--out", str(plan), "--width", "3",
+                  "--allow-reverse", "--headland", "7", "--no-plot")
+    assert planned.returncode == 0, planned.stderr
+    scenario = plan / "scenario.yaml"
+    runner = cli("run", "--scenario", str(scenario), "--controller", "improved", "--realism", "rtk", "--duration", "80",
+                 "--no-plots", "--no-bag", "--out", str(workdir / "runner"), "--quiet")
+    assert runner.returncode in (0, 1), runner.stderr
+    bag = workdir / "live" / "bag"
+    launched = Launched(["bash", str(LAUNCHER), "--rtf", "2", "--duration", "80", "--realism", "rtk", "--controller",
+                         "improved", str(scenario), str(bag)], ROOT)
+    assert launched.finish(timeout=400) == 0, launched.text
+    stamps = [m.header.stamp.sec + 1e-9 * m.header.stamp.nanosec for m in bag_messages(bag, "/tractor/reference", PoseStamped)]
+    assert stamps[0] <= 0.02, stamps[:5]  # within one control period of the clock's start
+    report = cli("report", str(bag), "--out", str(workdir / "report"))
+    assert report.returncode in (0, 1), report.stderr
+    live = json.loads((workdir / "report" / "metrics.json").read_text())
+    sim = json.loads((workdir / "runner" / "metrics.json").read_text())
+    print(f"field plan, 80 s: path max live {live['path_error']['max']:.4f} m, runner {sim['path_error']['max']:.4f} m; "
+          f"turns live {live['field']['turn_path_error_max']}, runner {sim['field']['turn_path_error_max']}")
+    for key in ("max", "rms"):
+        assert live["path_error"][key] <= max(1.1 * sim["path_error"][key], sim["path_error"][key] + 0.005), key
+    reversing = [t for t in live["field"]["turns"] if t.get("reverse_speed_max") is not None]
+    assert all(t["reverse_speed_max"] <= 1.1 for t in reversing)  # the plan's reverse speed: its turn speed, 1 m/s

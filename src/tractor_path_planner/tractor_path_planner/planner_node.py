@@ -31,11 +31,18 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 self.get_logger().warning(warning)
             self.types = ros_message_types()
             topic = TOPIC_BY_KEY
+            # The planned path first (a field's is 10^5 poses, seconds to build in rclpy): the
+            # reference's publisher comes after it, and the dynamics starts the clock only once
+            # it exists, so the reference never falls behind a clock that already runs.
+            path = self.create_publisher(self.types[topic["planned_path"].msgtype], topic["planned_path"].name,
+                                         qos_profile(topic["planned_path"], publisher=True))
+            path.publish(planner_io.planned_path_msg(self.logic, 0, self.types))  # latched; before the clock: 0
             self.publishers_by_key = {
                 key: self.create_publisher(self.types[topic[key].msgtype], topic[key].name,
                                            qos_profile(topic[key], publisher=True))
-                for key in ("reference", "reference_twist", "planned_path")
+                for key in ("reference", "reference_twist")
             }
+            self.publishers_by_key["planned_path"] = path
             self.parameters_pub = publish_parameters(self, values, self.types, **planner_io.identity(self.logic))
             engaged = topic["engaged"]
             self.create_subscription(
@@ -43,7 +50,6 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                 guarded(self, lambda msg: self.logic.on_engaged(DECODE["engaged"](msg)), engaged.name),
                 qos_profile(engaged),
             )
-            self.path_sent = False
             self.finished = False  # spin_node returns when True
             self.create_timer(1.0 / self.config.publish_rate, self.on_tick)
             self.ready_timer = self.create_timer(0.01, self.check_subscribers, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -55,6 +61,11 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             if needed > 0 and all(self.publishers_by_key[k].get_subscription_count() >= needed for k in keys):
                 self.get_logger().info(f"{needed} subscribers on /tractor/reference(_twist): ready")
                 self.config = replace(self.config, wait_for_subscribers=0)
+                # The reference of the clock's start, as the runner's first tick gives it: the
+                # controller has it when the first odometry comes (the timer's first tick on
+                # simulated time comes a few physics steps later).
+                for key, message in encoded(planner_io.reference_samples(self.logic, 0), self.types):
+                    self.publishers_by_key[key].publish(message)
             if self.config.wait_for_subscribers <= 0:
                 self.ready_timer.cancel()
 
@@ -67,9 +78,6 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
                     self.get_logger().info(f"run done after {self.logic.run_duration:.1f} s: exiting")
                 self.finished = True
                 return
-            if not self.path_sent:
-                self.publishers_by_key["planned_path"].publish(planner_io.planned_path_msg(self.logic, now, self.types))
-                self.path_sent = True
             for key, message in encoded(planner_io.reference_samples(self.logic, now), self.types):
                 self.publishers_by_key[key].publish(message)
 
