@@ -15,14 +15,11 @@ from tractor_sil.run.session import prepare_parameters
 
 # sha256 of the closed-loop traces (t, x, y, yaw, speed, steering angle, steering command, as
 # little-endian doubles) of forward runs, measured before the plant and the controllers could
-# reverse: a run that never reverses must stay bit for bit what it was. n_shape with pure pursuit
-# measured again when every controller began to keep its wheels on the path's angle while the
-# reference brakes to a stop (controller_logic.STOP_HOLD_SPEED): its steering differs by up to
-# 0.17 deg from t = 99.4 s, its path RMS by 2e-6 m; the other three are unchanged.
+# reverse: a run that never reverses must stay bit for bit what it was.
 FORWARD_DIGESTS = {
     ("straight", "paper"): "e4cf6fc7ddda2e5f77bc687ff14c3ce7651d2b77e8fd30b7956f17870b702e45",
     ("curve", "improved"): "511540989501b29caae130bb27ad1e0311779ebccefa0ec1c5c6f5b89a14c67e",
-    ("n_shape", "pure_pursuit"): "1a1f291a7bd3c230ccc5facb869ff17eb72fa64c60f417269ebc0c5598d8a7cf",
+    ("n_shape", "pure_pursuit"): "644ca0c93af99480ade5cb677c569cc4fc8f5e200daf2a74ebde2399d4808c75",
     ("curve", "stanley"): "281456ed6538d75680ed9ec4315d53278befda080a272fe154b9b2a66bb14997",
 }
 # The dynamic plant on an 8 deg slope with slipping tyres, 20 s of a smooth forward command.

@@ -60,6 +60,8 @@ GOAL_SETTLE_TIME = 0.5  # [s] near the goal: the shortest approach, and the low-
 STOP_HOLD_SPEED = 0.8  # [m/s] of the braking reference: 2 deg from 0.3 m/s on needs the steering's delay to have passed
 STOP_ANGLE_BAND = math.radians(1.0)  # [rad] (the play adds up to half its own)
 COMMANDED_ANCHOR_TIME = 10.0  # [s] the commanded angle drifts back to the measured one this slowly
+STOP_POINT_SLACK = 1.0  # [m] a braking reference this much beyond its stopping distance of a stop still stops there
+MIN_STOP_DECELERATION = 0.05  # [m/s^2] slower "braking" is the bottom of a slowdown for a corner, not a stop
 STALE_MODES = {"stale_odometry": "odom", "stale_reference": "reference", "stale_joints": "joint_states"}
 STALE_EVENT_NAMES = {mode: f"{mode}_events" for mode in STALE_MODES}  # the status's count of entries into each
 
@@ -342,7 +344,8 @@ class ControllerLogic:
         # and lag have not delivered yet. None: re-anchored on the measured angle at the next step.
         self.commanded_angle: float | None = None
         self._previous_reference = (-1, 0.0)  # stamp [ns] and |speed| [m/s] of the last reference
-        self._braking = False  # the reference's speed fell from its previous sample to its last
+        self._stopping = False  # the reference brakes to a stop of the planned path (its end, a cusp)
+        self._stop_points: list[tuple[float, float]] = []  # where the planned path stops: its cusps and its end
         self._step_dt = 0.0  # [s] the last step's length
         self._settling: tuple[float, float, float] | None = None  # near the goal: time there [s], low-passed |speed|, |drive| [m/s]
         self.has_path = False
@@ -428,6 +431,7 @@ class ControllerLogic:
             self.rejected.malformed += 1
             return False
         self.has_path = True
+        self._stop_points = [(c[0], c[1]) for c in self.cusps.cusps] + ([tuple(points[-1])] if len(points) else [])
         return True
 
     def on_malformed(self) -> None:
@@ -539,17 +543,18 @@ class ControllerLogic:
         rates ask for (:attr:`commanded_angle`, which the wheels reach once the steering's delay
         has passed) stays within STOP_ANGLE_BAND of the path's angle at the reference
         (atan(L kappa)), whatever the tracker: while the reference brakes below
-        STOP_HOLD_SPEED, and from the moment it rests at its goal (a tractor that lags its
-        reference stops on the path's angle too). Outside the band the wheels are brought back
+        STOP_HOLD_SPEED to a stop of the planned path (its end, a cusp: not a corner it only
+        slows for), and from the moment it rests at its goal (a tractor that lags its reference
+        stops on the path's angle too). Outside the band the wheels are brought back
         at up to the rate limit. Not while the reference keeps or gains speed (starting off,
         after a cusp, creeping), when the steering must act at low speed."""
-        if ref.stamp_ns != self._previous_reference[0]:  # a new reference: is it braking?
-            self._braking = abs(ref.speed) < self._previous_reference[1] - 1e-9
+        if ref.stamp_ns != self._previous_reference[0]:  # a new reference: is it braking to a stop?
+            self._stopping = self._braking_to_a_stop(ref)
             self._previous_reference = (ref.stamp_ns, abs(ref.speed))
         if self.commanded_angle is None:
             self.commanded_angle = steer_angle
         resting = ref.speed == 0.0 and self.reference_moved
-        if not (resting or (self._braking and abs(ref.speed) < STOP_HOLD_SPEED)):
+        if not (resting or self._stopping):
             return steer_rate
         path_angle = math.atan(self.config.improved.wheelbase * ref.curvature)
         step = max(dt, 1e-6)
@@ -562,6 +567,20 @@ class ControllerLogic:
         """One control step as it is sent: :meth:`tick`, its steering rate integrated into
         :attr:`commanded_angle` (what every command the node sends goes through)."""
         return self._sent(self.tick(now_ns))
+
+    def _braking_to_a_stop(self, ref: ReferenceSample) -> bool:
+        """The reference's speed fell from its previous sample, below STOP_HOLD_SPEED, and at that
+        deceleration it stops at a stop of the planned path (its end or a cusp, within
+        STOP_POINT_SLACK): not where it only slows for a corner."""
+        previous_ns, previous_speed = self._previous_reference
+        speed = abs(ref.speed)
+        if speed >= STOP_HOLD_SPEED or speed >= previous_speed - 1e-9 or previous_ns < 0 or ref.stamp_ns <= previous_ns:
+            return False
+        deceleration = (previous_speed - speed) / ((ref.stamp_ns - previous_ns) / NS_PER_S)
+        if deceleration < MIN_STOP_DECELERATION:
+            return False
+        reach = speed * speed / (2.0 * deceleration) + STOP_POINT_SLACK
+        return any(math.hypot(ref.x - x, ref.y - y) <= reach for x, y in self._stop_points)
 
     def _sent(self, command: DriveCommand) -> DriveCommand:
         """Integrate the steering rate sent into :attr:`commanded_angle` (within the steering's
