@@ -351,6 +351,8 @@ def command_record_to_msg(record: CommandRecord, types: MessageTypes) -> Any:
         values["engaged"] = 0
     if record.parameters_revision:
         values["parameters_revision"] = int(record.parameters_revision)
+    if record.commanded_angle is not None:
+        values["commanded_angle"] = float(record.commanded_angle)
     return status_to_msg(StatusReport(record.stamp_ns, "ok", record.source, values), types, COMMAND_NAME)
 
 
@@ -363,12 +365,14 @@ def command_record_from_msg(msg: Any) -> CommandRecord:
         sequence = int(report.values.get("sequence", -1))  # absent from logs written before it
         engaged = bool(int(report.values.get("engaged", 1)))
         revision = int(report.values.get("parameters_revision", 0))
+        angle = report.values.get("commanded_angle")  # absent from logs written before it
+        commanded_angle = None if angle is None else float(angle)
     except (KeyError, TypeError, ValueError) as exc:
         raise MessageError(f"{topic}: expected keys drive, steer, {', '.join(_RECORD_STAMPS)}: {exc}") from exc
     if report.message not in ("odometry", "watchdog"):
         raise MessageError(f"{topic}: expected message 'odometry' or 'watchdog', got {report.message!r}")
     return CommandRecord(command, report.message, **stamps, sequence=sequence, engaged=engaged,
-                         parameters_revision=revision)
+                         parameters_revision=revision, commanded_angle=commanded_angle)
 
 
 # --- /tractor/parameters (extension) --------------------------------------------------------

@@ -87,7 +87,9 @@ class CommandRecord(NamedTuple):
     A stamp of -1 means that input had not arrived. ``sequence`` counts the commands the
     controller computed before this one (0: its first), so a bag that misses some says so
     (-1: a log written before it was recorded). ``engaged`` and ``parameters_revision`` say
-    which state of the controller computed it (engage / disengage, live parameter changes).
+    which state of the controller computed it (engage / disengage, live parameter changes);
+    ``commanded_angle`` the angle its earlier steering rates asked for, the one state of the
+    controller that sums its whole history (so a replay after a gap in the log is exact).
     """
 
     command: DriveCommand
@@ -100,6 +102,7 @@ class CommandRecord(NamedTuple):
     sequence: int = -1
     engaged: bool = True  # False: a zero command of the disengaged controller
     parameters_revision: int = 0  # the live parameter change it was computed under (0: start-up values)
+    commanded_angle: float | None = None  # [rad] the steering angle the rates sent before it ask for (None: not anchored yet)
 
     @property
     def stamp_ns(self) -> int:

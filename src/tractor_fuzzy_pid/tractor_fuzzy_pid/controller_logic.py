@@ -606,13 +606,14 @@ class ControllerLogic:
         (no command) if the message is rejected."""
         if not self.on_odometry(sample, now_ns):
             return None
+        before = self.commanded_angle
         command = self.command_now(now_ns)
         self.commands_sent += 1
         return CommandRecord(  # positional: one per odometry message (engaged, parameters_revision last)
             command, "odometry", now_ns, sample.stamp_ns,
             self.joints.stamp_ns if self.joints is not None else -1,
             self.reference.stamp_ns if self.reference is not None else -1,
-            self.twist_stamp_ns, self.commands_sent - 1, self.engaged, self.parameters_revision,
+            self.twist_stamp_ns, self.commands_sent - 1, self.engaged, self.parameters_revision, before,
         )
 
     def watchdog(self, now_ns: int) -> CommandRecord | None:
@@ -622,10 +623,11 @@ class ControllerLogic:
             return None
         if self.last_command_ns is not None and now_ns - self.last_command_ns < self.config.control_period_ns:
             return None
+        before = self.commanded_angle
         command = self.command_now(now_ns)
         self.commands_sent += 1
         return CommandRecord(command, "watchdog", now_ns, sequence=self.commands_sent - 1, engaged=self.engaged,
-                             parameters_revision=self.parameters_revision)
+                             parameters_revision=self.parameters_revision, commanded_angle=before)
 
     def tick(self, now_ns: int) -> DriveCommand:
         """One control step at ``now_ns`` on the latest inputs; always returns a command (zero
@@ -684,7 +686,8 @@ class ControllerLogic:
         )
         self.last_values = out.values
         # near the goal the steering holds (0 rate), but never out of the path angle's band
-        steer = self._held_while_stopping(0.0 if near_goal else out.steer, steer_angle, ref, dt)
+        steer = (self._held_while_stopping(0.0 if near_goal else out.steer, steer_angle, ref, dt)
+                 if tracks_reference else out.steer)  # an excitation programme plays as it is
         if near_goal:
             return self._approach_goal(odom, ref, out.drive, dt, steer)
         if out.values.get("localisation_degraded"):

@@ -195,7 +195,8 @@ def _revision_values(
 
 def _set_controller_state(logic: ControllerLogic, record: CommandRecord, revision_values: dict[int, dict[str, Any]]) -> str:
     """Put the controller in the state the record was computed in (engaged or not, the live
-    parameter revision), as the engage service and the parameter callback did; returns what is
+    parameter revision, the commanded steering angle), as the engage service and the parameter
+    callback did; returns what is
     missing from the bag ('' if nothing)."""
     if record.parameters_revision != logic.parameters_revision:
         values = revision_values.get(record.parameters_revision)
@@ -204,6 +205,8 @@ def _set_controller_state(logic: ControllerLogic, record: CommandRecord, revisio
         logic.reconfigure(ControllerConfig.from_parameters(values), values, record.parameters_revision)
     if record.engaged != logic.engaged:
         logic.engage(record.engaged)
+    if record.commanded_angle is not None:  # the one state that sums the whole history: restored
+        logic.commanded_angle = record.commanded_angle
     return ""
 
 
