@@ -53,7 +53,9 @@ CONTROLLER_MODES = CONTROLLERS + ("excitation",)
 # The modes in which an input the controller needs is missing or too old (zero commands), and
 # the topic each names.
 GOAL_SETTLE_TIME = 0.5  # [s] near the goal: the shortest approach, and the low-pass of speed and drive
-# Braking to a stop (the reference's speed falling below STOP_HOLD_SPEED, or resting at the goal):
+STALE_MODES = {"stale_odometry": "odom", "stale_reference": "reference", "stale_joints": "joint_states"}
+STALE_EVENT_NAMES = {mode: f"{mode}_events" for mode in STALE_MODES}  # the status's count of entries into each
+# Braking to a stop of the planned path (its end, a cusp), or resting at the goal:
 # the steering is kept within STOP_ANGLE_BAND of the path's own angle. The lateral loops' gains
 # grow as the speed falls, so near standstill the pose's noise would swing the wheels (to 19 deg
 # on a straight under `field`), and a stopped tractor holds them wherever they are.
@@ -62,8 +64,6 @@ STOP_ANGLE_BAND = math.radians(1.0)  # [rad] (the play adds up to half its own)
 COMMANDED_ANCHOR_TIME = 10.0  # [s] the commanded angle drifts back to the measured one this slowly
 STOP_POINT_SLACK = 1.0  # [m] a braking reference this much beyond its stopping distance of a stop still stops there
 MIN_STOP_DECELERATION = 0.05  # [m/s^2] slower "braking" is the bottom of a slowdown for a corner, not a stop
-STALE_MODES = {"stale_odometry": "odom", "stale_reference": "reference", "stale_joints": "joint_states"}
-STALE_EVENT_NAMES = {mode: f"{mode}_events" for mode in STALE_MODES}  # the status's count of entries into each
 
 _FIELD_DOC = {
     # FuzzyPidParams
