@@ -83,14 +83,32 @@ def coverage(swept: list[Any], workable: Any) -> dict[str, float]:
     }
 
 
-def planned_coverage(segments: Any, width: float, workable: Any) -> dict[str, Any]:
-    """:func:`coverage` of the planned swaths and headland passes (the bar swept along each
-    swath's line and along each pass)."""
+def planned_swept(segments: Any, width: float, starts: Any = None, reached: float = math.inf) -> list[Any]:
+    """What the planned swaths (the bar along each swath's line) and headland passes sweep; with
+    the segments' arc-length ``starts``, only up to ``reached`` [m]: a swath the reference is on
+    up to where it came, a headland pass once all of it has begun."""
     from tractor_path_planner.headland_passes import headland_runs
 
-    swept = [swept_area(np.array([[s.x, s.y], s.end()[:2]]), width) for s in segments if s.kind == "swath"]
-    swept += [swept_area(np.concatenate([s.sample(0.1)[:, :2] for s in run]), width) for run in headland_runs(list(segments))]
-    return coverage(swept, workable)
+    segments = list(segments)
+    start_of = {id(s): s0 for s, s0 in zip(segments, starts)} if starts is not None else {}
+    begun = {id(s) for s in segments if start_of.get(id(s), -math.inf) < reached}
+    swept = []
+    for s in segments:
+        if s.kind != "swath" or id(s) not in begun:
+            continue
+        end = s.end()[:2]
+        left = reached - start_of.get(id(s), -math.inf)
+        if left < s.length:  # the reference is on it
+            end = (s.x + left * math.cos(s.yaw), s.y + left * math.sin(s.yaw))
+        swept.append(swept_area(np.array([[s.x, s.y], end]), width))
+    swept += [swept_area(np.concatenate([s.sample(0.1)[:, :2] for s in run]), width)
+              for run in headland_runs(segments) if all(id(s) in begun for s in run)]
+    return swept
+
+
+def planned_coverage(segments: Any, width: float, workable: Any) -> dict[str, Any]:
+    """:func:`coverage` of the planned swaths and headland passes (:func:`planned_swept`)."""
+    return coverage(planned_swept(segments, width), workable)
 
 
 def workable_of(field: dict[str, Any]) -> Any:
@@ -178,7 +196,7 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
                 turns.append({"index": index, "max_path_error": worst, "duration_s": duration, **parts})
     planned = planned_coverage(path.segments, width, workable)
     if not whole:  # a partial run: measured against what the driven part of the plan would cover
-        workable = shapely.intersection(workable, _planned_swept(path, width, reached))
+        workable = shapely.intersection(workable, shapely.union_all(planned_swept(path.segments, width, path.starts, reached)))
     covered = coverage(swept, workable)
     areas = field_areas(field, swept)
     skips = covered.pop("_skips_geometry")
@@ -212,26 +230,6 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
         "_skips_geometry": skips,
         "_covered_geometry": covered_area,
     }
-
-
-def _planned_swept(path: TimedPath, width: float, reached: float) -> Any:
-    """What the plan's swaths and headland passes sweep up to arc length ``reached`` [m] (a
-    swath the reference is on counts to where it came)."""
-    from tractor_path_planner.headland_passes import headland_runs
-
-    parts = []
-    for segment, s0 in zip(path.segments, path.starts):
-        if s0 >= reached or segment.kind not in ("swath", "headland"):
-            continue
-        length = min(segment.length, reached - s0)
-        if segment.kind == "swath":
-            c, sn = math.cos(segment.yaw), math.sin(segment.yaw)
-            parts.append(swept_area(np.array([[segment.x, segment.y],
-                                              [segment.x + length * c, segment.y + length * sn]]), width))
-    done = [run for run in headland_runs(list(path.segments)) if all(
-        s0 < reached for segment, s0 in zip(path.segments, path.starts) if segment in run)]
-    parts += [swept_area(np.concatenate([s.sample(0.1)[:, :2] for s in run]), width) for run in done]
-    return shapely.union_all(parts) if parts else shapely.Polygon()
 
 
 def field_areas(field: dict[str, Any], swept: list[Any]) -> dict[str, float]:

@@ -261,20 +261,12 @@ def _columns(samples: list[Any], names: tuple[str, ...]) -> np.ndarray:
     return out
 
 
-def _segment_tree(polyline: np.ndarray) -> tuple[Any, np.ndarray]:
-    """An STR-tree of the polyline's segments (N-1 two-point lines) and their start points."""
-    import shapely
-
-    segments = shapely.linestrings(np.stack([polyline[:-1], polyline[1:]], axis=1))
-    return shapely.STRtree(segments), polyline
-
-
 def _nearest_segments(points: np.ndarray, polyline: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """For the finite ``points``: which they are, the index of each one's nearest segment of
     ``polyline`` and the distance to it [m], by an STR-tree of the segments."""
     import shapely
 
-    tree, _ = _segment_tree(polyline)
+    tree = shapely.STRtree(shapely.linestrings(np.stack([polyline[:-1], polyline[1:]], axis=1)))  # the N-1 segments
     finite = np.flatnonzero(np.isfinite(points).all(axis=1))
     (which, segment), distance = tree.query_nearest(shapely.points(points[finite]), return_distance=True,
                                                     all_matches=False)
