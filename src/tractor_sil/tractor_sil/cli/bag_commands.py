@@ -86,3 +86,19 @@ def cmd_identify(args: argparse.Namespace) -> int:
     print(f"wrote {out / 'identified.yaml'} (tractor-sil run --realism {out / 'identified.yaml'}), identify.json"
           + ("" if args.no_plots else ", identify.png"))
     return EXIT_OK
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from tractor_sil.analyse.validate.pipeline import validate_bag
+    from tractor_sil.analyse.validate.report import summary_lines
+    from tractor_sil.config.options import check_out_dir
+
+    window = number(args.window, "--window")
+    out = args.out or args.bag.with_name(args.bag.name + "_validate")
+    check_out_dir(out, "validation", ("validation.json", "validate.png"))
+    result = validate_bag(args.bag, args.realism, window, out, plots=not args.no_plots)
+    for note in result.notes + result.skipped:
+        print(f"tractor-sil: note: {note}", file=sys.stderr)
+    print("\n".join(summary_lines(result)))
+    print(f"wrote {out / 'validation.json'}" + ("" if args.no_plots else f", {out / 'validate.png'}"))
+    return EXIT_OK

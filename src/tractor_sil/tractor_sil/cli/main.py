@@ -1,4 +1,4 @@
-"""``tractor-sil``: run a scenario, report on, replay or identify from a bag, benchmark, list scenarios
+"""``tractor-sil``: run a scenario, report on, replay, identify from or validate against a bag, benchmark, list scenarios
 and parameters.
 
 Exit status: 0 success, 1 a check failed (``replay`` found a difference), 2 bad input (the
@@ -14,7 +14,7 @@ from pathlib import Path
 
 from tractor_common.errors import TractorSilError
 from tractor_fuzzy_pid.controller_logic import CONTROLLER_MODES
-from tractor_sil.cli.bag_commands import cmd_identify, cmd_replay, cmd_report
+from tractor_sil.cli.bag_commands import cmd_identify, cmd_replay, cmd_report, cmd_validate
 from tractor_sil.cli.common import EXIT_BAD_INPUT, EXIT_INTERRUPTED
 from tractor_sil.cli.config_commands import cmd_params, cmd_scenarios
 from tractor_sil.cli.run_commands import cmd_compare, cmd_run
@@ -141,6 +141,17 @@ def build_parser() -> argparse.ArgumentParser:
                           help="write identified.yaml even when every model is doubtful on the bag (default: nothing "
                                "is written, exit 1)")
     identify.set_defaults(func=cmd_identify)
+
+    validate = sub.add_parser("validate", help="the simulator checked against a log: its commands played open loop "
+                                               "through a realism profile's tractor, in windows (docs/real_logs.md)")
+    validate.add_argument("bag", type=Path, help="a rosbag2 bag directory, a run folder (with bag/) or the bag's .mcap file")
+    validate.add_argument("--realism", required=True, metavar="NAME|FILE",
+                          help="the simulated world: a profile in config/realism or a YAML path (e.g. identified.yaml)")
+    validate.add_argument("--window", default="5", metavar="S",
+                          help="seconds each window runs open loop before the simulator restarts from the log (default 5)")
+    validate.add_argument("--out", type=Path, default=None, help="output folder (default: <bag>_validate)")
+    validate.add_argument("--no-plots", action="store_true", help="do not draw validate.png")
+    validate.set_defaults(func=cmd_validate)
 
     bench = sub.add_parser("bench", help="accuracy of every controller on every scenario, and the speed figures")
     bench.add_argument("--json", type=Path, default=None, help="write the results as JSON to this file")

@@ -1,0 +1,75 @@
+"""``tractor-sil validate`` from end to end: bag -> windows -> the simulator on each -> scores,
+with validation.json and validate.png written."""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+
+from tractor_common.errors import BagError, ConfigError
+from tractor_sil.analyse.validate.log import ValidationLog, log_from_bag
+from tractor_sil.analyse.validate.result import Validation, compare_window, score
+from tractor_sil.analyse.validate.simulate import simulate_window, simulator_config
+from tractor_sil.analyse.validate.windows import MIN_WINDOW_SAMPLES, segments, windows
+
+DEFAULT_WINDOW = 5.0  # [s]
+
+
+def validate_bag(bag: Path, realism: str, window_s: float = DEFAULT_WINDOW, out_dir: Path | None = None,
+                 plots: bool = True) -> Validation:
+    """Play ``bag``'s commands through the simulated tractor of profile ``realism`` in windows of
+    ``window_s``; with ``out_dir`` write validation.json (and validate.png) there, only once
+    everything is computed."""
+    from tractor_sil.config.files import realism_path
+    from tractor_sil.config.realism import load_realism
+
+    started = time.perf_counter()
+    if not window_s > 0.0:
+        raise ConfigError(f"--window: expected a duration > 0 s, got {window_s!r}")
+    profile_file = realism_path(realism)
+    profile = load_realism(profile_file)
+    log = log_from_bag(bag)
+    config = simulator_config(log, profile, str(profile_file))
+    stretches, notes = segments(log, config.command_timeout)
+    if not stretches:
+        raise BagError(f"{log.bag}: no stretch to validate: " + ("; ".join(notes) or "the tractor is never engaged"))
+    chosen, skipped = windows(log, stretches, window_s)
+    if not chosen:
+        raise BagError(f"{log.bag}: no window of {window_s:g} s holds {MIN_WINDOW_SAMPLES} odometry and joint samples "
+                       "(a longer --window, or a log at a higher rate)")
+    notes = log.notes + notes + _range_notes(log, config.plant.tractor.max_steer_angle)
+    odom = log.odom.values
+    results = [compare_window(w, simulate_window(config, log, w), log.odom.t_ns, odom, log.joints.t_ns,
+                              log.joints.values["angle"], log.origin_ns) for w in chosen]
+    overall = score(results)
+    steering = (f"{log.steering_topic} angle targets" if log.steering_kind == "angle"
+                else f"{log.steering_topic} steering rates")
+    result = Validation(str(log.bag), profile_file.stem if realism == profile_file.stem else str(profile_file),
+                        window_s, steering, log.drive_source, results, overall,
+                        sum(r.duration_s for r in results), notes, skipped)
+    result.wall_time_s = time.perf_counter() - started
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        document = json.dumps(result.as_json(), indent=2, allow_nan=False) + "\n"
+        if plots:
+            from tractor_sil.analyse.validate.figure import write_figure
+
+            out_dir.mkdir(parents=True, exist_ok=True)
+            write_figure(result, log, out_dir / "validate.png")
+        out_dir.mkdir(parents=True, exist_ok=True)
+        (out_dir / "validation.json").write_text(document, encoding="utf-8")
+    return result
+
+
+def _range_notes(log: ValidationLog, max_angle: float) -> list[str]:
+    """What the simulated tractor cannot do that the log did (its steering beyond the limit)."""
+    import math
+
+    import numpy as np
+
+    reached = float(np.max(np.abs(log.joints.values["angle"])))
+    if reached > max_angle + 1e-6:
+        return [f"the log's steering angle reaches {math.degrees(reached):.1f} deg, beyond the simulated tractor's "
+                f"max_steer_angle {math.degrees(max_angle):.1f} deg: the simulator stops there"]
+    return []

@@ -1,0 +1,134 @@
+"""The log's commands played open-loop through the simulated tractor, window by window.
+
+Each window starts from the log's state at its start (pose, heading and speed from the
+odometry, the steering angle from the joints) and plays the log's steering command and drive
+command (or imposes the logged speed) through :class:`~tractor_dynamics.dynamics_logic.DynamicsLogic`,
+the dynamics node's own logic, with the profile's realism and the bag's tractor. What the log
+cannot give, the hidden states of the actuators (the commands inside a dead time, a lag's
+output), comes from a warm-up: the commands of up to :data:`WARM_UP` before the window are
+played with the plant held on the log's state, so the window starts with the command history
+the tractor had, not with an actuator at rest. The velocity servo's integrators are held at 0
+meanwhile (their value in steady tracking on the configured tractor): integrating against a
+plant held on the log, they would wind up on what the warm-up's first lagged commands miss.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tractor_common.driver_commands import AckermannCommand
+from tractor_common.errors import ConfigError
+from tractor_common.scenario import Pose2D
+from tractor_dynamics.dynamics_logic import REALISM_PARAMETERS, DynamicsConfig, DynamicsLogic
+from tractor_sil.analyse.validate.log import ANGLE, ValidationLog
+
+WARM_UP = 2.0  # [s] of commands played into the actuators, plant held on the log, before each window
+
+
+@dataclass(frozen=True)
+class Window:
+    """One stretch of the log the simulator is restarted on: [start, end] [ns], and the start of
+    its warm-up (the engaged segment's start at the most)."""
+
+    start_ns: int
+    end_ns: int
+    warm_start_ns: int
+
+
+@dataclass
+class Simulated:
+    """The simulated tractor on the physics grid of one window [ns; rad, m, rad/s]."""
+
+    t_ns: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    yaw: np.ndarray
+    angle: np.ndarray  # the steering angle as its sensor reads it, without the sensor's noise
+    yaw_rate: np.ndarray
+
+
+def simulator_config(log: ValidationLog, profile: dict[str, dict[str, Any]], where: str) -> DynamicsConfig:
+    """The simulated tractor: the bag's tractor (its dynamics parameters but its world) in the
+    profile's world (every realism parameter the profile's, the ideal world's where it says
+    nothing), obeying the log's kind of steering command."""
+    realism = {spec.name: spec.default for spec in REALISM_PARAMETERS}
+    values = {**log.dynamics, **realism, **profile.get("dynamics_node", {})}
+    values["command_interface"] = "ackermann" if log.steering_kind == ANGLE else "float64"
+    values["driver_sensors"] = False
+    try:
+        return DynamicsConfig.from_parameters(values)
+    except (ValueError, TypeError) as exc:
+        raise ConfigError(f"{where}: the simulated tractor cannot be built with this profile: {exc}") from exc
+
+
+def simulate_window(config: DynamicsConfig, log: ValidationLog, window: Window) -> Simulated:
+    """The log's commands of ``window`` through the simulated tractor, from the log's state at
+    its start (after the warm-up, during which the plant is held on the log's state)."""
+    dt = config.physics_dt_ns
+    warm_steps = max(0, (window.start_ns - window.warm_start_ns) // dt)
+    steps = warm_steps + max(1, -(-(window.end_ns - window.start_ns) // dt))
+    grid = window.start_ns + (np.arange(steps + 1, dtype=np.int64) - warm_steps) * dt
+    origin = log.origin_ns
+    held = {name: log.odom.at(name, grid, origin) for name in ("x", "y", "yaw", "speed")}
+    held["angle"] = log.joints.at("angle", grid, origin)
+    imposed = log.drive is None
+    logic = DynamicsLogic(config, Pose2D(held["x"][0], held["y"][0], held["yaw"][0]), start_ns=int(grid[0]))
+    deliver = _command_player(logic, log)
+    out = np.empty((steps + 1 - warm_steps, 5))
+    for k, now in enumerate(grid):
+        if k <= warm_steps:  # held on the log (the warm-up), and the window's start from the log's state
+            logic.state = (held["x"][k], held["y"][k], held["yaw"][k], held["angle"][k], held["speed"][k],
+                           logic.state[5], 0.0, 0.0)
+        elif imposed:
+            logic.state = (*logic.state[:4], held["speed"][k], *logic.state[5:])
+        if k >= warm_steps:
+            truth = logic.odometry()
+            out[k - warm_steps] = (truth.x, truth.y, truth.yaw, logic.state[3], truth.yaw_rate)
+        if k == steps:
+            break
+        deliver(int(now), held["speed"][k] if imposed else None)
+        logic.step()
+    t = grid[warm_steps:]
+    return Simulated(t, out[:, 0], out[:, 1], out[:, 2], out[:, 3], out[:, 4])
+
+
+def _command_player(logic: DynamicsLogic, log: ValidationLog):  # -> Callable[[int, float | None], None]
+    """What hands the log's commands to the simulated tractor: every command sent by ``now``
+    (the latest one before the first call: the one in force), as the runner delivers them
+    before the physics step; with ``imposed`` speed the drive command is that speed."""
+    steering, drive, angle = log.steering, log.drive, log.steering_kind == ANGLE
+    state = {"steer": None, "drive": None}
+
+    def send_steering(i: int, now: int) -> None:
+        v = steering.values
+        if angle:
+            speed = float(v["speed"][i]) if drive is not None else logic.drive
+            logic.on_ackermann(AckermannCommand(now, speed, float(v["target"][i]), float(v["velocity"][i])), now)
+        else:
+            logic.on_steer(float(v["rate"][i]), now)
+
+    def deliver(now: int, imposed: float | None) -> None:
+        if imposed is not None:
+            logic.on_drive(float(imposed), now)
+        if drive is not None and not angle:
+            last = int(np.searchsorted(drive.t_ns, now, side="right")) - 1
+            first = last if state["drive"] is None else state["drive"] + 1
+            for i in range(max(first, 0), last + 1):
+                logic.on_drive(float(drive.values["speed"][i]), now)
+            state["drive"] = last
+        last = int(np.searchsorted(steering.t_ns, now, side="right")) - 1
+        first = last if state["steer"] is None else state["steer"] + 1
+        for i in range(max(first, 0), last + 1):
+            send_steering(i, now)
+        state["steer"] = last
+
+    return deliver
+
+
+def wrap(angle: np.ndarray) -> np.ndarray:
+    """Angles to [-pi, pi)."""
+    return (np.asarray(angle) + math.pi) % (2.0 * math.pi) - math.pi
