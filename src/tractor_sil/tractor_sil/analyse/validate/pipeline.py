@@ -14,6 +14,7 @@ from tractor_sil.analyse.validate.simulate import simulate_window, simulator_con
 from tractor_sil.analyse.validate.windows import MIN_WINDOW_SAMPLES, segments, windows
 
 DEFAULT_WINDOW = 5.0  # [s]
+ANGLE_MARGIN = 0.0087  # [rad] 0.5 deg: a steering angle logged this far beyond the limit is not noise
 
 
 def validate_bag(bag: Path, realism: str, window_s: float = DEFAULT_WINDOW, out_dir: Path | None = None,
@@ -30,7 +31,7 @@ def validate_bag(bag: Path, realism: str, window_s: float = DEFAULT_WINDOW, out_
     profile_file = realism_path(realism)
     profile = load_realism(profile_file)
     log = log_from_bag(bag)
-    config = simulator_config(log, profile, str(profile_file))
+    config, open_loop = simulator_config(log, profile, str(profile_file))
     stretches, notes = segments(log, config.command_timeout)
     if not stretches:
         raise BagError(f"{log.bag}: no stretch to validate: " + ("; ".join(notes) or "the tractor is never engaged"))
@@ -38,7 +39,7 @@ def validate_bag(bag: Path, realism: str, window_s: float = DEFAULT_WINDOW, out_
     if not chosen:
         raise BagError(f"{log.bag}: no window of {window_s:g} s holds {MIN_WINDOW_SAMPLES} odometry and joint samples "
                        "(a longer --window, or a log at a higher rate)")
-    notes = log.notes + notes + _range_notes(log, config.plant.tractor.max_steer_angle)
+    notes = log.notes + open_loop + notes + _range_notes(log, config.plant.tractor.max_steer_angle)
     odom = log.odom.values
     results = [compare_window(w, simulate_window(config, log, w), log.odom.t_ns, odom, log.joints.t_ns,
                               log.joints.values["angle"], log.origin_ns) for w in chosen]
@@ -63,13 +64,14 @@ def validate_bag(bag: Path, realism: str, window_s: float = DEFAULT_WINDOW, out_
 
 
 def _range_notes(log: ValidationLog, max_angle: float) -> list[str]:
-    """What the simulated tractor cannot do that the log did (its steering beyond the limit)."""
+    """What the simulated tractor cannot do that the log did: its steering beyond the limit (by
+    more than a sensor's noise and resolution, :data:`ANGLE_MARGIN`)."""
     import math
 
     import numpy as np
 
     reached = float(np.max(np.abs(log.joints.values["angle"])))
-    if reached > max_angle + 1e-6:
+    if reached > max_angle + ANGLE_MARGIN:
         return [f"the log's steering angle reaches {math.degrees(reached):.1f} deg, beyond the simulated tractor's "
                 f"max_steer_angle {math.degrees(max_angle):.1f} deg: the simulator stops there"]
     return []

@@ -51,18 +51,28 @@ class Simulated:
     yaw_rate: np.ndarray
 
 
-def simulator_config(log: ValidationLog, profile: dict[str, dict[str, Any]], where: str) -> DynamicsConfig:
+def simulator_config(log: ValidationLog, profile: dict[str, dict[str, Any]], where: str) -> tuple[DynamicsConfig, list[str]]:
     """The simulated tractor: the bag's tractor (its dynamics parameters but its world) in the
     profile's world (every realism parameter the profile's, the ideal world's where it says
-    nothing), obeying the log's kind of steering command."""
+    nothing), obeying the log's kind of steering command; and what to know about playing the
+    log's commands open loop through it."""
     realism = {spec.name: spec.default for spec in REALISM_PARAMETERS}
     values = {**log.dynamics, **realism, **profile.get("dynamics_node", {})}
     values["command_interface"] = "ackermann" if log.steering_kind == ANGLE else "float64"
     values["driver_sensors"] = False
     try:
-        return DynamicsConfig.from_parameters(values)
+        config = DynamicsConfig.from_parameters(values)
     except (ValueError, TypeError) as exc:
         raise ConfigError(f"{where}: the simulated tractor cannot be built with this profile: {exc}") from exc
+    notes = []
+    delayed = float(values["steer_dead_time"]) > 0.0 or float(values["steer_lag"]) > 0.0
+    if log.steering_kind == ANGLE and delayed and not float(values.get("steer_servo_time_constant", 0.0)) > 0.0:
+        notes.append(f"{where}: angle targets without an angle servo (steer_servo_time_constant 0) but with the rate "
+                     "actuator's steer_dead_time/steer_lag: each target is a move planned from the angle now, which "
+                     "the dead time has not moved yet, so played open loop the simulated steering overshoots and "
+                     "may oscillate (a controller in the loop corrects it); give the profile the servo "
+                     "(docs/plant.md) for a tractor whose ECU follows angle targets")
+    return config, notes
 
 
 def simulate_window(config: DynamicsConfig, log: ValidationLog, window: Window) -> Simulated:
