@@ -24,6 +24,12 @@ dynamics_node:
     steer_lag: 0.0  # Steering actuator: first-order time constant; a number in [0, 5] s
     steer_backlash: 0.0  # Steering linkage play (total); a number in [0, 0.2] rad
     steer_offset: 0.0  # Steering calibration error: the wheels stand at the measured angle plus this; a number in [-0.2, 0.2] rad
+    steer_servo_time_constant: 0.0  # Steering angle servo (ackermann, isobus, twist): first lag tau1 of the ECU's angle loop (0: no servo, an angle target is a move at the commanded angle velocity); a number in [0, 5] s
+    steer_servo_second_time_constant: 0.0  # Steering angle servo: second lag tau2 (0: first order); a number in [0, 5] s
+    steer_servo_dead_time: 0.0  # Steering angle servo: dead time Td from a target to the valve's response; a number in [0, 2] s
+    steer_servo_rate_limit: 0.0  # Steering angle servo: rate limit R (0: the tractor's max_steer_rate); a number in [0, 10] rad/s
+    steer_servo_dead_band: 0.0  # Steering angle servo: dead band d, half-width (the valve stays closed while |error| <= d); a number in [0, 0.1] rad
+    steer_servo_offset: 0.0  # Steering angle servo: where it settles minus its target (the ECU's zero against the sensor's); a number in [-0.2, 0.2] rad
     drive_lag: 0.0  # Drive: first-order time constant of the speed command; a number in [0, 5] s
     drive_dead_time: 0.0  # Drive: dead time of the speed command; a number in [0, 2] s
     slope: 0.0  # Terrain: inclination of the field; a number in [0, 0.6] rad

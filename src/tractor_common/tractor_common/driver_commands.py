@@ -70,6 +70,19 @@ def twist_creep_parameter() -> ParamSpec:
         "standstill; 0: send the speed as it is, and the wheels go straight at v = 0)", "m/s", 0.0, 1.0)
 
 
+ANGLE_TARGET_BASES = ("measured", "commanded")
+
+
+def angle_target_parameter() -> ParamSpec:
+    """The controller's ``angle_target_from`` row (:func:`ackermann_command`, :func:`twist_command`)."""
+    return ParamSpec(
+        "angle_target_from", "measured",
+        "ackermann, twist: what the steering-angle target starts from: measured (phi + v2 T, from the latest "
+        "measured angle: a driver that moves its wheels there at |v2|) or commanded (phi_c + v2 T / 2, from the "
+        "angle the rates sent so far ask for, at the middle of the period the target is held: a steering ECU with "
+        "its own angle servo, which lags its targets; as the ISOBUS bridge does)", choices=ANGLE_TARGET_BASES)
+
+
 def command_interface_parameter(node: str) -> ParamSpec:
     """The ``command_interface`` row of the controller and the dynamics node."""
     what = {
@@ -119,14 +132,16 @@ CREEP_ANGLE = 0.005
 
 
 def twist_command(stamp_ns: int, command: DriveCommand, measured_angle: float, period: float,
-                  max_angle: float, wheelbase: float, creep_speed: float = 0.0) -> TwistCommand:
-    """The controller's command as a twist: omega = v tan(phi*) / L (eq. 1's yaw rate).
+                  max_angle: float, wheelbase: float, creep_speed: float = 0.0,
+                  base_angle: float | None = None) -> TwistCommand:
+    """The controller's command as a twist: omega = v tan(phi*) / L (eq. 1's yaw rate), phi*
+    integrated over ``period`` from ``base_angle`` (None: from the measured angle).
 
     A twist cannot steer at standstill (v = 0 makes omega = 0 and the driver straightens the
     wheels), so while the wheels must still turn by more than :data:`CREEP_ANGLE` and the
     commanded speed is below ``creep_speed`` [m/s], ``creep_speed`` is sent instead (forwards,
     or backwards for a reverse command): the tractor creeps while it steers."""
-    target = steering_angle_target(command.steer, measured_angle, period, max_angle)
+    target = steering_angle_target(command.steer, measured_angle if base_angle is None else base_angle, period, max_angle)
     speed = float(command.drive)
     if abs(speed) < creep_speed and abs(target - measured_angle) > CREEP_ANGLE:
         speed = -creep_speed if speed < 0.0 else creep_speed  # a zero of either sign: forwards

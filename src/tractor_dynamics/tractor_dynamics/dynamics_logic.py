@@ -19,6 +19,7 @@ from tractor_common.driver_commands import (
     command_interface_parameter,
     steering_angle_of_twist,
 )
+from tractor_common.errors import ConfigError
 from tractor_common.params import ParamSpec, ParamValue, tractor_parameter
 from tractor_common.samples import JointSample, OdometrySample
 from tractor_common.scenario import Pose2D
@@ -43,6 +44,7 @@ from tractor_dynamics.realism import (
     SteeringAngleSensor,
     SteeringSensorParams,
 )
+from tractor_dynamics.steering_servo import SteeringServo, SteeringServoParams
 
 _TRACTOR = TractorParams()
 _SERVO = ServoParams()
@@ -68,6 +70,12 @@ REALISM_PARAMETERS: tuple[ParamSpec, ...] = (
     ParamSpec("steer_lag", 0.0, "Steering actuator: first-order time constant", "s", 0.0, 5.0),
     ParamSpec("steer_backlash", 0.0, "Steering linkage play (total)", "rad", 0.0, 0.2),
     ParamSpec("steer_offset", 0.0, "Steering calibration error: the wheels stand at the measured angle plus this", "rad", -0.2, 0.2),
+    ParamSpec("steer_servo_time_constant", 0.0, "Steering angle servo (ackermann, isobus, twist): first lag tau1 of the ECU's angle loop (0: no servo, an angle target is a move at the commanded angle velocity)", "s", 0.0, 5.0),
+    ParamSpec("steer_servo_second_time_constant", 0.0, "Steering angle servo: second lag tau2 (0: first order)", "s", 0.0, 5.0),
+    ParamSpec("steer_servo_dead_time", 0.0, "Steering angle servo: dead time Td from a target to the valve's response", "s", 0.0, 2.0),
+    ParamSpec("steer_servo_rate_limit", 0.0, "Steering angle servo: rate limit R (0: the tractor's max_steer_rate)", "rad/s", 0.0, 10.0),
+    ParamSpec("steer_servo_dead_band", 0.0, "Steering angle servo: dead band d, half-width (the valve stays closed while |error| <= d)", "rad", 0.0, 0.1),
+    ParamSpec("steer_servo_offset", 0.0, "Steering angle servo: where it settles minus its target (the ECU's zero against the sensor's)", "rad", -0.2, 0.2),
     ParamSpec("drive_lag", 0.0, "Drive: first-order time constant of the speed command", "s", 0.0, 5.0),
     ParamSpec("drive_dead_time", 0.0, "Drive: dead time of the speed command", "s", 0.0, 2.0),
     ParamSpec("slope", 0.0, "Terrain: inclination of the field", "rad", 0.0, 0.6),
@@ -111,6 +119,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
 # the ECU on an in-process virtual bus).
 ECU_BUS_PARAMETERS = can_bus_parameters("udp_multicast", SIL_CAN_GROUP)
 PARAMETERS += ECU_BUS_PARAMETERS
+# SteeringServoParams' fields in order, each the row steer_servo_<field>.
+SERVO_FIELDS = ("time_constant", "second_time_constant", "dead_time", "rate_limit", "dead_band", "offset")
 
 
 @dataclass(frozen=True)
@@ -128,6 +138,7 @@ class DynamicsConfig:
     sensor: SensorParams = SensorParams()
     actuators: ActuatorParams = ActuatorParams()
     steering_sensor: SteeringSensorParams = SteeringSensorParams()
+    steering_servo: SteeringServoParams = SteeringServoParams()  # the ECU's angle servo (off: time_constant 0)
     command_interface: str = "float64"  # float64 | ackermann | twist (tractor_common.driver_commands)
     driver_wheelbase: float = 2.0  # the wheelbase a twist driver is configured with [m] (the nominal one)
     driver_sensors: GnssParams | None = None  # a real tractor's raw sensors (driver_sensors: true)
@@ -151,6 +162,10 @@ class DynamicsConfig:
             "speed_noise", "yaw_rate_noise", "latency", "float_start", "float_duration", "float_position_noise", "seed")})
         actuators = ActuatorParams(float(v["steer_dead_time"]), float(v["steer_lag"]), float(v["steer_backlash"]),
                                    float(v["drive_lag"]), float(v["drive_dead_time"]))
+        conflict = servo_conflict(v)
+        if conflict is not None:
+            raise ConfigError(f"dynamics_node: {conflict}")
+        steering_servo = SteeringServoParams(*(float(v[f"steer_servo_{f}"]) for f in SERVO_FIELDS))
         servo = ServoParams(
             k_v=v["servo_k_v"], ki_v=v["servo_ki_v"], k_sigma=v["servo_k_sigma"],
             ki_sigma=v["servo_ki_sigma"], tau_v_max=v["tau_v_max"], tau_sigma_max=v["tau_sigma_max"],
@@ -168,6 +183,7 @@ class DynamicsConfig:
             actuators=actuators,
             steering_sensor=SteeringSensorParams(float(v["steer_sensor_noise"]), float(v["steer_sensor_resolution"]),
                                                  int(v["sensor_seed"])),
+            steering_servo=steering_servo,
             command_interface=str(v.get("command_interface", "float64")),
             driver_wheelbase=float(v["wheelbase"]),
             driver_sensors=_driver_sensors(v, sensor) if v.get("driver_sensors") else None,
@@ -181,6 +197,18 @@ class DynamicsConfig:
     @property
     def publish_period_ns(self) -> int:
         return seconds_to_ns(1.0 / self.publish_rate)
+
+
+def servo_conflict(values: Mapping[str, ParamValue]) -> str | None:
+    """Why these dynamics parameters cannot go together, or None: the angle servo on
+    (steer_servo_time_constant > 0) while the rate actuator has its own dead time or lag (the
+    servo's dead time and time constants take their place; backlash and the rest stay)."""
+    tau = float(values.get("steer_servo_time_constant", 0.0))
+    dead, lag = (float(values.get(key, 0.0)) for key in ("steer_dead_time", "steer_lag"))
+    if tau > 0.0 and (dead > 0.0 or lag > 0.0):
+        return (f"steer_servo_time_constant {tau:g} s (the angle servo) with steer_dead_time {dead:g} s and steer_lag "
+                f"{lag:g} s (the rate actuator's): expected steer_dead_time and steer_lag 0 while the servo is on")
+    return None
 
 
 def _driver_sensors(v: Mapping[str, ParamValue], sensor: SensorParams) -> GnssParams:
@@ -223,6 +251,12 @@ class DynamicsLogic:
         # A driver's steering-angle command (ackermann, twist) as the move it plans when the
         # command arrives: this rate [rad/s] until the angle left [rad] is covered (None: float64).
         self.steer_move: tuple[float, float] | None = None
+        # With steer_servo_time_constant > 0 every angle target (ackermann, isobus's ECU, twist)
+        # goes through the ECU's angle servo instead (steering_servo.py), which gives the rate
+        # command of each step; float64's rate commands reach the plant as they are.
+        servo = config.steering_servo
+        self.servo = (SteeringServo(servo, config.physics_dt, config.plant.tractor.max_steer_rate)
+                      if servo.enabled and config.command_interface != "float64" else None)
 
     def on_drive(self, value: float, now_ns: int) -> bool:
         """A new /tractor/cmd/drive value [m/s]; non-finite values are counted and ignored."""
@@ -245,7 +279,8 @@ class DynamicsLogic:
         velocity (0: at the steering's rate limit). Non-finite values are counted and ignored."""
         limit = self.config.plant.tractor.max_steer_rate
         velocity = min(abs(command.steering_angle_velocity), limit) or limit
-        return self.on_steering_target(command.steering_angle, velocity, now_ns) and self.on_drive(command.speed, now_ns)
+        return self.on_steering_target(command.steering_angle, velocity, now_ns,
+                                       rate_cap=abs(command.steering_angle_velocity)) and self.on_drive(command.speed, now_ns)
 
     def on_twist(self, command: TwistCommand, now_ns: int) -> bool:
         """A steering controller's twist: phi* = atan(omega L / v), 0 at standstill
@@ -257,14 +292,21 @@ class DynamicsLogic:
         return self.on_steering_target(target, self.config.plant.tractor.max_steer_rate, now_ns) and self.on_drive(
             command.speed, now_ns)
 
-    def on_steering_target(self, target: float, velocity: float, now_ns: int, in_flight: float = 0.0) -> bool:
+    def on_steering_target(self, target: float, velocity: float, now_ns: int, in_flight: float = 0.0,
+                           rate_cap: float = 0.0) -> bool:
         """A driver's steering-angle target [rad], moved to at ``velocity`` [rad/s] (the
         ISOBUS steering ECU's, an Ackermann or a twist command's) from the angle plus
-        ``in_flight`` [rad] (what the actuator will still turn); non-finite: ignored."""
+        ``in_flight`` [rad] (what the actuator will still turn); non-finite: ignored. With the
+        angle servo on, the servo follows the target instead, its rate limit lowered to
+        ``rate_cap`` [rad/s] if that is > 0 (an Ackermann command's steering_angle_velocity)."""
         if not (math.isfinite(target) and math.isfinite(velocity)):
             self.rejected += 1
             return False
         limit = self.config.plant.tractor.max_steer_angle
+        if self.servo is not None:  # the ECU's angle loop follows it
+            self.servo.hold(min(max(target, -limit), limit), rate_cap)
+            self.last_steer_ns = now_ns
+            return True
         # From the measured angle to the target at the velocity, then hold: the move is planned
         # once (the controller closes the loop with its next command), so the actuator's dead
         # time and lag act on it as on a rate command.
@@ -297,8 +339,12 @@ class DynamicsLogic:
             if not self._stopped_by_watchdog and self.last_drive_ns is not None:
                 self.watchdog_trips += 1
             self._stopped_by_watchdog = True
+            if self.servo is not None:
+                self.servo.reset()  # the ECU disengages: the wheels hold, a new target starts afresh
             return 0.0, 0.0
         self._stopped_by_watchdog = False
+        if self.servo is not None:
+            return self.drive, self.servo.rate(self.state[3])
         if self.steer_move is not None:  # a driver's angle command: the next part of its move
             rate, left = self.steer_move
             step = min(abs(rate) * self.config.physics_dt, left)

@@ -80,19 +80,27 @@ def identity(logic: ControllerLogic) -> dict[str, str]:
 
 
 def driver_command(logic: ControllerLogic, record: CommandRecord, interface: str,
-                   creep_speed: float = 0.0) -> tuple[str, AckermannCommand | TwistCommand] | None:
+                   creep_speed: float = 0.0, angle_from: str = "measured") -> tuple[str, AckermannCommand | TwistCommand] | None:
     """(topic key, sample) of the command in a driver's form (``command_interface``), published
     after the two Float64 commands; ``None`` for ``float64``. The steering-angle target is the
-    rate command integrated over one control period from the latest measured angle;
+    rate command integrated over one control period from the latest measured angle, or
+    (``angle_from`` ``commanded``, ``angle_target_from``) over half a period from the angle the
+    rates sent before it ask for (the command log's ``commanded_angle``; the measured angle
+    before the first): what a steering ECU with its own angle servo must be sent, since its
+    wheels lag the targets and a target planned from them would ask for ever less;
     ``creep_speed`` is the twist's ``twist_creep_speed``."""
     if interface in ("float64", "isobus"):  # isobus: the guidance bridge takes the Float64 commands
         return None
     config = logic.config.improved  # the shared tractor geometry (wheelbase, limits)
     measured = logic.joints.steer_angle if logic.joints is not None else 0.0
     period = 1.0 / logic.config.control_rate
+    base = None
+    if angle_from == "commanded":
+        base, period = (measured if record.commanded_angle is None else record.commanded_angle), 0.5 * period
     if interface == "ackermann":
-        return "cmd_ackermann", ackermann_command(record.stamp_ns, record.command, measured, period, config.max_steer_angle)
+        return "cmd_ackermann", ackermann_command(record.stamp_ns, record.command, measured if base is None else base,
+                                                  period, config.max_steer_angle)
     if interface == "twist":
         return "cmd_twist", twist_command(record.stamp_ns, record.command, measured, period, config.max_steer_angle,
-                                          config.wheelbase, creep_speed)
+                                          config.wheelbase, creep_speed, base)
     raise ValueError(f"command_interface: expected float64, ackermann, twist or isobus, got {interface!r}")

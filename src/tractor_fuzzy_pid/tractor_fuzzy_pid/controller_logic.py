@@ -18,7 +18,12 @@ from math import isfinite
 from typing import Any
 
 from tractor_common.angles import NS_PER_S, seconds_to_ns
-from tractor_common.driver_commands import INTERFACE_DELAY, command_interface_parameter, twist_creep_parameter
+from tractor_common.driver_commands import (
+    INTERFACE_DELAY,
+    angle_target_parameter,
+    command_interface_parameter,
+    twist_creep_parameter,
+)
 from tractor_common.params import ParamSpec, ParamValue, tractor_parameter
 from tractor_common.samples import (
     CommandRecord,
@@ -164,7 +169,8 @@ PARAMETERS: tuple[ParamSpec, ...] = (
     + _dataclass_specs("along", IMPROVED_ALONG_LOOP, "improved along-track loop")
     + _dataclass_specs("lateral", IMPROVED_LATERAL_LOOP, "improved lateral loop")
     + _dataclass_specs("baseline", BaselineParams(), "pure pursuit / Stanley")
-    + (command_interface_parameter("controller"), twist_creep_parameter())  # read by controller_io.driver_command
+    + (command_interface_parameter("controller"), twist_creep_parameter(),  # read by controller_io.driver_command
+       angle_target_parameter())
 )
 
 

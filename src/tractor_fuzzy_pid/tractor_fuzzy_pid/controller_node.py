@@ -31,6 +31,7 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             self.config = ControllerConfig.from_parameters(values)
             self.logic = ControllerLogic(self.config, values=values)
             self.interface, self.creep_speed = str(values["command_interface"]), float(values["twist_creep_speed"])
+            self.angle_from = str(values["angle_target_from"])
             self.types = ros_message_types(ACKERMANN_TYPES if self.interface == "ackermann" else ())
             topic = TOPIC_BY_KEY
             driver_keys = INTERFACE_TOPICS[self.interface] if self.interface != "float64" else ()
@@ -115,7 +116,8 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             if record is not None:
                 for key, message in controller_io.command_msgs(record, self.types):
                     self.pubs[key].publish(message)
-                driver = controller_io.driver_command(self.logic, record, self.interface, self.creep_speed)
+                driver = controller_io.driver_command(self.logic, record, self.interface, self.creep_speed,
+                                                      self.angle_from)
                 if driver is not None:  # the command in the driver's form (command_interface)
                     self.pubs[driver[0]].publish(ENCODE[driver[0]](driver[1], self.types))
 

@@ -15,9 +15,10 @@ from tractor_sil.config.files import config_dir, realism_path
 from tractor_sil.config.parameters import NODE_PARAMETERS, ConfigFiles, config_files, load_parameters
 
 # What a realism profile may tell the controller: only what a user identifies on the tractor
-# (a steering step gives its delay, a speed step the drive's lag); the world itself (noise,
+# (a steering step gives its delay, a speed step the drive's lag, and whether its ECU runs its
+# own angle servo, which wants targets from the commanded angle); the world itself (noise,
 # latency, slip, slope, mass, offset) it must not be told.
-IDENTIFIED_CONTROLLER_PARAMETERS = ("improved_actuation_delay", "improved_speed_lead")
+IDENTIFIED_CONTROLLER_PARAMETERS = ("improved_actuation_delay", "improved_speed_lead", "angle_target_from")
 
 
 def load_realism(path: Path) -> dict[str, dict[str, ParamValue]]:
@@ -27,7 +28,7 @@ def load_realism(path: Path) -> dict[str, dict[str, ParamValue]]:
     launchers pass the same file to the nodes with --params-file."""
     from tractor_common.params import unknown_parameter
     from tractor_common.yaml_file import read_yaml
-    from tractor_dynamics.dynamics_logic import REALISM_PARAMETERS
+    from tractor_dynamics.dynamics_logic import REALISM_PARAMETERS, servo_conflict
 
     allowed = {
         "dynamics_node": {spec.name: spec for spec in REALISM_PARAMETERS},
@@ -51,6 +52,9 @@ def load_realism(path: Path) -> dict[str, dict[str, ParamValue]]:
             if key not in specs:
                 raise unknown_parameter(key, sorted(specs), f"{path}: {node} (a realism profile)")
             result[node][key] = specs[key].check(value, f"{path}: {node}")
+    conflict = servo_conflict(result["dynamics_node"])
+    if conflict is not None:
+        raise ConfigError(f"{path}: dynamics_node: {conflict}")
     return result
 
 

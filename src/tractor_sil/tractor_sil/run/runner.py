@@ -365,12 +365,13 @@ class Simulation:
 
         interface = str(self.parameters["controller_node"].get("command_interface", "float64"))
         creep = float(self.parameters["controller_node"].get("twist_creep_speed", 0.0))
+        angle_from = str(self.parameters["controller_node"].get("angle_target_from", "measured"))
 
         def publish_commands(record: CommandRecord | None, now: int) -> None:
             if record is not None:
                 for key, value in controller_io.command_samples(record, with_log=recording):
                     bus.publish(topic[key], now, value)
-                driver = controller_io.driver_command(controller, record, interface, creep)
+                driver = controller_io.driver_command(controller, record, interface, creep, angle_from)
                 if driver is not None:  # a driver's form of the command (command_interface)
                     bus.publish(topic[driver[0]], now, driver[1])
 
