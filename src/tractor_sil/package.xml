@@ -25,7 +25,7 @@
   <exec_depend>python3-shapely</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <!-- no rosdep key, pip-installed (requirements.txt): rosbags and mcap (bags without ROS), optuna
-       and cmaes (tune); optional: dask (sweeps on a cluster) and pyarrow (results.parquet) -->
+       and cmaes (tune), pynmeagps (import-log of an NMEA 0183 recording); optional: dask (sweeps on a cluster) and pyarrow (results.parquet) -->
 
   <test_depend>python3-pytest</test_depend>
 

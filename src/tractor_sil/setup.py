@@ -32,7 +32,7 @@ setup(
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
         *config_data_files(),
     ],
-    install_requires=["tractor_common", "tractor_dynamics", "tractor_path_planner", "tractor_fuzzy_pid", "tractor_driver", "rosbags>=0.11.9", "mcap>=1.1", "zstandard>=0.21", "matplotlib>=3.5", "shapely>=2.0", "tqdm>=4.60", "optuna>=4.0", "cmaes>=0.12", "scipy>=1.10", "numpy>=1.24", "pyyaml"],
+    install_requires=["tractor_common", "tractor_dynamics", "tractor_path_planner", "tractor_fuzzy_pid", "tractor_driver", "rosbags>=0.11.9", "mcap>=1.1", "zstandard>=0.21", "matplotlib>=3.5", "shapely>=2.0", "tqdm>=4.60", "optuna>=4.0", "cmaes>=0.12", "scipy>=1.10", "numpy>=1.24", "pyyaml", "pynmeagps>=1.0"],
     # sweeps and tuning on a Dask cluster (--scheduler), and results.parquet beside results.csv
     extras_require={"dask": ["dask[distributed]>=2024.1"], "parquet": ["pyarrow>=14"]},
     zip_safe=True,

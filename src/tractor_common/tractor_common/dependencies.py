@@ -27,6 +27,7 @@ DISTRIBUTIONS: dict[str, tuple[str, str | None]] = {
     "skfuzzy": ("scikit-fuzzy", None),
     "distributed": ("dask", None),
     "pyarrow": ("pyarrow", None),
+    "pynmeagps": ("pynmeagps", None),
 }
 
 

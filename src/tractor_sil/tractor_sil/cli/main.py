@@ -1,5 +1,5 @@
 """``tractor-sil``: run a scenario, report on, replay or identify from a bag, benchmark, list scenarios
-and parameters.
+and parameters, import a tractor's own log (and export a bag as one).
 
 Exit status: 0 success, 1 a check failed (``replay`` found a difference), 2 bad input (the
 message names the file, key or topic), 130 interrupted (the bag and metrics are still written).
@@ -178,8 +178,10 @@ def build_parser() -> argparse.ArgumentParser:
     params.set_defaults(func=cmd_params)
 
     from tractor_sil.cli.field_commands import add_plan_parser
+    from tractor_sil.cli.log_commands import add_log_parsers
 
     add_plan_parser(sub)
+    add_log_parsers(sub)
 
     scenarios = sub.add_parser("scenarios", help="list the scenario files with their length and duration")
     scenarios.set_defaults(func=cmd_scenarios)

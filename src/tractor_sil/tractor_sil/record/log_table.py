@@ -1,0 +1,44 @@
+"""A foreign log read into SI arrays (:class:`LogTable`): what the CSV and NMEA readers give the
+bag writer, and the errors they raise."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from tractor_common.errors import ConfigError
+
+LOG_NODE = "log_import"
+# Every signal a log may carry, in the order the summary names them.
+SIGNALS = ("time", "steering_command", "steering_angle", "speed", "speed_command", "position", "heading",
+           "yaw_rate", "roll", "pitch", "wheel_speed", "engaged", "direction")
+MISSING_CELLS = ("", "na", "n/a", "nan", "null", "none", "-")
+
+
+class LogError(ConfigError):
+    """A log cannot be imported; the message names the file, the line and the column."""
+
+
+@dataclass
+class LogTable:
+    """A log's rows in SI, ready for the bag: what :func:`read_log` returns.
+
+    ``values`` holds the signals present: ``steering_command`` (rad, 1/m or rad/s by the
+    command's kind), ``steering_angle`` [rad], ``speed`` and ``speed_command`` [m/s, negative
+    in reverse], ``east``/``north`` [m] (the antenna, ENU), ``heading`` [rad, ENU yaw],
+    ``yaw_rate`` [rad/s], ``roll``/``pitch`` [rad], ``wheel_speed`` [rad/s], ``engaged`` and
+    ``reverse`` (0/1).
+    """
+
+    source: Path
+    kind: str  # "csv" | "nmea"
+    time_ns: np.ndarray  # int64 log time of each row
+    values: dict[str, np.ndarray]
+    present: list[str]  # of SIGNALS
+    rows: int  # data rows in the file
+    dropped: int = 0  # rows left out: a cell without a number (NaN, empty)
+    delimiter: str = ""
+    origin: tuple[float, float] | None = None  # latitude, longitude of the odom origin (a geodetic log)
+    notes: list[str] = field(default_factory=list)
