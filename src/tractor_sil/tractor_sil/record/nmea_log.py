@@ -86,12 +86,14 @@ def read_nmea_log(path: Path, cmap: ColumnMap) -> LogTable:
     if bad:
         notes.append(f"{bad} sentences failed their checksum or fields' check and were left out")
     start = datetime.datetime.combine(date or datetime.date(1970, 1, 1), datetime.time(0), datetime.timezone.utc)
-    time_ns, day = [], 0
+    time_ns: list[int] = []
+    day, previous = 0, None
     for epoch in epochs:
         tod = epoch["tod"]
         ns = ((tod.hour * 60 + tod.minute) * 60 + tod.second) * 1_000_000_000 + tod.microsecond * 1000
-        if time_ns and ns + day * DAY_NS < time_ns[-1] - DAY_NS // 2:
+        if previous is not None and ns < previous - DAY_NS // 2:
             day += 1  # past midnight
+        previous = ns
         time_ns.append(int(start.timestamp()) * 1_000_000_000 + ns + day * DAY_NS)
     values: dict[str, np.ndarray] = {}
     present = ["time"]
