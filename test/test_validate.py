@@ -10,21 +10,25 @@ import numpy as np
 import pytest
 
 from tractor_common.topics import TOPIC_BY_KEY
-from tractor_sil.analyse.validate.pipeline import validate_bag
+from tractor_sil.analyse.validate.log import log_from_bag
+from tractor_sil.analyse.validate.pipeline import validate_bag, validate_log
 from tractor_sil.cli.main import main
 from tractor_sil.config.files import realism_path
 from tractor_sil.config.realism import load_realism
 from tractor_sil.record.bag import BagRecorder, read_bag, typestore
 
+ROOT = Path(__file__).resolve().parents[1]
 ACKERMANN = "/**:\n  ros__parameters:\n    command_interface: ackermann\n"
 
 
-def noisy_profile(path: Path) -> Path:
-    """rtk's world without its rate actuator's dead time and lag: its sensors' noise, the drive's
-    lag, the tyres' slip."""
-    text = realism_path("rtk").read_text(encoding="utf-8")
-    path.write_text("\n".join(line for line in text.splitlines()
-                              if not line.strip().startswith(("steer_dead_time", "steer_lag"))) + "\n", encoding="utf-8")
+def slower_servo(path: Path) -> Path:
+    """servo.yaml with twice its dead time and a lag more than twice as long: a slower steering."""
+    text = realism_path("servo").read_text(encoding="utf-8")
+    text = text.replace("steer_servo_time_constant: 0.13 ", "steer_servo_time_constant: 0.3 ")
+    text = text.replace("steer_servo_dead_time: 0.1 ", "steer_servo_dead_time: 0.2 ")
+    path.write_text(text, encoding="utf-8")
+    world = load_realism(path)["dynamics_node"]
+    assert (world["steer_servo_dead_time"], world["steer_servo_time_constant"]) == (0.2, 0.3)
     return path
 
 
@@ -41,9 +45,9 @@ def record(out: Path, realism: str, *extra: str, ackermann: bool = True, duratio
 
 @pytest.fixture(scope="module")
 def noisy(tmp_path_factory) -> tuple[Path, Path]:
+    """An angle-commanded tractor with an angle servo and rtk's sensors (servo.yaml), recorded."""
     folder = tmp_path_factory.mktemp("validate")
-    profile = noisy_profile(folder / "noisy.yaml")
-    return record(folder / "run", str(profile)), profile
+    return record(folder / "run", "servo"), realism_path("servo")
 
 
 def test_a_bag_validated_against_its_own_world_agrees_to_its_sensor_noise(noisy):
@@ -52,24 +56,29 @@ def test_a_bag_validated_against_its_own_world_agrees_to_its_sensor_noise(noisy)
     assert len(result.windows) == 6 and result.steering == "/tractor/cmd/ackermann angle targets"
     o = result.overall
     assert o["steering_angle"]["nrmse"] < 0.02 and o["yaw_rate"]["nrmse"] < 0.05 and o["heading"]["nrmse"] < 0.01
-    # What remains is the log's noise: the steering sensor's (white noise and its resolution's
-    # rounding, uniform: q / sqrt(12)) and the gyro's, each sample against a noise-free simulation.
+    # What remains is the log's noise, each sample against a noise-free simulation: the steering
+    # sensor's (white noise and its resolution's rounding, uniform: q / sqrt(12)) and the gyro's.
     world = load_realism(profile)["dynamics_node"]
     steering_noise = math.hypot(world["steer_sensor_noise"], world["steer_sensor_resolution"] / math.sqrt(12.0))
     assert o["steering_angle"]["rms"] == pytest.approx(steering_noise, rel=0.25)
     assert o["yaw_rate"]["rms"] == pytest.approx(world["sensor_yaw_rate_noise"], rel=0.25)
-    # the heading: the logged heading's noise, and the start's (each window starts on a noisy heading)
-    assert o["heading"]["rms"] == pytest.approx(math.sqrt(2.0) * world["sensor_heading_noise"], rel=0.35)
+    # the heading: the logged heading's white noise and its wandering bias (steady spread
+    # walk sqrt(T / 2)), which the window's start (a line through the log) mostly leaves out
+    bias = world["sensor_heading_bias_walk"] * math.sqrt(world["sensor_bias_time_constant"] / 2.0)
+    assert o["heading"]["rms"] == pytest.approx(math.hypot(world["sensor_heading_noise"], bias), rel=0.25)
     assert o["position_drift"]["max_m"] < 0.06  # 1 cm noise at the start and the end, a 5 mm wandering bias
 
 
-def test_against_another_world_the_scores_are_clearly_larger(noisy):
+def test_against_another_world_the_scores_are_clearly_larger(noisy, tmp_path):
     bag, profile = noisy
     own = validate_bag(bag, str(profile), 5.0).overall
-    ideal = validate_bag(bag, "ideal", 5.0).overall  # no slip, no drive lag
-    assert ideal["yaw_rate"]["nrmse"] > 4 * own["yaw_rate"]["nrmse"]
-    assert ideal["heading"]["nrmse"] > 4 * own["heading"]["nrmse"]
-    assert ideal["position_drift"]["max_m"] > 2 * own["position_drift"]["max_m"]
+    slower = validate_bag(bag, str(slower_servo(tmp_path / "slower.yaml")), 5.0).overall
+    ideal = validate_bag(bag, "ideal", 5.0).overall  # no servo: the wheels at the target at the rate limit, no slip
+    for other in (slower, ideal):
+        assert other["steering_angle"]["nrmse"] > 10 * own["steering_angle"]["nrmse"]
+        assert other["yaw_rate"]["nrmse"] > 4 * own["yaw_rate"]["nrmse"]
+        assert other["heading"]["nrmse"] > 4 * own["heading"]["nrmse"]
+        assert other["position_drift"]["max_m"] > 2 * own["position_drift"]["max_m"]
 
 
 def test_rate_commands_play_open_loop_too(tmp_path):
@@ -104,7 +113,9 @@ def test_only_the_engaged_time_is_played(tmp_path):
     assert starts == pytest.approx([0.0, 5.0, 14.0, 19.0])
     assert all(not (8.0 < r.start_s + r.duration_s / 2 < 14.0) for r in result.windows)
     assert any("not engaged left out" in note for note in result.notes)
-    assert result.overall["steering_angle"]["nrmse"] < 1e-3  # the ideal world replays itself
+    # the ideal world replays itself, but for the start state: a parabola through the log about
+    # each window's start, which misses a kink (the steering reaching its rate limit) by a little
+    assert result.overall["steering_angle"]["nrmse"] < 5e-3 and result.overall["yaw_rate"]["nrmse"] < 1e-2
 
 
 def test_a_window_shorter_than_a_few_samples_is_skipped_and_said(noisy):
@@ -151,10 +162,58 @@ def test_bad_options_are_one_line_and_exit_2(noisy, tmp_path, capsys):
 
 
 def test_the_simulation_starts_each_window_on_the_logs_state(noisy):
+    """From the log's state, its sensors' noise filtered out: closer to the true tractor's
+    (/tractor/ground_truth/odom, which validate never reads) than the sample there."""
     bag, profile = noisy
     result = validate_bag(bag, str(profile), 5.0)
+    truth = {m.log_time_ns: m.message.pose.pose.position.x
+             for m in read_bag(bag, ["/tractor/ground_truth/odom"]).messages}
+    start_error, sample_error = [], []
     for r in result.windows:
-        assert r.simulated["x"][0] == pytest.approx(r.logged["x"][0], abs=1e-9)
-        assert r.simulated["heading"][0] == pytest.approx(r.logged["heading"][0], abs=1e-9)
-        assert r.simulated["steering_angle"][0] == pytest.approx(r.logged["steering_angle"][0], abs=1e-9)
+        assert r.simulated["x"][0] == pytest.approx(r.logged["x"][0], abs=0.03)  # 1 cm noise
+        assert r.simulated["heading"][0] == pytest.approx(r.logged["heading"][0], abs=math.radians(0.5))
+        assert r.simulated["steering_angle"][0] == pytest.approx(r.logged["steering_angle"][0], abs=math.radians(0.3))
+        true_x = truth[round(r.odom_t[0] * 1e9)]
+        start_error.append(abs(r.simulated["x"][0] - true_x))
+        sample_error.append(abs(r.logged["x"][0] - true_x))
+    assert np.mean(start_error) < 0.7 * np.mean(sample_error)
     assert np.all(np.diff([r.start_s for r in result.windows]) == pytest.approx(5.0))
+
+
+def test_an_imported_log_validates_through_the_csv_path(noisy, tmp_path):
+    """runner bag -> export-log CSV (an ECU's columns) -> import-log -> validate: a log's bag
+    (absolute times, no drive command, no angle velocity in its targets) plays as the runner's."""
+    bag, profile = noisy
+    columns = tmp_path / "ecu.yaml"
+    text = (ROOT / "config" / "logs" / "example.yaml").read_text(encoding="utf-8")
+    columns.write_text(text.replace("tractor: {wheelbase: 2.9}", "tractor: {wheelbase: 2.0}"), encoding="utf-8")
+    assert main(["export-log", str(bag), "--columns", str(columns), "--out", str(tmp_path / "log.csv"), "--quiet"]) == 0
+    assert main(["import-log", str(tmp_path / "log.csv"), "--columns", str(columns), "--out", str(tmp_path / "log"),
+                 "--quiet"]) == 0
+    imported = validate_bag(tmp_path / "log", str(profile), 5.0)
+    assert imported.drive.startswith("the logged speed, imposed") and any("wheelbase 2 m" in n for n in imported.notes)
+    assert imported.steering == "/tractor/cmd/ackermann angle targets" and len(imported.windows) == 6
+    # The runner's Ackermann targets carry the controller's rate as their angle velocity, which
+    # caps the servo's; a CSV has no such column, so the imported targets are followed at the
+    # servo's own limit; and it has no speed command, so the logged speed is imposed. Without the
+    # caps and with the speed imposed, the runner's bag scores as the imported one, window by
+    # window: what is left is the row clock (a target logged up to a row after it was sent).
+    runner = log_from_bag(bag)
+    runner.steering.values["velocity"][:] = 0.0
+    runner.drive = None
+    uncapped = validate_log(runner, str(profile), 5.0)
+    for a, b in zip(uncapped.windows, imported.windows):
+        assert a.start_s == pytest.approx(b.start_s)
+        for key in ("steering_angle", "yaw_rate", "heading"):
+            assert b.nrmse[key] == pytest.approx(a.nrmse[key], rel=0.2, abs=0.01), (a.start_s, key)
+        assert b.drift_m == pytest.approx(a.drift_m, abs=0.04)
+    # the same log on absolute epoch time (as an ECU writes it) validates the same, its windows'
+    # times counted from its start
+    rows = (tmp_path / "log.csv").read_text(encoding="utf-8").splitlines()
+    epoch = [rows[0]] + [",".join([str(int(r.split(",")[0]) + 1_766_400_000), *r.split(",")[1:]]) for r in rows[1:]]
+    (tmp_path / "epoch.csv").write_text("\n".join(epoch) + "\n", encoding="utf-8")
+    assert main(["import-log", str(tmp_path / "epoch.csv"), "--columns", str(columns), "--out", str(tmp_path / "epoch"),
+                 "--quiet"]) == 0
+    on_epoch = validate_bag(tmp_path / "epoch", str(profile), 5.0)
+    assert [r.start_s for r in on_epoch.windows] == pytest.approx([r.start_s for r in imported.windows])
+    assert on_epoch.overall == imported.overall

@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
+from typing import Any
 
 from tractor_common.errors import BagError, ConfigError
 from tractor_sil.analyse.validate.log import ValidationLog, log_from_bag
@@ -22,16 +23,39 @@ def validate_bag(bag: Path, realism: str, window_s: float = DEFAULT_WINDOW, out_
     """Play ``bag``'s commands through the simulated tractor of profile ``realism`` in windows of
     ``window_s``; with ``out_dir`` write validation.json (and validate.png) there, only once
     everything is computed."""
+    started = time.perf_counter()
+    profile = _profile(realism, window_s)  # a misspelt profile is said before the bag is read
+    log = log_from_bag(bag)
+    result = validate_log(log, realism, window_s, profile)
+    result.wall_time_s = time.perf_counter() - started
+    if out_dir is not None:
+        out_dir = Path(out_dir)
+        document = json.dumps(result.as_json(), indent=2, allow_nan=False) + "\n"
+        out_dir.mkdir(parents=True, exist_ok=True)
+        if plots:
+            from tractor_sil.analyse.validate.figure import write_figure
+
+            write_figure(result, log, out_dir / "validate.png")
+        (out_dir / "validation.json").write_text(document, encoding="utf-8")
+    return result
+
+
+def _profile(realism: str, window_s: float) -> tuple[Path, dict[str, dict[str, Any]]]:
     from tractor_sil.config.files import realism_path
     from tractor_sil.config.realism import load_realism
 
-    started = time.perf_counter()
     if not window_s > 0.0:
         raise ConfigError(f"--window: expected a duration > 0 s, got {window_s!r}")
-    profile_file = realism_path(realism)
-    profile = load_realism(profile_file)
-    log = log_from_bag(bag)
-    config, open_loop = simulator_config(log, profile, str(profile_file))
+    path = realism_path(realism)
+    return path, load_realism(path)
+
+
+def validate_log(log: ValidationLog, realism: str, window_s: float = DEFAULT_WINDOW,
+                 profile: tuple[Path, dict[str, dict[str, Any]]] | None = None) -> Validation:
+    """:func:`validate_bag` of a log already read (``profile``: the profile's file and values,
+    if already loaded)."""
+    profile_file, values = profile or _profile(realism, window_s)
+    config, open_loop = simulator_config(log, values, str(profile_file))
     stretches, notes = segments(log, config.command_timeout)
     if not stretches:
         raise BagError(f"{log.bag}: no stretch to validate: " + ("; ".join(notes) or "the tractor is never engaged"))
@@ -40,27 +64,13 @@ def validate_bag(bag: Path, realism: str, window_s: float = DEFAULT_WINDOW, out_
         raise BagError(f"{log.bag}: no window of {window_s:g} s holds {MIN_WINDOW_SAMPLES} odometry and joint samples "
                        "(a longer --window, or a log at a higher rate)")
     notes = log.notes + open_loop + notes + _range_notes(log, config.plant.tractor.max_steer_angle)
-    odom = log.odom.values
-    results = [compare_window(w, simulate_window(config, log, w), log.odom.t_ns, odom, log.joints.t_ns,
+    results = [compare_window(w, simulate_window(config, log, w), log.odom.t_ns, log.odom.values, log.joints.t_ns,
                               log.joints.values["angle"], log.origin_ns) for w in chosen]
-    overall = score(results)
     steering = (f"{log.steering_topic} angle targets" if log.steering_kind == "angle"
                 else f"{log.steering_topic} steering rates")
-    result = Validation(str(log.bag), profile_file.stem if realism == profile_file.stem else str(profile_file),
-                        window_s, steering, log.drive_source, results, overall,
-                        sum(r.duration_s for r in results), notes, skipped)
-    result.wall_time_s = time.perf_counter() - started
-    if out_dir is not None:
-        out_dir = Path(out_dir)
-        document = json.dumps(result.as_json(), indent=2, allow_nan=False) + "\n"
-        if plots:
-            from tractor_sil.analyse.validate.figure import write_figure
-
-            out_dir.mkdir(parents=True, exist_ok=True)
-            write_figure(result, log, out_dir / "validate.png")
-        out_dir.mkdir(parents=True, exist_ok=True)
-        (out_dir / "validation.json").write_text(document, encoding="utf-8")
-    return result
+    name = profile_file.stem if realism == profile_file.stem else str(profile_file)
+    return Validation(str(log.bag), name, window_s, steering, log.drive_source, results, score(results),
+                      sum(r.duration_s for r in results), notes, skipped)
 
 
 def _range_notes(log: ValidationLog, max_angle: float) -> list[str]:

@@ -7,7 +7,11 @@ the dynamics node's own logic, with the profile's realism and the bag's tractor.
 cannot give, the hidden states of the actuators (the commands inside a dead time, a lag's
 output), comes from a warm-up: the commands of up to :data:`WARM_UP` before the window are
 played with the plant held on the log's state, so the window starts with the command history
-the tractor had, not with an actuator at rest. The velocity servo's integrators are held at 0
+the tractor had, not with an actuator at rest. The state a window starts from is a parabola
+fitted through the log's samples within :data:`START_FIT` of its start, evaluated there: the
+sensors' white noise (and a steering sensor's rounding) would otherwise start every window off
+by that much, and an angle servo's dead band or a rate command would keep the offset for the
+window (a parabola, not a line: a line's value at the centre is off by the signal's curvature). The velocity servo's integrators are held at 0
 meanwhile (their value in steady tracking on the configured tractor): integrating against a
 plant held on the log, they would wind up on what the warm-up's first lagged commands miss.
 """
@@ -24,9 +28,10 @@ from tractor_common.driver_commands import AckermannCommand
 from tractor_common.errors import ConfigError
 from tractor_common.scenario import Pose2D
 from tractor_dynamics.dynamics_logic import REALISM_PARAMETERS, DynamicsConfig, DynamicsLogic
-from tractor_sil.analyse.validate.log import ANGLE, ValidationLog
+from tractor_sil.analyse.validate.log import ANGLE, Series, ValidationLog
 
 WARM_UP = 2.0  # [s] of commands played into the actuators, plant held on the log, before each window
+START_FIT = 0.15  # [s] half-width of the parabola fitted through the log's samples about a window's start
 
 
 @dataclass(frozen=True)
@@ -62,7 +67,7 @@ def simulator_config(log: ValidationLog, profile: dict[str, dict[str, Any]], whe
     values["driver_sensors"] = False
     try:
         config = DynamicsConfig.from_parameters(values)
-    except (ValueError, TypeError) as exc:
+    except (ConfigError, ValueError, TypeError) as exc:
         raise ConfigError(f"{where}: the simulated tractor cannot be built with this profile: {exc}") from exc
     notes = []
     delayed = float(values["steer_dead_time"]) > 0.0 or float(values["steer_lag"]) > 0.0
@@ -85,14 +90,18 @@ def simulate_window(config: DynamicsConfig, log: ValidationLog, window: Window) 
     origin = log.origin_ns
     held = {name: log.odom.at(name, grid, origin) for name in ("x", "y", "yaw", "speed")}
     held["angle"] = log.joints.at("angle", grid, origin)
+    start = {name: local_fit(log.odom, name, window.start_ns) for name in ("x", "y", "yaw", "speed")}
+    start["angle"] = local_fit(log.joints, "angle", window.start_ns)
     imposed = log.drive is None
     logic = DynamicsLogic(config, Pose2D(held["x"][0], held["y"][0], held["yaw"][0]), start_ns=int(grid[0]))
     deliver = _command_player(logic, log)
     out = np.empty((steps + 1 - warm_steps, 5))
     for k, now in enumerate(grid):
-        if k <= warm_steps:  # held on the log (the warm-up), and the window's start from the log's state
+        if k < warm_steps:  # held on the log (the warm-up)
             logic.state = (held["x"][k], held["y"][k], held["yaw"][k], held["angle"][k], held["speed"][k],
                            logic.state[5], 0.0, 0.0)
+        elif k == warm_steps:  # the window's start: the log's state
+            logic.state = (start["x"], start["y"], start["yaw"], start["angle"], start["speed"], logic.state[5], 0.0, 0.0)
         elif imposed:
             logic.state = (*logic.state[:4], held["speed"][k], *logic.state[5:])
         if k >= warm_steps:
@@ -137,6 +146,16 @@ def _command_player(logic: DynamicsLogic, log: ValidationLog):  # -> Callable[[i
         state["steer"] = last
 
     return deliver
+
+
+def local_fit(series: Series, name: str, at_ns: int, half_width: float = START_FIT) -> float:
+    """``name`` at ``at_ns`` from a least-squares parabola through the samples within
+    ``half_width`` [s] of it (interpolated where fewer than five are)."""
+    t = (series.t_ns - at_ns) / 1e9
+    near = np.abs(t) <= half_width
+    if np.count_nonzero(near) < 5:
+        return float(np.interp(0.0, t, series.values[name]))
+    return float(np.polyfit(t[near], series.values[name][near], 2)[-1])
 
 
 def wrap(angle: np.ndarray) -> np.ndarray:
