@@ -89,8 +89,9 @@ def read_bag_signals(bag: Path) -> BagSignals:
             wheel = (float(msg.velocity[names_.index(WHEEL_JOINT)])
                      if WHEEL_JOINT in names_ and len(msg.velocity) > names_.index(WHEEL_JOINT) else math.nan)
             rows[key].append((stamp_from_msg(msg.header.stamp), steer, wheel))
-        elif key == "cmd_ackermann":
-            rows[key].append((stamp_from_msg(msg.header.stamp), float(msg.drive.steering_angle), float(msg.drive.speed)))
+        elif key == "cmd_ackermann":  # in force from when it was sent (its stamp is the odometry it answers,
+            # which a localisation's latency delivered later): an ECU logs the target it has at each row
+            rows[key].append((message.log_time_ns, float(msg.drive.steering_angle), float(msg.drive.speed)))
         elif key in ("cmd_steer", "cmd_drive", "engaged"):
             rows[key].append((message.log_time_ns, float(msg.data)))
         elif key == "imu":
