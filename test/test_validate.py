@@ -217,3 +217,11 @@ def test_an_imported_log_validates_through_the_csv_path(noisy, tmp_path):
     on_epoch = validate_bag(tmp_path / "epoch", str(profile), 5.0)
     assert [r.start_s for r in on_epoch.windows] == pytest.approx([r.start_s for r in imported.windows])
     assert on_epoch.overall == imported.overall
+
+
+def test_a_bag_never_engaged_is_one_line_and_exit_2(tmp_path, capsys):
+    bag = record(tmp_path / "off", "ideal", "--disengage-at", "0", duration="3")
+    assert main(["validate", str(bag), "--realism", "ideal", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "never engaged" in err[0]
+    assert not (tmp_path / "o").exists()

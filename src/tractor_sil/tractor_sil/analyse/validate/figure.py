@@ -28,7 +28,7 @@ def write_figure(result: Validation, log: ValidationLog, path: Path) -> None:
               "yaw_rate": (odom_t, log.odom.values["yaw_rate"]), "heading": (odom_t, log.odom.values["yaw"])}
     for ax, (key, words, unit, factor) in zip(axes, SIGNALS):
         t, v = logged[key]
-        ax.plot(*decimate(t, v * factor), color="0.55", lw=0.9, label="log")
+        ax.plot(*decimate(t, v * factor), color="0.6", lw=2.0, label="log")
         for i, r in enumerate(result.windows):
             times = r.joint_t if key == "steering_angle" else r.odom_t
             simulated = r.simulated[key]
@@ -45,13 +45,13 @@ def write_figure(result: Validation, log: ValidationLog, path: Path) -> None:
         ax.grid(True, alpha=0.3)
     axes[0].legend(loc="upper right", fontsize=8)
     axes[-1].set_xlabel("time [s from the log's start]")
-    path_ax.plot(*decimate(log.odom.values["x"], log.odom.values["y"]), color="0.55", lw=1.0, label="log")
+    path_ax.plot(*decimate(log.odom.values["x"], log.odom.values["y"]), color="0.6", lw=2.0, label="log")
     for i, r in enumerate(result.windows):
         path_ax.plot(r.simulated["x"], r.simulated["y"], color="tab:red", lw=0.9,
                      label="simulated windows" if i == 0 else None)
         path_ax.plot(r.logged["x"][:1], r.logged["y"][:1], ".", color="tab:red", ms=4)
     d = result.overall["position_drift"]
-    path_ax.set(xlabel="x [m]", ylabel="y [m]", title=f"path: drift at a window's end mean {d['mean_m']:.3f} m, "
+    path_ax.set(xlabel="x [m]", ylabel="y [m]", title=f"path: drift at a window's end\nmean {d['mean_m']:.3f} m, "
                 f"worst {d['max_m']:.3f} m")
     path_ax.set_aspect("equal", adjustable="datalim")
     path_ax.grid(True, alpha=0.3)

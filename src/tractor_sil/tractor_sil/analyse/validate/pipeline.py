@@ -58,7 +58,10 @@ def validate_log(log: ValidationLog, realism: str, window_s: float = DEFAULT_WIN
     config, open_loop = simulator_config(log, values, str(profile_file))
     stretches, notes = segments(log, config.command_timeout)
     if not stretches:
-        raise BagError(f"{log.bag}: no stretch to validate: " + ("; ".join(notes) or "the tractor is never engaged"))
+        why = ("the tractor is never engaged (/tractor/engaged) where they all run" if log.engaged is not None else
+               f"they never run together without a gap longer than {config.command_timeout:g} s")
+        raise BagError(f"{log.bag}: nothing to validate: the odometry, the steering angle and the steering commands "
+                       f"overlap nowhere: {why}")
     chosen, skipped = windows(log, stretches, window_s)
     if not chosen:
         raise BagError(f"{log.bag}: no window of {window_s:g} s holds {MIN_WINDOW_SAMPLES} odometry and joint samples "
