@@ -3,17 +3,20 @@
 Each window starts from the log's state at its start (pose, heading and speed from the
 odometry, the steering angle from the joints) and plays the log's steering command and drive
 command (or imposes the logged speed) through :class:`~tractor_dynamics.dynamics_logic.DynamicsLogic`,
-the dynamics node's own logic, with the profile's realism and the bag's tractor. What the log
-cannot give, the hidden states of the actuators (the commands inside a dead time, a lag's
-output), comes from a warm-up: the commands of up to :data:`WARM_UP` before the window are
-played with the plant held on the log's state, so the window starts with the command history
-the tractor had, not with an actuator at rest. The state a window starts from is a parabola
-fitted through the log's samples within :data:`START_FIT` of its start, evaluated there: the
-sensors' white noise (and a steering sensor's rounding) would otherwise start every window off
-by that much, and an angle servo's dead band or a rate command would keep the offset for the
-window (a parabola, not a line: a line's value at the centre is off by the signal's curvature). The velocity servo's integrators are held at 0
-meanwhile (their value in steady tracking on the configured tractor): integrating against a
-plant held on the log, they would wind up on what the warm-up's first lagged commands miss.
+the dynamics node's own logic, with the profile's realism and the bag's tractor.
+
+What the log cannot give, the hidden states of the actuators and servos (the commands inside a
+dead time, a lag's output, the velocity servo's integrators), comes from a warm-up: the
+commands of up to :data:`WARM_UP` before the window are played with the pose and the steering
+angle held on the log (the angle a planned move or an angle servo works from) and the speed and
+the servos free, so the window starts with the command history the tractor had, not with an
+actuator at rest (a servo's integrator held against a speed pinned to the log would wind up).
+
+The state a window starts from is a parabola fitted through the log's samples within
+:data:`START_FIT` of its start, evaluated there: the sensors' white noise (and a steering
+sensor's rounding) would otherwise start every window off by that much, and an angle servo's
+dead band or a rate command would keep the offset for the window (a parabola, not a line: a
+line's value at the centre is off by the signal's curvature).
 """
 
 from __future__ import annotations
@@ -82,7 +85,7 @@ def simulator_config(log: ValidationLog, profile: dict[str, dict[str, Any]], whe
 
 def simulate_window(config: DynamicsConfig, log: ValidationLog, window: Window) -> Simulated:
     """The log's commands of ``window`` through the simulated tractor, from the log's state at
-    its start (after the warm-up, during which the plant is held on the log's state)."""
+    its start (after the warm-up, during which the pose and the steering angle are held on the log)."""
     dt = config.physics_dt_ns
     warm_steps = max(0, (window.start_ns - window.warm_start_ns) // dt)
     steps = warm_steps + max(1, -(-(window.end_ns - window.start_ns) // dt))
@@ -97,11 +100,11 @@ def simulate_window(config: DynamicsConfig, log: ValidationLog, window: Window) 
     deliver = _command_player(logic, log)
     out = np.empty((steps + 1 - warm_steps, 5))
     for k, now in enumerate(grid):
-        if k < warm_steps:  # held on the log (the warm-up)
-            logic.state = (held["x"][k], held["y"][k], held["yaw"][k], held["angle"][k], held["speed"][k],
-                           logic.state[5], 0.0, 0.0)
-        elif k == warm_steps:  # the window's start: the log's state
-            logic.state = (start["x"], start["y"], start["yaw"], start["angle"], start["speed"], logic.state[5], 0.0, 0.0)
+        if k < warm_steps:  # the warm-up: pose and steering angle held on the log, the speed from it at first
+            v1 = held["speed"][k] if k == 0 or imposed else logic.state[4]
+            logic.state = (held["x"][k], held["y"][k], held["yaw"][k], held["angle"][k], v1, *logic.state[5:])
+        elif k == warm_steps:  # the window's start: the log's state, the servos' as the warm-up left them
+            logic.state = (start["x"], start["y"], start["yaw"], start["angle"], start["speed"], *logic.state[5:])
         elif imposed:
             logic.state = (*logic.state[:4], held["speed"][k], *logic.state[5:])
         if k >= warm_steps:
