@@ -225,3 +225,24 @@ def test_a_bag_never_engaged_is_one_line_and_exit_2(tmp_path, capsys):
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "never engaged" in err[0]
     assert not (tmp_path / "o").exists()
+
+
+def test_a_signal_the_log_lacks_is_not_scored(noisy, tmp_path):
+    """A log without a gyro: import-log writes no yaw rate (0 in the odometry), validate says so."""
+    from tractor_sil.analyse.validate.report import summary_lines
+
+    bag, profile = noisy
+    columns = tmp_path / "no_gyro.yaml"
+    text = (ROOT / "config" / "logs" / "example.yaml").read_text(encoding="utf-8")
+    columns.write_text("\n".join(line for line in text.replace("wheelbase: 2.9", "wheelbase: 2.0").splitlines()
+                                 if not line.startswith("yaw_rate:")) + "\n", encoding="utf-8")
+    assert main(["export-log", str(bag), "--columns", str(columns), "--out", str(tmp_path / "log.csv"), "--quiet"]) == 0
+    assert main(["import-log", str(tmp_path / "log.csv"), "--columns", str(columns), "--out", str(tmp_path / "log"),
+                 "--quiet"]) == 0
+    result = validate_bag(tmp_path / "log", str(profile), 5.0, tmp_path / "out")
+    assert result.overall["yaw_rate"]["not_in_log"] and all(r.nrmse["yaw_rate"] is None for r in result.windows)
+    assert result.overall["steering_angle"]["nrmse"] < 0.2 and result.overall["heading"]["nrmse"] is not None
+    assert "yaw rate: not in the log, not scored" in summary_lines(result)
+    assert any("no yaw rate" in note for note in result.notes)
+    document = json.loads((tmp_path / "out" / "validation.json").read_text(encoding="utf-8"))
+    assert document["overall"]["yaw_rate"]["nrmse"] is None and document["windows"][0]["rms"]["yaw_rate"] is None

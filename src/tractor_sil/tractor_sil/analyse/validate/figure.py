@@ -40,7 +40,8 @@ def write_figure(result: Validation, log: ValidationLog, path: Path) -> None:
         for r in result.windows:
             ax.axvline(r.start_s, color="0.85", lw=0.6, zorder=0)
         o = result.overall[key]
-        quality = f"NRMSE {o['nrmse']:.3f}, worst window {o['worst_window_nrmse']:.3f}" if o["nrmse"] is not None else "NRMSE n/a"
+        quality = (f"NRMSE {o['nrmse']:.3f}, worst window {o['worst_window_nrmse']:.3f}" if o["nrmse"] is not None
+                   else "not in the log, not scored" if o.get("not_in_log") else "NRMSE n/a")
         ax.set(ylabel=f"{words} [{unit}]", title=f"{words}: {quality}")
         ax.grid(True, alpha=0.3)
     axes[0].legend(loc="upper right", fontsize=8)
@@ -51,8 +52,9 @@ def write_figure(result: Validation, log: ValidationLog, path: Path) -> None:
                      label="simulated windows" if i == 0 else None)
         path_ax.plot(r.logged["x"][:1], r.logged["y"][:1], ".", color="tab:red", ms=4)
     d = result.overall["position_drift"]
-    path_ax.set(xlabel="x [m]", ylabel="y [m]", title=f"path: drift at a window's end\nmean {d['mean_m']:.3f} m, "
-                f"worst {d['max_m']:.3f} m")
+    drift = ("not in the log" if d.get("not_in_log") else
+             f"drift at a window's end\nmean {d['mean_m']:.3f} m, worst {d['max_m']:.3f} m")
+    path_ax.set(xlabel="x [m]", ylabel="y [m]", title=f"path: {drift}")
     path_ax.set_aspect("equal", adjustable="datalim")
     path_ax.grid(True, alpha=0.3)
     path_ax.legend(loc="best", fontsize=8)

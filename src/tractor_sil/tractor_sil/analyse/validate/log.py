@@ -54,6 +54,7 @@ class ValidationLog:
     dynamics: dict[str, Any]  # the bag's tractor: its dynamics_node parameters (config/tractor.yaml's if none)
     origin_ns: int  # the bag's first stamp: times are printed as seconds from it
     notes: list[str] = field(default_factory=list)
+    unscored: frozenset[str] = frozenset()  # of yaw_rate, heading, position: what the log does not have
 
 
 def log_from_bag(bag: Path) -> ValidationLog:
@@ -130,8 +131,12 @@ def log_from_bag(bag: Path) -> ValidationLog:
     engaged = _engaged_intervals(finite["engaged"], max(int(odom.t_ns[-1]), int(joints.t_ns[-1])) + 1) \
         if finite["engaged"] else None
     origin = int(min(odom.t_ns[0], joints.t_ns[0], steering.t_ns[0]))
+    unscored = _not_logged(imported)
+    if unscored:
+        notes.append(f"the log has no {', no '.join(sorted(unscored)).replace('_', ' ')} (import-log's signals_missing): "
+                     "not scored")
     return ValidationLog(bag, odom, joints, steering, kind, names[topic_key], drive, source, engaged, dynamics, origin,
-                         notes)
+                         notes, unscored)
 
 
 def _stamp(msg: Any) -> int:
@@ -184,6 +189,17 @@ def _speed_commanded(imported: dict[str, Any]) -> bool:
     if isinstance(missing, (list, tuple)) and any("speed_command" in str(m) for m in missing):
         return False
     return not (isinstance(present, (list, tuple)) and not any("speed_command" in str(s) for s in present))
+
+
+def _not_logged(imported: dict[str, Any]) -> frozenset[str]:
+    """What an imported log's odometry only pretends to hold: a yaw rate it lacks (written as 0),
+    a position it lacks, and a heading it lacks with its position (import-log takes the heading
+    from the antenna's track when only the heading is missing)."""
+    missing = {str(m) for m in imported.get("signals_missing", []) or []}
+    out = {name for name in ("yaw_rate", "position") if name in missing}
+    if {"heading", "position"} <= missing:
+        out.add("heading")
+    return frozenset(out)
 
 
 def _tractor(parameters: dict[str, dict[str, Any]], imported: dict[str, Any], notes: list[str]) -> dict[str, Any]:

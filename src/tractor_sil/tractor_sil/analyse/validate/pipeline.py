@@ -72,7 +72,7 @@ def validate_log(log: ValidationLog, realism: str, window_s: float = DEFAULT_WIN
     steering = (f"{log.steering_topic} angle targets" if log.steering_kind == "angle"
                 else f"{log.steering_topic} steering rates")
     name = profile_file.stem if realism == profile_file.stem else str(profile_file)
-    return Validation(str(log.bag), name, window_s, steering, log.drive_source, results, score(results),
+    return Validation(str(log.bag), name, window_s, steering, log.drive_source, results, score(results, log.unscored),
                       sum(r.duration_s for r in results), notes, skipped)
 
 

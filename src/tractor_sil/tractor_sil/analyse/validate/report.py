@@ -12,6 +12,10 @@ def _number(value: float | None) -> str:
     return "n/a" if value is None else f"{value:.3f}"
 
 
+def _drift(value: float | None, width: int) -> str:
+    return f"{'n/a':>{width}}" if value is None else f"{value:{width}.3f}"
+
+
 def summary_lines(result: Validation) -> list[str]:
     """The header, the windows' table and one line per signal and for the drift."""
     lines = [f"validate {result.bag} against the simulator of {result.profile}: {len(result.windows)} windows of "
@@ -25,18 +29,24 @@ def summary_lines(result: Validation) -> list[str]:
                  f"{'drift [m]':>10} {'across [m]':>11}")
     for r in rows:
         lines.append(f"{r.start_s:10.1f} {r.duration_s:10.1f} {_number(r.nrmse['steering_angle']):>16} "
-                     f"{_number(r.nrmse['yaw_rate']):>9} {_number(r.nrmse['heading']):>8} {r.drift_m:10.3f} "
-                     f"{r.cross_drift_m:11.3f}")
+                     f"{_number(r.nrmse['yaw_rate']):>9} {_number(r.nrmse['heading']):>8} {_drift(r.drift_m, 10)} "
+                     f"{_drift(r.cross_drift_m, 11)}")
     for key, words, unit, factor in SIGNALS:
         o = result.overall[key]
+        if o.get("not_in_log"):
+            lines.append(f"{words}: not in the log, not scored")
+            continue
         if o["nrmse"] is None:
             lines.append(f"{words} NRMSE n/a (the logged {words} does not vary), RMS {o['rms'] * factor:.3g} {unit}")
             continue
         lines.append(f"{words} NRMSE {o['nrmse']:.3f} (worst window {o['worst_window_nrmse']:.3f} at "
                      f"{o['worst_window_start_s']:.0f} s), RMS {o['rms'] * factor:.3g} {unit}")
     d = result.overall["position_drift"]
-    lines.append(f"position drift at a window's end: mean {d['mean_m']:.3f} m, worst {d['max_m']:.3f} m at "
-                 f"{d['worst_window_start_s']:.0f} s (across the heading: worst {d['max_across_m']:.3f} m)")
+    if d.get("not_in_log"):
+        lines.append("position drift: the log has no position, not scored")
+    else:
+        lines.append(f"position drift at a window's end: mean {d['mean_m']:.3f} m, worst {d['max_m']:.3f} m at "
+                     f"{d['worst_window_start_s']:.0f} s (across the heading: worst {d['max_across_m']:.3f} m)")
     lines.append("NRMSE: RMS of simulated minus logged over the logged signal's standard deviation on all windows "
                  "(identify's); 0: the simulator reproduces the log, 1: no better than the log's mean")
     return lines

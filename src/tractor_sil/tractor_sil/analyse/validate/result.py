@@ -36,10 +36,10 @@ class WindowResult:
     joint_t: np.ndarray
     logged: dict[str, np.ndarray]  # steering_angle (at joint_t), yaw_rate, heading, x, y (at odom_t)
     simulated: dict[str, np.ndarray]
-    drift_m: float = math.nan  # |simulated - logged position| at the window's last odometry sample
-    cross_drift_m: float = math.nan  # its part across the logged heading (positive: the simulated tractor is left)
+    drift_m: float | None = None  # |simulated - logged position| at the window's last odometry sample [m]
+    cross_drift_m: float | None = None  # its part across the logged heading (positive: the simulated tractor is left)
     nrmse: dict[str, float | None] = field(default_factory=dict)
-    rms: dict[str, float] = field(default_factory=dict)  # [SI units]
+    rms: dict[str, float | None] = field(default_factory=dict)  # [SI units]
 
     def error(self, key: str) -> np.ndarray:
         difference = self.simulated[key] - self.logged[key]
@@ -67,11 +67,18 @@ def compare_window(window: Window, simulated: Simulated, odom_t_ns: np.ndarray, 
     return result
 
 
-def score(results: list[WindowResult]) -> dict[str, dict[str, Any]]:
+def score(results: list[WindowResult], unscored: frozenset[str] = frozenset()) -> dict[str, dict[str, Any]]:
     """Each window's NRMSE and RMS, and the overall ones (NRMSE on one scale: the logged
-    signal's spread over every scored sample), with the worst window."""
+    signal's spread over every scored sample), with the worst window; none for a signal in
+    ``unscored`` (yaw_rate, heading, position: the log does not have it)."""
     overall: dict[str, dict[str, Any]] = {}
     for key, _, _, _ in SIGNALS:
+        if key in unscored:
+            for r in results:
+                r.nrmse[key], r.rms[key] = None, None
+            overall[key] = {"nrmse": None, "rms": None, "logged_std": None, "worst_window_nrmse": None,
+                            "worst_window_start_s": None, "not_in_log": True}
+            continue
         logged = np.concatenate([r.logged[key] for r in results])
         errors = [r.error(key) for r in results]
         every = np.concatenate(errors)
@@ -80,7 +87,7 @@ def score(results: list[WindowResult]) -> dict[str, dict[str, Any]]:
         for r, e, a, b in zip(results, errors, bounds[:-1], bounds[1:]):
             where = np.zeros(every.size, dtype=bool)
             where[a:b] = True
-            r.rms[key] = float(np.sqrt(np.mean(e**2))) if e.size else math.nan
+            r.rms[key] = float(np.sqrt(np.mean(e**2)))
             r.nrmse[key] = nrmse(logged, modelled, where)
         scored = [r for r in results if r.nrmse[key] is not None]
         worst = max(scored, key=lambda r: r.nrmse[key]) if scored else None
@@ -91,6 +98,12 @@ def score(results: list[WindowResult]) -> dict[str, dict[str, Any]]:
             "worst_window_nrmse": worst.nrmse[key] if worst else None,
             "worst_window_start_s": worst.start_s if worst else None,
         }
+    if "position" in unscored:
+        for r in results:
+            r.drift_m = r.cross_drift_m = None
+        overall["position_drift"] = {"mean_m": None, "max_m": None, "worst_window_start_s": None,
+                                     "max_across_m": None, "not_in_log": True}
+        return overall
     drifts = [r.drift_m for r in results]
     worst_drift = max(results, key=lambda r: r.drift_m)
     overall["position_drift"] = {
