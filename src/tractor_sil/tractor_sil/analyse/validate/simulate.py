@@ -22,6 +22,7 @@ line's value at the centre is off by the signal's curvature).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
@@ -118,12 +119,12 @@ def simulate_window(config: DynamicsConfig, log: ValidationLog, window: Window) 
     return Simulated(t, out[:, 0], out[:, 1], out[:, 2], out[:, 3], out[:, 4])
 
 
-def _command_player(logic: DynamicsLogic, log: ValidationLog):  # -> Callable[[int, float | None], None]
+def _command_player(logic: DynamicsLogic, log: ValidationLog) -> Callable[[int, float | None], None]:
     """What hands the log's commands to the simulated tractor: every command sent by ``now``
     (the latest one before the first call: the one in force), as the runner delivers them
     before the physics step; with ``imposed`` speed the drive command is that speed."""
     steering, drive, angle = log.steering, log.drive, log.steering_kind == ANGLE
-    state = {"steer": None, "drive": None}
+    state: dict[str, int | None] = {"steer": None, "drive": None}  # the last command delivered of each
 
     def send_steering(i: int, now: int) -> None:
         v = steering.values
