@@ -96,7 +96,11 @@ def cmd_validate(args: argparse.Namespace) -> int:
     window = number(args.window, "--window")
     out = args.out or args.bag.with_name(args.bag.name + "_validate")
     check_out_dir(out, "validation", ("validation.json", "validate.png"))
-    result = validate_bag(args.bag, args.realism, window, out, plots=not args.no_plots)
+    progress = ProgressBar(f"validate {args.bag.name}", True)
+    try:
+        result = validate_bag(args.bag, args.realism, window, out, plots=not args.no_plots, progress=progress)
+    finally:
+        progress.close()
     for note in result.notes + result.skipped:
         print(f"tractor-sil: note: {note}", file=sys.stderr)
     print("\n".join(summary_lines(result)))

@@ -6,7 +6,7 @@ from __future__ import annotations
 import json
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 from tractor_common.errors import BagError, ConfigError
 from tractor_sil.analyse.validate.log import ValidationLog, log_from_bag
@@ -15,18 +15,27 @@ from tractor_sil.analyse.validate.simulate import simulate_window, simulator_con
 from tractor_sil.analyse.validate.windows import MIN_WINDOW_SAMPLES, segments, windows
 
 DEFAULT_WINDOW = 5.0  # [s]
+
+
+class Progress(Protocol):
+    """What is told how far validate is (the CLI's progress bar)."""
+
+    def start(self, total_s: float) -> None: ...
+
+    def __call__(self, fraction: float) -> None: ...
+
 ANGLE_MARGIN = 0.0087  # [rad] 0.5 deg: a steering angle logged this far beyond the limit is not noise
 
 
 def validate_bag(bag: Path, realism: str, window_s: float = DEFAULT_WINDOW, out_dir: Path | None = None,
-                 plots: bool = True) -> Validation:
+                 plots: bool = True, progress: Progress | None = None) -> Validation:
     """Play ``bag``'s commands through the simulated tractor of profile ``realism`` in windows of
     ``window_s``; with ``out_dir`` write validation.json (and validate.png) there, only once
     everything is computed."""
     started = time.perf_counter()
     profile = _profile(realism, window_s)  # a misspelt profile is said before the bag is read
     log = log_from_bag(bag)
-    result = validate_log(log, realism, window_s, profile)
+    result = validate_log(log, realism, window_s, profile, progress)
     result.wall_time_s = time.perf_counter() - started
     if out_dir is not None:
         out_dir = Path(out_dir)
@@ -51,9 +60,10 @@ def _profile(realism: str, window_s: float) -> tuple[Path, dict[str, dict[str, A
 
 
 def validate_log(log: ValidationLog, realism: str, window_s: float = DEFAULT_WINDOW,
-                 profile: tuple[Path, dict[str, dict[str, Any]]] | None = None) -> Validation:
+                 profile: tuple[Path, dict[str, dict[str, Any]]] | None = None,
+                 progress: Progress | None = None) -> Validation:
     """:func:`validate_bag` of a log already read (``profile``: the profile's file and values,
-    if already loaded)."""
+    if already loaded; ``progress``: told the log's seconds to play, then the share played)."""
     profile_file, values = profile or _profile(realism, window_s)
     config, open_loop = simulator_config(log, values, str(profile_file))
     stretches, notes = segments(log, config.command_timeout)
@@ -67,8 +77,16 @@ def validate_log(log: ValidationLog, realism: str, window_s: float = DEFAULT_WIN
         raise BagError(f"{log.bag}: no window of {window_s:g} s holds {MIN_WINDOW_SAMPLES} odometry and joint samples "
                        "(a longer --window, or a log at a higher rate)")
     notes = log.notes + open_loop + notes + _range_notes(log, config.plant.tractor.max_steer_angle)
-    results = [compare_window(w, simulate_window(config, log, w), log.odom.t_ns, log.odom.values, log.joints.t_ns,
-                              log.joints.values["angle"], log.origin_ns) for w in chosen]
+    total = sum(w.end_ns - w.start_ns for w in chosen)
+    if progress is not None:
+        progress.start(total / 1e9)
+    results, done = [], 0
+    for w in chosen:
+        results.append(compare_window(w, simulate_window(config, log, w), log.odom.t_ns, log.odom.values,
+                                      log.joints.t_ns, log.joints.values["angle"], log.origin_ns))
+        done += w.end_ns - w.start_ns
+        if progress is not None:
+            progress(done / total)
     steering = (f"{log.steering_topic} angle targets" if log.steering_kind == "angle"
                 else f"{log.steering_topic} steering rates")
     name = profile_file.stem if realism == profile_file.stem else str(profile_file)
