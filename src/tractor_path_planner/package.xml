@@ -23,6 +23,10 @@
   <!-- K-turns (tractor-sil plan, reverse allowed): rsplan from PyPI (requirements.txt), no rosdep
        key; only plans that reverse import it -->
 
+  <!-- farm files (tractor-sil plan of ISOXML task data, shapefiles, KML/KMZ, GeoPackages; the node never
+       reads them): defusedxml vets the XML; isoxml and pyogrio from PyPI (requirements.txt), no rosdep key -->
+  <exec_depend>python3-defusedxml</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
 
   <export>

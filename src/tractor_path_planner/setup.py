@@ -23,7 +23,9 @@ setup(
     # No rosdep key for these two: as hard requirements they would stop planner_node in a ROS install
     # without them (colcon's entry points resolve every requirement once a library imports
     # pkg_resources); `pip install tractor_path_planner[fields]` brings them (requirements.txt does)
-    extras_require={"fields": ["rsplan>=1.0.10", "global-land-mask>=1.0"]},
+    # farm files (tractor-sil plan of ISOXML, shapefiles, KML/KMZ, GeoPackages): only those readers import them
+    extras_require={"fields": ["rsplan>=1.0.10", "global-land-mask>=1.0"],
+                    "farmdata": ["isoxml>=0.0.4", "defusedxml>=0.7", "pyogrio>=0.7"]},
     zip_safe=True,
     maintainer="tractor SIL team",
     maintainer_email="tractor-sil@example.com",

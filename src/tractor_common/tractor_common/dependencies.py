@@ -27,6 +27,9 @@ DISTRIBUTIONS: dict[str, tuple[str, str | None]] = {
     "skfuzzy": ("scikit-fuzzy", None),
     "distributed": ("dask", None),
     "pyarrow": ("pyarrow", None),
+    "isoxml": ("isoxml", None),
+    "defusedxml": ("defusedxml", "python3-defusedxml"),
+    "pyogrio": ("pyogrio", None),
 }
 
 

@@ -5,6 +5,11 @@
   the boundary, interior rings are obstacles (a pond, a pylon's square).
 * ``*.yaml``: ``boundary: [[x, y], ...]`` and ``obstacles: [[[x, y], ...], ...]`` [m] in the odom
   frame, and optionally ``origin: {lon: DEG, lat: DEG}`` to place the frame on the Earth.
+* farm data (:mod:`.field_formats`): ISOXML task data (``TASKDATA.XML``, its folder or a zip;
+  :mod:`.isoxml_file`), a shapefile (``.shp`` or a zip), KML/KMZ or a GeoPackage
+  (:mod:`.gis_file`): read into lon/lat shapes, then projected here like a GeoJSON field, with
+  the file's headland polygon and guidance lines (AB, A+) kept beside the boundary
+  (:mod:`.farm_shapes`).
 
 A GeoJSON field is projected into a **local transverse Mercator frame centred on the field**
 (pyproj; x east, y north, metres, REP-103/105's ENU). Why not the field's UTM zone: UTM scales
@@ -56,6 +61,25 @@ class Origin:
 
 
 @dataclass(frozen=True)
+class GuidanceLine:
+    """A straight guidance line of a farm file (ISOXML AB or A+) in the odom frame [m]: through
+    ``a`` towards ``b`` (an A+ line's ``b`` is 100 m along its heading); ``spacing`` [m] between
+    the lines propagated from it, where the file says."""
+
+    name: str
+    ident: str
+    kind: str  # "AB" or "A+"
+    a: tuple[float, float]
+    b: tuple[float, float]
+    spacing: float | None = None
+
+    @property
+    def angle(self) -> float:
+        """[rad] Its direction, counter-clockwise from east (the odom x axis), in [0, pi): a swath angle."""
+        return math.atan2(self.b[1] - self.a[1], self.b[0] - self.a[0]) % math.pi
+
+
+@dataclass(frozen=True)
 class Field:
     """A field in the odom frame [m]: its boundary, obstacles, origin (None: metric file)."""
 
@@ -65,6 +89,8 @@ class Field:
     origin: Origin | None
     source: str
     warnings: tuple[str, ...] = ()  # what the file's own geometry makes doubtful (e.g. a field at sea)
+    headland: Polygon | None = None  # a farm file's own headland polygon (the ring inside the boundary)
+    guidance: tuple[GuidanceLine, ...] = ()  # a farm file's guidance lines, in the odom frame
 
     @property
     def area(self) -> Polygon:
@@ -72,12 +98,16 @@ class Field:
         return Polygon(self.boundary.exterior.coords, [o.exterior.coords for o in self.obstacles])
 
 
+FIELD_FILES = ".geojson or .yaml, ISOXML (TASKDATA.XML, its folder or a .zip), .shp (or a zipped shapefile), .kml, .kmz or .gpkg"
+
+
 def load_field(path: Path | str) -> Field:
-    """Read and validate a field file; every problem is one line naming the file."""
+    """Read and validate a GeoJSON or metric YAML field file; every problem is one line naming
+    the file (farm files: :func:`tractor_path_planner.field_formats.read_field`)."""
     path = Path(path)
     where = str(path)
     if not path.is_file():
-        raise FieldError(f"{where}: no such field file (expected a .geojson or .yaml file)")
+        raise FieldError(f"{where}: no such field file (expected {FIELD_FILES})")
     if path.suffix.lower() in (".geojson", ".json"):
         try:
             document = json.loads(path.read_text(encoding="utf-8"))

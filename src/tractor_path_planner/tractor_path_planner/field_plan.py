@@ -57,6 +57,7 @@ class PlanOptions:
     turn: str = "auto"  # one of TURNS
     allow_reverse: bool = False  # K-turns (reverse) where the forward turn does not fit, or with turn k_turn
     reverse_speed: float | None = None  # [m/s] on every reverse segment, in (0, turn_speed]; None: the turn speed
+    guidance_offset: float | None = None  # [m] with ``angle``: one line at this y of the swath frame (a guidance line's)
 
     def check(self, where: str) -> None:
         for name in ("width", "working_speed", "turn_speed", "a_max"):
@@ -437,7 +438,8 @@ def _plan_with(field_: Field, options: PlanOptions, limits: turns.TurnLimits, he
         angle = options.angle
     if field_.obstacles:  # the obstacles' headlands along the swaths only, now that their angle is known
         workable = workable_area(field_, headland, around, angle, clearance)
-    lines = swath_lines(workable, angle, options.width, options.overlap)
+    lines = swath_lines(workable, angle, options.width, options.overlap,
+                        options.guidance_offset if options.angle is not None else None)
     if not lines.count:
         raise FieldError(f"{field_.source}: no swath of {options.width:g} m fits inside a {headland:.2f} m headland")
     try:

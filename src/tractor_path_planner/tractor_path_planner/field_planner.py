@@ -8,11 +8,15 @@ tractor is the planner node's parameters (``wheelbase``, ``max_steer_angle``,
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
-from tractor_path_planner.field_file import load_field
+from tractor_path_planner.farm_shapes import guidance_angle_offset, headland_width_of
+from tractor_path_planner.field_file import Field, FieldError, GuidanceLine
+from tractor_path_planner.field_formats import read_field
 from tractor_path_planner.field_plan import FieldPlan, PlanOptions
 from tractor_path_planner.headland_passes import plan_with_passes
 from tractor_path_planner.turns import TurnLimits
@@ -25,11 +29,55 @@ def tractor_turn_limits(planner: Mapping[str, Any], turn_speed: float) -> TurnLi
 
 
 def plan_field_file(field_file: Path | str, options: PlanOptions, planner: Mapping[str, Any], headland_passes: int = 0,
-                    headland_first: bool = False) -> FieldPlan:
-    """The coverage plan of ``field_file`` (GeoJSON or metric YAML) with ``options``, for the tractor of
-    the planner node's parameters ``planner``, with ``headland_passes`` passes round the field
-    (driven first with ``headland_first``). Bad options or a field the turns cannot stay in are
-    refused naming the file (:class:`~tractor_path_planner.field_file.FieldError`)."""
+                    headland_first: bool = False, partfield: str | None = None, guidance: str | None = None,
+                    headland_from_file: bool = False) -> FieldPlan:
+    """The coverage plan of ``field_file`` (GeoJSON, metric YAML or a farm file) with ``options``,
+    for the tractor of the planner node's parameters ``planner``, with ``headland_passes`` passes
+    round the field (driven first with ``headland_first``); of a farm file's ``partfield``, its
+    swaths along its ``guidance`` line (:func:`guided_options`), its headland polygon's width
+    with ``headland_from_file``. Bad options or a field the turns cannot stay in are refused
+    naming the file (:class:`~tractor_path_planner.field_file.FieldError`)."""
     options.check(str(field_file))
-    return plan_with_passes(load_field(field_file), options, tractor_turn_limits(planner, options.turn_speed),
+    field_ = read_field(field_file, partfield)
+    if guidance is not None:
+        options = guided_options(field_, options, guidance)
+    if headland_from_file:
+        options = replace(options, headland_width=file_headland_width(field_))
+    return plan_with_passes(field_, options, tractor_turn_limits(planner, options.turn_speed),
                             headland_passes, headland_first)
+
+
+def choose_guidance(field_: Field, wanted: str) -> GuidanceLine:
+    """The field's guidance line named (or with the ID) ``wanted``, or its first with ``first``."""
+    if not field_.guidance:
+        raise FieldError(f"{field_.source}: --guidance {wanted}: the field file has no straight guidance line "
+                         "(ISOXML AB or A+ pattern)")
+    if wanted == "first":
+        return field_.guidance[0]
+    key = wanted.strip().casefold()
+    for line in field_.guidance:
+        if key in (line.name.strip().casefold(), line.ident.casefold()):
+            return line
+    names = ", ".join(f"{g.ident} {g.name!r}" for g in field_.guidance)
+    raise FieldError(f"{field_.source}: --guidance {wanted!r}: no such guidance line (the file has {names}; or first)")
+
+
+def guided_options(field_: Field, options: PlanOptions, wanted: str) -> PlanOptions:
+    """``options`` with the swaths along the guidance line ``wanted`` (:func:`choose_guidance`):
+    its direction as the angle, and one swath's centre on the line itself (the others a spacing
+    apart), as a guidance terminal propagates an AB line. Refused with an explicit ``--angle``."""
+    if options.angle is not None:
+        raise FieldError(f"{field_.source}: --guidance sets the swaths' direction; leave out --angle")
+    angle, offset = guidance_angle_offset(choose_guidance(field_, wanted))
+    return replace(options, angle=angle, guidance_offset=offset)
+
+
+def file_headland_width(field_: Field) -> float:
+    """[m, up to the next cm] The mean width of the field file's headland polygon."""
+    if field_.headland is None:
+        raise FieldError(f"{field_.source}: --headland file: the field file has no headland polygon "
+                         "(ISOXML polygon type 10, or a polygon named or typed 'headland')")
+    width = headland_width_of(field_.boundary, field_.headland)
+    if not width > 0.0:
+        raise FieldError(f"{field_.source}: --headland file: the headland polygon leaves no ring inside the boundary")
+    return math.ceil(width * 100.0 - 1e-6) / 100.0

@@ -211,3 +211,26 @@ def passes_summary(plan: FieldPlan) -> list[str]:
                      f"of it inside the passes is not worked (--headland-passes "
                      f"{math.ceil(plan.headland_width / ring - 1e-9)} would)")
     return lines
+
+
+def plan_guidance(plan: FieldPlan) -> Any:
+    """The plan's swaths as an AB guidance line: along the first swath line, its spacing."""
+    from tractor_path_planner.field_file import GuidanceLine
+    from tractor_path_planner.swaths import from_swath_frame
+
+    lines = plan.lines
+    line = next(k for k, pieces in enumerate(lines.pieces) if pieces)
+    (x0, _), (_, x1) = lines.pieces[line][0], lines.pieces[line][-1]
+    a = from_swath_frame(x0, lines.ys[line], lines.angle)
+    b = from_swath_frame(x1, lines.ys[line], lines.angle)
+    return GuidanceLine(f"{plan.field.name} swaths {math.degrees(lines.angle):.1f} deg", "GPN1", "AB", a, b,
+                        plan.options.spacing)
+
+
+def write_plan_isoxml(plan: FieldPlan, out_dir: Path) -> Path:
+    """``TASKDATA/TASKDATA.XML`` in ``out_dir``: the field, its headland ring and the swaths' AB line."""
+    from tractor_path_planner.isoxml_file import write_isoxml
+
+    inner = plan.field.boundary.buffer(-plan.headland_width, join_style="mitre")
+    headland = plan.field.boundary.difference(inner) if not inner.is_empty else None
+    return write_isoxml(out_dir, plan.field, plan_guidance(plan), headland) / "TASKDATA.XML"

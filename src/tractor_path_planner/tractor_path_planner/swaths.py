@@ -78,16 +78,31 @@ def line_count(height: float, width: float, spacing: float) -> int:
     return max(1, math.ceil((height - width) / spacing - 1e-9) + 1)
 
 
-def swath_lines(workable: Polygon, angle: float, width: float, overlap: float) -> SwathLines:
-    """The swaths at ``angle`` covering ``workable`` (module docstring)."""
+def guided_lines(y0: float, y1: float, width: float, spacing: float, offset: float) -> tuple[float, int]:
+    """The first line and the count of lines ``offset + k spacing`` [m] (a guidance line's place
+    across the swaths) whose bars cover [y0, y1]: from the last line whose bar still reaches
+    y0 to the first whose bar reaches y1."""
+    k0 = math.floor((y0 + 0.5 * width - offset) / spacing + 1e-9)
+    k1 = math.ceil((y1 - 0.5 * width - offset) / spacing - 1e-9)
+    return offset + k0 * spacing, max(k1 - k0 + 1, 1)
+
+
+def swath_lines(workable: Polygon, angle: float, width: float, overlap: float,
+                offset: float | None = None) -> SwathLines:
+    """The swaths at ``angle`` covering ``workable`` (module docstring); with ``offset`` [m] one
+    line of the set lies at that y of the swath frame (a guidance line's), else the set is
+    centred across the area."""
     area = to_swath_frame(workable, angle)
     if area.is_empty:
         return SwathLines(angle, (), ())
     x0, y0, x1, y1 = area.bounds
     spacing = width - overlap
     height = y1 - y0
-    n = line_count(height, width, spacing)
-    first = y0 + 0.5 * (height - ((n - 1) * spacing + width)) + 0.5 * width
+    if offset is None:
+        n = line_count(height, width, spacing)
+        first = y0 + 0.5 * (height - ((n - 1) * spacing + width)) + 0.5 * width
+    else:
+        first, n = guided_lines(y0, y1, width, spacing, offset)
     ys = first + spacing * np.arange(n)
     strips = shapely.box(x0 - 1.0, ys - 0.5 * width, x1 + 1.0, ys + 0.5 * width)
     shapely.prepare(area)

@@ -15,12 +15,22 @@ PLAN_OUTPUTS = ("scenario.yaml", "plan.geojson", "plan.png")  # what a plan writ
 
 def add_plan_parser(sub: argparse._SubParsersAction) -> None:
     plan = sub.add_parser("plan", help="plan the coverage of a field: swaths, headland turns, a scenario to run")
-    plan.add_argument("field", type=Path, help="a field file: GeoJSON (WGS84 lon/lat) or metric YAML (config/fields)")
+    plan.add_argument("field", type=Path,
+                      help="a field file: GeoJSON (WGS84 lon/lat), metric YAML (config/fields), ISOXML (TASKDATA.XML, "
+                           "its folder or a zip), a shapefile (.shp or a zip), KML/KMZ or a GeoPackage (docs/farm_data.md)")
+    plan.add_argument("--partfield", default=None, metavar="NAME|ID",
+                      help="the field of a farm file holding several: an ISOXML partfield's designator or ID, a polygon's name")
+    plan.add_argument("--guidance", default=None, metavar="NAME|ID|first",
+                      help="swaths along the farm file's guidance line (ISOXML AB or A+): its direction, one swath on it")
+    plan.add_argument("--export", default=None, choices=("isoxml",),
+                      help="also write the plan for a terminal: isoxml, a TASKDATA folder (the partfield, the headland, "
+                           "the swaths' AB line with their spacing)")
     plan.add_argument("--out", type=Path, required=True, help="output folder for scenario.yaml, plan.geojson, plan.png")
     plan.add_argument("--config", type=Path, default=None, help="parameter file with the tractor's limits (default: config/tractor.yaml)")
     plan.add_argument("--width", default="3.0", metavar="M", help="working width of the implement (default 3)")
     plan.add_argument("--overlap", default="0.05", metavar="M", help="overlap of neighbouring passes (default 0.05)")
-    plan.add_argument("--headland", default="auto", metavar="M|auto", help="headland width, or auto: the narrowest the turns fit in")
+    plan.add_argument("--headland", default="auto", metavar="M|auto|file",
+                      help="headland width, or auto: the narrowest the turns fit in, or file: the farm file's headland polygon's")
     plan.add_argument("--angle", default="auto", metavar="DEG|auto",
                       help="swath direction, degrees counter-clockwise from east (the odom x axis), or auto: fewest swaths")
     plan.add_argument("--objective", default="swaths", choices=("swaths", "time"),
@@ -63,7 +73,7 @@ def plan_options(args: argparse.Namespace):  # noqa: ANN201
     return PlanOptions(
         width=_number(args.width, "--width"),
         overlap=_number(args.overlap, "--overlap"),
-        headland_width=None if args.headland == "auto" else _number(args.headland, "--headland"),
+        headland_width=None if args.headland in ("auto", "file") else _number(args.headland, "--headland"),
         angle=None if args.angle == "auto" else math.radians(_number(args.angle, "--angle")),
         order=args.order,
         working_speed=_number(args.working_speed, "--working-speed"),
@@ -84,17 +94,29 @@ def cmd_plan(args: argparse.Namespace) -> int:
     from tractor_sil.config.options import check_out_dir
     from tractor_sil.config.parameters import load_parameters
 
-    check_out_dir(args.out, "plan", PLAN_OUTPUTS)
+    check_out_dir(args.out, "plan", PLAN_OUTPUTS + (("TASKDATA",) if args.export else ()))
     plan = plan_field_file(args.field, plan_options(args), load_parameters(args.config)["planner_node"],
-                           integer(args.headland_passes, "--headland-passes"), args.headland_first)
+                           integer(args.headland_passes, "--headland-passes"), args.headland_first,
+                           partfield=args.partfield, guidance=args.guidance, headland_from_file=args.headland == "file")
     for warning in plan.field.warnings:
         print(f"tractor-sil: warning: {warning}", file=sys.stderr)
+    if args.export == "isoxml" and plan.field.origin is None:  # refused before anything is written
+        from tractor_path_planner.field_file import FieldError
+
+        raise FieldError(f"{args.field}: --export isoxml needs a field placed on the Earth (GeoJSON, a farm file, "
+                         "or a metric YAML with 'origin')")
     written = write_plan(plan, args.out)
+    if args.export == "isoxml":
+        from tractor_path_planner.plan_files import write_plan_isoxml
+
+        written.append(write_plan_isoxml(plan, args.out))
     if not args.no_plot:
         from tractor_sil.analyse.field_plots import plot_plan
 
         written.append(plot_plan(plan, args.out / "plan.png"))
     print(summary(plan))
+    if args.guidance is not None:
+        print(guidance_line(plan, args.guidance))
     print(planned_skips_line(plan))
     print("wrote " + ", ".join(str(p) for p in written))
     return 0
@@ -123,3 +145,17 @@ def planned_skips_line(plan: Any) -> str:
     return (line + f"; planned skips {figures['skipped_m2']:.1f} m^2 in {figures['skips']}, the largest "
             f"{figures['largest_skip_m2']:.1f} m^2 ({sides[1]:.1f} m x {sides[0]:.1f} m at x {centre.x:.1f}, "
             f"y {centre.y:.1f} m)")
+
+
+def guidance_line(plan: Any, wanted: str) -> str:
+    """Which guidance line the swaths follow, and whether its spacing is the plan's."""
+    from tractor_path_planner.field_planner import choose_guidance
+
+    line = choose_guidance(plan.field, wanted)
+    text = (f"guidance {line.kind} line {line.ident} {line.name!r}: swaths at {math.degrees(line.angle):.3f} deg, "
+            "one on the line")
+    if line.spacing is not None:
+        text += f"; its spacing {line.spacing:.3f} m"
+        if abs(line.spacing - plan.options.spacing) > 0.005:
+            text += f" differs from the plan's {plan.options.spacing:.3f} m (--width - --overlap)"
+    return text

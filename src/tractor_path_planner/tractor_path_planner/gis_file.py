@@ -1,0 +1,117 @@
+"""GIS field files through GDAL (``pyogrio``): a shapefile (``.shp``, or a zip holding one),
+KML or KMZ, a GeoPackage.
+
+``pyogrio`` ships GDAL inside its manylinux wheels (Shapefile, KML and LIBKML for KMZ,
+GeoPackage drivers), reads every layer's geometries as WKB and its attributes as arrays
+without geopandas, and says the layer's CRS, so one reader serves every format; fiona would do
+the same with a per-feature Python loop. Every layer is read (a KML's folders are layers) and
+reprojected to WGS84 longitude/latitude with pyproj; then:
+
+* the **boundary** is the largest polygon (a MultiPolygon's parts count apart), or, with
+  ``--partfield NAME``, the polygon whose ``name`` attribute (``Name``, ``NAME``, ``designator``)
+  is NAME; its interior rings are obstacles;
+* every other polygon, line or point inside or across it is an **obstacle** (lines and points
+  buffered, :mod:`.farm_shapes`), except a polygon named or typed ``headland`` (attribute
+  ``kind``/``type``), which is the **headland** polygon.
+
+A file none of whose layers holds a polygon is refused in one line, as is a shapefile missing
+its index (``.shx``: GDAL would otherwise rebuild it silently only where told to).
+"""
+
+from __future__ import annotations
+
+import functools
+from pathlib import Path
+from typing import Any
+
+import shapely
+from shapely.geometry import Polygon
+
+from tractor_path_planner.farm_shapes import FarmShapes, Obstacle, need_module
+from tractor_path_planner.field_file import FieldError
+
+NAME_KEYS = ("name", "Name", "NAME", "designator", "Designator")
+KIND_KEYS = ("kind", "type", "Kind", "Type", "description", "Description")
+
+
+def read_gis(path: Path, partfield: str | None = None) -> FarmShapes:
+    """The field of the GIS file ``path`` (module docstring)."""
+    where = str(path)
+    pyogrio = need_module("pyogrio", where, "shapefiles, KML/KMZ and GeoPackages")
+    if not path.is_file():
+        raise FieldError(f"{where}: no such field file")
+    if path.suffix.lower() == ".shp" and not any(path.with_suffix(s).is_file() for s in (".shx", ".SHX")):
+        raise FieldError(f"{where}: the shapefile's index {path.with_suffix('.shx').name} is missing (a shapefile is "
+                         ".shp, .shx and .dbf, with .prj for its CRS); copy it beside the .shp or zip them together")
+    # every part of every feature once: (feature number, name, kind, part)
+    parts = [(k, name, kind, part) for k, (name, kind, geometry) in enumerate(_features(pyogrio, path, where))
+             for part in getattr(geometry, "geoms", [geometry]) if not part.is_empty]
+    polygons = [p for p in parts if p[3].geom_type == "Polygon"]
+    if not polygons:
+        raise FieldError(f"{where}: no polygon in the file (the field's boundary is a polygon)")
+    headlands = [p for p in polygons if "headland" in p[2].casefold() or "headland" in p[1].casefold()]
+    candidates = [p for p in polygons if p not in headlands] or polygons
+    if partfield is not None:
+        named = [p for p in candidates if p[1].strip().casefold() == partfield.strip().casefold()]
+        if not named:
+            names = sorted({p[1] for p in candidates if p[1]})
+            raise FieldError(f"{where}: --partfield {partfield!r}: no polygon of that name "
+                             f"(the file has {', '.join(repr(n) for n in names) or 'no named polygons'})")
+        candidates = named
+    chosen = max(candidates, key=lambda p: _metric_area(p[3]))
+    name, boundary = chosen[1], chosen[3]
+    obstacles = []
+    for part in parts:
+        k, feature_name, _, geometry = part
+        if part is chosen or part in headlands or not geometry.intersects(boundary):
+            continue  # outside: another field of the file, or what lies beside it
+        obstacles.append(Obstacle(f"feature {k} {feature_name!r}" if feature_name else f"feature {k}", geometry))
+    rings = (tuple(boundary.exterior.coords), *(tuple(r.coords) for r in boundary.interiors))
+    label = f"polygon {name!r}" if name else "the boundary polygon"
+    headland = headlands[0][3] if headlands else None
+    return FarmShapes(name or path.stem, label, rings, tuple(obstacles), headland)
+
+
+def _features(pyogrio: Any, path: Path, where: str) -> list[tuple[str, str, Any]]:
+    """(name, kind, lon/lat geometry) of every feature of every layer."""
+    from pyogrio.errors import DataLayerError, DataSourceError
+    from pyproj import CRS, Transformer
+
+    try:
+        layers = [str(layer[0]) for layer in pyogrio.list_layers(path)]
+        features: list[tuple[str, str, Any]] = []
+        for layer in layers:
+            meta, _, wkb, columns = pyogrio.raw.read(path, layer=layer, force_2d=True)
+            if wkb is None:
+                continue
+            geometries = shapely.from_wkb(wkb)
+            crs = meta.get("crs")
+            if crs and not CRS.from_user_input(crs).equals(CRS.from_epsg(4326), ignore_axis_order=True):
+                to_wgs84 = Transformer.from_crs(CRS.from_user_input(crs), "EPSG:4326", always_xy=True)
+                geometries = [shapely.transform(g, functools.partial(_transform, to_wgs84)) if g is not None else None
+                              for g in geometries]
+            fields = list(meta.get("fields", []))
+            for k, geometry in enumerate(geometries):
+                if geometry is None or geometry.is_empty:
+                    continue
+                attributes = {f: columns[j][k] for j, f in enumerate(fields)}
+                name = next((str(attributes[key]) for key in NAME_KEYS if attributes.get(key) not in (None, "")), "")
+                kind = next((str(attributes[key]) for key in KIND_KEYS if attributes.get(key) not in (None, "")), "")
+                features.append((name, kind, geometry))
+        return features
+    except (DataSourceError, DataLayerError) as exc:
+        raise FieldError(f"{where}: GDAL cannot read it: {' '.join(str(exc).split())}") from None
+
+
+def _transform(transformer: Any, xy: Any) -> Any:
+    import numpy as np
+
+    x, y = transformer.transform(xy[:, 0], xy[:, 1])
+    return np.column_stack([x, y])
+
+
+def _metric_area(polygon: Polygon) -> float:
+    """[m^2, roughly] to rank polygons in lon/lat: degrees squared scaled by cos(latitude)."""
+    import math
+
+    return polygon.area * math.cos(math.radians(polygon.centroid.y))
