@@ -25,7 +25,8 @@
   <exec_depend>python3-shapely</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
   <!-- no rosdep key, pip-installed (requirements.txt): rosbags and mcap (bags without ROS), optuna
-       and cmaes (tune); optional: dask (sweeps on a cluster) and pyarrow (results.parquet) -->
+       and cmaes (tune); optional: dask (sweeps on a cluster), pyarrow (results.parquet) and pyogrio
+       (the covered area exported by report as a shapefile) -->
 
   <test_depend>python3-pytest</test_depend>
 

@@ -34,7 +34,9 @@ setup(
     ],
     install_requires=["tractor_common", "tractor_dynamics", "tractor_path_planner", "tractor_fuzzy_pid", "tractor_driver", "rosbags>=0.11.9", "mcap>=1.1", "zstandard>=0.21", "matplotlib>=3.5", "shapely>=2.0", "tqdm>=4.60", "optuna>=4.0", "cmaes>=0.12", "scipy>=1.10", "numpy>=1.24", "pyyaml"],
     # sweeps and tuning on a Dask cluster (--scheduler), and results.parquet beside results.csv
-    extras_require={"dask": ["dask[distributed]>=2024.1"], "parquet": ["pyarrow>=14"]},
+    extras_require={"dask": ["dask[distributed]>=2024.1"], "parquet": ["pyarrow>=14"],
+                    # report --export: a run's covered area as a shapefile
+                    "farmdata": ["pyogrio>=0.7"]},
     zip_safe=True,
     maintainer="tractor SIL team",
     maintainer_email="tractor-sil@example.com",

@@ -157,6 +157,7 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
     speed = true_speed(trace)
     backward = backward_speed(trace)
     swaths, turns, swept, swath_offsets = [], [], [], []
+    worked: list[tuple[str, int, dict[str, Any], Any]] = []  # (kind, index, figures, swept area) for an export
     passes: dict[int, list[np.ndarray]] = {}
     turn_time = 0.0
     dt = np.diff(trace.t, append=trace.t[-1])
@@ -178,6 +179,7 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
             near = (s_ref >= s0 - 5.0) & (s_ref <= s1 + 5.0) & _on_swath(xy, segment, pad=0.5)
             track = xy[near]
             swept.append(shapely.intersection(swept_area(track, width), _slab(segment, width)))
+            worked.append(("swath", index, swaths[-1], swept[-1]))
             c, s = math.cos(angle), math.sin(angle)
             frame = np.column_stack([c * track[:, 0] + s * track[:, 1], -s * track[:, 0] + c * track[:, 1]])
             line_y = -s * segment.x + c * segment.y
@@ -185,6 +187,7 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
         elif kind == "headland":  # lowered all along the pass
             passes.setdefault(index, []).append(errors)
             swept.append(swept_area(xy[mask], width))
+            worked.append(("headland", index, {"length_m": round(s1 - s0, 3), **_stats(errors)}, swept[-1]))
         else:
             turn_time += duration
             if kind == "turn":
@@ -229,6 +232,7 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
         "field_efficiency": (total - turn_time) / total if total > 0 else None,
         "_skips_geometry": skips,
         "_covered_geometry": covered_area,
+        "_worked": worked,
     }
 
 
@@ -372,9 +376,10 @@ def public(figures: dict[str, Any]) -> dict[str, Any]:
 
 
 def add_field_figures(metrics: dict[str, Any], scenario: Scenario | None, trace: Trace, start_delay: float,
-                      out_dir: Any = None, plots: bool = True) -> None:
+                      out_dir: Any = None, plots: bool = True, export: bool = False) -> None:
     """``metrics["field"]`` (and field.png, swaths.png in ``out_dir``) for a planned field's run;
-    nothing for any other scenario. ``run`` and ``report`` both call this."""
+    nothing for any other scenario. ``run`` and ``report`` both call this; with ``export``, the
+    covered area per swath as GeoJSON and a shapefile too (:mod:`.field_export`)."""
     if scenario is None or not scenario.segments or not scenario.field or trace.t.size == 0:
         return
     figures = field_metrics(scenario, trace, start_delay)
@@ -391,6 +396,10 @@ def add_field_figures(metrics: dict[str, Any], scenario: Scenario | None, trace:
         plot_swaths(figures, Path(out_dir) / "swaths.png", title)
     if out_dir is not None:
         write_skips(figures["_skips_geometry"], scenario.field, Path(out_dir) / "skips.geojson")
+    if out_dir is not None and export:
+        from tractor_sil.analyse.field_export import write_covered
+
+        write_covered(figures["_worked"], scenario.field, Path(out_dir))
 
 
 def write_skips(skips: Any, field: dict[str, Any], path: Any) -> None:

@@ -37,7 +37,7 @@ def _offset_from(points: np.ndarray, path: np.ndarray) -> float:
 def report_bag(
     bag: Path, out_dir: Path, *, scenario: str | None = None, config: ConfigFiles = None,
     remap: Mapping[str, str] | None = None, thresholds: Thresholds = Thresholds(),
-    stage: Callable[[str], None] | None = None,
+    stage: Callable[[str], None] | None = None, export: bool = False,
 ) -> tuple[dict[str, Any], list[str]]:
     """Metrics and plots from a bag; returns the metrics and notes on what was missing or
     overridden. The path, goal and identity come from the bag itself unless ``scenario`` or
@@ -140,14 +140,18 @@ def report_bag(
     full_run = planned_duration is not None and metrics["sim_time_s"] >= planned_duration - GOAL_CHECK_SLACK_S
     metrics["failed_checks"] = failed_checks(metrics, thresholds, full_run)
     out_dir = Path(out_dir)
-    out_dir.mkdir(parents=True, exist_ok=True)
     field_scenario = loaded if (scenario is not None or config is not None) else identity.scenario
+    if export:  # refused before anything is written
+        from tractor_sil.analyse.field_export import check_exportable
+
+        check_exportable(field_scenario, bag)
+    out_dir.mkdir(parents=True, exist_ok=True)
     from tractor_sil.analyse.field_metrics import add_field_figures  # shapely 2, which a ROS Python may lack
 
     if field_scenario is not None and field_scenario.field:
         stage("field figures (swaths, turns, coverage)")
     add_field_figures(metrics, field_scenario, trace,
-                      float(identity.parameters.get("planner_node", {}).get("start_delay", 0.0)), out_dir)
+                      float(identity.parameters.get("planner_node", {}).get("start_delay", 0.0)), out_dir, export=export)
     (out_dir / "metrics.json").write_text(json.dumps(metrics, indent=2) + "\n", encoding="utf-8")
     stage("plots")
     write_plots(trace, out_dir, f"{scenario_name}: report of {Path(bag).name}")

@@ -21,7 +21,8 @@ def cmd_report(args: argparse.Namespace) -> int:
     progress.stage("reading the bag")
     try:
         metrics, notes = report_bag(args.bag, out, scenario=args.scenario, config=args.config,
-                                    remap=parse_remaps(args.remap), thresholds=thresholds, stage=progress.stage)
+                                    remap=parse_remaps(args.remap), thresholds=thresholds, stage=progress.stage,
+                                    export=args.export)
     finally:
         progress.close()
     for note in notes:

@@ -121,6 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="fail (exit 1) if the max time error after the first 10 s exceeds M metres")
     report.add_argument("--remap", action="append", default=None, metavar="FROM:=TO",
                         help="read the bag's topic FROM as TO (repeatable), e.g. /gnss/odom:=/tractor/odom")
+    report.add_argument("--export", action="store_true",
+                        help="a field run: also write the covered area per swath in WGS84 as covered.geojson and "
+                             "covered.shp (docs/farm_data.md)")
     report.set_defaults(func=cmd_report)
 
     replay = sub.add_parser("replay", help="re-run the controller open loop on a bag and compare its commands")
