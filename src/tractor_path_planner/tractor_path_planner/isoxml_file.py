@@ -195,7 +195,8 @@ def _partfield_shapes(pfd: Any, where: str) -> FarmShapes:
     if not boundaries:
         raise FieldError(f"{where}: {label} has no boundary polygon (PLN of type 1, partfield boundary)")
     warnings = []
-    rings = [_polygon(p, where, f"{label}: boundary polygon {p.id or k}") for k, p in enumerate(boundaries)]
+    rings = [_polygon(p, where, f"{label}: boundary polygon {getattr(p, 'id', None) or k}")
+             for k, p in enumerate(boundaries)]
     rings.sort(key=lambda r: -abs(Polygon(r[0]).area) if len(r[0]) >= 4 else 0.0)
     if len(rings) > 1:
         warnings.append(f"{where}: {label}: {len(rings)} boundary polygons; the largest is planned, the others left out")
@@ -204,7 +205,7 @@ def _partfield_shapes(pfd: Any, where: str) -> FarmShapes:
     headland = None
     for k, pln in enumerate(polygons):
         kind = _code(pln.type)
-        what = f"{label}: polygon {pln.id or pln.designator or k}"
+        what = f"{label}: polygon {getattr(pln, 'id', None) or pln.designator or k}"
         if kind in OBSTACLE_POLYGON_TYPES:
             outer, holes = _polygon(pln, where, what)
             obstacles.append(Obstacle(f"{what} ({OBSTACLE_POLYGON_TYPES[kind]})", Polygon(outer)))
@@ -214,10 +215,11 @@ def _partfield_shapes(pfd: Any, where: str) -> FarmShapes:
     for k, lsg in enumerate(pfd.line_strings):
         if _code(lsg.type) in OBSTACLE_LINE_TYPES and len(_points(lsg)) >= 2:
             half = 0.5e-3 * lsg.width if lsg.width else LINE_OBSTACLE_HALF_WIDTH
-            obstacles.append(Obstacle(f"{label}: line {lsg.id or k}", LineString(_points(lsg)), half))
+            obstacles.append(Obstacle(f"{label}: line {getattr(lsg, 'id', None) or k}", LineString(_points(lsg)), half))
     for k, pnt in enumerate(pfd.points):
         if _code(pnt.type) == "5" and pnt.east is not None and pnt.north is not None:
-            obstacles.append(Obstacle(f"{label}: point {pnt.id or k}", Point(float(pnt.east), float(pnt.north))))
+            obstacles.append(Obstacle(f"{label}: point {getattr(pnt, 'id', None) or k}",
+                                      Point(float(pnt.east), float(pnt.north))))
     guidance, skipped = _guidance(pfd)
     warnings += [f"{where}: {label}: guidance pattern {g} is not a straight line (AB or A+): left out" for g in skipped]
     name = str(pfd.designator or pfd.id or "partfield").strip()

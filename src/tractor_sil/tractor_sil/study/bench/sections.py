@@ -19,6 +19,7 @@ from typing import Any
 
 from tractor_sil.study.bench.accuracy import accuracy_markdown, accuracy_section, accuracy_targets
 from tractor_sil.study.bench.common import Target
+from tractor_sil.study.bench.farm_data import farm_data_markdown, farm_data_section, farm_data_targets
 from tractor_sil.study.bench.field_report import field_page, field_targets
 from tractor_sil.study.bench.fields import field_section
 from tractor_sil.study.bench.full_field import full_field_markdown, full_field_section, full_field_targets
@@ -44,6 +45,7 @@ SECTIONS = (
     Section("speed", speed_section, speed_targets, speed_markdown),
     Section("fields", field_section, partial(field_targets, target=Target), field_page),
     Section("full_field", full_field_section, full_field_targets, full_field_markdown),
+    Section("farm_data", farm_data_section, farm_data_targets, farm_data_markdown),
 )
 TARGET_ORDER = ("accuracy", "speed", "realism", "command_interfaces", "fields", "identify")
 PAGE_ORDER = ("accuracy", "realism", "command_interfaces", "speed", "fields", "identify")
