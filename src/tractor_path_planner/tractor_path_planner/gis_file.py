@@ -27,7 +27,13 @@ from typing import Any
 import shapely
 from shapely.geometry import Polygon
 
-from tractor_path_planner.farm_shapes import FarmShapes, Obstacle, need_module
+from tractor_path_planner.farm_shapes import (
+    LINE_OBSTACLE_HALF_WIDTH,
+    POINT_OBSTACLE_RADIUS,
+    FarmShapes,
+    Obstacle,
+    need_module,
+)
 from tractor_path_planner.field_file import FieldError
 
 NAME_KEYS = ("name", "Name", "NAME", "designator", "Designator")
@@ -40,11 +46,19 @@ def read_gis(path: Path, partfield: str | None = None) -> FarmShapes:
     pyogrio = need_module("pyogrio", where, "shapefiles, KML/KMZ and GeoPackages")
     if not path.is_file():
         raise FieldError(f"{where}: no such field file")
-    if path.suffix.lower() == ".shp" and not any(path.with_suffix(s).is_file() for s in (".shx", ".SHX")):
-        raise FieldError(f"{where}: the shapefile's index {path.with_suffix('.shx').name} is missing (a shapefile is "
-                         ".shp, .shx and .dbf, with .prj for its CRS); copy it beside the .shp or zip them together")
+    source: str | Path = path
+    if path.suffix.lower() == ".zip":  # GDAL's /vsizip/ path of the shapefile inside, wherever it lies
+        import zipfile
+
+        with zipfile.ZipFile(path) as archive:
+            names = archive.namelist()
+        shp = sorted((n for n in names if n.lower().endswith(".shp")), key=lambda n: n.count("/"))[0]
+        _check_index(shp, {n.lower() for n in names}, where)
+        source = f"/vsizip/{path.resolve()}/{shp}"
+    elif path.suffix.lower() == ".shp":
+        _check_index(path.name, {p.name.lower() for p in path.parent.iterdir()}, where)
     # every part of every feature once: (feature number, name, kind, part)
-    parts = [(k, name, kind, part) for k, (name, kind, geometry) in enumerate(_features(pyogrio, path, where))
+    parts = [(k, name, kind, part) for k, (name, kind, geometry) in enumerate(_features(pyogrio, source, where))
              for part in getattr(geometry, "geoms", [geometry]) if not part.is_empty]
     polygons = [p for p in parts if p[3].geom_type == "Polygon"]
     if not polygons:
@@ -65,14 +79,23 @@ def read_gis(path: Path, partfield: str | None = None) -> FarmShapes:
         k, feature_name, _, geometry = part
         if part is chosen or part in headlands or not geometry.intersects(boundary):
             continue  # outside: another field of the file, or what lies beside it
-        obstacles.append(Obstacle(f"feature {k} {feature_name!r}" if feature_name else f"feature {k}", geometry))
+        radius = LINE_OBSTACLE_HALF_WIDTH if "LineString" in geometry.geom_type else POINT_OBSTACLE_RADIUS
+        obstacles.append(Obstacle(f"feature {k} {feature_name!r}" if feature_name else f"feature {k}", geometry, radius))
     rings = (tuple(boundary.exterior.coords), *(tuple(r.coords) for r in boundary.interiors))
     label = f"polygon {name!r}" if name else "the boundary polygon"
     headland = headlands[0][3] if headlands else None
     return FarmShapes(name or path.stem, label, rings, tuple(obstacles), headland)
 
 
-def _features(pyogrio: Any, path: Path, where: str) -> list[tuple[str, str, Any]]:
+def _check_index(shp: str, names: set[str], where: str) -> None:
+    """Refuse a shapefile ``shp`` whose index (.shx) is not among ``names`` (lower case)."""
+    index = shp[:-4] + ".shx"
+    if index.lower() not in names:
+        raise FieldError(f"{where}: the shapefile's index {index.rsplit('/', 1)[-1]} is missing (a shapefile is "
+                         ".shp, .shx and .dbf, with .prj for its CRS); copy it beside the .shp or zip them together")
+
+
+def _features(pyogrio: Any, path: str | Path, where: str) -> list[tuple[str, str, Any]]:
     """(name, kind, lon/lat geometry) of every feature of every layer."""
     from pyogrio.errors import DataLayerError, DataSourceError
     from pyproj import CRS, Transformer
