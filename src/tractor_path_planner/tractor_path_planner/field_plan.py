@@ -14,6 +14,7 @@ than the turn, a straight ``transition`` joins them.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass, field, replace
 
@@ -250,24 +251,29 @@ def _lane_change_around(field_: Field, lines: SwathLines, line: int, from_x: flo
     y = lines.ys[line]
     clearance = options.clearance_m
     lo, hi = sorted((from_x, to_x))
-    rest = field_.boundary.convex_hull.difference(field_.boundary)  # the bays of a concave field
-    bays = [g for g in getattr(rest, "geoms", [rest]) if not g.is_empty and g.area > 1e-6]
-    blocking = [b for g in (*field_.obstacles, *bays) if (b := _frame_bounds(g, lines.angle))[0] < hi and b[2] > lo]
-    candidates = [(0.0, 0.0, [(gap, 0.0, 0.0)])]  # straight on, if only a headland is in the way
+    blocking = [b for b in _blocking_bounds(field_, lines.angle) if b[0] < hi and b[2] > lo]
+    # the passages by how far they swing out (nearest first, 45 deg before 90 deg): each S is only
+    # solved when its turn comes (most lines pass on the first or second), the same one wins
+    tried = [(0.0, 0.0, 0.0)]  # straight on, if only a headland is in the way
     for _, y0, _, y1 in blocking:
         for side in (y1 + clearance + 0.1 - y, y0 - clearance - 0.1 - y):  # pass left or right of it
             h = side * direction  # left of the heading
-            for swing in (0.25 * math.pi, 0.5 * math.pi):
-                shape = turns.lane_change_pieces(h, limits, swing)
-                straight = gap - 2.0 * turns.extent(shape)
-                if straight >= 0.0:
-                    candidates.append((abs(h), swing, shape + [(straight, 0.0, 0.0)]
-                                       + turns.lane_change_pieces(-h, limits, swing)))
-    for _, _, pieces in sorted(candidates, key=lambda c: (c[0], c[1])):
+            tried += [(abs(h), swing, h) for swing in (0.25 * math.pi, 0.5 * math.pi)]
+    fitting = 0  # passages whose two S fit lengthwise in the gap
+    for _, swing, h in sorted(tried, key=lambda c: (c[0], c[1])):
+        if swing == 0.0:
+            pieces = [(gap, 0.0, 0.0)]
+        else:
+            shape = turns.lane_change_pieces(h, limits, swing)
+            straight = gap - 2.0 * turns.extent(shape)
+            if straight < 0.0:
+                continue
+            fitting += 1
+            pieces = shape + [(straight, 0.0, 0.0)] + turns.lane_change_pieces(-h, limits, swing)
         passage = Manoeuvre("lane change", -1, -1, tuple(chain("transition", 0, start, pieces, 1.0)))
         if not outside(field_, [passage], clearance, first_only=True):
             return pieces
-    fits_lengthwise = len(candidates) > 1  # a wider headland gives an S more room; it cannot move the field's edge
+    fits_lengthwise = fitting > 0  # a wider headland gives an S more room; it cannot move the field's edge
     what = "obstacle" if any(_frame_bounds(o, lines.angle)[0] < hi and _frame_bounds(o, lines.angle)[2] > lo
                              for o in field_.obstacles) else "bay of the field"
     raise PlanRefused(
@@ -278,6 +284,29 @@ def _lane_change_around(field_: Field, lines: SwathLines, line: int, from_x: flo
     )
 
 
+@functools.lru_cache(maxsize=8)  # asked for every passage tried and every turn checked, of one field
+def _room(field_: Field, clearance: float) -> tuple[Polygon, Polygon]:
+    """The field less its obstacles, and that eroded by ``clearance`` (prepared): where a path may run."""
+    allowed = field_.area
+    room = allowed.buffer(-clearance) if clearance > 0 else allowed
+    shapely.prepare(room)
+    shapely.prepare(allowed)
+    return allowed, room
+
+
+@functools.lru_cache(maxsize=8)
+def _bays(field_: Field) -> list[Polygon]:
+    """The bays of a concave field: its convex hull less the field, each piece."""
+    rest = field_.boundary.convex_hull.difference(field_.boundary)
+    return [g for g in getattr(rest, "geoms", [rest]) if not g.is_empty and g.area > 1e-6]
+
+
+@functools.lru_cache(maxsize=8)
+def _blocking_bounds(field_: Field, angle: float) -> list[tuple[float, float, float, float]]:
+    """The swath-frame bounds of what a line may have to pass round: the obstacles, then the bays."""
+    return [_frame_bounds(g, angle) for g in (*field_.obstacles, *_bays(field_))]
+
+
 def _frame_bounds(polygon: Polygon, angle: float) -> tuple[float, float, float, float]:
     from tractor_path_planner.swaths import to_swath_frame
 
@@ -286,7 +315,15 @@ def _frame_bounds(polygon: Polygon, angle: float) -> tuple[float, float, float, 
 
 def _path_points(m: Manoeuvre) -> np.ndarray:
     """The manoeuvre's path as points: a line's two ends, curves every 0.1 m."""
-    return np.concatenate([s.sample(math.inf if s.k0 == s.k1 == 0.0 else 0.1)[:, :2] for s in m.segments])
+    return np.concatenate([_points_of(s.x, s.y, s.yaw, s.length, s.k0, s.k1, s.direction) for s in m.segments])
+
+
+@functools.lru_cache(maxsize=4096)  # a passage tried round an obstacle is checked again in the plan's check
+def _points_of(x: float, y: float, yaw: float, length: float, k0: float, k1: float, direction: int) -> np.ndarray:
+    """:func:`_path_points` of one segment, by its geometry (read-only: shared by the cache)."""
+    rows = Segment("turn", 0, x, y, yaw, length, k0, k1, 1.0, direction).sample(math.inf if k0 == k1 == 0.0 else 0.1)[:, :2]
+    rows.flags.writeable = False
+    return rows
 
 
 def outside(field_: Field, manoeuvres: list[Manoeuvre], clearance: float,
@@ -296,9 +333,7 @@ def outside(field_: Field, manoeuvres: list[Manoeuvre], clearance: float,
 
     The path is tested against the field eroded by the clearance (one buffer per plan, not one
     per manoeuvre; at the path's two ends this asks a little more than a flat-capped band)."""
-    allowed = field_.area
-    room = allowed.buffer(-clearance) if clearance > 0 else allowed
-    shapely.prepare(room)
+    allowed, room = _room(field_, clearance)
     found = []
     for m in manoeuvres:
         rows = _path_points(m)

@@ -3,6 +3,7 @@ its field) and ``plan.geojson`` (boundary, headland, swaths and turns in longitu
 
 from __future__ import annotations
 
+import bisect
 import json
 import math
 from pathlib import Path
@@ -49,7 +50,8 @@ def scenario_document(plan: FieldPlan) -> dict[str, Any]:
     first, last = plan.segments[0], plan.segments[-1]
     end = last.end()
     # a forward plan keeps its 9 columns (and its bags); a plan that reverses gives every row its direction
-    rows = [[s.kind, s.index, s.x, s.y, s.yaw, s.length, s.k0, s.k1, s.speed] + ([s.direction] if plan.reverses else [])
+    reverses = plan.reverses  # once: it scans every segment
+    rows = [[s.kind, s.index, s.x, s.y, s.yaw, s.length, s.k0, s.k1, s.speed] + ([s.direction] if reverses else [])
             for s in plan.segments]
     document = {
         "name": f"{plan.field.name}-plan",
@@ -90,10 +92,14 @@ def geojson_document(plan: FieldPlan) -> dict[str, Any]:
         features.append({"type": "Feature", "properties": {"kind": "headland_ring", "passes": plan.passes},
                          "geometry": {"type": "Polygon", "coordinates": [coords(polygon.exterior.coords)]
                                       + [coords(r.coords) for r in polygon.interiors]}})
+    reverses = plan.reverses
+    starts = plan.path.starts
+    pairs = list(zip(plan.path.segments, starts))
     for segment_kind, index, s0, s1 in plan.path.spans():
-        chosen = [(seg, a) for seg, a in zip(plan.path.segments, plan.path.starts) if s0 - 1e-9 <= a < s1 - 1e-9]
+        # the segments starting in [s0, s1): a slice of the sorted starts, not a scan of every segment per span
+        chosen = pairs[bisect.bisect_left(starts, s0 - 1e-9, hi=len(pairs)):bisect.bisect_left(starts, s1 - 1e-9, hi=len(pairs))]
         # a plan that reverses: one feature per run of one direction, with its ``direction`` and arc lengths
-        runs = _direction_runs(chosen) if plan.reverses else [(chosen, None)]
+        runs = _direction_runs(chosen) if reverses else [(chosen, None)]
         for run, direction in runs:
             rows = [seg.sample(0.5 if seg.k0 == seg.k1 == 0.0 else 0.1)[:, :2] for seg, _ in run]
             points = [p for r in rows for p in r]
@@ -129,7 +135,10 @@ def write_plan(plan: FieldPlan, out_dir: Path) -> list[Path]:
     scenario = out_dir / "scenario.yaml"
     header = (f"# Written by tractor-sil plan from {plan.field.source}; run it with\n"
               f"#   tractor-sil run --scenario {scenario}\n")
-    scenario.write_text(header + yaml.safe_dump(scenario_document(plan), sort_keys=False, width=200, default_flow_style=None), encoding="utf-8")
+    # libyaml's emitter where PyYAML has it (the same text, about 5x faster on a field's thousands of rows)
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+    text = yaml.dump(scenario_document(plan), Dumper=dumper, sort_keys=False, width=200, default_flow_style=None)
+    scenario.write_text(header + text, encoding="utf-8")
     geojson = out_dir / "plan.geojson"
     geojson.write_text(json.dumps(geojson_document(plan)) + "\n", encoding="utf-8")
     return [scenario, geojson]

@@ -98,16 +98,21 @@ def swath_lines(workable: Polygon, angle: float, width: float, overlap: float) -
     # an obstacle's headland (a hole) cuts a line that runs through it, even where part of the
     # bar could pass beside it (the bar's part beside it still works the line's neighbourhood)
     holes = [Polygon(ring) for part in getattr(area, "geoms", [area]) for ring in part.interiors]
+    hole_ys = [hole.bounds[1::2] for hole in holes]  # a line outside a hole's y range cannot cross it
+    # the parts come in the strips' order: line k's rows are one slice (not a mask over all rows per line)
+    cuts = np.searchsorted(line_of, np.arange(n + 1))
     pieces = []
     for line in range(n):
         merged: list[tuple[float, float]] = []
-        rows = bounds[line_of == line]
+        rows = bounds[cuts[line]:cuts[line + 1]]
         for a, b in sorted(zip(rows[:, 0].tolist(), rows[:, 2].tolist())):
             if merged and a <= merged[-1][1]:  # parts of one bar that overlap along x are one swath
                 merged[-1] = (merged[-1][0], max(b, merged[-1][1]))
             else:
                 merged.append((a, b))
-        for hole in holes:
+        for hole, (hole_y0, hole_y1) in zip(holes, hole_ys):
+            if not hole_y0 <= ys[line] <= hole_y1:
+                continue
             cut = hole.intersection(LineString([(x0 - 1.0, ys[line]), (x1 + 1.0, ys[line])]))
             if not cut.is_empty:
                 h0, _, h1, _ = cut.bounds

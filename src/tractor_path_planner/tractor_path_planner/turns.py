@@ -131,6 +131,11 @@ def _turn_pieces(d: float, limits: TurnLimits) -> tuple[tuple[Piece, ...], str]:
 def lane_change_pieces(h: float, limits: TurnLimits, max_angle: float = 0.25 * math.pi) -> list[Piece]:
     """An S to a parallel line ``h`` [m] to the left (h < 0: right), point-symmetric about its
     midpoint; the heading swings out at most ``max_angle`` [rad]."""
+    return list(_lane_change_pieces(h, limits, max_angle))
+
+
+@functools.lru_cache(maxsize=1024)  # the lane changes round one obstacle are tried on many lines and widths
+def _lane_change_pieces(h: float, limits: TurnLimits, max_angle: float) -> tuple[Piece, ...]:
     k_lim, sigma = limits.kappa, limits.sharpness
     side = math.copysign(1.0, h)
 
@@ -149,7 +154,7 @@ def lane_change_pieces(h: float, limits: TurnLimits, max_angle: float = 0.25 * m
     p = brentq(miss, 1e-9, high, xtol=1e-13, rtol=1e-15, maxiter=200)
     first = half(p)
     whole = first + [(length, -k1, -k0) for length, k0, k1 in reversed(first)]
-    return [(length, side * k0, side * k1) for length, k0, k1 in whole]
+    return tuple((length, side * k0, side * k1) for length, k0, k1 in whole)
 
 
 def mirrored(pieces: list[Piece]) -> list[Piece]:
@@ -233,6 +238,11 @@ def build(kind: str, index: int, start: tuple[float, float, float], pieces: list
 
 def extent(pieces: list[Piece]) -> float:
     """How far the manoeuvre's path reaches ahead of its start, along the start heading [m]."""
+    return _extent(tuple(tuple(piece) for piece in pieces))
+
+
+@functools.lru_cache(maxsize=1024)  # asked of the same few shapes on every line and every headland width
+def _extent(pieces: tuple[Piece, ...]) -> float:
     pose = (0.0, 0.0, 0.0)
     reach = 0.0
     for piece in pieces:

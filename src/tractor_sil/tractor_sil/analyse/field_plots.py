@@ -51,19 +51,19 @@ def _field_axes(field: dict[str, Any], title: str) -> tuple[Any, Any]:
 
 
 def _planned(ax: Any, segments: list[Any]) -> None:
+    """The plan's segments by kind, reversing dashed: one line per kind and direction, the
+    segments apart by a NaN row (a field's thousands of segments as a few artists, not one each)."""
     for kind, color, label in (("swath", "tab:blue", "swaths"), ("turn", "tab:orange", "turns"),
                                ("transition", "tab:purple", "transitions"), ("headland", "tab:brown", "headland passes")):
-        first = first_reverse = True
+        drawn: dict[int, list[np.ndarray]] = {1: [], -1: []}
         for segment in segments:
             if segment.kind == kind:
-                rows = segment.sample(0.5 if segment.k0 == segment.k1 == 0.0 else 0.1)
-                if getattr(segment, "direction", 1) < 0:  # reversing: dashed
-                    ax.plot(rows[:, 0], rows[:, 1], color=color, lw=0.8, ls="--",
-                            label=f"{label} (reverse)" if first_reverse else None)
-                    first_reverse = False
-                    continue
-                ax.plot(rows[:, 0], rows[:, 1], color=color, lw=0.8, label=label if first else None)
-                first = False
+                rows = segment.sample(0.5 if segment.k0 == segment.k1 == 0.0 else 0.1)[:, :2]
+                drawn[-1 if getattr(segment, "direction", 1) < 0 else 1] += [rows, np.full((1, 2), np.nan)]
+        for direction, style, name in ((1, "-", label), (-1, "--", f"{label} (reverse)")):
+            if drawn[direction]:
+                rows = np.concatenate(drawn[direction][:-1])
+                ax.plot(rows[:, 0], rows[:, 1], color=color, lw=0.8, ls=style, label=name)
 
 
 def _scale_and_north(ax: Any) -> None:
