@@ -158,6 +158,25 @@ def test_version_3_by_hand_closes_its_rings_and_skips_what_it_does_not_know(tmp_
     assert field_.guidance == ()
 
 
+def _external(folder: Path, with_file: bool = True) -> Path:
+    """Version 4 with its partfield in an external file (XFR -> PFD00001.XML)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "TASKDATA.XML").write_text(
+        '<?xml version="1.0" encoding="UTF-8"?>\n<ISO11783_TaskData VersionMajor="4" VersionMinor="3" '
+        'DataTransferOrigin="1">\n<XFR A="PFD00001" B="1"/>\n</ISO11783_TaskData>\n', encoding="utf-8")
+    if with_file:
+        ring = _v3_points([(0, 0), (120, 0), (120, 80), (0, 80), (0, 0)])
+        (folder / "PFD00001.XML").write_text(
+            '<?xml version="1.0" encoding="UTF-8"?>\n<XFC><PFD A="PFD1" C="Outside" D="9600">'
+            f'<PLN A="1"><LSG A="1">{ring}</LSG></PLN></PFD></XFC>\n', encoding="utf-8")
+    return folder / "TASKDATA.XML"
+
+
+def test_a_partfield_in_an_external_file_is_read(tmp_path):
+    field_ = read_field(_external(tmp_path / "TASKDATA"))
+    assert field_.name == "Outside" and field_.boundary.area == pytest.approx(9600.0, rel=1e-5)
+
+
 def test_swaths_follow_the_ab_line_inside_the_boundary_round_the_obstacles(tmp_path):
     path = library_taskdata(tmp_path / "TASKDATA")
     plan = plan_field_file(path, PlanOptions(), PLANNER, partfield="North", guidance="GPN1")
@@ -247,6 +266,9 @@ BAD = {
     "several": (_meadow, [], r"3 partfields \(partfield PFD1 'North', .*\): choose one with --partfield"),
     "unknown partfield": (_meadow, ["--partfield", "East"], r"--partfield 'East': no such partfield"),
     "no guidance": (lambda f: hand_v3(f), ["--guidance", "first"], r"no straight guidance line"),
+    "external file missing": (lambda f: _external(f, with_file=False), [], r"external file \(XFR\).* is missing"),
+    "guidance and angle": (_meadow, ["--partfield", "North", "--guidance", "first", "--angle", "10"],
+                           r"--guidance sets the swaths' direction; leave out --angle"),
     "not task data": (lambda f: (f.mkdir(), (f / "TASKDATA.XML").write_text("<kml/>"), f / "TASKDATA.XML")[-1], [],
                       r"root element is <kml>"),
 }
