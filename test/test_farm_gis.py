@@ -89,7 +89,7 @@ def _ll(geometry):
 
 def test_a_file_of_several_features_gives_obstacles_the_headland_and_picks_a_named_field(tmp_path, capsys):
     north = Polygon([(0, 0), (200, 0), (200, 120), (0, 120)])
-    south = Polygon([(0, -200), (100, -200), (100, -140), (0, -140)])
+    south = Polygon([(0, -60), (100, -60), (100, 0), (0, 0)])  # its neighbour, sharing an edge
     path = _gpkg(tmp_path / "farm.gpkg", [
         ("North", "", _ll(north)), ("South", "", _ll(south)),
         ("pond", "water", _ll(Polygon([(90, 50), (102, 50), (102, 60), (90, 60)]))),
@@ -100,7 +100,9 @@ def test_a_file_of_several_features_gives_obstacles_the_headland_and_picks_a_nam
     assert field_.name == "North" and field_.boundary.area == pytest.approx(24000.0, rel=1e-4)
     assert sorted(round(o.area) for o in field_.obstacles) == [3, 21, 120]  # pylon disc, fence band, pond
     assert field_.headland is not None
-    assert read_field(path).name == "North"  # the largest polygon without --partfield
+    largest = read_field(path)  # the largest polygon without --partfield; South, apart from it, is said
+    assert largest.name == "North" and len(largest.obstacles) == 3
+    assert any("2 polygons that do not overlap" in w and "--partfield" in w for w in largest.warnings)
     assert read_field(path, "south").boundary.area == pytest.approx(6000.0, rel=1e-4)
     assert main(["plan", str(path), "--partfield", "North", "--headland", "file", "--allow-reverse",
                  "--out", str(tmp_path / "p"), "--no-plot"]) == 0

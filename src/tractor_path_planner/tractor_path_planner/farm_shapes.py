@@ -160,7 +160,7 @@ def project_shapes(shapes: FarmShapes, rings: list[list[tuple[float, float]]], o
         if part.is_empty:
             continue
         centre = f"centre {part.centroid.x:.1f}, {part.centroid.y:.1f} m"
-        if not part.intersects(boundary):
+        if part.intersection(boundary).area <= 1e-6:  # outside, or only touching it
             warnings.append(f"{where}: {shapes.label}: an obstacle outside the boundary ({centre}) is left out")
         elif boundary.contains(part) and not part.exterior.intersects(boundary.exterior):
             obstacles.append(shapely.normalize(Polygon(part.exterior.coords)))

@@ -37,6 +37,7 @@ from tractor_path_planner.farm_shapes import (
 from tractor_path_planner.field_file import FieldError
 
 NAME_KEYS = ("name", "Name", "NAME", "designator", "Designator")
+NEIGHBOUR_OVERLAP = 1e-3  # a polygon overlapping the boundary by less than this share of itself lies beside it
 KIND_KEYS = ("kind", "type", "Kind", "Type", "description", "Description")
 
 
@@ -74,17 +75,28 @@ def read_gis(path: Path, partfield: str | None = None) -> FarmShapes:
         candidates = named
     chosen = max(candidates, key=lambda p: _metric_area(p[3]))
     name, boundary = chosen[1], chosen[3]
-    obstacles = []
+    obstacles, others = [], 0
     for part in parts:
         k, feature_name, _, geometry = part
-        if part is chosen or part in headlands or not geometry.intersects(boundary):
-            continue  # outside: another field of the file, or what lies beside it
+        if part is chosen or part in headlands:
+            continue
+        # a polygon that only touches the boundary (a neighbouring field sharing an edge: straight in
+        # its own frame, the edges' lon/lat overlap by a sliver of their curvature) lies beside it
+        inside = (geometry.intersection(boundary).area > NEIGHBOUR_OVERLAP * geometry.area
+                  if geometry.geom_type == "Polygon" else geometry.intersects(boundary))
+        if not inside:
+            others += geometry.geom_type == "Polygon"
+            continue
         radius = LINE_OBSTACLE_HALF_WIDTH if "LineString" in geometry.geom_type else POINT_OBSTACLE_RADIUS
         obstacles.append(Obstacle(f"feature {k} {feature_name!r}" if feature_name else f"feature {k}", geometry, radius))
     rings = (tuple(boundary.exterior.coords), *(tuple(r.coords) for r in boundary.interiors))
     label = f"polygon {name!r}" if name else "the boundary polygon"
     headland = headlands[0][3] if headlands else None
-    return FarmShapes(name or path.stem, label, rings, tuple(obstacles), headland)
+    warnings = ()
+    if others and partfield is None:
+        warnings = (f"{where}: {others + 1} polygons that do not overlap: the largest, {label}, is planned "
+                    "(--partfield NAME picks another by its name)",)
+    return FarmShapes(name or path.stem, label, rings, tuple(obstacles), headland, warnings=warnings)
 
 
 def _check_index(shp: str, names: set[str], where: str) -> None:

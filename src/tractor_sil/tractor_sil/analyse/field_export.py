@@ -35,6 +35,13 @@ def check_exportable(scenario: Any, source: Any) -> None:
     if not field.get("origin"):
         raise ConfigError(f"{source}: --export writes WGS84 longitude/latitude; the field {field.get('name')!r} has no "
                           "origin (a metric field file without 'origin')")
+    try:
+        import pyogrio  # noqa: F401 - the shapefile's writer
+    except ImportError:
+        from tractor_common.dependencies import install_hint
+
+        raise ConfigError(f"{source}: --export writes a shapefile with the Python module 'pyogrio', which this Python "
+                          f"lacks: {install_hint('pyogrio')}") from None
 
 
 def _multipolygon(geometry: Any) -> MultiPolygon:
