@@ -172,6 +172,13 @@ def _external(folder: Path, with_file: bool = True) -> Path:
     return folder / "TASKDATA.XML"
 
 
+def test_a_latin_1_file_reads_its_designator(tmp_path):
+    path = hand_v3(tmp_path / "v3")
+    text = path.read_text(encoding="utf-8").replace('encoding="UTF-8"', 'encoding="ISO-8859-1"')
+    path.write_bytes(text.replace('C="Old field"', 'C="Große Wiese"').encode("latin-1"))
+    assert read_field(path).name == "Große Wiese"
+
+
 def test_a_partfield_in_an_external_file_is_read(tmp_path):
     field_ = read_field(_external(tmp_path / "TASKDATA"))
     assert field_.name == "Outside" and field_.boundary.area == pytest.approx(9600.0, rel=1e-5)

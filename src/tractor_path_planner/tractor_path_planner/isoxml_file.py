@@ -73,7 +73,8 @@ def read_isoxml(path: Path, partfield: str | None = None) -> FarmShapes:
                             else where)
         if name == TASKDATA:
             version = _version(root, where)
-    text = files[TASKDATA].decode("utf-8", errors="replace")
+    files = {name: _utf8(data, f"{where}: {name}") for name, data in files.items()}
+    text = files[TASKDATA].decode("utf-8")
     if f'VersionMajor="{version}"' not in text[:1024]:  # the library sniffs this text (module docstring)
         text = re.sub(r"^(\s*<\?xml[^>]*\?>)?", lambda m: (m.group(0) or "") + f'<!-- VersionMajor="{version}" -->',
                       text, count=1)
@@ -89,6 +90,20 @@ def read_isoxml(path: Path, partfield: str | None = None) -> FarmShapes:
             raise FieldError(f"{where}: not valid ISOXML task data (version {version}): "
                              f"{' '.join(str(exc).split())}") from None
     return _partfield_shapes(_choose(task_data.partfields, partfield, where), where)
+
+
+def _utf8(data: bytes, where: str) -> bytes:
+    """The XML in UTF-8, its declaration saying so: the library reads every file as UTF-8 text
+    (a terminal's ISO-8859-1 export with an umlaut in a designator would not read)."""
+    declared = re.match(rb"^(?:\xef\xbb\xbf)?\s*<\?xml[^>]*encoding=[\"']([A-Za-z0-9._-]+)[\"']", data)
+    encoding = declared.group(1).decode("ascii") if declared else "utf-8"
+    try:
+        text = data.decode("utf-8-sig" if encoding.lower().replace("_", "-") in ("utf-8", "utf8") else encoding)
+    except (LookupError, UnicodeDecodeError) as exc:
+        raise FieldError(f"{where}: cannot decode it as its declared encoding {encoding}: {exc}") from None
+    if declared:
+        text = re.sub(r"encoding=[\"'][A-Za-z0-9._-]+[\"']", 'encoding="UTF-8"', text, count=1)
+    return text.encode("utf-8")
 
 
 def _xml_files(path: Path, where: str) -> dict[str, bytes]:
