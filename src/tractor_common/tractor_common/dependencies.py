@@ -30,6 +30,7 @@ DISTRIBUTIONS: dict[str, tuple[str, str | None]] = {
     "isoxml": ("isoxml", None),
     "defusedxml": ("defusedxml", "python3-defusedxml"),
     "pyogrio": ("pyogrio", None),
+    "pynmeagps": ("pynmeagps", None),
 }
 
 
