@@ -198,3 +198,19 @@ def test_export_of_a_run_without_a_placed_field_writes_nothing(tmp_path, capsys)
     err = capsys.readouterr().err.strip()
     assert len(err.splitlines()) == 1 and "has no origin" in err
     assert not (tmp_path / "report").exists()
+
+
+@pytest.mark.parametrize("crs", ["EPSG:32631", "EPSG:28992"])  # UTM 31N, the Dutch national grid
+def test_a_file_in_a_projected_crs_is_reprojected_to_the_same_field(tmp_path, crs):
+    from pyproj import Transformer
+
+    reference = read_field(FIELDS / "irregular.geojson")
+    to_grid = Transformer.from_crs("EPSG:4326", crs, always_xy=True)
+    lonlat = shapely.geometry.shape(geojson_of(FIELDS / "irregular.geojson")["geometry"])
+    grid = shapely.transform(lonlat, lambda xy: np.column_stack(to_grid.transform(xy[:, 0], xy[:, 1])))
+    path = tmp_path / "field.gpkg"
+    pyogrio.raw.write(path, np.array([shapely.to_wkb(grid)], dtype=object), [np.array(["irregular"], dtype=object)],
+                      ["name"], geometry_type="Polygon", crs=crs, driver="GPKG")
+    field_ = read_field(path)
+    assert field_.origin.lon == pytest.approx(reference.origin.lon, abs=1e-7)
+    assert field_.boundary.hausdorff_distance(reference.boundary) < 1e-3
