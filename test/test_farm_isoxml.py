@@ -214,6 +214,10 @@ def test_a_plus_line_plans_north_and_the_cli_says_which_line(tmp_path, capsys):
 
 def test_headland_from_the_file(tmp_path, capsys):
     path = library_taskdata(tmp_path / "TASKDATA")
+    assert main(["plan", str(path), "--partfield", "North", "--out", str(tmp_path / "auto"), "--no-plot"]) == 0
+    out = capsys.readouterr().out
+    assert "the field file has 2 guidance lines: GPN1 'AB 30' (AB, 30.0 deg), GPN2 'A+ north' (A+, 90.0 deg)" in out
+    assert "headland polygon is 10.00 m wide on average (--headland file plans with it)" in out
     assert main(["plan", str(path), "--partfield", "North", "--headland", "file", "--allow-reverse",
                  "--out", str(tmp_path / "p"), "--no-plot"]) == 0
     assert "headland width 10.00 m" in capsys.readouterr().out

@@ -117,6 +117,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
     print(summary(plan))
     if args.guidance is not None:
         print(guidance_line(plan, args.guidance))
+    for line in farm_hints(plan, args):
+        print(line)
     print(planned_skips_line(plan))
     print("wrote " + ", ".join(str(p) for p in written))
     return 0
@@ -159,3 +161,19 @@ def guidance_line(plan: Any, wanted: str) -> str:
         if abs(line.spacing - plan.options.spacing) > 0.005:
             text += f" differs from the plan's {plan.options.spacing:.3f} m (--width - --overlap)"
     return text
+
+
+def farm_hints(plan: Any, args: argparse.Namespace) -> list[str]:
+    """What a farm file offers that the plan did not use: its guidance lines, its headland."""
+    from tractor_path_planner.farm_shapes import headland_width_of
+
+    hints = []
+    lines = plan.field.guidance
+    if lines and args.guidance is None:
+        names = ", ".join(f"{g.ident} {g.name!r} ({g.kind}, {math.degrees(g.angle):.1f} deg)" for g in lines)
+        hints.append(f"the field file has {len(lines)} guidance line{'s' if len(lines) > 1 else ''}: {names}; "
+                     "--guidance NAME|first lays the swaths along one")
+    if plan.field.headland is not None and args.headland != "file":
+        width = headland_width_of(plan.field.boundary, plan.field.headland)
+        hints.append(f"the field file's headland polygon is {width:.2f} m wide on average (--headland file plans with it)")
+    return hints
