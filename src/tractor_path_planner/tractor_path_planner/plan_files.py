@@ -34,7 +34,20 @@ def field_block(plan: FieldPlan) -> dict[str, Any]:
         "obstacles": [[list(p) for p in o.exterior.coords] for o in plan.field.obstacles],
         "workable_wkt": shapely.to_wkt(plan.workable, rounding_precision=6),
         **passes_block(plan),
+        **curved_block(plan),
     }
+
+
+def curved_block(plan: FieldPlan) -> dict[str, Any]:
+    """Curved swaths' part of the field block: the smoothed reference they are offsets of (the
+    metrics' pass-to-pass frame); none for straight swaths (the plan is as before)."""
+    lines = getattr(plan, "curved", None)
+    if lines is None:
+        return {}
+    points = lines.reference.polyline(0.5)
+    return {"swath_pattern": "curved", "reference_name": plan.reference_name,
+            "reference": [[round(float(x), 4), round(float(y), 4)] for x, y in points],
+            "smoothing_window": round(lines.reference.window, 3)}
 
 
 def passes_block(plan: FieldPlan) -> dict[str, Any]:
@@ -188,8 +201,10 @@ def summary(plan: FieldPlan) -> str:
     return "\n".join([
         where_line(plan),
         areas_line(plan),
-        f"swaths {len(plan.swaths)} at {math.degrees(plan.lines.angle):.1f} deg, spacing {plan.options.spacing:.3f} m, "
-        f"order {plan.options.order}",
+        (f"swaths {len(plan.swaths)} at {math.degrees(plan.lines.angle):.1f} deg" if getattr(plan, "curved", None) is None
+         else f"swaths {len(plan.swaths)} curved, offsets of {plan.reference_name} smoothed over "
+              f"{plan.curved.reference.window:.1f} m (tightest radius {_tightest(plan):.1f} m)")
+        + f", spacing {plan.options.spacing:.3f} m, order {plan.options.order}",
         f"turns {plan.n_turns} ({kinds}); turning radius {1.0 / plan.limits.kappa:.2f} m at {plan.limits.speed:g} m/s"
         + (f"; transitions {sum(others.values())} ({transitions})" if others else ""),
         *([f"reversing {sum(s.length for s in plan.segments if s.direction < 0):.1f} m at "
@@ -203,6 +218,12 @@ def summary(plan: FieldPlan) -> str:
                                               if passes else f" at {plan.options.working_speed:g} m/s")
         + f", turn length {plan.length_of('turn') + plan.length_of('transition'):.1f} m, planned time {plan.path.duration:.1f} s",
     ])
+
+
+def _tightest(plan: FieldPlan) -> float:
+    """The smallest radius of the swaths [m]."""
+    kappa = max((max(abs(s.k0), abs(s.k1)) for s in plan.segments if s.kind == "swath"), default=0.0)
+    return 1.0 / kappa if kappa > 0.0 else math.inf
 
 
 def passes_summary(plan: FieldPlan) -> list[str]:

@@ -44,6 +44,7 @@ from tractor_path_planner.segments import Segment
 from tractor_path_planner.trajectory import TrajectoryPoint
 
 JOIN_TOLERANCE = 1e-6  # [m], [rad] a segment must start where the previous one ends
+SWATH_SAG = 1e-4  # [m] the planned path's chords of a curved swath stay this close to it (chord c: c^2 kappa / 8)
 
 
 @dataclass(frozen=True)
@@ -334,7 +335,10 @@ class TimedPath:
         pieces = []
         for k, segment in enumerate(self.segments):
             straight = segment.k0 == 0.0 and segment.k1 == 0.0
-            rows = segment.sample(spacing if straight else blend_spacing)
+            step = spacing if straight else blend_spacing
+            if segment.kind == "swath" and not straight:  # a curved swath: chords within SWATH_SAG of the curve
+                step = max(blend_spacing, min(spacing, math.sqrt(8.0 * SWATH_SAG / max(abs(segment.k0), abs(segment.k1)))))
+            rows = segment.sample(step)
             pieces.append(rows if k == 0 else rows[1:])
         return np.concatenate(pieces)
 

@@ -31,7 +31,7 @@ from shapely.geometry import LineString
 
 from tractor_common.scenario import Scenario
 from tractor_path_planner.timed_path import TimedPath, timed_path
-from tractor_sil.analyse.metrics import Trace, distance_to_polyline
+from tractor_sil.analyse.metrics import Trace, distance_to_polyline, signed_cross_track
 
 STATION_SPACING = 0.5  # [m] pass-to-pass stations
 SKIP_AREA_MIN = 1e-4  # [m^2] slivers below this are numerical noise, not skips
@@ -93,14 +93,21 @@ def planned_swept(segments: Any, width: float, starts: Any = None, reached: floa
     start_of = {id(s): s0 for s, s0 in zip(segments, starts)} if starts is not None else {}
     begun = {id(s) for s in segments if start_of.get(id(s), -math.inf) < reached}
     swept = []
+    curved: dict[int, list[np.ndarray]] = {}  # a curved swath (clothoids): its bar along the whole curve
     for s in segments:
         if s.kind != "swath" or id(s) not in begun:
+            continue
+        if not s.k0 == s.k1 == 0.0:
+            left = min(reached - start_of.get(id(s), -math.inf), s.length)
+            rows = s.sample(0.5)[:, :2] if left >= s.length else np.column_stack(s.position(np.linspace(0.0, left, 20)))
+            curved.setdefault(s.index, []).append(rows)
             continue
         end = s.end()[:2]
         left = reached - start_of.get(id(s), -math.inf)
         if left < s.length:  # the reference is on it
             end = (s.x + left * math.cos(s.yaw), s.y + left * math.sin(s.yaw))
         swept.append(swept_area(np.array([[s.x, s.y], end]), width))
+    swept += [swept_area(np.concatenate(rows), width) for rows in curved.values()]
     swept += [swept_area(np.concatenate([s.sample(0.1)[:, :2] for s in run]), width)
               for run in headland_runs(segments) if all(id(s) in begun for s in run)]
     return swept
@@ -127,6 +134,16 @@ def _on_swath(xy: np.ndarray, segment: Any, pad: float = 0.0) -> np.ndarray:
     return (along >= -pad) & (along <= segment.length + pad)
 
 
+def _reference_frame(reference: LineString, xy: np.ndarray) -> np.ndarray:
+    """(N, 2) rows of ``xy`` in a curved plan's frame: arc length along its smoothed reference and
+    signed distance from it (+: left), so pass to pass reads as for straight swaths."""
+    if len(xy) == 0:
+        return np.zeros((0, 2))
+    polyline = np.asarray(reference.coords)
+    along = shapely.line_locate_point(reference, shapely.points(xy))
+    return np.column_stack([along, signed_cross_track(xy, polyline)])
+
+
 def _slab(segment: Any, width: float):  # noqa: ANN202 - a shapely polygon
     """The band between the lines square to the swath at its start and end (where the bar is down)."""
     c, s = math.cos(segment.yaw), math.sin(segment.yaw)
@@ -142,6 +159,7 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
     width = float(field["implement_width"])
     angle = math.radians(float(field.get("angle_deg", 0.0)))
     workable = workable_of(field)
+    reference = LineString(field["reference"]) if field.get("swath_pattern") == "curved" else None
     path = timed_path(scenario)
     origin = float(trace.ref_t[0]) + start_delay if trace.ref_t.size else float(trace.t[0])
     s_ref = reference_distance(path, trace.t, origin)
@@ -172,6 +190,15 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
             segment = path.segments[first]
             stats = _stats(errors)
             swaths.append({"index": index, "length_m": round(s1 - s0, 3), **stats})
+            if reference is not None:  # a curved swath: its band and the reference's frame
+                planned = _span_polyline(path, first, last)
+                near = (s_ref >= s0 - 5.0) & (s_ref <= s1 + 5.0)
+                track = xy[near]
+                band = LineString(planned).buffer(2.0 * width, cap_style="flat")
+                swept.append(shapely.intersection(swept_area(track, width), band))
+                swath_offsets.append((float(_reference_frame(reference, planned[:1])[0, 1]),
+                                      _reference_frame(reference, track)))
+                continue
             # lowered between the swath's planned ends, while the reference is on it or its neighbours
             # (a sample either side, and the swept area cut at the planned ends: samples are
             # a few cm apart at working speed)

@@ -82,7 +82,9 @@ def _scale_and_north(ax: Any) -> None:
 
 def _travel(ax: Any, segments: list[Any], every: int) -> None:
     """Where the plan starts and ends, and which way the tractor drives every ``every``-th swath."""
-    swaths = [s for s in segments if s.kind == "swath"]
+    # a swath's first segment (a curved swath has many, of one index)
+    swaths = [s for k, s in enumerate(segments) if s.kind == "swath"
+              and not (k > 0 and segments[k - 1].kind == "swath" and segments[k - 1].index == s.index)]
     for swath in swaths[::every]:
         x, y = (float(v) for v in swath.position(np.array(0.5 * swath.length)))
         step = 0.08 * swath.length
@@ -102,9 +104,19 @@ def _turn_inset(ax: Any, plan: Any) -> None:
     rows = np.concatenate([s.sample(0.05)[:, :2] for s in turn.segments])
     pad = max(2.0, 0.3 * float(np.ptp(rows, axis=0).max()))
     inset = ax.inset_axes((0.02, 0.02, 0.3, 0.3))
-    for segment in (s for s in plan.segments if s.index in (turn.after_swath, turn.after_swath + 1) or s in turn.segments):
+    own = {id(s) for s in turn.segments}
+    x0, y0 = rows.min(axis=0) - pad
+    x1, y1 = rows.max(axis=0) + pad
+
+    def near(segment: Any) -> bool:  # a curved swath's clothoids: only those in the zoom
+        if segment.k0 == segment.k1 == 0.0:
+            return True
+        return any(x0 <= x <= x1 and y0 <= y <= y1 for x, y in ((segment.x, segment.y), segment.end()[:2]))
+
+    for segment in (s for s in plan.segments if (s.index in (turn.after_swath, turn.after_swath + 1) and near(s))
+                    or id(s) in own):
         drawn = segment.sample(0.05)
-        inset.plot(drawn[:, 0], drawn[:, 1], color="tab:orange" if segment in turn.segments else "tab:blue", lw=1.0,
+        inset.plot(drawn[:, 0], drawn[:, 1], color="tab:orange" if id(segment) in own else "tab:blue", lw=1.0,
                    ls="--" if getattr(segment, "direction", 1) < 0 else "-")
     inset.set_xlim(rows[:, 0].min() - pad, rows[:, 0].max() + pad)
     inset.set_ylim(rows[:, 1].min() - pad, rows[:, 1].max() + pad)

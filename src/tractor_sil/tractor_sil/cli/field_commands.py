@@ -43,6 +43,12 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
                            "where the forward turn does not fit), u, omega, or k_turn (needs --allow-reverse)")
     plan.add_argument("--allow-reverse", action="store_true",
                       help="let turns reverse: K-turns with cusps in headlands too narrow for a forward turn")
+    plan.add_argument("--swaths", default="straight", choices=("straight", "curved"),
+                      help="straight parallel swaths, or curved: offset curves of a boundary edge (--reference), "
+                           "smoothed to the steering at working speed (docs/fields.md, Curved swaths)")
+    plan.add_argument("--reference", default="longest-curved", metavar="EDGE",
+                      help="with --swaths curved: the edge the swaths follow, longest-curved (the longest edge of "
+                           "three or more vertices) or edge:N (the N-th edge between corners, counter-clockwise)")
     plan.add_argument("--no-plot", action="store_true", help="do not draw plan.png")
     plan.set_defaults(func=cmd_plan)
 
@@ -86,7 +92,8 @@ def cmd_plan(args: argparse.Namespace) -> int:
 
     check_out_dir(args.out, "plan", PLAN_OUTPUTS)
     plan = plan_field_file(args.field, plan_options(args), load_parameters(args.config)["planner_node"],
-                           integer(args.headland_passes, "--headland-passes"), args.headland_first)
+                           integer(args.headland_passes, "--headland-passes"), args.headland_first,
+                           args.reference if args.swaths == "curved" else None)
     for warning in plan.field.warnings:
         print(f"tractor-sil: warning: {warning}", file=sys.stderr)
     written = write_plan(plan, args.out)
