@@ -14,6 +14,10 @@ from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
+from shapely.geometry import LineString
+
+from tractor_path_planner.curved_plan import plan_curved
+from tractor_path_planner.curved_swaths import reference_edge
 from tractor_path_planner.farm_shapes import guidance_angle_offset, headland_width_of
 from tractor_path_planner.field_file import Field, FieldError, GuidanceLine
 from tractor_path_planner.field_formats import read_field
@@ -29,22 +33,34 @@ def tractor_turn_limits(planner: Mapping[str, Any], turn_speed: float) -> TurnLi
 
 
 def plan_field_file(field_file: Path | str, options: PlanOptions, planner: Mapping[str, Any], headland_passes: int = 0,
-                    headland_first: bool = False, partfield: str | None = None, guidance: str | None = None,
+                    headland_first: bool = False, reference: str | LineString | None = None,
+                    partfield: str | None = None, guidance: str | None = None,
                     headland_from_file: bool = False) -> FieldPlan:
     """The coverage plan of ``field_file`` (GeoJSON, metric YAML or a farm file) with ``options``,
     for the tractor of the planner node's parameters ``planner``, with ``headland_passes`` passes
-    round the field (driven first with ``headland_first``); of a farm file's ``partfield``, its
-    swaths along its ``guidance`` line (:func:`guided_options`), its headland polygon's width
-    with ``headland_from_file``. Bad options or a field the turns cannot stay in are refused
-    naming the file (:class:`~tractor_path_planner.field_file.FieldError`)."""
+    round the field (driven first with ``headland_first``). With ``reference`` the swaths are
+    curved, offsets of that curve (:mod:`~tractor_path_planner.curved_plan`): a ``LineString`` in
+    the field's odom frame, or a boundary edge by name (``longest-curved``, ``edge:N``). Of a farm
+    file: its ``partfield``, the swaths along its ``guidance`` line (:func:`guided_options`), its
+    headland polygon's width with ``headland_from_file``. Bad options or a field the turns cannot
+    stay in are refused naming the file (:class:`~tractor_path_planner.field_file.FieldError`)."""
     options.check(str(field_file))
     field_ = read_field(field_file, partfield)
     if guidance is not None:
+        if reference is not None:
+            raise FieldError(f"{field_file}: --guidance lays straight swaths along a line; leave out --swaths curved")
         options = guided_options(field_, options, guidance)
     if headland_from_file:
         options = replace(options, headland_width=file_headland_width(field_))
-    return plan_with_passes(field_, options, tractor_turn_limits(planner, options.turn_speed),
-                            headland_passes, headland_first)
+    limits = tractor_turn_limits(planner, options.turn_speed)
+    if reference is None:
+        return plan_with_passes(field_, options, limits, headland_passes, headland_first)
+    if headland_passes:
+        raise FieldError(f"{field_file}: --swaths curved: headland passes are not planned with curved swaths yet")
+    name = "the reference curve"
+    if isinstance(reference, str):
+        reference, name = reference_edge(field_, reference)
+    return plan_curved(field_, options, limits, reference, name)
 
 
 def choose_guidance(field_: Field, wanted: str) -> GuidanceLine:

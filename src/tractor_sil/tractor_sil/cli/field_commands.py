@@ -53,6 +53,12 @@ def add_plan_parser(sub: argparse._SubParsersAction) -> None:
                            "where the forward turn does not fit), u, omega, or k_turn (needs --allow-reverse)")
     plan.add_argument("--allow-reverse", action="store_true",
                       help="let turns reverse: K-turns with cusps in headlands too narrow for a forward turn")
+    plan.add_argument("--swaths", default="straight", choices=("straight", "curved"),
+                      help="straight parallel swaths, or curved: offset curves of a boundary edge (--reference), "
+                           "smoothed to the steering at working speed (docs/fields.md, Curved swaths)")
+    plan.add_argument("--reference", default="longest-curved", metavar="EDGE",
+                      help="with --swaths curved: the edge the swaths follow, longest-curved (the longest edge of "
+                           "three or more vertices) or edge:N (the N-th edge between corners, counter-clockwise)")
     plan.add_argument("--no-plot", action="store_true", help="do not draw plan.png")
     plan.set_defaults(func=cmd_plan)
 
@@ -97,14 +103,19 @@ def cmd_plan(args: argparse.Namespace) -> int:
     check_out_dir(args.out, "plan", PLAN_OUTPUTS + (("TASKDATA",) if args.export else ()))
     plan = plan_field_file(args.field, plan_options(args), load_parameters(args.config)["planner_node"],
                            integer(args.headland_passes, "--headland-passes"), args.headland_first,
-                           partfield=args.partfield, guidance=args.guidance, headland_from_file=args.headland == "file")
+                           args.reference if args.swaths == "curved" else None, partfield=args.partfield,
+                           guidance=args.guidance, headland_from_file=args.headland == "file")
     for warning in plan.field.warnings:
         print(f"tractor-sil: warning: {warning}", file=sys.stderr)
-    if args.export == "isoxml" and plan.field.origin is None:  # refused before anything is written
+    if args.export == "isoxml":  # refused before anything is written
         from tractor_path_planner.field_file import FieldError
 
-        raise FieldError(f"{args.field}: --export isoxml needs a field placed on the Earth (GeoJSON, a farm file, "
-                         "or a metric YAML with 'origin')")
+        if plan.field.origin is None:
+            raise FieldError(f"{args.field}: --export isoxml needs a field placed on the Earth (GeoJSON, a farm file, "
+                             "or a metric YAML with 'origin')")
+        if args.swaths == "curved":
+            raise FieldError(f"{args.field}: --export isoxml writes the swaths' AB line; curved swaths are not "
+                             "exported yet")
     written = write_plan(plan, args.out)
     if args.export == "isoxml":
         from tractor_path_planner.plan_files import write_plan_isoxml
