@@ -280,6 +280,8 @@ BAD = {
     "external file missing": (lambda f: _external(f, with_file=False), [], r"external file \(XFR\).* is missing"),
     "guidance and angle": (_meadow, ["--partfield", "North", "--guidance", "first", "--angle", "10"],
                            r"--guidance sets the swaths' direction; leave out --angle"),
+    "guidance and curved swaths": (_meadow, ["--partfield", "North", "--guidance", "first", "--swaths", "curved"],
+                                   r"--guidance lays straight swaths along a line; leave out --swaths curved"),
     "not task data": (lambda f: (f.mkdir(), (f / "TASKDATA.XML").write_text("<kml/>"), f / "TASKDATA.XML")[-1], [],
                       r"root element is <kml>"),
 }
