@@ -278,3 +278,37 @@ def test_the_example_map_reads_the_example_log(tmp_path):
     summary = import_log(folder / "example.csv", folder / "example.yaml", tmp_path / "bag")
     assert summary.table.dropped == 0 and summary.engaged_s is not None and 0.0 < summary.engaged_s < summary.duration_s
     assert "steering_command" in summary.table.present and summary.column_map.command_kind == "angle"
+
+
+def test_latitude_and_longitude_round_trip_through_the_tangent_plane(sim_bag, tmp_path):
+    cmap = write(tmp_path / "geo.yaml", "time: {column: t, unit: ms}\nposition: {latitude: lat, longitude: lon}\n"
+                 "heading: {column: hdg, unit: rad}\norigin: {latitude: 47.5, longitude: 8.7}\nantenna: {x: 2.0}\n")
+    export_log(sim_bag, cmap, tmp_path / "log.csv")
+    header, first = ((tmp_path / "log.csv").read_text().splitlines()[i].split(",") for i in (0, 1))
+    row = dict(zip(header, first))
+    assert abs(float(row["lat"]) - 47.5) < 1e-3 and abs(float(row["lon"]) - 8.7) < 1e-3
+    import_log(tmp_path / "log.csv", cmap, tmp_path / "bag")
+    original, imported = read_bag_signals(sim_bag), read_bag_signals(tmp_path / "bag")
+    rows = original.clocks["joint_states"]
+    for name in ("east", "north"):
+        stamps, values = original.series[name]
+        expected = values[np.searchsorted(stamps, rows, side="right") - 1]
+        assert np.abs(imported.series[name][1] - expected).max() < 1e-6  # [m]: pyproj there and back
+
+
+def test_a_decimal_comma_with_semicolons(tmp_path):
+    lines = ["t;steer"] + [f"{i * 0.1:.1f};{i * 0.5:.1f}".replace(".", ",") for i in range(10)]
+    log = write(tmp_path / "log.csv", "\n".join(lines) + "\n")
+    cmap = write(tmp_path / "map.yaml", "time: {column: t}\nsteering_angle: {column: steer, unit: deg}\n"
+                 "delimiter: ';'\ndecimal: ','\n")
+    import_log(log, cmap, tmp_path / "bag")
+    angles = [m.message.position[0] for m in messages(tmp_path / "bag")["/tractor/joint_states"]]
+    assert np.allclose(angles, np.radians(0.5 * np.arange(10)))
+
+
+def test_an_nmea_log_refuses_a_csv_key(tmp_path, capsys):
+    log = write(tmp_path / "gnss.nmea", "\n".join(nmea_lines(5, bad=0)) + "\n")
+    cmap = write(tmp_path / "map.yaml", "speed: {column: v, unit: km/h}\n")
+    assert main(["import-log", str(log), "--columns", str(cmap), "--out", str(tmp_path / "bag")]) == 2
+    assert "key 'speed' does not apply to an NMEA log" in capsys.readouterr().err
+    assert not (tmp_path / "bag").exists()

@@ -223,7 +223,12 @@ def column_map_from_document(document: Any, where: str, nmea: bool = False) -> C
     if document is None:
         document = {}
     doc = _mapping(document, where, "time: {column: t, unit: s}")
-    _unknown(doc, NMEA_KEYS if nmea else TOP_KEYS, where + (" (an NMEA log takes only these keys)" if nmea else ""))
+    if nmea:
+        for key in doc:
+            if key not in NMEA_KEYS:
+                raise ConfigError(f"{where}: key '{key}' does not apply to an NMEA log, which names its own signals "
+                                  f"(it takes {', '.join(NMEA_KEYS)})")
+    _unknown(doc, TOP_KEYS, where)
     signals = {name: _signal(name, doc[name], *SIGNAL_UNITS[name], f"{where}: {name}")
                for name in SIGNAL_UNITS if name in doc and name != "heading"}
     heading_convention = "enu"
