@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tractor_common.errors import ConfigError
 from tractor_common.topics import STEER_JOINT
 from tractor_sil.cli.main import main
 from tractor_sil.record.bag import read_bag
@@ -312,3 +313,37 @@ def test_an_nmea_log_refuses_a_csv_key(tmp_path, capsys):
     assert main(["import-log", str(log), "--columns", str(cmap), "--out", str(tmp_path / "bag")]) == 2
     assert "key 'speed' does not apply to an NMEA log" in capsys.readouterr().err
     assert not (tmp_path / "bag").exists()
+
+
+def test_iso_times_round_trip_and_a_time_of_day(sim_bag, tmp_path):
+    cmap = write(tmp_path / "iso.yaml", "time: {column: when, unit: iso}\nsteering_angle: {column: phi, unit: rad}\n")
+    export_log(sim_bag, cmap, tmp_path / "log.csv")
+    assert (tmp_path / "log.csv").read_text().splitlines()[2].startswith("1970-01-01T00:00:00.020000000Z,")
+    import_log(tmp_path / "log.csv", cmap, tmp_path / "bag")
+    assert np.array_equal(read_bag_signals(tmp_path / "bag").clocks["joint_states"],
+                          read_bag_signals(sim_bag).clocks["joint_states"])
+    # a zone and a decimal comma of the seconds, a time of UTC; and text that is no time
+    write(tmp_path / "zoned.csv", "when;phi\n2024-05-01 14:00:00,25+02:00;0.1\n2024-05-01T12:00:00.5Z;0.2\n")
+    write(tmp_path / "zoned.yaml", "time: {column: when, unit: iso}\nsteering_angle: {column: phi}\ndelimiter: ';'\n")
+    write(tmp_path / "bad.csv", "when;phi\n2024-05-01T12:00:00Z;0.1\nnoon;0.2\n")
+    with pytest.raises(ConfigError, match=r"bad.csv:3: column 'when' \(time\): expected an ISO 8601 date and time"):
+        import_log(tmp_path / "bad.csv", tmp_path / "zoned.yaml", tmp_path / "bad_bag")
+    import_log(tmp_path / "zoned.csv", tmp_path / "zoned.yaml", tmp_path / "zoned_bag")
+    stamps = [m.log_time_ns for m in messages(tmp_path / "zoned_bag")["/tractor/joint_states"]]
+    assert stamps == [1714564800_250000000, 1714564800_500000000]
+
+
+def test_a_signal_logged_at_a_lower_rate_is_held_between_its_samples(tmp_path, capsys):
+    lines = ["t,steer,e,n"]
+    for i in range(50):  # the steering at 50 Hz, the position at 10 Hz
+        position = f"{i * 0.02:.2f},5.0" if i % 5 == 0 else ","
+        lines.append(f"{i * 0.02:.2f},0.1,{position}")
+    log = write(tmp_path / "log.csv", "\n".join(lines) + "\n")
+    cmap = write(tmp_path / "map.yaml", "time: {column: t}\nsteering_angle: {column: steer}\nposition: {east: e, north: n}\n")
+    assert main(["import-log", str(log), "--columns", str(cmap), "--out", str(tmp_path / "bag")]) == 0
+    assert "position is logged in 10 of 50 rows: each of its values is held until the next" in capsys.readouterr().out
+    east = [m.message.pose.pose.position.x for m in messages(tmp_path / "bag")["/tractor/odom"]]
+    assert len(east) == 50 and east[:6] == [0.0] * 5 + [0.1]
+    write(tmp_path / "empty.csv", "t,steer,e,n\n" + "".join(f"{i},0.1,,\n" for i in range(5)))
+    assert main(["import-log", str(tmp_path / "empty.csv"), "--columns", str(cmap), "--out", str(tmp_path / "b2")]) == 2
+    assert "column 'e' (east) holds no value in any of its 5 rows" in capsys.readouterr().err

@@ -5,11 +5,13 @@
 #
 # Each signal: {column: NAME, unit: UNIT, scale: S, offset: O}; the value in SI is
 #   unit(raw) * scale + offset        (scale -1 turns a right-positive angle into REP-103's left-positive)
-# Leave out a signal the log lacks: the bag leaves it out too, and the summary names it.
+# Leave out a signal the log lacks: the bag leaves it out too, and the summary names it. A
+# signal whose cells are empty between its samples (logged at a lower rate) is held.
 # An unknown key, column or unit is refused with the closest known one.
 
-# The log's time: one column {column: t, unit: s | ms | us | ns}, or whole seconds and
-# nanoseconds in two columns (absolute epoch time stays absolute in the bag).
+# The log's time: one column {column: t, unit: s | ms | us | ns | iso} (iso: ISO 8601 text such as
+# 2024-05-01T12:00:00.020Z), or whole seconds and nanoseconds in two columns (absolute epoch
+# time stays absolute in the bag).
 time: {seconds: "t_s", nanoseconds: "t_ns"}
 
 # The steering command the ECU sent: kind angle (unit deg | rad), curvature (unit 1/m | 1/km;

@@ -73,7 +73,8 @@ class Signal:
 
 @dataclass(frozen=True)
 class TimeColumns:
-    """The log's time: one column in ``unit``, or whole seconds plus nanoseconds in two columns."""
+    """The log's time: one column in ``unit`` (``iso``: ISO 8601 text), or whole seconds plus
+    nanoseconds in two columns."""
 
     column: str = ""
     unit: str = "s"
@@ -179,7 +180,7 @@ def _time(value: Any, where: str) -> TimeColumns:
     _unknown(spec, ("column", "unit"), where)
     if "column" not in spec:
         raise ConfigError(f"{where}: missing key 'column' (or 'seconds' and 'nanoseconds')")
-    unit, _ = _unit(spec.get("unit"), TIME_UNITS, "s", f"{where}.unit")
+    unit, _ = _unit(spec.get("unit"), {**TIME_UNITS, "iso": 0.0}, "s", f"{where}.unit")
     return TimeColumns(column=_text(spec["column"], f"{where}.column"), unit=unit)
 
 

@@ -142,6 +142,15 @@ def _fixed(ns: int, digits: int) -> str:
     return f"{whole}.{fraction:0{digits}d}"
 
 
+def iso_text(ns: int) -> str:
+    """Epoch nanoseconds as ISO 8601 UTC, every nanosecond kept: 2024-05-01T12:00:00.020000000Z."""
+    import datetime
+
+    seconds, fraction = divmod(ns, 1_000_000_000)
+    when = datetime.datetime.fromtimestamp(seconds, datetime.timezone.utc)
+    return f"{when:%Y-%m-%dT%H:%M:%S}.{fraction:09d}Z"
+
+
 def export_columns(signals: BagSignals, cmap: ColumnMap) -> tuple[dict[str, list[str]], list[str], np.ndarray]:
     """The CSV's columns (name -> cells) and the map's signals the bag lacks."""
     row_key = next((k for k in ROW_CLOCKS if k in signals.clocks), None)
@@ -171,6 +180,8 @@ def export_columns(signals: BagSignals, cmap: ColumnMap) -> tuple[dict[str, list
         if t.seconds:
             columns[t.seconds] = [str(ns // 1_000_000_000) for ns in at.tolist()]
             columns[t.nanoseconds] = [str(ns % 1_000_000_000) for ns in at.tolist()]
+        elif t.unit == "iso":
+            columns[t.column] = [iso_text(int(ns)) for ns in at.tolist()]
         else:
             digits = round(-math.log10(TIME_UNITS[t.unit]))
             columns[t.column] = [_fixed(int(ns), digits) for ns in at.tolist()]

@@ -15,8 +15,10 @@ whole, so a refused log leaves nothing behind.
 from __future__ import annotations
 
 import csv
+import datetime
 import math
 import os
+import re
 import shutil
 import tempfile
 from dataclasses import dataclass
@@ -177,11 +179,17 @@ def read_csv_log(path: Path, cmap: ColumnMap) -> LogTable:
     t = cmap.time
     if t.seconds:
         seconds, nanoseconds = numbers(t.seconds, "time seconds"), numbers(t.nanoseconds, "time nanoseconds")
-        time_s = seconds + nanoseconds * 1e-9
+        timed = np.isfinite(seconds) & np.isfinite(nanoseconds)
+        time_ns = (np.round(np.where(timed, seconds, 0.0)).astype(np.int64) * 1_000_000_000
+                   + np.round(np.where(timed, nanoseconds, 0.0)).astype(np.int64))
+    elif t.unit == "iso":
+        time_ns, timed = iso_times(path, cells(t.column), t.column, first_line)
     else:
         from tractor_sil.record.column_map import TIME_UNITS
 
         time_s = numbers(t.column, "time") * TIME_UNITS[t.unit]
+        timed = np.isfinite(time_s)
+        time_ns = np.round(np.where(timed, time_s, 0.0) * 1e9).astype(np.int64)
     for name, signal in cmap.signals.items():
         values[name] = signal.to_si(numbers(signal.column, name))
         present.append(name)
@@ -196,23 +204,88 @@ def read_csv_log(path: Path, cmap: ColumnMap) -> LogTable:
         if spec is not None:
             values[key] = _matches(cells(spec[0]), spec[1])
             present.append("engaged" if key == "engaged" else "direction")
-    finite = np.isfinite(time_s)
+    column_of = {name: signal.column for name, signal in cmap.signals.items()}
+    column_of |= {"steering_command": cmap.command.column} if cmap.command else {}
+    column_of |= dict(zip(("latitude", "longitude") if cmap.geodetic else ("east", "north"),
+                          (s.column for s in cmap.position))) if cmap.position else {}
+    column_of |= {key: spec[0] for key, spec in (("engaged", cmap.engaged), ("reverse", cmap.direction)) if spec}
+    for key, array in values.items():
+        if len(array) and not np.isfinite(array).any():
+            raise LogError(f"{path}: column '{column_of[key]}' ({SIGNAL_NAME.get(key, key)}) holds no value in any of "
+                           f"its {len(array)} rows; leave the signal out of the column map if the log lacks it")
+    notes = hold_sparse(values, timed)
+    finite = timed.copy()
     for array in values.values():
         finite &= np.isfinite(array)
     dropped = int(len(body) - finite.sum())
     if not finite.any():
         raise LogError(f"{path}: no row holds a number in every column the map reads ({len(body)} rows)")
     lines_of_rows = np.arange(len(body))[finite] + first_line
-    time_s = time_s[finite]
     values = {k: v[finite] for k, v in values.items()}
-    if t.seconds:
-        kept_s, kept_ns = seconds[finite], nanoseconds[finite]
-        time_ns = np.round(kept_s).astype(np.int64) * 1_000_000_000 + np.round(kept_ns).astype(np.int64)
-    else:
-        time_ns = np.round(time_s * 1e9).astype(np.int64)
+    time_ns = time_ns[finite]
     check_time(path, time_ns, lines_of_rows)
     order = [s for s in SIGNALS if s in present]
-    return LogTable(Path(path), "csv", time_ns, values, order, len(body), dropped, delimiter)
+    return LogTable(Path(path), "csv", time_ns, values, order, len(body), dropped, delimiter, notes=notes)
+
+
+SIGNAL_NAME = {"reverse": "direction"}
+
+
+def hold_sparse(values: dict[str, np.ndarray], timed: np.ndarray) -> list[str]:
+    """A signal empty in more than half of the timed rows is one logged at a lower rate than the
+    rows (a 10 Hz fix in a 50 Hz log): each of its samples is held until the next (what a
+    controller reading it sees), instead of dropping the rows between. Returns the notes."""
+    notes = []
+    rows = int(timed.sum())
+    for key, array in values.items():
+        logged = np.isfinite(array) & timed
+        if 0 < logged.sum() < 0.5 * rows:
+            index = np.maximum.accumulate(np.where(logged, np.arange(len(array)), -1))
+            values[key] = np.where(index >= 0, array[np.maximum(index, 0)], np.nan)
+            name = "position" if key in ("east", "north", "latitude", "longitude") else SIGNAL_NAME.get(key, key)
+            note = (f"{name} is logged in {int(logged.sum())} of {rows} rows: each of its values is held until "
+                    "the next")
+            if note not in notes:
+                notes.append(note)
+    return notes
+
+
+ISO_TIME = re.compile(r"^(?P<base>.*?\d{1,2}:\d{2}:\d{2})(?:[.,](?P<fraction>\d+))?\s*(?P<zone>Z|[+-]\d{2}(?::?\d{2})?)?$")
+
+
+def iso_time_ns(text: str) -> int | None:
+    """An ISO 8601 date and time (``2024-05-01T12:00:00.02Z``, ``2024-05-01 12:00:00,020+02:00``)
+    as epoch nanoseconds, every digit of the fraction kept; UTC unless it names a zone; a time
+    of day alone counts from 1970-01-01. None if it is none of these."""
+    match = ISO_TIME.match(text.strip())
+    if not match:
+        return None
+    base, zone = match["base"].strip(), match["zone"] or ""
+    if "-" not in base and "/" not in base:
+        base = "1970-01-01T" + base
+    try:
+        when = datetime.datetime.fromisoformat(base.replace(" ", "T", 1) + ("+00:00" if zone == "Z" else zone))
+    except ValueError:
+        return None
+    if when.tzinfo is None:
+        when = when.replace(tzinfo=datetime.timezone.utc)
+    fraction = (match["fraction"] or "")[:9].ljust(9, "0")
+    return int(when.timestamp()) * 1_000_000_000 + int(fraction)
+
+
+def iso_times(path: Path, cells: list[str], column: str, first_line: int) -> tuple[np.ndarray, np.ndarray]:
+    """The ISO 8601 times of a column (epoch ns) and where there is one; a cell of other text
+    names its line."""
+    stamps, timed = np.zeros(len(cells), dtype=np.int64), np.zeros(len(cells), dtype=bool)
+    for i, cell in enumerate(cells):
+        if cell.strip().lower() in MISSING_CELLS:
+            continue
+        ns = iso_time_ns(cell)
+        if ns is None:
+            raise LogError(f"{path}:{first_line + i}: column '{column}' (time): expected an ISO 8601 date and time "
+                           f"such as 2024-05-01T12:00:00.020Z, got {cell.strip()!r}")
+        stamps[i], timed[i] = ns, True
+    return stamps, timed
 
 
 def check_time(path: Path, time_ns: np.ndarray, lines: np.ndarray) -> None:
