@@ -347,3 +347,21 @@ def test_a_signal_logged_at_a_lower_rate_is_held_between_its_samples(tmp_path, c
     write(tmp_path / "empty.csv", "t,steer,e,n\n" + "".join(f"{i},0.1,,\n" for i in range(5)))
     assert main(["import-log", str(tmp_path / "empty.csv"), "--columns", str(cmap), "--out", str(tmp_path / "b2")]) == 2
     assert "column 'e' (east) holds no value in any of its 5 rows" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("separator", ["\t", ";", "|", "   "])
+def test_the_delimiter_is_sniffed(tmp_path, separator):
+    lines = [separator.join(["t", "steer"])] + [separator.join([f"{i * 0.1:.1f}", f"{i * 0.5:.1f}"]) for i in range(10)]
+    log = write(tmp_path / "log.txt", "\n".join(lines) + "\n")
+    cmap = write(tmp_path / "map.yaml", "time: {column: t}\nsteering_angle: {column: steer, unit: deg}\n")
+    summary = import_log(log, cmap, tmp_path / "bag")
+    assert summary.table.rows == 10 and summary.table.delimiter == separator[0]
+    assert math.isclose(summary.table.values["steering_angle"][-1], math.radians(4.5))
+
+
+def test_a_decimal_comma_without_its_key_says_so(tmp_path, capsys):
+    log = write(tmp_path / "log.csv", "t;steer\n0,0;1,5\n0,1;1,6\n")
+    cmap = write(tmp_path / "map.yaml", "time: {column: t}\nsteering_angle: {column: steer, unit: deg}\n")
+    assert main(["import-log", str(log), "--columns", str(cmap), "--out", str(tmp_path / "bag")]) == 2
+    assert "log.csv:2: column 't' (time): expected a number, got '0,0' (a decimal comma? give decimal: ','" in \
+        capsys.readouterr().err

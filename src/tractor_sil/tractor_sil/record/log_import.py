@@ -96,8 +96,8 @@ def _delimiter(path: Path, lines: list[str], cmap: ColumnMap) -> str:
     try:
         return csv.Sniffer().sniff(sample, delimiters=",;\t| ").delimiter
     except csv.Error:
-        if len(lines) > 1 and not any(c in lines[0] for c in ",;\t|"):
-            return ","  # one column
+        if not any(c in lines[0] for c in ",;\t|"):
+            return " " if len(lines[0].split()) > 1 else ","  # columns aligned with spaces, or one column
         raise LogError(f"{path}: cannot tell the delimiter of the columns; give it in the column map "
                        "(delimiter: ';')") from None
 
@@ -114,8 +114,10 @@ def _numbers(path: Path, cells: list[str], column: str, what: str, first_line: i
             try:
                 float(cell)
             except ValueError:
+                hint = " (a decimal comma? give decimal: ',' in the column map)" if re.fullmatch(
+                    r"\s*[-+]?\d+,\d+\s*", cell) else ""
                 raise LogError(f"{path}:{first_line + i}: column '{column}' ({what}): expected a number, "
-                               f"got {cell.strip()!r}") from None
+                               f"got {cell.strip()!r}{hint}") from None
         raise
 
 
