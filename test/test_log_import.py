@@ -245,6 +245,8 @@ BAD_LOGS = {
                                 "log.csv:102: column 'steer' (steering_angle): expected a number, got 'left'"),
     "time running backwards": (SIMPLE_MAP, "1.5,0.1,0.1,3.6,0,0,90\n",
                                "log.csv:102: time runs backwards (1.500000 s after 1.980000 s on the row before)"),
+    "text after a blank line": (SIMPLE_MAP, "\n\n12.5,0.1,0.1,3.6,0,0,north\n",
+                                "log.csv:104: column 'hdg' (heading): expected a number, got 'north'"),
 }
 
 

@@ -102,7 +102,7 @@ def _delimiter(path: Path, lines: list[str], cmap: ColumnMap) -> str:
                        "(delimiter: ';')") from None
 
 
-def _numbers(path: Path, cells: list[str], column: str, what: str, first_line: int, decimal: str) -> np.ndarray:
+def _numbers(path: Path, cells: list[str], column: str, what: str, lines: list[int], decimal: str) -> np.ndarray:
     """A column's cells as float64; a cell of text names its line."""
     if decimal == ",":
         cells = [c.replace(",", ".") for c in cells]
@@ -116,7 +116,7 @@ def _numbers(path: Path, cells: list[str], column: str, what: str, first_line: i
             except ValueError:
                 hint = " (a decimal comma? give decimal: ',' in the column map)" if re.fullmatch(
                     r"\s*[-+]?\d+,\d+\s*", cell) else ""
-                raise LogError(f"{path}:{first_line + i}: column '{column}' ({what}): expected a number, "
+                raise LogError(f"{path}:{lines[i]}: column '{column}' ({what}): expected a number, "
                                f"got {cell.strip()!r}{hint}") from None
         raise
 
@@ -158,10 +158,15 @@ def read_csv_log(path: Path, cmap: ColumnMap) -> LogTable:
     if cmap.time is None:
         raise LogError(f"{path}: the column map has no 'time' (e.g. time: {{column: t, unit: s}})")
     delimiter = _delimiter(path, lines, cmap)
-    rows = list(csv.reader(lines, delimiter=delimiter, skipinitialspace=True))
-    header = [name.strip() for name in rows[0]]
-    body = [row for row in rows[1:] if any(cell.strip() for cell in row)]
-    first_line = skipped + 2  # the file's line of the first data row
+    reader = csv.reader(lines, delimiter=delimiter, skipinitialspace=True)
+    header = [name.strip() for name in next(reader)]
+    body, line_of = [], []  # the data rows, and the file's line of each
+    for row in reader:
+        if any(cell.strip() for cell in row):
+            body.append(row)
+            line_of.append(skipped + reader.line_num)
+    if not body:
+        raise LogError(f"{path}: expected a header row and at least one row of data")
     index = {name: i for i, name in enumerate(header)}
     for column, what in cmap.columns().items():
         if column not in index:
@@ -174,7 +179,7 @@ def read_csv_log(path: Path, cmap: ColumnMap) -> LogTable:
         return [row[i] if i < len(row) else "" for row in body]
 
     def numbers(column: str, what: str) -> np.ndarray:
-        return _numbers(path, cells(column), column, what, first_line, cmap.decimal)
+        return _numbers(path, cells(column), column, what, line_of, cmap.decimal)
 
     values: dict[str, np.ndarray] = {}
     present = ["time"]
@@ -185,7 +190,7 @@ def read_csv_log(path: Path, cmap: ColumnMap) -> LogTable:
         time_ns = (np.round(np.where(timed, seconds, 0.0)).astype(np.int64) * 1_000_000_000
                    + np.round(np.where(timed, nanoseconds, 0.0)).astype(np.int64))
     elif t.unit == "iso":
-        time_ns, timed = iso_times(path, cells(t.column), t.column, first_line)
+        time_ns, timed = iso_times(path, cells(t.column), t.column, line_of)
     else:
         from tractor_sil.record.column_map import TIME_UNITS
 
@@ -222,7 +227,7 @@ def read_csv_log(path: Path, cmap: ColumnMap) -> LogTable:
     dropped = int(len(body) - finite.sum())
     if not finite.any():
         raise LogError(f"{path}: no row holds a number in every column the map reads ({len(body)} rows)")
-    lines_of_rows = np.arange(len(body))[finite] + first_line
+    lines_of_rows = np.asarray(line_of)[finite]
     values = {k: v[finite] for k, v in values.items()}
     time_ns = time_ns[finite]
     check_time(path, time_ns, lines_of_rows)
@@ -275,7 +280,7 @@ def iso_time_ns(text: str) -> int | None:
     return int(when.timestamp()) * 1_000_000_000 + int(fraction)
 
 
-def iso_times(path: Path, cells: list[str], column: str, first_line: int) -> tuple[np.ndarray, np.ndarray]:
+def iso_times(path: Path, cells: list[str], column: str, lines: list[int]) -> tuple[np.ndarray, np.ndarray]:
     """The ISO 8601 times of a column (epoch ns) and where there is one; a cell of other text
     names its line."""
     stamps, timed = np.zeros(len(cells), dtype=np.int64), np.zeros(len(cells), dtype=bool)
@@ -284,7 +289,7 @@ def iso_times(path: Path, cells: list[str], column: str, first_line: int) -> tup
             continue
         ns = iso_time_ns(cell)
         if ns is None:
-            raise LogError(f"{path}:{first_line + i}: column '{column}' (time): expected an ISO 8601 date and time "
+            raise LogError(f"{path}:{lines[i]}: column '{column}' (time): expected an ISO 8601 date and time "
                            f"such as 2024-05-01T12:00:00.020Z, got {cell.strip()!r}")
         stamps[i], timed[i] = ns, True
     return stamps, timed
