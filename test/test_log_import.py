@@ -167,8 +167,10 @@ def test_curvature_and_rate_commands_and_reverse(tmp_path):
     assert "atan(curvature * 3 m)" in "\n".join(summary.lines())
     rate = write(tmp_path / "rate.yaml", "time: {column: t}\nsteering_command: {column: kappa, kind: rate, unit: deg/s}\n")
     import_log(log, rate, tmp_path / "rate_bag")
-    steer = [m.message.data for m in messages(tmp_path / "rate_bag")["/tractor/cmd/steer"]]
+    found = messages(tmp_path / "rate_bag")
+    steer = [m.message.data for m in found["/tractor/cmd/steer"]]
     assert np.allclose(steer, np.radians(0.1 * (np.arange(10) % 5)))
+    assert "/tractor/cmd/ackermann" not in found and "/tractor/cmd/drive" in found
 
 
 def test_nan_rows_are_dropped_and_gaps_split_segments(tmp_path, capsys):

@@ -99,7 +99,8 @@ def write_log_bag(table: LogTable, cmap: ColumnMap, identity: dict[str, Any], pa
     command = has("steering_command")
     rate_command = command and cmap.command_kind == "rate"
     keys = (["parameters"] + (["odom"] if odom else []) + (["joint_states"] if joints else [])
-            + (["cmd_steer" if rate_command else "cmd_ackermann"] if command else []) + (["imu"] if imu else [])
+            + ((["cmd_steer", "cmd_drive"] if rate_command else ["cmd_ackermann"]) if command else [])
+            + (["imu"] if imu else [])
             + (["engaged"] if has("engaged") else []))
     topics = {key: TOPIC_BY_KEY[key] for key in keys}
     n = len(table.time_ns)
@@ -133,8 +134,9 @@ def write_log_bag(table: LogTable, cmap: ColumnMap, identity: dict[str, Any], pa
             if angle is not None:
                 recorder.write(topics["cmd_ackermann"], stamp,
                                ackermann_to_msg(AckermannCommand(stamp, command_speed[i] or 0.0, angle[i], 0.0), types))
-            if rate is not None:
+            if rate is not None:  # this project's own pair of commands
                 recorder.write(topics["cmd_steer"], stamp, float64_to_msg(rate[i], types))
+                recorder.write(topics["cmd_drive"], stamp, float64_to_msg(command_speed[i] or 0.0, types))
             if imu:
                 recorder.write(topics["imu"], stamp, imu_message(stamp, roll[i], pitch[i], heading[i], yaw_rate[i], types))
             if engaged is not None and engaged[i] != last_engaged:

@@ -5,9 +5,9 @@ The bag, what ``identify`` and ``validate`` read (docs/interfaces.md, "An import
 ``/tractor/odom`` (the rear-axle centre in ENU: the antenna's lever arm removed with the
 heading), ``/tractor/joint_states`` (``front_steer``; ``rear_wheel`` only with a wheel speed),
 the steering command on ``/tractor/cmd/ackermann`` (an angle; a curvature kappa becomes
-``atan(kappa * wheelbase)``) or ``/tractor/cmd/steer`` (a rate), ``/tractor/imu/data``,
-``/tractor/engaged`` at the start and at every change and ``/tractor/parameters`` (node
-``log_import``: the log's identity). Only the topics the log has are written, every message at
+``atan(kappa * wheelbase)``) or ``/tractor/cmd/steer`` (a rate, ``/tractor/cmd/drive`` beside
+it), ``/tractor/imu/data``, ``/tractor/engaged`` at the start and at every change and
+``/tractor/parameters`` (node ``log_import``: the log's identity). Only the topics the log has are written, every message at
 the log's own time. The bag is written in a folder beside ``--out`` and moved into place
 whole, so a refused log leaves nothing behind.
 """
