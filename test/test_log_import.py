@@ -369,3 +369,23 @@ def test_a_decimal_comma_without_its_key_says_so(tmp_path, capsys):
     assert main(["import-log", str(log), "--columns", str(cmap), "--out", str(tmp_path / "bag")]) == 2
     assert "log.csv:2: column 't' (time): expected a number, got '0,0' (a decimal comma? give decimal: ','" in \
         capsys.readouterr().err
+
+
+def test_an_nmea_recording_across_midnight_takes_its_date_from_zda(tmp_path):
+    import datetime
+
+    from pynmeagps import NMEAMessage
+
+    lines = []
+    for i in range(30):  # 23:59:58.0 to 00:00:00.9, the date given after midnight
+        when = datetime.datetime(2024, 5, 1, 23, 59, 58) + datetime.timedelta(seconds=i * 0.1)
+        lines.append(NMEAMessage("GP", "GGA", 0, time=when.time(), lat=52.0 + i * 1e-6, NS="N", lon=5.6, EW="E",
+                                 quality=4).serialize().decode().strip())
+        if i == 25:
+            lines.append(NMEAMessage("GP", "ZDA", 0, time=when.time(), day=2, month=5, year=2024).serialize().decode().strip())
+    log = write(tmp_path / "gga.nmea", "\n".join(lines) + "\n")
+    summary = import_log(log, None, tmp_path / "bag")
+    start = int(datetime.datetime(2024, 5, 1, 23, 59, 58, tzinfo=datetime.timezone.utc).timestamp()) * 10**9
+    assert summary.table.time_ns[0] == start and summary.table.time_ns[-1] == start + 2_900_000_000
+    assert summary.table.present == ["time", "position"]  # a yaw from the track, but no heading logged
+    assert any("direction of the antenna's track" in note for note in summary.table.notes)

@@ -1,11 +1,11 @@
-"""An NMEA 0183 recording (GGA, RMC, VTG, HDT) read into a :class:`LogTable`, with pynmeagps.
+"""An NMEA 0183 recording (GGA, RMC, VTG, HDT, ZDA) read into a :class:`LogTable`, with pynmeagps.
 
 pynmeagps parses and checks every sentence (its checksum, its fields' types) as the standard
 defines them, talker ids included (GP, GN, GL, ...), so the sentences' many variants are not
 re-implemented here. One row per epoch: the sentences that carry a time (GGA, RMC) open or
 join the epoch of their time, those without one (VTG, HDT) join the latest. The date comes from
-RMC (without one the time is seconds of 1970-01-01); a time of day that jumps back by more than
-12 h is the next day.
+RMC or ZDA (without one the time is seconds of 1970-01-01); a time of day that jumps back by
+more than 12 h is the next day.
 
 Row values: position (GGA's fix, else RMC's), speed (RMC's knots, else VTG's km/h), heading
 (HDT's true heading, else the course over ground of RMC or VTG, said in the notes).
@@ -23,7 +23,7 @@ import numpy as np
 from tractor_sil.record.column_map import ColumnMap
 from tractor_sil.record.log_table import SIGNALS, LogError, LogTable
 
-SENTENCES = ("GGA", "RMC", "VTG", "HDT")
+SENTENCES = ("GGA", "RMC", "VTG", "HDT", "ZDA")
 KNOT = 1852.0 / 3600.0  # [m/s]
 DAY_NS = 86_400 * 1_000_000_000
 
@@ -56,16 +56,16 @@ def read_nmea_log(path: Path, cmap: ColumnMap) -> LogTable:
     """The epochs of the NMEA file ``path``; positions stay geodetic (the caller projects them)."""
     sentences, bad = _sentences(path)
     epochs: list[dict[str, Any]] = []
-    date: datetime.date | None = None
+    dated: tuple[int, datetime.date] | None = None  # the first epoch with a date (RMC, ZDA), and the date
     for message in sentences:
         kind = message.msgID
         if kind in ("GGA", "RMC"):
             if not isinstance(message.time, datetime.time):
                 continue  # no time: no fix yet
-            if kind == "RMC" and isinstance(message.date, datetime.date) and date is None:
-                date = message.date
             if not epochs or epochs[-1]["tod"] != message.time:
                 epochs.append({"tod": message.time})
+            if kind == "RMC" and isinstance(message.date, datetime.date) and dated is None:
+                dated = (len(epochs) - 1, message.date)
             epoch = epochs[-1]
             if kind == "GGA" and int(_number(message.quality) or 0) > 0:
                 epoch["latitude"], epoch["longitude"] = _number(message.lat), _number(message.lon)
@@ -77,24 +77,28 @@ def read_nmea_log(path: Path, cmap: ColumnMap) -> LogTable:
         elif epochs and kind == "VTG":
             epochs[-1].setdefault("speed", _number(message.sogk) / 3.6)
             epochs[-1].setdefault("course", _number(message.cogt))
+        elif epochs and kind == "ZDA" and dated is None:
+            try:
+                dated = (len(epochs) - 1, datetime.date(int(message.year), int(message.month), int(message.day)))
+            except (TypeError, ValueError):
+                pass
         elif epochs and kind == "HDT":
             epochs[-1]["heading"] = _number(message.headingT)
     if not epochs:
         failed = f", {bad} failed their checksum or fields' check" if bad else ""
         raise LogError(f"{path}: no GGA or RMC sentence with a time (of {len(sentences)} sentences read{failed})")
-    notes = [] if date is not None else ["no RMC sentence with a date: the time is seconds of the day"]
+    notes = [] if dated is not None else ["no RMC or ZDA sentence with a date: the time is seconds of the day"]
     if bad:
         notes.append(f"{bad} sentences failed their checksum or fields' check and were left out")
-    start = datetime.datetime.combine(date or datetime.date(1970, 1, 1), datetime.time(0), datetime.timezone.utc)
-    time_ns: list[int] = []
-    day, previous = 0, None
+    of_day, days = [], []  # each epoch's time of day [ns] and the days since the first epoch's
     for epoch in epochs:
         tod = epoch["tod"]
         ns = ((tod.hour * 60 + tod.minute) * 60 + tod.second) * 1_000_000_000 + tod.microsecond * 1000
-        if previous is not None and ns < previous - DAY_NS // 2:
-            day += 1  # past midnight
-        previous = ns
-        time_ns.append(int(start.timestamp()) * 1_000_000_000 + ns + day * DAY_NS)
+        days.append(days[-1] + (ns < of_day[-1] - DAY_NS // 2) if days else 0)  # past midnight
+        of_day.append(ns)
+    first_day = dated[1] - datetime.timedelta(days=days[dated[0]]) if dated else datetime.date(1970, 1, 1)
+    start_ns = int(datetime.datetime.combine(first_day, datetime.time(0), datetime.timezone.utc).timestamp()) * 10**9
+    time_ns = [start_ns + ns + day * DAY_NS for ns, day in zip(of_day, days)]
     values: dict[str, np.ndarray] = {}
     present = ["time"]
 
