@@ -389,3 +389,11 @@ def test_an_nmea_recording_across_midnight_takes_its_date_from_zda(tmp_path):
     assert summary.table.time_ns[0] == start and summary.table.time_ns[-1] == start + 2_900_000_000
     assert summary.table.present == ["time", "position"]  # a yaw from the track, but no heading logged
     assert any("direction of the antenna's track" in note for note in summary.table.notes)
+
+
+def test_engaged_states_as_text_and_yaml_booleans(tmp_path):
+    log = write(tmp_path / "log.csv", "t,mode\n0.0,ON\n0.1,off\n0.2,on\n0.3,3.0\n0.4,Standby\n")
+    cmap = write(tmp_path / "map.yaml", "time: {column: t}\nengaged: {column: mode, values: [on, 3]}\n")
+    import_log(log, cmap, tmp_path / "bag")  # YAML reads `on` as true: ON and on match, and 3.0 is 3
+    states = [(m.log_time_ns, m.message.data) for m in messages(tmp_path / "bag")["/tractor/engaged"]]
+    assert states == [(0, True), (100_000_000, False), (200_000_000, True), (400_000_000, False)]

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import csv
 import datetime
+import json
 import math
 import os
 import re
@@ -125,7 +126,10 @@ def _matches(cells: list[str], values: tuple[Any, ...]) -> np.ndarray:
     """1.0 where a cell is one of ``values`` (numbers compare as numbers: '3.0' is 3), else 0.0,
     NaN where the cell is empty."""
     numbers = {float(v) for v in values if isinstance(v, (int, float)) and not isinstance(v, bool)}
-    texts = {str(v).strip().lower() for v in values}
+    texts = {str(v).strip().lower() for v in values if not isinstance(v, bool)}
+    for v in values:  # YAML reads on, yes, true (and off, no, false) as booleans: each stands for all three
+        if isinstance(v, bool):
+            texts |= {"true", "yes", "on"} if v else {"false", "no", "off"}
     out = np.zeros(len(cells))
     for i, cell in enumerate(cells):
         text = cell.strip().lower()
@@ -397,7 +401,8 @@ def engaged_time(time_ns: np.ndarray, engaged: np.ndarray, segments: list[tuple[
 def log_identity(table: LogTable, cmap: ColumnMap, segments: list[tuple[float, float]]) -> dict[str, Any]:
     """The bag's identity (``/tractor/parameters``, node ``log_import``)."""
     return {
-        "source": str(table.source), "format": table.kind, "column_map": cmap.document,
+        "source": str(table.source), "format": table.kind,
+        "column_map": json.loads(json.dumps(cmap.document, default=str)),  # YAML's dates as text
         "wheelbase": cmap.wheelbase, "antenna": list(cmap.antenna),
         "steering_command_kind": cmap.command_kind if "steering_command" in table.present else None,
         "heading_convention": cmap.heading_convention, "origin": list(table.origin) if table.origin else None,
