@@ -189,7 +189,8 @@ def test_nan_rows_are_dropped_and_gaps_split_segments(tmp_path, capsys):
 
 def test_a_log_of_3000_rows_at_50_hz_imports(tmp_path):
     log = simple_log(tmp_path / "log.csv", rows=3000)
-    summary = import_log(log, write(tmp_path / "map.yaml", SIMPLE_MAP), tmp_path / "bag")
+    summary = import_log(log, write(tmp_path / "map.yaml", SIMPLE_MAP), tmp_path / "runs" / "field" / "bag")
+    assert (tmp_path / "runs" / "field" / "bag" / "metadata.yaml").is_file()  # the folders made
     assert summary.table.rows == 3000 and math.isclose(summary.rate_hz, 50.0, rel_tol=1e-6)
     assert summary.counts["/tractor/odom"] == 3000 and summary.counts["/tractor/cmd/ackermann"] == 3000
 
@@ -258,10 +259,10 @@ def test_a_bad_map_or_log_is_one_line_exit_2_and_nothing_written(tmp_path, capsy
     log = simple_log(tmp_path / "log.csv", extra=extra or "")
     cmap = write(tmp_path / "map.yaml", text)
     before = sorted(tmp_path.iterdir())
-    assert main(["import-log", str(log), "--columns", str(cmap), "--out", str(tmp_path / "bag")]) == 2
+    assert main(["import-log", str(log), "--columns", str(cmap), "--out", str(tmp_path / "new" / "bag")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and expected in err, err
-    assert sorted(tmp_path.iterdir()) == before  # no bag, no scratch folder
+    assert sorted(tmp_path.iterdir()) == before  # no bag, no scratch folder, not even the new folder
 
 
 def test_an_existing_out_is_refused_for_both_commands(sim_bag, tmp_path, capsys):

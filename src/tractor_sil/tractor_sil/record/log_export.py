@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from tractor_sil.record.column_map import TIME_UNITS, ColumnMap, Signal, load_column_map
+from tractor_sil.record.log_import import check_new_path
 from tractor_sil.record.log_table import LOG_NODE, LogError
 
 ROW_CLOCKS = ("joint_states", "odom", "imu", "cmd_ackermann", "cmd_steer")
@@ -248,8 +249,7 @@ def export_log(bag: Path, column_map: Path, out: Path) -> ExportSummary:
     out = Path(out)
     if out.exists():
         raise LogError(f"--out {out}: exists already; choose another --out for the log")
-    if not out.parent.exists():
-        raise LogError(f"--out {out}: folder {out.parent} does not exist")
+    check_new_path(out, "log")
     cmap = load_column_map(column_map)
     if cmap.time is None:
         raise LogError(f"{column_map}: the column map has no 'time' (e.g. time: {{column: t, unit: s}})")
@@ -258,6 +258,7 @@ def export_log(bag: Path, column_map: Path, out: Path) -> ExportSummary:
         columns, left_out, at = export_columns(signals, cmap)
     except LogError as exc:
         raise LogError(f"{bag}: {exc}") from None
+    out.parent.mkdir(parents=True, exist_ok=True)
     handle, scratch = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
     try:
         with os.fdopen(handle, "w", encoding="utf-8", newline="") as stream:

@@ -416,12 +416,13 @@ def log_identity(table: LogTable, cmap: ColumnMap, segments: list[tuple[float, f
 
 
 def check_new_path(out: Path, what: str) -> None:
-    """``--out`` must not exist yet (an empty folder is taken): nothing is overwritten."""
+    """``--out`` must not exist yet (an empty folder is taken): nothing is overwritten. Its
+    parent folder is made when the output is written."""
     out = Path(out)
     if out.exists() and (out.is_file() or any(out.iterdir())):
         raise LogError(f"--out {out}: exists already; choose another --out for the {what}")
-    if not out.parent.exists():
-        raise LogError(f"--out {out}: folder {out.parent} does not exist")
+    if out.parent.exists() and not out.parent.is_dir():
+        raise LogError(f"--out {out}: {out.parent} is a file, not a folder")
 
 
 def move_into_place(written: Path, out: Path) -> None:
@@ -440,6 +441,7 @@ def import_log(log: Path, column_map: Path | None, out: Path) -> ImportSummary:
     rows = segments_of(table.time_ns, cmap.max_gap)
     segments = [(table.time_ns[a] / 1e9, table.time_ns[b] / 1e9) for a, b in rows]
     identity = log_identity(table, cmap, segments)
+    out.parent.mkdir(parents=True, exist_ok=True)  # only once the log has been read
     scratch = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
         counts = write_log_bag(table, cmap, identity, scratch / "bag")
