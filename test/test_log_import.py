@@ -244,6 +244,9 @@ BAD_LOGS = {
     "curvature without a wheelbase": (SIMPLE_MAP.replace("kind: angle", "kind: curvature, unit: 1/m")
                                       .replace("unit: deg, kind", "kind"), None,
                                       "steering_command.kind curvature needs tractor.wheelbase"),
+    "a rate's unit on an angle": (SIMPLE_MAP.replace("unit: deg, kind: angle", "unit: deg/s, kind: angle"), None,
+                                   "steering_command.unit: 'deg/s' is a unit of a rate command, not of kind angle "
+                                   "(expected rad | deg; or kind: rate)"),
     "text in a number column": (SIMPLE_MAP, "12.5,0.1,left,3.6,0,0,90\n",
                                 "log.csv:102: column 'steer' (steering_angle): expected a number, got 'left'"),
     "time running backwards": (SIMPLE_MAP, "1.5,0.1,0.1,3.6,0,0,90\n",

@@ -248,6 +248,12 @@ def column_map_from_document(document: Any, where: str, nmea: bool = False) -> C
         if kind not in COMMAND_KINDS:
             raise ConfigError(f"{where}: steering_command.kind: unknown kind '{kind}'{did_you_mean(kind, COMMAND_KINDS)} "
                               f"(expected {' | '.join(COMMAND_KINDS)})")
+        unit = spec.get("unit")
+        other = next((k for k, (units, _) in COMMAND_UNITS.items() if k != kind and unit in units and
+                      unit not in COMMAND_UNITS[kind][0]), None)
+        if other is not None:
+            raise ConfigError(f"{where}: steering_command.unit: '{unit}' is a unit of a {other} command, not of "
+                              f"kind {kind} (expected {' | '.join(COMMAND_UNITS[kind][0])}; or kind: {other})")
         command = _signal("steering_command", spec, *COMMAND_UNITS[kind], f"{where}: steering_command", ("kind",))
     position, geodetic = _position(doc["position"], f"{where}: position") if "position" in doc else (None, False)
     tractor = _mapping(doc.get("tractor", {}), f"{where}: tractor", "{wheelbase: 2.9}")
