@@ -252,7 +252,8 @@ def column_map_from_document(document: Any, where: str, nmea: bool = False) -> C
         other = next((k for k, (units, _) in COMMAND_UNITS.items() if k != kind and unit in units and
                       unit not in COMMAND_UNITS[kind][0]), None)
         if other is not None:
-            raise ConfigError(f"{where}: steering_command.unit: '{unit}' is a unit of a {other} command, not of "
+            article = "an" if other[0] in "aeiou" else "a"
+            raise ConfigError(f"{where}: steering_command.unit: '{unit}' is a unit of {article} {other} command, not of "
                               f"kind {kind} (expected {' | '.join(COMMAND_UNITS[kind][0])}; or kind: {other})")
         command = _signal("steering_command", spec, *COMMAND_UNITS[kind], f"{where}: steering_command", ("kind",))
     position, geodetic = _position(doc["position"], f"{where}: position") if "position" in doc else (None, False)
