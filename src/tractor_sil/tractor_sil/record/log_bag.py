@@ -112,6 +112,7 @@ def write_log_bag(table: LogTable, cmap: ColumnMap, identity: dict[str, Any], pa
     stamps = table.time_ns.tolist()
     east, north = (v["east"].tolist(), v["north"].tolist()) if has("east") else (zeros.tolist(), zeros.tolist())
     heading, speed, yaw_rate = column("heading"), column("speed"), column("yaw_rate")
+    attitude_yaw = heading if "heading" in table.present else [None] * n  # a yaw from the track is no attitude
     steer, wheel, roll, pitch = column("steering_angle"), column("wheel_speed"), column("roll"), column("pitch")
     angle = command_angle(table, cmap).tolist() if command and not rate_command else None
     rate = v["steering_command"].tolist() if rate_command else None
@@ -138,7 +139,8 @@ def write_log_bag(table: LogTable, cmap: ColumnMap, identity: dict[str, Any], pa
                 recorder.write(topics["cmd_steer"], stamp, float64_to_msg(rate[i], types))
                 recorder.write(topics["cmd_drive"], stamp, float64_to_msg(command_speed[i] or 0.0, types))
             if imu:
-                recorder.write(topics["imu"], stamp, imu_message(stamp, roll[i], pitch[i], heading[i], yaw_rate[i], types))
+                recorder.write(topics["imu"], stamp, imu_message(stamp, roll[i], pitch[i], attitude_yaw[i], yaw_rate[i],
+                                                                 types))
             if engaged is not None and engaged[i] != last_engaged:
                 recorder.write(topics["engaged"], stamp, bool_to_msg(engaged[i], types))
                 last_engaged = engaged[i]
