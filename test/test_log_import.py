@@ -401,3 +401,13 @@ def test_engaged_states_as_text_and_yaml_booleans(tmp_path):
     import_log(log, cmap, tmp_path / "bag")  # YAML reads `on` as true: ON and on match, and 3.0 is 3
     states = [(m.log_time_ns, m.message.data) for m in messages(tmp_path / "bag")["/tractor/engaged"]]
     assert states == [(0, True), (100_000_000, False), (200_000_000, True), (400_000_000, False)]
+
+
+def test_a_windows_export_in_cp1252_with_a_decimal_comma(tmp_path):
+    log = tmp_path / "export.csv"
+    log.write_bytes("Zeit [s];Lenkwinkel [°]\n0,00;1,5\n0,02;-2,5\n".encode("cp1252"))
+    cmap = write(tmp_path / "map.yaml", 'time: {column: "Zeit [s]"}\nsteering_angle: {column: "Lenkwinkel [°]", '
+                 'unit: deg}\ndecimal: ","\n')
+    summary = import_log(log, cmap, tmp_path / "bag")
+    assert summary.table.delimiter == ";"
+    assert np.allclose(summary.table.values["steering_angle"], np.radians([1.5, -2.5]))

@@ -266,6 +266,9 @@ def column_map_from_document(document: Any, where: str, nmea: bool = False) -> C
     if "origin" in doc:
         spec = _mapping(doc["origin"], f"{where}: origin", "{latitude: 52.0, longitude: 5.6}")
         _unknown(spec, ("latitude", "longitude"), f"{where}: origin")
+        for key in ("latitude", "longitude"):
+            if key not in spec:
+                raise ConfigError(f"{where}: origin: missing key '{key}' [deg]")
         origin = tuple(_number(spec.get(k), f"{where}: origin.{k}") for k in ("latitude", "longitude"))
     delimiter = doc.get("delimiter")
     if delimiter is not None and (not isinstance(delimiter, str) or len(delimiter) != 1):

@@ -149,9 +149,13 @@ def _matches(cells: list[str], values: tuple[Any, ...]) -> np.ndarray:
 def read_csv_log(path: Path, cmap: ColumnMap) -> LogTable:
     """The CSV log ``path`` (a header row, then one row per sample) read through ``cmap``."""
     try:
-        text = Path(path).read_text(encoding="utf-8-sig", errors="replace")
+        raw = Path(path).read_bytes()
     except OSError as exc:
         raise LogError(f"{path}: cannot read the log: {exc.strerror or exc}") from exc
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:  # a Windows terminal's export: its column names in cp1252 ("Lenkwinkel [°]")
+        text = raw.decode("cp1252", errors="replace")
     lines = text.splitlines()
     skipped = 0
     while skipped < len(lines) and (not lines[skipped].strip() or lines[skipped].lstrip().startswith("#")):
@@ -314,7 +318,7 @@ def read_log(path: Path, column_map: Path | None) -> tuple[LogTable, ColumnMap]:
     """The log ``path`` (CSV, or NMEA 0183 told by its first line) and its column map, checked."""
     path = Path(path)
     if not path.is_file():
-        raise LogError(f"{path}: no such log file")
+        raise LogError(f"{path}: {'is a folder, not a log file' if path.is_dir() else 'no such log file'}")
     nmea = is_nmea(path)
     if column_map is None and not nmea:
         raise LogError(f"{path}: a CSV log needs --columns MAP.yaml (config/logs/example.yaml shows one)")
