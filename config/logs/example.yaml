@@ -50,5 +50,5 @@ tractor: {wheelbase: 2.9}                                  # [m], needed by a cu
 
 # origin: {latitude: 52.0, longitude: 5.6}                 # the ENU origin of a latitude/longitude log
 # delimiter: ";"                                           # default: sniffed from the file
-# decimal: ","                                             # a decimal comma (needs another delimiter)
+# decimal: ","                                             # a decimal comma (the delimiter is another one)
 max_gap: 0.5                                               # [s] a longer step splits the log into segments

@@ -276,7 +276,7 @@ def column_map_from_document(document: Any, where: str, nmea: bool = False) -> C
     decimal = doc.get("decimal", ".")
     if decimal not in (".", ","):
         raise ConfigError(f"{where}: decimal: expected '.' or ',', got {decimal!r}")
-    if decimal == "," and delimiter in (None, ","):
+    if decimal == "," and delimiter == ",":
         raise ConfigError(f"{where}: decimal ',' needs another delimiter (e.g. delimiter: ';')")
     return ColumnMap(
         time=_time(doc["time"], f"{where}: time") if "time" in doc else None,

@@ -94,11 +94,12 @@ def _delimiter(path: Path, lines: list[str], cmap: ColumnMap) -> str:
     if cmap.delimiter is not None:
         return cmap.delimiter
     sample = "\n".join(lines[:20])
+    candidates = ";\t|" if cmap.decimal == "," else ",;\t|"  # a decimal comma separates no columns
     try:
-        return csv.Sniffer().sniff(sample, delimiters=",;\t| ").delimiter
+        return csv.Sniffer().sniff(sample, delimiters=candidates + " ").delimiter
     except csv.Error:
-        if not any(c in lines[0] for c in ",;\t|"):
-            return " " if len(lines[0].split()) > 1 else ","  # columns aligned with spaces, or one column
+        if not any(c in lines[0] for c in candidates):
+            return " " if len(lines[0].split()) > 1 else candidates[0]  # columns aligned with spaces, or one column
         raise LogError(f"{path}: cannot tell the delimiter of the columns; give it in the column map "
                        "(delimiter: ';')") from None
 
