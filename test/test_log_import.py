@@ -86,11 +86,15 @@ def test_a_simulator_bag_survives_a_round_trip_through_an_ecu_csv(sim_bag, tmp_p
     rows = original.clocks["joint_states"]
     assert summary.table.rows == len(rows) and summary.table.dropped == 0
     assert np.array_equal(imported.clocks["odom"], rows)  # the time exact to the nanosecond
+    # the odom frame's origin at the log's first (antenna) position, the log's own coordinates there
+    e0, n0 = imported.identity["origin_east_north"]
+    first = np.genfromtxt(tmp_path / "log.csv", delimiter=";", names=True, max_rows=1)
+    assert (e0, n0) == (float(first["ant_e"]), float(first["ant_n"])) and math.hypot(e0, n0) > 0.5
     for name, tolerance in (("steering_angle", 1e-12), ("east", 1e-9), ("north", 1e-9), ("yaw", 1e-9),
                             ("speed", 1e-12), ("yaw_rate", 1e-12), ("command_angle", 0.0), ("engaged", 0.0)):
         stamps, values = original.series[name]
         expected = values[np.searchsorted(stamps, rows, side="right") - 1]
-        got = imported.series[name][1]
+        got = imported.series[name][1] + {"east": e0, "north": n0}.get(name, 0.0)
         difference = np.abs(np.angle(np.exp(1j * (got - expected)))) if name == "yaw" else np.abs(got - expected)
         assert difference.max() <= tolerance, name
     assert np.ptp(original.series["command_angle"][1]) > 0.1  # the curve moved the steering
@@ -129,7 +133,7 @@ def test_compass_heading_km_per_hour_and_the_lever_arm(tmp_path):
     log = write(tmp_path / "log.csv", "\n".join(lines) + "\n")
     cmap = write(tmp_path / "map.yaml", "time: {column: t, unit: s}\nspeed: {column: v, unit: km/h}\n"
                  "position: {east: e, north: n}\nheading: {column: hdg, unit: deg, convention: compass}\n"
-                 "antenna: {x: 1.5, y: 0.5}\n")
+                 "antenna: {x: 1.5, y: 0.5}\norigin: {east: 0, north: 0}\n")  # the log's own frame kept
     import_log(log, cmap, tmp_path / "bag")
     odom = messages(tmp_path / "bag")["/tractor/odom"]
     first = odom[0].message

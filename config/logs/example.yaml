@@ -48,7 +48,8 @@ engaged: {column: "state", values: [3]}
 antenna: {x: 1.2, y: 0.0, z: 3.0}
 tractor: {wheelbase: 2.9}                                  # [m], needed by a curvature command
 
-# origin: {latitude: 52.0, longitude: 5.6}                 # the ENU origin of a latitude/longitude log
+# origin: {latitude: 52.0, longitude: 5.6}                 # the ENU origin of a latitude/longitude log, or
+# origin: {east: 0.0, north: 0.0}                          # of an east/north one (default: the first position)
 # delimiter: ";"                                           # default: sniffed from the file
 # decimal: ","                                             # a decimal comma (the delimiter is another one)
 max_gap: 0.5                                               # [s] a longer step splits the log into segments

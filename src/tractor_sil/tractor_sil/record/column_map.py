@@ -100,6 +100,7 @@ class ColumnMap:
     antenna: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [m] from the rear-axle centre, x forward, y left
     wheelbase: float | None = None  # [m]
     origin: tuple[float, float] | None = None  # latitude, longitude [deg] of the odom frame's origin
+    local_origin: tuple[float, float] | None = None  # east, north [m] of the log's frame at the odom origin
     delimiter: str | None = None  # None: sniffed
     decimal: str = "."
     max_gap: float = DEFAULT_MAX_GAP
@@ -262,14 +263,19 @@ def column_map_from_document(document: Any, where: str, nmea: bool = False) -> C
     wheelbase = _number(tractor["wheelbase"], f"{where}: tractor.wheelbase", True) if "wheelbase" in tractor else None
     if kind == "curvature" and wheelbase is None:
         raise ConfigError(f"{where}: steering_command.kind curvature needs tractor.wheelbase [m] (angle = atan(curvature * wheelbase))")
-    origin = None
+    origin, local_origin = None, None
     if "origin" in doc:
-        spec = _mapping(doc["origin"], f"{where}: origin", "{latitude: 52.0, longitude: 5.6}")
-        _unknown(spec, ("latitude", "longitude"), f"{where}: origin")
-        for key in ("latitude", "longitude"):
+        spec = _mapping(doc["origin"], f"{where}: origin", "{latitude: 52.0, longitude: 5.6} or {east: 0, north: 0}")
+        local = "east" in spec or "north" in spec
+        names = ("east", "north") if local else ("latitude", "longitude")
+        _unknown(spec, names, f"{where}: origin")
+        for key in names:
             if key not in spec:
-                raise ConfigError(f"{where}: origin: missing key '{key}' [deg]")
-        origin = tuple(_number(spec.get(k), f"{where}: origin.{k}") for k in ("latitude", "longitude"))
+                raise ConfigError(f"{where}: origin: missing key '{key}' [{'m' if local else 'deg'}]")
+        point = tuple(_number(spec[k], f"{where}: origin.{k}") for k in names)
+        if local and geodetic:
+            raise ConfigError(f"{where}: origin: a latitude/longitude position takes origin {{latitude, longitude}}")
+        origin, local_origin = (None, point) if local else (point, None)
     delimiter = doc.get("delimiter")
     if delimiter is not None and (not isinstance(delimiter, str) or len(delimiter) != 1):
         raise ConfigError(f"{where}: delimiter: expected one character such as ',' ';' or '\\t', got {delimiter!r}")
@@ -286,7 +292,7 @@ def column_map_from_document(document: Any, where: str, nmea: bool = False) -> C
         direction=_state(doc["direction"], f"{where}: direction", "reverse", "{column: gear, reverse: [-1]}")
         if "direction" in doc else None,
         antenna=_triple(doc["antenna"], f"{where}: antenna") if "antenna" in doc else (0.0, 0.0, 0.0),
-        wheelbase=wheelbase, origin=origin,  # type: ignore[arg-type]
+        wheelbase=wheelbase, origin=origin, local_origin=local_origin,  # type: ignore[arg-type]
         delimiter=delimiter, decimal=decimal,
         max_gap=_number(doc.get("max_gap", DEFAULT_MAX_GAP), f"{where}: max_gap", True),
         document=dict(doc),

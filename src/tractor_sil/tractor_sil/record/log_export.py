@@ -218,6 +218,9 @@ def export_columns(signals: BagSignals, cmap: ColumnMap) -> tuple[dict[str, list
             east, north = x + np.cos(yaw) * ax - np.sin(yaw) * ay, y + np.sin(yaw) * ax + np.cos(yaw) * ay
             if cmap.geodetic:
                 east, north = _geodetic(east, north, cmap, signals)
+            else:  # the log's frame: the odom frame moved to its origin there (an imported log's, as it was)
+                e0, n0 = cmap.local_origin or signals.identity.get("origin_east_north") or (0.0, 0.0)
+                east, north = east + e0, north + n0
             for signal, value in zip(cmap.position, (east, north)):
                 put(signal, value)
     for key, spec, series in (("engaged", cmap.engaged, get("engaged")), ("direction", cmap.direction, reverse)):

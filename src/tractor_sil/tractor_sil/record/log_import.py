@@ -352,6 +352,10 @@ def to_local_frame(table: LogTable, cmap: ColumnMap) -> None:
         east, north, _ = plane.to_enu(v.pop("latitude"), v.pop("longitude"), np.zeros(len(table.time_ns)))
         v["east"], v["north"] = np.asarray(east, dtype=float), np.asarray(north, dtype=float)
         table.origin = origin
+    elif "east" in v:
+        # the odom frame's origin: the map's, else the log's first position (its own frame shifted)
+        table.local_origin = cmap.local_origin or (float(v["east"][0]), float(v["north"][0]))
+        v["east"], v["north"] = v["east"] - table.local_origin[0], v["north"] - table.local_origin[1]
     if "heading" in v:
         # compass: 0 = north, clockwise -> ENU yaw = pi/2 - heading
         v["heading"] = wrap(np.pi / 2.0 - v["heading"] if cmap.heading_convention == "compass" else v["heading"])
@@ -411,6 +415,7 @@ def log_identity(table: LogTable, cmap: ColumnMap, segments: list[tuple[float, f
         "wheelbase": cmap.wheelbase, "antenna": list(cmap.antenna),
         "steering_command_kind": cmap.command_kind if "steering_command" in table.present else None,
         "heading_convention": cmap.heading_convention, "origin": list(table.origin) if table.origin else None,
+        "origin_east_north": list(table.local_origin) if table.local_origin else None,
         "segments": [[a, b] for a, b in segments], "max_gap": cmap.max_gap,
         "signals_present": list(table.present), "signals_missing": [s for s in SIGNALS if s not in table.present],
         "rows": table.rows, "rows_dropped": table.dropped,

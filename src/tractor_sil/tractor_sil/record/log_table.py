@@ -41,4 +41,5 @@ class LogTable:
     dropped: int = 0  # rows left out: a cell without a number (NaN, empty)
     delimiter: str = ""
     origin: tuple[float, float] | None = None  # latitude, longitude of the odom origin (a geodetic log)
+    local_origin: tuple[float, float] | None = None  # east, north of the odom origin in the log's frame [m]
     notes: list[str] = field(default_factory=list)
