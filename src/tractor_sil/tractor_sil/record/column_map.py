@@ -273,8 +273,8 @@ def column_map_from_document(document: Any, where: str, nmea: bool = False) -> C
             if key not in spec:
                 raise ConfigError(f"{where}: origin: missing key '{key}' [{'m' if local else 'deg'}]")
         point = tuple(_number(spec[k], f"{where}: origin.{k}") for k in names)
-        if local and geodetic:
-            raise ConfigError(f"{where}: origin: a latitude/longitude position takes origin {{latitude, longitude}}")
+        if local and (geodetic or nmea):
+            raise ConfigError(f"{where}: origin: a log of latitudes and longitudes takes origin {{latitude, longitude}}")
         origin, local_origin = (None, point) if local else (point, None)
     delimiter = doc.get("delimiter")
     if delimiter is not None and (not isinstance(delimiter, str) or len(delimiter) != 1):
