@@ -12,7 +12,7 @@
 #       --rtf X    simulated seconds per wall second (default 1; 5 runs a 400 s scenario in 80 s)
 #       --duration S   stop after S simulated seconds (default: when the scenario is done:
 #                      trajectory + settle_time, as `tractor-sil run` does)
-#       --realism NAME|FILE  the world's imperfections: config/realism/NAME.yaml (ideal, rtk, field)
+#       --realism NAME|FILE  the world's imperfections: config/realism/NAME.yaml (ideal, rtk, field, servo)
 #       --controller NAME    paper, improved, pure_pursuit or stanley (default: the parameter file's)
 #       --feasible-blends    lengthen the blends the tractor cannot follow (as `tractor-sil run`)
 #       --program NAME|FILE  play the excitation programme config/excitation/NAME.yaml instead of

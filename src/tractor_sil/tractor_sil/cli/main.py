@@ -73,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--max-time-error", default=None, metavar="M",
                      help="fail (exit 1) if the max time error after the first 10 s exceeds M metres")
     run.add_argument("--realism", default=None, metavar="NAME|FILE",
-                     help="the world's imperfections: a profile in config/realism (ideal, rtk, field) or a YAML path "
+                     help="the world's imperfections: a profile in config/realism (ideal, rtk, field, servo) or a YAML path "
                           "(default: ideal, the perfect world)")
     run.add_argument("--program", default=None, metavar="NAME|FILE",
                      help="play an excitation programme: config/excitation/NAME.yaml (steering, drive) or a YAML "

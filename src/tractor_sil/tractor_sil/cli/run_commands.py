@@ -36,6 +36,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     def announce(simulation: Any, total_s: float) -> None:
         print_profile_replacements(args.config, args.realism)
         print_planner_warnings(simulation)
+        print_servo_warning(simulation)
         if simulation.planner_config.feasible_blends and not args.quiet:
             lengths = ", ".join(f"{h:.2f}" for h in simulation.planner.blend_half_lengths)
             print(f"feasible blends: half-lengths {lengths} m" if lengths else "feasible blends: no corners to blend",
@@ -110,6 +111,15 @@ def print_planner_warnings(simulation: Any) -> None:
         print(f"tractor-sil: warning: {warning.replace(str(source), shown, 1)}", file=sys.stderr)
 
 
+def print_servo_warning(simulation: Any) -> None:
+    """One line when the world has an angle servo that this run's rate commands bypass."""
+    config = simulation.dynamics_config
+    if config.steering_servo.enabled and config.command_interface == "float64":
+        print("tractor-sil: warning: dynamics_node.steer_servo_time_constant: the angle servo follows angle targets "
+              "(command_interface ackermann, isobus or twist); float64's rate commands reach the plant without it",
+              file=sys.stderr)
+
+
 # The main job's comparison: the paper's controller as the paper ran it, the same with blends
 # the tractor can follow, and the improved mode (README, "What you should see").
 COMPARED_RUNS = (
@@ -137,6 +147,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
         def announce(simulation: Any, total_s: float, progress: ProgressBar = progress) -> None:
             print_planner_warnings(simulation)
+            print_servo_warning(simulation)
             progress.start(total_s)
 
         try:
