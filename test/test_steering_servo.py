@@ -6,6 +6,7 @@ actuator's lag), every run without it bit for bit as before, and the closed loop
 
 import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -237,7 +238,7 @@ def test_without_its_time_constant_the_servo_changes_nothing_bit_for_bit(interfa
     assert not np.array_equal(plain.steer_angle, on.steer_angle)  # the servo, when on, does act
 
 
-@pytest.mark.parametrize("interface", ["ackermann", "isobus"])
+@pytest.mark.parametrize("interface", ["ackermann", "isobus", "twist"])
 def test_the_improved_mode_tracks_the_servo_tractor_as_the_rtk_one(interface):
     """The servo profile (0.1 s dead time, 0.13 s lag, 30 deg/s, 0.1 deg) told its delay
     Td + tau1: within the rtk targets of test_realism_closed_loop on the curve, to its goal."""
@@ -268,3 +269,60 @@ def test_the_servo_profile_tells_the_controller_the_servo_s_delay():
     assert profile["controller_node"]["improved_actuation_delay"] == pytest.approx(servo.actuation_delay)
     assert profile["controller_node"]["angle_target_from"] == "commanded"
     assert dynamics["steer_dead_time"] == 0.0 and dynamics["steer_lag"] == 0.0
+    # The servo's rate limit is the tractor's: every node is told it (its /** block).
+    for node in ("dynamics_node", "controller_node", "planner_node"):
+        assert profile[node]["max_steer_rate"] == dynamics["steer_servo_rate_limit"]
+
+
+def test_a_profile_gives_the_tractor_one_steering_rate_or_is_refused(tmp_path):
+    both = tmp_path / "two.yaml"
+    both.write_text("controller_node:\n  ros__parameters:\n    max_steer_rate: 0.5\n"
+                    "/**:\n  ros__parameters:\n    max_steer_rate: 0.6\n")
+    with pytest.raises(ConfigError, match="two.yaml: max_steer_rate: 0.5 under controller_node, 0.6 under /\\*\\*"):
+        load_realism(both)
+    other = tmp_path / "other.yaml"
+    other.write_text("/**:\n  ros__parameters:\n    wheelbase: 2.5\n")
+    with pytest.raises(ConfigError, match="wheelbase"):
+        load_realism(other)  # only the measured steering rate, not the tractor's geometry
+
+
+def test_the_servo_tractor_acquires_a_line_without_overshoot():
+    """0.85 m off a straight line at 1.35 m/s, the servo profile under ackermann and isobus:
+    within 5 cm in at most 7 s and no overshoot beyond 5 cm (the 50 Hz log's autosteer
+    settled within 5 cm about 7 s after engaging)."""
+    scenario = Path(__file__).parent / "fixtures" / "servo_acquisition.yaml"
+    for interface in ("ackermann", "isobus"):
+        parameters = prepare_parameters(None, scenario, controller="improved", feasible_blends=True, realism="servo",
+                                        seed=1)
+        for node in ("controller_node", "dynamics_node"):
+            parameters[node]["command_interface"] = interface
+        trace = Simulation(parameters, load_scenario(scenario)).run(None, 20.0).trace_builder.build()
+        outside = np.nonzero(np.abs(trace.y) > 0.05)[0]  # the line is y = 0, the tractor starts at y = -0.85
+        within = trace.t[outside[-1] + 1]
+        print(f"servo {interface}: within 5 cm after {within:.2f} s, overshoot {max(trace.y.max(), 0.0):.4f} m")
+        assert within <= 7.0 and trace.y.max() <= 0.05
+
+
+def test_the_controller_sends_a_servo_tractor_its_target_from_the_commanded_angle():
+    """angle_target_from: commanded: phi* = phi_c + v2 T / 2 from the command log's commanded
+    angle (the measured one before the first command); a twist still creeps on the rate's move."""
+    from tractor_common.samples import CommandRecord, DriveCommand, JointSample
+    from tractor_fuzzy_pid import controller_io
+    from tractor_fuzzy_pid.controller_logic import ControllerConfig, ControllerLogic
+
+    logic = ControllerLogic(ControllerConfig.from_parameters(load_parameters()["controller_node"]))
+    logic.on_joints(JointSample(0, 0.25, 0.0, 0.0), 0)
+    record = CommandRecord(DriveCommand(0.8, -0.5), "odometry", 10, 10, commanded_angle=0.3)
+    _, command = controller_io.driver_command(logic, record, "ackermann", angle_from="commanded")
+    assert command.steering_angle == pytest.approx(0.3 - 0.5 / 100.0) and command.steering_angle_velocity == 0.5
+    _, measured = controller_io.driver_command(logic, record, "ackermann")
+    assert measured.steering_angle == pytest.approx(0.25 - 0.5 / 50.0)  # the default, as before
+    first = record._replace(commanded_angle=None)
+    assert controller_io.driver_command(logic, first, "ackermann", angle_from="commanded")[1].steering_angle == \
+        pytest.approx(0.25 - 0.5 / 100.0)
+    slow = CommandRecord(DriveCommand(0.0, 0.0), "odometry", 10, 10, commanded_angle=0.3)  # no rate: no creep
+    _, twist = controller_io.driver_command(logic, slow, "twist", 0.05, "commanded")
+    assert twist.speed == 0.0
+    turning = slow._replace(command=DriveCommand(0.0, 0.5))
+    _, twist = controller_io.driver_command(logic, turning, "twist", 0.05, "commanded")
+    assert twist.speed == 0.05 and twist.yaw_rate == pytest.approx(0.05 * math.tan(0.3 + 0.5 / 100.0) / 2.0)

@@ -45,3 +45,10 @@ controller_node:
     angle_target_from: "commanded"           # the ECU runs its own angle servo
     improved_actuation_delay: 0.23           # [s] steer_servo_dead_time + time constants
     improved_speed_lead: 0.24               # [s] drive lag 0.2 s + servo 0.04 s
+# The servo's rate limit is the tractor's steering rate: every node is told it (the controller
+# commands no faster, the planner's feasible blends are sized for it). A controller that asked
+# for 1 rad/s from wheels that turn at 30 deg/s would expect angles they never reach, and
+# overshoot a line it acquires.
+/**:
+  ros__parameters:
+    max_steer_rate: 0.5236                # [rad/s] 30 deg/s, = steer_servo_rate_limit

@@ -135,15 +135,19 @@ def twist_command(stamp_ns: int, command: DriveCommand, measured_angle: float, p
                   max_angle: float, wheelbase: float, creep_speed: float = 0.0,
                   base_angle: float | None = None) -> TwistCommand:
     """The controller's command as a twist: omega = v tan(phi*) / L (eq. 1's yaw rate), phi*
-    integrated over ``period`` from ``base_angle`` (None: from the measured angle).
+    integrated over ``period`` from ``base_angle`` (None: from the measured angle; whether the
+    wheels must still turn is the rate's move from the measured angle either way).
 
     A twist cannot steer at standstill (v = 0 makes omega = 0 and the driver straightens the
     wheels), so while the wheels must still turn by more than :data:`CREEP_ANGLE` and the
     commanded speed is below ``creep_speed`` [m/s], ``creep_speed`` is sent instead (forwards,
     or backwards for a reverse command): the tractor creeps while it steers."""
-    target = steering_angle_target(command.steer, measured_angle if base_angle is None else base_angle, period, max_angle)
+    target = steering_angle_target(command.steer, measured_angle, period, max_angle)
+    turning = abs(target - measured_angle) > CREEP_ANGLE
+    if base_angle is not None:
+        target = steering_angle_target(command.steer, base_angle, period, max_angle)
     speed = float(command.drive)
-    if abs(speed) < creep_speed and abs(target - measured_angle) > CREEP_ANGLE:
+    if abs(speed) < creep_speed and turning:
         speed = -creep_speed if speed < 0.0 else creep_speed  # a zero of either sign: forwards
     return TwistCommand(stamp_ns, speed, speed * math.tan(target) / wheelbase)
 

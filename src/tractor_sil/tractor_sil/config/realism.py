@@ -19,29 +19,39 @@ from tractor_sil.config.parameters import NODE_PARAMETERS, ConfigFiles, config_f
 # own angle servo, which wants targets from the commanded angle); the world itself (noise,
 # latency, slip, slope, mass, offset) it must not be told.
 IDENTIFIED_CONTROLLER_PARAMETERS = ("improved_actuation_delay", "improved_speed_lead", "angle_target_from")
+# What a realism profile may set for the whole tractor (a ``/**`` block): the limits measured on
+# it that every node must share (an angle servo's rate limit is the steering's: the controller
+# that commands faster than the wheels can turn expects angles they never reach).
+IDENTIFIED_TRACTOR_PARAMETERS = ("max_steer_rate",)
 
 
 def load_realism(path: Path) -> dict[str, dict[str, ParamValue]]:
     """A realism profile, validated: a ROS 2 parameter file whose ``dynamics_node`` block holds
-    realism parameters (the simulated world) and whose optional ``controller_node`` block holds
-    what a user identified on that tractor (:data:`IDENTIFIED_CONTROLLER_PARAMETERS`). The
-    launchers pass the same file to the nodes with --params-file."""
-    from tractor_common.params import unknown_parameter
+    realism parameters (the simulated world), whose optional ``controller_node`` block holds
+    what a user identified on that tractor (:data:`IDENTIFIED_CONTROLLER_PARAMETERS`), and whose
+    optional ``/**`` block the tractor's measured limits (:data:`IDENTIFIED_TRACTOR_PARAMETERS`),
+    returned under every node that declares them. The launchers pass the same file to the
+    nodes with --params-file."""
+    from tractor_common.params import WILDCARD, tractor_parameter, unknown_parameter
     from tractor_common.yaml_file import read_yaml
     from tractor_dynamics.dynamics_logic import REALISM_PARAMETERS, servo_conflict
 
+    tractor = {name: tractor_parameter(name) for name in IDENTIFIED_TRACTOR_PARAMETERS}
     allowed = {
-        "dynamics_node": {spec.name: spec for spec in REALISM_PARAMETERS},
-        "controller_node": {spec.name: spec for spec in CONTROLLER_PARAMETERS if spec.name in IDENTIFIED_CONTROLLER_PARAMETERS},
+        "dynamics_node": {spec.name: spec for spec in REALISM_PARAMETERS} | tractor,
+        "controller_node": {spec.name: spec for spec in CONTROLLER_PARAMETERS if spec.name in IDENTIFIED_CONTROLLER_PARAMETERS}
+        | tractor,
+        WILDCARD.lstrip("/"): tractor,
     }
     document = read_yaml(path, "realism profile", ConfigError) or {}
     if not isinstance(document, dict):
         raise ConfigError(f"{path}: expected dynamics_node: ros__parameters: {{...}} (and optionally controller_node)")
-    result: dict[str, dict[str, ParamValue]] = {"dynamics_node": {}, "controller_node": {}}
+    result: dict[str, dict[str, ParamValue]] = {"dynamics_node": {}, "controller_node": {}, WILDCARD.lstrip("/"): {}}
     for name, block in document.items():
         node = str(name).lstrip("/")
         if node not in allowed:
-            raise ConfigError(f"{path}: unknown block '{name}' (a realism profile has dynamics_node and controller_node)")
+            raise ConfigError(f"{path}: unknown block '{name}' (a realism profile has dynamics_node, controller_node "
+                              "and /**)")
         if not isinstance(block, dict) or set(block) != {"ros__parameters"}:
             raise ConfigError(f"{path}: {node}: expected exactly one key 'ros__parameters'")
         values = block["ros__parameters"] or {}
@@ -52,9 +62,20 @@ def load_realism(path: Path) -> dict[str, dict[str, ParamValue]]:
             if key not in specs:
                 raise unknown_parameter(key, sorted(specs), f"{path}: {node} (a realism profile)")
             result[node][key] = specs[key].check(value, f"{path}: {node}")
+    blocks = {node: dict(values) for node, values in result.items()}
     conflict = servo_conflict(result["dynamics_node"])
     if conflict is not None:
         raise ConfigError(f"{path}: dynamics_node: {conflict}")
+    result.pop(WILDCARD.lstrip("/"))
+    for key in tractor:  # the tractor's, in whichever block: under every node that declares it
+        given = {node: block[key] for node, block in blocks.items() if key in block}
+        if len(set(given.values())) > 1:
+            said = ", ".join(f"{value!r} under {WILDCARD if node == WILDCARD.lstrip('/') else node}"
+                             for node, value in given.items())
+            raise ConfigError(f"{path}: {key}: {said}; expected one value for the tractor (set it under /**)")
+        for node, specs in NODE_PARAMETERS.items():
+            if given and any(spec.name == key for spec in specs):
+                result.setdefault(node, {})[key] = next(iter(given.values()))
     return result
 
 
