@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tractor_common.errors import ConfigError
 from tractor_common.topics import STEER_JOINT
 from tractor_sil.cli.main import main
 from tractor_sil.record.bag import read_bag
@@ -85,11 +86,15 @@ def test_a_simulator_bag_survives_a_round_trip_through_an_ecu_csv(sim_bag, tmp_p
     rows = original.clocks["joint_states"]
     assert summary.table.rows == len(rows) and summary.table.dropped == 0
     assert np.array_equal(imported.clocks["odom"], rows)  # the time exact to the nanosecond
+    # the odom frame's origin at the log's first (antenna) position, the log's own coordinates there
+    e0, n0 = imported.identity["origin_east_north"]
+    first = np.genfromtxt(tmp_path / "log.csv", delimiter=";", names=True, max_rows=1)
+    assert (e0, n0) == (float(first["ant_e"]), float(first["ant_n"])) and math.hypot(e0, n0) > 0.5
     for name, tolerance in (("steering_angle", 1e-12), ("east", 1e-9), ("north", 1e-9), ("yaw", 1e-9),
                             ("speed", 1e-12), ("yaw_rate", 1e-12), ("command_angle", 0.0), ("engaged", 0.0)):
         stamps, values = original.series[name]
         expected = values[np.searchsorted(stamps, rows, side="right") - 1]
-        got = imported.series[name][1]
+        got = imported.series[name][1] + {"east": e0, "north": n0}.get(name, 0.0)
         difference = np.abs(np.angle(np.exp(1j * (got - expected)))) if name == "yaw" else np.abs(got - expected)
         assert difference.max() <= tolerance, name
     assert np.ptp(original.series["command_angle"][1]) > 0.1  # the curve moved the steering
@@ -128,7 +133,7 @@ def test_compass_heading_km_per_hour_and_the_lever_arm(tmp_path):
     log = write(tmp_path / "log.csv", "\n".join(lines) + "\n")
     cmap = write(tmp_path / "map.yaml", "time: {column: t, unit: s}\nspeed: {column: v, unit: km/h}\n"
                  "position: {east: e, north: n}\nheading: {column: hdg, unit: deg, convention: compass}\n"
-                 "antenna: {x: 1.5, y: 0.5}\n")
+                 "antenna: {x: 1.5, y: 0.5}\norigin: {east: 0, north: 0}\n")  # the log's own frame kept
     import_log(log, cmap, tmp_path / "bag")
     odom = messages(tmp_path / "bag")["/tractor/odom"]
     first = odom[0].message
@@ -166,8 +171,10 @@ def test_curvature_and_rate_commands_and_reverse(tmp_path):
     assert "atan(curvature * 3 m)" in "\n".join(summary.lines())
     rate = write(tmp_path / "rate.yaml", "time: {column: t}\nsteering_command: {column: kappa, kind: rate, unit: deg/s}\n")
     import_log(log, rate, tmp_path / "rate_bag")
-    steer = [m.message.data for m in messages(tmp_path / "rate_bag")["/tractor/cmd/steer"]]
+    found = messages(tmp_path / "rate_bag")
+    steer = [m.message.data for m in found["/tractor/cmd/steer"]]
     assert np.allclose(steer, np.radians(0.1 * (np.arange(10) % 5)))
+    assert "/tractor/cmd/ackermann" not in found and "/tractor/cmd/drive" in found
 
 
 def test_nan_rows_are_dropped_and_gaps_split_segments(tmp_path, capsys):
@@ -186,7 +193,8 @@ def test_nan_rows_are_dropped_and_gaps_split_segments(tmp_path, capsys):
 
 def test_a_log_of_3000_rows_at_50_hz_imports(tmp_path):
     log = simple_log(tmp_path / "log.csv", rows=3000)
-    summary = import_log(log, write(tmp_path / "map.yaml", SIMPLE_MAP), tmp_path / "bag")
+    summary = import_log(log, write(tmp_path / "map.yaml", SIMPLE_MAP), tmp_path / "runs" / "field" / "bag")
+    assert (tmp_path / "runs" / "field" / "bag" / "metadata.yaml").is_file()  # the folders made
     assert summary.table.rows == 3000 and math.isclose(summary.rate_hz, 50.0, rel_tol=1e-6)
     assert summary.counts["/tractor/odom"] == 3000 and summary.counts["/tractor/cmd/ackermann"] == 3000
 
@@ -240,10 +248,15 @@ BAD_LOGS = {
     "curvature without a wheelbase": (SIMPLE_MAP.replace("kind: angle", "kind: curvature, unit: 1/m")
                                       .replace("unit: deg, kind", "kind"), None,
                                       "steering_command.kind curvature needs tractor.wheelbase"),
+    "a rate's unit on an angle": (SIMPLE_MAP.replace("unit: deg, kind: angle", "unit: deg/s, kind: angle"), None,
+                                   "steering_command.unit: 'deg/s' is a unit of a rate command, not of kind angle "
+                                   "(expected rad | deg; or kind: rate)"),
     "text in a number column": (SIMPLE_MAP, "12.5,0.1,left,3.6,0,0,90\n",
                                 "log.csv:102: column 'steer' (steering_angle): expected a number, got 'left'"),
     "time running backwards": (SIMPLE_MAP, "1.5,0.1,0.1,3.6,0,0,90\n",
                                "log.csv:102: time runs backwards (1.500000 s after 1.980000 s on the row before)"),
+    "text after a blank line": (SIMPLE_MAP, "\n\n12.5,0.1,0.1,3.6,0,0,north\n",
+                                "log.csv:104: column 'hdg' (heading): expected a number, got 'north'"),
 }
 
 
@@ -253,10 +266,10 @@ def test_a_bad_map_or_log_is_one_line_exit_2_and_nothing_written(tmp_path, capsy
     log = simple_log(tmp_path / "log.csv", extra=extra or "")
     cmap = write(tmp_path / "map.yaml", text)
     before = sorted(tmp_path.iterdir())
-    assert main(["import-log", str(log), "--columns", str(cmap), "--out", str(tmp_path / "bag")]) == 2
+    assert main(["import-log", str(log), "--columns", str(cmap), "--out", str(tmp_path / "new" / "bag")]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and expected in err, err
-    assert sorted(tmp_path.iterdir()) == before  # no bag, no scratch folder
+    assert sorted(tmp_path.iterdir()) == before  # no bag, no scratch folder, not even the new folder
 
 
 def test_an_existing_out_is_refused_for_both_commands(sim_bag, tmp_path, capsys):
@@ -278,3 +291,127 @@ def test_the_example_map_reads_the_example_log(tmp_path):
     summary = import_log(folder / "example.csv", folder / "example.yaml", tmp_path / "bag")
     assert summary.table.dropped == 0 and summary.engaged_s is not None and 0.0 < summary.engaged_s < summary.duration_s
     assert "steering_command" in summary.table.present and summary.column_map.command_kind == "angle"
+
+
+def test_latitude_and_longitude_round_trip_through_the_tangent_plane(sim_bag, tmp_path):
+    cmap = write(tmp_path / "geo.yaml", "time: {column: t, unit: ms}\nposition: {latitude: lat, longitude: lon}\n"
+                 "heading: {column: hdg, unit: rad}\norigin: {latitude: 47.5, longitude: 8.7}\nantenna: {x: 2.0}\n")
+    export_log(sim_bag, cmap, tmp_path / "log.csv")
+    header, first = ((tmp_path / "log.csv").read_text().splitlines()[i].split(",") for i in (0, 1))
+    row = dict(zip(header, first))
+    assert abs(float(row["lat"]) - 47.5) < 1e-3 and abs(float(row["lon"]) - 8.7) < 1e-3
+    import_log(tmp_path / "log.csv", cmap, tmp_path / "bag")
+    original, imported = read_bag_signals(sim_bag), read_bag_signals(tmp_path / "bag")
+    rows = original.clocks["joint_states"]
+    for name in ("east", "north"):
+        stamps, values = original.series[name]
+        expected = values[np.searchsorted(stamps, rows, side="right") - 1]
+        assert np.abs(imported.series[name][1] - expected).max() < 1e-6  # [m]: pyproj there and back
+
+
+def test_a_decimal_comma_with_semicolons(tmp_path):
+    lines = ["t;steer"] + [f"{i * 0.1:.1f};{i * 0.5:.1f}".replace(".", ",") for i in range(10)]
+    log = write(tmp_path / "log.csv", "\n".join(lines) + "\n")
+    cmap = write(tmp_path / "map.yaml", "time: {column: t}\nsteering_angle: {column: steer, unit: deg}\n"
+                 "delimiter: ';'\ndecimal: ','\n")
+    import_log(log, cmap, tmp_path / "bag")
+    angles = [m.message.position[0] for m in messages(tmp_path / "bag")["/tractor/joint_states"]]
+    assert np.allclose(angles, np.radians(0.5 * np.arange(10)))
+
+
+def test_an_nmea_log_refuses_a_csv_key(tmp_path, capsys):
+    log = write(tmp_path / "gnss.nmea", "\n".join(nmea_lines(5, bad=0)) + "\n")
+    cmap = write(tmp_path / "map.yaml", "speed: {column: v, unit: km/h}\n")
+    assert main(["import-log", str(log), "--columns", str(cmap), "--out", str(tmp_path / "bag")]) == 2
+    assert "key 'speed' does not apply to an NMEA log" in capsys.readouterr().err
+    assert not (tmp_path / "bag").exists()
+
+
+def test_iso_times_round_trip_and_a_time_of_day(sim_bag, tmp_path):
+    cmap = write(tmp_path / "iso.yaml", "time: {column: when, unit: iso}\nsteering_angle: {column: phi, unit: rad}\n")
+    export_log(sim_bag, cmap, tmp_path / "log.csv")
+    assert (tmp_path / "log.csv").read_text().splitlines()[2].startswith("1970-01-01T00:00:00.020000000Z,")
+    import_log(tmp_path / "log.csv", cmap, tmp_path / "bag")
+    assert np.array_equal(read_bag_signals(tmp_path / "bag").clocks["joint_states"],
+                          read_bag_signals(sim_bag).clocks["joint_states"])
+    # a zone and a decimal comma of the seconds, a time of UTC; and text that is no time
+    write(tmp_path / "zoned.csv", "when;phi\n2024-05-01 14:00:00,25+02:00;0.1\n2024-05-01T12:00:00.5Z;0.2\n")
+    write(tmp_path / "zoned.yaml", "time: {column: when, unit: iso}\nsteering_angle: {column: phi}\ndelimiter: ';'\n")
+    write(tmp_path / "bad.csv", "when;phi\n2024-05-01T12:00:00Z;0.1\nnoon;0.2\n")
+    with pytest.raises(ConfigError, match=r"bad.csv:3: column 'when' \(time\): expected an ISO 8601 date and time"):
+        import_log(tmp_path / "bad.csv", tmp_path / "zoned.yaml", tmp_path / "bad_bag")
+    import_log(tmp_path / "zoned.csv", tmp_path / "zoned.yaml", tmp_path / "zoned_bag")
+    stamps = [m.log_time_ns for m in messages(tmp_path / "zoned_bag")["/tractor/joint_states"]]
+    assert stamps == [1714564800_250000000, 1714564800_500000000]
+
+
+def test_a_signal_logged_at_a_lower_rate_is_held_between_its_samples(tmp_path, capsys):
+    lines = ["t,steer,e,n"]
+    for i in range(50):  # the steering at 50 Hz, the position at 10 Hz
+        position = f"{i * 0.02:.2f},5.0" if i % 5 == 0 else ","
+        lines.append(f"{i * 0.02:.2f},0.1,{position}")
+    log = write(tmp_path / "log.csv", "\n".join(lines) + "\n")
+    cmap = write(tmp_path / "map.yaml", "time: {column: t}\nsteering_angle: {column: steer}\nposition: {east: e, north: n}\n")
+    assert main(["import-log", str(log), "--columns", str(cmap), "--out", str(tmp_path / "bag")]) == 0
+    assert "position is logged in 10 of 50 rows: each of its values is held until the next" in capsys.readouterr().out
+    east = [m.message.pose.pose.position.x for m in messages(tmp_path / "bag")["/tractor/odom"]]
+    assert len(east) == 50 and east[:6] == [0.0] * 5 + [0.1]
+    write(tmp_path / "empty.csv", "t,steer,e,n\n" + "".join(f"{i},0.1,,\n" for i in range(5)))
+    assert main(["import-log", str(tmp_path / "empty.csv"), "--columns", str(cmap), "--out", str(tmp_path / "b2")]) == 2
+    assert "column 'e' (east) holds no value in any of its 5 rows" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("separator", ["\t", ";", "|", "   "])
+def test_the_delimiter_is_sniffed(tmp_path, separator):
+    lines = [separator.join(["t", "steer"])] + [separator.join([f"{i * 0.1:.1f}", f"{i * 0.5:.1f}"]) for i in range(10)]
+    log = write(tmp_path / "log.txt", "\n".join(lines) + "\n")
+    cmap = write(tmp_path / "map.yaml", "time: {column: t}\nsteering_angle: {column: steer, unit: deg}\n")
+    summary = import_log(log, cmap, tmp_path / "bag")
+    assert summary.table.rows == 10 and summary.table.delimiter == separator[0]
+    assert math.isclose(summary.table.values["steering_angle"][-1], math.radians(4.5))
+
+
+def test_a_decimal_comma_without_its_key_says_so(tmp_path, capsys):
+    log = write(tmp_path / "log.csv", "t;steer\n0,0;1,5\n0,1;1,6\n")
+    cmap = write(tmp_path / "map.yaml", "time: {column: t}\nsteering_angle: {column: steer, unit: deg}\n")
+    assert main(["import-log", str(log), "--columns", str(cmap), "--out", str(tmp_path / "bag")]) == 2
+    assert "log.csv:2: column 't' (time): expected a number, got '0,0' (a decimal comma? give decimal: ','" in \
+        capsys.readouterr().err
+
+
+def test_an_nmea_recording_across_midnight_takes_its_date_from_zda(tmp_path):
+    import datetime
+
+    from pynmeagps import NMEAMessage
+
+    lines = []
+    for i in range(30):  # 23:59:58.0 to 00:00:00.9, the date given after midnight
+        when = datetime.datetime(2024, 5, 1, 23, 59, 58) + datetime.timedelta(seconds=i * 0.1)
+        lines.append(NMEAMessage("GP", "GGA", 0, time=when.time(), lat=52.0 + i * 1e-6, NS="N", lon=5.6, EW="E",
+                                 quality=4).serialize().decode().strip())
+        if i == 25:
+            lines.append(NMEAMessage("GP", "ZDA", 0, time=when.time(), day=2, month=5, year=2024).serialize().decode().strip())
+    log = write(tmp_path / "gga.nmea", "\n".join(lines) + "\n")
+    summary = import_log(log, None, tmp_path / "bag")
+    start = int(datetime.datetime(2024, 5, 1, 23, 59, 58, tzinfo=datetime.timezone.utc).timestamp()) * 10**9
+    assert summary.table.time_ns[0] == start and summary.table.time_ns[-1] == start + 2_900_000_000
+    assert summary.table.present == ["time", "position"]  # a yaw from the track, but no heading logged
+    assert any("direction of the antenna's track" in note for note in summary.table.notes)
+
+
+def test_engaged_states_as_text_and_yaml_booleans(tmp_path):
+    log = write(tmp_path / "log.csv", "t,mode\n0.0,ON\n0.1,off\n0.2,on\n0.3,3.0\n0.4,Standby\n")
+    cmap = write(tmp_path / "map.yaml", "time: {column: t}\nengaged: {column: mode, values: [on, 3]}\n")
+    import_log(log, cmap, tmp_path / "bag")  # YAML reads `on` as true: ON and on match, and 3.0 is 3
+    states = [(m.log_time_ns, m.message.data) for m in messages(tmp_path / "bag")["/tractor/engaged"]]
+    assert states == [(0, True), (100_000_000, False), (200_000_000, True), (400_000_000, False)]
+
+
+def test_a_windows_export_in_cp1252_with_a_decimal_comma(tmp_path):
+    log = tmp_path / "export.csv"
+    log.write_bytes("Zeit [s];Lenkwinkel [°]\n0,00;1,5\n0,02;-2,5\n".encode("cp1252"))
+    cmap = write(tmp_path / "map.yaml", 'time: {column: "Zeit [s]"}\nsteering_angle: {column: "Lenkwinkel [°]", '
+                 'unit: deg}\ndecimal: ","\n')
+    summary = import_log(log, cmap, tmp_path / "bag")
+    assert summary.table.delimiter == ";"
+    assert np.allclose(summary.table.values["steering_angle"], np.radians([1.5, -2.5]))
