@@ -73,7 +73,8 @@ class Signal:
 
 @dataclass(frozen=True)
 class TimeColumns:
-    """The log's time: one column in ``unit``, or whole seconds plus nanoseconds in two columns."""
+    """The log's time: one column in ``unit`` (``iso``: ISO 8601 text), or whole seconds plus
+    nanoseconds in two columns."""
 
     column: str = ""
     unit: str = "s"
@@ -99,6 +100,7 @@ class ColumnMap:
     antenna: tuple[float, float, float] = (0.0, 0.0, 0.0)  # [m] from the rear-axle centre, x forward, y left
     wheelbase: float | None = None  # [m]
     origin: tuple[float, float] | None = None  # latitude, longitude [deg] of the odom frame's origin
+    local_origin: tuple[float, float] | None = None  # east, north [m] of the log's frame at the odom origin
     delimiter: str | None = None  # None: sniffed
     decimal: str = "."
     max_gap: float = DEFAULT_MAX_GAP
@@ -179,7 +181,7 @@ def _time(value: Any, where: str) -> TimeColumns:
     _unknown(spec, ("column", "unit"), where)
     if "column" not in spec:
         raise ConfigError(f"{where}: missing key 'column' (or 'seconds' and 'nanoseconds')")
-    unit, _ = _unit(spec.get("unit"), TIME_UNITS, "s", f"{where}.unit")
+    unit, _ = _unit(spec.get("unit"), {**TIME_UNITS, "iso": 0.0}, "s", f"{where}.unit")
     return TimeColumns(column=_text(spec["column"], f"{where}.column"), unit=unit)
 
 
@@ -223,7 +225,12 @@ def column_map_from_document(document: Any, where: str, nmea: bool = False) -> C
     if document is None:
         document = {}
     doc = _mapping(document, where, "time: {column: t, unit: s}")
-    _unknown(doc, NMEA_KEYS if nmea else TOP_KEYS, where + (" (an NMEA log takes only these keys)" if nmea else ""))
+    if nmea:
+        for key in doc:
+            if key not in NMEA_KEYS:
+                raise ConfigError(f"{where}: key '{key}' does not apply to an NMEA log, which names its own signals "
+                                  f"(it takes {', '.join(NMEA_KEYS)})")
+    _unknown(doc, TOP_KEYS, where)
     signals = {name: _signal(name, doc[name], *SIGNAL_UNITS[name], f"{where}: {name}")
                for name in SIGNAL_UNITS if name in doc and name != "heading"}
     heading_convention = "enu"
@@ -242,6 +249,13 @@ def column_map_from_document(document: Any, where: str, nmea: bool = False) -> C
         if kind not in COMMAND_KINDS:
             raise ConfigError(f"{where}: steering_command.kind: unknown kind '{kind}'{did_you_mean(kind, COMMAND_KINDS)} "
                               f"(expected {' | '.join(COMMAND_KINDS)})")
+        unit = spec.get("unit")
+        other = next((k for k, (units, _) in COMMAND_UNITS.items() if k != kind and unit in units and
+                      unit not in COMMAND_UNITS[kind][0]), None)
+        if other is not None:
+            article = "an" if other[0] in "aeiou" else "a"
+            raise ConfigError(f"{where}: steering_command.unit: '{unit}' is a unit of {article} {other} command, not of "
+                              f"kind {kind} (expected {' | '.join(COMMAND_UNITS[kind][0])}; or kind: {other})")
         command = _signal("steering_command", spec, *COMMAND_UNITS[kind], f"{where}: steering_command", ("kind",))
     position, geodetic = _position(doc["position"], f"{where}: position") if "position" in doc else (None, False)
     tractor = _mapping(doc.get("tractor", {}), f"{where}: tractor", "{wheelbase: 2.9}")
@@ -249,18 +263,26 @@ def column_map_from_document(document: Any, where: str, nmea: bool = False) -> C
     wheelbase = _number(tractor["wheelbase"], f"{where}: tractor.wheelbase", True) if "wheelbase" in tractor else None
     if kind == "curvature" and wheelbase is None:
         raise ConfigError(f"{where}: steering_command.kind curvature needs tractor.wheelbase [m] (angle = atan(curvature * wheelbase))")
-    origin = None
+    origin, local_origin = None, None
     if "origin" in doc:
-        spec = _mapping(doc["origin"], f"{where}: origin", "{latitude: 52.0, longitude: 5.6}")
-        _unknown(spec, ("latitude", "longitude"), f"{where}: origin")
-        origin = tuple(_number(spec.get(k), f"{where}: origin.{k}") for k in ("latitude", "longitude"))
+        spec = _mapping(doc["origin"], f"{where}: origin", "{latitude: 52.0, longitude: 5.6} or {east: 0, north: 0}")
+        local = "east" in spec or "north" in spec
+        names = ("east", "north") if local else ("latitude", "longitude")
+        _unknown(spec, names, f"{where}: origin")
+        for key in names:
+            if key not in spec:
+                raise ConfigError(f"{where}: origin: missing key '{key}' [{'m' if local else 'deg'}]")
+        point = tuple(_number(spec[k], f"{where}: origin.{k}") for k in names)
+        if local and (geodetic or nmea):
+            raise ConfigError(f"{where}: origin: a log of latitudes and longitudes takes origin {{latitude, longitude}}")
+        origin, local_origin = (None, point) if local else (point, None)
     delimiter = doc.get("delimiter")
     if delimiter is not None and (not isinstance(delimiter, str) or len(delimiter) != 1):
         raise ConfigError(f"{where}: delimiter: expected one character such as ',' ';' or '\\t', got {delimiter!r}")
     decimal = doc.get("decimal", ".")
     if decimal not in (".", ","):
         raise ConfigError(f"{where}: decimal: expected '.' or ',', got {decimal!r}")
-    if decimal == "," and delimiter in (None, ","):
+    if decimal == "," and delimiter == ",":
         raise ConfigError(f"{where}: decimal ',' needs another delimiter (e.g. delimiter: ';')")
     return ColumnMap(
         time=_time(doc["time"], f"{where}: time") if "time" in doc else None,
@@ -270,7 +292,7 @@ def column_map_from_document(document: Any, where: str, nmea: bool = False) -> C
         direction=_state(doc["direction"], f"{where}: direction", "reverse", "{column: gear, reverse: [-1]}")
         if "direction" in doc else None,
         antenna=_triple(doc["antenna"], f"{where}: antenna") if "antenna" in doc else (0.0, 0.0, 0.0),
-        wheelbase=wheelbase, origin=origin,  # type: ignore[arg-type]
+        wheelbase=wheelbase, origin=origin, local_origin=local_origin,  # type: ignore[arg-type]
         delimiter=delimiter, decimal=decimal,
         max_gap=_number(doc.get("max_gap", DEFAULT_MAX_GAP), f"{where}: max_gap", True),
         document=dict(doc),
