@@ -89,6 +89,21 @@ def test_rate_commands_play_open_loop_too(tmp_path):
     assert own.overall["steering_angle"]["nrmse"] < 0.03 and own.overall["yaw_rate"]["nrmse"] < 0.05
     for key in ("steering_angle", "yaw_rate", "heading"):
         assert ideal[key]["nrmse"] > 5 * own.overall[key]["nrmse"], key
+    # through an ECU's CSV of rate commands: import-log writes the measured speed as the drive
+    # command of a log without one, so validate imposes it
+    columns = tmp_path / "rate.yaml"
+    text = (ROOT / "config" / "logs" / "example.yaml").read_text(encoding="utf-8").replace("wheelbase: 2.9", "wheelbase: 2.0")
+    columns.write_text("\n".join('steering_command: {column: "steer_rate", unit: deg/s, kind: rate, scale: -1}'
+                                 if line.startswith("steering_command:") else line for line in text.splitlines()) + "\n",
+                       encoding="utf-8")
+    assert main(["export-log", str(bag), "--columns", str(columns), "--out", str(tmp_path / "log.csv"), "--quiet"]) == 0
+    assert main(["import-log", str(tmp_path / "log.csv"), "--columns", str(columns), "--out", str(tmp_path / "log"),
+                 "--quiet"]) == 0
+    imported = validate_bag(tmp_path / "log", "rtk", 5.0)
+    assert imported.steering == "/tractor/cmd/steer steering rates" and imported.drive.startswith("the logged speed")
+    assert imported.overall["steering_angle"]["nrmse"] < 0.04 and imported.overall["yaw_rate"]["nrmse"] < 0.06
+    assert validate_bag(tmp_path / "log", "ideal", 5.0).overall["steering_angle"]["nrmse"] > 5 * (
+        imported.overall["steering_angle"]["nrmse"])
 
 
 def test_the_command_prints_the_summary_and_writes_json_and_figure(noisy, tmp_path, capsys):

@@ -126,7 +126,8 @@ def log_from_bag(bag: Path) -> ValidationLog:
         source = "the Ackermann command's speed" if speed_logged else "the logged speed, imposed (the log has no speed command)"
     else:
         steering = _series(finite["cmd_steer"], ("rate",))
-        drive = _series(finite["cmd_drive"], ("speed",)) if len(finite["cmd_drive"]) >= MIN_MESSAGES else None
+        logged = len(finite["cmd_drive"]) >= MIN_MESSAGES and _speed_commanded(imported)
+        drive = _series(finite["cmd_drive"], ("speed",)) if logged else None
         source = f"{names['cmd_drive']}" if drive is not None else "the logged speed, imposed (the log has no drive command)"
     engaged = _engaged_intervals(finite["engaged"], max(int(odom.t_ns[-1]), int(joints.t_ns[-1])) + 1) \
         if finite["engaged"] else None
@@ -179,9 +180,9 @@ def _steering_source(bag: Path, parameters: dict[str, dict[str, Any]], rows: dic
 
 
 def _speed_commanded(imported: dict[str, Any]) -> bool:
-    """Whether an Ackermann command's speed was commanded: a simulated tractor's always; an
-    imported log's unless its identity names the speed command among the signals it lacks
-    (import-log then writes the measured speed there)."""
+    """Whether the drive command (an Ackermann command's speed, ``/tractor/cmd/drive``) was
+    commanded: a simulated tractor's always; an imported log's unless its identity names the
+    speed command among the signals it lacks (import-log then writes the measured speed there)."""
     if not imported:
         return True
     missing = imported.get("signals_missing", imported.get("missing", []))
