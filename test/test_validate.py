@@ -261,3 +261,19 @@ def test_a_signal_the_log_lacks_is_not_scored(noisy, tmp_path):
     assert any("no yaw rate" in note for note in result.notes)
     document = json.loads((tmp_path / "out" / "validation.json").read_text(encoding="utf-8"))
     assert document["overall"]["yaw_rate"]["nrmse"] is None and document["windows"][0]["rms"]["yaw_rate"] is None
+
+
+def test_a_gap_in_the_log_restarts_the_windows_after_it(noisy, tmp_path):
+    bag, profile = noisy
+    columns = tmp_path / "ecu.yaml"
+    text = (ROOT / "config" / "logs" / "example.yaml").read_text(encoding="utf-8")
+    columns.write_text(text.replace("wheelbase: 2.9", "wheelbase: 2.0"), encoding="utf-8")
+    assert main(["export-log", str(bag), "--columns", str(columns), "--out", str(tmp_path / "log.csv"), "--quiet"]) == 0
+    rows = (tmp_path / "log.csv").read_text(encoding="utf-8").splitlines()
+    (tmp_path / "gap.csv").write_text("\n".join(rows[:601] + rows[701:]) + "\n", encoding="utf-8")  # 12.0-13.98 s gone
+    assert main(["import-log", str(tmp_path / "gap.csv"), "--columns", str(columns), "--out", str(tmp_path / "log"),
+                 "--quiet"]) == 0
+    result = validate_bag(tmp_path / "log", str(profile), 5.0)
+    assert [r.start_s for r in result.windows] == pytest.approx([0.0, 5.0, 10.0, 14.0, 19.0, 24.0, 29.0])
+    assert result.windows[2].duration_s == pytest.approx(1.98)  # to the last row before the gap
+    assert any("pauses longer than 0.5 s" in note and "2 stretches" in note for note in result.notes)

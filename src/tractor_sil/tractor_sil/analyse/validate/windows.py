@@ -43,13 +43,15 @@ def segments(log: ValidationLog, gap_s: float) -> tuple[list[tuple[int, int]], l
     if log.drive is not None and log.drive.t_ns is not log.steering.t_ns:
         series.append(("drive commands", log.drive.t_ns))
     stretches: list[tuple[int, int]] = [(-(2**62), 2**62)]
-    notes = []
+    notes, gapped = [], []
     for name, t in series:
         runs = covered(t, gap)
         if len(runs) > 1:
-            notes.append(f"the {name} have {len(runs) - 1} gap(s) longer than {gap_s:g} s: the log is played in "
-                         "the stretches between them")
+            gapped.append(name)
         stretches = intersect(stretches, runs)
+    if gapped:
+        notes.append(f"the log pauses longer than {gap_s:g} s (in the {', the '.join(gapped)}): played in the "
+                     f"{len(stretches)} stretches between them, the windows starting afresh after each")
     if log.engaged is not None:
         engaged = intersect(stretches, log.engaged)
         left = sum(e - s for s, e in stretches) - sum(e - s for s, e in engaged)
