@@ -9,13 +9,22 @@ A scenario is one YAML file in ``config/scenarios/``; a user adds a scenario by 
     a_max: 1.0               # [m/s^2]
     blend_half_length: 2.0   # [m], distance from a corner to where its blend starts
     waypoints: [[0, 0], [30, 20], [60, 0]]   # [m] in the odom frame
+
+A start off the line (an acquisition: the engage of an autosteer beside its line) is given
+relative to the path's first pose instead of ``initial_pose`` (one or the other)::
+
+    start: {offset: 0.85, heading_error: 0.0, speed: 1.35}   # [m] left of the path, [rad], [m/s]
+
+The tractor then starts ``offset`` to the left of the path's first point (negative: right),
+heading ``heading_error`` from the path's first direction (positive: counter-clockwise), rolling
+at ``speed`` with the controller engaged; the planner's reference starts at that speed too.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
-from dataclasses import dataclass
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, replace
 from dataclasses import field as dataclass_field
 from pathlib import Path
 from typing import Any
@@ -25,7 +34,8 @@ from tractor_common.errors import ScenarioError
 Point = tuple[float, float]
 
 _REQUIRED = ("waypoints", "v_max", "a_max")
-_OPTIONAL = ("name", "description", "initial_pose", "blend_half_length", "segments", "field", "cusp_steering")
+_OPTIONAL = ("name", "description", "initial_pose", "start", "blend_half_length", "segments", "field", "cusp_steering")
+_START_KEYS = ("offset", "heading_error", "speed")
 # A planned path (``tractor-sil plan``): rows of a segment's kind, index, start x [m], y [m],
 # yaw [rad], length [m], curvature at its start and end [1/m] and speed limit [m/s]
 # (tractor_path_planner.segments); the waypoints are then the path's start and end. A plan that
@@ -47,6 +57,28 @@ class Pose2D:
 
 
 @dataclass(frozen=True)
+class StartOffset:
+    """Where a run starts relative to the path's first pose (a line acquisition).
+
+    Attributes:
+        offset: Lateral offset [m], positive left of the path's start direction.
+        heading_error: The tractor's yaw minus the path's start yaw [rad], positive CCW.
+        speed: The tractor's speed at the start [m/s] (>= 0; the reference starts with it).
+    """
+
+    offset: float = 0.0
+    heading_error: float = 0.0
+    speed: float = 0.0
+
+    def pose_from(self, path_start: Pose2D) -> Pose2D:
+        """The start pose: ``offset`` along the left normal of ``path_start``, yaw turned by
+        ``heading_error``."""
+        normal_x, normal_y = -math.sin(path_start.yaw), math.cos(path_start.yaw)
+        return Pose2D(path_start.x + self.offset * normal_x, path_start.y + self.offset * normal_y,
+                      path_start.yaw + self.heading_error)
+
+
+@dataclass(frozen=True)
 class Scenario:
     """One validated scenario (see the module docstring for the file format)."""
 
@@ -61,6 +93,7 @@ class Scenario:
     segments: tuple[SegmentRow, ...] = ()  # a planned path (empty: the paper's waypoint path)
     field: dict[str, Any] | None = dataclass_field(default=None, compare=False, hash=False)  # the plan's field
     cusp_steering: tuple[float, float] | None = None  # (wheelbase [m], steer_rate [rad/s]) of a plan that reverses
+    start: StartOffset | None = None  # a start off the line; initial_pose is then its pose (with_start)
 
     def __post_init__(self) -> None:
         validate_geometry(self.waypoints, self.blend_half_length, self.source)
@@ -68,6 +101,26 @@ class Scenario:
             value = getattr(self, field)
             if not (math.isfinite(value) and value > 0.0):
                 raise ScenarioError(f"{self.source}: '{field}': expected a number > 0, got {value!r}")
+        if self.start is not None:
+            check_start(self.start, self.v_max, lambda name: f"{self.source}: 'start.{name}'")
+
+    @property
+    def path_start(self) -> Pose2D:
+        """The path's first pose: its first point and direction (a planned path's first segment)."""
+        if self.segments:
+            row = self.segments[0]
+            return Pose2D(float(row[2]), float(row[3]), float(row[4]))
+        (ax, ay), (bx, by) = self.waypoints[0], self.waypoints[1]
+        return Pose2D(float(ax), float(ay), math.atan2(by - ay, bx - ax))
+
+    def with_start(self, start: StartOffset) -> Scenario:
+        """This scenario started at ``start`` (its initial pose replaced by the start's)."""
+        return replace(self, start=start, initial_pose=start.pose_from(self.path_start))
+
+    @property
+    def start_speed(self) -> float:
+        """The tractor's and the reference's speed at the start [m/s] (0: from rest)."""
+        return 0.0 if self.start is None else self.start.speed
 
     @property
     def length(self) -> float:
@@ -76,6 +129,22 @@ class Scenario:
         if self.segments:
             return sum(row[5] for row in self.segments)
         return sum(math.dist(a, b) for a, b in zip(self.waypoints, self.waypoints[1:]))
+
+
+def check_start(start: StartOffset, v_max: float, label: Callable[[str], str]) -> None:
+    """Raise :class:`ScenarioError` unless ``start`` is finite, its heading error within
+    +-90 deg and its speed in [0, v_max]; ``label(field)`` names the field in the message (a
+    file's key, a command line's option)."""
+    for name in _START_KEYS:
+        value = getattr(start, name)
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise ScenarioError(f"{label(name)}: expected a finite number, got {value!r}")
+    if abs(start.heading_error) >= math.pi / 2:
+        raise ScenarioError(f"{label('heading_error')}: expected a number in (-pi/2, pi/2) [rad] "
+                            f"(the tractor heads along its line), got {start.heading_error!r}")
+    if not 0.0 <= start.speed <= v_max:
+        raise ScenarioError(f"{label('speed')}: expected a number in [0, {v_max:g}] [m/s] (0 to the scenario's "
+                            f"v_max), got {start.speed!r}")
 
 
 def validate_geometry(waypoints: Sequence[Point], blend_half_length: float, where: str) -> None:
@@ -158,7 +227,7 @@ def _scenario_from_document(document: Any, where: str, default_name: str) -> Sce
         if not isinstance(point, (list, tuple)):
             raise ScenarioError(f"{where}: 'waypoints[{index}]': expected [x, y], got {point!r}")
         points.append(tuple(point))
-    return Scenario(
+    scenario = Scenario(
         name=_string(document.get("name", default_name), "name", where),
         waypoints=tuple(points),  # type: ignore[arg-type]  # checked in __post_init__
         v_max=_number(document["v_max"], "v_max", where),
@@ -167,12 +236,27 @@ def _scenario_from_document(document: Any, where: str, default_name: str) -> Sce
             document.get("blend_half_length", DEFAULT_BLEND_HALF_LENGTH), "blend_half_length", where
         ),
         initial_pose=_pose(document.get("initial_pose"), where),
+        start=_start(document, where),
         description=_string(document.get("description", ""), "description", where),
         source=where,
         segments=_segments(document.get("segments", []), where),
         field=_field_block(document.get("field"), where),
         cusp_steering=_cusp_steering(document.get("cusp_steering"), where),
     )
+    return scenario if scenario.start is None else scenario.with_start(scenario.start)
+
+
+def _start(document: dict[str, Any], where: str) -> StartOffset | None:
+    raw = document.get("start")
+    if raw is None:
+        return None
+    if "initial_pose" in document:
+        raise ScenarioError(f"{where}: 'start' and 'initial_pose' both given: 'start' places the tractor relative "
+                            "to the path's first pose, 'initial_pose' in odom; keep one")
+    if not isinstance(raw, dict) or not raw or set(raw) - set(_START_KEYS):
+        raise ScenarioError(f"{where}: 'start': expected a mapping with offset [m], heading_error [rad], "
+                            f"speed [m/s], got {raw!r}")
+    return StartOffset(*(_number(raw.get(k, 0.0), f"start.{k}", where) for k in _START_KEYS))
 
 
 def _segments(raw: Any, where: str) -> tuple[SegmentRow, ...]:

@@ -200,9 +200,13 @@ def _driver_sensors(v: Mapping[str, ParamValue], sensor: SensorParams) -> GnssPa
 class DynamicsLogic:
     """The simulated tractor: holds the plant state, the latest commands and the watchdog."""
 
-    def __init__(self, config: DynamicsConfig, initial_pose: Pose2D, start_ns: int = 0) -> None:
+    def __init__(self, config: DynamicsConfig, initial_pose: Pose2D, start_ns: int = 0,
+                 initial_speed: float = 0.0) -> None:
+        """``initial_speed`` [m/s]: a flying start (a line acquisition, the scenario's ``start``):
+        the tractor rolls at that speed, as driven until then (the drive held at it until the
+        controller's first command), its wheels straight."""
         self.config = config
-        self.state: State = TractorState(initial_pose.x, initial_pose.y, initial_pose.yaw).as_tuple()
+        self.state: State = TractorState(initial_pose.x, initial_pose.y, initial_pose.yaw, v1=initial_speed).as_tuple()
         self.time_ns = start_ns
         self.drive = 0.0
         self.steer = 0.0
@@ -211,8 +215,10 @@ class DynamicsLogic:
         self.rejected = 0
         self.watchdog_trips = 0
         self._stopped_by_watchdog = False
+        if initial_speed != 0.0:  # the driver's last command before the engagement: keep rolling
+            self.drive, self.last_drive_ns, self.last_steer_ns = initial_speed, start_ns, start_ns
         self.sensor = LocalisationSensor(config.sensor)
-        self.actuators = Actuators(config.actuators, config.physics_dt)
+        self.actuators = Actuators(config.actuators, config.physics_dt, initial_speed)
         self._steering_sensor = None if config.steering_sensor.ideal else SteeringAngleSensor(config.steering_sensor)
         self._step_plant = plant_stepper(config.plant, config.physics_dt)
         self._actuated = not config.actuators.ideal  # ideal actuators pass the command through

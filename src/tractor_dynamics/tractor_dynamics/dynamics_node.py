@@ -37,11 +37,12 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             super().__init__("dynamics_node", allow_undeclared_parameters=True)  # a misspelt name: see declare_parameters
             values = declare_parameters(self, PARAMETERS)
             self.config = DynamicsConfig.from_parameters(values)
-            pose = Pose2D(0.0, 0.0, 1.5707963267948966)
+            pose, speed = Pose2D(0.0, 0.0, 1.5707963267948966), 0.0
             if self.config.scenario_file:
-                pose = load_scenario(self.config.scenario_file).initial_pose
+                scenario = load_scenario(self.config.scenario_file)
+                pose, speed = scenario.initial_pose, scenario.start_speed  # start: off the line, rolling
             start_ns = 0 if self.config.publish_clock else self.get_clock().now().nanoseconds
-            self.logic = DynamicsLogic(self.config, pose, start_ns)
+            self.logic = DynamicsLogic(self.config, pose, start_ns, speed)
             interface = self.config.command_interface
             self.ecu_step = self.ecu_port = None
             if interface == "isobus":  # the steering ECU on the ISOBUS: guidance_bridge_node steers it
@@ -80,7 +81,8 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             self.create_timer(wall_period, self.on_physics_tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
             self.get_logger().info(
                 f"{self.config.plant.model} model, dt {self.config.physics_dt:g} s, "
-                f"real-time factor {self.config.real_time_factor:g}, start pose {pose}, commands: {interface}"
+                f"real-time factor {self.config.real_time_factor:g}, start pose {pose} at {speed:g} m/s, "
+                f"commands: {interface}"
             )
 
         def open_ecu(self, values):  # noqa: ANN001, ANN202 - tractor_driver's types, imported here

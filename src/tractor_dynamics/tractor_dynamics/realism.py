@@ -153,15 +153,16 @@ class ActuatorParams:
 class Actuators:
     """Applied each physics step: the (v1, v2) command in, what reaches the plant out."""
 
-    def __init__(self, params: ActuatorParams, dt: float) -> None:
+    def __init__(self, params: ActuatorParams, dt: float, initial_speed: float = 0.0) -> None:
+        """``initial_speed`` [m/s]: the drive command held until now (a flying start)."""
         self.params = params
         self._ideal = params.ideal  # once: apply() runs at every physics step
         self.dt = dt
         steps = max(0, round(params.steer_dead_time / dt))
         self._pipeline: deque[float] = deque([0.0] * steps)
-        self._drive_pipeline: deque[float] = deque([0.0] * max(0, round(params.drive_dead_time / dt)))
+        self._drive_pipeline: deque[float] = deque([initial_speed] * max(0, round(params.drive_dead_time / dt)))
         self._steer_rate = 0.0  # after the lag [rad/s]
-        self._drive = 0.0  # after the lag [m/s]
+        self._drive = initial_speed  # after the lag [m/s]
         self._gap = 0.0  # position within the backlash, [-b/2, b/2] [rad]
 
     def steer_in_flight(self) -> float:

@@ -27,7 +27,8 @@ def planned_path_msg(logic: PlannerLogic, now_ns: int, types: MessageTypes) -> A
 
 def identity(logic: PlannerLogic) -> dict[str, str]:
     """What the planner adds to its /tractor/parameters message: the scenario it plans, by
-    name and as the text of its file, so that a bag can be re-planned without the file."""
+    name and as the text of its file, so that a bag can be re-planned without the file, and
+    its start off the line (``scenario_start``: offset, heading_error, speed) if it has one."""
     from pathlib import Path
 
     try:
@@ -35,6 +36,12 @@ def identity(logic: PlannerLogic) -> dict[str, str]:
     except OSError:
         text = ""
     extras = {"scenario_name": logic.scenario.name, "scenario_yaml": text}
+    start = logic.scenario.start
+    if start is not None:  # the start the run had (a command line's may differ from the file's)
+        import json
+
+        extras["scenario_start"] = json.dumps({"offset": start.offset, "heading_error": start.heading_error,
+                                               "speed": start.speed})
     if logic.scenario.segments:  # a planned field: its structure, so a report can split by swath
         import json
 

@@ -179,7 +179,7 @@ class TimedPath:
     corners: tuple = ()  # no blended corners: the planner reports none
 
     def __init__(self, segments: Sequence[Segment], a_max: float, where: str = "<timed path>",
-                 cusp_steering: CuspSteering | None = None) -> None:
+                 cusp_steering: CuspSteering | None = None, v_start: float = 0.0) -> None:
         if not segments:
             raise ScenarioError(f"{where}: 'segments': expected at least one segment")
         if not (math.isfinite(a_max) and a_max > 0.0):
@@ -204,7 +204,11 @@ class TimedPath:
         self.cusp_steering = cusp_steering
         self.reverses = any(segment.direction < 0 for segment in self.segments)  # signed references
         lengths, limits, stops = speed_runs(self.segments, cusp_steering)
-        self.phases = speed_phases(lengths, limits, a_max, stops)
+        # A flying start (a line acquisition) within the first run's limit, and stoppable before its end.
+        if not 0.0 <= v_start <= limits[0] or v_start * v_start > 2.0 * a_max * lengths[0]:
+            raise ScenarioError(f"{where}: 'start.speed': {v_start:g} m/s cannot start this path (at most its first "
+                                f"segment's speed {limits[0]:g} m/s, and a_max must stop it within {lengths[0]:g} m)")
+        self.phases = speed_phases(lengths, limits, a_max, stops, v_start)
         self._phase_starts = [p.t0 for p in self.phases]
         # The reference is asked for at every tick, mostly on the phase and segment of the
         # last tick: those are tried before the bisection (the same index either way).
@@ -223,9 +227,9 @@ class TimedPath:
         return last.t0 + last.duration
 
     def distance_at(self, t: float) -> tuple[float, float, float]:
-        """(s, s', s'') at time ``t`` [m, m/s, m/s^2]: the start before 0, the end after."""
+        """(s, s', s'') at time ``t`` [m, m/s, m/s^2]: the start (at its speed) before 0, the end after."""
         if t <= 0.0:
-            return 0.0, 0.0, 0.0
+            return 0.0, self.phases[0].v0, 0.0
         if t >= self.duration:
             return self.length, 0.0, 0.0
         k, starts = self._last_phase, self._phase_starts
@@ -353,7 +357,7 @@ def timed_path(scenario: Scenario) -> TimedPath:
     """The timed path of a planned scenario's segments (``tractor-sil plan``)."""
     segments = [Segment(*row) for row in scenario.segments]
     steering = None if scenario.cusp_steering is None else CuspSteering(*scenario.cusp_steering)
-    return TimedPath(segments, scenario.a_max, scenario.source, steering)
+    return TimedPath(segments, scenario.a_max, scenario.source, steering, scenario.start_speed)
 
 
 def plan_structure(path: TimedPath, field: dict | None) -> dict:

@@ -97,40 +97,46 @@ def max_curvature_step(wheelbase: float, max_steer_rate: float, entry_time: floa
 
 @dataclass(frozen=True)
 class SpeedProfile:
-    """Trapezoidal (or, for a short path, triangular) profile of eq. 17 over ``length``."""
+    """Trapezoidal (or, for a short path, triangular) profile of eq. 17 over ``length``, from
+    rest or, a flying start (a line acquisition), from ``v_start`` [m/s] (eq. 17 with the ramp
+    from v_start: d = v_start t + a t^2 / 2; from rest every figure is eq. 17's, bit for bit)."""
 
     length: float  # l [m]
     v_max: float  # [m/s]
     a_max: float  # [m/s^2]
+    v_start: float = 0.0  # [m/s], at most v_max, and stoppable within the length
 
     @functools.cached_property  # at() reads these at every reference
     def peak_speed(self) -> float:
-        # A path shorter than v_max^2 / a_max never reaches v_max: triangular profile.
-        return min(self.v_max, math.sqrt(self.length * self.a_max))
+        # A path too short to reach v_max: triangular profile, (p^2 - v0^2) / 2a + p^2 / 2a = l.
+        return min(self.v_max, math.sqrt(self.length * self.a_max + 0.5 * self.v_start * self.v_start))
 
     @functools.cached_property
     def ramp_time(self) -> float:
         """T_s, the duration of the acceleration phase [s]."""
-        return self.peak_speed / self.a_max
+        return (self.peak_speed - self.v_start) / self.a_max
 
     @functools.cached_property
     def duration(self) -> float:
-        """T = l / v + v / a [s] (with v the peak speed)."""
-        return self.length / self.peak_speed + self.peak_speed / self.a_max
+        """T = l / v + v / a [s] (with v the peak speed), less what the flying start saves:
+        v0 (2 v - v0) / (2 a v)."""
+        v, v0, a = self.peak_speed, self.v_start, self.a_max
+        return self.length / v + v / a - v0 * (2.0 * v - v0) / (2.0 * a * v)
 
     def at(self, t: float) -> tuple[float, float, float]:
         """(d, d', d'') at time t [m, m/s, m/s^2] (eq. 17; its third line corrected)."""
-        v, a, T, Ts = self.peak_speed, self.a_max, self.duration, self.ramp_time
+        v, a, T, Ts, v0 = self.peak_speed, self.a_max, self.duration, self.ramp_time, self.v_start
         if t <= 0.0:
-            return 0.0, 0.0, 0.0
+            return 0.0, v0, 0.0
         if t >= T:
             return self.length, 0.0, 0.0
         if t < Ts:
-            return 0.5 * a * t * t, a * t, a  # eq. 17, line 1
-        if t <= T - Ts:
-            return v * t - v * v / (2.0 * a), v, 0.0  # eq. 17, line 2
+            return v0 * t + 0.5 * a * t * t, v0 + a * t, a  # eq. 17, line 1
+        if t <= T - Ts - v0 / a:
+            rise = v - v0
+            return v * t - rise * rise / (2.0 * a), v, 0.0  # eq. 17, line 2
         # eq. 17, line 3 with the constant that makes d(T) = l: v T - v^2 / a (not v^2 / 2a).
-        return -0.5 * a * (t - T) ** 2 + v * T - v * v / a, -a * (t - T), -a
+        return -0.5 * a * (t - T) ** 2 + v * T - v * v / a + v0 * (2.0 * v - v0) / (2.0 * a), -a * (t - T), -a
 
 
 @dataclass(frozen=True)
@@ -152,6 +158,7 @@ class Trajectory:
         a_max: float,
         half_lengths: Sequence[float],
         where: str = "<trajectory>",
+        v_start: float = 0.0,
     ) -> None:
         validate_geometry(waypoints, 0.0, where)
         for name, value in (("v_max", v_max), ("a_max", a_max)):
@@ -179,7 +186,10 @@ class Trajectory:
             )
         self.corners: tuple[Corner, ...] = tuple(corners)
         self._check_blends_fit(where)
-        self.profile = SpeedProfile(self.cumulative[-1], v_max, a_max)
+        if not 0.0 <= v_start <= v_max or v_start * v_start > 2.0 * a_max * self.cumulative[-1]:
+            raise ScenarioError(f"{where}: 'start.speed': {v_start:g} m/s cannot start a path of "
+                                f"{self.cumulative[-1]:g} m (at most v_max, and a_max must stop it within the path)")
+        self.profile = SpeedProfile(self.cumulative[-1], v_max, a_max, v_start)
 
     def _check_blends_fit(self, where: str) -> None:
         previous_end = 0.0
@@ -369,7 +379,8 @@ def build_trajectory(
         halves = feasible_half_lengths(
             scenario.waypoints, scenario.blend_half_length, min_turning_radius, margin, curvature_step
         )
-    trajectory = Trajectory(scenario.waypoints, scenario.v_max, scenario.a_max, halves, scenario.source)
+    trajectory = Trajectory(scenario.waypoints, scenario.v_max, scenario.a_max, halves, scenario.source,
+                            scenario.start_speed)
     issues = (
         trajectory.feasibility(min_turning_radius, curvature_step, after_feasible_blends=feasible_blends)
         if min_turning_radius

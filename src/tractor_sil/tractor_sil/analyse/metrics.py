@@ -46,6 +46,7 @@ class Trace:
     status_t: np.ndarray = field(default_factory=lambda: np.zeros(0))  # [s]
     status: dict[str, np.ndarray] = field(default_factory=dict)  # numeric status values, at status_t
     measured_against: str = "odom"  # where x, y come from: "ground_truth" or "odom"
+    engagements: list[tuple[float, bool]] = field(default_factory=list)  # /tractor/engaged: (log time [s], state)
 
     def reference_at_odometry(self) -> tuple[np.ndarray, np.ndarray]:
         """The reference position at each odometry stamp (linear interpolation)."""
@@ -74,6 +75,7 @@ class TraceBuilder:
         self._steer_log_ns: list[int] = []  # when the bag got each /tractor/cmd/steer, in order
         self._steer_cmd: list[float] = []
         self._path: np.ndarray | None = None
+        self._engaged: list[tuple[float, bool]] = []
         self.counts: dict[str, int] = {}
         self.malformed = 0
         self.identity: dict[str, dict[str, Any]] = {}  # /tractor/parameters, by node
@@ -88,6 +90,7 @@ class TraceBuilder:
             "parameters": self._add_parameters,
             "status": self._add_status,
             "command_log": self._add_command_record,
+            "engaged": self._add_engaged,
         }
         if not status:
             del readers["status"]
@@ -178,6 +181,9 @@ class TraceBuilder:
         self._steer_cmd.append(steer)
         self._steer_log_ns.append(log_time_ns)
 
+    def _add_engaged(self, engaged: bool, log_time_ns: int) -> None:
+        self._engaged.append((log_time_ns / NS_PER_S, bool(engaged)))
+
     def _add_path(self, points: list[tuple[float, float]], log_time_ns: int) -> None:
         if self._path is None:
             self._path = np.array(points, dtype=np.float64).reshape(-1, 2)
@@ -247,7 +253,7 @@ class TraceBuilder:
             counts=dict(self.counts), malformed=self.malformed,
             speed=odom[:, 4], steer_rate=joints[:, 2],
             status_t=np.array([t for t, _ in self._status], dtype=np.float64), status=status,
-            measured_against=measured_against,
+            measured_against=measured_against, engagements=list(self._engaged),
         )
 
 

@@ -13,6 +13,7 @@ from tractor_common.errors import BagError
 from tractor_common.scenario import load_scenario
 from tractor_common.topics import REQUIRED_FOR_REPORT, TOPIC_BY_KEY, TOPIC_BY_NAME
 from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
+from tractor_sil.analyse.acquisition import add_acquisition
 from tractor_sil.analyse.checks import GOAL_CHECK_SLACK_S, Thresholds, failed_checks, sensed_metrics
 from tractor_sil.analyse.metrics import TraceBuilder, compute_metrics
 from tractor_sil.analyse.plots import write_plots
@@ -125,6 +126,7 @@ def report_bag(
         "overrides": overrides,
     }
     metrics.update(compute_metrics(trace, goal=goal))
+    add_acquisition(metrics, trace)
     metrics["sensed"] = sensed_metrics(builder, trace)
     # what the controller read as its odometry (a launch-time remapping, or the user's --remap)
     metrics["sensed_topic"] = next((s for s, t in remaps.items() if t == TOPIC_BY_KEY["odom"].name), TOPIC_BY_KEY["odom"].name)

@@ -95,6 +95,13 @@ def build_parser() -> argparse.ArgumentParser:
                           help="disengage the controller: zero commands, the reference holds until the next engagement")
     operator.add_argument("--set-param-at", action="append", metavar="T:controller_node.NAME=VALUE",
                           help="change a controller parameter while it runs (e.g. 30:controller_node.distance_kp0=0.8)")
+    start = run.add_argument_group("line acquisition (a start off the line: the scenario's start, docs/interfaces.md)")
+    start.add_argument("--start-offset", default=None, metavar="M",
+                       help="start this far left of the path's first pose (negative: right) [m]")
+    start.add_argument("--start-heading-error", default=None, metavar="RAD",
+                       help="start heading this far from the path's first direction (positive: CCW) [rad]")
+    start.add_argument("--start-speed", default=None, metavar="M/S",
+                       help="start rolling at this speed, the controller engaged; the reference starts with it [m/s]")
     run.set_defaults(func=cmd_run)
 
     compare = sub.add_parser("compare", help="the paper's controller and the improved mode side by side on one scenario")

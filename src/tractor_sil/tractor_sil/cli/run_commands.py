@@ -62,6 +62,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             seed=integer(args.seed, "--seed") if args.seed is not None else None,
             actions=operator_actions(args),
             program=args.program,
+            start=start_options(args),
         )
     finally:
         progress.close()
@@ -75,6 +76,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     if interrupted:
         return EXIT_INTERRUPTED
     return EXIT_CHECK_FAILED if outcome.failed_checks else EXIT_OK
+
+
+def start_options(args: argparse.Namespace) -> dict[str, float]:
+    """The ``--start-*`` options given: a start off the line (run/session.py, with_start_options)."""
+    given = {"offset": (args.start_offset, "--start-offset"), "heading_error": (args.start_heading_error, "--start-heading-error"),
+             "speed": (args.start_speed, "--start-speed")}
+    return {name: number(text, option) for name, (text, option) in given.items() if text is not None}  # type: ignore[misc]
 
 
 def run_label(scenario: str) -> str:
@@ -218,6 +226,11 @@ def summary_table(metrics: dict[str, Any]) -> str:
         e = sensed["path_error"]
         rows.append(f"(measured against ground truth; {metrics.get('sensed_topic', '/tractor/odom')} said path_error max>10s {f(e['max_after_10s'])} "
                     f"rms>10s {f(e['rms_after_10s'])})")
+    acquisition = metrics.get("acquisition")
+    if acquisition and not acquisition["started_on_line"]:  # a start off the line: how it came onto it
+        from tractor_sil.analyse.acquisition import acquisition_lines
+
+        rows.extend(acquisition_lines(acquisition))
     if metrics.get("field"):  # a planned field's figures
         from tractor_sil.analyse.field_metrics import summary_lines
 

@@ -10,7 +10,7 @@ from pathlib import Path
 from typing import Any
 
 from tractor_common.errors import BagError, ScenarioError
-from tractor_common.scenario import Scenario, scenario_from_text
+from tractor_common.scenario import Scenario, StartOffset, scenario_from_text
 from tractor_sil.config.parameters import ConfigFiles, Parameters, config_files, layer_parameters, load_parameters
 
 PARAMETERS_KEY = "tractor_sil.parameters"
@@ -51,7 +51,9 @@ def bag_identity(documents: dict[str, dict[str, Any]], custom: dict[str, str], w
     if planner.get("scenario_yaml"):
         try:
             scenario = scenario_from_text(planner["scenario_yaml"], f"{where}: /tractor/parameters scenario_yaml")
-        except ScenarioError:
+            if planner.get("scenario_start"):  # the run's start off the line (a command line's override)
+                scenario = scenario.with_start(StartOffset(**json.loads(planner["scenario_start"])))
+        except (ScenarioError, json.JSONDecodeError, TypeError):
             scenario = None
     name = planner.get("scenario_name") or custom.get(SCENARIO_KEY) or "unknown"
     return BagIdentity(parameters, str(name), scenario)

@@ -246,7 +246,7 @@ class Simulation:
                 f"controller_node.steering_joint/wheel_joint: the simulated tractor publishes '{STEER_JOINT}' and "
                 f"'{WHEEL_JOINT}', got {joints[0]!r} and {joints[1]!r} (other names are for a real tractor's driver)"
             )
-        self.dynamics = DynamicsLogic(self.dynamics_config, scenario.initial_pose)
+        self.dynamics = DynamicsLogic(self.dynamics_config, scenario.initial_pose, initial_speed=scenario.start_speed)
         self.planner = PlannerLogic(scenario, self.planner_config)
         self.controller = ControllerLogic(self.controller_config, values=parameters["controller_node"])
         check_can_reverse(self.planner, self.controller, scenario.source)

@@ -12,9 +12,10 @@ from pathlib import Path
 from typing import Any
 
 from tractor_common.errors import ConfigError
-from tractor_common.scenario import Pose2D, load_scenario
+from tractor_common.scenario import Pose2D, Scenario, StartOffset, check_start, load_scenario
 from tractor_common.topics import TOPIC_BY_KEY
 from tractor_fuzzy_pid.controller_logic import STALE_MODES
+from tractor_sil.analyse.acquisition import add_acquisition
 from tractor_sil.analyse.checks import Thresholds, cusp_summary, failed_checks, sensed_metrics
 from tractor_sil.analyse.metrics import compute_metrics
 from tractor_sil.analyse.plots import write_plots
@@ -120,10 +121,14 @@ def prepare_simulation(
     faults: FaultPlan | None = None,
     actions: Sequence[OperatorAction] = (),
     program: str | None = None,
+    start: Mapping[str, float] | None = None,
 ) -> Simulation:
     """The closed loop of one run, set up and validated: the parameters of :func:`prepare_parameters`,
     then ``overrides`` (``"node.parameter": value``), the scenario with its start moved by
-    ``start_offset`` (x, y [m], yaw [rad]). ``actions`` (engage, disengage, parameter changes)
+    ``start_offset`` (x, y [m], yaw [rad]); ``start`` (``offset``, ``heading_error``, ``speed``:
+    :class:`StartOffset`'s fields, the command line's ``--start-*``) replaces those of the
+    scenario's ``start`` and places the tractor relative to the path's first pose (its
+    ``initial_pose`` set aside). ``actions`` (engage, disengage, parameter changes)
     are scheduled in the run; with an engage or disengage among them the controller starts as the
     first one implies and the planner's clock runs while it is engaged."""
     scenario_file = scenario_path(scenario)
@@ -139,11 +144,27 @@ def prepare_simulation(
         for node, name in override_targets(key):
             set_parameter(parameters, node, name, value, f"parameter {key}")
     loaded = load_scenario(scenario_file)
+    if start:  # a start off the line from the command line (docs/interfaces.md, "Line acquisition")
+        loaded = with_start_options(loaded, start)
     if start_offset is not None:  # a perturbed start: the tractor is not placed exactly at the path's start
         start = loaded.initial_pose
         loaded = replace(loaded, initial_pose=Pose2D(
             start.x + start_offset.x, start.y + start_offset.y, start.yaw + start_offset.yaw))
     return Simulation(parameters, loaded, faults, actions)
+
+
+START_OPTIONS = {"offset": "--start-offset", "heading_error": "--start-heading-error", "speed": "--start-speed"}
+
+
+def with_start_options(scenario: Scenario, start: Mapping[str, float]) -> Scenario:
+    """``scenario`` started off its line: ``start``'s fields over the scenario's own ``start``
+    (zeros without one), each checked as its command-line option."""
+    unknown = sorted(set(start) - set(START_OPTIONS))
+    if unknown:
+        raise ConfigError(f"start: unknown field {unknown[0]!r} (expected {', '.join(START_OPTIONS)})")
+    combined = replace(scenario.start or StartOffset(), **start)
+    check_start(combined, scenario.v_max, lambda name: f"{START_OPTIONS[name]} (scenario {scenario.name})")
+    return scenario.with_start(combined)
 
 
 def run_scenario(
@@ -166,6 +187,7 @@ def run_scenario(
     seed: int | None = None,
     actions: Sequence[OperatorAction] = (),
     program: str | None = None,
+    start: Mapping[str, float] | None = None,
 ) -> RunOutcome:
     """Simulate one scenario; write ``bag/``, ``metrics.json`` and the plots to ``out_dir``.
 
@@ -178,7 +200,7 @@ def run_scenario(
     check_number(thresholds.max_time_error, "--max-time-error")
     simulation = prepare_simulation(scenario, config=config, model=model, controller=controller,
                                     feasible_blends=feasible_blends, realism=realism, seed=seed, faults=faults,
-                                    actions=actions, program=program)
+                                    actions=actions, program=program, start=start)
     loaded = simulation.scenario
     if duration is None and not math.isfinite(simulation.default_duration):
         raise ConfigError(NEVER_ENGAGED)
@@ -206,6 +228,7 @@ def run_scenario(
     }
     if trace.t.size:  # a run stopped before its first odometry has nothing to measure
         metrics.update(compute_metrics(trace, goal=loaded.waypoints[-1]))
+        add_acquisition(metrics, trace)
         metrics["sensed"] = sensed_metrics(result.trace_builder, trace)
         metrics["odometry_to_command_latency_ms"] = result.trace_builder.command_latency_ms()
     metrics.update(
