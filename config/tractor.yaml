@@ -152,6 +152,7 @@ controller_node:
     improved_curvature_process_noise: 0.001  # improved: pose observer: how fast the slip's curvature offset may change; a number in [0, 1e+06] 1/m/sqrt(s)
     improved_degraded_sigma: 0.05  # improved: reported position sigma above which localisation is degraded; a number in (0, 1e+06] m
     improved_actuation_delay: 0.0  # improved: the steering's dead time plus lag, identified on the tractor (0: ideal); a number in [0, 1e+06] s
+    improved_steer_rate_limit: 0.0  # improved: the steering's rate limit identified on the tractor, e.g. its angle servo's; commands are clipped to it (0: max_steer_rate); a number in [0, 1e+06] rad/s
     along_kp0: 4.0  # improved along-track loop: base proportional gain; a number in [0, 1e+06] 1/s
     along_ki0: 0.1  # improved along-track loop: base integral gain; a number in [0, 1e+06] 1/s^2
     along_kd0: 0.5  # improved along-track loop: base derivative gain; a number in [0, 1e+06]

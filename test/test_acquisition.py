@@ -129,3 +129,23 @@ def test_a_bad_start_option_exits_2_and_writes_nothing(tmp_path, capsys):
     assert not out.exists()
     assert main(["run", "--scenario", "acquire", "--start-offset", "far", "--out", str(out), "--quiet"]) == 2
     assert "--start-offset: expected a number, got 'far'" in capsys.readouterr().err
+
+
+def test_the_improved_mode_commands_no_faster_than_its_steering_turns():
+    from tractor_fuzzy_pid.tracking import ImprovedParams
+
+    assert ImprovedParams().rate_limit == 1.0  # 0: the plant's max_steer_rate
+    assert ImprovedParams(steer_rate_limit=0.5236).rate_limit == 0.5236
+    assert ImprovedParams(steer_rate_limit=2.0).rate_limit == 1.0  # never above max_steer_rate
+    simulation = prepare_simulation("acquire", controller="improved", realism="servo",
+                                    overrides={"/**.command_interface": "ackermann"}, seed=1)
+    assert simulation.controller.tracker.params.rate_limit == pytest.approx(math.radians(30.0), rel=1e-4)
+
+
+def test_the_improved_mode_acquires_the_line_through_an_angle_servo():
+    # the real log's engagement: 0.85 m off at 1.35 m/s, a 0.1 s + 0.13 s, 30 deg/s servo
+    simulation = prepare_simulation("acquire", controller="improved", realism="servo",
+                                    overrides={"/**.command_interface": "ackermann"}, seed=1)
+    figures = acquisition_figures(simulation.run(None, 12.0, status_trace=False).trace_builder.build())
+    assert figures["time_to_5cm_s"] <= 7.0 and figures["overshoot_m"] <= 0.05
+    assert figures["max_steering_angle_rad"] < math.radians(35.0)  # short of the lock

@@ -42,4 +42,5 @@ dynamics_node:
 controller_node:
   ros__parameters:
     improved_actuation_delay: 0.0  # an ideal steering: no delay to compensate [s]
+    improved_steer_rate_limit: 0.0  # the steering's own limit, max_steer_rate (the default) [rad/s]
     improved_speed_lead: 0.04  # the speed servo's lag only (the default) [s]

@@ -39,9 +39,12 @@ dynamics_node:
 # targets, Td + tau1 + tau2 = 0.1 + 0.13 + 0 s (tractor-sil identify writes the same sum);
 # over ISOBUS the controller adds the link's own 0.05 s itself. An ECU with its own angle loop
 # lags its targets, so an Ackermann (or twist) target must start from the angle the controller's
-# rates ask for, not from the wheels' (which would ask for ever less while they lag).
+# rates ask for, not from the wheels' (which would ask for ever less while they lag). A full-lock
+# step gives the servo's rate limit: the improved mode commands no faster, or the angle it asks
+# for runs ahead of the wheels (an acquisition from 0.85 m then swung 6 cm through the line).
 controller_node:
   ros__parameters:
     angle_target_from: "commanded"           # the ECU runs its own angle servo
     improved_actuation_delay: 0.23           # [s] steer_servo_dead_time + time constants
+    improved_steer_rate_limit: 0.5236        # [rad/s] the servo's 30 deg/s, from a full-lock step: no faster
     improved_speed_lead: 0.24               # [s] drive lag 0.2 s + servo 0.04 s

@@ -94,6 +94,7 @@ _FIELD_DOC = {
     "curvature_process_noise": ("pose observer: how fast the slip's curvature offset may change", "1/m/sqrt(s)"),
     "degraded_sigma": ("reported position sigma above which localisation is degraded", "m"),
     "actuation_delay": ("the steering's dead time plus lag, identified on the tractor (0: ideal)", "s"),
+    "steer_rate_limit": ("the steering's rate limit identified on the tractor, e.g. its angle servo's; commands are clipped to it (0: max_steer_rate)", "rad/s"),
     # BaselineParams
     "speed_gain": ("along-track feedback gain", "1/s"),
     "lookahead_min": ("pure pursuit look-ahead at standstill", "m"),

@@ -198,6 +198,12 @@ class ImprovedParams:
             3 / delay, so a slow steering does not make the loops oscillate. 0 (the default):
             an ideal actuator, the paper's world; a hydraulic steering needs 0.1-0.3 s
             (docs/plant.md; the realism profiles give the value identified for their tractor).
+        steer_rate_limit: The fastest the steering turns, as identified on the tractor (an
+            angle servo's rate limit, below the plant's ``max_steer_rate``) [rad/s]; the command
+            is clipped to it too, so that the angle the rates commanded ask for (the Smith
+            predictor's, an ECU's target) is one the wheels can follow: commanded faster, the
+            wheels fall behind the prediction by what the servo could not deliver, and an
+            acquisition from far off the line swings through it. 0 (the default): ``max_steer_rate``.
     """
 
     wheelbase: float = 2.0
@@ -213,6 +219,13 @@ class ImprovedParams:
     curvature_process_noise: float = 0.001
     degraded_sigma: float = 0.05
     actuation_delay: float = 0.0
+    steer_rate_limit: float = 0.0
+
+    @property
+    def rate_limit(self) -> float:
+        """The steering-rate command's bound [rad/s]: ``steer_rate_limit`` where it is set and
+        below ``max_steer_rate``."""
+        return self.steer_rate_limit if 0.0 < self.steer_rate_limit < self.max_steer_rate else self.max_steer_rate
 
 
 # Along-track loop: e_s [m] -> speed correction [m/s]. Lateral loop: the composite lateral
@@ -367,7 +380,8 @@ class ImprovedTracker:
         L = p.wheelbase
         phi_rate_ff = L * self._curvature_rate / (1.0 + (L * ref.curvature) ** 2)
         steer = phi_rate_ff + steer_gain * (phi_target - state.steer_angle)
-        steer = min(max(steer, -p.max_steer_rate), p.max_steer_rate)
+        limit = p.rate_limit
+        steer = min(max(steer, -limit), limit)
         if p.actuation_delay > 0.0:
             self._sent.append(steer)
             while len(self._sent) * dt > p.actuation_delay + MAX_STEER_AGE + 1e-9:

@@ -15,10 +15,11 @@ from tractor_sil.config.files import config_dir, realism_path
 from tractor_sil.config.parameters import NODE_PARAMETERS, ConfigFiles, config_files, load_parameters
 
 # What a realism profile may tell the controller: only what a user identifies on the tractor
-# (a steering step gives its delay, a speed step the drive's lag, and whether its ECU runs its
+# (a steering step gives its delay, a full-lock step its rate limit, a speed step the drive's lag, and whether its ECU runs its
 # own angle servo, which wants targets from the commanded angle); the world itself (noise,
 # latency, slip, slope, mass, offset) it must not be told.
-IDENTIFIED_CONTROLLER_PARAMETERS = ("improved_actuation_delay", "improved_speed_lead", "angle_target_from")
+IDENTIFIED_CONTROLLER_PARAMETERS = ("improved_actuation_delay", "improved_speed_lead", "improved_steer_rate_limit",
+                                    "angle_target_from")
 
 
 def load_realism(path: Path) -> dict[str, dict[str, ParamValue]]:
