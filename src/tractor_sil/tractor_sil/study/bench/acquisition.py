@@ -93,7 +93,10 @@ def acquisition_markdown(rows: list[dict[str, Any]] | None) -> list[str]:
         "(the integral of |steering rate|) and largest angle until it holds 2 cm. `rtk, rate actuator`: the rtk",
         "profile, steering-rate commands; `servo, angle commands`: the servo profile's angle servo, Ackermann",
         f"commands. Target (a real tractor's log): the improved mode on the servo tractor within 5 cm in <= "
-        f"{TARGET_TIME_TO_5CM:g} s from 0.85 m, no overshoot beyond {TARGET_OVERSHOOT * 100:g} cm.",
+        f"{TARGET_TIME_TO_5CM:g} s from 0.85 m, no overshoot beyond {TARGET_OVERSHOOT * 100:g} cm. The servo profile",
+        "tells the improved mode the servo's delay and rate limit (docs/controller.md); the baselines, told nothing,",
+        "swing about the line through the servo's 0.23 s (`-`: not within the band by the end of the run), and Stanley",
+        "does so at 1.35 m/s under rtk too, from the line as well.",
         "",
         "| world | start | controller | to 5 cm [s] | to 2 cm [s] | overshoot [cm] | steering RMS [deg/s] | travel [deg] | max angle [deg] |",
         "|---|---|---|---|---|---|---|---|---|",
