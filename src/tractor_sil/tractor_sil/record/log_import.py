@@ -5,9 +5,9 @@ The bag, what ``identify`` and ``validate`` read (docs/interfaces.md, "An import
 ``/tractor/odom`` (the rear-axle centre in ENU: the antenna's lever arm removed with the
 heading), ``/tractor/joint_states`` (``front_steer``; ``rear_wheel`` only with a wheel speed),
 the steering command on ``/tractor/cmd/ackermann`` (an angle; a curvature kappa becomes
-``atan(kappa * wheelbase)``) or ``/tractor/cmd/steer`` (a rate), ``/tractor/imu/data``,
-``/tractor/engaged`` at the start and at every change and ``/tractor/parameters`` (node
-``log_import``: the log's identity). Only the topics the log has are written, every message at
+``atan(kappa * wheelbase)``) or ``/tractor/cmd/steer`` (a rate, ``/tractor/cmd/drive`` beside
+it), ``/tractor/imu/data``, ``/tractor/engaged`` at the start and at every change and
+``/tractor/parameters`` (node ``log_import``: the log's identity). Only the topics the log has are written, every message at
 the log's own time. The bag is written in a folder beside ``--out`` and moved into place
 whole, so a refused log leaves nothing behind.
 """
@@ -15,8 +15,11 @@ whole, so a refused log leaves nothing behind.
 from __future__ import annotations
 
 import csv
+import datetime
+import json
 import math
 import os
+import re
 import shutil
 import tempfile
 from dataclasses import dataclass
@@ -91,16 +94,17 @@ def _delimiter(path: Path, lines: list[str], cmap: ColumnMap) -> str:
     if cmap.delimiter is not None:
         return cmap.delimiter
     sample = "\n".join(lines[:20])
+    candidates = ";\t|" if cmap.decimal == "," else ",;\t|"  # a decimal comma separates no columns
     try:
-        return csv.Sniffer().sniff(sample, delimiters=",;\t| ").delimiter
+        return csv.Sniffer().sniff(sample, delimiters=candidates + " ").delimiter
     except csv.Error:
-        if len(lines) > 1 and not any(c in lines[0] for c in ",;\t|"):
-            return ","  # one column
+        if not any(c in lines[0] for c in candidates):
+            return " " if len(lines[0].split()) > 1 else candidates[0]  # columns aligned with spaces, or one column
         raise LogError(f"{path}: cannot tell the delimiter of the columns; give it in the column map "
                        "(delimiter: ';')") from None
 
 
-def _numbers(path: Path, cells: list[str], column: str, what: str, first_line: int, decimal: str) -> np.ndarray:
+def _numbers(path: Path, cells: list[str], column: str, what: str, lines: list[int], decimal: str) -> np.ndarray:
     """A column's cells as float64; a cell of text names its line."""
     if decimal == ",":
         cells = [c.replace(",", ".") for c in cells]
@@ -112,8 +116,10 @@ def _numbers(path: Path, cells: list[str], column: str, what: str, first_line: i
             try:
                 float(cell)
             except ValueError:
-                raise LogError(f"{path}:{first_line + i}: column '{column}' ({what}): expected a number, "
-                               f"got {cell.strip()!r}") from None
+                hint = " (a decimal comma? give decimal: ',' in the column map)" if re.fullmatch(
+                    r"\s*[-+]?\d+,\d+\s*", cell) else ""
+                raise LogError(f"{path}:{lines[i]}: column '{column}' ({what}): expected a number, "
+                               f"got {cell.strip()!r}{hint}") from None
         raise
 
 
@@ -121,7 +127,10 @@ def _matches(cells: list[str], values: tuple[Any, ...]) -> np.ndarray:
     """1.0 where a cell is one of ``values`` (numbers compare as numbers: '3.0' is 3), else 0.0,
     NaN where the cell is empty."""
     numbers = {float(v) for v in values if isinstance(v, (int, float)) and not isinstance(v, bool)}
-    texts = {str(v).strip().lower() for v in values}
+    texts = {str(v).strip().lower() for v in values if not isinstance(v, bool)}
+    for v in values:  # YAML reads on, yes, true (and off, no, false) as booleans: each stands for all three
+        if isinstance(v, bool):
+            texts |= {"true", "yes", "on"} if v else {"false", "no", "off"}
     out = np.zeros(len(cells))
     for i, cell in enumerate(cells):
         text = cell.strip().lower()
@@ -141,9 +150,13 @@ def _matches(cells: list[str], values: tuple[Any, ...]) -> np.ndarray:
 def read_csv_log(path: Path, cmap: ColumnMap) -> LogTable:
     """The CSV log ``path`` (a header row, then one row per sample) read through ``cmap``."""
     try:
-        text = Path(path).read_text(encoding="utf-8-sig", errors="replace")
+        raw = Path(path).read_bytes()
     except OSError as exc:
         raise LogError(f"{path}: cannot read the log: {exc.strerror or exc}") from exc
+    try:
+        text = raw.decode("utf-8-sig")
+    except UnicodeDecodeError:  # a Windows terminal's export: its column names in cp1252 ("Lenkwinkel [°]")
+        text = raw.decode("cp1252", errors="replace")
     lines = text.splitlines()
     skipped = 0
     while skipped < len(lines) and (not lines[skipped].strip() or lines[skipped].lstrip().startswith("#")):
@@ -154,10 +167,15 @@ def read_csv_log(path: Path, cmap: ColumnMap) -> LogTable:
     if cmap.time is None:
         raise LogError(f"{path}: the column map has no 'time' (e.g. time: {{column: t, unit: s}})")
     delimiter = _delimiter(path, lines, cmap)
-    rows = list(csv.reader(lines, delimiter=delimiter, skipinitialspace=True))
-    header = [name.strip() for name in rows[0]]
-    body = [row for row in rows[1:] if any(cell.strip() for cell in row)]
-    first_line = skipped + 2  # the file's line of the first data row
+    reader = csv.reader(lines, delimiter=delimiter, skipinitialspace=True)
+    header = [name.strip() for name in next(reader)]
+    body, line_of = [], []  # the data rows, and the file's line of each
+    for row in reader:
+        if any(cell.strip() for cell in row):
+            body.append(row)
+            line_of.append(skipped + reader.line_num)
+    if not body:
+        raise LogError(f"{path}: expected a header row and at least one row of data")
     index = {name: i for i, name in enumerate(header)}
     for column, what in cmap.columns().items():
         if column not in index:
@@ -170,18 +188,24 @@ def read_csv_log(path: Path, cmap: ColumnMap) -> LogTable:
         return [row[i] if i < len(row) else "" for row in body]
 
     def numbers(column: str, what: str) -> np.ndarray:
-        return _numbers(path, cells(column), column, what, first_line, cmap.decimal)
+        return _numbers(path, cells(column), column, what, line_of, cmap.decimal)
 
     values: dict[str, np.ndarray] = {}
     present = ["time"]
     t = cmap.time
     if t.seconds:
         seconds, nanoseconds = numbers(t.seconds, "time seconds"), numbers(t.nanoseconds, "time nanoseconds")
-        time_s = seconds + nanoseconds * 1e-9
+        timed = np.isfinite(seconds) & np.isfinite(nanoseconds)
+        time_ns = (np.round(np.where(timed, seconds, 0.0)).astype(np.int64) * 1_000_000_000
+                   + np.round(np.where(timed, nanoseconds, 0.0)).astype(np.int64))
+    elif t.unit == "iso":
+        time_ns, timed = iso_times(path, cells(t.column), t.column, line_of)
     else:
         from tractor_sil.record.column_map import TIME_UNITS
 
         time_s = numbers(t.column, "time") * TIME_UNITS[t.unit]
+        timed = np.isfinite(time_s)
+        time_ns = np.round(np.where(timed, time_s, 0.0) * 1e9).astype(np.int64)
     for name, signal in cmap.signals.items():
         values[name] = signal.to_si(numbers(signal.column, name))
         present.append(name)
@@ -196,23 +220,88 @@ def read_csv_log(path: Path, cmap: ColumnMap) -> LogTable:
         if spec is not None:
             values[key] = _matches(cells(spec[0]), spec[1])
             present.append("engaged" if key == "engaged" else "direction")
-    finite = np.isfinite(time_s)
+    column_of = {name: signal.column for name, signal in cmap.signals.items()}
+    column_of |= {"steering_command": cmap.command.column} if cmap.command else {}
+    column_of |= dict(zip(("latitude", "longitude") if cmap.geodetic else ("east", "north"),
+                          (s.column for s in cmap.position))) if cmap.position else {}
+    column_of |= {key: spec[0] for key, spec in (("engaged", cmap.engaged), ("reverse", cmap.direction)) if spec}
+    for key, array in values.items():
+        if len(array) and not np.isfinite(array).any():
+            raise LogError(f"{path}: column '{column_of[key]}' ({SIGNAL_NAME.get(key, key)}) holds no value in any of "
+                           f"its {len(array)} rows; leave the signal out of the column map if the log lacks it")
+    notes = hold_sparse(values, timed)
+    finite = timed.copy()
     for array in values.values():
         finite &= np.isfinite(array)
     dropped = int(len(body) - finite.sum())
     if not finite.any():
         raise LogError(f"{path}: no row holds a number in every column the map reads ({len(body)} rows)")
-    lines_of_rows = np.arange(len(body))[finite] + first_line
-    time_s = time_s[finite]
+    lines_of_rows = np.asarray(line_of)[finite]
     values = {k: v[finite] for k, v in values.items()}
-    if t.seconds:
-        kept_s, kept_ns = seconds[finite], nanoseconds[finite]
-        time_ns = np.round(kept_s).astype(np.int64) * 1_000_000_000 + np.round(kept_ns).astype(np.int64)
-    else:
-        time_ns = np.round(time_s * 1e9).astype(np.int64)
+    time_ns = time_ns[finite]
     check_time(path, time_ns, lines_of_rows)
     order = [s for s in SIGNALS if s in present]
-    return LogTable(Path(path), "csv", time_ns, values, order, len(body), dropped, delimiter)
+    return LogTable(Path(path), "csv", time_ns, values, order, len(body), dropped, delimiter, notes=notes)
+
+
+SIGNAL_NAME = {"reverse": "direction"}
+
+
+def hold_sparse(values: dict[str, np.ndarray], timed: np.ndarray) -> list[str]:
+    """A signal empty in more than half of the timed rows is one logged at a lower rate than the
+    rows (a 10 Hz fix in a 50 Hz log): each of its samples is held until the next (what a
+    controller reading it sees), instead of dropping the rows between. Returns the notes."""
+    notes = []
+    rows = int(timed.sum())
+    for key, array in values.items():
+        logged = np.isfinite(array) & timed
+        if 0 < logged.sum() < 0.5 * rows:
+            index = np.maximum.accumulate(np.where(logged, np.arange(len(array)), -1))
+            values[key] = np.where(index >= 0, array[np.maximum(index, 0)], np.nan)
+            name = "position" if key in ("east", "north", "latitude", "longitude") else SIGNAL_NAME.get(key, key)
+            note = (f"{name} is logged in {int(logged.sum())} of {rows} rows: each of its values is held until "
+                    "the next")
+            if note not in notes:
+                notes.append(note)
+    return notes
+
+
+ISO_TIME = re.compile(r"^(?P<base>.*?\d{1,2}:\d{2}:\d{2})(?:[.,](?P<fraction>\d+))?\s*(?P<zone>Z|[+-]\d{2}(?::?\d{2})?)?$")
+
+
+def iso_time_ns(text: str) -> int | None:
+    """An ISO 8601 date and time (``2024-05-01T12:00:00.02Z``, ``2024-05-01 12:00:00,020+02:00``)
+    as epoch nanoseconds, every digit of the fraction kept; UTC unless it names a zone; a time
+    of day alone counts from 1970-01-01. None if it is none of these."""
+    match = ISO_TIME.match(text.strip())
+    if not match:
+        return None
+    base, zone = match["base"].strip(), match["zone"] or ""
+    if "-" not in base and "/" not in base:
+        base = "1970-01-01T" + base
+    try:
+        when = datetime.datetime.fromisoformat(base.replace(" ", "T", 1) + ("+00:00" if zone == "Z" else zone))
+    except ValueError:
+        return None
+    if when.tzinfo is None:
+        when = when.replace(tzinfo=datetime.timezone.utc)
+    fraction = (match["fraction"] or "")[:9].ljust(9, "0")
+    return int(when.timestamp()) * 1_000_000_000 + int(fraction)
+
+
+def iso_times(path: Path, cells: list[str], column: str, lines: list[int]) -> tuple[np.ndarray, np.ndarray]:
+    """The ISO 8601 times of a column (epoch ns) and where there is one; a cell of other text
+    names its line."""
+    stamps, timed = np.zeros(len(cells), dtype=np.int64), np.zeros(len(cells), dtype=bool)
+    for i, cell in enumerate(cells):
+        if cell.strip().lower() in MISSING_CELLS:
+            continue
+        ns = iso_time_ns(cell)
+        if ns is None:
+            raise LogError(f"{path}:{lines[i]}: column '{column}' (time): expected an ISO 8601 date and time "
+                           f"such as 2024-05-01T12:00:00.020Z, got {cell.strip()!r}")
+        stamps[i], timed[i] = ns, True
+    return stamps, timed
 
 
 def check_time(path: Path, time_ns: np.ndarray, lines: np.ndarray) -> None:
@@ -230,7 +319,7 @@ def read_log(path: Path, column_map: Path | None) -> tuple[LogTable, ColumnMap]:
     """The log ``path`` (CSV, or NMEA 0183 told by its first line) and its column map, checked."""
     path = Path(path)
     if not path.is_file():
-        raise LogError(f"{path}: no such log file")
+        raise LogError(f"{path}: {'is a folder, not a log file' if path.is_dir() else 'no such log file'}")
     nmea = is_nmea(path)
     if column_map is None and not nmea:
         raise LogError(f"{path}: a CSV log needs --columns MAP.yaml (config/logs/example.yaml shows one)")
@@ -263,6 +352,10 @@ def to_local_frame(table: LogTable, cmap: ColumnMap) -> None:
         east, north, _ = plane.to_enu(v.pop("latitude"), v.pop("longitude"), np.zeros(len(table.time_ns)))
         v["east"], v["north"] = np.asarray(east, dtype=float), np.asarray(north, dtype=float)
         table.origin = origin
+    elif "east" in v:
+        # the odom frame's origin: the map's, else the log's first position (its own frame shifted)
+        table.local_origin = cmap.local_origin or (float(v["east"][0]), float(v["north"][0]))
+        v["east"], v["north"] = v["east"] - table.local_origin[0], v["north"] - table.local_origin[1]
     if "heading" in v:
         # compass: 0 = north, clockwise -> ENU yaw = pi/2 - heading
         v["heading"] = wrap(np.pi / 2.0 - v["heading"] if cmap.heading_convention == "compass" else v["heading"])
@@ -317,10 +410,12 @@ def engaged_time(time_ns: np.ndarray, engaged: np.ndarray, segments: list[tuple[
 def log_identity(table: LogTable, cmap: ColumnMap, segments: list[tuple[float, float]]) -> dict[str, Any]:
     """The bag's identity (``/tractor/parameters``, node ``log_import``)."""
     return {
-        "source": str(table.source), "format": table.kind, "column_map": cmap.document,
+        "source": str(table.source), "format": table.kind,
+        "column_map": json.loads(json.dumps(cmap.document, default=str)),  # YAML's dates as text
         "wheelbase": cmap.wheelbase, "antenna": list(cmap.antenna),
         "steering_command_kind": cmap.command_kind if "steering_command" in table.present else None,
         "heading_convention": cmap.heading_convention, "origin": list(table.origin) if table.origin else None,
+        "origin_east_north": list(table.local_origin) if table.local_origin else None,
         "segments": [[a, b] for a, b in segments], "max_gap": cmap.max_gap,
         "signals_present": list(table.present), "signals_missing": [s for s in SIGNALS if s not in table.present],
         "rows": table.rows, "rows_dropped": table.dropped,
@@ -331,12 +426,13 @@ def log_identity(table: LogTable, cmap: ColumnMap, segments: list[tuple[float, f
 
 
 def check_new_path(out: Path, what: str) -> None:
-    """``--out`` must not exist yet (an empty folder is taken): nothing is overwritten."""
+    """``--out`` must not exist yet (an empty folder is taken): nothing is overwritten. Its
+    parent folder is made when the output is written."""
     out = Path(out)
     if out.exists() and (out.is_file() or any(out.iterdir())):
         raise LogError(f"--out {out}: exists already; choose another --out for the {what}")
-    if not out.parent.exists():
-        raise LogError(f"--out {out}: folder {out.parent} does not exist")
+    if out.parent.exists() and not out.parent.is_dir():
+        raise LogError(f"--out {out}: {out.parent} is a file, not a folder")
 
 
 def move_into_place(written: Path, out: Path) -> None:
@@ -355,6 +451,7 @@ def import_log(log: Path, column_map: Path | None, out: Path) -> ImportSummary:
     rows = segments_of(table.time_ns, cmap.max_gap)
     segments = [(table.time_ns[a] / 1e9, table.time_ns[b] / 1e9) for a, b in rows]
     identity = log_identity(table, cmap, segments)
+    out.parent.mkdir(parents=True, exist_ok=True)  # only once the log has been read
     scratch = Path(tempfile.mkdtemp(prefix=f".{out.name}.", dir=out.parent))
     try:
         counts = write_log_bag(table, cmap, identity, scratch / "bag")
