@@ -139,3 +139,15 @@ def test_the_improved_mode_acquires_the_line_through_an_angle_servo():
     figures = acquisition_figures(simulation.run(None, 12.0, status_trace=False).trace_builder.build())
     assert figures["time_to_5cm_s"] <= 7.0 and figures["overshoot_m"] <= 0.05
     assert figures["max_steering_angle_rad"] < math.radians(35.0)  # short of the lock
+
+
+def test_a_planned_path_starts_at_its_start_speed_too():
+    from tractor_path_planner.segments import Segment
+    from tractor_path_planner.timed_path import TimedPath
+
+    swath = [Segment("swath", 0, 0.0, 0.0, 0.0, 30.0, 0.0, 0.0, 1.5)]
+    path = TimedPath(swath, 0.5, "plan.yaml", v_start=1.2)
+    assert path.distance_at(0.0) == (0.0, 1.2, 0.0) and path.distance_at(0.1)[1] == pytest.approx(1.25)
+    assert TimedPath(swath, 0.5, "plan.yaml").distance_at(0.0) == (0.0, 0.0, 0.0)
+    with pytest.raises(ScenarioError, match="'start.speed': 1.6 m/s cannot start this path"):
+        TimedPath(swath, 0.5, "plan.yaml", v_start=1.6)
