@@ -3,6 +3,7 @@ its field) and ``plan.geojson`` (boundary, headland, swaths and turns in longitu
 
 from __future__ import annotations
 
+import bisect
 import json
 import math
 from pathlib import Path
@@ -33,7 +34,20 @@ def field_block(plan: FieldPlan) -> dict[str, Any]:
         "obstacles": [[list(p) for p in o.exterior.coords] for o in plan.field.obstacles],
         "workable_wkt": shapely.to_wkt(plan.workable, rounding_precision=6),
         **passes_block(plan),
+        **curved_block(plan),
     }
+
+
+def curved_block(plan: FieldPlan) -> dict[str, Any]:
+    """Curved swaths' part of the field block: the smoothed reference they are offsets of (the
+    metrics' pass-to-pass frame); none for straight swaths (the plan is as before)."""
+    lines = getattr(plan, "curved", None)
+    if lines is None:
+        return {}
+    points = lines.reference.polyline(0.5)
+    return {"swath_pattern": "curved", "reference_name": plan.reference_name,
+            "reference": [[round(float(x), 4), round(float(y), 4)] for x, y in points],
+            "smoothing_window": round(lines.reference.window, 3)}
 
 
 def passes_block(plan: FieldPlan) -> dict[str, Any]:
@@ -49,7 +63,8 @@ def scenario_document(plan: FieldPlan) -> dict[str, Any]:
     first, last = plan.segments[0], plan.segments[-1]
     end = last.end()
     # a forward plan keeps its 9 columns (and its bags); a plan that reverses gives every row its direction
-    rows = [[s.kind, s.index, s.x, s.y, s.yaw, s.length, s.k0, s.k1, s.speed] + ([s.direction] if plan.reverses else [])
+    reverses = plan.reverses  # once: it scans every segment
+    rows = [[s.kind, s.index, s.x, s.y, s.yaw, s.length, s.k0, s.k1, s.speed] + ([s.direction] if reverses else [])
             for s in plan.segments]
     document = {
         "name": f"{plan.field.name}-plan",
@@ -90,10 +105,14 @@ def geojson_document(plan: FieldPlan) -> dict[str, Any]:
         features.append({"type": "Feature", "properties": {"kind": "headland_ring", "passes": plan.passes},
                          "geometry": {"type": "Polygon", "coordinates": [coords(polygon.exterior.coords)]
                                       + [coords(r.coords) for r in polygon.interiors]}})
+    reverses = plan.reverses
+    starts = plan.path.starts
+    pairs = list(zip(plan.path.segments, starts))
     for segment_kind, index, s0, s1 in plan.path.spans():
-        chosen = [(seg, a) for seg, a in zip(plan.path.segments, plan.path.starts) if s0 - 1e-9 <= a < s1 - 1e-9]
+        # the segments starting in [s0, s1): a slice of the sorted starts, not a scan of every segment per span
+        chosen = pairs[bisect.bisect_left(starts, s0 - 1e-9, hi=len(pairs)):bisect.bisect_left(starts, s1 - 1e-9, hi=len(pairs))]
         # a plan that reverses: one feature per run of one direction, with its ``direction`` and arc lengths
-        runs = _direction_runs(chosen) if plan.reverses else [(chosen, None)]
+        runs = _direction_runs(chosen) if reverses else [(chosen, None)]
         for run, direction in runs:
             rows = [seg.sample(0.5 if seg.k0 == seg.k1 == 0.0 else 0.1)[:, :2] for seg, _ in run]
             points = [p for r in rows for p in r]
@@ -129,7 +148,10 @@ def write_plan(plan: FieldPlan, out_dir: Path) -> list[Path]:
     scenario = out_dir / "scenario.yaml"
     header = (f"# Written by tractor-sil plan from {plan.field.source}; run it with\n"
               f"#   tractor-sil run --scenario {scenario}\n")
-    scenario.write_text(header + yaml.safe_dump(scenario_document(plan), sort_keys=False, width=200, default_flow_style=None), encoding="utf-8")
+    # libyaml's emitter where PyYAML has it (the same text, about 5x faster on a field's thousands of rows)
+    dumper = getattr(yaml, "CSafeDumper", yaml.SafeDumper)
+    text = yaml.dump(scenario_document(plan), Dumper=dumper, sort_keys=False, width=200, default_flow_style=None)
+    scenario.write_text(header + text, encoding="utf-8")
     geojson = out_dir / "plan.geojson"
     geojson.write_text(json.dumps(geojson_document(plan)) + "\n", encoding="utf-8")
     return [scenario, geojson]
@@ -179,8 +201,10 @@ def summary(plan: FieldPlan) -> str:
     return "\n".join([
         where_line(plan),
         areas_line(plan),
-        f"swaths {len(plan.swaths)} at {math.degrees(plan.lines.angle):.1f} deg, spacing {plan.options.spacing:.3f} m, "
-        f"order {plan.options.order}",
+        (f"swaths {len(plan.swaths)} at {math.degrees(plan.lines.angle):.1f} deg" if getattr(plan, "curved", None) is None
+         else f"swaths {len(plan.swaths)} curved, offsets of {plan.reference_name} smoothed over "
+              f"{plan.curved.reference.window:.1f} m (tightest radius {_tightest(plan):.1f} m)")
+        + f", spacing {plan.options.spacing:.3f} m, order {plan.options.order}",
         f"turns {plan.n_turns} ({kinds}); turning radius {1.0 / plan.limits.kappa:.2f} m at {plan.limits.speed:g} m/s"
         + (f"; transitions {sum(others.values())} ({transitions})" if others else ""),
         *([f"reversing {sum(s.length for s in plan.segments if s.direction < 0):.1f} m at "
@@ -194,6 +218,12 @@ def summary(plan: FieldPlan) -> str:
                                               if passes else f" at {plan.options.working_speed:g} m/s")
         + f", turn length {plan.length_of('turn') + plan.length_of('transition'):.1f} m, planned time {plan.path.duration:.1f} s",
     ])
+
+
+def _tightest(plan: FieldPlan) -> float:
+    """The smallest radius of the swaths [m]."""
+    kappa = max((max(abs(s.k0), abs(s.k1)) for s in plan.segments if s.kind == "swath"), default=0.0)
+    return 1.0 / kappa if kappa > 0.0 else math.inf
 
 
 def passes_summary(plan: FieldPlan) -> list[str]:
@@ -211,3 +241,26 @@ def passes_summary(plan: FieldPlan) -> list[str]:
                      f"of it inside the passes is not worked (--headland-passes "
                      f"{math.ceil(plan.headland_width / ring - 1e-9)} would)")
     return lines
+
+
+def plan_guidance(plan: FieldPlan) -> Any:
+    """The plan's swaths as an AB guidance line: along the first swath line, its spacing."""
+    from tractor_path_planner.field_file import GuidanceLine
+    from tractor_path_planner.swaths import from_swath_frame
+
+    lines = plan.lines
+    line = next(k for k, pieces in enumerate(lines.pieces) if pieces)
+    (x0, _), (_, x1) = lines.pieces[line][0], lines.pieces[line][-1]
+    a = from_swath_frame(x0, lines.ys[line], lines.angle)
+    b = from_swath_frame(x1, lines.ys[line], lines.angle)
+    return GuidanceLine(f"{plan.field.name} swaths {math.degrees(lines.angle):.1f} deg", "GPN1", "AB", a, b,
+                        plan.options.spacing)
+
+
+def write_plan_isoxml(plan: FieldPlan, out_dir: Path) -> Path:
+    """``TASKDATA/TASKDATA.XML`` in ``out_dir``: the field, its headland ring and the swaths' AB line."""
+    from tractor_path_planner.isoxml_file import write_isoxml
+
+    inner = plan.field.boundary.buffer(-plan.headland_width, join_style="mitre")
+    headland = plan.field.boundary.difference(inner) if not inner.is_empty else None
+    return write_isoxml(out_dir, plan.field, plan_guidance(plan), headland) / "TASKDATA.XML"

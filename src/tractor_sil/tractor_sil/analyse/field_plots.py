@@ -51,19 +51,19 @@ def _field_axes(field: dict[str, Any], title: str) -> tuple[Any, Any]:
 
 
 def _planned(ax: Any, segments: list[Any]) -> None:
+    """The plan's segments by kind, reversing dashed: one line per kind and direction, the
+    segments apart by a NaN row (a field's thousands of segments as a few artists, not one each)."""
     for kind, color, label in (("swath", "tab:blue", "swaths"), ("turn", "tab:orange", "turns"),
                                ("transition", "tab:purple", "transitions"), ("headland", "tab:brown", "headland passes")):
-        first = first_reverse = True
+        drawn: dict[int, list[np.ndarray]] = {1: [], -1: []}
         for segment in segments:
             if segment.kind == kind:
-                rows = segment.sample(0.5 if segment.k0 == segment.k1 == 0.0 else 0.1)
-                if getattr(segment, "direction", 1) < 0:  # reversing: dashed
-                    ax.plot(rows[:, 0], rows[:, 1], color=color, lw=0.8, ls="--",
-                            label=f"{label} (reverse)" if first_reverse else None)
-                    first_reverse = False
-                    continue
-                ax.plot(rows[:, 0], rows[:, 1], color=color, lw=0.8, label=label if first else None)
-                first = False
+                rows = segment.sample(0.5 if segment.k0 == segment.k1 == 0.0 else 0.1)[:, :2]
+                drawn[-1 if getattr(segment, "direction", 1) < 0 else 1] += [rows, np.full((1, 2), np.nan)]
+        for direction, style, name in ((1, "-", label), (-1, "--", f"{label} (reverse)")):
+            if drawn[direction]:
+                rows = np.concatenate(drawn[direction][:-1])
+                ax.plot(rows[:, 0], rows[:, 1], color=color, lw=0.8, ls=style, label=name)
 
 
 def _scale_and_north(ax: Any) -> None:
@@ -82,7 +82,9 @@ def _scale_and_north(ax: Any) -> None:
 
 def _travel(ax: Any, segments: list[Any], every: int) -> None:
     """Where the plan starts and ends, and which way the tractor drives every ``every``-th swath."""
-    swaths = [s for s in segments if s.kind == "swath"]
+    # a swath's first segment (a curved swath has many, of one index)
+    swaths = [s for k, s in enumerate(segments) if s.kind == "swath"
+              and not (k > 0 and segments[k - 1].kind == "swath" and segments[k - 1].index == s.index)]
     for swath in swaths[::every]:
         x, y = (float(v) for v in swath.position(np.array(0.5 * swath.length)))
         step = 0.08 * swath.length
@@ -102,9 +104,19 @@ def _turn_inset(ax: Any, plan: Any) -> None:
     rows = np.concatenate([s.sample(0.05)[:, :2] for s in turn.segments])
     pad = max(2.0, 0.3 * float(np.ptp(rows, axis=0).max()))
     inset = ax.inset_axes((0.02, 0.02, 0.3, 0.3))
-    for segment in (s for s in plan.segments if s.index in (turn.after_swath, turn.after_swath + 1) or s in turn.segments):
+    own = {id(s) for s in turn.segments}
+    x0, y0 = rows.min(axis=0) - pad
+    x1, y1 = rows.max(axis=0) + pad
+
+    def near(segment: Any) -> bool:  # a curved swath's clothoids: only those in the zoom
+        if segment.k0 == segment.k1 == 0.0:
+            return True
+        return any(x0 <= x <= x1 and y0 <= y <= y1 for x, y in ((segment.x, segment.y), segment.end()[:2]))
+
+    for segment in (s for s in plan.segments if (s.index in (turn.after_swath, turn.after_swath + 1) and near(s))
+                    or id(s) in own):
         drawn = segment.sample(0.05)
-        inset.plot(drawn[:, 0], drawn[:, 1], color="tab:orange" if segment in turn.segments else "tab:blue", lw=1.0,
+        inset.plot(drawn[:, 0], drawn[:, 1], color="tab:orange" if id(segment) in own else "tab:blue", lw=1.0,
                    ls="--" if getattr(segment, "direction", 1) < 0 else "-")
     inset.set_xlim(rows[:, 0].min() - pad, rows[:, 0].max() + pad)
     inset.set_ylim(rows[:, 1].min() - pad, rows[:, 1].max() + pad)
