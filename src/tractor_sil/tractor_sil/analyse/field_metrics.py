@@ -196,8 +196,12 @@ def field_metrics(scenario: Scenario, trace: Trace, start_delay: float = 0.0) ->
                 track = xy[near]
                 band = LineString(planned).buffer(2.0 * width, cap_style="flat")
                 swept.append(shapely.intersection(swept_area(track, width), band))
-                swath_offsets.append((float(_reference_frame(reference, planned[:1])[0, 1]),
-                                      _reference_frame(reference, track)))
+                ends = _reference_frame(reference, planned[[0, -1]])
+                frame = _reference_frame(reference, track)
+                lo, hi = sorted(ends[:, 0])
+                # between the swath's planned ends (as a straight swath's) and beside its line, not in the turns
+                keep = (frame[:, 0] >= lo - 0.5) & (frame[:, 0] <= hi + 0.5) & (np.abs(frame[:, 1] - ends[0, 1]) < 0.5 * width)
+                swath_offsets.append((float(ends[0, 1]), frame[keep]))
                 continue
             # lowered between the swath's planned ends, while the reference is on it or its neighbours
             # (a sample either side, and the swept area cut at the planned ends: samples are

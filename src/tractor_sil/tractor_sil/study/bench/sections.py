@@ -19,6 +19,7 @@ from typing import Any
 
 from tractor_sil.study.bench.accuracy import accuracy_markdown, accuracy_section, accuracy_targets
 from tractor_sil.study.bench.common import Target
+from tractor_sil.study.bench.curved import curved_markdown, curved_section, curved_targets
 from tractor_sil.study.bench.field_report import field_page, field_targets
 from tractor_sil.study.bench.fields import field_section
 from tractor_sil.study.bench.full_field import full_field_markdown, full_field_section, full_field_targets
@@ -44,6 +45,7 @@ SECTIONS = (
     Section("speed", speed_section, speed_targets, speed_markdown),
     Section("fields", field_section, partial(field_targets, target=Target), field_page),
     Section("full_field", full_field_section, full_field_targets, full_field_markdown),
+    Section("curved", curved_section, curved_targets, curved_markdown),
 )
 TARGET_ORDER = ("accuracy", "speed", "realism", "command_interfaces", "fields", "identify")
 PAGE_ORDER = ("accuracy", "realism", "command_interfaces", "speed", "fields", "identify")
