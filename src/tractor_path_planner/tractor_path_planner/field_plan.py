@@ -321,7 +321,13 @@ def _path_points(m: Manoeuvre) -> np.ndarray:
 @functools.lru_cache(maxsize=4096)  # a passage tried round an obstacle is checked again in the plan's check
 def _points_of(x: float, y: float, yaw: float, length: float, k0: float, k1: float, direction: int) -> np.ndarray:
     """:func:`_path_points` of one segment, by its geometry (read-only: shared by the cache)."""
-    rows = Segment("turn", 0, x, y, yaw, length, k0, k1, 1.0, direction).sample(math.inf if k0 == k1 == 0.0 else 0.1)[:, :2]
+    segment = Segment("turn", 0, x, y, yaw, length, k0, k1, 1.0, direction)
+    if k0 == k1 == 0.0:  # a line: its two ends, as Segment.sample(inf) computes them
+        travelled = segment.travelled
+        c, s = math.cos(travelled.yaw), math.sin(travelled.yaw)
+        rows = np.array([[x + 0.0 * c, y + 0.0 * s], [x + length * c, y + length * s]])
+    else:  # Segment.sample(0.1)'s points without its headings
+        rows = np.column_stack(segment.position(np.linspace(0.0, length, max(1, math.ceil(length / 0.1)) + 1)))
     rows.flags.writeable = False
     return rows
 
