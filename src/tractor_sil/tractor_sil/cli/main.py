@@ -1,5 +1,5 @@
 """``tractor-sil``: run a scenario, report on, replay or identify from a bag, benchmark, list scenarios
-and parameters.
+and parameters, import a tractor's own log (and export a bag as one).
 
 Exit status: 0 success, 1 a check failed (``replay`` found a difference), 2 bad input (the
 message names the file, key or topic), 130 interrupted (the bag and metrics are still written).
@@ -73,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--max-time-error", default=None, metavar="M",
                      help="fail (exit 1) if the max time error after the first 10 s exceeds M metres")
     run.add_argument("--realism", default=None, metavar="NAME|FILE",
-                     help="the world's imperfections: a profile in config/realism (ideal, rtk, field) or a YAML path "
+                     help="the world's imperfections: a profile in config/realism (ideal, rtk, field, servo) or a YAML path "
                           "(default: ideal, the perfect world)")
     run.add_argument("--program", default=None, metavar="NAME|FILE",
                      help="play an excitation programme: config/excitation/NAME.yaml (steering, drive) or a YAML "
@@ -121,6 +121,9 @@ def build_parser() -> argparse.ArgumentParser:
                         help="fail (exit 1) if the max time error after the first 10 s exceeds M metres")
     report.add_argument("--remap", action="append", default=None, metavar="FROM:=TO",
                         help="read the bag's topic FROM as TO (repeatable), e.g. /gnss/odom:=/tractor/odom")
+    report.add_argument("--export", action="store_true",
+                        help="a field run: also write the covered area per swath in WGS84 as covered.geojson and "
+                             "covered.shp (docs/farm_data.md)")
     report.set_defaults(func=cmd_report)
 
     replay = sub.add_parser("replay", help="re-run the controller open loop on a bag and compare its commands")
@@ -178,8 +181,10 @@ def build_parser() -> argparse.ArgumentParser:
     params.set_defaults(func=cmd_params)
 
     from tractor_sil.cli.field_commands import add_plan_parser
+    from tractor_sil.cli.log_commands import add_log_parsers
 
     add_plan_parser(sub)
+    add_log_parsers(sub)
 
     scenarios = sub.add_parser("scenarios", help="list the scenario files with their length and duration")
     scenarios.set_defaults(func=cmd_scenarios)
