@@ -136,6 +136,11 @@ class Segment:
 
     def end(self) -> tuple[float, float, float]:
         """(x, y, yaw) at the segment's end."""
+        return self._end
+
+    @functools.cached_property
+    def _end(self) -> tuple[float, float, float]:
+        """The end pose, once (a plan asks each segment's end where the next one starts, and again)."""
         x, y = self.position(self.length)
         return float(x), float(y), float(self.heading(self.length))
 
