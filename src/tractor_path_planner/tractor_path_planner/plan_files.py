@@ -202,8 +202,9 @@ def summary(plan: FieldPlan) -> str:
         where_line(plan),
         areas_line(plan),
         (f"swaths {len(plan.swaths)} at {math.degrees(plan.lines.angle):.1f} deg" if getattr(plan, "curved", None) is None
-         else f"swaths {len(plan.swaths)} curved, offsets of {plan.reference_name} smoothed over "
-              f"{plan.curved.reference.window:.1f} m (tightest radius {_tightest(plan):.1f} m)")
+         else f"swaths {len(plan.swaths)} curved, offsets of {plan.reference_name}"
+              + (f" smoothed over {plan.curved.reference.window:.1f} m (tightest radius {_tightest(plan):.1f} m)"
+                 if math.isfinite(_tightest(plan)) else " (a straight edge: straight swaths)"))
         + f", spacing {plan.options.spacing:.3f} m, order {plan.options.order}",
         f"turns {plan.n_turns} ({kinds}); turning radius {1.0 / plan.limits.kappa:.2f} m at {plan.limits.speed:g} m/s"
         + (f"; transitions {sum(others.values())} ({transitions})" if others else ""),

@@ -79,11 +79,12 @@ def curved_section(quick: bool, log: Callable[[str], None]) -> dict[str, Any]:
         log(f"  improved, rtk, seed 1: swath cross-track max {entry['swath_max']:.4f} m (rms {entry['swath_rms']:.4f}), "
             f"turns {entry['turn_max']:.4f} m, pass-to-pass {entry['pass_to_pass_max']:.4f} m, covered "
             f"{entry['covered_pct']:.3f} %, goal {m['reached_goal']}")
-    irregular, irregular_plan = _planning_cpu(_fields_dir() / IRREGULAR_FIELD)
-    sixty, _ = _planning_cpu(None)
-    entry.update({"irregular_cpu_s": irregular, "irregular_swaths": len(irregular_plan.swaths),
+    repeats = 1 if quick else 3
+    irregular, irregular_plan = _planning_cpu(_fields_dir() / IRREGULAR_FIELD, repeats)
+    sixty, _ = _planning_cpu(None, repeats)
+    entry.update({"planning_repeats": repeats, "irregular_cpu_s": irregular, "irregular_swaths": len(irregular_plan.swaths),
                   "irregular_headland_m": irregular_plan.headland_width, "sixty_ha_cpu_s": sixty})
-    log(f"  planning, CPU (best of 3, plan and write): {IRREGULAR_FIELD} {irregular:.2f} s "
+    log(f"  planning, CPU (best of {repeats}, plan and write): {IRREGULAR_FIELD} {irregular:.2f} s "
         f"({len(irregular_plan.swaths)} swaths, headland {irregular_plan.headland_width:.2f} m), the 60 ha pentagon "
         f"{sixty:.2f} s")
     return entry
@@ -116,7 +117,8 @@ def curved_markdown(entry: dict[str, Any] | None) -> list[str]:
                   "|---|---|---|---|---|---|---|",
                   f"| {e['field']} | {figure(e['swath_max'])} | {figure(e['swath_rms'])} | {figure(e['turn_max'])} | "
                   f"{figure(e['pass_to_pass_max'])} | {e['covered_pct']:.3f} | {'yes' if e['reached_goal'] else 'no'} |", ""]
-    lines += ["| planning, process CPU, best of 3 (plan and write) | swaths | headland [m] | CPU [s] |", "|---|---|---|---|",
+    lines += [f"| planning, process CPU, best of {e.get('planning_repeats', 3)} (plan and write) | swaths | headland [m] | CPU [s] |",
+              "|---|---|---|---|",
               f"| {IRREGULAR_FIELD} (14.5 ha, 40 vertices, a pond) | {e['irregular_swaths']} | "
               f"{e['irregular_headland_m']:.2f} | {e['irregular_cpu_s']:.2f} |",
               f"| 60 ha pentagon (the fields section's) | - | - | {e['sixty_ha_cpu_s']:.2f} |"]
