@@ -17,7 +17,7 @@ CURVED_FIELD = "curved.yaml"
 IRREGULAR_FIELD = "irregular_15ha.yaml"
 TARGET_SWATH_MAX = 0.03  # [m] every curved swath's max cross-track, improved under rtk
 TARGET_COVERED = 99.5  # [%]
-TARGET_PLANNING_S = 2.0  # [s] CPU: the 15 ha irregular field, planned and written
+TARGET_PLANNING_S = 2.0  # [s] CPU: plan_field_file of the 15 ha irregular field
 
 
 def _fields_dir() -> Path:
@@ -26,9 +26,10 @@ def _fields_dir() -> Path:
     return config_dir() / "fields"
 
 
-def _planning_cpu(field_file: Path | None, repeats: int = 3) -> tuple[float, Any]:
-    """The least process CPU time [s] of planning and writing a field (``plan --no-plot``'s work
-    after its imports), over ``repeats``; None: the 60 ha pentagon of the fields section."""
+def _planning_cpu(field_file: Path | None, repeats: int = 3) -> tuple[float, float, Any]:
+    """The least process CPU time [s] of planning a field (``plan_field_file``, as the fields
+    section times the 60 ha one), and of writing it (scenario.yaml, plan.geojson, the summary),
+    over ``repeats``; ``field_file`` None: the 60 ha pentagon of the fields section."""
     from tractor_path_planner.field_plan import PlanOptions, plan_field
     from tractor_path_planner.field_planner import plan_field_file, tractor_turn_limits
     from tractor_path_planner.plan_files import summary, write_plan
@@ -36,7 +37,8 @@ def _planning_cpu(field_file: Path | None, repeats: int = 3) -> tuple[float, Any
     from tractor_sil.study.bench.fields import sixty_hectares
 
     planner = load_parameters(None)["planner_node"]
-    best, plan = float("inf"), None
+    planning = writing = float("inf")
+    plan = None
     for _ in range(repeats):
         with tempfile.TemporaryDirectory() as folder:
             started = time.process_time()
@@ -44,10 +46,11 @@ def _planning_cpu(field_file: Path | None, repeats: int = 3) -> tuple[float, Any
                 plan = plan_field(sixty_hectares(), PlanOptions(), tractor_turn_limits(planner, PlanOptions().turn_speed))
             else:
                 plan = plan_field_file(field_file, PlanOptions(), planner)
+            planned = time.process_time()
             write_plan(plan, Path(folder))
             summary(plan)
-            best = min(best, time.process_time() - started)
-    return best, plan
+            planning, writing = min(planning, planned - started), min(writing, time.process_time() - planned)
+    return planning, writing, plan
 
 
 def curved_section(quick: bool, log: Callable[[str], None]) -> dict[str, Any]:
@@ -80,13 +83,15 @@ def curved_section(quick: bool, log: Callable[[str], None]) -> dict[str, Any]:
             f"turns {entry['turn_max']:.4f} m, pass-to-pass {entry['pass_to_pass_max']:.4f} m, covered "
             f"{entry['covered_pct']:.3f} %, goal {m['reached_goal']}")
     repeats = 1 if quick else 3
-    irregular, irregular_plan = _planning_cpu(_fields_dir() / IRREGULAR_FIELD, repeats)
-    sixty, _ = _planning_cpu(None, repeats)
-    entry.update({"planning_repeats": repeats, "irregular_cpu_s": irregular, "irregular_swaths": len(irregular_plan.swaths),
-                  "irregular_headland_m": irregular_plan.headland_width, "sixty_ha_cpu_s": sixty})
-    log(f"  planning, CPU (best of {repeats}, plan and write): {IRREGULAR_FIELD} {irregular:.2f} s "
+    irregular, irregular_write, irregular_plan = _planning_cpu(_fields_dir() / IRREGULAR_FIELD, repeats)
+    sixty, sixty_write, sixty_plan = _planning_cpu(None, repeats)
+    entry.update({"planning_repeats": repeats, "irregular_cpu_s": irregular, "irregular_write_cpu_s": irregular_write,
+                  "irregular_swaths": len(irregular_plan.swaths), "irregular_headland_m": irregular_plan.headland_width,
+                  "sixty_ha_cpu_s": sixty, "sixty_ha_write_cpu_s": sixty_write, "sixty_ha_swaths": len(sixty_plan.swaths),
+                  "sixty_ha_headland_m": sixty_plan.headland_width})
+    log(f"  planning, CPU (best of {repeats}; writing it apart): {IRREGULAR_FIELD} {irregular:.2f} s + {irregular_write:.2f} s "
         f"({len(irregular_plan.swaths)} swaths, headland {irregular_plan.headland_width:.2f} m), the 60 ha pentagon "
-        f"{sixty:.2f} s")
+        f"{sixty:.2f} s + {sixty_write:.2f} s ({len(sixty_plan.swaths)} swaths)")
     return entry
 
 
@@ -117,9 +122,11 @@ def curved_markdown(entry: dict[str, Any] | None) -> list[str]:
                   "|---|---|---|---|---|---|---|",
                   f"| {e['field']} | {figure(e['swath_max'])} | {figure(e['swath_rms'])} | {figure(e['turn_max'])} | "
                   f"{figure(e['pass_to_pass_max'])} | {e['covered_pct']:.3f} | {'yes' if e['reached_goal'] else 'no'} |", ""]
-    lines += [f"| planning, process CPU, best of {e.get('planning_repeats', 3)} (plan and write) | swaths | headland [m] | CPU [s] |",
-              "|---|---|---|---|",
+    lines += [f"| planning, process CPU, best of {e.get('planning_repeats', 3)} | swaths | headland [m] | "
+              "plan_field_file [s] | writing scenario.yaml, plan.geojson [s] |",
+              "|---|---|---|---|---|",
               f"| {IRREGULAR_FIELD} (14.5 ha, 40 vertices, a pond) | {e['irregular_swaths']} | "
-              f"{e['irregular_headland_m']:.2f} | {e['irregular_cpu_s']:.2f} |",
-              f"| 60 ha pentagon (the fields section's) | - | - | {e['sixty_ha_cpu_s']:.2f} |"]
+              f"{e['irregular_headland_m']:.2f} | {e['irregular_cpu_s']:.2f} | {e['irregular_write_cpu_s']:.2f} |",
+              f"| 60 ha pentagon (the fields section's) | {e['sixty_ha_swaths']} | {e['sixty_ha_headland_m']:.2f} | "
+              f"{e['sixty_ha_cpu_s']:.2f} | {e['sixty_ha_write_cpu_s']:.2f} |"]
     return lines
