@@ -82,13 +82,25 @@ def _scale_and_north(ax: Any) -> None:
 
 def _travel(ax: Any, segments: list[Any], every: int) -> None:
     """Where the plan starts and ends, and which way the tractor drives every ``every``-th swath."""
-    # a swath's first segment (a curved swath has many, of one index)
-    swaths = [s for k, s in enumerate(segments) if s.kind == "swath"
-              and not (k > 0 and segments[k - 1].kind == "swath" and segments[k - 1].index == s.index)]
-    for swath in swaths[::every]:
-        x, y = (float(v) for v in swath.position(np.array(0.5 * swath.length)))
-        step = 0.08 * swath.length
-        ax.annotate("", xy=(x + step * np.cos(swath.yaw), y + step * np.sin(swath.yaw)), xytext=(x, y),
+    # each swath's segments (a curved swath has many, of one index): the arrow at its middle
+    swaths: list[list[Any]] = []
+    for k, s in enumerate(segments):
+        if s.kind == "swath":
+            if k > 0 and segments[k - 1].kind == "swath" and segments[k - 1].index == s.index:
+                swaths[-1].append(s)
+            else:
+                swaths.append([s])
+    for pieces in swaths[::every]:
+        length = sum(p.length for p in pieces)
+        along = 0.5 * length
+        for swath in pieces:  # the segment holding the middle
+            if along <= swath.length:
+                break
+            along -= swath.length
+        x, y = (float(v) for v in swath.position(np.array(along)))
+        heading = float(swath.heading(along))
+        step = 0.08 * length
+        ax.annotate("", xy=(x + step * np.cos(heading), y + step * np.sin(heading)), xytext=(x, y),
                     arrowprops={"arrowstyle": "-|>", "color": "tab:blue", "lw": 1.0}, zorder=4)
     start, end = segments[0], segments[-1].end()
     ax.plot(start.x, start.y, marker="o", color="tab:green", ms=8, ls="", label="start", zorder=5)
