@@ -326,3 +326,17 @@ def test_the_controller_sends_a_servo_tractor_its_target_from_the_commanded_angl
     turning = slow._replace(command=DriveCommand(0.0, 0.5))
     _, twist = controller_io.driver_command(logic, turning, "twist", 0.05, "commanded")
     assert twist.speed == 0.05 and twist.yaw_rate == pytest.approx(0.05 * math.tan(0.3 + 0.5 / 100.0) / 2.0)
+
+
+def test_the_launchers_check_refuses_a_servo_profile_over_a_file_with_the_rate_actuator_s_lag(tmp_path):
+    from tractor_sil.cli.launch_check import check_launch
+
+    params = tmp_path / "lag.yaml"
+    params.write_text("dynamics_node:\n  ros__parameters:\n    steer_lag: 0.1\n")
+    profile = tmp_path / "servo_only.yaml"
+    profile.write_text("dynamics_node:\n  ros__parameters:\n    steer_servo_time_constant: 0.13\n")
+    straight = scenario_path("straight")
+    with pytest.raises(ConfigError, match="servo_only.yaml over .*lag.yaml: dynamics_node: .*steer_lag 0.1"):
+        check_launch(params, straight, "1", "0", profile)
+    servo = scenario_path("curve").parents[1] / "realism" / "servo.yaml"  # it sets steer_lag 0 itself
+    assert check_launch(params, straight, "1", "0", servo) == []

@@ -8,6 +8,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from tractor_common.errors import ConfigError
 from tractor_common.scenario import load_scenario
 from tractor_sil.config.parameters import NODE_PARAMETERS, load_parameters
 from tractor_sil.config.programmes import load_excitation
@@ -24,11 +25,16 @@ def check_launch(params_file: Path, scenario_file: Path, real_time_factor: str, 
     file's), exactly as ``tractor-sil run`` checks them; ``spelling`` names a launcher argument
     in errors (``"argument {}"`` for ``ros2 launch``). Returns the planner's warnings; raises
     :class:`ConfigError` / ``ScenarioError`` naming the file and key."""
+    from tractor_dynamics.dynamics_logic import servo_conflict
     from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
 
     parameters = load_parameters(params_file)
-    if realism_file is not None:
-        load_realism(Path(realism_file))
+    if realism_file is not None:  # layered over the file, as the launchers pass it to the nodes
+        for node, values in load_realism(Path(realism_file)).items():
+            parameters[node] = {**parameters[node], **values}
+        conflict = servo_conflict(parameters["dynamics_node"])
+        if conflict is not None:
+            raise ConfigError(f"{realism_file} over {params_file}: dynamics_node: {conflict}")
     if program_file is not None:
         load_excitation(parameters, program_file)
     arguments = [("dynamics_node", "real_time_factor", spelling.format("rtf"), real_time_factor),
