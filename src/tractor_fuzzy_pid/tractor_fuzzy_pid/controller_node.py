@@ -94,12 +94,18 @@ def make_node():  # noqa: ANN201 - rclpy types only exist on a ROS install
             )
 
         def check_subscribers(self) -> None:
-            """Odometry is subscribed once the recorder has the commands' topics: the dynamics
-            holds the clock until it has the controller's subscription, so every command
-            the controller computes (and the state it leaves) is in the bag."""
+            """Odometry is subscribed once the recorder has the commands' topics and the tractor
+            its own (the Float64 pair under float64 and isobus, where the guidance bridge takes
+            the steering; the driver's topic under ackermann and twist): the dynamics holds the
+            clock until it has the controller's subscription, so every command the controller
+            computes (and the state it leaves) is in the bag."""
             needed = self.config.wait_for_subscribers
             counts = {key: self.pubs[key].get_subscription_count() for key in ("cmd_drive", "cmd_steer", "command_log")}
-            if needed > 0 and (counts["command_log"] < needed or min(counts["cmd_drive"], counts["cmd_steer"]) < needed + 1):
+            on_floats = self.interface in ("float64", "isobus")
+            tractor = () if on_floats else INTERFACE_TOPICS[self.interface]
+            if needed > 0 and (counts["command_log"] < needed
+                               or min(counts["cmd_drive"], counts["cmd_steer"]) < needed + (1 if on_floats else 0)
+                               or any(self.pubs[key].get_subscription_count() < 1 for key in tractor)):
                 return
             self.ready_timer.cancel()
             if self.answering:
