@@ -624,6 +624,28 @@ def test_the_graph_over_isobus_follows_the_curve_to_its_goal(workdir):
     assert counts["/tractor/odom"] / sim == pytest.approx(50.0, rel=0.03)
 
 
+@pytest.mark.parametrize("interface", ["ackermann", "twist"])
+def test_the_graph_of_a_servo_tractor_under_a_drivers_interface_follows_the_curve_to_its_goal(workdir, interface):
+    """`--command-interface ackermann|twist --realism servo`: the controller sends the driver's
+    topic and the dynamics node's steering ECU follows it through its angle servo (0.1 s, 0.13 s,
+    30 deg/s). The graph starts (the controller waits for the tractor on the driver's topic, not
+    on /tractor/cmd/steer, which this tractor does not subscribe) and reaches the goal; the live
+    figures are printed (ackermann and twist at --rtf 2 read 0.006 / 0.003 m)."""
+    bag = workdir / interface / "bag"
+    launched = Launched(["bash", str(LAUNCHER), "--rtf", "2", "--command-interface", interface, "--realism", "servo",
+                         "--controller", "improved", "--feasible-blends", "curve", str(bag)], ROOT)
+    code = launched.finish(timeout=400)
+    assert code == 0 and "curve done" in launched.text, launched.text
+    assert not still_running(str(workdir)), "a node or the recorder outlived the launcher"
+    report = cli("report", str(bag), "--out", str(workdir / "report"))
+    assert report.returncode == 0, report.stderr
+    metrics = json.loads((workdir / "report" / "metrics.json").read_text())
+    print(f"{interface}, servo, curve (live): path error after 10 s max {metrics['path_error']['max_after_10s']:.3f} m, "
+          f"rms {metrics['path_error']['rms_after_10s']:.4f} m")
+    assert metrics["realism"] == "servo" and metrics["reached_goal"] is True
+    assert metrics["path_error"]["max_after_10s"] < 0.1
+
+
 def test_an_unknown_localisation_is_refused_before_anything_starts(workdir):
     result = subprocess.run(["bash", str(LAUNCHER), "--localisation", "gps_only", "curve", str(workdir / "bag")],
                             cwd=ROOT, capture_output=True, text=True, check=False, timeout=60)
