@@ -18,12 +18,15 @@ from functools import partial
 from typing import Any
 
 from tractor_sil.study.bench.accuracy import accuracy_markdown, accuracy_section, accuracy_targets
+from tractor_sil.study.bench.acquisition import acquisition_markdown, acquisition_section, acquisition_targets
 from tractor_sil.study.bench.common import Target
+from tractor_sil.study.bench.farm_data import farm_data_markdown, farm_data_section, farm_data_targets
 from tractor_sil.study.bench.field_report import field_page, field_targets
 from tractor_sil.study.bench.fields import field_section
 from tractor_sil.study.bench.full_field import full_field_markdown, full_field_section, full_field_targets
 from tractor_sil.study.bench.identification import identify_page, identify_section, identify_targets
 from tractor_sil.study.bench.interfaces import interface_targets, interfaces_markdown, interfaces_section
+from tractor_sil.study.bench.log_import import log_import_markdown, log_import_section, log_import_targets
 from tractor_sil.study.bench.realism import realism_markdown, realism_section, realism_targets
 from tractor_sil.study.bench.speed import speed_markdown, speed_section, speed_targets
 
@@ -44,6 +47,9 @@ SECTIONS = (
     Section("speed", speed_section, speed_targets, speed_markdown),
     Section("fields", field_section, partial(field_targets, target=Target), field_page),
     Section("full_field", full_field_section, full_field_targets, full_field_markdown),
+    Section("farm_data", farm_data_section, farm_data_targets, farm_data_markdown),
+    Section("log_import", log_import_section, log_import_targets, log_import_markdown),
+    Section("acquisition", acquisition_section, acquisition_targets, acquisition_markdown),
 )
 TARGET_ORDER = ("accuracy", "speed", "realism", "command_interfaces", "fields", "identify")
 PAGE_ORDER = ("accuracy", "realism", "command_interfaces", "speed", "fields", "identify")
