@@ -18,7 +18,9 @@ from functools import partial
 from typing import Any
 
 from tractor_sil.study.bench.accuracy import accuracy_markdown, accuracy_section, accuracy_targets
+from tractor_sil.study.bench.acquisition import acquisition_markdown, acquisition_section, acquisition_targets
 from tractor_sil.study.bench.common import Target
+from tractor_sil.study.bench.curved import curved_markdown, curved_section, curved_targets
 from tractor_sil.study.bench.farm_data import farm_data_markdown, farm_data_section, farm_data_targets
 from tractor_sil.study.bench.field_report import field_page, field_targets
 from tractor_sil.study.bench.fields import field_section
@@ -48,6 +50,8 @@ SECTIONS = (
     Section("full_field", full_field_section, full_field_targets, full_field_markdown),
     Section("farm_data", farm_data_section, farm_data_targets, farm_data_markdown),
     Section("log_import", log_import_section, log_import_targets, log_import_markdown),
+    Section("acquisition", acquisition_section, acquisition_targets, acquisition_markdown),
+    Section("curved", curved_section, curved_targets, curved_markdown),
 )
 TARGET_ORDER = ("accuracy", "speed", "realism", "command_interfaces", "fields", "identify")
 PAGE_ORDER = ("accuracy", "realism", "command_interfaces", "speed", "fields", "identify")
