@@ -15,6 +15,7 @@ from tractor_sil.analyse.validate.simulate import simulate_window, simulator_con
 from tractor_sil.analyse.validate.windows import MIN_WINDOW_SAMPLES, segments, windows
 
 DEFAULT_WINDOW = 5.0  # [s]
+ANGLE_MARGIN = 0.0087  # [rad] 0.5 deg: a steering angle logged this far beyond the limit is not noise
 
 
 class Progress(Protocol):
@@ -23,8 +24,6 @@ class Progress(Protocol):
     def start(self, total_s: float) -> None: ...
 
     def __call__(self, fraction: float) -> None: ...
-
-ANGLE_MARGIN = 0.0087  # [rad] 0.5 deg: a steering angle logged this far beyond the limit is not noise
 
 
 def validate_bag(bag: Path, realism: str, window_s: float = DEFAULT_WINDOW, out_dir: Path | None = None,
