@@ -20,11 +20,15 @@ USEFUL_HALF_WIDTH = {
     "steer_dead_time": 0.05, "steer_lag": 0.1, "steer_backlash": math.radians(0.5), "steer_offset": math.radians(0.3),
     "steer_rate_limit": 0.2, "drive_dead_time": 0.1, "drive_lag": 0.15, "yaw_gain": 0.1,
     "understeer_gradient": 0.02, "side_slip": math.radians(0.5), "front_slip_share": 1.0,
+    "steer_servo_dead_time": 0.05, "steer_servo_time_constant": 0.1, "steer_servo_second_time_constant": 0.1,
+    "steer_servo_rate_limit": 0.2, "steer_servo_dead_band": math.radians(0.3), "steer_servo_offset": math.radians(0.3),
 }
 UNITS = {
     "steer_dead_time": "s", "steer_lag": "s", "steer_backlash": "rad", "steer_offset": "rad", "steer_rate_limit": "rad/s",
     "drive_dead_time": "s", "drive_lag": "s", "yaw_gain": "", "understeer_gradient": "s^2/m^2", "side_slip": "rad",
     "side_slip_downhill_azimuth": "rad", "front_slip_share": "",
+    "steer_servo_dead_time": "s", "steer_servo_time_constant": "s", "steer_servo_second_time_constant": "s",
+    "steer_servo_rate_limit": "rad/s", "steer_servo_dead_band": "rad", "steer_servo_offset": "rad",
 }
 DISPLAY = {"rad": ("deg", math.degrees(1.0)), "rad/s": ("deg/s", math.degrees(1.0))}
 # Each fit's parameters, in the order of its estimates.
@@ -33,6 +37,8 @@ FIT_PARAMETERS = {
     "drive": ("drive_dead_time", "drive_lag"),
     "yaw": ("steer_offset", "yaw_gain", "understeer_gradient", "side_slip", "side_slip_downhill_azimuth",
             "front_slip_share"),
+    "steering_servo": ("steer_servo_dead_time", "steer_servo_time_constant", "steer_servo_second_time_constant",
+                       "steer_servo_rate_limit", "steer_servo_dead_band", "steer_servo_offset"),
 }
 
 
@@ -74,10 +80,11 @@ class FitReport:
     modelled: np.ndarray | None = None
     held_out: np.ndarray | None = None
     notes: list[str] = field(default_factory=list)
+    details: dict[str, Any] = field(default_factory=dict)  # more of the fit for identify.json (e.g. both lag orders)
 
     def as_json(self) -> dict[str, Any]:
         return {"nrmse_train": self.nrmse_train, "nrmse_held_out": self.nrmse_held_out, "samples": self.samples,
-                "notes": self.notes}
+                "notes": self.notes, **self.details}
 
 
 def _estimate(name: str, value: float, sigma: float, lower: float = -math.inf, reason_if_wide: str = "",

@@ -26,7 +26,13 @@ def summary_lines(result: Identification) -> list[str]:
         else:
             lines.append(f"{name:28s} {'-':>10s} not identified: {e.reason}")
     for fit in result.fits:
-        if fit.nrmse_held_out is not None:
+        orders = fit.details.get("orders", {})
+        for order, figures in orders.items():  # the angle servo: both lag orders, the chosen one marked
+            if figures["nrmse_held_out"] is not None:
+                chosen = " (chosen)" if order == fit.details.get("order") else ""
+                lines.append(f"{fit.name} servo, {order}-order lag{chosen}: NRMSE {figures['nrmse_held_out']:.4f} on "
+                             f"the held-out blocks ({figures['nrmse_train']:.4f} on the fitted ones)")
+        if fit.nrmse_held_out is not None and not orders:
             lines.append(f"{fit.name} model: NRMSE {fit.nrmse_held_out:.4f} on the held-out blocks "
                          f"({fit.nrmse_train:.4f} on the fitted ones)")
     numbers = result.controller_numbers()
@@ -52,15 +58,23 @@ def profile_text(result: Identification) -> str:
         "# localisation's noise, the slope and the tyres are not (add them from your receiver's and",
         "# field's figures: docs/plant.md).",
     ]
+    angle = result.command_interface == "ackermann"
+    if angle:
+        lines += ["# An angle-commanded steering: its servo (steer_servo_*) follows the angle target; run it with",
+                  "# the ackermann interface: tractor-sil run --realism identified.yaml --command-interface ackermann",
+                  "# (the rate actuator's steer_dead_time and steer_lag are 0 under the servo)."]
     for name, estimate in result.estimates.items():
         if not estimate.identified:
             lines.append(f"# {name}: not identified: {estimate.reason}")
     lines += ["dynamics_node:", "  ros__parameters:"]
+    if angle:
+        lines += ["    steer_dead_time: 0.0  # [s] the servo replaces the rate actuator's dead time and lag",
+                  "    steer_lag: 0.0  # [s]"]
     for name, value in values.items():
         e = result.estimates[name]
         lines.append(f"    {name}: {_yaml_number(value)}  # [{UNITS[name]}] 95 % interval [{e.low:.5g}, {e.high:.5g}]"
                      + (f"; {e.reason}" if e.reason else ""))
-    if not values:
+    if not values and not angle:
         lines[-1] = "  ros__parameters: {}"
     lines += ["controller_node:", "  ros__parameters:"]
     for name, value in numbers.items():

@@ -15,11 +15,16 @@ import numpy as np
 
 from tractor_sil.analyse.identify.drive import fit_drive
 from tractor_sil.analyse.identify.estimates import FIT_PARAMETERS, Estimate, FitReport, _not_identified
-from tractor_sil.analyse.identify.signals import Signals
+from tractor_sil.analyse.identify.servo_fit import fit_servo
+from tractor_sil.analyse.identify.signals import AngleSignals, Signals
 from tractor_sil.analyse.identify.steering import fit_steering
 from tractor_sil.analyse.identify.yaw import fit_yaw
 
 GOOD_NRMSE = 0.05  # the steering and drive models' held-out NRMSE on a good bag stays below this
+# The angle servo's keys (dynamics_node) and the ranges a realism profile takes them in.
+SERVO_RANGES = {"steer_servo_dead_time": (0.0, 2.0), "steer_servo_time_constant": (0.0, 5.0),
+                "steer_servo_second_time_constant": (0.0, 5.0), "steer_servo_rate_limit": (0.0, 20.0),
+                "steer_servo_dead_band": (0.0, 0.1), "steer_servo_offset": (-0.2, 0.2)}
 SERVO_SPEED_LEAD = 0.04  # [s] the speed servo's own share of improved_speed_lead (ImprovedParams' default)
 
 
@@ -33,6 +38,7 @@ class Identification:
     duration_s: float
     wall_time_s: float = 0.0  # reading the bag and fitting
     cpu_time_s: float = 0.0  # the same in CPU time of this process
+    command_interface: str = "float64"  # the interface the identified tractor is to be run with
 
     @property
     def estimates(self) -> dict[str, Estimate]:
@@ -50,6 +56,10 @@ class Identification:
         dead, lag = self.value("steer_dead_time"), self.value("steer_lag")
         if dead is not None and lag is not None:
             out["improved_actuation_delay"] = round(dead + lag, 4)
+        servo = [self.value(name) for name in
+                 ("steer_servo_dead_time", "steer_servo_time_constant", "steer_servo_second_time_constant")]
+        if all(value is not None for value in servo):  # the angle servo's delay: its dead time and both lags
+            out["improved_actuation_delay"] = round(sum(value for value in servo if value is not None), 4)
         drive_dead, drive_lag = self.value("drive_dead_time"), self.value("drive_lag")
         if drive_lag is not None:
             out["improved_speed_lead"] = round((drive_dead or 0.0) + drive_lag + SERVO_SPEED_LEAD, 4)
@@ -63,6 +73,10 @@ class Identification:
             if value is not None:
                 limit = 0.2 if name in ("steer_backlash", "steer_offset") else 2.0
                 out[name] = round(float(min(max(value, -limit if name == "steer_offset" else 0.0), limit)), 5)
+        for name, (low, high) in SERVO_RANGES.items():
+            value = self.value(name)
+            if value is not None:
+                out[name] = round(float(min(max(value, low), high)), 5)
         return out
 
     def doubtful(self, fit: FitReport) -> str | None:
@@ -93,13 +107,27 @@ class Identification:
         }
 
 
-def _guarded(name: str, fit: Callable[[Signals], FitReport], signals: Signals) -> FitReport:
+def _guarded(name: str, fit: Callable[[Any], FitReport], signals: Signals | AngleSignals) -> FitReport:
     """One model's fit; a fit the optimiser cannot do (degenerate data) names its parameters
     as not identified instead of ending the whole identification."""
     try:
         return fit(signals)
     except (ValueError, FloatingPointError, np.linalg.LinAlgError) as exc:
         return FitReport(name, _not_identified(FIT_PARAMETERS[name], f"the {name} fit failed on this bag: {exc}"))
+
+
+def identify_angle_signals(signals: AngleSignals, bag: str = "<signals>") -> Identification:
+    """The angle servo of an angle-commanded steering (:mod:`.servo_fit`), to be run with the
+    ackermann interface."""
+    started = time.perf_counter()
+    fits = [_guarded("steering_servo", fit_servo, signals)]
+    notes = list(signals.notes) + [note for fit in fits for note in fit.notes]
+    notes += [f"the steering servo model leaves NRMSE {fit.nrmse_held_out:.3f} on the held-out blocks (a good bag: "
+              f"below {GOOD_NRMSE:g}): its values are doubtful (docs/real_logs.md)"
+              for fit in fits if (fit.nrmse_held_out or 0.0) > GOOD_NRMSE]
+    result = Identification(bag, fits, notes, signals.duration, command_interface="ackermann")
+    result.wall_time_s = time.perf_counter() - started
+    return result
 
 
 def identify_signals(signals: Signals, bag: str = "<signals>") -> Identification:

@@ -42,3 +42,25 @@ class Signals:
     @property
     def duration(self) -> float:
         return float(max(self.joint_t[-1], self.cmd_t[-1]) - min(self.joint_t[0], self.cmd_t[0]))
+
+
+@dataclass
+class AngleSignals:
+    """What a bag of an angle-commanded steering says (``/tractor/cmd/ackermann``), as arrays on
+    the bag's clock [s from its first command]: the target angle, the measured one, and the
+    engaged spans the servo is fitted on."""
+
+    target_t: np.ndarray
+    target: np.ndarray  # commanded steering angle [rad], positive left
+    target_cap: np.ndarray  # each command's steering_angle_velocity [rad/s]; 0: none
+    joint_t: np.ndarray
+    steer_angle: np.ndarray  # measured [rad]
+    segments: list[tuple[float, float]]  # the engaged spans [s]
+    plant_servo: Servo | None = None  # this project's dynamic plant: its PI velocity servo
+    plant_rate: float = float("inf")  # [rad/s] the plant's own rate limit, where known
+    kind: str = "angle"  # angle | curvature (converted to angles with the wheelbase)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def duration(self) -> float:
+        return float(max(self.joint_t[-1], self.target_t[-1]) - min(self.joint_t[0], self.target_t[0]))

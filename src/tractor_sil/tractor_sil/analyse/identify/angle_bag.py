@@ -1,0 +1,154 @@
+"""A rosbag2 bag of an angle-commanded steering read into :class:`AngleSignals`: the target angle
+of ``/tractor/cmd/ackermann`` (an imported log's curvature already an angle, its identity
+says so), the measured angle of ``/tractor/joint_states`` (the steering joint alone: a log may
+have no wheel speed) and the engaged spans of ``/tractor/engaged`` (the whole bag without it).
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from tractor_common.errors import BagError
+from tractor_sil.analyse.identify.signals import AngleSignals, Servo
+
+MIN_SAMPLES = 10
+
+
+def is_angle_bag(bag: Path) -> bool:
+    """Whether ``bag``'s steering is commanded with an angle: it has ``/tractor/cmd/ackermann`` and
+    either no rate command or a simulated tractor that obeyed the angle (its dynamics node's
+    ``command_interface`` ackermann; the controller publishes both forms then)."""
+    from tractor_common.messages import MessageError, parameters_from_msg
+    from tractor_common.topics import TOPIC_BY_KEY
+    from tractor_sil.record.bag import read_bag
+    from tractor_sil.record.identity import bag_identity, resolve_bag
+
+    bag = resolve_bag(bag)
+    names = {key: TOPIC_BY_KEY[key].name for key in ("cmd_ackermann", "cmd_steer", "parameters", "command_log")}
+    opened = read_bag(bag, [names["parameters"]])
+    if names["cmd_ackermann"] not in opened.topic_types:
+        return False
+    if names["cmd_steer"] not in opened.topic_types and names["command_log"] not in opened.topic_types:
+        return True
+    documents: dict[str, dict[str, Any]] = {}
+    for message in opened.messages:
+        try:
+            document = parameters_from_msg(message.message)
+            documents.setdefault(document["node"], document)
+        except (MessageError, ValueError, TypeError, AttributeError, KeyError):
+            continue
+    dynamics = bag_identity(documents, opened.custom_data, bag).parameters.get("dynamics_node", {})
+    return str(dynamics.get("command_interface", "")) == "ackermann"
+
+
+def angle_signals_from_bag(bag: Path) -> AngleSignals:
+    """The aligned signals of ``bag``; :class:`BagError` naming the topic if one is missing."""
+    from tractor_common.messages import (
+        MessageError,
+        ackermann_from_msg,
+        joint_names,
+        parameters_from_msg,
+        stamp_from_msg,
+    )
+    from tractor_common.topics import TOPIC_BY_KEY
+    from tractor_sil.record.bag import read_bag
+    from tractor_sil.record.identity import bag_identity, resolve_bag
+
+    bag = resolve_bag(bag)
+    names = {key: TOPIC_BY_KEY[key].name for key in ("cmd_ackermann", "joint_states", "engaged", "parameters")}
+    opened = read_bag(bag, names.values())
+    for key, what in (("cmd_ackermann", "the commanded steering angles"), ("joint_states", "the measured steering angle")):
+        if names[key] not in opened.topic_types:
+            raise BagError(f"{bag}: topic {names[key]} is missing; identify needs it ({what})")
+    targets: list[tuple[int, float, float]] = []
+    joint_messages: list[Any] = []
+    engaged: list[tuple[int, bool]] = []
+    documents: dict[str, dict[str, Any]] = {}
+    malformed = 0
+    for message in opened.messages:
+        topic, msg = message.topic, message.message
+        try:
+            if topic == names["cmd_ackermann"]:
+                command = ackermann_from_msg(msg)
+                stamp = command.stamp_ns or message.log_time_ns  # an unstamped command: when it was recorded
+                targets.append((stamp, command.steering_angle, abs(command.steering_angle_velocity)))
+            elif topic == names["joint_states"]:
+                joint_messages.append(msg)
+            elif topic == names["engaged"]:
+                engaged.append((message.log_time_ns, bool(msg.data)))
+            elif topic == names["parameters"]:
+                document = parameters_from_msg(msg)
+                documents.setdefault(document["node"], document)
+        except (MessageError, AttributeError, TypeError, ValueError):
+            malformed += 1
+    steering_joint = joint_names(documents.get("controller_node", {}).get("parameters", {}))[0]
+    joints: list[tuple[int, float]] = []
+    for msg in joint_messages:
+        try:
+            i = list(msg.name).index(steering_joint)
+            joints.append((stamp_from_msg(msg.header.stamp), float(list(msg.position)[i])))
+        except (MessageError, AttributeError, TypeError, ValueError, IndexError):
+            malformed += 1
+    for key, rows in (("cmd_ackermann", targets), ("joint_states", joints)):
+        if len(rows) < MIN_SAMPLES:
+            raise BagError(f"{bag}: topic {names[key]} has {len(rows)} messages with the "
+                           f"{'steering angle' if key == 'cmd_ackermann' else steering_joint + ' joint'}; "
+                           f"identify needs at least {MIN_SAMPLES}")
+    notes = list(opened.notes)
+    if malformed:
+        notes.append(f"{malformed} messages could not be read and were left out")
+    identity = bag_identity(documents, opened.custom_data, bag)
+    imported = documents.get("log_import", {})
+    said = {**imported.get("parameters", {}), **imported}  # the import's identity, at its top or in its parameters
+    kind = str(said.get("steering_command_kind", "angle"))
+    if kind == "curvature":
+        notes.append("the log's steering command is a curvature, turned into angles with the wheelbase "
+                     f"{said.get('wheelbase', '?')} m by import-log")
+    dynamics = identity.parameters.get("dynamics_node")
+    plant, plant_rate = None, math.inf
+    if dynamics is not None:  # this project's simulated tractor: its plant's velocity servo and limit
+        from tractor_sil.config.parameters import load_parameters
+
+        values = {**load_parameters(None)["dynamics_node"], **dynamics}
+        if str(values.get("model", "dynamic")) == "dynamic":
+            plant = Servo(float(values["servo_k_sigma"]), float(values["servo_ki_sigma"]))
+        plant_rate = float(values["max_steer_rate"])
+    targets.sort(key=lambda row: row[0])
+    joints.sort(key=lambda row: row[0])
+    t0 = targets[0][0]
+    c, j = np.asarray(targets, dtype=float), np.asarray(joints, dtype=float)
+    target_t = (np.asarray([row[0] for row in targets], dtype=np.int64) - t0) / 1e9
+    joint_t = (np.asarray([row[0] for row in joints], dtype=np.int64) - t0) / 1e9
+    segments = engaged_spans(engaged, t0, float(min(target_t[0], joint_t[0])), float(max(target_t[-1], joint_t[-1])))
+    if not engaged:
+        notes.append(f"the bag has no {names['engaged']}: the servo is fitted on all of it")
+    elif not segments:
+        raise BagError(f"{bag}: topic {names['engaged']} says the steering was never engaged; identify fits the servo "
+                       "on the engaged spans")
+    else:
+        notes.append(f"the servo is fitted on {len(segments)} engaged span(s), "
+                     f"{sum(end - start for start, end in segments):.1f} s in all")
+    return AngleSignals(target_t, c[:, 1], c[:, 2], joint_t, j[:, 1], segments, plant, plant_rate, kind, notes)
+
+
+def engaged_spans(engaged: list[tuple[int, bool]], t0_ns: int, start: float, end: float) -> list[tuple[float, float]]:
+    """The spans [s from ``t0_ns``] in which the last engaged state said True; the whole of
+    ``start``-``end`` without any state."""
+    if not engaged:
+        return [(start, end)]
+    spans, since = [], None
+    for stamp, state in sorted(engaged):
+        t = (stamp - t0_ns) / 1e9
+        if state and since is None:
+            since = max(t, start)
+        elif not state and since is not None:
+            if t > since:
+                spans.append((since, t))
+            since = None
+    if since is not None and end > since:
+        spans.append((since, end))
+    return spans

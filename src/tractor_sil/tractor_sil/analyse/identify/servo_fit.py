@@ -1,0 +1,238 @@
+"""The angle servo's fit (output error on the measured angle, :mod:`.servo`'s model simulated at
+the log's sample period from the held target, on the engaged spans only): dead time, the lag of
+first and of second order (both fitted; the held-out NRMSE chooses, both reported), rate limit,
+dead band and offset, with the intervals of :mod:`.fitting` and the reasons of what the log
+cannot tell: a rate limit the command never asked for, a dead band it never dwelt within.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+
+from tractor_sil.analyse.identify.estimates import FIT_PARAMETERS, Estimate, FitReport, _estimate, _not_identified
+from tractor_sil.analyse.identify.fitting import _Fit, _least_squares
+from tractor_sil.analyse.identify.models import hold_out_mask, nrmse
+from tractor_sil.analyse.identify.servo import AngleServo, held, servo_angle
+from tractor_sil.analyse.identify.signals import AngleSignals
+
+MIN_TRAVEL = math.radians(2.0)  # [rad] the least commanded travel that shows a servo
+SETTLE_SKIP = 0.2  # [s] each span's first samples are not scored (the servo's state there is unknown)
+RATE_WINDOW = 0.1  # [s] the measured angle's fastest motion is taken over this window
+MIN_LIMITED_TIME = 0.1  # [s] the fitted limit must have cut what the servo asked for this long to be identified
+MIN_LIMITED_RATE = 0.02  # [rad/s] the slowest rate limit looked for
+SETTLED_HOLDS = 2  # the dead band needs the servo to settle this often, from each side
+CHOICE_MARGIN = 0.01  # the second order is chosen only if it lowers the held-out NRMSE by this share
+SECOND_ORDER_STARTS = (0.0, 0.5, 0.9)  # shares of the first order's dead time a second order's starts move to its lags
+NAMES = FIT_PARAMETERS["steering_servo"]
+
+
+@dataclass
+class _Spans:
+    """The engaged spans on the log's sample grid: the held target and cap on each span's grid,
+    and where the measured samples fall on it."""
+
+    h: float
+    grids: list[tuple[np.ndarray, np.ndarray, np.ndarray | None, float]]  # grid t, held target, cap, phi0
+    samples: list[np.ndarray]  # indices into joint_t of each span's samples
+    scored: np.ndarray  # mask over the concatenated samples
+
+    @property
+    def index(self) -> np.ndarray:
+        return np.concatenate(self.samples)
+
+
+def _spans(signals: AngleSignals) -> _Spans:
+    t, phi = signals.joint_t, signals.steer_angle
+    h = float(np.median(np.diff(t)))
+    grids, samples, scored = [], [], []
+    capped = bool(np.any(signals.target_cap > 0.0))
+    for start, end in signals.segments:
+        inside = np.flatnonzero((t >= start) & (t <= end))
+        if inside.size < 10:
+            continue
+        t0 = float(t[inside[0]])
+        grid = t0 + h * np.arange(int(math.ceil((float(t[inside[-1]]) - t0) / h)) + 2)
+        early = t[inside] < t0 + SETTLE_SKIP
+        phi0 = float(np.median(phi[inside[early]])) if early.any() else float(phi[inside[0]])
+        grids.append((grid, held(signals.target_t, signals.target, grid),
+                      held(signals.target_t, signals.target_cap, grid) if capped else None, phi0))
+        samples.append(inside)
+        scored.append(~early)
+    if not grids:
+        raise ValueError("no engaged span holds 10 measured angles")
+    return _Spans(h, grids, samples, np.concatenate(scored))
+
+
+def simulate(signals: AngleSignals, spans: _Spans, servo: AngleServo) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
+    """The modelled angle at the measured samples of every span, the rate asked there before the
+    limit, and each span's grid of asked rates."""
+    angles, asked, grid_asked = [], [], []
+    for (grid, u, cap, phi0), inside in zip(spans.grids, spans.samples):
+        phi, wanted = servo_angle(u, servo, spans.h, phi0, cap, signals.plant_servo, signals.plant_rate)
+        at = signals.joint_t[inside]
+        angles.append(np.interp(at, grid, phi))
+        asked.append(np.interp(at, grid, wanted))
+        grid_asked.append(wanted)
+    return np.concatenate(angles), np.concatenate(asked), grid_asked
+
+
+def _servo_of(x: np.ndarray, second: bool) -> AngleServo:
+    if second:
+        return AngleServo(x[0], x[1], x[2], x[3], x[4], x[5])
+    return AngleServo(x[0], x[1], 0.0, x[2], x[3], x[4])
+
+
+def _fastest_rate(t: np.ndarray, angle: np.ndarray, where: np.ndarray, h: float) -> float:
+    """The angle's fastest motion over RATE_WINDOW on the samples ``where`` [rad/s]."""
+    window = max(1, round(RATE_WINDOW / h))
+    if angle.size <= window:
+        return 0.0
+    moved = np.abs(angle[window:] - angle[:-window]) / np.maximum(t[window:] - t[:-window], 1e-9)
+    use = where[window:] & where[:-window]
+    return float(moved[use].max()) if use.any() else 0.0
+
+
+def _settled_holds(spans: _Spans, settle: float) -> tuple[int, int]:
+    """How often the held target stood still for ``settle`` s and more after rising, and after
+    falling: each such hold lets the servo come to rest within its dead band, from that side."""
+    rising = falling = 0
+    for grid, u, _, _ in spans.grids:
+        changes = np.flatnonzero(np.diff(u) != 0.0) + 1
+        ends = np.append(changes[1:], u.size - 1)
+        for start, end in zip(changes, ends):
+            if grid[end] - grid[start] >= settle:
+                if u[start] > u[start - 1]:
+                    rising += 1
+                else:
+                    falling += 1
+    return rising, falling
+
+
+def _fit_order(signals: AngleSignals, spans: _Spans, second: bool, start: AngleServo) -> tuple[_Fit, np.ndarray]:
+    """One order's least squares on the scored, not held-out samples; the fit and the held-out mask."""
+    measured = signals.steer_angle[spans.index]
+    held_out = hold_out_mask(signals.joint_t[spans.index])
+    train = spans.scored & ~held_out
+    top_rate = signals.plant_rate if math.isfinite(signals.plant_rate) else 20.0
+    if second:
+        x0 = (start.dead_time, start.time_constant, max(start.second_time_constant, 0.02), start.rate_limit,
+              start.dead_band, start.offset)
+        bounds = ((0.0, 0.0, 0.0, MIN_LIMITED_RATE, 0.0, -0.2), (2.0, 5.0, 5.0, top_rate, 0.1, 0.2))
+        scale = (0.05, 0.1, 0.05, 0.05, 0.002, 0.002)
+        steps = (1e-3, 1e-3, 1e-3, 1e-3, 1e-1, 1e-3)
+    else:
+        x0 = (start.dead_time, start.time_constant, start.rate_limit, start.dead_band, start.offset)
+        bounds = ((0.0, 0.0, MIN_LIMITED_RATE, 0.0, -0.2), (2.0, 5.0, top_rate, 0.1, 0.2))
+        scale = (0.05, 0.1, 0.05, 0.002, 0.002)
+        steps = (1e-3, 1e-3, 1e-3, 1e-1, 1e-3)
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        return (simulate(signals, spans, _servo_of(x, second))[0] - measured)[train]
+
+    return _least_squares(residuals, x0, bounds, scale, diff_step=steps), held_out
+
+
+def _second_order(signals: AngleSignals, spans: _Spans, first: AngleServo) -> _Fit:
+    """The second order's fit, from starts that share the first order's delay (dead time plus
+    lag, which both orders see) out differently between the dead time and the two lags: a first
+    order fitted to a second-order servo trades its second lag for dead time, and a start from
+    it alone can stay in that valley."""
+    best, best_cost = None, math.inf
+    measured = signals.steer_angle[spans.index]
+    train = spans.scored & ~hold_out_mask(signals.joint_t[spans.index])
+    for share in SECOND_ORDER_STARTS:
+        moved = share * first.dead_time
+        start = AngleServo(first.dead_time - moved, first.time_constant + 0.5 * moved, max(0.5 * moved, 0.02),
+                           first.rate_limit, first.dead_band, first.offset)
+        fit, _ = _fit_order(signals, spans, True, start)
+        cost = float(np.sum((simulate(signals, spans, _servo_of(fit.x, True))[0] - measured)[train] ** 2))
+        if cost < best_cost:
+            best, best_cost = fit, cost
+    assert best is not None
+    return best
+
+
+def _order_report(signals: AngleSignals, spans: _Spans, fit: _Fit, held_out: np.ndarray,
+                  second: bool) -> tuple[FitReport, dict[str, Any]]:
+    """One order's estimates (the rules of what the log cannot tell applied) and its quality."""
+    servo = _servo_of(fit.x, second)
+    measured, t = signals.steer_angle[spans.index], signals.joint_t[spans.index]
+    modelled, asked, grid_asked = simulate(signals, spans, servo)
+    i = {"dead": 0, "tau1": 1, "tau2": 2, "rate": 2 + second, "band": 3 + second, "offset": 4 + second}
+    estimates = {
+        "steer_servo_dead_time": _estimate("steer_servo_dead_time", fit.x[0], fit.sigma[0], 0.0, upper=fit.upper_of(0)),
+        "steer_servo_time_constant": _estimate("steer_servo_time_constant", fit.x[1], fit.sigma[1], 0.0,
+                                               upper=fit.upper_of(1)),
+        "steer_servo_second_time_constant": (
+            _estimate("steer_servo_second_time_constant", fit.x[2], fit.sigma[2], 0.0, upper=fit.upper_of(2))
+            if second else Estimate("steer_servo_second_time_constant", 0.0, 0.0, 0.0, reason="first order")),
+        "steer_servo_offset": _estimate("steer_servo_offset", fit.x[i["offset"]], fit.sigma[i["offset"]]),
+    }
+    # The rate limit shows only where the servo asked for more than it: the fitted limit must
+    # have cut what was asked for MIN_LIMITED_TIME (else it is only bounded from below).
+    limit = servo.rate_limit
+    cut = sum(float(np.sum(np.abs(a) > limit * (1.0 + 1e-6))) for a in grid_asked) * spans.h
+    fastest = _fastest_rate(t, measured, spans.scored, spans.h)
+    most = max(float(np.abs(a).max()) for a in grid_asked)
+    if cut >= MIN_LIMITED_TIME:
+        estimates["steer_servo_rate_limit"] = _estimate("steer_servo_rate_limit", limit, fit.sigma[i["rate"]], 0.0)
+    else:
+        estimates["steer_servo_rate_limit"] = Estimate("steer_servo_rate_limit", None, reason=(
+            f"never reached: the command asked the servo for at most {min(most, limit):.3g} rad/s and it followed (the "
+            f"angle moved at up to {fastest:.3g} rad/s over {RATE_WINDOW:g} s), so the limit is at least that: command a "
+            "step larger than the rate limit times the lag"))
+    # The dead band shows where the servo comes to rest: the target held still long enough to
+    # settle, from both sides (one side alone cannot tell it from the offset).
+    settle = servo.dead_time + 5.0 * (servo.time_constant + servo.second_time_constant) + 0.5
+    rising, falling = _settled_holds(spans, settle)
+    band = i["band"]
+    if min(rising, falling) < SETTLED_HOLDS:
+        estimates["steer_servo_dead_band"] = Estimate("steer_servo_dead_band", None, reason=(
+            f"the command never dwelt within it: it stood still for {settle:.2g} s (the servo's settling) "
+            f"{rising} times after rising and {falling} after falling, needs {SETTLED_HOLDS} of each"))
+    else:
+        estimates["steer_servo_dead_band"] = _estimate("steer_servo_dead_band", fit.x[band], fit.sigma[band], 0.0,
+                                                       upper=fit.upper_of(band))
+    report = FitReport("steering", [estimates[name] for name in NAMES], samples=int((spans.scored & ~held_out).sum()),
+                       t=t, measured=measured, modelled=modelled, held_out=held_out & spans.scored)
+    report.nrmse_train = nrmse(measured, modelled, spans.scored & ~held_out)
+    report.nrmse_held_out = nrmse(measured, modelled, spans.scored & held_out)
+    summary = {"nrmse_held_out": report.nrmse_held_out, "nrmse_train": report.nrmse_train,
+               "values": {name: e.value for name, e in estimates.items()}}
+    del asked
+    return report, summary
+
+
+def fit_servo(signals: AngleSignals) -> FitReport:
+    """The servo of an angle-commanded steering: both lag orders fitted, the one with the lower
+    held-out NRMSE reported (the other's figures in its notes and identify.json)."""
+    spans = _spans(signals)
+    travel = sum(float(np.sum(np.abs(np.diff(u)))) for _, u, _, _ in spans.grids)
+    if travel < MIN_TRAVEL:
+        return FitReport("steering", _not_identified(NAMES, (
+            f"the commanded angle hardly moved on the engaged spans (travel {math.degrees(travel):.2f} deg): "
+            "command steps and a sweep of the angle (docs/real_logs.md)")))
+    measured = signals.steer_angle[spans.index]
+    fastest = _fastest_rate(signals.joint_t[spans.index], measured, spans.scored, spans.h)
+    start = AngleServo(0.05, 0.15, 0.0, max(fastest, 2.0 * MIN_LIMITED_RATE), 0.0005, 0.0)
+    first_fit, held_out = _fit_order(signals, spans, False, start)
+    first, first_summary = _order_report(signals, spans, first_fit, held_out, False)
+    second_fit = _second_order(signals, spans, _servo_of(first_fit.x, False))
+    second, second_summary = _order_report(signals, spans, second_fit, held_out, True)
+    a, b = first.nrmse_held_out, second.nrmse_held_out
+    chosen, other = (second, "first") if (a is not None and b is not None and b < a * (1.0 - CHOICE_MARGIN)) else (first, "second")
+    order = "second" if chosen is second else "first"
+    chosen.notes.append(
+        f"steering servo: {order}-order lag chosen (held-out NRMSE {_shown(a)} first order, {_shown(b)} second order); "
+        f"the {other} order's values are in identify.json")
+    chosen.details = {"order": order, "orders": {"first": first_summary, "second": second_summary},
+                      "sample_period_s": spans.h, "spans": len(spans.grids)}
+    return chosen
+
+
+def _shown(value: float | None) -> str:
+    return "-" if value is None else f"{value:.4f}"
