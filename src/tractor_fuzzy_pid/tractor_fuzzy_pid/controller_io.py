@@ -84,12 +84,18 @@ def driver_command(logic: ControllerLogic, record: CommandRecord, interface: str
     """(topic key, sample) of the command in a driver's form (``command_interface``), published
     after the two Float64 commands; ``None`` for ``float64``. The steering-angle target is the
     rate command integrated over one control period from the latest measured angle;
-    ``creep_speed`` is the twist's ``twist_creep_speed``."""
+    ``creep_speed`` is the twist's ``twist_creep_speed``. An excitation programme sends the angle its
+    rates ask for (open loop from the angle at its start, at the servo's own rate: the
+    identification of an angle servo needs the targets the programme planned, not a loop's)."""
     if interface in ("float64", "isobus"):  # isobus: the guidance bridge takes the Float64 commands
         return None
     config = logic.config.improved  # the shared tractor geometry (wheelbase, limits)
     measured = logic.joints.steer_angle if logic.joints is not None else 0.0
     period = 1.0 / logic.config.control_rate
+    planned = getattr(logic.tracker, "planned_angle", None)
+    if interface == "ackermann" and planned is not None:  # an excitation programme: its angles, open loop
+        angle = min(max(planned, -config.max_steer_angle), config.max_steer_angle)
+        return "cmd_ackermann", AckermannCommand(record.stamp_ns, float(record.command.drive), angle, 0.0)
     if interface == "ackermann":
         return "cmd_ackermann", ackermann_command(record.stamp_ns, record.command, measured, period, config.max_steer_angle)
     if interface == "twist":

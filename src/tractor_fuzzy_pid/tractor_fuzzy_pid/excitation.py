@@ -312,11 +312,22 @@ class ExcitationTracker:
         self.programme = programme
         self.reset()
         self._start: tuple[float, float, float, float] | None = None  # stamp [s], x, y, yaw
+        self._anchor = 0.0  # [rad] the measured steering angle at the start
         self.ended = ""  # why the programme ended ("" while it plays)
+        self._angles = programme.planned_angles()
+        self.planned_angle: float | None = None  # [rad] the angle the programme asks for now (None: not started)
 
     @property
     def duration(self) -> float:
         return self.programme.duration
+
+    def _planned(self, t: float) -> float:
+        """The steering angle planned ``t`` s into the programme [rad] (relative to the start's;
+        the end's after it): its rates integrated from the planned angles of its pieces."""
+        p = self.programme
+        t = min(max(t, 0.0), p.duration)
+        i = max(bisect.bisect_right(p.times, t) - 1, 0)
+        return self._angles[i] + p.rates[i] * (t - p.times[i])
 
     def reset(self) -> None:
         """A stale input stops the tractor (the logic sends zeros); the programme's clock runs on."""
@@ -327,10 +338,14 @@ class ExcitationTracker:
     def step(self, state: VehicleState, ref: Reference, dt: float) -> TrackerOutput:
         if self._start is None:
             self._start = (state.stamp, state.x, state.y, state.yaw)
+            self._anchor = state.steer_angle
         t0, x0, y0, yaw0 = self._start
         t = state.stamp - t0
         values: dict[str, float] = {"programme_time": t}
         if not self.ended:
+            # The angle the rates ask for, open loop from the start's angle: the target an angle
+            # interface sends (controller_io.driver_command), held where the programme ends.
+            self.planned_angle = self._anchor + self._planned(t)
             drive, steer, segment = self.programme.command(t)
             # The area check looks ahead by the distance the tractor needs to stop.
             reach = abs(state.speed) * self.programme.stop_time

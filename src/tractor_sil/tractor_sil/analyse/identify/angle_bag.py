@@ -50,6 +50,7 @@ def angle_signals_from_bag(bag: Path) -> AngleSignals:
     from tractor_common.messages import (
         MessageError,
         ackermann_from_msg,
+        command_record_from_msg,
         joint_names,
         parameters_from_msg,
         stamp_from_msg,
@@ -59,12 +60,14 @@ def angle_signals_from_bag(bag: Path) -> AngleSignals:
     from tractor_sil.record.identity import bag_identity, resolve_bag
 
     bag = resolve_bag(bag)
-    names = {key: TOPIC_BY_KEY[key].name for key in ("cmd_ackermann", "joint_states", "engaged", "parameters")}
+    names = {key: TOPIC_BY_KEY[key].name
+             for key in ("cmd_ackermann", "joint_states", "engaged", "parameters", "command_log")}
     opened = read_bag(bag, names.values())
     for key, what in (("cmd_ackermann", "the commanded steering angles"), ("joint_states", "the measured steering angle")):
         if names[key] not in opened.topic_types:
             raise BagError(f"{bag}: topic {names[key]} is missing; identify needs it ({what})")
     targets: list[tuple[int, float, float]] = []
+    sent: dict[int, int] = {}  # the command log's: the odometry stamp answered -> when the command was sent
     joint_messages: list[Any] = []
     engaged: list[tuple[int, bool]] = []
     documents: dict[str, dict[str, Any]] = {}
@@ -76,6 +79,10 @@ def angle_signals_from_bag(bag: Path) -> AngleSignals:
                 command = ackermann_from_msg(msg)
                 stamp = command.stamp_ns or message.log_time_ns  # an unstamped command: when it was recorded
                 targets.append((stamp, command.steering_angle, abs(command.steering_angle_velocity)))
+            elif topic == names["command_log"]:
+                record = command_record_from_msg(msg)
+                if record.source == "odometry":
+                    sent[record.odom_stamp_ns] = record.receive_ns
             elif topic == names["joint_states"]:
                 joint_messages.append(msg)
             elif topic == names["engaged"]:
@@ -85,6 +92,9 @@ def angle_signals_from_bag(bag: Path) -> AngleSignals:
                 documents.setdefault(document["node"], document)
         except (MessageError, AttributeError, TypeError, ValueError):
             malformed += 1
+    notes: list[str] = []
+    if sent:
+        targets = on_send_clock(targets, sent, notes)
     steering_joint = joint_names(documents.get("controller_node", {}).get("parameters", {}))[0]
     joints: list[tuple[int, float]] = []
     for msg in joint_messages:
@@ -98,7 +108,7 @@ def angle_signals_from_bag(bag: Path) -> AngleSignals:
             raise BagError(f"{bag}: topic {names[key]} has {len(rows)} messages with the "
                            f"{'steering angle' if key == 'cmd_ackermann' else steering_joint + ' joint'}; "
                            f"identify needs at least {MIN_SAMPLES}")
-    notes = list(opened.notes)
+    notes = list(opened.notes) + notes
     if malformed:
         notes.append(f"{malformed} messages could not be read and were left out")
     identity = bag_identity(documents, opened.custom_data, bag)
@@ -133,6 +143,19 @@ def angle_signals_from_bag(bag: Path) -> AngleSignals:
         notes.append(f"the servo is fitted on {len(segments)} engaged span(s), "
                      f"{sum(end - start for start, end in segments):.1f} s in all")
     return AngleSignals(target_t, c[:, 1], c[:, 2], joint_t, j[:, 1], segments, plant, plant_rate, kind, notes)
+
+
+def on_send_clock(targets: list[tuple[int, float, float]], sent: dict[int, int],
+                  notes: list[str]) -> list[tuple[int, float, float]]:
+    """The targets at the instants they were sent. This project's controller stamps a command with
+    the odometry it answers, which a localisation's latency delivered later: the command log
+    says when each was computed and sent (the servo's dead time counts from then)."""
+    moved = [(sent.get(stamp, stamp), angle, cap) for stamp, angle, cap in targets]
+    found = sum(stamp in sent for stamp, _, _ in targets)
+    if found < len(targets):
+        notes.append(f"{len(targets) - found} of {len(targets)} steering targets are not in the command log: "
+                     "taken at their stamps")
+    return moved
 
 
 def engaged_spans(engaged: list[tuple[int, bool]], t0_ns: int, start: float, end: float) -> list[tuple[float, float]]:

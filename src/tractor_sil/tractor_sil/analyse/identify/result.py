@@ -23,7 +23,7 @@ from tractor_sil.analyse.identify.yaw import fit_yaw
 GOOD_NRMSE = 0.05  # the steering and drive models' held-out NRMSE on a good bag stays below this
 # The angle servo's keys (dynamics_node) and the ranges a realism profile takes them in.
 SERVO_RANGES = {"steer_servo_dead_time": (0.0, 2.0), "steer_servo_time_constant": (0.0, 5.0),
-                "steer_servo_second_time_constant": (0.0, 5.0), "steer_servo_rate_limit": (0.0, 20.0),
+                "steer_servo_second_time_constant": (0.0, 5.0), "steer_servo_rate_limit": (0.0, 10.0),
                 "steer_servo_dead_band": (0.0, 0.1), "steer_servo_offset": (-0.2, 0.2)}
 SERVO_SPEED_LEAD = 0.04  # [s] the speed servo's own share of improved_speed_lead (ImprovedParams' default)
 

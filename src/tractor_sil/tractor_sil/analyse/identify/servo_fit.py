@@ -24,6 +24,7 @@ SETTLE_SKIP = 0.2  # [s] each span's first samples are not scored (the servo's s
 RATE_WINDOW = 0.1  # [s] the measured angle's fastest motion is taken over this window
 MIN_LIMITED_TIME = 0.1  # [s] the fitted limit must have cut what the servo asked for this long to be identified
 MIN_LIMITED_RATE = 0.02  # [rad/s] the slowest rate limit looked for
+SETTLE_LAGS, SETTLE_MARGIN = 4.0, 0.25  # a servo settles in its dead time, 4 lags (2 % left) and this [s]
 SETTLED_HOLDS = 2  # the dead band needs the servo to settle this often, from each side
 CHOICE_MARGIN = 0.01  # the second order is chosen only if it lowers the held-out NRMSE by this share
 SECOND_ORDER_STARTS = (0.0, 0.5, 0.9)  # shares of the first order's dead time a second order's starts move to its lags
@@ -54,7 +55,12 @@ def _spans(signals: AngleSignals) -> _Spans:
         inside = np.flatnonzero((t >= start) & (t <= end))
         if inside.size < 10:
             continue
+        # The grid in phase with the commands (a target takes effect at the step it is sent in),
+        # from the span's first measured sample on; the model is interpolated to the samples.
         t0 = float(t[inside[0]])
+        first = int(np.searchsorted(signals.target_t, t0 - h))
+        if first < signals.target_t.size:
+            t0 -= (t0 - float(signals.target_t[first])) % h
         grid = t0 + h * np.arange(int(math.ceil((float(t[inside[-1]]) - t0) / h)) + 2)
         early = t[inside] < t0 + SETTLE_SKIP
         phi0 = float(np.median(phi[inside[early]])) if early.any() else float(phi[inside[0]])
@@ -161,7 +167,7 @@ def _order_report(signals: AngleSignals, spans: _Spans, fit: _Fit, held_out: np.
     """One order's estimates (the rules of what the log cannot tell applied) and its quality."""
     servo = _servo_of(fit.x, second)
     measured, t = signals.steer_angle[spans.index], signals.joint_t[spans.index]
-    modelled, asked, grid_asked = simulate(signals, spans, servo)
+    modelled, _, grid_asked = simulate(signals, spans, servo)
     i = {"dead": 0, "tau1": 1, "tau2": 2, "rate": 2 + second, "band": 3 + second, "offset": 4 + second}
     estimates = {
         "steer_servo_dead_time": _estimate("steer_servo_dead_time", fit.x[0], fit.sigma[0], 0.0, upper=fit.upper_of(0)),
@@ -187,7 +193,7 @@ def _order_report(signals: AngleSignals, spans: _Spans, fit: _Fit, held_out: np.
             "step larger than the rate limit times the lag"))
     # The dead band shows where the servo comes to rest: the target held still long enough to
     # settle, from both sides (one side alone cannot tell it from the offset).
-    settle = servo.dead_time + 5.0 * (servo.time_constant + servo.second_time_constant) + 0.5
+    settle = servo.dead_time + SETTLE_LAGS * (servo.time_constant + servo.second_time_constant) + SETTLE_MARGIN
     rising, falling = _settled_holds(spans, settle)
     band = i["band"]
     if min(rising, falling) < SETTLED_HOLDS:
@@ -203,7 +209,6 @@ def _order_report(signals: AngleSignals, spans: _Spans, fit: _Fit, held_out: np.
     report.nrmse_held_out = nrmse(measured, modelled, spans.scored & held_out)
     summary = {"nrmse_held_out": report.nrmse_held_out, "nrmse_train": report.nrmse_train,
                "values": {name: e.value for name, e in estimates.items()}}
-    del asked
     return report, summary
 
 

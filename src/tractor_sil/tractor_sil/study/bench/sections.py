@@ -25,6 +25,7 @@ from tractor_sil.study.bench.full_field import full_field_markdown, full_field_s
 from tractor_sil.study.bench.identification import identify_page, identify_section, identify_targets
 from tractor_sil.study.bench.interfaces import interface_targets, interfaces_markdown, interfaces_section
 from tractor_sil.study.bench.realism import realism_markdown, realism_section, realism_targets
+from tractor_sil.study.bench.servo_identification import servo_markdown, servo_section, servo_targets
 from tractor_sil.study.bench.speed import speed_markdown, speed_section, speed_targets
 
 
@@ -44,6 +45,7 @@ SECTIONS = (
     Section("speed", speed_section, speed_targets, speed_markdown),
     Section("fields", field_section, partial(field_targets, target=Target), field_page),
     Section("full_field", full_field_section, full_field_targets, full_field_markdown),
+    Section("servo_identify", servo_section, servo_targets, servo_markdown),
 )
 TARGET_ORDER = ("accuracy", "speed", "realism", "command_interfaces", "fields", "identify")
 PAGE_ORDER = ("accuracy", "realism", "command_interfaces", "speed", "fields", "identify")
