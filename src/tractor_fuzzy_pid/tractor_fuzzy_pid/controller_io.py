@@ -102,7 +102,8 @@ def driver_command(logic: ControllerLogic, record: CommandRecord, interface: str
     planned = getattr(logic.tracker, "planned_angle", None)
     if interface == "ackermann" and planned is not None:  # an excitation programme: its angles, open loop
         angle = min(max(planned, -config.max_steer_angle), config.max_steer_angle)
-        return "cmd_ackermann", AckermannCommand(record.stamp_ns, float(record.command.drive), angle, 0.0)
+        # stamped when it is sent: the programme's target, not an answer to the odometry's instant
+        return "cmd_ackermann", AckermannCommand(record.receive_ns, float(record.command.drive), angle, 0.0)
     if interface == "ackermann":
         return "cmd_ackermann", ackermann_command(record.stamp_ns, record.command, measured if base is None else base,
                                                   period, config.max_steer_angle)

@@ -93,7 +93,8 @@ def angle_signals_from_bag(bag: Path) -> AngleSignals:
         except (MessageError, AttributeError, TypeError, ValueError):
             malformed += 1
     notes: list[str] = []
-    if sent:
+    mode = documents.get("controller_node", {}).get("parameters", {}).get("controller")
+    if sent and mode != "excitation":  # an excitation programme stamps its targets when it sends them
         targets = on_send_clock(targets, sent, notes)
     steering_joint = joint_names(documents.get("controller_node", {}).get("parameters", {}))[0]
     joints: list[tuple[int, float]] = []
@@ -118,15 +119,19 @@ def angle_signals_from_bag(bag: Path) -> AngleSignals:
     if kind == "curvature":
         notes.append("the log's steering command is a curvature, turned into angles with the wheelbase "
                      f"{said.get('wheelbase', '?')} m by import-log")
-    dynamics = identity.parameters.get("dynamics_node")
-    plant, plant_rate = None, math.inf
-    if dynamics is not None:  # this project's simulated tractor: its plant's velocity servo and limit
-        from tractor_sil.config.parameters import load_parameters
+    # The simulator's plant behind the servo: its PI velocity servo follows the servo's rate, so
+    # the servo is fitted through it, as the profile will be replayed (a foreign log: the default
+    # parameter file's plant, without its rate limit, which a real tractor's cylinder sets).
+    from tractor_sil.config.parameters import load_parameters
 
-        values = {**load_parameters(None)["dynamics_node"], **dynamics}
-        if str(values.get("model", "dynamic")) == "dynamic":
-            plant = Servo(float(values["servo_k_sigma"]), float(values["servo_ki_sigma"]))
-        plant_rate = float(values["max_steer_rate"])
+    dynamics = identity.parameters.get("dynamics_node")
+    values = {**load_parameters(None)["dynamics_node"], **(dynamics or {})}
+    plant = (Servo(float(values["servo_k_sigma"]), float(values["servo_ki_sigma"]))
+             if str(values.get("model", "dynamic")) == "dynamic" else None)
+    plant_rate = float(values["max_steer_rate"]) if dynamics is not None else math.inf
+    if dynamics is None and plant is not None:
+        notes.append("the servo is fitted through the simulator's steering-rate servo of the default parameter file "
+                     "(the bag carries no dynamics_node parameters), as identified.yaml will replay it")
     targets.sort(key=lambda row: row[0])
     joints.sort(key=lambda row: row[0])
     t0 = targets[0][0]
@@ -147,9 +152,9 @@ def angle_signals_from_bag(bag: Path) -> AngleSignals:
 
 def on_send_clock(targets: list[tuple[int, float, float]], sent: dict[int, int],
                   notes: list[str]) -> list[tuple[int, float, float]]:
-    """The targets at the instants they were sent. This project's controller stamps a command with
-    the odometry it answers, which a localisation's latency delivered later: the command log
-    says when each was computed and sent (the servo's dead time counts from then)."""
+    """The targets at the instants they were sent. This project's trackers stamp a command with the
+    odometry it answers, which a localisation's latency delivered later: the command log says
+    when each was computed and sent (the servo's dead time counts from then)."""
     moved = [(sent.get(stamp, stamp), angle, cap) for stamp, angle, cap in targets]
     found = sum(stamp in sent for stamp, _, _ in targets)
     if found < len(targets):

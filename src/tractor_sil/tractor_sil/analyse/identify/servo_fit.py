@@ -26,7 +26,7 @@ MIN_LIMITED_TIME = 0.1  # [s] the fitted limit must have cut what the servo aske
 MIN_LIMITED_RATE = 0.02  # [rad/s] the slowest rate limit looked for
 SETTLE_LAGS, SETTLE_MARGIN = 4.0, 0.25  # a servo settles in its dead time, 4 lags (2 % left) and this [s]
 SETTLED_HOLDS = 2  # the dead band needs the servo to settle this often, from each side
-CHOICE_MARGIN = 0.01  # the second order is chosen only if it lowers the held-out NRMSE by this share
+CHOICE_MARGIN = 0.05  # the second order is chosen only if it lowers the held-out NRMSE by this share (noise moves it ~1 %)
 SECOND_ORDER_STARTS = (0.0, 0.5, 0.9)  # shares of the first order's dead time a second order's starts move to its lags
 NAMES = FIT_PARAMETERS["steering_servo"]
 
@@ -58,9 +58,10 @@ def _spans(signals: AngleSignals) -> _Spans:
         # The grid in phase with the commands (a target takes effect at the step it is sent in),
         # from the span's first measured sample on; the model is interpolated to the samples.
         t0 = float(t[inside[0]])
-        first = int(np.searchsorted(signals.target_t, t0 - h))
-        if first < signals.target_t.size:
-            t0 -= (t0 - float(signals.target_t[first])) % h
+        sent = signals.target_t[(signals.target_t >= start) & (signals.target_t <= end)]
+        if sent.size:  # the commands' most common phase on the grid (a first one may be off it)
+            phases, counts = np.unique(np.round(np.mod(sent - t0, h), 6), return_counts=True)
+            t0 -= (h - float(phases[np.argmax(counts)])) % h
         grid = t0 + h * np.arange(int(math.ceil((float(t[inside[-1]]) - t0) / h)) + 2)
         early = t[inside] < t0 + SETTLE_SKIP
         phi0 = float(np.median(phi[inside[early]])) if early.any() else float(phi[inside[0]])

@@ -32,6 +32,9 @@ SERVO_TOLERANCE = {"steer_servo_dead_time": (0.020, False), "steer_servo_time_co
                    "steer_servo_dead_band": (math.radians(0.1), False), "steer_servo_offset": (math.radians(0.1), False)}
 SERVO_PROGRAMME = "servo"  # config/excitation/servo.yaml
 ANGLE_KEYS = ("steer_servo_rate_limit", "steer_servo_dead_band", "steer_servo_offset")
+# Each bag is identified as it is and through a CSV (export-log, import-log: the ECU's log a
+# real tractor gives, with its row clock and without the simulator's identity).
+SERVO_PATHS = ("bag", "csv")
 
 
 def servo_world(case: dict[str, float], folder: Path, name: str) -> tuple[Path, Path]:
@@ -82,19 +85,36 @@ def recovery_row(name: str, truth: dict[str, float], result: Any) -> dict[str, A
     return row
 
 
+def csv_round_trip(bag: Path, folder: Path, column_map: Path | None = None) -> Path:
+    """``bag`` written as an ECU's CSV log (export-log, the example column map) and read back
+    (import-log): the imported log's bag, as identify reads a real tractor's."""
+    from tractor_sil.config.files import config_dir
+    from tractor_sil.record.log_export import export_log
+    from tractor_sil.record.log_import import import_log
+
+    column_map = column_map or config_dir() / "logs" / "example.yaml"
+    export_log(bag, column_map, folder / "log.csv")
+    import_log(folder / "log.csv", column_map, folder / "imported")
+    return folder / "imported"
+
+
 def servo_recovery(cases: dict[str, dict[str, float]], folder: Path, log: Callable[[str], None],
-                   seed: int = 1) -> list[dict[str, Any]]:
-    """For each case: its bag, identified; the recovery rows."""
+                   seed: int = 1, paths: tuple[str, ...] = SERVO_PATHS) -> list[dict[str, Any]]:
+    """For each case and path (the run's bag; its CSV export imported again): identified; the
+    recovery rows."""
     from tractor_sil.analyse.identify.pipeline import identify_bag
 
     rows = []
     for name, case in cases.items():
-        bag = servo_bag(case, folder, name, seed)
-        row = recovery_row(name, case, identify_bag(bag, folder / name / "identified", plots=False))
-        rows.append(row)
-        log(f"  {name:12s} {row['order']} order  " + "  ".join(
+        run_bag = servo_bag(case, folder, name, seed)
+        for path in paths:
+            bag = run_bag if path == "bag" else csv_round_trip(run_bag, folder / name)
+            row = recovery_row(name, case, identify_bag(bag, folder / name / f"identified_{path}", plots=False))
+            row["path"] = path
+            rows.append(row)
+            log(f"  {name:12s} {path:3s} {row['order']} order  " + "  ".join(
             f"{k.removeprefix('steer_servo_')} {shown(k, p['true'])}->{shown(k, p['value'])}{'' if p['within'] else '!'}"
-            for k, p in row["parameters"].items()) + f"  ({row['cpu_time_s']:.1f} s CPU)")
+                for k, p in row["parameters"].items()) + f"  ({row['cpu_time_s']:.1f} s CPU)")
     return rows
 
 
@@ -107,7 +127,7 @@ def servo_section(quick: bool, log: Callable[[str], None]) -> dict[str, Any]:
 
 
 def servo_targets(section: dict[str, Any]) -> list[Target]:
-    return [Target(f"servo identify {row['case']}: {key} within {shown(key, p['tolerance'])}", p["value"],
+    return [Target(f"servo identify {row['case']} ({row['path']}): {key} within {shown(key, p['tolerance'])}", p["value"],
                    f"true {shown(key, p['true'])}", bool(p["within"]))
             for row in section["recovery"] for key, p in row["parameters"].items()]
 
@@ -127,18 +147,20 @@ def servo_markdown(section: dict[str, Any] | None) -> list[str]:
         return []
     lines = ["", "## Servo identification (`tractor-sil identify` on angle-commanded tractors; docs/real_logs.md)", "",
              "The servo programme (config/excitation/servo.yaml) through the ackermann interface, the servo profile's "
-             "sensors (angle noise 0.05 deg, resolution 0.1 deg), seed 1.", "",
-             "| case | parameter | true | identified | 95 % interval | error | within |", "|---|---|---|---|---|---|---|"]
+             "sensors (angle noise 0.05 deg, resolution 0.1 deg), seed 1; each run's bag identified as it is (bag) and "
+             "written as an ECU's CSV log and imported again (csv: export-log, import-log with config/logs/example.yaml).",
+             "",
+             "| case | path | parameter | true | identified | 95 % interval | error | within |", "|---|---|---|---|---|---|---|---|"]
     for row in section["recovery"]:
         for key, p in row["parameters"].items():
             low, high = p["interval_95"]
             error = "-" if p["error"] is None else shown(key, p["error"])
-            lines.append(f"| {row['case']} | {key} | {shown(key, p['true'])} | {shown(key, p['value'])} | "
+            lines.append(f"| {row['case']} | {row['path']} | {key} | {shown(key, p['true'])} | {shown(key, p['value'])} | "
                          f"{shown(key, low)} .. {shown(key, high)} | {error} | {'yes' if p['within'] else '**no**'} |")
-    lines += ["", "| case | order chosen | held-out NRMSE first / second | identify CPU [s] | bag [s] |",
-              "|---|---|---|---|---|"]
+    lines += ["", "| case | path | order chosen | held-out NRMSE first / second | identify CPU [s] | bag [s] |",
+              "|---|---|---|---|---|---|"]
     for row in section["recovery"]:
         nrmse = " / ".join("-" if row["nrmse_held_out"].get(o) is None else f"{row['nrmse_held_out'][o]:.4f}"
                            for o in ("first", "second"))
-        lines.append(f"| {row['case']} | {row['order']} | {nrmse} | {row['cpu_time_s']:.2f} | {row['duration_s']:.1f} |")
+        lines.append(f"| {row['case']} | {row['path']} | {row['order']} | {nrmse} | {row['cpu_time_s']:.2f} | {row['duration_s']:.1f} |")
     return lines
