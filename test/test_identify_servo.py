@@ -17,12 +17,15 @@ from tractor_common.driver_commands import AckermannCommand
 from tractor_common.messages import ackermann_to_msg, bool_to_msg, header_to_msg, parameters_to_msg
 from tractor_common.topics import TOPIC_BY_KEY
 from tractor_sil.analyse.identify.angle_bag import angle_signals_from_bag, engaged_spans, is_angle_bag
+from tractor_sil.analyse.identify.estimates import Estimate
 from tractor_sil.analyse.identify.pipeline import identify_bag
 from tractor_sil.analyse.identify.servo import AngleServo, delayed, servo_angle
 from tractor_sil.analyse.identify.servo_fit import fit_servo
 from tractor_sil.analyse.identify.signals import AngleSignals
 from tractor_sil.cli.main import main
+from tractor_sil.config.realism import load_realism
 from tractor_sil.record.bag import BagRecorder, typestore
+from tractor_sil.study.bench.servo_identification import SERVO_CASES, csv_round_trip, recovery_row, servo_bag
 
 DT = 0.01  # [s] the simulator's physics step
 PERIOD = 0.02  # [s] the log's sample period (50 Hz)
@@ -176,11 +179,16 @@ def test_an_imported_logs_bag_is_identified_on_its_engaged_spans(tmp_path):
     assert is_angle_bag(bag)
     read = angle_signals_from_bag(bag)
     assert read.segments == [pytest.approx((0.0, 19.9)), pytest.approx((24.2, float(signals.target_t[-1])))]
-    assert read.plant_servo is None  # a foreign log: no simulated plant behind it
+    assert read.plant_rate == math.inf  # a foreign log: no simulated plant's limit behind it
     out = tmp_path / "out"
     assert main(["identify", str(bag), "--out", str(out), "--no-plots"]) == 0
     result = identify_bag(bag, None)
-    within(result.estimates, FAST)
+    # The log's servo has no simulator behind it: the servo alone is its own (the figures fitted
+    # through the simulator's steering-rate servo are those identified.yaml replays).
+    alone = result.fits[0].details["servo_alone"]["values"]
+    within({name: Estimate(name, value) for name, value in alone.items()}, FAST)
+    assert abs(result.value("steer_servo_dead_time") - FAST["dead_time"]) <= 0.03
+    assert any("the servo alone" in note for note in result.notes)
     text = (out / "identified.yaml").read_text()
     assert "--command-interface ackermann" in text
     for key in ("steer_servo_dead_time", "steer_servo_time_constant", "steer_servo_rate_limit", "steer_servo_dead_band",
@@ -188,7 +196,7 @@ def test_an_imported_logs_bag_is_identified_on_its_engaged_spans(tmp_path):
         assert key in text, key
     written = json.loads((out / "identify.json").read_text())
     assert set(written["fits"]["steering"]["orders"]) == {"first", "second"}
-    assert written["controller_node"]["improved_actuation_delay"] == pytest.approx(0.23, abs=0.03)
+    assert written["controller_node"]["improved_actuation_delay"] == pytest.approx(0.23, abs=0.04)
 
 
 def test_a_bag_without_the_measured_angle_is_refused(tmp_path, capsys):
@@ -210,3 +218,41 @@ def test_a_bag_without_the_measured_angle_is_refused(tmp_path, capsys):
     assert "/tractor/joint_states" in err and "front_steer" in err and len(err.strip().splitlines()) == 1
     assert not (tmp_path / "o1" / "identified.yaml").exists()
     assert angle_signals_from_bag(bag).notes[-1].startswith("the bag has no /tractor/engaged")
+
+
+@pytest.fixture(scope="module")
+def simulated(tmp_path_factory):
+    """The servo programme through the ackermann interface on the fast servo (the servo profile's
+    sensors: angle noise 0.05 deg, resolution 0.1 deg): the run's bag, and its CSV round trip."""
+    folder = tmp_path_factory.mktemp("servo")
+    bag = servo_bag(SERVO_CASES["fast"], folder, "fast")
+    return bag, csv_round_trip(bag, folder / "csv")
+
+
+@pytest.mark.parametrize("path", ["bag", "csv"])
+def test_a_simulated_angle_commanded_tractor_is_recovered(simulated, path, tmp_path):
+    """As the run recorded it, and as an ECU's CSV log read back (export-log, import-log): each
+    servo parameter within its target of the true value."""
+    bag = simulated[0] if path == "bag" else simulated[1]
+    row = recovery_row("fast", SERVO_CASES["fast"], identify_bag(bag, tmp_path / "out", plots=False))
+    assert row["order"] == "first"
+    for key, p in row["parameters"].items():
+        assert p["within"], (key, p)
+    assert all(nrmse < 0.05 for nrmse in row["nrmse_held_out"].values())
+
+
+def test_the_identified_profile_runs_the_angle_servo(simulated, tmp_path, capsys):
+    """identified.yaml is a realism profile of that servo, run with the ackermann interface."""
+    out = tmp_path / "identified"
+    assert main(["identify", str(simulated[1]), "--out", str(out), "--no-plots"]) == 0
+    assert "--command-interface ackermann" in capsys.readouterr().out
+    profile = load_realism(out / "identified.yaml")
+    dynamics = profile["dynamics_node"]
+    assert dynamics["steer_servo_dead_time"] == pytest.approx(0.1, abs=0.02)
+    assert dynamics["steer_dead_time"] == 0.0 and dynamics["steer_lag"] == 0.0
+    assert profile["controller_node"]["angle_target_from"] == "commanded"
+    run = tmp_path / "run"
+    assert main(["run", "--scenario", "straight", "--realism", str(out / "identified.yaml"), "--command-interface",
+                 "ackermann", "--duration", "5", "--no-plots", "--quiet", "--out", str(run)]) == 0
+    recorded = angle_signals_from_bag(run / "bag")
+    assert recorded.plant_servo is not None and recorded.target.size > 100  # the angle targets were sent

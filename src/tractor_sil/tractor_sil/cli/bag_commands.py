@@ -83,6 +83,7 @@ def cmd_identify(args: argparse.Namespace) -> int:
             return EXIT_CHECK_FAILED
         print(f"tractor-sil: warning: every model is doubtful on this bag ({why}); written anyway (--force)",
               file=sys.stderr)
-    print(f"wrote {out / 'identified.yaml'} (tractor-sil run --realism {out / 'identified.yaml'}), identify.json"
+    interface = "" if result.command_interface == "float64" else f" --command-interface {result.command_interface}"
+    print(f"wrote {out / 'identified.yaml'} (tractor-sil run --realism {out / 'identified.yaml'}{interface}), identify.json"
           + ("" if args.no_plots else ", identify.png"))
     return EXIT_OK

@@ -12,6 +12,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
+from tractor_common.driver_commands import COMMAND_INTERFACES
 from tractor_common.errors import TractorSilError
 from tractor_fuzzy_pid.controller_logic import CONTROLLER_MODES
 from tractor_sil.cli.bag_commands import cmd_identify, cmd_replay, cmd_report
@@ -75,6 +76,9 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--realism", default=None, metavar="NAME|FILE",
                      help="the world's imperfections: a profile in config/realism (ideal, rtk, field) or a YAML path "
                           "(default: ideal, the perfect world)")
+    run.add_argument("--command-interface", default=None, choices=COMMAND_INTERFACES,
+                     help="the commands the controller sends and the simulated tractor obeys, for both nodes (default: "
+                          "the config's; ackermann for an identified angle servo's profile)")
     run.add_argument("--program", default=None, metavar="NAME|FILE",
                      help="play an excitation programme: config/excitation/NAME.yaml (steering, drive) or a YAML "
                           "path; implies --controller excitation (docs/identification.md)")

@@ -62,6 +62,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             seed=integer(args.seed, "--seed") if args.seed is not None else None,
             actions=operator_actions(args),
             program=args.program,
+            command_interface=args.command_interface,
         )
     finally:
         progress.close()

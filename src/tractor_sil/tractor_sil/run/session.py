@@ -48,10 +48,12 @@ def prepare_parameters(
     realism: str | None = None,
     seed: int | None = None,
     program: str | None = None,
+    command_interface: str | None = None,
 ) -> Parameters:
     """The run's parameters: the file's, the realism profile's, the scenario, and the
     command-line overrides (``seed`` seeds the localisation's noise; ``program`` is the
-    excitation controller's programme, a name in config/excitation or a YAML path)."""
+    excitation controller's programme, a name in config/excitation or a YAML path;
+    ``command_interface`` both nodes' ``command_interface``)."""
     parameters = load_parameters(config)
     if realism is not None:
         for node, values in load_realism(realism_path(realism)).items():
@@ -64,6 +66,9 @@ def prepare_parameters(
         set_parameter(parameters, "dynamics_node", "model", model, "--model")
     if controller is not None:
         set_parameter(parameters, "controller_node", "controller", controller, "--controller")
+    if command_interface is not None:
+        for node in ("controller_node", "dynamics_node"):
+            set_parameter(parameters, node, "command_interface", command_interface, "--command-interface")
     if feasible_blends:
         parameters["planner_node"]["feasible_blends"] = True
     if program is not None:
@@ -120,6 +125,7 @@ def prepare_simulation(
     faults: FaultPlan | None = None,
     actions: Sequence[OperatorAction] = (),
     program: str | None = None,
+    command_interface: str | None = None,
 ) -> Simulation:
     """The closed loop of one run, set up and validated: the parameters of :func:`prepare_parameters`,
     then ``overrides`` (``"node.parameter": value``), the scenario with its start moved by
@@ -129,7 +135,7 @@ def prepare_simulation(
     scenario_file = scenario_path(scenario)
     parameters = prepare_parameters(
         config, scenario_file, model=model, controller=controller, feasible_blends=feasible_blends,
-        realism=realism, seed=seed, program=program,
+        realism=realism, seed=seed, program=program, command_interface=command_interface,
     )
     switches = [action for action in in_order(actions) if action.kind != "set"]
     if switches:
@@ -166,6 +172,7 @@ def run_scenario(
     seed: int | None = None,
     actions: Sequence[OperatorAction] = (),
     program: str | None = None,
+    command_interface: str | None = None,
 ) -> RunOutcome:
     """Simulate one scenario; write ``bag/``, ``metrics.json`` and the plots to ``out_dir``.
 
@@ -178,7 +185,7 @@ def run_scenario(
     check_number(thresholds.max_time_error, "--max-time-error")
     simulation = prepare_simulation(scenario, config=config, model=model, controller=controller,
                                     feasible_blends=feasible_blends, realism=realism, seed=seed, faults=faults,
-                                    actions=actions, program=program)
+                                    actions=actions, program=program, command_interface=command_interface)
     loaded = simulation.scenario
     if duration is None and not math.isfinite(simulation.default_duration):
         raise ConfigError(NEVER_ENGAGED)

@@ -77,8 +77,10 @@ def profile_text(result: Identification) -> str:
     if not values and not angle:
         lines[-1] = "  ros__parameters: {}"
     lines += ["controller_node:", "  ros__parameters:"]
+    if angle:  # a servo lags its targets: a target from the wheels' angle would ask for ever less
+        lines.append('    angle_target_from: "commanded"  # the steering ECU runs its own angle servo')
     for name, value in numbers.items():
         lines.append(f"    {name}: {_yaml_number(value)}  # [s]")
-    if not numbers:
+    if not numbers and not angle:
         lines[-1] = "  ros__parameters: {}"
     return "\n".join(lines) + "\n"

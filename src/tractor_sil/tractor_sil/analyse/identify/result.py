@@ -6,9 +6,10 @@ joins :func:`identify_signals` (and its parameters FIT_PARAMETERS).
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -25,6 +26,7 @@ GOOD_NRMSE = 0.05  # the steering and drive models' held-out NRMSE on a good bag
 SERVO_RANGES = {"steer_servo_dead_time": (0.0, 2.0), "steer_servo_time_constant": (0.0, 5.0),
                 "steer_servo_second_time_constant": (0.0, 5.0), "steer_servo_rate_limit": (0.0, 10.0),
                 "steer_servo_dead_band": (0.0, 0.1), "steer_servo_offset": (-0.2, 0.2)}
+SERVO_ALONE_SHOWN = ("steer_servo_dead_time", "steer_servo_time_constant", "steer_servo_second_time_constant")
 SERVO_SPEED_LEAD = 0.04  # [s] the speed servo's own share of improved_speed_lead (ImprovedParams' default)
 
 
@@ -121,6 +123,17 @@ def identify_angle_signals(signals: AngleSignals, bag: str = "<signals>") -> Ide
     ackermann interface."""
     started = time.perf_counter()
     fits = [_guarded("steering_servo", fit_servo, signals)]
+    if signals.plant_servo is not None and not math.isfinite(signals.plant_rate):
+        # A foreign log: fitted through the simulator's steering-rate servo (as identified.yaml
+        # replays it), and the servo alone (the ECU's own figures), which identify.json keeps too.
+        alone = _guarded("steering_servo", fit_servo, replace(signals, plant_servo=None))
+        values = {e.name: e.value for e in alone.estimates}
+        fits[0].details["servo_alone"] = {"values": values, "nrmse_held_out": alone.nrmse_held_out}
+        if all(values.get(name) is not None for name in SERVO_ALONE_SHOWN):
+            fits[0].notes.append(
+                "the servo alone, without the simulator's steering-rate servo (an ECU's own figures): dead time "
+                f"{values['steer_servo_dead_time']:.3f} s, lags {values['steer_servo_time_constant']:.3f} s and "
+                f"{values['steer_servo_second_time_constant']:.3f} s (identify.json: servo_alone)")
     notes = list(signals.notes) + [note for fit in fits for note in fit.notes]
     notes += [f"the steering servo model leaves NRMSE {fit.nrmse_held_out:.3f} on the held-out blocks (a good bag: "
               f"below {GOOD_NRMSE:g}): its values are doubtful (docs/real_logs.md)"

@@ -93,6 +93,7 @@ def csv_round_trip(bag: Path, folder: Path, column_map: Path | None = None) -> P
     from tractor_sil.record.log_import import import_log
 
     column_map = column_map or config_dir() / "logs" / "example.yaml"
+    folder.mkdir(parents=True, exist_ok=True)
     export_log(bag, column_map, folder / "log.csv")
     import_log(folder / "log.csv", column_map, folder / "imported")
     return folder / "imported"
