@@ -27,7 +27,8 @@ MIN_LIMITED_RATE = 0.02  # [rad/s] the slowest rate limit looked for
 SETTLE_LAGS, SETTLE_MARGIN = 4.0, 0.25  # a servo settles in its dead time, 4 lags (2 % left) and this [s]
 SETTLED_HOLDS = 2  # the dead band needs the servo to settle this often, from each side
 CHOICE_MARGIN = 0.05  # the second order is chosen only if it lowers the held-out NRMSE by this share (noise moves it ~1 %)
-SECOND_ORDER_STARTS = (0.0, 0.5, 0.9)  # shares of the first order's dead time a second order's starts move to its lags
+SECOND_ORDER_STARTS = (0.0, 0.5, 0.9)
+SCREEN_STEPS = 8  # the optimiser's steps a start of the second order is tried for  # shares of the first order's dead time a second order's starts move to its lags
 NAMES = FIT_PARAMETERS["steering_servo"]
 
 
@@ -119,14 +120,16 @@ def _settled_holds(spans: _Spans, settle: float) -> tuple[int, int]:
     return rising, falling
 
 
-def _fit_order(signals: AngleSignals, spans: _Spans, second: bool, start: AngleServo) -> tuple[_Fit, np.ndarray]:
-    """One order's least squares on the scored, not held-out samples; the fit and the held-out mask."""
+def _fit_order(signals: AngleSignals, spans: _Spans, second: bool, start: AngleServo,
+               screen: int = 0) -> tuple[_Fit, np.ndarray]:
+    """One order's least squares on the scored, not held-out samples; the fit and the held-out
+    mask. ``screen`` > 0: only that many of scipy's steps, and no intervals (a start's trial)."""
     measured = signals.steer_angle[spans.index]
     held_out = hold_out_mask(signals.joint_t[spans.index])
     train = spans.scored & ~held_out
     top_rate = signals.plant_rate if math.isfinite(signals.plant_rate) else 20.0
     if second:
-        x0 = (start.dead_time, start.time_constant, max(start.second_time_constant, 0.02), start.rate_limit,
+        x0 = (start.dead_time, start.time_constant, max(start.second_time_constant, 1e-3), start.rate_limit,
               start.dead_band, start.offset)
         bounds = ((0.0, 0.0, 0.0, MIN_LIMITED_RATE, 0.0, -0.2), (2.0, 5.0, 5.0, top_rate, 0.1, 0.2))
         scale = (0.05, 0.1, 0.05, 0.05, 0.002, 0.002)
@@ -140,6 +143,12 @@ def _fit_order(signals: AngleSignals, spans: _Spans, second: bool, start: AngleS
     def residuals(x: np.ndarray) -> np.ndarray:
         return (simulate(signals, spans, _servo_of(x, second))[0] - measured)[train]
 
+    if screen:
+        from scipy.optimize import least_squares
+
+        trial = least_squares(residuals, np.clip(x0, *bounds), bounds=bounds, x_scale=np.asarray(scale),
+                              diff_step=np.asarray(steps), method="trf", max_nfev=screen)
+        return _Fit(trial.x, np.full(trial.x.size, np.inf)), held_out
     return _least_squares(residuals, x0, bounds, scale, diff_step=steps), held_out
 
 
@@ -147,20 +156,20 @@ def _second_order(signals: AngleSignals, spans: _Spans, first: AngleServo) -> _F
     """The second order's fit, from starts that share the first order's delay (dead time plus
     lag, which both orders see) out differently between the dead time and the two lags: a first
     order fitted to a second-order servo trades its second lag for dead time, and a start from
-    it alone can stay in that valley."""
-    best, best_cost = None, math.inf
+    it alone can stay in that valley. Each start is tried for SCREEN_STEPS of the optimiser;
+    the best is fitted to the end, with its intervals."""
+    best, best_cost = first, math.inf
     measured = signals.steer_angle[spans.index]
     train = spans.scored & ~hold_out_mask(signals.joint_t[spans.index])
     for share in SECOND_ORDER_STARTS:
         moved = share * first.dead_time
         start = AngleServo(first.dead_time - moved, first.time_constant + 0.5 * moved, max(0.5 * moved, 0.02),
                            first.rate_limit, first.dead_band, first.offset)
-        fit, _ = _fit_order(signals, spans, True, start)
-        cost = float(np.sum((simulate(signals, spans, _servo_of(fit.x, True))[0] - measured)[train] ** 2))
+        trial, _ = _fit_order(signals, spans, True, start, screen=SCREEN_STEPS)
+        cost = float(np.sum((simulate(signals, spans, _servo_of(trial.x, True))[0] - measured)[train] ** 2))
         if cost < best_cost:
-            best, best_cost = fit, cost
-    assert best is not None
-    return best
+            best, best_cost = _servo_of(trial.x, True), cost
+    return _fit_order(signals, spans, True, best)[0]
 
 
 def _order_report(signals: AngleSignals, spans: _Spans, fit: _Fit, held_out: np.ndarray,
