@@ -234,6 +234,8 @@ def test_a_simulated_angle_commanded_tractor_is_recovered(simulated, path, tmp_p
     """As the run recorded it, and as an ECU's CSV log read back (export-log, import-log): each
     servo parameter within its target of the true value."""
     bag = simulated[0] if path == "bag" else simulated[1]
+    if path == "bag":  # the programme's targets, at the servo's own rate
+        assert not np.any(angle_signals_from_bag(bag).target_cap)
     row = recovery_row("fast", SERVO_CASES["fast"], identify_bag(bag, tmp_path / "out", plots=False))
     assert row["order"] == "first"
     for key, p in row["parameters"].items():
@@ -256,3 +258,21 @@ def test_the_identified_profile_runs_the_angle_servo(simulated, tmp_path, capsys
                  "ackermann", "--duration", "5", "--no-plots", "--quiet", "--out", str(run)]) == 0
     recorded = angle_signals_from_bag(run / "bag")
     assert recorded.plant_servo is not None and recorded.target.size > 100  # the angle targets were sent
+
+
+def test_an_excitation_programme_sends_its_planned_angles_through_the_ackermann_interface():
+    """Open loop from the angle at its start: the target is the programme's angle, whatever the
+    wheels do meanwhile, at the servo's own rate (steering_angle_velocity 0)."""
+    from tractor_fuzzy_pid.excitation import ExcitationTracker, compile_programme
+    from tractor_fuzzy_pid.tracking import Reference, VehicleState
+
+    programme = compile_programme({"speed": 1.0, "steer_rate": 0.3, "area": {"ahead": 100, "behind": 5, "left": 20,
+                                   "right": 20}, "segments": [{"steer_deg": 6.0, "hold": 1.0}]}, "test.yaml",
+                                  max_steer_angle=math.radians(35.0), max_steer_rate=1.0)
+    tracker = ExcitationTracker(programme)
+    ref = Reference(0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    tracker.step(VehicleState(0.0, 0.0, 0.0, 0.0, 0.01, 0.0), ref, 0.02)  # the wheels at 0.01 rad at the start
+    assert tracker.planned_angle == pytest.approx(0.01)
+    ramp_end = 1.0 + math.radians(6.0) / 0.3  # from rest to 1 m/s first
+    tracker.step(VehicleState(0.0, 0.0, 0.0, 1.0, -0.2, ramp_end + 0.5), ref, 0.02)  # the wheels anywhere
+    assert tracker.planned_angle == pytest.approx(0.01 + math.radians(6.0))

@@ -78,7 +78,7 @@ class Identification:
         for name, (low, high) in SERVO_RANGES.items():
             value = self.value(name)
             if value is not None:
-                out[name] = round(float(min(max(value, low), high)), 5)
+                out[name] = round(float(min(max(value, low), high)), 5) + 0.0  # no -0.0 in the profile
         return out
 
     def doubtful(self, fit: FitReport) -> str | None:
