@@ -78,16 +78,31 @@ def line_count(height: float, width: float, spacing: float) -> int:
     return max(1, math.ceil((height - width) / spacing - 1e-9) + 1)
 
 
-def swath_lines(workable: Polygon, angle: float, width: float, overlap: float) -> SwathLines:
-    """The swaths at ``angle`` covering ``workable`` (module docstring)."""
+def guided_lines(y0: float, y1: float, width: float, spacing: float, offset: float) -> tuple[float, int]:
+    """The first line and the count of lines ``offset + k spacing`` [m] (a guidance line's place
+    across the swaths) whose bars cover [y0, y1]: from the last line whose bar still reaches
+    y0 to the first whose bar reaches y1."""
+    k0 = math.floor((y0 + 0.5 * width - offset) / spacing + 1e-9)
+    k1 = math.ceil((y1 - 0.5 * width - offset) / spacing - 1e-9)
+    return offset + k0 * spacing, max(k1 - k0 + 1, 1)
+
+
+def swath_lines(workable: Polygon, angle: float, width: float, overlap: float,
+                offset: float | None = None) -> SwathLines:
+    """The swaths at ``angle`` covering ``workable`` (module docstring); with ``offset`` [m] one
+    line of the set lies at that y of the swath frame (a guidance line's), else the set is
+    centred across the area."""
     area = to_swath_frame(workable, angle)
     if area.is_empty:
         return SwathLines(angle, (), ())
     x0, y0, x1, y1 = area.bounds
     spacing = width - overlap
     height = y1 - y0
-    n = line_count(height, width, spacing)
-    first = y0 + 0.5 * (height - ((n - 1) * spacing + width)) + 0.5 * width
+    if offset is None:
+        n = line_count(height, width, spacing)
+        first = y0 + 0.5 * (height - ((n - 1) * spacing + width)) + 0.5 * width
+    else:
+        first, n = guided_lines(y0, y1, width, spacing, offset)
     ys = first + spacing * np.arange(n)
     strips = shapely.box(x0 - 1.0, ys - 0.5 * width, x1 + 1.0, ys + 0.5 * width)
     shapely.prepare(area)
@@ -98,16 +113,21 @@ def swath_lines(workable: Polygon, angle: float, width: float, overlap: float) -
     # an obstacle's headland (a hole) cuts a line that runs through it, even where part of the
     # bar could pass beside it (the bar's part beside it still works the line's neighbourhood)
     holes = [Polygon(ring) for part in getattr(area, "geoms", [area]) for ring in part.interiors]
+    hole_ys = [hole.bounds[1::2] for hole in holes]  # a line outside a hole's y range cannot cross it
+    # the parts come in the strips' order: line k's rows are one slice (not a mask over all rows per line)
+    cuts = np.searchsorted(line_of, np.arange(n + 1))
     pieces = []
     for line in range(n):
         merged: list[tuple[float, float]] = []
-        rows = bounds[line_of == line]
+        rows = bounds[cuts[line]:cuts[line + 1]]
         for a, b in sorted(zip(rows[:, 0].tolist(), rows[:, 2].tolist())):
             if merged and a <= merged[-1][1]:  # parts of one bar that overlap along x are one swath
                 merged[-1] = (merged[-1][0], max(b, merged[-1][1]))
             else:
                 merged.append((a, b))
-        for hole in holes:
+        for hole, (hole_y0, hole_y1) in zip(holes, hole_ys):
+            if not hole_y0 <= ys[line] <= hole_y1:
+                continue
             cut = hole.intersection(LineString([(x0 - 1.0, ys[line]), (x1 + 1.0, ys[line])]))
             if not cut.is_empty:
                 h0, _, h1, _ = cut.bounds

@@ -25,6 +25,7 @@ from typing import Any
 import numpy as np
 
 from tractor_sil.record.column_map import TIME_UNITS, ColumnMap, Signal, load_column_map
+from tractor_sil.record.log_import import check_new_path
 from tractor_sil.record.log_table import LOG_NODE, LogError
 
 ROW_CLOCKS = ("joint_states", "odom", "imu", "cmd_ackermann", "cmd_steer")
@@ -142,6 +143,15 @@ def _fixed(ns: int, digits: int) -> str:
     return f"{whole}.{fraction:0{digits}d}"
 
 
+def iso_text(ns: int) -> str:
+    """Epoch nanoseconds as ISO 8601 UTC, every nanosecond kept: 2024-05-01T12:00:00.020000000Z."""
+    import datetime
+
+    seconds, fraction = divmod(ns, 1_000_000_000)
+    when = datetime.datetime.fromtimestamp(seconds, datetime.timezone.utc)
+    return f"{when:%Y-%m-%dT%H:%M:%S}.{fraction:09d}Z"
+
+
 def export_columns(signals: BagSignals, cmap: ColumnMap) -> tuple[dict[str, list[str]], list[str], np.ndarray]:
     """The CSV's columns (name -> cells) and the map's signals the bag lacks."""
     row_key = next((k for k in ROW_CLOCKS if k in signals.clocks), None)
@@ -171,6 +181,8 @@ def export_columns(signals: BagSignals, cmap: ColumnMap) -> tuple[dict[str, list
         if t.seconds:
             columns[t.seconds] = [str(ns // 1_000_000_000) for ns in at.tolist()]
             columns[t.nanoseconds] = [str(ns % 1_000_000_000) for ns in at.tolist()]
+        elif t.unit == "iso":
+            columns[t.column] = [iso_text(int(ns)) for ns in at.tolist()]
         else:
             digits = round(-math.log10(TIME_UNITS[t.unit]))
             columns[t.column] = [_fixed(int(ns), digits) for ns in at.tolist()]
@@ -206,6 +218,9 @@ def export_columns(signals: BagSignals, cmap: ColumnMap) -> tuple[dict[str, list
             east, north = x + np.cos(yaw) * ax - np.sin(yaw) * ay, y + np.sin(yaw) * ax + np.cos(yaw) * ay
             if cmap.geodetic:
                 east, north = _geodetic(east, north, cmap, signals)
+            else:  # the log's frame: the odom frame moved to its origin there (an imported log's, as it was)
+                e0, n0 = cmap.local_origin or signals.identity.get("origin_east_north") or (0.0, 0.0)
+                east, north = east + e0, north + n0
             for signal, value in zip(cmap.position, (east, north)):
                 put(signal, value)
     for key, spec, series in (("engaged", cmap.engaged, get("engaged")), ("direction", cmap.direction, reverse)):
@@ -237,8 +252,7 @@ def export_log(bag: Path, column_map: Path, out: Path) -> ExportSummary:
     out = Path(out)
     if out.exists():
         raise LogError(f"--out {out}: exists already; choose another --out for the log")
-    if not out.parent.exists():
-        raise LogError(f"--out {out}: folder {out.parent} does not exist")
+    check_new_path(out, "log")
     cmap = load_column_map(column_map)
     if cmap.time is None:
         raise LogError(f"{column_map}: the column map has no 'time' (e.g. time: {{column: t, unit: s}})")
@@ -247,6 +261,7 @@ def export_log(bag: Path, column_map: Path, out: Path) -> ExportSummary:
         columns, left_out, at = export_columns(signals, cmap)
     except LogError as exc:
         raise LogError(f"{bag}: {exc}") from None
+    out.parent.mkdir(parents=True, exist_ok=True)
     handle, scratch = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
     try:
         with os.fdopen(handle, "w", encoding="utf-8", newline="") as stream:
