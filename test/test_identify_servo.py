@@ -16,7 +16,7 @@ import pytest
 from tractor_common.driver_commands import AckermannCommand
 from tractor_common.messages import ackermann_to_msg, bool_to_msg, header_to_msg, parameters_to_msg
 from tractor_common.topics import TOPIC_BY_KEY
-from tractor_sil.analyse.identify.angle_bag import angle_signals_from_bag, engaged_spans, is_angle_bag
+from tractor_sil.analyse.identify.angle_bag import angle_signals_from_bag, engaged_spans, is_angle_bag, split_at_gaps
 from tractor_sil.analyse.identify.estimates import Estimate
 from tractor_sil.analyse.identify.pipeline import identify_bag
 from tractor_sil.analyse.identify.servo import AngleServo, delayed, servo_angle
@@ -276,3 +276,18 @@ def test_an_excitation_programme_sends_its_planned_angles_through_the_ackermann_
     ramp_end = 1.0 + math.radians(6.0) / 0.3  # from rest to 1 m/s first
     tracker.step(VehicleState(0.0, 0.0, 0.0, 1.0, -0.2, ramp_end + 0.5), ref, 0.02)  # the wheels anywhere
     assert tracker.planned_angle == pytest.approx(0.01 + math.radians(6.0))
+
+
+def test_a_gap_in_the_log_splits_a_span():
+    t = np.concatenate([np.arange(0.0, 2.0, 0.02), np.arange(3.0, 5.0, 0.02)])
+    assert split_at_gaps([(0.0, 5.0)], t) == [(0.0, pytest.approx(1.98)), (3.0, 5.0)]
+    assert split_at_gaps([(0.0, 1.0), (3.5, 5.0)], t) == [(0.0, 1.0), (3.5, 5.0)]
+
+
+def test_a_step_at_the_tractors_full_rate():
+    from tractor_fuzzy_pid.excitation import compile_programme
+
+    document = {"speed": 1.0, "steer_rate": 0.3, "area": {"ahead": 100, "behind": 5, "left": 20, "right": 20},
+                "segments": [{"steer_deg": 6.0, "steer_rate": "max", "hold": 1.0}]}
+    programme = compile_programme(document, "test.yaml", max_steer_angle=math.radians(35.0), max_steer_rate=0.5)
+    assert max(programme.rates) == pytest.approx(0.5)

@@ -5,7 +5,9 @@
 # the longest free direction; measured from where the programme starts.
 # - steps of 3 deg left and right at 0.3 rad/s, each held 2.5 s to settle, back to 0 from both
 #   sides: the dead time, the lag and (settling from both sides) the dead band and the offset;
-# - steps of 8 deg at the tractor's full steering rate (1 rad/s): beyond a servo's rate limit;
+# - steps of 8 deg at the tractor's full steering rate (max_steer_rate, 1 rad/s by default):
+#   beyond a servo's own rate limit, if it has one below the tractor's (a tractor whose
+#   max_steer_rate is its servo's limit shows that limit only as a lower bound);
 # - steps of 0.5 deg held 2 s: the servo settling near the centre, where a valve's dead band is;
 # - a PRBS of +-4 deg: broadband, for the lag's order and the dead time.
 name: servo
@@ -19,10 +21,10 @@ segments:
   - {steer_deg: 0.0, hold: 2.5}
   - {steer_deg: -3.0, hold: 2.5}
   - {steer_deg: 0.0, hold: 2.5}
-  - {steer_deg: 8.0, steer_rate: 1.0, hold: 2.5}    # at the tractor's full steering rate
-  - {steer_deg: 0.0, steer_rate: 1.0, hold: 2.5}
-  - {steer_deg: -8.0, steer_rate: 1.0, hold: 2.5}
-  - {steer_deg: 0.0, steer_rate: 1.0, hold: 2.5}
+  - {steer_deg: 8.0, steer_rate: max, hold: 2.5}    # at the tractor's full steering rate
+  - {steer_deg: 0.0, steer_rate: max, hold: 2.5}
+  - {steer_deg: -8.0, steer_rate: max, hold: 2.5}
+  - {steer_deg: 0.0, steer_rate: max, hold: 2.5}
   - {steer_deg: 0.5, hold: 2.0}     # near the centre
   - {steer_deg: 0.0, hold: 2.0}
   - {steer_deg: -0.5, hold: 2.0}

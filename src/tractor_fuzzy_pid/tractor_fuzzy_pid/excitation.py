@@ -12,7 +12,7 @@ A programme is one YAML file in ``config/excitation/``::
     segments:
       - {hold: 4}                          # keep the steering, keep the speed [s]
       - {steer_deg: 4, hold: 3}            # steer to 4 deg (left) at steer_rate, then hold [s]
-      - {steer_deg: -4, steer_rate: 1.0, hold: 3}   # the same at this rate [rad/s]
+      - {steer_deg: -4, steer_rate: 1.0, hold: 3}   # the same at this rate [rad/s] (max: the tractor's limit)
       - {speed: 2.0, hold: 4}              # a speed step, then hold [s]
       - {prbs: {amplitude_deg: 3, bit: 0.6, bits: 20, seed: 1}}   # angle toggling between +-A
       - {chirp: {amplitude_deg: 2, f0: 0.1, f1: 0.8, duration: 12}}   # a sine sweep of the angle [Hz]
@@ -44,6 +44,7 @@ ANGLE_MARGIN = 0.8  # the programme's steering angles stay within this share of 
 CHIRP_STEP = 0.02  # [s] chirps and speed ramps are played as commands held over this step (the control period)
 DEFAULT_ACCEL = 1.0  # [m/s^2] speed changes are ramps this steep: a step to the drive, gentle to the tractor
 MAX_ACCEL = 2.0  # [m/s^2]
+FULL_RATE = "max"  # a step's steer_rate: the tractor's max_steer_rate (an angle servo's limit is tested beyond it)
 _AREA_SIDES = ("ahead", "behind", "left", "right")
 
 
@@ -224,8 +225,11 @@ def compile_programme(document: Any, where: str, *, max_steer_angle: float, max_
                 build.speed_to(_number(step["speed"], f"{at}.speed", minimum=0.0, maximum=MAX_WORKING_SPEED))
             if "steer_deg" in step:
                 angle = math.radians(_number(step["steer_deg"], f"{at}.steer_deg"))
-                rate = (_number(step["steer_rate"], f"{at}.steer_rate", positive=True, maximum=max_steer_rate)
-                        if "steer_rate" in step else None)
+                rate = None
+                if step.get("steer_rate") == FULL_RATE:  # the tractor's own limit, whatever it is
+                    rate = max_steer_rate
+                elif "steer_rate" in step:
+                    rate = _number(step["steer_rate"], f"{at}.steer_rate", positive=True, maximum=max_steer_rate)
                 build.steer_to(build.check_angle(angle, f"{at}.steer_deg"), rate)
             elif "steer_rate" in step:
                 raise ConfigError(f"{at}.steer_rate: only with steer_deg (the rate of that step)")

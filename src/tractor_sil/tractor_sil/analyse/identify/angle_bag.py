@@ -16,6 +16,7 @@ from tractor_common.errors import BagError
 from tractor_sil.analyse.identify.signals import AngleSignals, Servo
 
 MIN_SAMPLES = 10
+GAP_STEPS = 5.0  # a gap in the measured angle longer than this many sample periods splits a span
 
 
 def is_angle_bag(bag: Path) -> bool:
@@ -138,7 +139,8 @@ def angle_signals_from_bag(bag: Path) -> AngleSignals:
     c, j = np.asarray(targets, dtype=float), np.asarray(joints, dtype=float)
     target_t = (np.asarray([row[0] for row in targets], dtype=np.int64) - t0) / 1e9
     joint_t = (np.asarray([row[0] for row in joints], dtype=np.int64) - t0) / 1e9
-    segments = engaged_spans(engaged, t0, float(min(target_t[0], joint_t[0])), float(max(target_t[-1], joint_t[-1])))
+    segments = split_at_gaps(engaged_spans(engaged, t0, float(min(target_t[0], joint_t[0])),
+                                           float(max(target_t[-1], joint_t[-1]))), joint_t)
     if not engaged:
         notes.append(f"the bag has no {names['engaged']}: the servo is fitted on all of it")
     elif not segments:
@@ -161,6 +163,23 @@ def on_send_clock(targets: list[tuple[int, float, float]], sent: dict[int, int],
         notes.append(f"{len(targets) - found} of {len(targets)} steering targets are not in the command log: "
                      "taken at their stamps")
     return moved
+
+
+def split_at_gaps(spans: list[tuple[float, float]], t: np.ndarray) -> list[tuple[float, float]]:
+    """``spans`` split where the measured angle has a gap of more than GAP_STEPS sample periods
+    (a log split into segments, a recorder that lost messages): the servo's state across it is
+    unknown, so each part starts afresh."""
+    if t.size < 2:
+        return spans
+    step = float(np.median(np.diff(t)))
+    gaps = np.flatnonzero(np.diff(t) > GAP_STEPS * step)
+    out = []
+    for start, end in spans:
+        for i in gaps[(t[gaps] >= start) & (t[gaps + 1] <= end)]:
+            out.append((start, float(t[i])))
+            start = float(t[i + 1])
+        out.append((start, end))
+    return out
 
 
 def engaged_spans(engaged: list[tuple[int, bool]], t0_ns: int, start: float, end: float) -> list[tuple[float, float]]:

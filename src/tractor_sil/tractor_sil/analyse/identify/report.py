@@ -83,4 +83,8 @@ def profile_text(result: Identification) -> str:
         lines.append(f"    {name}: {_yaml_number(value)}  # [s]")
     if not numbers and not angle:
         lines[-1] = "  ros__parameters: {}"
+    rate = values.get("steer_servo_rate_limit")
+    if angle and rate:  # the wheels turn no faster: every node shares the tractor's limit
+        lines += ["/**:", "  ros__parameters:",
+                  f"    max_steer_rate: {_yaml_number(rate)}  # [rad/s] the servo's rate limit, the tractor's"]
     return "\n".join(lines) + "\n"

@@ -46,9 +46,13 @@ def servo_world(case: dict[str, float], folder: Path, name: str) -> tuple[Path, 
     from tractor_sil.config.realism import load_realism
 
     base = load_realism(realism_path("servo"))
+    # The tractor's cylinder at the default 1 rad/s, beyond its servo's limit (the servo profile
+    # gives every node its servo's 30 deg/s: a programme's steps could not go beyond it then).
+    world = {key: value for key, value in {**base["dynamics_node"], **case}.items() if key != "max_steer_rate"}
+    numbers = {key: value for key, value in base["controller_node"].items() if key != "max_steer_rate"}
     profile = folder / f"{name}.yaml"
-    profile.write_text(yaml.safe_dump({"dynamics_node": {"ros__parameters": {**base["dynamics_node"], **case}},
-                                       "controller_node": {"ros__parameters": base["controller_node"]}}), encoding="utf-8")
+    profile.write_text(yaml.safe_dump({"dynamics_node": {"ros__parameters": world},
+                                       "controller_node": {"ros__parameters": numbers}}), encoding="utf-8")
     interface = folder / "ackermann.yaml"
     interface.write_text(yaml.safe_dump({node: {"ros__parameters": {"command_interface": "ackermann"}}
                                          for node in ("controller_node", "dynamics_node")}), encoding="utf-8")
