@@ -154,7 +154,7 @@ def write_angle_bag(path, signals: AngleSignals, engaged: list[tuple[float, bool
     t0 = 1_700_000_000 * 10**9  # a log's own epoch time
     with BagRecorder(path, store, topics) as bag:
         bag.write(TOPIC_BY_KEY["parameters"], t0, parameters_to_msg(
-            "log_import", {}, types, steering_command_kind="angle", **(identity or {})))
+            "log_import", {"steering_command_kind": "angle", **(identity or {})}, types))
         for state_t, state in engaged or []:
             bag.write(TOPIC_BY_KEY["engaged"], t0 + round(state_t * 1e9), bool_to_msg(state, types))
         for t, angle in zip(signals.target_t, signals.target):
@@ -291,3 +291,12 @@ def test_a_step_at_the_tractors_full_rate():
                 "segments": [{"steer_deg": 6.0, "steer_rate": "max", "hold": 1.0}]}
     programme = compile_programme(document, "test.yaml", max_steer_angle=math.radians(35.0), max_steer_rate=0.5)
     assert max(programme.rates) == pytest.approx(0.5)
+
+
+def test_a_curvature_commanded_log_is_identified_as_angles_and_says_so(tmp_path):
+    """import-log turned the curvature into angles (atan(kappa L)); its identity says so."""
+    signals = logged(FAST, targets=programme()[:1200])
+    bag = write_angle_bag(tmp_path / "bag", signals, None, {"steering_command_kind": "curvature", "wheelbase": 2.9})
+    read = angle_signals_from_bag(bag)
+    assert read.kind == "curvature"
+    assert any("curvature, turned into angles with the wheelbase 2.9 m" in note for note in read.notes)
