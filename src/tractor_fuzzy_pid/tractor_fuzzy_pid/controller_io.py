@@ -88,7 +88,9 @@ def driver_command(logic: ControllerLogic, record: CommandRecord, interface: str
     rates sent before it ask for (the command log's ``commanded_angle``; the measured angle
     before the first): what a steering ECU with its own angle servo must be sent, since its
     wheels lag the targets and a target planned from them would ask for ever less;
-    ``creep_speed`` is the twist's ``twist_creep_speed``."""
+    ``creep_speed`` is the twist's ``twist_creep_speed``. An excitation programme sends the angle
+    its rates ask for instead (open loop from the angle at its start, at the servo's own rate):
+    the identification of an angle servo needs the targets the programme planned, not a loop's."""
     if interface in ("float64", "isobus"):  # isobus: the guidance bridge takes the Float64 commands
         return None
     config = logic.config.improved  # the shared tractor geometry (wheelbase, limits)
@@ -97,6 +99,11 @@ def driver_command(logic: ControllerLogic, record: CommandRecord, interface: str
     base = None
     if angle_from == "commanded":
         base, period = (measured if record.commanded_angle is None else record.commanded_angle), 0.5 * period
+    planned = getattr(logic.tracker, "planned_angle", None)
+    if interface == "ackermann" and planned is not None:  # an excitation programme: its angles, open loop
+        angle = min(max(planned, -config.max_steer_angle), config.max_steer_angle)
+        # stamped when it is sent: the programme's target, not an answer to the odometry's instant
+        return "cmd_ackermann", AckermannCommand(record.receive_ns, float(record.command.drive), angle, 0.0)
     if interface == "ackermann":
         return "cmd_ackermann", ackermann_command(record.stamp_ns, record.command, measured if base is None else base,
                                                   period, config.max_steer_angle)

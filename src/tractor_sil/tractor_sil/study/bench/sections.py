@@ -29,6 +29,7 @@ from tractor_sil.study.bench.identification import identify_page, identify_secti
 from tractor_sil.study.bench.interfaces import interface_targets, interfaces_markdown, interfaces_section
 from tractor_sil.study.bench.log_import import log_import_markdown, log_import_section, log_import_targets
 from tractor_sil.study.bench.realism import realism_markdown, realism_section, realism_targets
+from tractor_sil.study.bench.servo_identification import servo_markdown, servo_section, servo_targets
 from tractor_sil.study.bench.speed import speed_markdown, speed_section, speed_targets
 
 
@@ -50,6 +51,7 @@ SECTIONS = (
     Section("full_field", full_field_section, full_field_targets, full_field_markdown),
     Section("farm_data", farm_data_section, farm_data_targets, farm_data_markdown),
     Section("log_import", log_import_section, log_import_targets, log_import_markdown),
+    Section("servo_identify", servo_section, servo_targets, servo_markdown),
     Section("acquisition", acquisition_section, acquisition_targets, acquisition_markdown),
     Section("curved", curved_section, curved_targets, curved_markdown),
 )
