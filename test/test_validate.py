@@ -18,7 +18,6 @@ from tractor_sil.config.realism import load_realism
 from tractor_sil.record.bag import BagRecorder, read_bag, typestore
 
 ROOT = Path(__file__).resolve().parents[1]
-ACKERMANN = "/**:\n  ros__parameters:\n    command_interface: ackermann\n"
 
 
 def slower_servo(path: Path) -> Path:
@@ -36,9 +35,7 @@ def record(out: Path, realism: str, *extra: str, ackermann: bool = True, duratio
     args = ["run", "--scenario", "curve", "--feasible-blends", "--controller", "improved", "--realism", realism,
             "--seed", "3", "--duration", duration, "--out", str(out), "--no-plots", "--quiet", *extra]
     if ackermann:
-        config = out.parent / "ackermann.yaml"
-        config.write_text(ACKERMANN, encoding="utf-8")
-        args += ["--config", str(config)]
+        args += ["--command-interface", "ackermann"]
     assert main(args) == 0
     return out / "bag"
 
