@@ -24,7 +24,7 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-shapely</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
-  <!-- no rosdep key, pip-installed (requirements.txt): rosbags and mcap (bags without ROS), optuna
+  <!-- no rosdep key, pip-installed (requirements.txt): rosbags, mcap and zstandard (bags without ROS), optuna
        and cmaes (tune); optional: dask (sweeps on a cluster) and pyarrow (results.parquet) -->
 
   <test_depend>python3-pytest</test_depend>

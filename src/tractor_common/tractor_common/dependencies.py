@@ -23,6 +23,7 @@ DISTRIBUTIONS: dict[str, tuple[str, str | None]] = {
     "global_land_mask": ("global-land-mask", None),
     "rosbags": ("rosbags", None),
     "mcap": ("mcap", None),
+    "zstandard": ("zstandard", None),
     "optuna": ("optuna", None),
     "skfuzzy": ("scikit-fuzzy", None),
     "distributed": ("dask", None),

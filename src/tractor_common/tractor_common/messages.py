@@ -13,6 +13,7 @@ raises :class:`MessageError` on a message that lacks what the contract says it c
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -187,16 +188,27 @@ def joint_state_from_msg(msg: Any, steering_joint: str = STEER_JOINT, wheel_join
     """The steering joint's angle and rate and the wheel joint's speed, found by their names
     (a driver names its joints as it likes: the controller's ``steering_joint``, ``wheel_joint``)."""
     try:
-        names = list(msg.name)
+        return joint_sample_from_fields(stamp_from_msg(msg.header.stamp), list(msg.name), list(msg.position),
+                                        list(msg.velocity), steering_joint, wheel_joint)
+    except (AttributeError, TypeError, ValueError) as exc:
+        raise MessageError(
+            f"/tractor/joint_states: expected joints '{steering_joint}' and '{wheel_joint}' "
+            f"with positions: {exc}"
+        ) from exc
+
+
+def joint_sample_from_fields(stamp_ns: int, names: Sequence[str], position: Sequence[float], velocity: Sequence[float],
+                             steering_joint: str = STEER_JOINT, wheel_joint: str = WHEEL_JOINT) -> JointSample:
+    """:func:`joint_state_from_msg` of a JointState's fields (a bag's raw CDR read without the message)."""
+    try:
         steer, wheel = names.index(steering_joint), names.index(wheel_joint)
-        position, velocity = list(msg.position), list(msg.velocity)
         return JointSample(
-            stamp_ns=stamp_from_msg(msg.header.stamp),
+            stamp_ns=stamp_ns,
             steer_angle=float(position[steer]),
             steer_rate=float(velocity[steer]) if len(velocity) > steer else 0.0,
             wheel_speed=float(velocity[wheel]) if len(velocity) > wheel else 0.0,
         )
-    except (AttributeError, TypeError, ValueError, IndexError) as exc:
+    except (TypeError, ValueError, IndexError) as exc:
         raise MessageError(
             f"/tractor/joint_states: expected joints '{steering_joint}' and '{wheel_joint}' "
             f"with positions: {exc}"
@@ -322,17 +334,20 @@ def status_from_msg(msg: Any, topic: str = "/tractor/controller/status") -> Stat
         status = msg.status[0]
         level = status.level
         level_index = level[0] if isinstance(level, (bytes, bytearray)) else int(level)
-        values: dict[str, float | int | str] = {}
-        for item in status.values:
-            values[item.key] = parse_status_value(item.value)
-        return StatusReport(
-            stamp_ns=stamp_from_msg(msg.header.stamp),
-            level=_LEVELS[min(level_index, 2)],
-            message=str(status.message),
-            values=values,
-        )
+        return status_report_from_fields(stamp_from_msg(msg.header.stamp), level_index, str(status.message),
+                                         [(item.key, item.value) for item in status.values])
     except (AttributeError, TypeError, ValueError, IndexError) as exc:
         raise MessageError(f"{topic}: not a diagnostic_msgs/msg/DiagnosticArray: {exc}") from exc
+
+
+def status_report_from_fields(stamp_ns: int, level_index: int, message: str,
+                              pairs: Sequence[tuple[str, str]]) -> StatusReport:
+    """The report of a DiagnosticArray's first status from its fields: its level (0 ok, 1 warn,
+    2 error and above), its sentence and its (key, value text) pairs, the values parsed."""
+    values: dict[str, float | int | str] = {}
+    for key, text in pairs:
+        values[key] = parse_status_value(text)
+    return StatusReport(stamp_ns=stamp_ns, level=_LEVELS[min(level_index, 2)], message=message, values=values)
 
 
 # --- /tractor/controller/command_log (extension) --------------------------------------------
@@ -357,8 +372,12 @@ def command_record_to_msg(record: CommandRecord, types: MessageTypes) -> Any:
 
 
 def command_record_from_msg(msg: Any) -> CommandRecord:
+    return command_record_from_report(status_from_msg(msg, "/tractor/controller/command_log"))
+
+
+def command_record_from_report(report: StatusReport) -> CommandRecord:
+    """The command record a command log's status report carries."""
     topic = "/tractor/controller/command_log"
-    report = status_from_msg(msg, topic)
     try:
         command = DriveCommand(float(report.values["drive"]), float(report.values["steer"]))
         stamps = {key: int(report.values[key]) for key in _RECORD_STAMPS}
@@ -416,12 +435,24 @@ def bool_from_msg(msg: Any, topic: str) -> bool:
 
 
 def parse_status_value(text: str) -> float | int | str:
-    for kind in (int, float):
+    """A status value's text as the int, else the float, it spells, else the text itself."""
+    if "." in text:  # never an int (int() reads no '.'): straight to float, one conversion
         try:
-            return kind(text)
+            return float(text)
         except ValueError:
-            pass
-    return text
+            return text
+    try:
+        return int(text)
+    except ValueError:
+        return _float_or_word(text)
+
+
+@functools.lru_cache(maxsize=256)  # the same words every time (modes, controller names)
+def _float_or_word(text: str) -> float | str:
+    try:
+        return float(text)
+    except ValueError:
+        return text
 
 
 # --- /clock ---------------------------------------------------------------------------------

@@ -15,10 +15,12 @@ from typing import Any
 import numpy as np
 
 from tractor_common.angles import NS_PER_S
-from tractor_common.messages import MessageError, joint_names, joint_state_from_msg
+from tractor_common.messages import MessageError, joint_names, joint_sample_from_fields, joint_state_from_msg
 from tractor_common.samples import CommandRecord, JointSample, OdometrySample, ReferenceSample, StatusReport
 from tractor_common.topics import TOPIC_BY_KEY
 from tractor_common.wire import DECODE
+from tractor_sil.record.cdr_decode import NOT_READ, JointStateFields
+from tractor_sil.record.cdr_decode import decode as decode_cdr
 
 SKIP_SECONDS = 10.0  # "excluding the first 10 s" (docs/interfaces.md)
 GOAL_TOLERANCE = 0.5  # [m] reached_goal: within this of the last waypoint at the end
@@ -92,6 +94,7 @@ class TraceBuilder:
         if not status:
             del readers["status"]
         self._readers = {TOPIC_BY_KEY[key].name: (DECODE[key], reader) for key, reader in readers.items()}
+        self._keys = {TOPIC_BY_KEY[key].name: key for key in [*readers, "joint_states"]}
 
     @property
     def topics_read(self) -> set[str]:
@@ -114,6 +117,29 @@ class TraceBuilder:
                 self.malformed += 1
                 return
             entry[1](value, log_time_ns)
+
+    def add_cdr(self, topic: str, log_time_ns: int, msgtype: str, data: bytes | memoryview) -> bool:
+        """:meth:`add` of a message given as its CDR payload, read without deserialising it
+        (``record.cdr_decode``: the same value, bit for bit); False, and nothing added, for a
+        payload the caller must deserialise and :meth:`add` (a topic only counted, big-endian CDR,
+        a damaged message)."""
+        key = self._keys.get(topic)
+        if key is None:
+            return False
+        try:
+            value = decode_cdr(key, msgtype, data)
+        except MessageError:
+            self.count(topic)
+            self.malformed += 1
+            return True
+        if value is NOT_READ:
+            return False
+        self.counts[topic] = self.counts.get(topic, 0) + 1
+        if topic == self._joints_topic:
+            self._joint_messages.append(value)
+        else:
+            self._readers[topic][1](value, log_time_ns)
+        return True
 
     def reader(self, topic: str) -> Callable[[Any, int], None] | None:
         """What the metrics do with a decoded value of ``topic`` (``tractor_common.wire.DECODE``)
@@ -217,7 +243,11 @@ class TraceBuilder:
         steering, wheel = self.joint_names()
         for msg in self._joint_messages:
             try:
-                self._joints.append(joint_state_from_msg(msg, steering, wheel))
+                if isinstance(msg, JointStateFields):  # read from its CDR payload
+                    self._joints.append(joint_sample_from_fields(msg.stamp_ns, msg.name, msg.position, msg.velocity,
+                                                                 steering, wheel))
+                else:
+                    self._joints.append(joint_state_from_msg(msg, steering, wheel))
             except MessageError:
                 self.malformed += 1
         self._joint_messages = []

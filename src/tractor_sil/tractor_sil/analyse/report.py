@@ -20,7 +20,7 @@ from tractor_sil.config.files import scenario_path
 from tractor_sil.config.options import check_number, check_out_dir
 from tractor_sil.config.parameters import ConfigFiles, config_files
 from tractor_sil.config.realism import identify_realism
-from tractor_sil.record.bag import identity_remaps, read_bag, remapped
+from tractor_sil.record.bag import BagMessage, identity_remaps, read_bag, remapped, typestore
 from tractor_sil.record.identity import bag_identity, bag_parameters, resolve_bag
 
 
@@ -32,6 +32,13 @@ def _offset_from(points: np.ndarray, path: np.ndarray) -> float:
         return 0.0
     step = max(1, len(points) // 500)
     return float(np.nanmax(distance_to_polyline(points[::step], path)))
+
+
+def _deserialised(store: Any, bag: Path, message: BagMessage) -> Any:
+    try:
+        return store.deserialize_cdr(message.message, message.msgtype)
+    except Exception as exc:  # noqa: BLE001 - a damaged payload ends the readable part
+        raise BagError(f"{bag}: message on {message.topic} cannot be decoded: {exc}") from exc
 
 
 def report_bag(
@@ -54,7 +61,7 @@ def report_bag(
     needed = builder.topics_read
     wanted = {source for source, target in remaps.items() if target in needed} | {
         topic for topic in needed if topic not in remaps and topic not in remaps.values()}
-    opened = remapped(read_bag(bag, wanted), remaps)
+    opened = remapped(read_bag(bag, wanted, raw=True), remaps)
     notes: list[str] = list(opened.notes)
     for topic, msgtype in opened.topic_types.items():
         spec = TOPIC_BY_NAME.get(topic)
@@ -67,8 +74,11 @@ def report_bag(
         if spec.name not in opened.topic_types:
             notes.append(f"{bag}: topic {spec.name} is not in the bag")
     try:
+        store = typestore()
         for message in opened.messages:
-            builder.add(message.topic, message.log_time_ns, message.message)
+            # the trace's topics straight from their CDR payloads; anything else through rosbags
+            if not builder.add_cdr(message.topic, message.log_time_ns, message.msgtype, message.message):
+                builder.add(message.topic, message.log_time_ns, _deserialised(store, bag, message))
     except BagError as exc:
         notes.append(f"{exc}; reporting on the {sum(builder.counts.values())} messages read before it")
     for topic, count in opened.counts.items():  # the topics only counted: from the bag's index

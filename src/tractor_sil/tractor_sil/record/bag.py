@@ -20,6 +20,15 @@ from tractor_sil.record.cdr import serializer
 
 BAG_VERSION = 9
 
+# The runner's bags are logged at the simulated clock plus this (2000-01-01T00:00:00Z), so that
+# `ros2 bag info` and Foxglove show a date rather than 1970, and the same run still gives the
+# same bag, byte for byte; the header stamps and /clock keep the simulated clock from 0, as on a
+# graph with use_sim_time that a recorder logs at its own clock. The offset is in the bag's
+# custom_data under LOG_TIME_OFFSET_KEY: a reader that needs the log times on the stamps' clock
+# subtracts it (none there: log times are taken to be on the stamps' clock).
+RUNNER_LOG_EPOCH_NS = 946_684_800 * 1_000_000_000
+LOG_TIME_OFFSET_KEY = "tractor_sil.log_time_offset_ns"
+
 
 # Message definitions the Jazzy typestore of rosbags lacks, as their packages define them
 # (ackermann_msgs 2.0.2): registered so that the runner can record the driver topics.
@@ -78,7 +87,9 @@ class BagRecorder:
     ``with`` block ends for any reason, a ``KeyboardInterrupt`` included.
     """
 
-    def __init__(self, path: Path, types: Any, topics: Iterable[TopicSpec] = TOPICS) -> None:
+    def __init__(self, path: Path, types: Any, topics: Iterable[TopicSpec] = TOPICS, log_offset_ns: int = 0) -> None:
+        """``log_offset_ns``: each message is logged at its ``stamp_ns`` plus this (said in the
+        bag's custom_data, :data:`LOG_TIME_OFFSET_KEY`, when not 0)."""
         from rosbags.rosbag2 import CompressionFormat, CompressionMode, StoragePlugin, Writer, WriterError
 
         path = Path(path)
@@ -96,6 +107,8 @@ class BagRecorder:
         self._connections: dict[str, Any] = {}
         self.counts: dict[str, int] = {}
         self._serialize = serializer(types)
+        self._append: Any = None  # the fast Writer.write, once the bag is open
+        self.log_offset_ns = int(log_offset_ns)
 
     def __enter__(self) -> BagRecorder:
         self._writer.open()
@@ -107,6 +120,9 @@ class BagRecorder:
                 offered_qos_profiles=[rosbags_qos(topic)],
             )
             self.counts[topic.name] = 0
+        self._append = _record_appender(self._writer)
+        if self.log_offset_ns:
+            self.set_custom_data(LOG_TIME_OFFSET_KEY, str(self.log_offset_ns))
         return self
 
     def __exit__(self, *exc_info: object) -> None:
@@ -122,10 +138,61 @@ class BagRecorder:
         self._writer.set_custom_data(key, value)
 
     def write(self, topic: TopicSpec, stamp_ns: int, message: Any) -> None:
-        """Serialise ``message`` (a rosbags typestore instance) and append it at ``stamp_ns``."""
+        """Serialise ``message`` (a rosbags typestore instance) and append it, logged at
+        ``stamp_ns`` plus the recorder's log offset."""
         data = self._serialize(message, topic.msgtype)
-        self._writer.write(self._connections[topic.name], stamp_ns, data)
+        if self._append is not None:
+            self._append(self._connections[topic.name], stamp_ns + self.log_offset_ns, data)
+        else:
+            self._writer.write(self._connections[topic.name], stamp_ns + self.log_offset_ns, data)
         self.counts[topic.name] += 1
+
+
+_MESSAGE_RECORD = struct.Struct("<BQHIQQ")  # opcode 0x05, record length, channel, sequence 0, log and publish time
+_CHUNK_LIMIT = 2**20  # rosbags' McapWriter closes a chunk beyond this many bytes
+
+
+def _record_appender(writer: Any) -> Any:
+    """``append(connection, log_time_ns, data)``: what rosbags' ``Writer.write`` does for an MCAP
+    bag compressed chunk by chunk, the same bytes and the same bookkeeping, in one ``struct``
+    pack instead of a BytesIO and five writes a message (a field run records 300 000 messages
+    every 600 s simulated); None (``Writer.write`` then) for a rosbags whose writer is not laid
+    out as this expects. ``test_bag_writer.py`` holds the bags of both byte for byte equal."""
+    from rosbags.rosbag2 import CompressionMode
+
+    storage = getattr(writer, "storage", None)
+    needed = ("chunk", "channel_stats", "message_start_time", "message_end_time", "close_chunk")
+    if (type(storage).__name__ != "McapWriter" or not all(hasattr(storage, name) for name in needed)
+            or writer.compression_mode == CompressionMode.MESSAGE
+            or not all(hasattr(writer, name) for name in ("counts", "min_timestamp", "max_timestamp"))):
+        return None
+    pack, counts, channel_stats = _MESSAGE_RECORD.pack, writer.counts, storage.channel_stats
+
+    def append(connection: Any, log_time_ns: int, data: bytes) -> None:
+        chunk = storage.chunk
+        if log_time_ns < storage.message_start_time:
+            storage.message_start_time = log_time_ns
+        if log_time_ns > storage.message_end_time:
+            storage.message_end_time = log_time_ns
+        channel = connection.id
+        channel_stats[channel] += 1
+        if log_time_ns < chunk.message_start_time:
+            chunk.message_start_time = log_time_ns
+        if log_time_ns > chunk.message_end_time:
+            chunk.message_end_time = log_time_ns
+        bio = chunk.bio
+        chunk.msgs[channel].append((log_time_ns, bio.tell()))
+        bio.write(pack(0x05, 22 + len(data), channel, 0, log_time_ns, log_time_ns))
+        bio.write(data)
+        if bio.tell() > _CHUNK_LIMIT:
+            storage.close_chunk()
+        counts[channel] += 1
+        if log_time_ns < writer.min_timestamp:
+            writer.min_timestamp = log_time_ns
+        if log_time_ns > writer.max_timestamp:
+            writer.max_timestamp = log_time_ns
+
+    return append
 
 
 @dataclass(frozen=True)
@@ -133,7 +200,7 @@ class BagMessage:
     topic: str
     msgtype: str
     log_time_ns: int
-    message: Any
+    message: Any  # the deserialised message, or its CDR payload (bytes) from read_bag(..., raw=True)
 
 
 @dataclass
@@ -149,6 +216,21 @@ class OpenBag:
     messages: Iterator[BagMessage]
     notes: list[str]
     counts: dict[str, int] = field(default_factory=dict)  # messages per topic, all of them (also those not read)
+
+    @property
+    def log_offset_ns(self) -> int:
+        """What the log times are ahead of the stamps' clock [ns]: the bag's
+        :data:`LOG_TIME_OFFSET_KEY` (the runner's bags), else 0."""
+        return log_time_offset_ns(self.custom_data, self.path)
+
+
+def log_time_offset_ns(custom_data: Mapping[str, str], where: Path | str = "bag") -> int:
+    """The log-time offset a bag's custom_data records (:data:`LOG_TIME_OFFSET_KEY`), else 0."""
+    try:
+        return int(custom_data.get(LOG_TIME_OFFSET_KEY, 0))
+    except ValueError as exc:
+        raise BagError(f"{where}: metadata custom_data '{LOG_TIME_OFFSET_KEY}': expected an integer [ns], got "
+                       f"{custom_data[LOG_TIME_OFFSET_KEY]!r}") from exc
 
 
 @dataclass
@@ -261,7 +343,7 @@ def reindex_bag(path: Path) -> McapScan:
     return scan
 
 
-def _stream_messages(path: Path, store: Any, wanted: set[str] | None) -> Iterator[BagMessage]:
+def _stream_messages(path: Path, store: Any, wanted: set[str] | None, raw: bool = False) -> Iterator[BagMessage]:
     """Messages of the complete records of an MCAP file, in file order (no index needed)."""
     schemas: dict[int, str] = {}
     channels: dict[int, tuple[str, str]] = {}
@@ -273,6 +355,9 @@ def _stream_messages(path: Path, store: Any, wanted: set[str] | None) -> Iterato
         elif kind == "message" and record.channel_id in channels:
             topic, msgtype = channels[record.channel_id]
             if wanted is None or topic in wanted:
+                if raw:
+                    yield BagMessage(topic, msgtype, record.log_time, bytes(record.data))
+                    continue
                 try:
                     message = store.deserialize_cdr(record.data, msgtype)
                 except Exception as exc:  # noqa: BLE001 - a damaged payload ends the readable part
@@ -280,8 +365,9 @@ def _stream_messages(path: Path, store: Any, wanted: set[str] | None) -> Iterato
                 yield BagMessage(topic, msgtype, record.log_time, message)
 
 
-def read_bag(path: Path, topics: Iterable[str] | None = None) -> OpenBag:
-    """Open a rosbag2 bag for reading (messages are deserialised lazily).
+def read_bag(path: Path, topics: Iterable[str] | None = None, raw: bool = False) -> OpenBag:
+    """Open a rosbag2 bag for reading (messages are deserialised lazily; with ``raw`` not at
+    all: each message is its CDR payload, for a reader that decodes it itself, ``cdr_decode``).
 
     A bag without ``metadata.yaml`` is reindexed first, and a ``.mcap`` without its summary
     (a recorder killed mid-run) is read record by record up to its last complete chunk; both
@@ -308,7 +394,7 @@ def read_bag(path: Path, topics: Iterable[str] | None = None) -> OpenBag:
         notes.append(f"{path}: metadata.yaml was missing; reindexed {sum(scan.counts.values())} messages")
         if scan.complete:  # read it record by record: the index rosbags wants is not rebuilt
             files = sorted(path.glob("*.mcap"))
-            return OpenBag(path, scan.topic_types, _custom_data(path), _stream_messages(files[0], store, wanted), notes,
+            return OpenBag(path, scan.topic_types, _custom_data(path), _stream_messages(files[0], store, wanted, raw), notes,
                            dict(scan.counts))
     try:
         reader = Reader(path)
@@ -326,19 +412,19 @@ def read_bag(path: Path, topics: Iterable[str] | None = None) -> OpenBag:
                 f"{files[0]}: file ends early ({scan.problem or 'no footer'}); read the "
                 f"{sum(scan.counts.values())} messages of its complete chunks"
             )
-        return OpenBag(path, scan.topic_types, _custom_data(path), _stream_messages(files[0], store, wanted), notes,
+        return OpenBag(path, scan.topic_types, _custom_data(path), _stream_messages(files[0], store, wanted, raw), notes,
                        dict(scan.counts))
     topic_types = {c.topic: c.msgtype for c in reader.connections}
     connections = [c for c in reader.connections if wanted is None or c.topic in wanted]
 
     def messages() -> Iterator[BagMessage]:
         try:
-            for connection, timestamp, raw in reader.messages(connections=connections):
+            for connection, timestamp, data in reader.messages(connections=connections):
                 yield BagMessage(
                     connection.topic,
                     connection.msgtype,
                     timestamp,
-                    store.deserialize_cdr(raw, connection.msgtype),
+                    bytes(data) if raw else store.deserialize_cdr(data, connection.msgtype),
                 )
         except (ReaderError, OSError, ValueError, KeyError, IndexError, AssertionError) as exc:
             raise BagError(f"{path}: bag is damaged: {exc}") from exc
@@ -348,7 +434,46 @@ def read_bag(path: Path, topics: Iterable[str] | None = None) -> OpenBag:
     counts: dict[str, int] = {}
     for c in reader.connections:
         counts[c.topic] = counts.get(c.topic, 0) + int(c.msgcount)
-    return OpenBag(path, topic_types, _custom_data(path), messages(), notes, counts)
+    indexed = _indexed_payloads(path, {c.topic for c in connections}) if raw else None
+    if indexed is not None:
+        reader.close()
+    return OpenBag(path, topic_types, _custom_data(path), messages() if indexed is None else indexed, notes, counts)
+
+
+def _indexed_payloads(path: Path, topics: set[str]) -> Iterator[BagMessage] | None:
+    """The CDR payloads of ``topics`` read chunk by chunk through the MCAP summary's chunk
+    index (``mcap_read``: rosbags' order, several times faster), or None where rosbags' reader
+    must read them (a bag split over files, an unchunked file, a compression not read there)."""
+    from mcap.exceptions import McapError
+    from mcap.reader import make_reader
+    from zstandard import ZstdError
+
+    from tractor_sil.record.mcap_read import READS, indexed_messages
+
+    files = sorted(path.glob("*.mcap"))
+    if len(files) != 1:
+        return None
+    try:
+        with open(files[0], "rb") as stream:
+            summary = make_reader(stream).get_summary()
+    except (McapError, OSError, ValueError, struct.error):
+        return None
+    if summary is None or not summary.chunk_indexes or any(c.compression not in READS for c in summary.chunk_indexes):
+        return None
+    schemas = {k: schema.name for k, schema in summary.schemas.items()}
+    channels = {k: (channel.topic, schemas.get(channel.schema_id, "")) for k, channel in summary.channels.items()}
+    wanted = {k for k, (topic, _) in channels.items() if topic in topics}
+    index = [(c.chunk_start_offset, c.message_start_time, c.message_end_time) for c in summary.chunk_indexes]
+
+    def messages() -> Iterator[BagMessage]:
+        try:
+            for log_time, channel, data in indexed_messages(files[0], index, wanted):
+                topic, msgtype = channels[channel]
+                yield BagMessage(topic, msgtype, log_time, data)
+        except (OSError, ValueError, struct.error, ZstdError) as exc:
+            raise BagError(f"{path}: bag is damaged: {exc}") from exc
+
+    return messages()
 
 
 def _custom_data(path: Path) -> dict[str, str]:

@@ -108,41 +108,54 @@ def _tf(msg: Any) -> bytes | None:
     return _TF.pack(HEADER, 1, header.stamp.sec, header.stamp.nanosec, *_ODOM, *_BASE, t.x, t.y, t.z, q.x, q.y, q.z, q.w)
 
 
-_U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
 
 
 def _diagnostic_array(msg: Any) -> bytes | None:
     """DiagnosticArray (the status and the command log, 10-60 a second): strings and sequences
     packed in order, each aligned to its size from the end of the encapsulation header."""
-    out = bytearray()
+    parts: list[bytes] = []
+    size = 0  # bytes so far after the encapsulation header
 
-    def string(text: str) -> None:
+    def string(text: str) -> None:  # inline in the values' loop below (some 40 a status)
+        nonlocal size
         data = text.encode()
-        out.extend(b"\0" * (-len(out) % 4))
-        out.extend(_U32.pack(len(data) + 1))
-        out.extend(data)
-        out.append(0)
-
-    def count(n: int) -> None:
-        out.extend(b"\0" * (-len(out) % 4))
-        out.extend(_U32.pack(n))
+        pad = -size & 3
+        parts.append(_PADDED_LENGTH[pad](len(data) + 1))
+        parts.append(data)
+        parts.append(b"\0")
+        size += pad + 5 + len(data)
 
     header = msg.header
-    out.extend(_STAMP.pack(header.stamp.sec, header.stamp.nanosec))
+    parts.append(_STAMP.pack(header.stamp.sec, header.stamp.nanosec))
+    size = 8
     string(header.frame_id)
-    count(len(msg.status))
+    pad = -size & 3
+    parts.append(_PADDED_LENGTH[pad](len(msg.status)))
+    size += pad + 4
     for status in msg.status:
         level = status.level
-        out.append(level[0] if isinstance(level, (bytes, bytearray)) else int(level))
+        parts.append(bytes((level[0] if isinstance(level, (bytes, bytearray)) else int(level),)))
+        size += 1
         string(status.name)
         string(status.message)
         string(status.hardware_id)
-        count(len(status.values))
+        pad = -size & 3
+        parts.append(_PADDED_LENGTH[pad](len(status.values)))
+        size += pad + 4
         for item in status.values:
-            string(item.key)
-            string(item.value)
-    return HEADER + bytes(out)
+            for text in (item.key, item.value):
+                data = text.encode()
+                pad = -size & 3
+                parts.append(_PADDED_LENGTH[pad](len(data) + 1))
+                parts.append(data)
+                parts.append(b"\0")
+                size += pad + 5 + len(data)
+    return HEADER + b"".join(parts)
+
+
+# A uint32 after 0-3 bytes of alignment padding, one pack each.
+_PADDED_LENGTH = tuple(struct.Struct(f"<{pad}xI").pack for pad in range(4))
 
 
 ENCODERS: dict[str, Callable[[Any], bytes | None]] = {
