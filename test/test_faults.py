@@ -13,6 +13,7 @@ from tractor_common.scenario import Pose2D
 from tractor_dynamics.dynamics_logic import PARAMETERS as DYNAMICS_PARAMETERS
 from tractor_dynamics.dynamics_logic import DynamicsConfig, DynamicsLogic
 from tractor_sil.analyse.metrics import error_series
+from tractor_sil.record.bag import read_bag
 from tractor_sil.run.faults import FaultPlan
 from tractor_sil.run.session import run_scenario
 
@@ -21,10 +22,15 @@ CONTROL_PERIOD = 0.02  # [s] controller_node.control_rate 50 Hz
 ODOM_TIMEOUT = 0.2  # [s] controller_node.odom_timeout
 
 
+def simulated_s(bag, t):
+    """A runner bag's log time on the simulated clock [s] (it is logged from a fixed epoch)."""
+    return (t - read_bag(bag).log_offset_ns) / 1e9
+
+
 def drive_commands(bag):
     with Reader(bag) as reader:
         connections = [c for c in reader.connections if c.topic == "/tractor/cmd/drive"]
-        return [(t / 1e9, STORE.deserialize_cdr(raw, c.msgtype).data) for c, t, raw in reader.messages(connections)]
+        return [(simulated_s(bag, t), STORE.deserialize_cdr(raw, c.msgtype).data) for c, t, raw in reader.messages(connections)]
 
 
 def test_frozen_odometry_stops_the_tractor_within_one_control_period_and_tracking_recovers(tmp_path):
@@ -119,7 +125,8 @@ def test_recovery_is_shown_in_the_status(tmp_path):
     with Reader(tmp_path / "run" / "bag") as reader:
         connections = [c for c in reader.connections if c.topic == "/tractor/controller/status"]
         modes = [
-            (t / 1e9, {kv.key: kv.value for kv in STORE.deserialize_cdr(raw, c.msgtype).status[0].values}["mode"])
+            (simulated_s(tmp_path / "run" / "bag", t),
+             {kv.key: kv.value for kv in STORE.deserialize_cdr(raw, c.msgtype).status[0].values}["mode"])
             for c, t, raw in reader.messages(connections)
         ]
     stale = [t for t, mode in modes if mode == "stale_odometry"]

@@ -45,7 +45,7 @@ from tractor_path_planner.planner_logic import PlannerConfig, PlannerLogic
 from tractor_sil.analyse.metrics import TraceBuilder
 from tractor_sil.config.parameters import Parameters, check_consistency
 from tractor_sil.config.programmes import EXCITATION_STOP_TIME
-from tractor_sil.record.bag import BagRecorder, typestore
+from tractor_sil.record.bag import RUNNER_LOG_EPOCH_NS, BagRecorder, typestore
 from tractor_sil.run.actions import OperatorAction, check_actions, engaged_run_end, in_order
 from tractor_sil.run.faults import FaultPlan
 
@@ -308,7 +308,8 @@ class Simulation:
         if not math.isfinite(duration):
             raise ConfigError(NEVER_ENGAGED)
         tracer = TraceBuilder(status=status_trace)
-        recorder = BagRecorder(bag_path, typestore(), TOPICS + self.driver_topics) if bag_path is not None else None
+        recorder = (BagRecorder(bag_path, typestore(), TOPICS + self.driver_topics, log_offset_ns=RUNNER_LOG_EPOCH_NS)
+                    if bag_path is not None else None)
         start = time.perf_counter()
         with recorder if recorder is not None else contextlib.nullcontext():
             if recorder is not None:

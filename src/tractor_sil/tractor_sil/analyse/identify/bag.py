@@ -102,7 +102,7 @@ def signals_from_bag(bag: Path) -> Signals:
     elif end and end["ended"] == "playing":
         notes.append(f"the excitation programme was still playing when the bag ends ({at} into it): its later "
                      "steps are not in this bag")
-    drive, steer = command_times(drive, steer, records, clock, notes)
+    drive, steer = command_times(drive, steer, records, clock, notes, opened.log_offset_ns)
     for key, rows in (("joint_states", joints), ("cmd_steer", steer), ("cmd_drive", drive), ("odom", odom)):
         if len(rows) < 10:
             raise BagError(f"{bag}: topic {names[key]} has {len(rows)} messages; identify needs at least 10")
@@ -145,7 +145,8 @@ def signals_from_bag(bag: Path) -> Signals:
 
 
 def command_times(drive: list[tuple[int, float]], steer: list[tuple[int, float]], records: list[tuple[int, float, float]],
-                  clock: list[tuple[int, int]], notes: list[str]) -> tuple[list[tuple[int, float]], list[tuple[int, float]]]:
+                  clock: list[tuple[int, int]], notes: list[str],
+                  log_offset_ns: int = 0) -> tuple[list[tuple[int, float]], list[tuple[int, float]]]:
     """The commands, each at its time on the clock of the joints' and the odometry's stamps.
 
     ``std_msgs/Float64`` commands carry no stamp, so a bag gives only the times a recorder got
@@ -154,7 +155,8 @@ def command_times(drive: list[tuple[int, float]], steer: list[tuple[int, float]]
     time. The command log (each command with the controller's clock when it computed it) gives
     them on the stamps' clock either way, so it is used where the bag has it; otherwise the
     recorder's times are mapped onto ``/clock`` through the bag's clock messages (when the
-    recorder got each), or taken as they are (a tractor's own clock)."""
+    recorder got each), or taken as they are (a tractor's own clock) less ``log_offset_ns``, what
+    the bag says its log times are ahead of its stamps (the runner's bags: a fixed epoch)."""
     if len(records) >= 10:
         records = sorted(records, key=lambda r: r[0])
         return [(t, d) for t, d, _ in records], [(t, s) for t, _, s in records]
@@ -169,6 +171,8 @@ def command_times(drive: list[tuple[int, float]], steer: list[tuple[int, float]]
             notes.append("the commands' times are the recorder's, mapped onto /clock (the bag has no command log): "
                          "their jitter is in the dead time's and the lag's intervals")
             return on_clock(drive), on_clock(steer)
+    if log_offset_ns:
+        return [(t - log_offset_ns, d) for t, d in drive], [(t - log_offset_ns, s) for t, s in steer]
     return drive, steer
 
 
