@@ -12,7 +12,7 @@ import struct
 from collections.abc import Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 from tractor_common.errors import BagError
 from tractor_common.topics import TOPICS, TopicSpec, qos_of
@@ -195,8 +195,9 @@ def _record_appender(writer: Any) -> Any:
     return append
 
 
-@dataclass(frozen=True)
-class BagMessage:
+class BagMessage(NamedTuple):
+    """One message as a bag holds it (a named tuple: a field run's bag yields millions)."""
+
     topic: str
     msgtype: str
     log_time_ns: int

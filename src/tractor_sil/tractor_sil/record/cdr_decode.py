@@ -87,15 +87,15 @@ def odometry(data: bytes) -> OdometrySample:
     variances at its entries 0 and 35)."""
     stamp_ns, pos = _header(data)
     pos = _align8(_skip_string(data, pos))  # child_frame_id
-    _, _, _, x, y, z, w = orientation = _POSE.unpack_from(data, pos)
+    px, py, _, x, y, z, w = _POSE.unpack_from(data, pos)
     pos += _POSE.size
     (position_variance,) = _F64.unpack_from(data, pos)
     (yaw_variance,) = _F64.unpack_from(data, pos + 35 * 8)
     pos += _COVARIANCE
     speed, _, _, _, _, yaw_rate = _TWIST.unpack_from(data, pos)
     _end(data, pos + _TWIST.size + _COVARIANCE)
-    return OdometrySample(stamp_ns, orientation[0], orientation[1], quaternion_to_yaw(x, y, z, w), speed, yaw_rate,
-                          position_variance, yaw_variance)
+    return OdometrySample(stamp_ns, px, py, quaternion_to_yaw(x, y, z, w), speed, yaw_rate, position_variance,
+                          yaw_variance)
 
 
 def pose_stamped(data: bytes) -> ReferenceSample:
