@@ -36,6 +36,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     def announce(simulation: Any, total_s: float) -> None:
         print_profile_replacements(args.config, args.realism)
         print_planner_warnings(simulation)
+        print_servo_warning(simulation)
         if simulation.planner_config.feasible_blends and not args.quiet:
             lengths = ", ".join(f"{h:.2f}" for h in simulation.planner.blend_half_lengths)
             print(f"feasible blends: half-lengths {lengths} m" if lengths else "feasible blends: no corners to blend",
@@ -62,6 +63,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             seed=integer(args.seed, "--seed") if args.seed is not None else None,
             actions=operator_actions(args),
             program=args.program,
+            start=start_options(args),
         )
     finally:
         progress.close()
@@ -75,6 +77,13 @@ def cmd_run(args: argparse.Namespace) -> int:
     if interrupted:
         return EXIT_INTERRUPTED
     return EXIT_CHECK_FAILED if outcome.failed_checks else EXIT_OK
+
+
+def start_options(args: argparse.Namespace) -> dict[str, float]:
+    """The ``--start-*`` options given: a start off the line (run/session.py, with_start_options)."""
+    given = {"offset": (args.start_offset, "--start-offset"), "heading_error": (args.start_heading_error, "--start-heading-error"),
+             "speed": (args.start_speed, "--start-speed")}
+    return {name: number(text, option) for name, (text, option) in given.items() if text is not None}  # type: ignore[misc]
 
 
 def run_label(scenario: str) -> str:
@@ -110,6 +119,15 @@ def print_planner_warnings(simulation: Any) -> None:
         print(f"tractor-sil: warning: {warning.replace(str(source), shown, 1)}", file=sys.stderr)
 
 
+def print_servo_warning(simulation: Any) -> None:
+    """One line when the world has an angle servo that this run's rate commands bypass."""
+    config = simulation.dynamics_config
+    if config.steering_servo.enabled and config.command_interface == "float64":
+        print("tractor-sil: warning: dynamics_node.steer_servo_time_constant: the angle servo follows angle targets "
+              "(command_interface ackermann, isobus or twist); float64's rate commands reach the plant without it",
+              file=sys.stderr)
+
+
 # The main job's comparison: the paper's controller as the paper ran it, the same with blends
 # the tractor can follow, and the improved mode (README, "What you should see").
 COMPARED_RUNS = (
@@ -137,6 +155,7 @@ def cmd_compare(args: argparse.Namespace) -> int:
 
         def announce(simulation: Any, total_s: float, progress: ProgressBar = progress) -> None:
             print_planner_warnings(simulation)
+            print_servo_warning(simulation)
             progress.start(total_s)
 
         try:
@@ -218,6 +237,11 @@ def summary_table(metrics: dict[str, Any]) -> str:
         e = sensed["path_error"]
         rows.append(f"(measured against ground truth; {metrics.get('sensed_topic', '/tractor/odom')} said path_error max>10s {f(e['max_after_10s'])} "
                     f"rms>10s {f(e['rms_after_10s'])})")
+    acquisition = metrics.get("acquisition")
+    if acquisition and not acquisition["started_on_line"]:  # a start off the line: how it came onto it
+        from tractor_sil.analyse.acquisition import acquisition_lines
+
+        rows.extend(acquisition_lines(acquisition))
     if metrics.get("field"):  # a planned field's figures
         from tractor_sil.analyse.field_metrics import summary_lines
 

@@ -246,7 +246,7 @@ class Simulation:
                 f"controller_node.steering_joint/wheel_joint: the simulated tractor publishes '{STEER_JOINT}' and "
                 f"'{WHEEL_JOINT}', got {joints[0]!r} and {joints[1]!r} (other names are for a real tractor's driver)"
             )
-        self.dynamics = DynamicsLogic(self.dynamics_config, scenario.initial_pose)
+        self.dynamics = DynamicsLogic(self.dynamics_config, scenario.initial_pose, initial_speed=scenario.start_speed)
         self.planner = PlannerLogic(scenario, self.planner_config)
         self.controller = ControllerLogic(self.controller_config, values=parameters["controller_node"])
         check_can_reverse(self.planner, self.controller, scenario.source)
@@ -366,12 +366,13 @@ class Simulation:
 
         interface = str(self.parameters["controller_node"].get("command_interface", "float64"))
         creep = float(self.parameters["controller_node"].get("twist_creep_speed", 0.0))
+        angle_from = str(self.parameters["controller_node"].get("angle_target_from", "measured"))
 
         def publish_commands(record: CommandRecord | None, now: int) -> None:
             if record is not None:
                 for key, value in controller_io.command_samples(record, with_log=recording):
                     bus.publish(topic[key], now, value)
-                driver = controller_io.driver_command(controller, record, interface, creep)
+                driver = controller_io.driver_command(controller, record, interface, creep, angle_from)
                 if driver is not None:  # a driver's form of the command (command_interface)
                     bus.publish(topic[driver[0]], now, driver[1])
 
