@@ -22,15 +22,12 @@ CONTROL_PERIOD = 0.02  # [s] controller_node.control_rate 50 Hz
 ODOM_TIMEOUT = 0.2  # [s] controller_node.odom_timeout
 
 
-def simulated_s(bag, t):
-    """A runner bag's log time on the simulated clock [s] (it is logged from a fixed epoch)."""
-    return (t - read_bag(bag).log_offset_ns) / 1e9
-
-
 def drive_commands(bag):
+    """(log time on the simulated clock [s], drive command): a runner bag is logged from a fixed epoch."""
+    offset = read_bag(bag).log_offset_ns
     with Reader(bag) as reader:
         connections = [c for c in reader.connections if c.topic == "/tractor/cmd/drive"]
-        return [(simulated_s(bag, t), STORE.deserialize_cdr(raw, c.msgtype).data) for c, t, raw in reader.messages(connections)]
+        return [((t - offset) / 1e9, STORE.deserialize_cdr(raw, c.msgtype).data) for c, t, raw in reader.messages(connections)]
 
 
 def test_frozen_odometry_stops_the_tractor_within_one_control_period_and_tracking_recovers(tmp_path):
@@ -122,11 +119,11 @@ def test_bad_fault_plans(kwargs):
 def test_recovery_is_shown_in_the_status(tmp_path):
     run_scenario("straight", out_dir=tmp_path / "run", plots=False, duration=30,
                  faults=FaultPlan(freeze_start=15.0, freeze_duration=1.0))
+    offset = read_bag(tmp_path / "run" / "bag").log_offset_ns  # logged from a fixed epoch
     with Reader(tmp_path / "run" / "bag") as reader:
         connections = [c for c in reader.connections if c.topic == "/tractor/controller/status"]
         modes = [
-            (simulated_s(tmp_path / "run" / "bag", t),
-             {kv.key: kv.value for kv in STORE.deserialize_cdr(raw, c.msgtype).status[0].values}["mode"])
+            ((t - offset) / 1e9, {kv.key: kv.value for kv in STORE.deserialize_cdr(raw, c.msgtype).status[0].values}["mode"])
             for c, t, raw in reader.messages(connections)
         ]
     stale = [t for t, mode in modes if mode == "stale_odometry"]

@@ -132,6 +132,7 @@ class BagRecorder:
         if self._writer is not None:
             self._writer.close()
             self._writer = None  # type: ignore[assignment]
+            self._append = None  # nor the writer's storage through it (the bus that holds the recorder is cyclic)
 
     def set_custom_data(self, key: str, value: str) -> None:
         """Store a string in the bag's metadata (``custom_data``), e.g. the run's parameters."""
