@@ -80,6 +80,9 @@ class TraceBuilder:
         self._engaged: list[tuple[float, bool]] = []
         self.counts: dict[str, int] = {}
         self.malformed = 0
+        # what the log times are ahead of the stamps' clock (a bag's log_offset_ns; the runner hands
+        # over its simulated clock: 0); the unstamped /tractor/engaged is timed by its log time less it
+        self.log_offset_ns = 0
         self.identity: dict[str, dict[str, Any]] = {}  # /tractor/parameters, by node
         # What each topic the metrics need contributes; every other topic is only counted.
         readers = {
@@ -208,7 +211,7 @@ class TraceBuilder:
         self._steer_log_ns.append(log_time_ns)
 
     def _add_engaged(self, engaged: bool, log_time_ns: int) -> None:
-        self._engaged.append((log_time_ns / NS_PER_S, bool(engaged)))
+        self._engaged.append(((log_time_ns - self.log_offset_ns) / NS_PER_S, bool(engaged)))
 
     def _add_path(self, points: list[tuple[float, float]], log_time_ns: int) -> None:
         if self._path is None:

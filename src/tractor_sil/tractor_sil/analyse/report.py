@@ -63,6 +63,7 @@ def report_bag(
     wanted = {source for source, target in remaps.items() if target in needed} | {
         topic for topic in needed if topic not in remaps and topic not in remaps.values()}
     opened = remapped(read_bag(bag, wanted, raw=True), remaps)
+    builder.log_offset_ns = opened.log_offset_ns  # a runner bag's epoch
     notes: list[str] = list(opened.notes)
     for topic, msgtype in opened.topic_types.items():
         spec = TOPIC_BY_NAME.get(topic)
