@@ -78,6 +78,7 @@ def read_bag_signals(bag: Path) -> BagSignals:
     rows: dict[str, list[tuple[Any, ...]]] = {k: [] for k in keys}
     out = BagSignals()
     opened = read_bag(resolve_bag(bag), names)
+    offset = opened.log_offset_ns  # the unstamped topics' log times onto the stamps' clock (a runner bag's epoch)
     for message in opened.messages:
         key, msg = names[message.topic], message.message
         if key == "odom":
@@ -94,7 +95,7 @@ def read_bag_signals(bag: Path) -> BagSignals:
             # which a localisation's latency delivered later): an ECU logs the target it has at each row
             rows[key].append((message.log_time_ns, float(msg.drive.steering_angle), float(msg.drive.speed)))
         elif key in ("cmd_steer", "cmd_drive", "engaged"):
-            rows[key].append((message.log_time_ns, float(msg.data)))
+            rows[key].append((message.log_time_ns - offset, float(msg.data)))
         elif key == "imu":
             roll, pitch, _ = _yaw(msg.orientation)
             known = msg.orientation_covariance[0] >= 0.0
