@@ -187,7 +187,8 @@ def test_nan_rows_are_dropped_and_gaps_split_segments(tmp_path, capsys):
     cmap = write(tmp_path / "map.yaml", SIMPLE_MAP + "max_gap: 1.0\n")
     assert main(["import-log", str(log), "--columns", str(cmap), "--out", str(tmp_path / "bag")]) == 0
     out = capsys.readouterr().out
-    assert "dropped: 3 rows" in out and "segments: 2" in out and "0.00-0.58 s, 2.60-3.18 s" in out
+    assert "dropped: 3 rows" in out and "line 9 (column 'steer'), line 10 (column 'steer'), line 42" in out
+    assert "segments: 2" in out and "0.00-0.58 s, 2.60-3.18 s" in out
     assert "missing: speed_command, yaw_rate" in out
 
 
@@ -415,3 +416,129 @@ def test_a_windows_export_in_cp1252_with_a_decimal_comma(tmp_path):
     summary = import_log(log, cmap, tmp_path / "bag")
     assert summary.table.delimiter == ";"
     assert np.allclose(summary.table.values["steering_angle"], np.radians([1.5, -2.5]))
+
+
+DRIVE_MAP = """\
+time: {column: t, unit: s}
+steering_command: {column: cmd, unit: deg, kind: angle}
+steering_angle: {column: steer, unit: deg}
+speed: {column: v, unit: km/h}
+position: {east: e, north: n}
+heading: {column: hdg, unit: deg, convention: compass}
+yaw_rate: {column: gyro, unit: deg/s}
+tractor: {wheelbase: 2.5}
+"""
+
+
+def drive_log(path: Path, seconds: float = 30.0, rate: float = 50.0, time_scale: float = 1.0) -> Path:
+    """A tractor weaving at 3 m/s (bicycle model, wheelbase 2.5 m), with GNSS and sensor noise:
+    compass heading, gyro and steering in degrees."""
+    rng = np.random.default_rng(3)
+    n = int(seconds * rate)
+    t = np.arange(n) / rate
+    delta = 0.25 * np.sin(0.4 * t)
+    omega = 3.0 * np.tan(delta) / 2.5
+    yaw = 0.3 + np.concatenate([[0.0], np.cumsum(omega[:-1]) / rate])
+    east, north = np.cumsum(3.0 * np.cos(yaw)) / rate, np.cumsum(3.0 * np.sin(yaw)) / rate
+    lines = ["t,cmd,steer,v,e,n,hdg,gyro"]
+    for k in range(n):
+        hdg = (90.0 - math.degrees(yaw[k]) + rng.normal(0, 0.3)) % 360.0
+        lines.append(f"{t[k] * time_scale:.6f},{math.degrees(delta[k]):.3f},"
+                     f"{math.degrees(delta[k]) + rng.normal(0, 0.2):.3f},{10.8 + rng.normal(0, 0.1):.3f},"
+                     f"{east[k] + rng.normal(0, 0.02):.4f},{north[k] + rng.normal(0, 0.02):.4f},{hdg:.3f},"
+                     f"{math.degrees(omega[k]) + rng.normal(0, 0.5):.4f}")
+    return write(path, "\n".join(lines) + "\n")
+
+
+def import_err(tmp_path: Path, capsys, log: Path, text: str) -> str:
+    cmap = write(tmp_path / "map.yaml", text)
+    assert main(["import-log", str(log), "--columns", str(cmap), "--out", str(tmp_path / "bag")]) == 2
+    assert not (tmp_path / "bag").exists()
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    return err
+
+
+def test_milliseconds_read_as_seconds_are_refused_with_the_unit_to_give(tmp_path, capsys):
+    log = drive_log(tmp_path / "log.csv", seconds=4.0, time_scale=1000.0)
+    err = import_err(tmp_path, capsys, log, DRIVE_MAP)
+    assert "median step between rows is 20 s, longer than max_gap 0.5 s" in err
+    assert "is the time in ms? (time: {column: 't', unit: ms})" in err
+    err = import_err(tmp_path, capsys, drive_log(tmp_path / "s.csv", seconds=4.0),
+                     DRIVE_MAP.replace("unit: s}", "unit: ms}"))
+    assert "a rate of 50000 Hz; is the time in s? (time: {column: 't', unit: s})" in err
+
+
+def test_many_segments_are_summarised_in_one_short_line(tmp_path, capsys):
+    lines = ["t,cmd,steer,v,e,n,hdg"] + [f"{i * 0.02 + (i // 5) * 1.0:.2f},0,0,3.6,{i * 0.02:.2f},0,90"
+                                         for i in range(400)]
+    log = write(tmp_path / "log.csv", "\n".join(lines) + "\n")
+    assert main(["import-log", str(log), "--columns", str(write(tmp_path / "m.yaml", SIMPLE_MAP)),
+                 "--out", str(tmp_path / "bag")]) == 0
+    out = capsys.readouterr().out
+    line = next(x for x in out.splitlines() if "segments:" in x)
+    assert "segments: 80" in line and "(77 more); the longest" in line and len(line) < 250, line
+
+
+def test_time_that_does_not_advance_is_refused_naming_the_nanoseconds_column(tmp_path, capsys):
+    lines = ["t_s;t_ns;cmd;steer;v;e;n;hdg"] + [f"{100 + i // 50};{(i % 50) * 20_000_000};0;0;3.6;{i * 0.02:.2f};0;90"
+                                                for i in range(200)]
+    log = write(tmp_path / "log.csv", "\n".join(lines) + "\n")
+    err = import_err(tmp_path, capsys, log, SIMPLE_MAP.replace("{column: t, unit: s}", "{column: t_s, unit: s}"))
+    assert "log.csv:3: time does not advance (50 rows share the stamp 100.000000 s" in err
+    assert "time: {seconds: 't_s', nanoseconds: 't_ns'}" in err
+
+
+@pytest.mark.parametrize("change, expected", [
+    ("convention: compass", None),
+    ("convention: enu", "heading ('hdg', convention enu): median"),
+    ("unit: deg/s}", "yaw_rate ('gyro', scale -1): turns against the heading's derivative"),
+    ("steer, unit: deg", "steering_angle ('steer', scale -1): turns against the curvature"),
+])
+def test_a_sign_or_convention_at_odds_with_the_motion_warns_in_one_line(tmp_path, capsys, change, expected):
+    log = drive_log(tmp_path / "log.csv")
+    flipped = {"convention: compass": "convention: compass", "convention: enu": "convention: enu",
+               "unit: deg/s}": "unit: deg/s, scale: -1}", "steer, unit: deg": "steer, unit: deg, scale: -1"}
+    text = DRIVE_MAP.replace("convention: compass", "convention: enu") if change == "convention: enu" \
+        else DRIVE_MAP.replace(change, flipped[change])
+    assert main(["import-log", str(log), "--columns", str(write(tmp_path / "m.yaml", text)),
+                 "--out", str(tmp_path / "bag")]) == 0
+    warnings = [x for x in capsys.readouterr().out.splitlines() if "warning:" in x]
+    if expected is None:
+        assert warnings == []
+    else:
+        assert len(warnings) == 1 and expected in warnings[0], warnings
+        if change == "convention: enu":
+            assert "convention: compass fits it" in warnings[0]
+        else:
+            assert "scale: 1" in warnings[0].split("give")[-1]
+
+
+def test_a_standing_tractor_gets_no_motion_warning(tmp_path, capsys):
+    log = drive_log(tmp_path / "log.csv")
+    text = log.read_text().splitlines()
+    rng = np.random.default_rng(1)
+    rows = [text[0]] + [",".join([r.split(",")[0], "5", "5", "0.0", f"{rng.normal(0, 0.02):.3f}",
+                                  f"{rng.normal(0, 0.02):.3f}", "200", "1.0"]) for r in text[1:]]
+    write(log, "\n".join(rows) + "\n")
+    assert main(["import-log", str(log), "--columns", str(write(tmp_path / "m.yaml", DRIVE_MAP)),
+                 "--out", str(tmp_path / "bag")]) == 0
+    assert "warning:" not in capsys.readouterr().out
+
+
+def test_export_writes_the_logs_delimiter_and_leaves_out_what_the_bag_lacks(tmp_path, capsys):
+    log = drive_log(tmp_path / "log.csv", seconds=4.0)
+    write(log, log.read_text().replace(",", ";"))
+    cmap = write(tmp_path / "m.yaml", DRIVE_MAP)  # no delimiter: sniffed ';' at import, written ';' at export
+    import_log(log, cmap, tmp_path / "bag")
+    export_log(tmp_path / "bag", cmap, tmp_path / "again.csv")
+    assert (tmp_path / "again.csv").read_text().splitlines()[0] == "t;steer;v;gyro;hdg;cmd;e;n"
+    comma = write(tmp_path / "comma.yaml", DRIVE_MAP + "decimal: ','\n")
+    export_log(tmp_path / "bag", comma, tmp_path / "comma.csv")
+    assert (tmp_path / "comma.csv").read_text().splitlines()[2].startswith("0,020000000;")
+    nmea = write(tmp_path / "gnss.nmea", "\n".join(nmea_lines(30, bad=4)) + "\n")
+    import_log(nmea, write(tmp_path / "a.yaml", "origin: {latitude: 52.0, longitude: 5.6}\n"), tmp_path / "nbag")
+    capsys.readouterr()
+    assert main(["export-log", str(tmp_path / "nbag"), "--columns", str(cmap), "--out", str(tmp_path / "n.csv")]) == 0
+    assert "left out (the bag lacks them): steering_angle, yaw_rate, steering_command" in capsys.readouterr().out
+    assert (tmp_path / "n.csv").read_text().splitlines()[0] == "t,v,hdg,e,n"

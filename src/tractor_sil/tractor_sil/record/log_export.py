@@ -26,7 +26,7 @@ import numpy as np
 
 from tractor_sil.record.column_map import TIME_UNITS, ColumnMap, Signal, load_column_map
 from tractor_sil.record.log_import import check_new_path
-from tractor_sil.record.log_table import LOG_NODE, LogError
+from tractor_sil.record.log_table import LOG_NODE, SIGNALS, LogError
 
 ROW_CLOCKS = ("joint_states", "odom", "imu", "cmd_ackermann", "cmd_steer")
 
@@ -38,10 +38,13 @@ class ExportSummary:
     columns: list[str]
     left_out: list[str]  # signals of the map the bag lacks
     out: Path
+    delimiter: str = ","
+    decimal: str = "."
     notes: list[str] = field(default_factory=list)
 
     def lines(self) -> list[str]:
-        lines = [f"{self.bag}: {self.rows} rows, columns {', '.join(self.columns)}"]
+        lines = [f"{self.bag}: {self.rows} rows (delimiter {self.delimiter!r}, decimal {self.decimal!r}), "
+                 f"columns {', '.join(self.columns)}"]
         if self.left_out:
             lines.append(f"  left out (the bag lacks them): {', '.join(self.left_out)}")
         lines += [f"  note: {note}" for note in self.notes]
@@ -93,7 +96,7 @@ def read_bag_signals(bag: Path) -> BagSignals:
             rows[key].append((stamp_from_msg(msg.header.stamp), steer, wheel))
         elif key == "cmd_ackermann":  # in force from when it was sent (its stamp is the odometry it answers,
             # which a localisation's latency delivered later): an ECU logs the target it has at each row
-            rows[key].append((message.log_time_ns, float(msg.drive.steering_angle), float(msg.drive.speed)))
+            rows[key].append((message.log_time_ns - offset, float(msg.drive.steering_angle), float(msg.drive.speed)))
         elif key in ("cmd_steer", "cmd_drive", "engaged"):
             rows[key].append((message.log_time_ns - offset, float(msg.data)))
         elif key == "imu":
@@ -169,8 +172,11 @@ def export_columns(signals: BagSignals, cmap: ColumnMap) -> tuple[dict[str, list
         texts = ["" if not math.isfinite(x) else repr(float(x)) for x in values.tolist()]
         return [t.replace(".", ",") for t in texts] if cmap.decimal == "," else texts
 
+    # an imported log's bag holds zeros where its log had no signal (a twist's yaw rate): left out
+    absent = set(SIGNALS) - set(signals.identity.get("signals_present", SIGNALS))
+
     def put(signal: Signal, si: np.ndarray | None) -> None:
-        if si is None:
+        if si is None or signal.name in absent:
             left_out.append(signal.name)
         else:
             columns[signal.column] = cells(signal.from_si(si))
@@ -186,8 +192,9 @@ def export_columns(signals: BagSignals, cmap: ColumnMap) -> tuple[dict[str, list
         elif t.unit == "iso":
             columns[t.column] = [iso_text(int(ns)) for ns in at.tolist()]
         else:
-            digits = round(-math.log10(TIME_UNITS[t.unit]))
-            columns[t.column] = [_fixed(int(ns), digits) for ns in at.tolist()]
+            digits = 9 - round(-math.log10(TIME_UNITS[t.unit]))  # ns in s: 9 digits, in ms: 6, in ns: 0
+            texts = [_fixed(int(ns), digits) for ns in at.tolist()]
+            columns[t.column] = [x.replace(".", ",") for x in texts] if cmap.decimal == "," else texts
     reverse = get("speed") if cmap.direction is not None else None
     for name, signal in cmap.signals.items():
         if name == "heading":
@@ -213,7 +220,7 @@ def export_columns(signals: BagSignals, cmap: ColumnMap) -> tuple[dict[str, list
         put(cmap.command, command)
     if cmap.position is not None:
         x, y, yaw = get("east"), get("north"), get("yaw")
-        if x is None or y is None or yaw is None:
+        if x is None or y is None or yaw is None or "position" in absent:
             left_out.append("position")
         else:
             ax, ay = cmap.antenna[0], cmap.antenna[1]
@@ -228,7 +235,7 @@ def export_columns(signals: BagSignals, cmap: ColumnMap) -> tuple[dict[str, list
     for key, spec, series in (("engaged", cmap.engaged, get("engaged")), ("direction", cmap.direction, reverse)):
         if spec is None:
             continue
-        if series is None:
+        if series is None or key in absent:
             left_out.append(key)
             continue
         on = series > 0.5 if key == "engaged" else series < 0.0
@@ -263,15 +270,27 @@ def export_log(bag: Path, column_map: Path, out: Path) -> ExportSummary:
         columns, left_out, at = export_columns(signals, cmap)
     except LogError as exc:
         raise LogError(f"{bag}: {exc}") from None
+    delimiter = export_delimiter(cmap, signals)
     out.parent.mkdir(parents=True, exist_ok=True)
     handle, scratch = tempfile.mkstemp(prefix=f".{out.name}.", dir=out.parent)
     try:
         with os.fdopen(handle, "w", encoding="utf-8", newline="") as stream:
-            writer = csv.writer(stream, delimiter=cmap.delimiter or ",", lineterminator="\n")
+            writer = csv.writer(stream, delimiter=delimiter, lineterminator="\n")
             writer.writerow(list(columns))
             writer.writerows(zip(*columns.values()))
         os.replace(scratch, out)
     finally:
         if os.path.exists(scratch):
             os.unlink(scratch)
-    return ExportSummary(Path(bag), len(at), list(columns), left_out, out)
+    return ExportSummary(Path(bag), len(at), list(columns), left_out, out, delimiter, cmap.decimal)
+
+
+def export_delimiter(cmap: ColumnMap, signals: BagSignals) -> str:
+    """The map's delimiter; without one, that of the log the bag was imported from; else ','
+    (';' beside a decimal comma)."""
+    if cmap.delimiter:
+        return cmap.delimiter
+    logged = signals.identity.get("delimiter")
+    if logged and not (logged == "," and cmap.decimal == ","):
+        return str(logged)
+    return ";" if cmap.decimal == "," else ","

@@ -30,6 +30,7 @@ import numpy as np
 
 from tractor_common.params import did_you_mean
 from tractor_sil.record.column_map import ColumnMap, load_column_map
+from tractor_sil.record.log_checks import check_time_steps, motion_warnings, summarise_segments
 from tractor_sil.record.log_table import MISSING_CELLS, SIGNALS, LogError, LogTable
 
 
@@ -55,11 +56,12 @@ class ImportSummary:
         what = "NMEA 0183" if t.kind == "nmea" else f"CSV, delimiter {t.delimiter!r}"
         lines = [f"{t.source} ({what}): {t.rows} rows, {self.rate_hz:.1f} Hz, {self.duration_s:.2f} s"]
         if t.dropped:
-            lines.append(f"  dropped: {t.dropped} rows with a cell that holds no number (NaN or empty)")
+            where = f": {', '.join(t.dropped_lines)}{', ...' if t.dropped > len(t.dropped_lines) else ''}" \
+                if t.dropped_lines else ""
+            lines.append(f"  dropped: {t.dropped} rows with a cell that holds no number (NaN or empty){where}")
         gap = self.column_map.max_gap
         lines.append(f"  segments: {len(self.segments)}" + (
-            f" (the log split at gaps longer than max_gap {gap:g} s: "
-            + ", ".join(f"{a - self.segments[0][0]:.2f}-{b - self.segments[0][0]:.2f} s" for a, b in self.segments) + ")"
+            f" (the log split at gaps longer than max_gap {gap:g} s: {summarise_segments(self.segments)})"
             if len(self.segments) > 1 else ""))
         if self.engaged_s is not None:
             lines.append(f"  engaged: {self.engaged_s:.2f} s of {self.duration_s:.2f} s")
@@ -70,6 +72,7 @@ class ImportSummary:
             extra = f" (angle = atan(curvature * {self.column_map.wheelbase:g} m))" if kind == "curvature" else ""
             lines.append(f"  steering command: {kind}{extra}")
         lines += [f"  note: {note}" for note in t.notes]
+        lines += [f"  warning: {warning}" for warning in t.warnings]
         lines.append("  topics: " + ", ".join(f"{topic} {n}" for topic, n in self.counts.items()))
         lines.append(f"wrote {self.out}")
         return lines
@@ -236,12 +239,19 @@ def read_csv_log(path: Path, cmap: ColumnMap) -> LogTable:
     dropped = int(len(body) - finite.sum())
     if not finite.any():
         raise LogError(f"{path}: no row holds a number in every column the map reads ({len(body)} rows)")
+    dropped_lines = []
+    for k in np.flatnonzero(~finite)[:5]:
+        empty = [column_of[key] for key, array in values.items() if not np.isfinite(array[k])]
+        empty = empty or list(t.columns)
+        dropped_lines.append(f"line {line_of[k]} (column '{empty[0]}')")
     lines_of_rows = np.asarray(line_of)[finite]
     values = {k: v[finite] for k, v in values.items()}
     time_ns = time_ns[finite]
     check_time(path, time_ns, lines_of_rows)
+    check_time_steps(path, time_ns, lines_of_rows, cmap, header)
     order = [s for s in SIGNALS if s in present]
-    return LogTable(Path(path), "csv", time_ns, values, order, len(body), dropped, delimiter, notes=notes)
+    return LogTable(Path(path), "csv", time_ns, values, order, len(body), dropped, delimiter, notes=notes,
+                    dropped_lines=dropped_lines)
 
 
 SIGNAL_NAME = {"reverse": "direction"}
@@ -366,6 +376,7 @@ def to_local_frame(table: LogTable, cmap: ColumnMap) -> None:
     if "east" in v and "heading" not in v:
         v["heading"] = track_heading(v["east"], v["north"], v.get("reverse"))
         table.notes.append("no heading in the log: the yaw is the direction of the antenna's track")
+    table.warnings += motion_warnings((table.time_ns - table.time_ns[0]) / 1e9, v, cmap)
     if "east" in v and any(cmap.antenna[:2]):
         # rear axle = antenna - R(yaw) (x, y): the lever arm turned with the heading (flat ground)
         ax, ay = cmap.antenna[0], cmap.antenna[1]
@@ -418,7 +429,7 @@ def log_identity(table: LogTable, cmap: ColumnMap, segments: list[tuple[float, f
         "origin_east_north": list(table.local_origin) if table.local_origin else None,
         "segments": [[a, b] for a, b in segments], "max_gap": cmap.max_gap,
         "signals_present": list(table.present), "signals_missing": [s for s in SIGNALS if s not in table.present],
-        "rows": table.rows, "rows_dropped": table.dropped,
+        "rows": table.rows, "rows_dropped": table.dropped, "delimiter": table.delimiter or None,
     }
 
 

@@ -43,3 +43,5 @@ class LogTable:
     origin: tuple[float, float] | None = None  # latitude, longitude of the odom origin (a geodetic log)
     local_origin: tuple[float, float] | None = None  # east, north of the odom origin in the log's frame [m]
     notes: list[str] = field(default_factory=list)
+    warnings: list[str] = field(default_factory=list)  # a signal at odds with the others (log_checks)
+    dropped_lines: list[str] = field(default_factory=list)  # the first few dropped rows: "line 12 (column 'v')"
