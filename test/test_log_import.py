@@ -542,3 +542,32 @@ def test_export_writes_the_logs_delimiter_and_leaves_out_what_the_bag_lacks(tmp_
     assert main(["export-log", str(tmp_path / "nbag"), "--columns", str(cmap), "--out", str(tmp_path / "n.csv")]) == 0
     assert "left out (the bag lacks them): steering_angle, yaw_rate, steering_command" in capsys.readouterr().out
     assert (tmp_path / "n.csv").read_text().splitlines()[0] == "t,v,hdg,e,n"
+
+
+def test_engaged_values_no_row_holds_warn_naming_the_columns_values(tmp_path, capsys):
+    lines = ["t,cmd,steer,v,e,n,hdg,state"] + [f"{i * 0.02:.2f},0,0,3.6,{i * 0.02:.2f},0,90,{3 if i > 20 else 0}"
+                                               for i in range(100)]
+    log = write(tmp_path / "log.csv", "\n".join(lines) + "\n")
+    cmap = write(tmp_path / "m.yaml", SIMPLE_MAP + "engaged: {column: state, values: [ENGAGED]}\n")
+    assert main(["import-log", str(log), "--columns", str(cmap), "--out", str(tmp_path / "bag")]) == 0
+    warnings = [x for x in capsys.readouterr().out.splitlines() if "warning:" in x]
+    assert len(warnings) == 1 and "engaged ('state'): no row holds 'ENGAGED'" in warnings[0]
+    assert "the column holds 0, 3 (give engaged: values:" in warnings[0]
+
+
+def test_a_wrong_delimiter_is_named_instead_of_one_long_column(tmp_path, capsys):
+    log = simple_log(tmp_path / "log.csv")
+    write(log, log.read_text().replace(",", ";"))
+    err = import_err(tmp_path, capsys, log, SIMPLE_MAP + "delimiter: ','\n")
+    assert "column 't' (time) is not in the log: its header is delimited by ';', not ','; give delimiter: ';'" in err
+
+
+@pytest.mark.parametrize("command", ["report", "replay"])
+def test_report_and_replay_of_an_imported_log_point_to_identify_and_validate(tmp_path, capsys, command):
+    log = simple_log(tmp_path / "log.csv")
+    import_log(log, write(tmp_path / "m.yaml", SIMPLE_MAP), tmp_path / "bag")
+    argv = [command, str(tmp_path / "bag")] + (["--out", str(tmp_path / "report")] if command == "report" else [])
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "it is an imported log" in err and "'tractor-sil identify BAG'" in err
+    assert "'tractor-sil validate BAG --realism PROFILE'" in err

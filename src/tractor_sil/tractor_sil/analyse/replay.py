@@ -55,8 +55,11 @@ def replay_bag(bag: Path, *, config: ConfigFiles = None, remap: Mapping[str, str
     opened = remapped(read_bag(bag), remaps)
     topic = {key: spec.name for key, spec in TOPIC_BY_KEY.items()}
     if topic["command_log"] not in opened.topic_types:
+        from tractor_sil.record.log_table import imported_log_hint
+
         raise BagError(
             f"{bag}: topic {topic['command_log']} is missing; replay pairs each command with its inputs through it"
+            + imported_log_hint(bag)
         )
     odometry: dict[int, OdometrySample] = {}
     joints: dict[int, JointSample] = {}

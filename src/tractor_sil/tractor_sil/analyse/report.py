@@ -71,7 +71,10 @@ def report_bag(
             raise BagError(f"{bag}: topic {topic} has type {msgtype}, expected {spec.msgtype}")
     for key in REQUIRED_FOR_REPORT:
         if TOPIC_BY_KEY[key].name not in opened.topic_types:
-            raise BagError(f"{bag}: topic {TOPIC_BY_KEY[key].name} is missing; the report needs it")
+            from tractor_sil.record.log_table import imported_log_hint
+
+            raise BagError(f"{bag}: topic {TOPIC_BY_KEY[key].name} is missing; the report needs it"
+                           + imported_log_hint(bag))
     for spec in TOPIC_BY_NAME.values():
         if spec.name not in opened.topic_types:
             notes.append(f"{bag}: topic {spec.name} is not in the bag")

@@ -182,6 +182,11 @@ def read_csv_log(path: Path, cmap: ColumnMap) -> LogTable:
     index = {name: i for i, name in enumerate(header)}
     for column, what in cmap.columns().items():
         if column not in index:
+            other = other_delimiter(lines[0], delimiter, list(cmap.columns()))
+            if other is not None:
+                raise LogError(f"{path}: column '{column}' ({what}) is not in the log: its header is delimited by "
+                               f"{other!r}, not {delimiter!r}; give delimiter: {other!r} in the column map (or "
+                               "leave the key out to have it told)")
             shown = ", ".join(header[:25]) + (", ..." if len(header) > 25 else "")
             raise LogError(f"{path}: column '{column}' ({what}) is not in the log{did_you_mean(column, header)} "
                            f"(its columns: {shown})")
@@ -219,10 +224,13 @@ def read_csv_log(path: Path, cmap: ColumnMap) -> LogTable:
         a, b = (s.to_si(numbers(s.column, f"position.{s.name}")) for s in cmap.position)
         values["latitude" if cmap.geodetic else "east"], values["longitude" if cmap.geodetic else "north"] = a, b
         present.append("position")
+    warnings = []
     for key, spec in (("engaged", cmap.engaged), ("reverse", cmap.direction)):
         if spec is not None:
             values[key] = _matches(cells(spec[0]), spec[1])
             present.append("engaged" if key == "engaged" else "direction")
+            if key == "engaged" and not np.any(values[key] > 0.5):
+                warnings.append(unmatched_state(spec[0], spec[1], cells(spec[0])))
     column_of = {name: signal.column for name, signal in cmap.signals.items()}
     column_of |= {"steering_command": cmap.command.column} if cmap.command else {}
     column_of |= dict(zip(("latitude", "longitude") if cmap.geodetic else ("east", "north"),
@@ -251,10 +259,34 @@ def read_csv_log(path: Path, cmap: ColumnMap) -> LogTable:
     check_time_steps(path, time_ns, lines_of_rows, cmap, header)
     order = [s for s in SIGNALS if s in present]
     return LogTable(Path(path), "csv", time_ns, values, order, len(body), dropped, delimiter, notes=notes,
-                    dropped_lines=dropped_lines)
+                    dropped_lines=dropped_lines, warnings=warnings)
 
 
 SIGNAL_NAME = {"reverse": "direction"}
+
+
+def other_delimiter(header: str, delimiter: str, columns: list[str]) -> str | None:
+    """Another delimiter that splits the header row into cells holding more of the map's columns."""
+    def hits(d: str) -> int:
+        cells = {c.strip().strip('"') for c in header.split(d)}
+        return sum(column in cells for column in columns)
+
+    best = max((d for d in ",;\t|" if d != delimiter), key=hits)
+    return best if hits(best) > hits(delimiter) else None
+
+
+def unmatched_state(column: str, values: tuple[Any, ...], cells: list[str], shown: int = 6) -> str:
+    """The warning for an engaged column none of whose rows holds one of ``values``."""
+    distinct: list[str] = []
+    for cell in cells:
+        text = cell.strip()
+        if text and text not in distinct:
+            distinct.append(text)
+            if len(distinct) > shown:
+                break
+    listed = ", ".join(distinct[:shown]) + (", ..." if len(distinct) > shown else "")
+    return (f"engaged ('{column}'): no row holds {' or '.join(repr(v) for v in values)}, so the log is never "
+            f"engaged; the column holds {listed or 'nothing'} (give engaged: values: [...] from these)")
 
 
 def hold_sparse(values: dict[str, np.ndarray], timed: np.ndarray) -> list[str]:

@@ -45,3 +45,22 @@ class LogTable:
     notes: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)  # a signal at odds with the others (log_checks)
     dropped_lines: list[str] = field(default_factory=list)  # the first few dropped rows: "line 12 (column 'v')"
+
+
+def imported_log_hint(bag: Path) -> str:
+    """What to run on ``bag`` instead, if it is an imported log (``/tractor/parameters`` of node
+    ``log_import``): a log has no controller's topics to report on or replay. Else ''."""
+    from tractor_common.messages import parameters_from_msg
+    from tractor_common.topics import TOPIC_BY_KEY
+    from tractor_sil.record.bag import read_bag
+
+    topic = TOPIC_BY_KEY["parameters"].name
+    try:
+        for message in read_bag(bag, {topic}).messages:
+            if parameters_from_msg(message.message).get("node") == LOG_NODE:
+                return ("; it is an imported log (no controller, no reference): 'tractor-sil identify BAG' "
+                        "fits its steering, 'tractor-sil validate BAG --realism PROFILE' checks the simulator "
+                        "against it")
+    except Exception:  # noqa: BLE001 - only a hint: the caller's own error stands
+        return ""
+    return ""
