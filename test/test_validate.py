@@ -178,7 +178,8 @@ def test_the_simulation_starts_each_window_on_the_logs_state(noisy):
     (/tractor/ground_truth/odom, which validate never reads) than the sample there."""
     bag, profile = noisy
     result = validate_bag(bag, str(profile), 5.0)
-    truth = {m.log_time_ns: m.message.pose.pose.position.x
+    origin = log_from_bag(bag).origin_ns  # the windows' times count from it, on the stamps' clock
+    truth = {m.message.header.stamp.sec * 10**9 + m.message.header.stamp.nanosec - origin: m.message.pose.pose.position.x
              for m in read_bag(bag, ["/tractor/ground_truth/odom"]).messages}
     start_error, sample_error = [], []
     for r in result.windows:
@@ -274,3 +275,28 @@ def test_a_gap_in_the_log_restarts_the_windows_after_it(noisy, tmp_path):
     assert [r.start_s for r in result.windows] == pytest.approx([0.0, 5.0, 10.0, 14.0, 19.0, 24.0, 29.0])
     assert result.windows[2].duration_s == pytest.approx(1.98)  # to the last row before the gap
     assert any("pauses longer than 0.5 s" in note and "2 stretches" in note for note in result.notes)
+
+
+def test_a_log_faster_than_the_default_tractors_speed_limit_does_not_fall_behind(tmp_path):
+    """An imported log at 3.1 m/s (above config/tractor.yaml's max_speed of 3 m/s), its speed
+    imposed: the simulated tractor keeps up with the logged positions (clipped to 3 m/s within
+    every physics step it fell 0.7 % behind: 0.22 m per 10 s)."""
+    from tractor_sil.record.log_import import import_log
+
+    rng = np.random.default_rng(5)
+    rows = ["t,cmd,steer,v,e,n,hdg"]
+    for k in range(600):  # 12 s at 50 Hz, straight north-east at 3.1 m/s
+        t = k / 50.0
+        rows.append(f"{t:.2f},0.0,{rng.normal(0, 0.05):.3f},{3.1 + rng.normal(0, 0.01):.4f},"
+                    f"{3.1 * t * math.cos(0.5) + rng.normal(0, 0.01):.4f},"
+                    f"{3.1 * t * math.sin(0.5) + rng.normal(0, 0.01):.4f},{90.0 - math.degrees(0.5):.3f}")
+    (tmp_path / "log.csv").write_text("\n".join(rows) + "\n", encoding="utf-8")
+    (tmp_path / "m.yaml").write_text(
+        "time: {column: t, unit: s}\nsteering_command: {column: cmd, unit: deg, kind: angle}\n"
+        "steering_angle: {column: steer, unit: deg}\nspeed: {column: v, unit: m/s}\nposition: {east: e, north: n}\n"
+        "heading: {column: hdg, unit: deg, convention: compass}\ntractor: {wheelbase: 2.9}\n", encoding="utf-8")
+    import_log(tmp_path / "log.csv", tmp_path / "m.yaml", tmp_path / "bag")
+    result = validate_bag(tmp_path / "bag", "ideal", 10.0)
+    assert any("max_speed 3 m/s: raised to" in note for note in result.notes), result.notes
+    along = [math.sqrt(max(w.drift_m ** 2 - w.cross_drift_m ** 2, 0.0)) for w in result.windows]
+    assert result.windows and max(along) < 0.05, along

@@ -69,6 +69,7 @@ def log_from_bag(bag: Path) -> ValidationLog:
     names = {key: TOPIC_BY_KEY[key].name for key in
              ("odom", "joint_states", "cmd_ackermann", "cmd_steer", "cmd_drive", "engaged", "parameters")}
     opened = read_bag(bag, names.values())
+    offset = opened.log_offset_ns  # the unstamped topics' log times onto the stamps' clock (a runner bag's epoch)
     rows: dict[str, list[tuple[Any, ...]]] = {key: [] for key in names}
     joint_messages: list[Any] = []
     documents: dict[str, dict[str, Any]] = {}
@@ -83,13 +84,13 @@ def log_from_bag(bag: Path) -> ValidationLog:
                 joint_messages.append(msg)  # decoded below, by the bag's steering joint's name
             elif topic == names["cmd_ackermann"]:  # at the time it was sent (log time), as the tractor got it
                 drive = msg.drive
-                rows["cmd_ackermann"].append((message.log_time_ns, float(drive.steering_angle),
+                rows["cmd_ackermann"].append((message.log_time_ns - offset, float(drive.steering_angle),
                                               float(drive.steering_angle_velocity), float(drive.speed)))
             elif topic in (names["cmd_steer"], names["cmd_drive"]):
                 key = "cmd_steer" if topic == names["cmd_steer"] else "cmd_drive"
-                rows[key].append((message.log_time_ns, float(msg.data)))
+                rows[key].append((message.log_time_ns - offset, float(msg.data)))
             elif topic == names["engaged"]:
-                rows["engaged"].append((message.log_time_ns, bool(msg.data)))
+                rows["engaged"].append((message.log_time_ns - offset, bool(msg.data)))
             elif topic == names["parameters"]:
                 document = parameters_from_msg(msg)
                 documents.setdefault(document["node"], document)

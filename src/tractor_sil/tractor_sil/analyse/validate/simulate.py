@@ -69,11 +69,24 @@ def simulator_config(log: ValidationLog, profile: dict[str, dict[str, Any]], whe
     values = {**log.dynamics, **realism, **profile.get("dynamics_node", {})}
     values["command_interface"] = "ackermann" if log.steering_kind == ANGLE else "float64"
     values["driver_sensors"] = False
+    # The drive clips its speed command to max_speed; a log faster than that is of a tractor
+    # with another limit (an imported log's tractor is config/tractor.yaml's, 3 m/s): clipped,
+    # the imposed speed would be pulled down within every physics step and the simulated
+    # tractor fall behind along the track (0.7 % at 3.1 m/s).
+    top = float(np.max(np.abs(log.odom.values["speed"]))) if log.odom.values["speed"].size else 0.0
+    raised = top > float(values["max_speed"])
+    if raised:
+        limit = float(values["max_speed"])
+        values["max_speed"] = math.ceil(top * 1.05 * 10.0) / 10.0
     try:
         config = DynamicsConfig.from_parameters(values)
     except (ConfigError, ValueError, TypeError) as exc:
         raise ConfigError(f"{where}: the simulated tractor cannot be built with this profile: {exc}") from exc
     notes = []
+    if raised:
+        notes.append(f"{where}: the log drives at up to {top:.2f} m/s, faster than the simulated tractor's "
+                     f"max_speed {limit:g} m/s: raised to {values['max_speed']:g} m/s (the drive would clip the "
+                     "speed and the tractor fall behind the log)")
     delayed = float(values["steer_dead_time"]) > 0.0 or float(values["steer_lag"]) > 0.0
     if log.steering_kind == ANGLE and delayed and not float(values.get("steer_servo_time_constant", 0.0)) > 0.0:
         notes.append(f"{where}: angle targets without an angle servo (steer_servo_time_constant 0) but with the rate "
