@@ -300,3 +300,22 @@ def test_a_log_faster_than_the_default_tractors_speed_limit_does_not_fall_behind
     assert any("max_speed 3 m/s: raised to" in note for note in result.notes), result.notes
     along = [math.sqrt(max(w.drift_m ** 2 - w.cross_drift_m ** 2, 0.0)) for w in result.windows]
     assert result.windows and max(along) < 0.05, along
+
+
+def test_a_flipped_yaw_rate_sign_is_said(noisy, tmp_path):
+    """The same exported log imported with the gyro's scale -1 left out: its yaw rate scores
+    about 2 (the signature of a flipped sign), and validate says so; the right map says nothing."""
+    bag, profile = noisy
+    text = (ROOT / "config" / "logs" / "example.yaml").read_text(encoding="utf-8")
+    text = text.replace("tractor: {wheelbase: 2.9}", "tractor: {wheelbase: 2.0}")
+    right, wrong = tmp_path / "right.yaml", tmp_path / "wrong.yaml"
+    right.write_text(text, encoding="utf-8")
+    wrong.write_text(text.replace('yaw_rate: {column: "gyro_z", unit: deg/s, scale: -1}',
+                                  'yaw_rate: {column: "gyro_z", unit: deg/s}'), encoding="utf-8")
+    assert main(["export-log", str(bag), "--columns", str(right), "--out", str(tmp_path / "log.csv"), "--quiet"]) == 0
+    for cmap in (right, wrong):
+        assert main(["import-log", str(tmp_path / "log.csv"), "--columns", str(cmap), "--out",
+                     str(tmp_path / cmap.stem), "--quiet"]) == 0
+    said = [n for n in validate_bag(tmp_path / "wrong", str(profile), 5.0).notes if "turns against" in n]
+    assert len(said) == 1 and said[0].startswith("the logged yaw_rate turns against the simulated one"), said
+    assert not [n for n in validate_bag(tmp_path / "right", str(profile), 5.0).notes if "turns against" in n]

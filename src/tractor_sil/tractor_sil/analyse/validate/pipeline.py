@@ -10,7 +10,7 @@ from typing import Any, Protocol
 
 from tractor_common.errors import BagError, ConfigError
 from tractor_sil.analyse.validate.log import ValidationLog, log_from_bag
-from tractor_sil.analyse.validate.result import Validation, compare_window, score
+from tractor_sil.analyse.validate.result import Validation, WindowResult, compare_window, score
 from tractor_sil.analyse.validate.simulate import simulate_window, simulator_config
 from tractor_sil.analyse.validate.windows import MIN_WINDOW_SAMPLES, segments, windows
 
@@ -86,6 +86,7 @@ def validate_log(log: ValidationLog, realism: str, window_s: float = DEFAULT_WIN
         done += w.end_ns - w.start_ns
         if progress is not None:
             progress(done / total)
+    notes += sign_notes(results, log.unscored)
     steering = (f"{log.steering_topic} angle targets" if log.steering_kind == "angle"
                 else f"{log.steering_topic} steering rates")
     name = profile_file.stem if realism == profile_file.stem else str(profile_file)
@@ -105,3 +106,26 @@ def _range_notes(log: ValidationLog, max_angle: float) -> list[str]:
         return [f"the log's steering angle reaches {math.degrees(reached):.1f} deg, beyond the simulated tractor's "
                 f"max_steer_angle {math.degrees(max_angle):.1f} deg: the simulator stops there"]
     return []
+
+
+def sign_notes(results: list[WindowResult], unscored: frozenset[str] = frozenset()) -> list[str]:
+    """The flipped-sign signature (a ``scale: -1`` missing or extra in the column map): the
+    simulated signal fits the logged one with its sign flipped twice as well as without
+    (RMS), where the simulation is worse than the log's mean (NRMSE over 1)."""
+    import numpy as np
+
+    notes = []
+    keys = {"steering_angle": "steering_angle or steering_command",
+            "yaw_rate": "yaw_rate (or on both steering_angle and steering_command)"}
+    for key, mapped in keys.items():
+        if key in unscored or not results:
+            continue
+        logged = np.concatenate([r.logged[key] for r in results])
+        simulated = np.concatenate([r.simulated[key] for r in results])
+        straight, flipped = (float(np.sqrt(np.mean((simulated + sign * logged) ** 2))) for sign in (-1.0, 1.0))
+        spread = float(np.std(logged))
+        if spread > 0.0 and straight > spread and flipped < 0.5 * straight:
+            notes.append(f"the logged {key} turns against the simulated one (NRMSE {straight / spread:.2f}, "
+                         f"{flipped / spread:.2f} with its sign flipped): a scale -1 missing or extra on {mapped} "
+                         "in the column map? (import-log's warnings say which)")
+    return notes
