@@ -103,3 +103,60 @@ def test_a_field_file_or_a_plans_geojson_given_as_a_scenario_points_at_what_to_r
     assert f"run the plan's scenario: --scenario {tmp_path / 'p' / 'scenario.yaml'}" in capsys.readouterr().err
     assert main(["run", "--scenario", str(FIELDS / "irregular.geojson"), "--no-bag", "--duration", "1"]) == 2
     assert "is a field file, not a scenario; plan it first (tractor-sil plan" in capsys.readouterr().err
+
+
+def test_an_origin_builds_its_transformers_once_and_maps_back_what_it_projects():
+    from tractor_path_planner.field_file import Origin
+
+    origin = Origin(5.66, 51.98)
+    assert origin.transformer(inverse=True) is Origin(5.66, 51.98).transformer(inverse=True)  # ~50 ms each to build
+    assert origin.transformer() is not origin.transformer(inverse=True)
+    x, y = origin.transformer().transform(5.661, 51.981)
+    assert origin.to_lonlat([(x, y)]) == [[pytest.approx(5.661, abs=1e-9), pytest.approx(51.981, abs=1e-9)]]
+
+
+def test_the_at_sea_check_reads_the_land_mask_without_importing_its_module(monkeypatch):
+    import sys
+
+    import global_land_mask
+
+    from tractor_path_planner.field_file import at_sea_warnings
+
+    # importing global_land_mask.globe inflates its whole 933 MB mask (4 s of CPU): blocked here
+    monkeypatch.setitem(sys.modules, "global_land_mask.globe", None)
+    monkeypatch.delattr(global_land_mask, "globe", raising=False)
+    ring = json.loads((FIELDS / "irregular.geojson").read_text())["geometry"]["coordinates"][0]
+    assert at_sea_warnings([tuple(p) for p in ring], "f") == ()
+    warning, = at_sea_warnings([(lat, lon) for lon, lat in ring], "f")
+    assert "lies at sea (5.66" in warning and "would lie on land (51.98" in warning
+    assert at_sea_warnings([(-30.0, 40.0), (-29.99, 40.0), (-29.99, 40.01), (-30.0, 40.0)], "f") == (
+        "f: the field lies at sea (40.00333 N, 29.99333 W) by a coarse land mask: check its coordinates "
+        "(GeoJSON positions are [longitude, latitude], WGS84 degrees)",)
+
+
+CONFLICTS = {
+    "curved swaths exported": (["--swaths", "curved", "--export", "isoxml"], "rectangle.yaml",
+                               r"--export isoxml writes the swaths' AB line; curved swaths are not exported"),
+    "curved swaths round obstacles": (["--swaths", "curved"], "obstacle.yaml",
+                                      r"--swaths curved: fields with obstacles are not planned"),
+    "guidance and an angle": (["--guidance", "first", "--angle", "30"], "irregular.geojson",
+                              r"--guidance sets the swaths' direction; leave out --angle"),
+    "guidance of a file without": (["--guidance", "first"], "irregular.geojson", r"no straight guidance line"),
+    "headland polygon of a file without": (["--headland", "file"], "irregular.geojson",
+                                           r"--headland file: the field file has no headland polygon"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CONFLICTS))
+def test_option_conflicts_are_refused_before_any_planning(tmp_path, capsys, monkeypatch, case):
+    from tractor_path_planner import field_planner
+
+    def planned(*_args, **_kwargs):
+        raise AssertionError("planned before refusing")
+
+    monkeypatch.setattr(field_planner, "plan_with_passes", planned)
+    monkeypatch.setattr(field_planner, "plan_curved", planned)
+    options, field, expected = CONFLICTS[case]
+    code, _, err = plan(capsys, FIELDS / field, tmp_path / "p", *options)
+    assert code == 2 and len(err.strip().splitlines()) == 1 and re.search(expected, err), err
+    assert not (tmp_path / "p").exists()

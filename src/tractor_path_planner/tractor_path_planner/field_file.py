@@ -25,6 +25,7 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -35,6 +36,14 @@ from shapely.validation import explain_validity
 from tractor_common.errors import ScenarioError
 
 FieldError = ScenarioError
+
+
+@lru_cache(maxsize=16)
+def _transformer(proj: str, inverse: bool) -> Any:
+    from pyproj import Transformer
+
+    src, dst = ("EPSG:4326", proj) if not inverse else (proj, "EPSG:4326")
+    return Transformer.from_crs(src, dst, always_xy=True)
 
 
 @dataclass(frozen=True)
@@ -49,15 +58,17 @@ class Origin:
         return f"+proj=tmerc +lat_0={self.lat:.10f} +lon_0={self.lon:.10f} +k=1 +x_0=0 +y_0=0 +ellps=WGS84 +units=m +no_defs"
 
     def transformer(self, inverse: bool = False) -> Any:
-        from pyproj import Transformer
-
-        src, dst = ("EPSG:4326", self.proj) if not inverse else (self.proj, "EPSG:4326")
-        return Transformer.from_crs(src, dst, always_xy=True)
+        """The pyproj transformer to (or, ``inverse``, from) this frame; built once per origin
+        (``Transformer.from_crs`` takes ~50 ms, and a plan maps hundreds of features back)."""
+        return _transformer(self.proj, inverse)
 
     def to_lonlat(self, xy: Any) -> list[list[float]]:
         """[[lon, lat], ...] of points (N, 2) in the odom frame [m]."""
-        lon, lat = self.transformer(inverse=True).transform(*zip(*[(float(x), float(y)) for x, y in xy]))
-        return [[round(a, 9), round(b, 9)] for a, b in zip(lon, lat)]
+        import numpy as np
+
+        points = np.asarray([(float(p[0]), float(p[1])) for p in xy], dtype=float).reshape(-1, 2)
+        lon, lat = self.transformer(inverse=True).transform(points[:, 0], points[:, 1])
+        return np.round(np.column_stack([lon, lat]), 9).tolist()
 
 
 @dataclass(frozen=True)
@@ -191,27 +202,73 @@ def field_from_geojson(document: Any, where: str, name: str = "field") -> Field:
     return replace(field_, warnings=at_sea_warnings(rings[0], where))
 
 
-def at_sea_warnings(ring: list[tuple[float, float]], where: str) -> tuple[str, ...]:
-    """A warning where no vertex nor the centre of the ring [lon, lat] lies on land, by a coarse
-    (1 km) global land mask (``global-land-mask``): most often longitude and latitude swapped,
-    which in Europe or Africa still gives a valid position. Says whether the swapped reading
-    lies on land. None where the mask is not installed (the nodes' Python need not have it)."""
+def _ocean(points: list[tuple[float, float]]) -> list[bool]:
+    """Whether each point [lon, lat] lies at sea by ``global-land-mask``'s 1 km mask (21600 x 43200
+    booleans, 2.5 MB compressed). Importing the package inflates all 933 MB (4 s of CPU); here the
+    mask's rows are streamed out of its .npz only down to the southernmost row asked for (0.6 s at
+    52 N), keeping the rows asked for. Falls back to the package's own lookup where its file
+    differs from that layout. Raises ImportError where the package is not installed."""
+    import importlib.util
+    import zipfile
+
+    import numpy as np
+
+    spec = importlib.util.find_spec("global_land_mask")
+    if spec is None or not spec.submodule_search_locations:
+        raise ImportError("global_land_mask")
+    rows_of = [min(21599, max(0, int((90.0 - lat) * 120.0))) for _, lat in points]
+    cols_of = [min(43199, max(0, int((lon + 180.0) * 120.0))) for lon, _ in points]
     try:
+        path = Path(next(iter(spec.submodule_search_locations))) / "globe_combined_mask_compressed.npz"
+        with zipfile.ZipFile(path) as archive, archive.open("mask.npy") as stream:
+            version = np.lib.format.read_magic(stream)
+            shape, fortran, dtype = (np.lib.format.read_array_header_1_0 if version == (1, 0)
+                                     else np.lib.format.read_array_header_2_0)(stream)
+            if tuple(shape) != (21600, 43200) or fortran or dtype != np.dtype(bool):
+                raise ValueError("unexpected land mask layout")
+            kept: dict[int, Any] = {}
+            wanted, block = set(rows_of), 512  # rows read at a time (22 MB)
+            for first in range(0, max(rows_of) + 1, block):
+                rows = np.frombuffer(stream.read(43200 * block), dtype=bool).reshape(-1, 43200)
+                kept.update({r: rows[r - first] for r in wanted if first <= r < first + len(rows)})
+        return [bool(kept[r][c]) for r, c in zip(rows_of, cols_of)]
+    except (OSError, ValueError, KeyError, zipfile.BadZipFile):
         from global_land_mask import globe
-    except ImportError:
-        return ()
+
+        return [bool(globe.is_ocean(lat, lon)) for lon, lat in points]
+
+
+def at_sea_warnings(ring: list[tuple[float, float]], where: str, order: str = "geojson") -> tuple[str, ...]:
+    """A warning where no vertex nor the centre of the ring [lon, lat] lies on land, by a coarse
+    (1 km) global land mask (``global-land-mask``, read by :func:`_ocean`): most often longitude
+    and latitude swapped, which in Europe or Africa still gives a valid position. Says whether the
+    swapped reading lies on land, and the order the file's own format writes (``order``: a key of
+    ``COORDINATE_ORDER``). None where the mask is not installed (the nodes' Python need not have it)."""
     centre = Polygon(ring).centroid
     points = [*ring, (centre.x, centre.y)]
-    if any(bool(globe.is_land(lat, lon)) for lon, lat in points):
+    try:
+        if not all(_ocean(points)):
+            return ()
+        swapped = [(lat, lon) for lon, lat in points if abs(lon) <= 90.0]
+        swapped_ocean = _ocean(swapped) if len(swapped) == len(points) else [True]
+    except ImportError:
         return ()
+    said = COORDINATE_ORDER.get(order, COORDINATE_ORDER["geojson"])
     here = f"{abs(centre.y):.5f} {'N' if centre.y >= 0 else 'S'}, {abs(centre.x):.5f} {'E' if centre.x >= 0 else 'W'}"
-    swapped = [(lat, lon) for lon, lat in points if abs(lon) <= 90.0]
-    if len(swapped) == len(points) and any(bool(globe.is_land(lat, lon)) for lon, lat in swapped):
+    if not all(swapped_ocean):
         return (f"{where}: the field lies at sea ({here}); read the other way round it would lie on land "
                 f"({abs(centre.x):.5f} {'N' if centre.x >= 0 else 'S'}, {abs(centre.y):.5f} "
-                f"{'E' if centre.y >= 0 else 'W'}): GeoJSON positions are [longitude, latitude]; swap them if so",)
-    return (f"{where}: the field lies at sea ({here}) by a coarse land mask: check its coordinates "
-            "(GeoJSON positions are [longitude, latitude], WGS84 degrees)",)
+                f"{'E' if centre.y >= 0 else 'W'}): {said}; swap them if so",)
+    return (f"{where}: the field lies at sea ({here}) by a coarse land mask: check its coordinates ({said})",)
+
+
+# How each format orders a position, for the swapped-coordinates hint.
+COORDINATE_ORDER = {
+    "geojson": "GeoJSON positions are [longitude, latitude], WGS84 degrees",
+    "isoxml": "ISOXML points give C = latitude (north), D = longitude (east), WGS84 degrees",
+    "kml": "KML coordinates are longitude,latitude[,altitude], WGS84 degrees",
+    "gis": "the file's positions are read as x = longitude, y = latitude (WGS84 degrees, or its .prj's CRS)",
+}
 
 
 def field_from_metric(document: Any, where: str, name: str = "field") -> Field:

@@ -35,28 +35,43 @@ def tractor_turn_limits(planner: Mapping[str, Any], turn_speed: float) -> TurnLi
 def plan_field_file(field_file: Path | str, options: PlanOptions, planner: Mapping[str, Any], headland_passes: int = 0,
                     headland_first: bool = False, reference: str | LineString | None = None,
                     partfield: str | None = None, guidance: str | None = None,
-                    headland_from_file: bool = False) -> FieldPlan:
+                    headland_from_file: bool = False, export: str | None = None) -> FieldPlan:
     """The coverage plan of ``field_file`` (GeoJSON, metric YAML or a farm file) with ``options``,
     for the tractor of the planner node's parameters ``planner``, with ``headland_passes`` passes
     round the field (driven first with ``headland_first``). With ``reference`` the swaths are
     curved, offsets of that curve (:mod:`~tractor_path_planner.curved_plan`): a ``LineString`` in
     the field's odom frame, or a boundary edge by name (``longest-curved``, ``edge:N``). Of a farm
     file: its ``partfield``, the swaths along its ``guidance`` line (:func:`guided_options`), its
-    headland polygon's width with ``headland_from_file``. Bad options or a field the turns cannot
+    headland polygon's width with ``headland_from_file``. With ``export`` (``isoxml``) the
+    field must lie on the Earth and the swaths be straight. Every conflict of the options with
+    each other or with the file is refused before any planning work. Bad options or a field the turns cannot
     stay in are refused naming the file (:class:`~tractor_path_planner.field_file.FieldError`)."""
     options.check(str(field_file))
+    curved = reference is not None
+    if curved and guidance is not None:
+        raise FieldError(f"{field_file}: --guidance lays straight swaths along a line; leave out --swaths curved")
+    if curved and export is not None:
+        raise FieldError(f"{field_file}: --export {export} writes the swaths' AB line; curved swaths are not "
+                         "exported yet")
+    if curved and headland_passes:
+        raise FieldError(f"{field_file}: --swaths curved: headland passes are not planned with curved swaths yet")
+    if guidance is not None and options.angle is not None:
+        raise FieldError(f"{field_file}: --guidance sets the swaths' direction; leave out --angle")
     field_ = read_field(field_file, partfield)
+    # every conflict between the options and the file is refused here, before any planning work
+    if export is not None and field_.origin is None:
+        raise FieldError(f"{field_file}: --export {export} needs a field placed on the Earth (GeoJSON, a farm file, "
+                         "or a metric YAML with 'origin')")
+    if curved and field_.obstacles:
+        raise FieldError(f"{field_.source}: --swaths curved: fields with obstacles are not planned with curved swaths "
+                         f"yet (no lane change round them); use --swaths straight")
     if guidance is not None:
-        if reference is not None:
-            raise FieldError(f"{field_file}: --guidance lays straight swaths along a line; leave out --swaths curved")
         options = guided_options(field_, options, guidance)
     if headland_from_file:
         options = replace(options, headland_width=file_headland_width(field_))
     limits = tractor_turn_limits(planner, options.turn_speed)
     if reference is None:
         return plan_with_passes(field_, options, limits, headland_passes, headland_first)
-    if headland_passes:
-        raise FieldError(f"{field_file}: --swaths curved: headland passes are not planned with curved swaths yet")
     name = "the reference curve"
     if isinstance(reference, str):
         reference, name = reference_edge(field_, reference)

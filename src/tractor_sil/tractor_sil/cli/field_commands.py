@@ -104,18 +104,10 @@ def cmd_plan(args: argparse.Namespace) -> int:
     plan = plan_field_file(args.field, plan_options(args), load_parameters(args.config)["planner_node"],
                            integer(args.headland_passes, "--headland-passes"), args.headland_first,
                            args.reference if args.swaths == "curved" else None, partfield=args.partfield,
-                           guidance=args.guidance, headland_from_file=args.headland == "file")
+                           guidance=args.guidance, headland_from_file=args.headland == "file",
+                           export=args.export)
     for warning in plan.field.warnings:
         print(f"tractor-sil: warning: {warning}", file=sys.stderr)
-    if args.export == "isoxml":  # refused before anything is written
-        from tractor_path_planner.field_file import FieldError
-
-        if plan.field.origin is None:
-            raise FieldError(f"{args.field}: --export isoxml needs a field placed on the Earth (GeoJSON, a farm file, "
-                             "or a metric YAML with 'origin')")
-        if args.swaths == "curved":
-            raise FieldError(f"{args.field}: --export isoxml writes the swaths' AB line; curved swaths are not "
-                             "exported yet")
     written = write_plan(plan, args.out)
     if args.export == "isoxml":
         from tractor_path_planner.plan_files import write_plan_isoxml
