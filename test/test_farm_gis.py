@@ -214,3 +214,47 @@ def test_a_file_in_a_projected_crs_is_reprojected_to_the_same_field(tmp_path, cr
     field_ = read_field(path)
     assert field_.origin.lon == pytest.approx(reference.origin.lon, abs=1e-7)
     assert field_.boundary.hausdorff_distance(reference.boundary) < 1e-3
+
+
+def _shapefile(path: Path, features: list[tuple[str, object]], kind: str, crs: str | None = "EPSG:4326") -> Path:
+    """A shapefile of (name, geometry) features of one geometry type ``kind``."""
+    geometries = np.array([shapely.to_wkb(g) for _, g in features], dtype=object)
+    pyogrio.raw.write(path, geometries, [np.array([f[0] for f in features], dtype=object)], ["name"],
+                      geometry_type=kind, crs=crs, driver="ESRI Shapefile")
+    return path
+
+
+@pytest.mark.parametrize("points_first", [True, False])
+def test_a_zip_of_two_shapefiles_reads_both_whatever_their_order(tmp_path, points_first):
+    field = _shapefile(tmp_path / "b_field.shp", [("North", _ll(Polygon([(0, 0), (200, 0), (200, 120), (0, 120)])))],
+                       "Polygon")
+    posts = _shapefile(tmp_path / "a_posts.shp", [("pylon", _ll(Point(160, 90))), ("post", _ll(Point(40, 30)))], "Point")
+    archive = tmp_path / "farm.zip"
+    with zipfile.ZipFile(archive, "w") as z:
+        for shp in (posts, field) if points_first else (field, posts):
+            for part in sorted(tmp_path.glob(shp.stem + ".*")):
+                z.write(part, part.name)
+    field_ = read_field(archive)
+    assert field_.name == "North" and field_.boundary.area == pytest.approx(24000.0, rel=1e-4)
+    assert len(field_.obstacles) == 2
+
+
+@pytest.mark.filterwarnings("ignore:'crs' was not provided")
+def test_a_projected_shapefile_without_its_prj_says_so(tmp_path, capsys):
+    shp = _shapefile(tmp_path / "utm.shp", [("North", Polygon([(500000, 5760000), (500200, 5760000),
+                                                                 (500200, 5760120), (500000, 5760120)]))],
+                     "Polygon", crs=None)
+    assert not shp.with_suffix(".prj").exists()
+    assert main(["plan", str(shp), "--out", str(tmp_path / "p"), "--no-plot"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(shp) in err, err
+    assert "utm.prj missing; the coordinates look projected (metres" in err and "not longitude/latitude" in err, err
+
+
+def test_swapped_coordinates_in_a_kml_name_the_kml_order(tmp_path):
+    feature = geojson_of(FIELDS / "irregular.geojson")
+    geometry = feature["geometry"]
+    geometry["coordinates"] = [[[lat, lon] for lon, lat in ring] for ring in geometry["coordinates"]]
+    field_ = read_field(write_gis(feature, "kml", tmp_path / "swapped.kml"))
+    warning, = (w for w in field_.warnings if "at sea" in w)
+    assert "KML coordinates are longitude,latitude[,altitude]" in warning and "GeoJSON" not in warning

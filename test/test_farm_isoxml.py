@@ -277,7 +277,8 @@ BAD = {
     "several": (_meadow, [], r"3 partfields \(partfield PFD1 'North', .*\): choose one with --partfield"),
     "unknown partfield": (_meadow, ["--partfield", "East"], r"--partfield 'East': no such partfield"),
     "no guidance": (lambda f: hand_v3(f), ["--guidance", "first"], r"no straight guidance line"),
-    "external file missing": (lambda f: _external(f, with_file=False), [], r"external file \(XFR\).* is missing"),
+    "external file missing": (lambda f: _external(f, with_file=False), [],
+                              r"refers to the external file PFD00001\.XML \(XFR\), which is missing"),
     "guidance and angle": (_meadow, ["--partfield", "North", "--guidance", "first", "--angle", "10"],
                            r"--guidance sets the swaths' direction; leave out --angle"),
     "guidance and curved swaths": (_meadow, ["--partfield", "North", "--guidance", "first", "--swaths", "curved"],
@@ -325,3 +326,22 @@ def test_obstacle_across_the_boundary_is_cut_out_and_said(tmp_path, capsys):
     assert any("cut out of the field" in w for w in field_.warnings)
     assert json.dumps([w for w in field_.warnings])  # plain strings
     assert not any(Point(o.centroid).distance(field_.boundary.exterior) < 0.1 for o in field_.obstacles)
+
+
+def test_swapped_coordinates_in_task_data_name_isoxmls_order(tmp_path):
+    path = hand_v3(tmp_path / "TASKDATA")
+    text = path.read_text(encoding="utf-8")
+    path.write_text(re.sub(r'C="([-\d.]+)" D="([-\d.]+)"', r'C="\2" D="\1"', text), encoding="utf-8")
+    warning, = (w for w in read_field(path).warnings if "at sea" in w)
+    assert "ISOXML points give C = latitude (north), D = longitude (east)" in warning and "GeoJSON" not in warning
+
+
+def test_a_version_3_point_type_5_is_one_project_warning_and_an_obstacle(tmp_path, capsys):
+    path = hand_v3(tmp_path / "TASKDATA")
+    pylon = _v3_points([(110, 30)]).replace('A="2"', 'A="5" B="pylon"')
+    path.write_text(path.read_text(encoding="utf-8").replace("</PFD>", f"{pylon}</PFD>"), encoding="utf-8")
+    assert main(["plan", str(path), "--out", str(tmp_path / "p"), "--no-plot"]) == 0
+    err = capsys.readouterr().err
+    assert "site-packages" not in err and "ConverterWarning" not in err, err
+    assert err.count("warning: ") == 1 and "Point.type = 5 is not a value of ISOXML version 3" in err, err
+    assert len(read_field(path).obstacles) == 2  # the square and the pylon's disc

@@ -75,6 +75,7 @@ class FarmShapes:
     headland: Polygon | None = None
     guidance: tuple[RawGuidance, ...] = ()
     warnings: tuple[str, ...] = ()
+    order: str = "gis"  # how the format orders a position (field_file.COORDINATE_ORDER), for hints
 
 
 @dataclass(frozen=True)
@@ -133,7 +134,7 @@ def field_from_shapes(shapes: FarmShapes, where: str) -> Field:
     projected = project_shapes(shapes, rings, origin, where)
     field_ = _field(shapes.name, list(projected.boundary.exterior.coords),
                     [list(o.exterior.coords) for o in projected.obstacles], origin, where)
-    return replace(field_, warnings=at_sea_warnings(rings[0], where) + projected.warnings,
+    return replace(field_, warnings=at_sea_warnings(rings[0], where, shapes.order) + projected.warnings,
                    headland=projected.headland, guidance=projected.guidance)
 
 

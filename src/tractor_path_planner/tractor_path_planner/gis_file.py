@@ -47,19 +47,21 @@ def read_gis(path: Path, partfield: str | None = None) -> FarmShapes:
     pyogrio = need_module("pyogrio", where, "shapefiles, KML/KMZ and GeoPackages")
     if not path.is_file():
         raise FieldError(f"{where}: no such field file")
-    source: str | Path = path
-    if path.suffix.lower() == ".zip":  # GDAL's /vsizip/ path of the shapefile inside, wherever it lies
+    sources: list[str | Path] = [path]
+    if path.suffix.lower() == ".zip":  # GDAL's /vsizip/ path of every shapefile inside, wherever they lie
         import zipfile
 
         with zipfile.ZipFile(path) as archive:
             names = archive.namelist()
-        shp = sorted((n for n in names if n.lower().endswith(".shp")), key=lambda n: n.count("/"))[0]
-        _check_index(shp, {n.lower() for n in names}, where)
-        source = f"/vsizip/{path.resolve()}/{shp}"
+        shps = sorted((n for n in names if n.lower().endswith(".shp")), key=lambda n: (n.count("/"), n))
+        for shp in shps:
+            _check_index(shp, {n.lower() for n in names}, where)
+        sources = [f"/vsizip/{path.resolve()}/{shp}" for shp in shps]
     elif path.suffix.lower() == ".shp":
         _check_index(path.name, {p.name.lower() for p in path.parent.iterdir()}, where)
+    features = [f for source in sources for f in _features(pyogrio, source, where)]
     # every part of every feature once: (feature number, name, kind, part)
-    parts = [(k, name, kind, part) for k, (name, kind, geometry) in enumerate(_features(pyogrio, source, where))
+    parts = [(k, name, kind, part) for k, (name, kind, geometry) in enumerate(features)
              for part in getattr(geometry, "geoms", [geometry]) if not part.is_empty]
     polygons = [p for p in parts if p[3].geom_type == "Polygon"]
     if not polygons:
@@ -96,7 +98,8 @@ def read_gis(path: Path, partfield: str | None = None) -> FarmShapes:
     if others and partfield is None:
         warnings = (f"{where}: {others + 1} polygons that do not overlap: the largest, {label}, is planned "
                     "(--partfield NAME picks another by its name)",)
-    return FarmShapes(name or path.stem, label, rings, tuple(obstacles), headland, warnings=warnings)
+    order = "kml" if path.suffix.lower() in (".kml", ".kmz") else "gis"
+    return FarmShapes(name or path.stem, label, rings, tuple(obstacles), headland, warnings=warnings, order=order)
 
 
 def _check_index(shp: str, names: set[str], where: str) -> None:
@@ -121,6 +124,8 @@ def _features(pyogrio: Any, path: str | Path, where: str) -> list[tuple[str, str
                 continue
             geometries = shapely.from_wkb(wkb)
             crs = meta.get("crs")
+            if not crs and str(path).lower().endswith(".shp"):
+                _check_geographic(geometries, str(path).rsplit("/", 1)[-1], where)
             if crs and not CRS.from_user_input(crs).equals(CRS.from_epsg(4326), ignore_axis_order=True):
                 to_wgs84 = Transformer.from_crs(CRS.from_user_input(crs), "EPSG:4326", always_xy=True)
                 geometries = [shapely.transform(g, functools.partial(_transform, to_wgs84)) if g is not None else None
@@ -136,6 +141,19 @@ def _features(pyogrio: Any, path: str | Path, where: str) -> list[tuple[str, str
         return features
     except (DataSourceError, DataLayerError) as exc:
         raise FieldError(f"{where}: GDAL cannot read it: {' '.join(str(exc).split())}") from None
+
+
+def _check_geographic(geometries: Any, shp: str, where: str) -> None:
+    """Refuse a shapefile without a CRS (.prj) whose coordinates cannot be degrees: projected
+    (UTM, a national grid) metres read as longitude/latitude would put the field off the Earth."""
+    import math
+
+    bounds = shapely.total_bounds([g for g in geometries if g is not None])
+    if not any(math.isnan(b) for b in bounds) and (
+            max(abs(bounds[0]), abs(bounds[2])) > 180.0 or max(abs(bounds[1]), abs(bounds[3])) > 90.0):
+        raise FieldError(f"{where}: {shp[:-4]}.prj missing; the coordinates look projected (metres, x "
+                         f"{bounds[0]:.0f}..{bounds[2]:.0f}, y {bounds[1]:.0f}..{bounds[3]:.0f}), not "
+                         "longitude/latitude: put the shapefile's .prj beside it (or in the zip)")
 
 
 def _transform(transformer: Any, xy: Any) -> Any:

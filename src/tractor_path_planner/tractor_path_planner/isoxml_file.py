@@ -30,7 +30,9 @@ from __future__ import annotations
 import math
 import re
 import tempfile
+import warnings
 import zipfile
+from dataclasses import replace
 from decimal import Decimal
 from pathlib import Path
 from typing import Any
@@ -73,6 +75,11 @@ def read_isoxml(path: Path, partfield: str | None = None) -> FarmShapes:
                             else where)
         if name == TASKDATA:
             version = _version(root, where)
+            for xfr in root.iter("XFR"):  # version 4's external files, named by their A attribute
+                wanted = f"{xfr.get('A', '')}.XML".upper()
+                if wanted not in files:
+                    raise FieldError(f"{where}: TASKDATA.XML refers to the external file {wanted} (XFR), which is "
+                                     "missing beside it")
     files = {name: _utf8(data, f"{where}: {name}") for name, data in files.items()}
     text = files[TASKDATA].decode("utf-8")
     if f'VersionMajor="{version}"' not in text[:1024]:  # the library sniffs this text (module docstring)
@@ -83,13 +90,34 @@ def read_isoxml(path: Path, partfield: str | None = None) -> FarmShapes:
         for name, data in files.items():
             (Path(folder) / name).write_bytes(data)
         try:
-            task_data, _ = isoxml_io.isoxml_from_path(Path(folder), external_files="merge", read_bin_files=False)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                task_data, _ = isoxml_io.isoxml_from_path(Path(folder), external_files="merge", read_bin_files=False)
         except AssertionError:
             raise FieldError(f"{where}: an external file (XFR) that TASKDATA.XML refers to is missing") from None
         except (ValueError, TypeError, KeyError, AttributeError) as exc:
             raise FieldError(f"{where}: not valid ISOXML task data (version {version}): "
                              f"{' '.join(str(exc).split())}") from None
-    return _partfield_shapes(_choose(task_data.partfields, partfield, where), where)
+    shapes = _partfield_shapes(_choose(task_data.partfields, partfield, where), where)
+    return replace(shapes, warnings=shapes.warnings + _converter_warnings(caught, version, where))
+
+
+def _converter_warnings(caught: list[warnings.WarningMessage], version: str | None, where: str) -> tuple[str, ...]:
+    """The library's (xsdata's) warnings of values its version's schema does not list, one
+    project line each kind: e.g. a version 3 file's point type 5 (an obstacle point, as version 4
+    defines it), which the library keeps as written and :func:`_partfield_shapes` reads."""
+    said: dict[str, str] = {}
+    for caught_warning in caught:
+        text = " ".join(str(caught_warning.message).split())
+        found = re.match(r"Failed to convert value for `([\w.]+)` `([^`]*)` is not a valid `(\w+)`", text)
+        if type(caught_warning.message).__name__ != "ConverterWarning" or not found:
+            continue
+        element, value, _ = found.groups()
+        meaning = " (read as an obstacle point, as version 4 defines it)" if (element, value) == ("Point.type", "5") \
+            else " (kept as written)"
+        said.setdefault(f"{element} {value}", f"{where}: {element} = {value} is not a value of ISOXML version "
+                                              f"{version}'s schema{meaning}")
+    return tuple(said.values())
 
 
 def _utf8(data: bytes, where: str) -> bytes:
@@ -239,7 +267,7 @@ def _partfield_shapes(pfd: Any, where: str) -> FarmShapes:
     warnings += [f"{where}: {label}: guidance pattern {g} is not a straight line (AB or A+): left out" for g in skipped]
     name = str(pfd.designator or pfd.id or "partfield").strip()
     return FarmShapes(name, label, (tuple(exterior), *(tuple(r) for r in interior)), tuple(obstacles), headland,
-                      tuple(guidance), tuple(warnings))
+                      tuple(guidance), tuple(warnings), order="isoxml")
 
 
 def _guidance(pfd: Any) -> tuple[list[RawGuidance], list[str]]:
