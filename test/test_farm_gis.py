@@ -258,3 +258,28 @@ def test_swapped_coordinates_in_a_kml_name_the_kml_order(tmp_path):
     field_ = read_field(write_gis(feature, "kml", tmp_path / "swapped.kml"))
     warning, = (w for w in field_.warnings if "at sea" in w)
     assert "KML coordinates are longitude,latitude[,altitude]" in warning and "GeoJSON" not in warning
+
+
+def test_the_summary_names_the_obstacles_read_and_an_ab_named_line_is_guidance(tmp_path, capsys):
+    north = Polygon([(0, 0), (200, 0), (200, 120), (0, 120)])
+    path = _gpkg(tmp_path / "farm.gpkg", [
+        ("North", "", _ll(north)), ("pond", "", _ll(Polygon([(90, 50), (102, 50), (102, 60), (90, 60)]))),
+        ("pylon", "", _ll(Point(160, 90))), ("fence", "", _ll(LineString([(30, 20), (30, 40)]))),
+        ("AB 1", "", _ll(LineString([(10, 10), (190, 40)]))),
+    ])
+    field_ = read_field(path)
+    assert len(field_.obstacles) == 3 and [g.name for g in field_.guidance] == ["AB 1"]
+    assert field_.notes[0] == "obstacles read from the file: 3: 1 polygon ('pond'), 1 point ('pylon'), 1 line ('fence')"
+    assert "one whose name says AB (or guidance) is read as a guidance line" in field_.notes[1]
+    assert main(["plan", str(path), "--guidance", "AB 1", "--out", str(tmp_path / "p"), "--no-plot"]) == 0
+    out = capsys.readouterr().out
+    assert "obstacles read from the file: 3" in out
+    assert re.search(r"guidance AB line feature 4 'AB 1': swaths at 9\.46\d deg", out), out
+
+
+def test_a_lane_change_that_fails_names_the_obstacle(tmp_path, capsys):
+    path = _gpkg(tmp_path / "farm.gpkg", [("North", "", _ll(Polygon([(0, 0), (150, 0), (150, 100), (0, 100)]))),
+                                          ("fence", "", _ll(LineString([(75, 2), (75, 98)])))])
+    assert main(["plan", str(path), "--angle", "0", "--out", str(tmp_path / "p"), "--no-plot"]) == 2
+    err = capsys.readouterr().err
+    assert "no lane change around the obstacle (line 'fence')" in err and len(err.strip().splitlines()) == 1, err

@@ -48,6 +48,12 @@ class Obstacle:
     what: str  # for messages: "PNT 'pylon'", "feature 3"
     geometry: BaseGeometry
     radius: float = POINT_OBSTACLE_RADIUS
+    name: str = ""  # the file's own name of it, where it has one
+
+    @property
+    def kind(self) -> str:
+        """"point", "line" or "polygon"."""
+        return {"Point": "point", "LineString": "line"}.get(self.geometry.geom_type, "polygon")
 
 
 @dataclass(frozen=True)
@@ -82,6 +88,7 @@ class FarmShapes:
 class Projected:
     boundary: Polygon
     obstacles: tuple[Polygon, ...]
+    obstacle_names: tuple[str, ...]  # beside obstacles: the file's names of what each merges
     headland: Polygon | None
     guidance: tuple[GuidanceLine, ...]
     warnings: tuple[str, ...]
@@ -135,7 +142,27 @@ def field_from_shapes(shapes: FarmShapes, where: str) -> Field:
     field_ = _field(shapes.name, list(projected.boundary.exterior.coords),
                     [list(o.exterior.coords) for o in projected.obstacles], origin, where)
     return replace(field_, warnings=at_sea_warnings(rings[0], where, shapes.order) + projected.warnings,
-                   headland=projected.headland, guidance=projected.guidance)
+                   headland=projected.headland, guidance=projected.guidance,
+                   obstacle_names=projected.obstacle_names, notes=obstacle_notes(shapes))
+
+
+def obstacle_notes(shapes: FarmShapes) -> tuple[str, ...]:
+    """The summary's line of the obstacles read from the file: how many of each kind, their names,
+    and how a line became one (and how it would be guidance instead)."""
+    kinds = [("polygon", "") for _ in shapes.rings[1:]] + [(o.kind, o.name) for o in shapes.obstacles]
+    if not kinds:
+        return ()
+    parts = []
+    for kind in ("polygon", "point", "line"):
+        names = [n for k, n in kinds if k == kind]
+        if names:
+            named = ", ".join(repr(n) for n in names if n)
+            parts.append(f"{len(names)} {kind}{'s' if len(names) > 1 else ''}" + (f" ({named})" if named else ""))
+    notes = [f"obstacles read from the file: {len(kinds)}: " + ", ".join(parts)]
+    if any(k == "line" for k, _ in kinds):
+        notes.append(f"a line feature is an obstacle kept out {LINE_OBSTACLE_HALF_WIDTH:g} m each side (or its file's "
+                     "width); one whose name says AB (or guidance) is read as a guidance line for --guidance instead")
+    return tuple(notes)
 
 
 def project_shapes(shapes: FarmShapes, rings: list[list[tuple[float, float]]], origin: Origin,
@@ -152,8 +179,10 @@ def project_shapes(shapes: FarmShapes, rings: list[list[tuple[float, float]]], o
 
     boundary = shapely.normalize(Polygon(xy(rings[0])))
     keep_outs = [Polygon(xy(r)) for r in rings[1:]]
+    names = ["" for _ in keep_outs] + [f"{o.kind} {o.name!r}" if o.name else o.kind for o in shapes.obstacles]
     for obstacle in shapes.obstacles:
         keep_outs.append(_keep_out(obstacle, xy))
+    named: list[str] = []
     warnings: list[str] = []
     obstacles: list[Polygon] = []
     merged = shapely.union_all(keep_outs) if keep_outs else Polygon()
@@ -165,6 +194,7 @@ def project_shapes(shapes: FarmShapes, rings: list[list[tuple[float, float]]], o
             warnings.append(f"{where}: {shapes.label}: an obstacle outside the boundary ({centre}) is left out")
         elif boundary.contains(part) and not part.exterior.intersects(boundary.exterior):
             obstacles.append(shapely.normalize(Polygon(part.exterior.coords)))
+            named.append(", ".join(n for n, k in zip(names, keep_outs) if n and k.intersects(part)))
         else:
             cut = boundary.difference(part)
             if not isinstance(cut, Polygon):
@@ -174,9 +204,10 @@ def project_shapes(shapes: FarmShapes, rings: list[list[tuple[float, float]]], o
                             f"out of the field ({part.intersection(boundary).area:.1f} m^2)")
             boundary = shapely.normalize(Polygon(cut.exterior.coords))
             obstacles.extend(Polygon(r.coords) for r in cut.interiors)
+            named.extend("" for _ in cut.interiors)
     headland = polygon(shapes.headland) if shapes.headland is not None else None
     guidance = tuple(_guidance_line(g, xy) for g in shapes.guidance)
-    return Projected(boundary, tuple(obstacles), headland, guidance, shapes.warnings + tuple(warnings))
+    return Projected(boundary, tuple(obstacles), tuple(named), headland, guidance, shapes.warnings + tuple(warnings))
 
 
 def _keep_out(obstacle: Obstacle, xy: Any) -> Polygon:

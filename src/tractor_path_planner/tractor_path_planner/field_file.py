@@ -102,6 +102,8 @@ class Field:
     warnings: tuple[str, ...] = ()  # what the file's own geometry makes doubtful (e.g. a field at sea)
     headland: Polygon | None = None  # a farm file's own headland polygon (the ring inside the boundary)
     guidance: tuple[GuidanceLine, ...] = ()  # a farm file's guidance lines, in the odom frame
+    obstacle_names: tuple[str, ...] = ()  # beside ``obstacles``: what of the file each is ("" unknown)
+    notes: tuple[str, ...] = ()  # what was read from a farm file, for the plan's summary
 
     @property
     def area(self) -> Polygon:

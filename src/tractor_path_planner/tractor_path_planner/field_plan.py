@@ -275,8 +275,10 @@ def _lane_change_around(field_: Field, lines: SwathLines, line: int, from_x: flo
         if not outside(field_, [passage], clearance, first_only=True):
             return pieces
     fits_lengthwise = fitting > 0  # a wider headland gives an S more room; it cannot move the field's edge
-    what = "obstacle" if any(_frame_bounds(o, lines.angle)[0] < hi and _frame_bounds(o, lines.angle)[2] > lo
-                             for o in field_.obstacles) else "bay of the field"
+    in_way = [k for k, o in enumerate(field_.obstacles)
+              if _frame_bounds(o, lines.angle)[0] < hi and _frame_bounds(o, lines.angle)[2] > lo]
+    names = [field_.obstacle_names[k] for k in in_way if k < len(field_.obstacle_names) and field_.obstacle_names[k]]
+    what = ("obstacle" + (f" ({'; '.join(names)})" if names else "")) if in_way else "bay of the field"
     raise PlanRefused(
         f"{field_.source}: line {line} at {math.degrees(lines.angle):.0f} deg: no lane change around the {what} "
         f"between x = {lo:.1f} and {hi:.1f} m fits inside the field in the {gap:.2f} m between its swaths "

@@ -12,7 +12,9 @@ reprojected to WGS84 longitude/latitude with pyproj; then:
   is NAME; its interior rings are obstacles;
 * every other polygon, line or point inside or across it is an **obstacle** (lines and points
   buffered, :mod:`.farm_shapes`), except a polygon named or typed ``headland`` (attribute
-  ``kind``/``type``), which is the **headland** polygon.
+  ``kind``/``type``), which is the **headland** polygon, and a line whose name says AB (``AB``,
+  ``A-B``, ``guidance``, ``Leitlinie``), which is an AB **guidance** line from its first to its
+  last point (``--guidance NAME|first``).
 
 A file none of whose layers holds a polygon is refused in one line, as is a shapefile missing
 its index (``.shx``: GDAL would otherwise rebuild it silently only where told to).
@@ -21,6 +23,7 @@ its index (``.shx``: GDAL would otherwise rebuild it silently only where told to
 from __future__ import annotations
 
 import functools
+import re
 from pathlib import Path
 from typing import Any
 
@@ -32,12 +35,17 @@ from tractor_path_planner.farm_shapes import (
     POINT_OBSTACLE_RADIUS,
     FarmShapes,
     Obstacle,
+    RawGuidance,
     need_module,
 )
 from tractor_path_planner.field_file import FieldError
 
 NAME_KEYS = ("name", "Name", "NAME", "designator", "Designator")
 NEIGHBOUR_OVERLAP = 1e-3  # a polygon overlapping the boundary by less than this share of itself lies beside it
+# a line whose name says it is a guidance line ("AB", "A-B", "AB 1", "guidance", German "Leitlinie"),
+# read as an AB line between its ends rather than a line obstacle
+GUIDANCE_NAME = re.compile(r"(?<![a-z])a[-+ ]?b(?![a-z])|guidance|leitlinie")
+GUIDANCE_REACH = 1e-3  # [deg, ~100 m] a guidance line farther from the boundary belongs to another field
 KIND_KEYS = ("kind", "type", "Kind", "Type", "description", "Description")
 
 
@@ -78,9 +86,16 @@ def read_gis(path: Path, partfield: str | None = None) -> FarmShapes:
     chosen = max(candidates, key=lambda p: _metric_area(p[3]))
     name, boundary = chosen[1], chosen[3]
     obstacles, others = [], 0
+    guidance: list[RawGuidance] = []
     for part in parts:
         k, feature_name, _, geometry = part
         if part is chosen or part in headlands:
+            continue
+        if geometry.geom_type == "LineString" and GUIDANCE_NAME.search(feature_name.casefold()):
+            if geometry.distance(boundary) > GUIDANCE_REACH:  # another field's line
+                continue
+            a, b = geometry.coords[0], geometry.coords[-1]  # an AB line by its ends
+            guidance.append(RawGuidance(feature_name, f"feature {k}", "AB", (a[0], a[1]), (b[0], b[1])))
             continue
         # a polygon that only touches the boundary (a neighbouring field sharing an edge: straight in
         # its own frame, the edges' lon/lat overlap by a sliver of their curvature) lies beside it
@@ -90,16 +105,18 @@ def read_gis(path: Path, partfield: str | None = None) -> FarmShapes:
             others += geometry.geom_type == "Polygon"
             continue
         radius = LINE_OBSTACLE_HALF_WIDTH if "LineString" in geometry.geom_type else POINT_OBSTACLE_RADIUS
-        obstacles.append(Obstacle(f"feature {k} {feature_name!r}" if feature_name else f"feature {k}", geometry, radius))
+        obstacles.append(Obstacle(f"feature {k} {feature_name!r}" if feature_name else f"feature {k}", geometry, radius,
+                                  feature_name))
     rings = (tuple(boundary.exterior.coords), *(tuple(r.coords) for r in boundary.interiors))
     label = f"polygon {name!r}" if name else "the boundary polygon"
     headland = headlands[0][3] if headlands else None
-    warnings = ()
+    warnings: tuple[str, ...] = ()
     if others and partfield is None:
         warnings = (f"{where}: {others + 1} polygons that do not overlap: the largest, {label}, is planned "
                     "(--partfield NAME picks another by its name)",)
     order = "kml" if path.suffix.lower() in (".kml", ".kmz") else "gis"
-    return FarmShapes(name or path.stem, label, rings, tuple(obstacles), headland, warnings=warnings, order=order)
+    return FarmShapes(name or path.stem, label, rings, tuple(obstacles), headland, tuple(guidance), warnings,
+                      order=order)
 
 
 def _check_index(shp: str, names: set[str], where: str) -> None:

@@ -251,18 +251,21 @@ def _partfield_shapes(pfd: Any, where: str) -> FarmShapes:
         what = f"{label}: polygon {getattr(pln, 'id', None) or pln.designator or k}"
         if kind in OBSTACLE_POLYGON_TYPES:
             outer, holes = _polygon(pln, where, what)
-            obstacles.append(Obstacle(f"{what} ({OBSTACLE_POLYGON_TYPES[kind]})", Polygon(outer)))
+            obstacles.append(Obstacle(f"{what} ({OBSTACLE_POLYGON_TYPES[kind]})", Polygon(outer),
+                                      name=str(pln.designator or "").strip()))
         elif kind == HEADLAND_TYPE:
             outer, holes = _polygon(pln, where, what)
             headland = Polygon(outer, holes)
     for k, lsg in enumerate(pfd.line_strings):
         if _code(lsg.type) in OBSTACLE_LINE_TYPES and len(_points(lsg)) >= 2:
             half = 0.5e-3 * lsg.width if lsg.width else LINE_OBSTACLE_HALF_WIDTH
-            obstacles.append(Obstacle(f"{label}: line {getattr(lsg, 'id', None) or k}", LineString(_points(lsg)), half))
+            obstacles.append(Obstacle(f"{label}: line {getattr(lsg, 'id', None) or k}", LineString(_points(lsg)), half,
+                                      str(getattr(lsg, "designator", None) or "").strip()))
     for k, pnt in enumerate(pfd.points):
         if _code(pnt.type) == "5" and pnt.east is not None and pnt.north is not None:
             obstacles.append(Obstacle(f"{label}: point {getattr(pnt, 'id', None) or k}",
-                                      Point(float(pnt.east), float(pnt.north))))
+                                      Point(float(pnt.east), float(pnt.north)),
+                                      name=str(getattr(pnt, "designator", None) or "").strip()))
     guidance, skipped = _guidance(pfd)
     warnings += [f"{where}: {label}: guidance pattern {g} is not a straight line (AB or A+): left out" for g in skipped]
     name = str(pfd.designator or pfd.id or "partfield").strip()

@@ -167,10 +167,11 @@ def guidance_line(plan: Any, wanted: str) -> str:
 
 
 def farm_hints(plan: Any, args: argparse.Namespace) -> list[str]:
-    """What a farm file offers that the plan did not use: its guidance lines, its headland."""
+    """What was read from a farm file (its obstacles) and what it offers that the plan did not use:
+    its guidance lines, its headland."""
     from tractor_path_planner.farm_shapes import headland_width_of
 
-    hints = []
+    hints = list(plan.field.notes)
     lines = plan.field.guidance
     if lines and args.guidance is None:
         names = ", ".join(f"{g.ident} {g.name!r} ({g.kind}, {math.degrees(g.angle):.1f} deg)" for g in lines)
