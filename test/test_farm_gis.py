@@ -283,3 +283,12 @@ def test_a_lane_change_that_fails_names_the_obstacle(tmp_path, capsys):
     assert main(["plan", str(path), "--angle", "0", "--out", str(tmp_path / "p"), "--no-plot"]) == 2
     err = capsys.readouterr().err
     assert "no lane change around the obstacle (line 'fence')" in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_partfield_inside_another_polygon_is_said_to_be_its_obstacle(tmp_path, capsys):
+    path = _gpkg(tmp_path / "farm.gpkg", [("North", "", _ll(Polygon([(0, 0), (200, 0), (200, 120), (0, 120)]))),
+                                          ("pond", "", _ll(Polygon([(90, 50), (102, 50), (102, 60), (90, 60)])))])
+    assert main(["plan", str(path), "--partfield", "pond", "--out", str(tmp_path / "p"), "--no-plot"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "encloses no area" not in err, err
+    assert "--partfield 'pond': that polygon lies inside another polygon ('North'), which reads it as an obstacle" in err

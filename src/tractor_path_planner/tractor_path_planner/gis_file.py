@@ -85,6 +85,11 @@ def read_gis(path: Path, partfield: str | None = None) -> FarmShapes:
         candidates = named
     chosen = max(candidates, key=lambda p: _metric_area(p[3]))
     name, boundary = chosen[1], chosen[3]
+    enclosing = [p for p in polygons if p is not chosen and p not in headlands and p[3].contains(boundary)]
+    if enclosing:  # a pond picked by its name: the field round it would leave nothing to plan
+        around = repr(enclosing[0][1]) if enclosing[0][1] else "NAME"
+        raise FieldError(f"{where}: --partfield {partfield!r}: that polygon lies inside another polygon "
+                         f"({around}), which reads it as an obstacle; pick the enclosing field (--partfield {around})")
     obstacles, others = [], 0
     guidance: list[RawGuidance] = []
     for part in parts:
