@@ -70,3 +70,20 @@ def test_bad_reference_and_curved_refusals_are_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert code == 2 and "headland passes are not planned with curved swaths" in err
     assert not (tmp_path / "a").exists() and not (tmp_path / "b").exists()
+
+
+def test_a_curved_plan_failing_along_an_edge_names_the_other_edges(tmp_path, capsys, monkeypatch):
+    from tractor_path_planner import field_planner
+    from tractor_path_planner.field_file import FieldError
+
+    def fails(field_, *_args):
+        raise FieldError(f"{field_.source}: turn 2 after curved swath 2: no forward turn reaches the next swath")
+
+    monkeypatch.setattr(field_planner, "plan_curved", fails)  # as a turn between curves may fail
+    field = arc_field(tmp_path)
+    code = main(["plan", str(field), "--out", str(tmp_path / "a"), "--no-plot", "--swaths", "curved",
+                 "--reference", "edge:1"])
+    err = capsys.readouterr().err.strip()
+    assert code == 2 and len(err.splitlines()) == 1, err
+    assert "no forward turn reaches the next swath (along edge 1 (" in err, err
+    assert "try another --reference: edge:" in err and "edge:1 " not in err and "edge:0 (" in err, err

@@ -17,7 +17,7 @@ from typing import Any
 from shapely.geometry import LineString
 
 from tractor_path_planner.curved_plan import plan_curved
-from tractor_path_planner.curved_swaths import reference_edge
+from tractor_path_planner.curved_swaths import boundary_edges, reference_edge
 from tractor_path_planner.farm_shapes import guidance_angle_offset, headland_width_of
 from tractor_path_planner.field_file import Field, FieldError, GuidanceLine
 from tractor_path_planner.field_formats import read_field
@@ -72,10 +72,27 @@ def plan_field_file(field_file: Path | str, options: PlanOptions, planner: Mappi
     limits = tractor_turn_limits(planner, options.turn_speed)
     if reference is None:
         return plan_with_passes(field_, options, limits, headland_passes, headland_first)
-    name = "the reference curve"
-    if isinstance(reference, str):
-        reference, name = reference_edge(field_, reference)
-    return plan_curved(field_, options, limits, reference, name)
+    if not isinstance(reference, str):
+        return plan_curved(field_, options, limits, reference, "the reference curve")
+    edge, name = reference_edge(field_, reference)
+    try:
+        return plan_curved(field_, options, limits, edge, name)
+    except FieldError as exc:
+        if "--reference" in str(exc):
+            raise
+        raise FieldError(f"{exc} (along {name}); {other_references(field_, edge)}") from None
+
+
+def other_references(field_: Field, edge: LineString) -> str:
+    """The hint of a curved plan that failed along ``edge``: the field's other edges by name,
+    the curved ones (three or more vertices) first; trying each would plan them all."""
+    edges = [(k, e) for k, e in enumerate(boundary_edges(field_)) if not e.equals(edge)]
+    edges.sort(key=lambda ke: (len(ke[1].coords) < 3, -ke[1].length))
+    if not edges:
+        return "the field has no other edge: use --swaths straight"
+    named = ", ".join(f"edge:{k} ({len(e.coords)} vertices, {e.length:.0f} m)" for k, e in edges[:6])
+    return f"try another --reference: {named}" + (f" (of {len(edges)})" if len(edges) > 6 else "") + \
+        ", or --swaths straight"
 
 
 def choose_guidance(field_: Field, wanted: str) -> GuidanceLine:
