@@ -345,3 +345,25 @@ def test_a_version_3_point_type_5_is_one_project_warning_and_an_obstacle(tmp_pat
     assert "site-packages" not in err and "ConverterWarning" not in err, err
     assert err.count("warning: ") == 1 and "Point.type = 5 is not a value of ISOXML version 3" in err, err
     assert len(read_field(path).obstacles) == 2  # the square and the pylon's disc
+
+
+def test_the_export_keeps_the_customer_and_farm_and_takes_the_ab_line_from_the_longest_swath(tmp_path, capsys):
+    # a trapezium: the first swath line is short, the AB line lies along the longest
+    path = hand_v3(tmp_path / "TASKDATA", [(60, 0), (140, 0), (200, 90), (0, 90)])
+    text = path.read_text(encoding="utf-8").replace('<CTR A="CTR1" B="a customer"/>',
+                                                    '<CTR A="CTR1" B="a customer"/><FRM A="FRM1" B="Hof" I="CTR1"/>')
+    path.write_text(text.replace('E="CTR1">', 'E="CTR1" F="FRM1">'), encoding="utf-8")
+    assert main(["plan", str(path), "--angle", "0", "--export", "isoxml", "--out", str(tmp_path / "a"),
+                 "--no-plot"]) == 0
+    capsys.readouterr()
+    task_data, _ = isoxml_from_path(tmp_path / "a" / "TASKDATA")
+    assert [(c.id, c.last_name) for c in task_data.customers] == [("CTR1", "a customer")]
+    assert [(f.id, f.designator, f.customer_id_ref) for f in task_data.farms] == [("FRM1", "Hof", "CTR1")]
+    partfield, = task_data.partfields
+    assert (partfield.customer_id_ref, partfield.farm_id_ref) == ("CTR1", "FRM1")
+    again = read_field(tmp_path / "a" / "TASKDATA")
+    plan = plan_field_file(path, PlanOptions(angle=0.0), PLANNER)
+    longest = max(pieces[-1][1] - pieces[0][0] for pieces in plan.lines.pieces if pieces)
+    assert longest > 1.5 * next(p[-1][1] - p[0][0] for p in plan.lines.pieces if p)  # the first is short
+    ab = again.guidance[0]
+    assert math.dist(ab.a, ab.b) == pytest.approx(longest, abs=0.05)

@@ -82,6 +82,7 @@ class FarmShapes:
     guidance: tuple[RawGuidance, ...] = ()
     warnings: tuple[str, ...] = ()
     order: str = "gis"  # how the format orders a position (field_file.COORDINATE_ORDER), for hints
+    farm_links: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = ()  # ISOXML: Field.farm_links
 
 
 @dataclass(frozen=True)
@@ -143,7 +144,8 @@ def field_from_shapes(shapes: FarmShapes, where: str) -> Field:
                     [list(o.exterior.coords) for o in projected.obstacles], origin, where)
     return replace(field_, warnings=at_sea_warnings(rings[0], where, shapes.order) + projected.warnings,
                    headland=projected.headland, guidance=projected.guidance,
-                   obstacle_names=projected.obstacle_names, notes=obstacle_notes(shapes))
+                   obstacle_names=projected.obstacle_names, notes=obstacle_notes(shapes),
+                   farm_links=shapes.farm_links)
 
 
 def obstacle_notes(shapes: FarmShapes) -> tuple[str, ...]:

@@ -104,6 +104,9 @@ class Field:
     guidance: tuple[GuidanceLine, ...] = ()  # a farm file's guidance lines, in the odom frame
     obstacle_names: tuple[str, ...] = ()  # beside ``obstacles``: what of the file each is ("" unknown)
     notes: tuple[str, ...] = ()  # what was read from a farm file, for the plan's summary
+    # an ISOXML source's customer and farm of the partfield (PFD E, F): ("CTR" | "FRM", ((attribute, value), ...))
+    # by XML attribute ("A", "B", ...), written back by an ISOXML export
+    farm_links: tuple[tuple[str, tuple[tuple[str, Any], ...]], ...] = ()
 
     @property
     def area(self) -> Polygon:

@@ -98,8 +98,29 @@ def read_isoxml(path: Path, partfield: str | None = None) -> FarmShapes:
         except (ValueError, TypeError, KeyError, AttributeError) as exc:
             raise FieldError(f"{where}: not valid ISOXML task data (version {version}): "
                              f"{' '.join(str(exc).split())}") from None
-    shapes = _partfield_shapes(_choose(task_data.partfields, partfield, where), where)
-    return replace(shapes, warnings=shapes.warnings + _converter_warnings(caught, version, where))
+    pfd = _choose(task_data.partfields, partfield, where)
+    shapes = _partfield_shapes(pfd, where)
+    return replace(shapes, warnings=shapes.warnings + _converter_warnings(caught, version, where),
+                   farm_links=_farm_links(task_data, pfd))
+
+
+def _farm_links(task_data: Any, pfd: Any) -> tuple[tuple[str, tuple[tuple[str, Any], ...]], ...]:
+    """The partfield's customer (CTR, its E) and farm (FRM, its F) as plain attributes, so an
+    export keeps the links an FMIS files the field under (module docstring)."""
+    import dataclasses
+    import enum
+
+    def plain(record: Any) -> tuple[tuple[str, Any], ...]:  # by XML attribute (v3 and v4 name CTR B apart)
+        return tuple((f.metadata.get("name", f.name), getattr(record, f.name)) for f in dataclasses.fields(record)
+                     if isinstance(getattr(record, f.name), (str, int, Decimal))
+                     and not isinstance(getattr(record, f.name), enum.Enum))
+
+    links = []
+    for tag, ref, records in (("CTR", pfd.customer_id_ref, task_data.customers), ("FRM", pfd.farm_id_ref, task_data.farms)):
+        record = next((r for r in records if ref is not None and r.id == ref), None)
+        if record is not None:
+            links.append((tag, plain(record)))
+    return tuple(links)
 
 
 def _converter_warnings(caught: list[warnings.WarningMessage], version: str | None, where: str) -> tuple[str, ...]:
@@ -297,7 +318,8 @@ def _guidance(pfd: Any) -> tuple[list[RawGuidance], list[str]]:
 
 def write_isoxml(out_dir: Path, field_: Field, guidance: GuidanceLine, headland: Polygon | None = None) -> Path:
     """A TASKDATA folder in ``out_dir`` (version 4.3, written with the ``isoxml`` library) with
-    one partfield: the boundary with the obstacles as interior rings, ``headland`` (the ring
+    one partfield (with the source's customer and farm, ``field_.farm_links``): the boundary with
+    the obstacles as interior rings, ``headland`` (the ring
     inside the boundary) as a polygon of type 10, and ``guidance`` as an AB guidance pattern
     whose line string's width is its spacing [mm]. Returns the folder."""
     where = str(out_dir)
@@ -334,14 +356,28 @@ def write_isoxml(out_dir: Path, field_: Field, guidance: GuidanceLine, headland:
                                   extension=iso.GuidancePatternExtension.FromBothFirstAndLastPoint,
                                   heading=round(Decimal((90.0 - math.degrees(guidance.angle)) % 360.0), 6),
                                   line_strings=[track])
+    links = {tag: dict(values) for tag, values in field_.farm_links}  # the source's customer and farm
+
+    def record(kind: Any, attributes: dict[str, Any]) -> Any:  # from its XML attributes
+        import dataclasses
+
+        return kind(**{f.name: attributes[f.metadata["name"]] for f in dataclasses.fields(kind)
+                       if f.metadata.get("name") in attributes})
+
+    customers = [record(iso.Customer, links["CTR"])] if "CTR" in links else []
+    farms = [record(iso.Farm, links["FRM"])] if "FRM" in links else []
+    if farms and farms[0].customer_id_ref not in [c.id for c in customers]:
+        farms[0].customer_id_ref = None  # a farm's own customer link only where that customer is written
     partfield = iso.Partfield(id="PFD1", designator=field_.name, area=int(round(field_.area.area)), polygons=polygons,
+                              customer_id_ref=customers[0].id if customers else None,
+                              farm_id_ref=farms[0].id if farms else None,
                               guidance_groups=[iso.GuidanceGroup(id="GGP1", designator=guidance.name,
                                                                  guidance_patterns=[pattern])])
     task_data = iso.Iso11783TaskData(version_minor=iso.Iso11783TaskDataVersionMinor.VALUE_3,
                                      management_software_manufacturer="tractor-sil",
                                      management_software_version="0.1.0",
                                      data_transfer_origin=iso.Iso11783TaskDataDataTransferOrigin.FMIS,
-                                     partfields=[partfield])
+                                     customers=customers, farms=farms, partfields=[partfield])
     folder = out_dir / "TASKDATA"
     folder.mkdir(parents=True, exist_ok=True)
     isoxml_to_dir(folder, task_data)

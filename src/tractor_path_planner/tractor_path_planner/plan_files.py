@@ -245,12 +245,14 @@ def passes_summary(plan: FieldPlan) -> list[str]:
 
 
 def plan_guidance(plan: FieldPlan) -> Any:
-    """The plan's swaths as an AB guidance line: along the first swath line, its spacing."""
+    """The plan's swaths as an AB guidance line: along the longest swath line (its A and B the
+    farthest apart, so a terminal's direction from them is the best known), its spacing."""
     from tractor_path_planner.field_file import GuidanceLine
     from tractor_path_planner.swaths import from_swath_frame
 
     lines = plan.lines
-    line = next(k for k, pieces in enumerate(lines.pieces) if pieces)
+    line = max((k for k, pieces in enumerate(lines.pieces) if pieces),
+               key=lambda k: lines.pieces[k][-1][1] - lines.pieces[k][0][0])
     (x0, _), (_, x1) = lines.pieces[line][0], lines.pieces[line][-1]
     a = from_swath_frame(x0, lines.ys[line], lines.angle)
     b = from_swath_frame(x1, lines.ys[line], lines.angle)
