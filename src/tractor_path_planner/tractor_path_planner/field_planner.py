@@ -99,7 +99,7 @@ def choose_guidance(field_: Field, wanted: str) -> GuidanceLine:
     """The field's guidance line named (or with the ID) ``wanted``, or its first with ``first``."""
     if not field_.guidance:
         raise FieldError(f"{field_.source}: --guidance {wanted}: the field file has no straight guidance line "
-                         "(ISOXML AB or A+ pattern)")
+                         "(ISOXML AB or A+ pattern, or a shapefile, KML or GeoPackage line named AB)")
     if wanted == "first":
         return field_.guidance[0]
     key = wanted.strip().casefold()
