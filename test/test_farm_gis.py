@@ -214,3 +214,81 @@ def test_a_file_in_a_projected_crs_is_reprojected_to_the_same_field(tmp_path, cr
     field_ = read_field(path)
     assert field_.origin.lon == pytest.approx(reference.origin.lon, abs=1e-7)
     assert field_.boundary.hausdorff_distance(reference.boundary) < 1e-3
+
+
+def _shapefile(path: Path, features: list[tuple[str, object]], kind: str, crs: str | None = "EPSG:4326") -> Path:
+    """A shapefile of (name, geometry) features of one geometry type ``kind``."""
+    geometries = np.array([shapely.to_wkb(g) for _, g in features], dtype=object)
+    pyogrio.raw.write(path, geometries, [np.array([f[0] for f in features], dtype=object)], ["name"],
+                      geometry_type=kind, crs=crs, driver="ESRI Shapefile")
+    return path
+
+
+@pytest.mark.parametrize("points_first", [True, False])
+def test_a_zip_of_two_shapefiles_reads_both_whatever_their_order(tmp_path, points_first):
+    field = _shapefile(tmp_path / "b_field.shp", [("North", _ll(Polygon([(0, 0), (200, 0), (200, 120), (0, 120)])))],
+                       "Polygon")
+    posts = _shapefile(tmp_path / "a_posts.shp", [("pylon", _ll(Point(160, 90))), ("post", _ll(Point(40, 30)))], "Point")
+    archive = tmp_path / "farm.zip"
+    with zipfile.ZipFile(archive, "w") as z:
+        for shp in (posts, field) if points_first else (field, posts):
+            for part in sorted(tmp_path.glob(shp.stem + ".*")):
+                z.write(part, part.name)
+    field_ = read_field(archive)
+    assert field_.name == "North" and field_.boundary.area == pytest.approx(24000.0, rel=1e-4)
+    assert len(field_.obstacles) == 2
+
+
+@pytest.mark.filterwarnings("ignore:'crs' was not provided")
+def test_a_projected_shapefile_without_its_prj_says_so(tmp_path, capsys):
+    shp = _shapefile(tmp_path / "utm.shp", [("North", Polygon([(500000, 5760000), (500200, 5760000),
+                                                                 (500200, 5760120), (500000, 5760120)]))],
+                     "Polygon", crs=None)
+    assert not shp.with_suffix(".prj").exists()
+    assert main(["plan", str(shp), "--out", str(tmp_path / "p"), "--no-plot"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and str(shp) in err, err
+    assert "utm.prj missing; the coordinates look projected (metres" in err and "not longitude/latitude" in err, err
+
+
+def test_swapped_coordinates_in_a_kml_name_the_kml_order(tmp_path):
+    feature = geojson_of(FIELDS / "irregular.geojson")
+    geometry = feature["geometry"]
+    geometry["coordinates"] = [[[lat, lon] for lon, lat in ring] for ring in geometry["coordinates"]]
+    field_ = read_field(write_gis(feature, "kml", tmp_path / "swapped.kml"))
+    warning, = (w for w in field_.warnings if "at sea" in w)
+    assert "KML coordinates are longitude,latitude[,altitude]" in warning and "GeoJSON" not in warning
+
+
+def test_the_summary_names_the_obstacles_read_and_an_ab_named_line_is_guidance(tmp_path, capsys):
+    north = Polygon([(0, 0), (200, 0), (200, 120), (0, 120)])
+    path = _gpkg(tmp_path / "farm.gpkg", [
+        ("North", "", _ll(north)), ("pond", "", _ll(Polygon([(90, 50), (102, 50), (102, 60), (90, 60)]))),
+        ("pylon", "", _ll(Point(160, 90))), ("fence", "", _ll(LineString([(30, 20), (30, 40)]))),
+        ("AB 1", "", _ll(LineString([(10, 10), (190, 40)]))),
+    ])
+    field_ = read_field(path)
+    assert len(field_.obstacles) == 3 and [g.name for g in field_.guidance] == ["AB 1"]
+    assert field_.notes[0] == "obstacles read from the file: 3: 1 polygon ('pond'), 1 point ('pylon'), 1 line ('fence')"
+    assert "one whose name says AB (or guidance) is read as a guidance line" in field_.notes[1]
+    assert main(["plan", str(path), "--guidance", "AB 1", "--out", str(tmp_path / "p"), "--no-plot"]) == 0
+    out = capsys.readouterr().out
+    assert "obstacles read from the file: 3" in out
+    assert re.search(r"guidance AB line feature 4 'AB 1': swaths at 9\.46\d deg", out), out
+
+
+def test_a_lane_change_that_fails_names_the_obstacle(tmp_path, capsys):
+    path = _gpkg(tmp_path / "farm.gpkg", [("North", "", _ll(Polygon([(0, 0), (150, 0), (150, 100), (0, 100)]))),
+                                          ("fence", "", _ll(LineString([(75, 2), (75, 98)])))])
+    assert main(["plan", str(path), "--angle", "0", "--out", str(tmp_path / "p"), "--no-plot"]) == 2
+    err = capsys.readouterr().err
+    assert "no lane change around the obstacle (line 'fence')" in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_partfield_inside_another_polygon_is_said_to_be_its_obstacle(tmp_path, capsys):
+    path = _gpkg(tmp_path / "farm.gpkg", [("North", "", _ll(Polygon([(0, 0), (200, 0), (200, 120), (0, 120)]))),
+                                          ("pond", "", _ll(Polygon([(90, 50), (102, 50), (102, 60), (90, 60)])))])
+    assert main(["plan", str(path), "--partfield", "pond", "--out", str(tmp_path / "p"), "--no-plot"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "encloses no area" not in err, err
+    assert "--partfield 'pond': that polygon lies inside another polygon ('North'), which reads it as an obstacle" in err

@@ -277,7 +277,8 @@ BAD = {
     "several": (_meadow, [], r"3 partfields \(partfield PFD1 'North', .*\): choose one with --partfield"),
     "unknown partfield": (_meadow, ["--partfield", "East"], r"--partfield 'East': no such partfield"),
     "no guidance": (lambda f: hand_v3(f), ["--guidance", "first"], r"no straight guidance line"),
-    "external file missing": (lambda f: _external(f, with_file=False), [], r"external file \(XFR\).* is missing"),
+    "external file missing": (lambda f: _external(f, with_file=False), [],
+                              r"refers to the external file PFD00001\.XML \(XFR\), which is missing"),
     "guidance and angle": (_meadow, ["--partfield", "North", "--guidance", "first", "--angle", "10"],
                            r"--guidance sets the swaths' direction; leave out --angle"),
     "guidance and curved swaths": (_meadow, ["--partfield", "North", "--guidance", "first", "--swaths", "curved"],
@@ -325,3 +326,44 @@ def test_obstacle_across_the_boundary_is_cut_out_and_said(tmp_path, capsys):
     assert any("cut out of the field" in w for w in field_.warnings)
     assert json.dumps([w for w in field_.warnings])  # plain strings
     assert not any(Point(o.centroid).distance(field_.boundary.exterior) < 0.1 for o in field_.obstacles)
+
+
+def test_swapped_coordinates_in_task_data_name_isoxmls_order(tmp_path):
+    path = hand_v3(tmp_path / "TASKDATA")
+    text = path.read_text(encoding="utf-8")
+    path.write_text(re.sub(r'C="([-\d.]+)" D="([-\d.]+)"', r'C="\2" D="\1"', text), encoding="utf-8")
+    warning, = (w for w in read_field(path).warnings if "at sea" in w)
+    assert "ISOXML points give C = latitude (north), D = longitude (east)" in warning and "GeoJSON" not in warning
+
+
+def test_a_version_3_point_type_5_is_one_project_warning_and_an_obstacle(tmp_path, capsys):
+    path = hand_v3(tmp_path / "TASKDATA")
+    pylon = _v3_points([(110, 30)]).replace('A="2"', 'A="5" B="pylon"')
+    path.write_text(path.read_text(encoding="utf-8").replace("</PFD>", f"{pylon}</PFD>"), encoding="utf-8")
+    assert main(["plan", str(path), "--out", str(tmp_path / "p"), "--no-plot"]) == 0
+    err = capsys.readouterr().err
+    assert "site-packages" not in err and "ConverterWarning" not in err, err
+    assert err.count("warning: ") == 1 and "Point.type = 5 is not a value of ISOXML version 3" in err, err
+    assert len(read_field(path).obstacles) == 2  # the square and the pylon's disc
+
+
+def test_the_export_keeps_the_customer_and_farm_and_takes_the_ab_line_from_the_longest_swath(tmp_path, capsys):
+    # a trapezium: the first swath line is short, the AB line lies along the longest
+    path = hand_v3(tmp_path / "TASKDATA", [(60, 0), (140, 0), (200, 90), (0, 90)])
+    text = path.read_text(encoding="utf-8").replace('<CTR A="CTR1" B="a customer"/>',
+                                                    '<CTR A="CTR1" B="a customer"/><FRM A="FRM1" B="Hof" I="CTR1"/>')
+    path.write_text(text.replace('E="CTR1">', 'E="CTR1" F="FRM1">'), encoding="utf-8")
+    assert main(["plan", str(path), "--angle", "0", "--export", "isoxml", "--out", str(tmp_path / "a"),
+                 "--no-plot"]) == 0
+    capsys.readouterr()
+    task_data, _ = isoxml_from_path(tmp_path / "a" / "TASKDATA")
+    assert [(c.id, c.last_name) for c in task_data.customers] == [("CTR1", "a customer")]
+    assert [(f.id, f.designator, f.customer_id_ref) for f in task_data.farms] == [("FRM1", "Hof", "CTR1")]
+    partfield, = task_data.partfields
+    assert (partfield.customer_id_ref, partfield.farm_id_ref) == ("CTR1", "FRM1")
+    again = read_field(tmp_path / "a" / "TASKDATA")
+    plan = plan_field_file(path, PlanOptions(angle=0.0), PLANNER)
+    longest = max(pieces[-1][1] - pieces[0][0] for pieces in plan.lines.pieces if pieces)
+    assert longest > 1.5 * next(p[-1][1] - p[0][0] for p in plan.lines.pieces if p)  # the first is short
+    ab = again.guidance[0]
+    assert math.dist(ab.a, ab.b) == pytest.approx(longest, abs=0.05)

@@ -30,7 +30,9 @@ from __future__ import annotations
 import math
 import re
 import tempfile
+import warnings
 import zipfile
+from dataclasses import replace
 from decimal import Decimal
 from pathlib import Path
 from typing import Any
@@ -73,6 +75,11 @@ def read_isoxml(path: Path, partfield: str | None = None) -> FarmShapes:
                             else where)
         if name == TASKDATA:
             version = _version(root, where)
+            for xfr in root.iter("XFR"):  # version 4's external files, named by their A attribute
+                wanted = f"{xfr.get('A', '')}.XML".upper()
+                if wanted not in files:
+                    raise FieldError(f"{where}: TASKDATA.XML refers to the external file {wanted} (XFR), which is "
+                                     "missing beside it")
     files = {name: _utf8(data, f"{where}: {name}") for name, data in files.items()}
     text = files[TASKDATA].decode("utf-8")
     if f'VersionMajor="{version}"' not in text[:1024]:  # the library sniffs this text (module docstring)
@@ -83,13 +90,55 @@ def read_isoxml(path: Path, partfield: str | None = None) -> FarmShapes:
         for name, data in files.items():
             (Path(folder) / name).write_bytes(data)
         try:
-            task_data, _ = isoxml_io.isoxml_from_path(Path(folder), external_files="merge", read_bin_files=False)
+            with warnings.catch_warnings(record=True) as caught:
+                warnings.simplefilter("always")
+                task_data, _ = isoxml_io.isoxml_from_path(Path(folder), external_files="merge", read_bin_files=False)
         except AssertionError:
             raise FieldError(f"{where}: an external file (XFR) that TASKDATA.XML refers to is missing") from None
         except (ValueError, TypeError, KeyError, AttributeError) as exc:
             raise FieldError(f"{where}: not valid ISOXML task data (version {version}): "
                              f"{' '.join(str(exc).split())}") from None
-    return _partfield_shapes(_choose(task_data.partfields, partfield, where), where)
+    pfd = _choose(task_data.partfields, partfield, where)
+    shapes = _partfield_shapes(pfd, where)
+    return replace(shapes, warnings=shapes.warnings + _converter_warnings(caught, version, where),
+                   farm_links=_farm_links(task_data, pfd))
+
+
+def _farm_links(task_data: Any, pfd: Any) -> tuple[tuple[str, tuple[tuple[str, Any], ...]], ...]:
+    """The partfield's customer (CTR, its E) and farm (FRM, its F) as plain attributes, so an
+    export keeps the links an FMIS files the field under (module docstring)."""
+    import dataclasses
+    import enum
+
+    def plain(record: Any) -> tuple[tuple[str, Any], ...]:  # by XML attribute (v3 and v4 name CTR B apart)
+        return tuple((f.metadata.get("name", f.name), getattr(record, f.name)) for f in dataclasses.fields(record)
+                     if isinstance(getattr(record, f.name), (str, int, Decimal))
+                     and not isinstance(getattr(record, f.name), enum.Enum))
+
+    links = []
+    for tag, ref, records in (("CTR", pfd.customer_id_ref, task_data.customers), ("FRM", pfd.farm_id_ref, task_data.farms)):
+        record = next((r for r in records if ref is not None and r.id == ref), None)
+        if record is not None:
+            links.append((tag, plain(record)))
+    return tuple(links)
+
+
+def _converter_warnings(caught: list[warnings.WarningMessage], version: str | None, where: str) -> tuple[str, ...]:
+    """The library's (xsdata's) warnings of values its version's schema does not list, one
+    project line each kind: e.g. a version 3 file's point type 5 (an obstacle point, as version 4
+    defines it), which the library keeps as written and :func:`_partfield_shapes` reads."""
+    said: dict[str, str] = {}
+    for caught_warning in caught:
+        text = " ".join(str(caught_warning.message).split())
+        found = re.match(r"Failed to convert value for `([\w.]+)` `([^`]*)` is not a valid `(\w+)`", text)
+        if type(caught_warning.message).__name__ != "ConverterWarning" or not found:
+            continue
+        element, value, _ = found.groups()
+        meaning = " (read as an obstacle point, as version 4 defines it)" if (element, value) == ("Point.type", "5") \
+            else " (kept as written)"
+        said.setdefault(f"{element} {value}", f"{where}: {element} = {value} is not a value of ISOXML version "
+                                              f"{version}'s schema{meaning}")
+    return tuple(said.values())
 
 
 def _utf8(data: bytes, where: str) -> bytes:
@@ -223,23 +272,26 @@ def _partfield_shapes(pfd: Any, where: str) -> FarmShapes:
         what = f"{label}: polygon {getattr(pln, 'id', None) or pln.designator or k}"
         if kind in OBSTACLE_POLYGON_TYPES:
             outer, holes = _polygon(pln, where, what)
-            obstacles.append(Obstacle(f"{what} ({OBSTACLE_POLYGON_TYPES[kind]})", Polygon(outer)))
+            obstacles.append(Obstacle(f"{what} ({OBSTACLE_POLYGON_TYPES[kind]})", Polygon(outer),
+                                      name=str(pln.designator or "").strip()))
         elif kind == HEADLAND_TYPE:
             outer, holes = _polygon(pln, where, what)
             headland = Polygon(outer, holes)
     for k, lsg in enumerate(pfd.line_strings):
         if _code(lsg.type) in OBSTACLE_LINE_TYPES and len(_points(lsg)) >= 2:
             half = 0.5e-3 * lsg.width if lsg.width else LINE_OBSTACLE_HALF_WIDTH
-            obstacles.append(Obstacle(f"{label}: line {getattr(lsg, 'id', None) or k}", LineString(_points(lsg)), half))
+            obstacles.append(Obstacle(f"{label}: line {getattr(lsg, 'id', None) or k}", LineString(_points(lsg)), half,
+                                      str(getattr(lsg, "designator", None) or "").strip()))
     for k, pnt in enumerate(pfd.points):
         if _code(pnt.type) == "5" and pnt.east is not None and pnt.north is not None:
             obstacles.append(Obstacle(f"{label}: point {getattr(pnt, 'id', None) or k}",
-                                      Point(float(pnt.east), float(pnt.north))))
+                                      Point(float(pnt.east), float(pnt.north)),
+                                      name=str(getattr(pnt, "designator", None) or "").strip()))
     guidance, skipped = _guidance(pfd)
     warnings += [f"{where}: {label}: guidance pattern {g} is not a straight line (AB or A+): left out" for g in skipped]
     name = str(pfd.designator or pfd.id or "partfield").strip()
     return FarmShapes(name, label, (tuple(exterior), *(tuple(r) for r in interior)), tuple(obstacles), headland,
-                      tuple(guidance), tuple(warnings))
+                      tuple(guidance), tuple(warnings), order="isoxml")
 
 
 def _guidance(pfd: Any) -> tuple[list[RawGuidance], list[str]]:
@@ -266,7 +318,8 @@ def _guidance(pfd: Any) -> tuple[list[RawGuidance], list[str]]:
 
 def write_isoxml(out_dir: Path, field_: Field, guidance: GuidanceLine, headland: Polygon | None = None) -> Path:
     """A TASKDATA folder in ``out_dir`` (version 4.3, written with the ``isoxml`` library) with
-    one partfield: the boundary with the obstacles as interior rings, ``headland`` (the ring
+    one partfield (with the source's customer and farm, ``field_.farm_links``): the boundary with
+    the obstacles as interior rings, ``headland`` (the ring
     inside the boundary) as a polygon of type 10, and ``guidance`` as an AB guidance pattern
     whose line string's width is its spacing [mm]. Returns the folder."""
     where = str(out_dir)
@@ -303,14 +356,28 @@ def write_isoxml(out_dir: Path, field_: Field, guidance: GuidanceLine, headland:
                                   extension=iso.GuidancePatternExtension.FromBothFirstAndLastPoint,
                                   heading=round(Decimal((90.0 - math.degrees(guidance.angle)) % 360.0), 6),
                                   line_strings=[track])
+    links = {tag: dict(values) for tag, values in field_.farm_links}  # the source's customer and farm
+
+    def record(kind: Any, attributes: dict[str, Any]) -> Any:  # from its XML attributes
+        import dataclasses
+
+        return kind(**{f.name: attributes[f.metadata["name"]] for f in dataclasses.fields(kind)
+                       if f.metadata.get("name") in attributes})
+
+    customers = [record(iso.Customer, links["CTR"])] if "CTR" in links else []
+    farms = [record(iso.Farm, links["FRM"])] if "FRM" in links else []
+    if farms and farms[0].customer_id_ref not in [c.id for c in customers]:
+        farms[0].customer_id_ref = None  # a farm's own customer link only where that customer is written
     partfield = iso.Partfield(id="PFD1", designator=field_.name, area=int(round(field_.area.area)), polygons=polygons,
+                              customer_id_ref=customers[0].id if customers else None,
+                              farm_id_ref=farms[0].id if farms else None,
                               guidance_groups=[iso.GuidanceGroup(id="GGP1", designator=guidance.name,
                                                                  guidance_patterns=[pattern])])
     task_data = iso.Iso11783TaskData(version_minor=iso.Iso11783TaskDataVersionMinor.VALUE_3,
                                      management_software_manufacturer="tractor-sil",
                                      management_software_version="0.1.0",
                                      data_transfer_origin=iso.Iso11783TaskDataDataTransferOrigin.FMIS,
-                                     partfields=[partfield])
+                                     customers=customers, farms=farms, partfields=[partfield])
     folder = out_dir / "TASKDATA"
     folder.mkdir(parents=True, exist_ok=True)
     isoxml_to_dir(folder, task_data)
