@@ -118,6 +118,18 @@ def test_a_known_servo_is_recovered_and_its_order_chosen(name, true, order):
     assert any(f"{order}-order lag chosen" in note for note in report.notes)
 
 
+def test_a_span_engaged_on_a_full_lock_command_is_primed_with_the_commands_before_it():
+    """An ECU engages on the very row of its first command, here a step to 20 deg: the dead time
+    holds the commands logged before the span (0, not the step), the servo starts from the angle
+    measured there."""
+    deg = math.radians
+    targets = [0.0] * 100 + [deg(20.0)] * 150 + [0.0] * 150 + programme()[:1200]
+    signals = logged(FAST, targets=targets)
+    signals.segments = [(2.0, float(signals.target_t[-1]))]
+    estimates = {e.name: e for e in fit_servo(signals).estimates}
+    within(estimates, FAST)
+
+
 def test_a_limit_never_reached_and_a_band_never_dwelt_in_are_named():
     """Only slow ramps (the servo never asked for its limit) and a sine (the command never stood
     still): the rate limit and the dead band not identified, with the reason; the rest is."""

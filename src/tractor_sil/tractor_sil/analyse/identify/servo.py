@@ -69,15 +69,16 @@ def _pi_step(servo: Servo, h: float) -> tuple[tuple[float, ...], tuple[float, ..
 
 
 def servo_angle(u: np.ndarray, servo: AngleServo, h: float, phi0: float, cap: np.ndarray | None = None,
-                plant: Servo | None = None, plant_rate: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
+                plant: Servo | None = None, plant_rate: float = math.inf, start: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """The steering angle phi_k at each step of the held target ``u`` (not yet delayed) from
     ``phi0`` at rest, and the rate r*_k the servo asked for before its limit (module docstring).
-    ``cap``: each step's cap on R (0: none)."""
-    target = (delayed(u, servo.dead_time, h) + servo.offset).tolist()
+    ``cap``: each step's cap on R (0: none). ``start``: the servo starts at that step, the
+    steps before it only fill its dead time (the commands logged before an engaged span)."""
+    target = (delayed(u, servo.dead_time, h)[start:] + servo.offset).tolist()
     n = len(target)
     limits = [servo.rate_limit] * n
     if cap is not None:
-        limits = np.where(cap > 0.0, np.minimum(cap, servo.rate_limit), servo.rate_limit).tolist()
+        limits = np.where(cap[start:] > 0.0, np.minimum(cap[start:], servo.rate_limit), servo.rate_limit).tolist()
     a1 = 1.0 - math.exp(-h / servo.time_constant) if servo.time_constant > 0.0 else 1.0
     gain = a1 / h
     second = servo.second_time_constant > 0.0

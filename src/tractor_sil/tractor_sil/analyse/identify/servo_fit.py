@@ -21,6 +21,8 @@ from tractor_sil.analyse.identify.signals import AngleSignals
 
 MIN_TRAVEL = math.radians(2.0)  # [rad] the least commanded travel that shows a servo
 SETTLE_SKIP = 0.2  # [s] each span's first samples are not scored (the servo's state there is unknown)
+PRIME = 2.0  # [s] the commands this long before a span fill the servo's dead time (the fit's bound on it)
+START_WINDOW = 0.1  # [s] the servo's angle at a span's start: the median of the angles measured this long up to it
 RATE_WINDOW = 0.1  # [s] the measured angle's fastest motion is taken over this window
 MIN_LIMITED_TIME = 0.1  # [s] the fitted limit must have cut what the servo asked for this long to be identified
 MIN_LIMITED_RATE = 0.02  # [rad/s] the slowest rate limit looked for
@@ -38,7 +40,8 @@ class _Spans:
     and where the measured samples fall on it."""
 
     h: float
-    grids: list[tuple[np.ndarray, np.ndarray, np.ndarray | None, float]]  # grid t, held target, cap, phi0
+    grids: list[tuple[np.ndarray, np.ndarray, np.ndarray | None, float]]  # grid t, held target, cap, phi0 (from the span's start)
+    primes: list[tuple[np.ndarray, np.ndarray | None]]  # the held target and cap PRIME s before each span
     samples: list[np.ndarray]  # indices into joint_t of each span's samples
     scored: np.ndarray  # mask over the concatenated samples
 
@@ -50,7 +53,8 @@ class _Spans:
 def _spans(signals: AngleSignals) -> _Spans:
     t, phi = signals.joint_t, signals.steer_angle
     h = float(np.median(np.diff(t)))
-    grids, samples, scored = [], [], []
+    grids, primes, samples, scored = [], [], [], []
+    prime = np.arange(-int(math.ceil(PRIME / h)), 0) * h
     capped = bool(np.any(signals.target_cap > 0.0))
     for start, end in signals.segments:
         inside = np.flatnonzero((t >= start) & (t <= end))
@@ -65,22 +69,32 @@ def _spans(signals: AngleSignals) -> _Spans:
             t0 -= (h - float(phases[np.argmax(counts)])) % h
         grid = t0 + h * np.arange(int(math.ceil((float(t[inside[-1]]) - t0) / h)) + 2)
         early = t[inside] < t0 + SETTLE_SKIP
-        phi0 = float(np.median(phi[inside[early]])) if early.any() else float(phi[inside[0]])
+        # The servo at rest where the span starts, at the angle measured there (an ECU may engage
+        # on the row of a full-lock command: the angle moves a dead time later, not before).
+        before = (t >= float(t[inside[0]]) - START_WINDOW) & (t <= float(t[inside[0]]))
+        phi0 = float(np.median(phi[before]))
         grids.append((grid, held(signals.target_t, signals.target, grid),
                       held(signals.target_t, signals.target_cap, grid) if capped else None, phi0))
+        # The dead time is filled with the commands logged before the span (the first one logged
+        # before those), not with the span's first target.
+        primes.append((held(signals.target_t, signals.target, t0 + prime),
+                       held(signals.target_t, signals.target_cap, t0 + prime) if capped else None))
         samples.append(inside)
         scored.append(~early)
     if not grids:
         raise ValueError("no engaged span holds 10 measured angles")
-    return _Spans(h, grids, samples, np.concatenate(scored))
+    return _Spans(h, grids, primes, samples, np.concatenate(scored))
 
 
 def simulate(signals: AngleSignals, spans: _Spans, servo: AngleServo) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
     """The modelled angle at the measured samples of every span, the rate asked there before the
     limit, and each span's grid of asked rates."""
     angles, asked, grid_asked = [], [], []
-    for (grid, u, cap, phi0), inside in zip(spans.grids, spans.samples):
-        phi, wanted = servo_angle(u, servo, spans.h, phi0, cap, signals.plant_servo, signals.plant_rate)
+    for (grid, u, cap, phi0), (u_before, cap_before), inside in zip(spans.grids, spans.primes, spans.samples):
+        primed = np.concatenate([u_before, u])
+        caps = None if cap is None else np.concatenate([cap_before, cap])
+        phi, wanted = servo_angle(primed, servo, spans.h, phi0, caps, signals.plant_servo, signals.plant_rate,
+                                  start=u_before.size)
         at = signals.joint_t[inside]
         angles.append(np.interp(at, grid, phi))
         asked.append(np.interp(at, grid, wanted))
@@ -226,14 +240,15 @@ def fit_servo(signals: AngleSignals) -> FitReport:
     """The servo of an angle-commanded steering: both lag orders fitted, the one with the lower
     held-out NRMSE reported (the other's figures in its notes and identify.json)."""
     spans = _spans(signals)
-    travel = sum(float(np.sum(np.abs(np.diff(u)))) for _, u, _, _ in spans.grids)
+    travel = sum(float(np.sum(np.abs(np.diff(np.concatenate([before[-1:], u])))))  # the step at the engage counts
+                 for (_, u, _, _), (before, _) in zip(spans.grids, spans.primes))
     if travel < MIN_TRAVEL:
         return FitReport("steering", _not_identified(NAMES, (
             f"the commanded angle hardly moved on the engaged spans (travel {math.degrees(travel):.2f} deg): "
             "command steps and a sweep of the angle (docs/real_logs.md)")))
     measured = signals.steer_angle[spans.index]
     fastest = _fastest_rate(signals.joint_t[spans.index], measured, spans.scored, spans.h)
-    start = AngleServo(0.05, 0.15, 0.0, max(fastest, 2.0 * MIN_LIMITED_RATE), 0.0005, 0.0)
+    start = AngleServo(0.05, 0.15, 0.0, max(1.5 * fastest, 2.0 * MIN_LIMITED_RATE), 0.0005, 0.0)
     first_fit, held_out = _fit_order(signals, spans, False, start)
     first, first_summary = _order_report(signals, spans, first_fit, held_out, False)
     second_fit = _second_order(signals, spans, _servo_of(first_fit.x, False))
