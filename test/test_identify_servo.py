@@ -17,8 +17,8 @@ from tractor_common.driver_commands import AckermannCommand
 from tractor_common.messages import ackermann_to_msg, bool_to_msg, header_to_msg, parameters_to_msg
 from tractor_common.topics import TOPIC_BY_KEY
 from tractor_sil.analyse.identify.angle_bag import angle_signals_from_bag, engaged_spans, is_angle_bag, split_at_gaps
-from tractor_sil.analyse.identify.estimates import Estimate
 from tractor_sil.analyse.identify.pipeline import identify_bag
+from tractor_sil.analyse.identify.result import GOOD_NRMSE, NOISE_MARGIN, identify_angle_signals
 from tractor_sil.analyse.identify.servo import AngleServo, delayed, servo_angle
 from tractor_sil.analyse.identify.servo_fit import fit_servo
 from tractor_sil.analyse.identify.signals import AngleSignals
@@ -130,6 +130,42 @@ def test_a_span_engaged_on_a_full_lock_command_is_primed_with_the_commands_befor
     within(estimates, FAST)
 
 
+def small_steps(big: float = 0.0) -> list[float]:
+    """Targets every PERIOD [rad]: a step of ``big`` deg and back, then steps of 0.5 to 1.5 deg
+    from either side, each held 2 s (the servo settles within its dead band)."""
+    deg = math.radians
+    values = [0.0] * 50 + [deg(big)] * 125 + [0.0] * 125
+    for size in (1.0, -1.0, 1.5, -0.5, 0.5, -1.5, 1.0, -1.0) * 2:
+        values += [deg(size)] * 100 + [0.0] * 100
+    return values
+
+
+def test_a_limit_barely_reached_is_a_lower_bound():
+    """One step of 7 deg, whose first samples ask the servo for 54 deg/s against its 30: the
+    limit cuts for some 0.2 s, which the fit places where a few samples want it: named, not
+    identified."""
+    estimates = {e.name: e for e in fit_servo(logged(FAST, targets=small_steps(7.0))).estimates}
+    rate = estimates["steer_servo_rate_limit"]
+    assert not rate.identified and rate.reason.startswith("barely reached"), rate
+    assert float(rate.reason.split("at least about ")[1].split()[0]) <= FAST["rate_limit"] * 1.02
+    assert abs(estimates["steer_servo_dead_time"].value - FAST["dead_time"]) <= 0.02
+
+
+def test_small_steering_at_the_sensors_resolution_is_not_doubtful():
+    """Steps of a degree read by a 0.1 deg sensor: the quantisation's q/sqrt(12) is a tenth of
+    the angle's spread, so the best model's NRMSE is above 0.05; within 1.5 times the sensor's
+    noise floor it is as good as the log can show, and not called doubtful."""
+    signals = logged(FAST, targets=small_steps())
+    q = math.radians(0.1)
+    signals.steer_angle = np.round(signals.steer_angle / q) * q
+    result = identify_angle_signals(signals)
+    fit = result.fits[0]
+    assert fit.nrmse_held_out > GOOD_NRMSE  # the fixed rule would have called it doubtful
+    assert fit.details["noise_floor_nrmse"] > fit.nrmse_held_out / NOISE_MARGIN
+    assert result.doubtful(fit) is None
+    assert abs(result.value("steer_servo_dead_time") - FAST["dead_time"]) <= 0.02
+
+
 def test_a_limit_never_reached_and_a_band_never_dwelt_in_are_named():
     """Only slow ramps (the servo never asked for its limit) and a sine (the command never stood
     still): the rate limit and the dead band not identified, with the reason; the rest is."""
@@ -195,12 +231,16 @@ def test_an_imported_logs_bag_is_identified_on_its_engaged_spans(tmp_path):
     out = tmp_path / "out"
     assert main(["identify", str(bag), "--out", str(out), "--no-plots"]) == 0
     result = identify_bag(bag, None)
-    # The log's servo has no simulator behind it: the servo alone is its own (the figures fitted
-    # through the simulator's steering-rate servo are those identified.yaml replays).
-    alone = result.fits[0].details["servo_alone"]["values"]
-    within({name: Estimate(name, value) for name, value in alone.items()}, FAST)
-    assert abs(result.value("steer_servo_dead_time") - FAST["dead_time"]) <= 0.03
-    assert any("the servo alone" in note for note in result.notes)
+    # The log's servo has no simulator behind it: the servo alone is its own, and the table's
+    # (the figures fitted through the simulator's steering-rate servo are those identified.yaml
+    # replays, and only those).
+    within(result.estimates, FAST)
+    replayed = result.fits[0].details["simulator"]["values"]
+    assert any("the servo alone is reported" in note for note in result.notes)
+    profile = load_realism(out / "identified.yaml")["dynamics_node"]
+    for name in ("steer_servo_dead_time", "steer_servo_time_constant"):
+        assert profile[name] == pytest.approx(replayed[name], abs=1e-5)
+        assert abs(replayed[name] - result.value(name)) < 0.03  # a PI servo of 40/s: a few ms moved
     text = (out / "identified.yaml").read_text()
     assert "--command-interface ackermann" in text
     for key in ("steer_servo_dead_time", "steer_servo_time_constant", "steer_servo_rate_limit", "steer_servo_dead_band",

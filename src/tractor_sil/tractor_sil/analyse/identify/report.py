@@ -32,6 +32,9 @@ def summary_lines(result: Identification) -> list[str]:
                 chosen = " (chosen)" if order == fit.details.get("order") else ""
                 lines.append(f"{fit.name} servo, {order}-order lag{chosen}: NRMSE {figures['nrmse_held_out']:.4f} on "
                              f"the held-out blocks ({figures['nrmse_train']:.4f} on the fitted ones)")
+        if "noise_floor_nrmse" in fit.details:
+            lines.append(f"{fit.name} servo: the angle sensor's noise floor is NRMSE {fit.details['noise_floor_nrmse']:.4f} "
+                         "(its resolution's q/sqrt(12) or its noise, the larger): no model goes below it")
         if fit.nrmse_held_out is not None and not orders:
             lines.append(f"{fit.name} model: NRMSE {fit.nrmse_held_out:.4f} on the held-out blocks "
                          f"({fit.nrmse_train:.4f} on the fitted ones)")
@@ -71,7 +74,7 @@ def profile_text(result: Identification) -> str:
         lines += ["    steer_dead_time: 0.0  # [s] the servo replaces the rate actuator's dead time and lag",
                   "    steer_lag: 0.0  # [s]"]
     for name, value in values.items():
-        e = result.estimates[name]
+        e = result.profile_estimate(name)
         lines.append(f"    {name}: {_yaml_number(value)}  # [{UNITS[name]}] 95 % interval [{e.low:.5g}, {e.high:.5g}]"
                      + (f"; {e.reason}" if e.reason else ""))
     if not values and not angle:

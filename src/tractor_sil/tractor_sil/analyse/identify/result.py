@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -22,6 +22,7 @@ from tractor_sil.analyse.identify.steering import fit_steering
 from tractor_sil.analyse.identify.yaw import fit_yaw
 
 GOOD_NRMSE = 0.05  # the steering and drive models' held-out NRMSE on a good bag stays below this
+NOISE_MARGIN = 1.5  # an angle servo whose held-out error is within this many times the sensor's noise floor is as good as the log allows
 # The angle servo's keys (dynamics_node) and the ranges a realism profile takes them in.
 SERVO_RANGES = {"steer_servo_dead_time": (0.0, 2.0), "steer_servo_time_constant": (0.0, 5.0),
                 "steer_servo_second_time_constant": (0.0, 5.0), "steer_servo_rate_limit": (0.0, 10.0),
@@ -41,10 +42,16 @@ class Identification:
     wall_time_s: float = 0.0  # reading the bag and fitting
     cpu_time_s: float = 0.0  # the same in CPU time of this process
     command_interface: str = "float64"  # the interface the identified tractor is to be run with
+    replay: dict[str, Estimate] = field(default_factory=dict)  # a foreign log's servo as the simulator replays it
 
     @property
     def estimates(self) -> dict[str, Estimate]:
         return {e.name: e for fit in self.fits for e in fit.estimates}
+
+    def profile_estimate(self, name: str) -> Estimate:
+        """What identified.yaml writes for ``name``: the replayed servo's (:func:`identify_angle_signals`),
+        else the estimate itself."""
+        return self.replay.get(name) or self.estimates[name]
 
     def value(self, name: str) -> float | None:
         estimate = self.estimates.get(name)
@@ -76,7 +83,7 @@ class Identification:
                 limit = 0.2 if name in ("steer_backlash", "steer_offset") else 2.0
                 out[name] = round(float(min(max(value, -limit if name == "steer_offset" else 0.0), limit)), 5)
         for name, (low, high) in SERVO_RANGES.items():
-            value = self.value(name)
+            value = self.profile_estimate(name).value if name in self.estimates else None
             if value is not None:
                 out[name] = round(float(min(max(value, low), high)), 5) + 0.0  # no -0.0 in the profile
         return out
@@ -86,7 +93,7 @@ class Identification:
         (steering, drive) its held-out NRMSE is above :data:`GOOD_NRMSE`."""
         if not any(e.identified for e in fit.estimates):
             return "identified nothing"
-        if fit.name in ("steering", "drive") and (fit.nrmse_held_out or 0.0) > GOOD_NRMSE:
+        if fit.name in ("steering", "drive") and (fit.nrmse_held_out or 0.0) > good_nrmse(fit):
             return f"NRMSE {fit.nrmse_held_out:.3f} on the held-out blocks"
         return None
 
@@ -109,6 +116,13 @@ class Identification:
         }
 
 
+def good_nrmse(fit: FitReport) -> float:
+    """The held-out NRMSE below which ``fit`` explains its bag: GOOD_NRMSE, or for an angle servo
+    NOISE_MARGIN times its sensor's noise floor if larger (a 0.1 deg resolution dominates the
+    error of small steering: the model is then as good as the log can show)."""
+    return max(GOOD_NRMSE, NOISE_MARGIN * float(fit.details.get("noise_floor_nrmse", 0.0)))
+
+
 def _guarded(name: str, fit: Callable[[Any], FitReport], signals: Signals | AngleSignals) -> FitReport:
     """One model's fit; a fit the optimiser cannot do (degenerate data) names its parameters
     as not identified instead of ending the whole identification."""
@@ -123,22 +137,30 @@ def identify_angle_signals(signals: AngleSignals, bag: str = "<signals>") -> Ide
     ackermann interface."""
     started = time.perf_counter()
     fits = [_guarded("steering_servo", fit_servo, signals)]
+    replay: dict[str, Estimate] = {}
     if signals.plant_servo is not None and not math.isfinite(signals.plant_rate):
-        # A foreign log: fitted through the simulator's steering-rate servo (as identified.yaml
-        # replays it), and the servo alone (the ECU's own figures), which identify.json keeps too.
-        alone = _guarded("steering_servo", fit_servo, replace(signals, plant_servo=None))
-        values = {e.name: e.value for e in alone.estimates}
-        fits[0].details["servo_alone"] = {"values": values, "nrmse_held_out": alone.nrmse_held_out}
+        # A foreign log: the servo alone is the tractor's own (what the table reports, its
+        # intervals about the tractor); fitted through the simulator's steering-rate servo, it
+        # is what identified.yaml replays: that PI servo is no pure delay (its zero lets a step
+        # overshoot), so the fit through it moves dead time into lag to make the wheels follow.
+        through = fits[0]
+        fits = [_guarded("steering_servo", fit_servo, replace(signals, plant_servo=None))]
+        replay = {e.name: e for e in through.estimates}
+        values = {e.name: e.value for e in through.estimates}
+        fits[0].details["simulator"] = {"values": values, "nrmse_held_out": through.nrmse_held_out,
+                                        "order": through.details.get("order")}
         if all(values.get(name) is not None for name in SERVO_ALONE_SHOWN):
             fits[0].notes.append(
-                "the servo alone, without the simulator's steering-rate servo (an ECU's own figures): dead time "
-                f"{values['steer_servo_dead_time']:.3f} s, lags {values['steer_servo_time_constant']:.3f} s and "
-                f"{values['steer_servo_second_time_constant']:.3f} s (identify.json: servo_alone)")
+                "the servo alone is reported (the tractor's own figures); identified.yaml carries it as fitted "
+                "through the simulator's steering-rate servo, which makes the simulated wheels follow the log: dead "
+                f"time {values['steer_servo_dead_time']:.3f} s, lags {values['steer_servo_time_constant']:.3f} s and "
+                f"{values['steer_servo_second_time_constant']:.3f} s (identify.json: simulator)")
     notes = list(signals.notes) + [note for fit in fits for note in fit.notes]
     notes += [f"the steering servo model leaves NRMSE {fit.nrmse_held_out:.3f} on the held-out blocks (a good bag: "
-              f"below {GOOD_NRMSE:g}): its values are doubtful (docs/real_logs.md)"
-              for fit in fits if (fit.nrmse_held_out or 0.0) > GOOD_NRMSE]
-    result = Identification(bag, fits, notes, signals.duration, command_interface="ackermann")
+              f"below {good_nrmse(fit):.3g}, the larger of {GOOD_NRMSE:g} and {NOISE_MARGIN:g} times the angle "
+              "sensor's noise floor): its values are doubtful (docs/real_logs.md)"
+              for fit in fits if (fit.nrmse_held_out or 0.0) > good_nrmse(fit)]
+    result = Identification(bag, fits, notes, signals.duration, command_interface="ackermann", replay=replay)
     result.wall_time_s = time.perf_counter() - started
     return result
 

@@ -24,7 +24,7 @@ SETTLE_SKIP = 0.2  # [s] each span's first samples are not scored (the servo's s
 PRIME = 2.0  # [s] the commands this long before a span fill the servo's dead time (the fit's bound on it)
 START_WINDOW = 0.1  # [s] the servo's angle at a span's start: the median of the angles measured this long up to it
 RATE_WINDOW = 0.1  # [s] the measured angle's fastest motion is taken over this window
-MIN_LIMITED_TIME = 0.1  # [s] the fitted limit must have cut what the servo asked for this long to be identified
+MIN_LIMITED_TIME = 0.3  # [s] the fitted limit must have cut what the servo asked for this long to be identified
 MIN_LIMITED_RATE = 0.02  # [rad/s] the slowest rate limit looked for
 SETTLE_LAGS, SETTLE_MARGIN = 4.0, 0.25  # a servo settles in its dead time, 4 lags (2 % left) and this [s]
 SETTLED_HOLDS = 2  # the dead band needs the servo to settle this often, from each side
@@ -210,6 +210,11 @@ def _order_report(signals: AngleSignals, spans: _Spans, fit: _Fit, held_out: np.
     most = max(float(np.abs(a).max()) for a in grid_asked)
     if cut >= MIN_LIMITED_TIME:
         estimates["steer_servo_rate_limit"] = _estimate("steer_servo_rate_limit", limit, fit.sigma[i["rate"]], 0.0)
+    elif cut > 0.0:  # touched only: the fit places it where a few samples want it
+        estimates["steer_servo_rate_limit"] = Estimate("steer_servo_rate_limit", None, reason=(
+            f"barely reached: the fitted limit ({limit:.3g} rad/s) cut what the servo asked for during {cut:.2g} s only "
+            f"(needs {MIN_LIMITED_TIME:g} s), so the limit is at least about {min(fastest, limit):.3g} rad/s (the angle's fastest motion "
+            f"over {RATE_WINDOW:g} s): command a step larger than the rate limit times the lag"))
     else:
         estimates["steer_servo_rate_limit"] = Estimate("steer_servo_rate_limit", None, reason=(
             f"never reached: the command asked the servo for at most {min(most, limit):.3g} rad/s and it followed (the "
@@ -231,6 +236,7 @@ def _order_report(signals: AngleSignals, spans: _Spans, fit: _Fit, held_out: np.
                        t=t, measured=measured, modelled=modelled, held_out=held_out & spans.scored)
     report.nrmse_train = nrmse(measured, modelled, spans.scored & ~held_out)
     report.nrmse_held_out = nrmse(measured, modelled, spans.scored & held_out)
+    report.details["noise_floor_nrmse"] = noise_floor(measured) / max(float(np.std(measured)), 1e-12)
     summary = {"nrmse_held_out": report.nrmse_held_out, "nrmse_train": report.nrmse_train,
                "values": {name: e.value for name, e in estimates.items()}}
     return report, summary
@@ -259,9 +265,25 @@ def fit_servo(signals: AngleSignals) -> FitReport:
     chosen.notes.append(
         f"steering servo: {order}-order lag chosen (held-out NRMSE {_shown(a)} first order, {_shown(b)} second order); "
         f"the {other} order's values are in identify.json")
-    chosen.details = {"order": order, "orders": {"first": first_summary, "second": second_summary},
+    chosen.details = {**chosen.details, "order": order, "orders": {"first": first_summary, "second": second_summary},
                       "sample_period_s": spans.h, "spans": len(spans.grids)}
     return chosen
+
+
+def noise_floor(angle: np.ndarray) -> float:
+    """The angle sensor's noise floor [rad], the RMS error no model can go below: its resolution's
+    q / sqrt(12) (q: the step between the values it gives, when they lie on a grid) or its
+    noise measured by the second differences (var(x_k+1 - 2 x_k + x_k-1) = 6 sigma^2 for white
+    noise; the largest tenth, where the steering accelerates, left out), the larger."""
+    values = np.unique(np.round(angle, 9))
+    steps = np.diff(values)
+    q = float(steps[steps > 1e-9].min()) if np.any(steps > 1e-9) else 0.0
+    jumps = np.abs(np.diff(angle))
+    on_grid = q > 0.0 and np.mean(np.abs(jumps / q - np.round(jumps / q)) < 0.01) > 0.9
+    second = np.abs(angle[2:] - 2.0 * angle[1:-1] + angle[:-2])
+    calm = second[second <= np.percentile(second, 90)] if second.size else second
+    sigma = float(np.sqrt(np.mean(calm ** 2) / 6.0)) if calm.size else 0.0
+    return max(q / math.sqrt(12.0) if on_grid else 0.0, sigma)
 
 
 def _shown(value: float | None) -> str:
