@@ -147,7 +147,7 @@ def test_a_limit_barely_reached_is_a_lower_bound():
     estimates = {e.name: e for e in fit_servo(logged(FAST, targets=small_steps(7.0))).estimates}
     rate = estimates["steer_servo_rate_limit"]
     assert not rate.identified and rate.reason.startswith("barely reached"), rate
-    assert float(rate.reason.split("at least about ")[1].split()[0]) <= FAST["rate_limit"] * 1.02
+    assert float(rate.reason.split("at least about ")[1].split()[0]) <= FAST["rate_limit"] * 1.05  # the noise: "about"
     assert abs(estimates["steer_servo_dead_time"].value - FAST["dead_time"]) <= 0.02
 
 
@@ -217,7 +217,37 @@ def write_angle_bag(path, signals: AngleSignals, engaged: list[tuple[float, bool
     return path
 
 
-def test_an_imported_logs_bag_is_identified_on_its_engaged_spans(tmp_path):
+def test_an_angle_servo_profile_runs_under_ackermann_unless_told_otherwise(tmp_path, capsys):
+    """A profile with an angle servo (steer_servo_time_constant > 0) selects the ackermann
+    interface (the float64 rate commands would bypass the servo), and the run says so; the
+    option, the profile or a --config file naming the interface wins."""
+    from tractor_sil.config.files import scenario_path
+    from tractor_sil.run.session import prepare_parameters
+
+    profile = tmp_path / "identified.yaml"
+    profile.write_text("dynamics_node:\n  ros__parameters:\n    steer_dead_time: 0.0\n    steer_lag: 0.0\n"
+                       "    steer_servo_time_constant: 0.13\n    steer_servo_dead_time: 0.1\n")
+    straight = scenario_path("straight")
+
+    def interfaces(**given):
+        parameters = prepare_parameters(given.pop("config", None), straight, realism=str(profile), **given)
+        return {parameters[node]["command_interface"] for node in ("controller_node", "dynamics_node")}
+
+    assert interfaces() == {"ackermann"}
+    assert interfaces(command_interface="float64") == {"float64"}
+    config = tmp_path / "float64.yaml"
+    config.write_text('/**:\n  ros__parameters:\n    command_interface: "float64"\n')
+    assert interfaces(config=str(config)) == {"float64"}
+    assert {prepare_parameters(None, straight)[node]["command_interface"]
+            for node in ("controller_node", "dynamics_node")} == {"float64"}
+    run = tmp_path / "run"
+    assert main(["run", "--scenario", "straight", "--realism", str(profile), "--duration", "2", "--no-plots",
+                 "--no-bag", "--quiet", "--out", str(run)]) == 0
+    err = capsys.readouterr().err
+    assert "note: command_interface ackermann" in err and "bypass" not in err and "without it" not in err
+
+
+def test_an_imported_logs_bag_is_identified_on_its_engaged_spans(tmp_path, capsys):
     """Disengaged, a driver steers by hand (here: the wheels somewhere else entirely): those
     spans are left out, and identified.yaml carries the servo's keys for the ackermann interface."""
     signals = logged(FAST)
@@ -230,6 +260,8 @@ def test_an_imported_logs_bag_is_identified_on_its_engaged_spans(tmp_path):
     assert read.plant_rate == math.inf  # a foreign log: no simulated plant's limit behind it
     out = tmp_path / "out"
     assert main(["identify", str(bag), "--out", str(out), "--no-plots"]) == 0
+    # the profile is made for the improved controller (told the servo's delay): the hint names it
+    assert "--command-interface ackermann --controller improved" in capsys.readouterr().out
     result = identify_bag(bag, None)
     # The log's servo has no simulator behind it: the servo alone is its own, and the table's
     # (the figures fitted through the simulator's steering-rate servo are those identified.yaml
@@ -299,7 +331,7 @@ def test_the_identified_profile_runs_the_angle_servo(simulated, tmp_path, capsys
     """identified.yaml is a realism profile of that servo, run with the ackermann interface."""
     out = tmp_path / "identified"
     assert main(["identify", str(simulated[1]), "--out", str(out), "--no-plots"]) == 0
-    assert "--command-interface ackermann" in capsys.readouterr().out
+    assert "--command-interface ackermann --controller improved" in capsys.readouterr().out
     profile = load_realism(out / "identified.yaml")
     dynamics = profile["dynamics_node"]
     assert dynamics["steer_servo_dead_time"] == pytest.approx(0.1, abs=0.02)

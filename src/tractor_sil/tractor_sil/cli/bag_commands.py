@@ -85,6 +85,8 @@ def cmd_identify(args: argparse.Namespace) -> int:
         print(f"tractor-sil: warning: every model is doubtful on this bag ({why}); written anyway (--force)",
               file=sys.stderr)
     interface = "" if result.command_interface == "float64" else f" --command-interface {result.command_interface}"
+    if result.controller_numbers():  # the profile tells the improved mode its delays: the controller it is made for
+        interface += " --controller improved"
     print(f"wrote {out / 'identified.yaml'} (tractor-sil run --realism {out / 'identified.yaml'}{interface}), identify.json"
           + ("" if args.no_plots else ", identify.png"))
     return EXIT_OK

@@ -43,6 +43,15 @@ def cmd_run(args: argparse.Namespace) -> int:
                   file=sys.stderr)
         progress.start(total_s)
 
+    if args.command_interface is None and args.realism is not None:
+        from tractor_sil.config.files import realism_path
+        from tractor_sil.config.realism import load_realism
+        from tractor_sil.run.session import servo_selects_ackermann
+
+        if servo_selects_ackermann(load_realism(realism_path(args.realism)), args.config):
+            print(f"tractor-sil: note: command_interface ackermann: the profile {args.realism} has an angle servo "
+                  "(steer_servo_time_constant > 0) and no command interface is named (--command-interface float64 "
+                  "for the rate commands)", file=sys.stderr)
     try:
         outcome = run_scenario(
             args.scenario,

@@ -21,7 +21,14 @@ from tractor_sil.analyse.metrics import compute_metrics
 from tractor_sil.analyse.plots import write_plots
 from tractor_sil.config.files import excitation_path, realism_path, scenario_path
 from tractor_sil.config.options import check_number, check_out_dir
-from tractor_sil.config.parameters import ConfigFiles, Parameters, load_parameters, override_targets, set_parameter
+from tractor_sil.config.parameters import (
+    ConfigFiles,
+    Parameters,
+    config_files,
+    load_parameters,
+    override_targets,
+    set_parameter,
+)
 from tractor_sil.config.realism import load_realism
 from tractor_sil.run.actions import OperatorAction, in_order
 from tractor_sil.run.faults import FaultPlan
@@ -56,9 +63,11 @@ def prepare_parameters(
     excitation controller's programme, a name in config/excitation or a YAML path;
     ``command_interface`` both nodes' ``command_interface``)."""
     parameters = load_parameters(config)
-    if realism is not None:
-        for node, values in load_realism(realism_path(realism)).items():
-            parameters[node].update(values)
+    profile = load_realism(realism_path(realism)) if realism is not None else {}
+    for node, values in profile.items():
+        parameters[node].update(values)
+    if command_interface is None and servo_selects_ackermann(profile, config):
+        command_interface = "ackermann"
     if seed is not None:
         set_parameter(parameters, "dynamics_node", "sensor_seed", seed, "--seed")
     for node in ("dynamics_node", "planner_node"):
@@ -79,6 +88,24 @@ def prepare_parameters(
             raise ConfigError(f"--program: plays with --controller excitation only, not with --controller {controller}")
         set_parameter(parameters, "controller_node", "excitation_program", str(excitation_path(program)), "--program")
     return parameters
+
+
+def servo_selects_ackermann(profile: Mapping[str, Mapping[str, Any]], config: ConfigFiles) -> bool:
+    """Whether a run without ``--command-interface`` takes the ackermann interface: its realism
+    profile has an angle servo (``steer_servo_time_constant`` > 0, which only angle targets
+    drive) and neither the profile nor a ``--config`` file names the command interface."""
+    import yaml
+
+    if float(profile.get("dynamics_node", {}).get("steer_servo_time_constant", 0.0) or 0.0) <= 0.0:
+        return False
+    if any("command_interface" in values for values in profile.values()):
+        return False
+    for path in config_files(config):
+        document = yaml.safe_load(Path(path).read_text()) or {}
+        if any(isinstance(block, dict) and "command_interface" in (block.get("ros__parameters") or {})
+               for block in document.values()):
+            return False
+    return True
 
 
 class StopRequest:

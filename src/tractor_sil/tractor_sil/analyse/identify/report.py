@@ -64,7 +64,8 @@ def profile_text(result: Identification) -> str:
     angle = result.command_interface == "ackermann"
     if angle:
         lines += ["# An angle-commanded steering: its servo (steer_servo_*) follows the angle target; run it with",
-                  "# the ackermann interface: tractor-sil run --realism identified.yaml --command-interface ackermann",
+                  "# the ackermann interface and the improved controller, told the servo's delay below:",
+                  "#   tractor-sil run --realism identified.yaml --command-interface ackermann --controller improved",
                   "# (the rate actuator's steer_dead_time and steer_lag are 0 under the servo)."]
     for name, estimate in result.estimates.items():
         if not estimate.identified:
