@@ -253,7 +253,7 @@ def test_an_imported_logs_bag_is_identified_on_its_engaged_spans(tmp_path, capsy
     signals = logged(FAST)
     hand = (signals.joint_t > 20.0) & (signals.joint_t < 24.0)
     signals.steer_angle[hand] += math.radians(5.0)
-    bag = write_angle_bag(tmp_path / "bag", signals, [(0.0, True), (19.9, False), (24.2, True)])
+    bag = write_angle_bag(tmp_path / "bag", signals, [(0.0, True), (19.9, False), (24.2, True)], {"wheelbase": 2.9})
     assert is_angle_bag(bag)
     read = angle_signals_from_bag(bag)
     assert read.segments == [pytest.approx((0.0, 19.9)), pytest.approx((24.2, float(signals.target_t[-1])))]
@@ -278,6 +278,9 @@ def test_an_imported_logs_bag_is_identified_on_its_engaged_spans(tmp_path, capsy
     for key in ("steer_servo_dead_time", "steer_servo_time_constant", "steer_servo_rate_limit", "steer_servo_dead_band",
                 "steer_servo_offset", "steer_dead_time: 0.0", "steer_lag: 0.0"):
         assert key in text, key
+    # the log's tractor (its column map's wheelbase) is the simulated one, and the controller's
+    whole = load_realism(out / "identified.yaml")
+    assert whole["dynamics_node"]["wheelbase"] == whole["controller_node"]["wheelbase"] == 2.9
     written = json.loads((out / "identify.json").read_text())
     assert set(written["fits"]["steering"]["orders"]) == {"first", "second"}
     assert written["controller_node"]["improved_actuation_delay"] == pytest.approx(0.23, abs=0.04)

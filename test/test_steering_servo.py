@@ -281,9 +281,12 @@ def test_a_profile_gives_the_tractor_one_steering_rate_or_is_refused(tmp_path):
     with pytest.raises(ConfigError, match="two.yaml: max_steer_rate: 0.5 under controller_node, 0.6 under /\\*\\*"):
         load_realism(both)
     other = tmp_path / "other.yaml"
-    other.write_text("/**:\n  ros__parameters:\n    wheelbase: 2.5\n")
-    with pytest.raises(ConfigError, match="wheelbase"):
-        load_realism(other)  # only the measured steering rate, not the tractor's geometry
+    other.write_text("/**:\n  ros__parameters:\n    max_steer_angle: 0.5\n")
+    with pytest.raises(ConfigError, match="max_steer_angle"):
+        load_realism(other)  # only the measured steering rate and the log's wheelbase, not the rest of the tractor
+    stated = tmp_path / "stated.yaml"
+    stated.write_text("/**:\n  ros__parameters:\n    wheelbase: 2.9\n")
+    assert load_realism(stated)["controller_node"]["wheelbase"] == 2.9  # an imported log's tractor, for every node
 
 
 def test_the_servo_tractor_acquires_a_line_without_overshoot():

@@ -21,8 +21,9 @@ from tractor_sil.config.parameters import NODE_PARAMETERS, ConfigFiles, config_f
 IDENTIFIED_CONTROLLER_PARAMETERS = ("improved_actuation_delay", "improved_speed_lead", "angle_target_from")
 # What a realism profile may set for the whole tractor (a ``/**`` block): the limits measured on
 # it that every node must share (an angle servo's rate limit is the steering's: the controller
-# that commands faster than the wheels can turn expects angles they never reach).
-IDENTIFIED_TRACTOR_PARAMETERS = ("max_steer_rate",)
+# that commands faster than the wheels can turn expects angles they never reach), and the
+# geometry its log states (an imported log's wheelbase: the simulated tractor is that one).
+IDENTIFIED_TRACTOR_PARAMETERS = ("max_steer_rate", "wheelbase")
 
 
 def load_realism(path: Path) -> dict[str, dict[str, ParamValue]]:

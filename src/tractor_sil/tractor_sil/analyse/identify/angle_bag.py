@@ -149,7 +149,8 @@ def angle_signals_from_bag(bag: Path) -> AngleSignals:
     else:
         notes.append(f"the servo is fitted on {len(segments)} engaged span(s), "
                      f"{sum(end - start for start, end in segments):.1f} s in all")
-    return AngleSignals(target_t, c[:, 1], c[:, 2], joint_t, j[:, 1], segments, plant, plant_rate, kind, notes)
+    tractor = {"wheelbase": float(said["wheelbase"])} if said.get("wheelbase") else {}  # the column map's tractor
+    return AngleSignals(target_t, c[:, 1], c[:, 2], joint_t, j[:, 1], segments, plant, plant_rate, kind, notes, tractor)
 
 
 def on_send_clock(targets: list[tuple[int, float, float]], sent: dict[int, int],

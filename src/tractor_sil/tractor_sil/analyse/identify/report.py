@@ -87,8 +87,12 @@ def profile_text(result: Identification) -> str:
         lines.append(f"    {name}: {_yaml_number(value)}  # [s]")
     if not numbers and not angle:
         lines[-1] = "  ros__parameters: {}"
+    tractor = []
     rate = values.get("steer_servo_rate_limit")
     if angle and rate:  # the wheels turn no faster: every node shares the tractor's limit
-        lines += ["/**:", "  ros__parameters:",
-                  f"    max_steer_rate: {_yaml_number(rate)}  # [rad/s] the servo's rate limit, the tractor's"]
+        tractor.append(f"    max_steer_rate: {_yaml_number(rate)}  # [rad/s] the servo's rate limit, the tractor's")
+    if "wheelbase" in result.tractor:  # the log's tractor: the simulated one, the controller's and the planner's
+        tractor.append(f"    wheelbase: {_yaml_number(result.tractor['wheelbase'])}  # [m] the log's tractor (its column map)")
+    if tractor:
+        lines += ["/**:", "  ros__parameters:", *tractor]
     return "\n".join(lines) + "\n"

@@ -43,6 +43,7 @@ class Identification:
     cpu_time_s: float = 0.0  # the same in CPU time of this process
     command_interface: str = "float64"  # the interface the identified tractor is to be run with
     replay: dict[str, Estimate] = field(default_factory=dict)  # a foreign log's servo as the simulator replays it
+    tractor: dict[str, float] = field(default_factory=dict)  # the tractor's parameters its log states (wheelbase)
 
     @property
     def estimates(self) -> dict[str, Estimate]:
@@ -160,7 +161,8 @@ def identify_angle_signals(signals: AngleSignals, bag: str = "<signals>") -> Ide
               f"below {good_nrmse(fit):.3g}, the larger of {GOOD_NRMSE:g} and {NOISE_MARGIN:g} times the angle "
               "sensor's noise floor): its values are doubtful (docs/real_logs.md)"
               for fit in fits if (fit.nrmse_held_out or 0.0) > good_nrmse(fit)]
-    result = Identification(bag, fits, notes, signals.duration, command_interface="ackermann", replay=replay)
+    result = Identification(bag, fits, notes, signals.duration, command_interface="ackermann", replay=replay,
+                            tractor=dict(signals.tractor))
     result.wall_time_s = time.perf_counter() - started
     return result
 

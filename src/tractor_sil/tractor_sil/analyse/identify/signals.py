@@ -60,6 +60,7 @@ class AngleSignals:
     plant_rate: float = float("inf")  # [rad/s] the plant's own rate limit, where known
     kind: str = "angle"  # angle | curvature (converted to angles with the wheelbase)
     notes: list[str] = field(default_factory=list)
+    tractor: dict[str, float] = field(default_factory=dict)  # what an imported log states of the tractor (wheelbase [m])
 
     @property
     def duration(self) -> float:
