@@ -64,6 +64,7 @@ def angle_signals_from_bag(bag: Path) -> AngleSignals:
     names = {key: TOPIC_BY_KEY[key].name
              for key in ("cmd_ackermann", "joint_states", "engaged", "parameters", "command_log")}
     opened = read_bag(bag, names.values())
+    offset = int(getattr(opened, "log_offset_ns", 0) or 0)  # a runner bag logs at its stamps plus this
     for key, what in (("cmd_ackermann", "the commanded steering angles"), ("joint_states", "the measured steering angle")):
         if names[key] not in opened.topic_types:
             raise BagError(f"{bag}: topic {names[key]} is missing; identify needs it ({what})")
@@ -78,7 +79,7 @@ def angle_signals_from_bag(bag: Path) -> AngleSignals:
         try:
             if topic == names["cmd_ackermann"]:
                 command = ackermann_from_msg(msg)
-                stamp = command.stamp_ns or message.log_time_ns  # an unstamped command: when it was recorded
+                stamp = command.stamp_ns or message.log_time_ns - offset  # an unstamped command: when it was recorded
                 targets.append((stamp, command.steering_angle, abs(command.steering_angle_velocity)))
             elif topic == names["command_log"]:
                 record = command_record_from_msg(msg)
@@ -87,7 +88,7 @@ def angle_signals_from_bag(bag: Path) -> AngleSignals:
             elif topic == names["joint_states"]:
                 joint_messages.append(msg)
             elif topic == names["engaged"]:
-                engaged.append((message.log_time_ns, bool(msg.data)))
+                engaged.append((message.log_time_ns - offset, bool(msg.data)))  # unstamped: on the stamps' clock
             elif topic == names["parameters"]:
                 document = parameters_from_msg(msg)
                 documents.setdefault(document["node"], document)

@@ -30,6 +30,7 @@ SETTLE_LAGS, SETTLE_MARGIN = 4.0, 0.25  # a servo settles in its dead time, 4 la
 SETTLED_HOLDS = 2  # the dead band needs the servo to settle this often, from each side
 CHOICE_MARGIN = 0.05  # the second order is chosen only if it lowers the held-out NRMSE by this share (noise moves it ~1 %)
 SECOND_ORDER_STARTS = (0.0, 0.5, 0.9)
+RATE_STARTS = (1.0, 1.5)  # the first order's starts of the rate limit, shares of the angle's fastest measured motion
 SCREEN_STEPS = 8  # the optimiser's steps a start of the second order is tried for  # shares of the first order's dead time a second order's starts move to its lags
 NAMES = FIT_PARAMETERS["steering_servo"]
 
@@ -254,8 +255,16 @@ def fit_servo(signals: AngleSignals) -> FitReport:
             "command steps and a sweep of the angle (docs/real_logs.md)")))
     measured = signals.steer_angle[spans.index]
     fastest = _fastest_rate(signals.joint_t[spans.index], measured, spans.scored, spans.h)
-    start = AngleServo(0.05, 0.15, 0.0, max(1.5 * fastest, 2.0 * MIN_LIMITED_RATE), 0.0005, 0.0)
-    first_fit, held_out = _fit_order(signals, spans, False, start)
+    train = spans.scored & ~hold_out_mask(signals.joint_t[spans.index])
+
+    def cost(fit: _Fit) -> float:
+        return float(np.sum((simulate(signals, spans, _servo_of(fit.x, False))[0] - measured)[train] ** 2))
+
+    # The measured fastest motion is a lower bound of the limit: the first order is fitted from
+    # a start at it and one above it (from either alone the fit can stay in a valley), the better kept.
+    trials = [_fit_order(signals, spans, False, AngleServo(0.05, 0.15, 0.0, max(share * fastest, 2.0 * MIN_LIMITED_RATE),
+                                                           0.0005, 0.0)) for share in RATE_STARTS]
+    first_fit, held_out = min(trials, key=lambda trial: cost(trial[0]))
     first, first_summary = _order_report(signals, spans, first_fit, held_out, False)
     second_fit = _second_order(signals, spans, _servo_of(first_fit.x, False))
     second, second_summary = _order_report(signals, spans, second_fit, held_out, True)

@@ -78,7 +78,9 @@ def recovery_row(name: str, truth: dict[str, float], result: Any) -> dict[str, A
     row["order"] = steering.details.get("order")
     row["nrmse_held_out"] = {order: figures["nrmse_held_out"] for order, figures in steering.details.get("orders", {}).items()}
     for key, (tolerance, relative) in SERVO_TOLERANCE.items():
-        e, true = result.estimates[key], truth[key]
+        # a log this simulator wrote: its true servo is the one the simulator replays (an imported
+        # log's table is the servo alone, which takes the simulator's PI servo in)
+        e, true = result.profile_estimate(key), truth[key]
         limit = tolerance * true if relative and true > 0.0 else (tolerance if not relative else 0.0)
         if key == "steer_servo_second_time_constant" and true == 0.0:
             limit = 0.02  # [s] a first-order servo: its second lag is 0, or one too short to matter
