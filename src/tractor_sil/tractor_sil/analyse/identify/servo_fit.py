@@ -214,7 +214,7 @@ def _order_report(signals: AngleSignals, spans: _Spans, fit: _Fit, held_out: np.
     elif cut > 0.0:  # touched only: the fit places it where a few samples want it
         estimates["steer_servo_rate_limit"] = Estimate("steer_servo_rate_limit", None, reason=(
             f"barely reached: the fitted limit ({limit:.3g} rad/s) cut what the servo asked for during {cut:.2g} s only "
-            f"(needs {MIN_LIMITED_TIME:g} s), so the limit is at least about {min(fastest, limit):.3g} rad/s (the angle's fastest motion "
+            f"(needs {MIN_LIMITED_TIME:g} s), so the limit is at least about {min(fastest, limit):.3g} rad/s (the lower of that and the angle's fastest motion "
             f"over {RATE_WINDOW:g} s): command a step larger than the rate limit times the lag"))
     else:
         estimates["steer_servo_rate_limit"] = Estimate("steer_servo_rate_limit", None, reason=(
