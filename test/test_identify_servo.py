@@ -17,8 +17,8 @@ from tractor_common.driver_commands import AckermannCommand
 from tractor_common.messages import ackermann_to_msg, bool_to_msg, header_to_msg, parameters_to_msg
 from tractor_common.topics import TOPIC_BY_KEY
 from tractor_sil.analyse.identify.angle_bag import angle_signals_from_bag, engaged_spans, is_angle_bag, split_at_gaps
-from tractor_sil.analyse.identify.estimates import Estimate
 from tractor_sil.analyse.identify.pipeline import identify_bag
+from tractor_sil.analyse.identify.result import GOOD_NRMSE, NOISE_MARGIN, identify_angle_signals
 from tractor_sil.analyse.identify.servo import AngleServo, delayed, servo_angle
 from tractor_sil.analyse.identify.servo_fit import fit_servo
 from tractor_sil.analyse.identify.signals import AngleSignals
@@ -118,6 +118,54 @@ def test_a_known_servo_is_recovered_and_its_order_chosen(name, true, order):
     assert any(f"{order}-order lag chosen" in note for note in report.notes)
 
 
+def test_a_span_engaged_on_a_full_lock_command_is_primed_with_the_commands_before_it():
+    """An ECU engages on the very row of its first command, here a step to 20 deg: the dead time
+    holds the commands logged before the span (0, not the step), the servo starts from the angle
+    measured there."""
+    deg = math.radians
+    targets = [0.0] * 100 + [deg(20.0)] * 150 + [0.0] * 150 + programme()[:1200]
+    signals = logged(FAST, targets=targets)
+    signals.segments = [(2.0, float(signals.target_t[-1]))]
+    estimates = {e.name: e for e in fit_servo(signals).estimates}
+    within(estimates, FAST)
+
+
+def small_steps(big: float = 0.0) -> list[float]:
+    """Targets every PERIOD [rad]: a step of ``big`` deg and back, then steps of 0.5 to 1.5 deg
+    from either side, each held 2 s (the servo settles within its dead band)."""
+    deg = math.radians
+    values = [0.0] * 50 + [deg(big)] * 125 + [0.0] * 125
+    for size in (1.0, -1.0, 1.5, -0.5, 0.5, -1.5, 1.0, -1.0) * 2:
+        values += [deg(size)] * 100 + [0.0] * 100
+    return values
+
+
+def test_a_limit_barely_reached_is_a_lower_bound():
+    """One step of 7 deg, whose first samples ask the servo for 54 deg/s against its 30: the
+    limit cuts for some 0.2 s, which the fit places where a few samples want it: named, not
+    identified."""
+    estimates = {e.name: e for e in fit_servo(logged(FAST, targets=small_steps(7.0))).estimates}
+    rate = estimates["steer_servo_rate_limit"]
+    assert not rate.identified and rate.reason.startswith("barely reached"), rate
+    assert float(rate.reason.split("at least about ")[1].split()[0]) <= FAST["rate_limit"] * 1.05  # the noise: "about"
+    assert abs(estimates["steer_servo_dead_time"].value - FAST["dead_time"]) <= 0.02
+
+
+def test_small_steering_at_the_sensors_resolution_is_not_doubtful():
+    """Steps of a degree read by a 0.1 deg sensor: the quantisation's q/sqrt(12) is a tenth of
+    the angle's spread, so the best model's NRMSE is above 0.05; within 1.5 times the sensor's
+    noise floor it is as good as the log can show, and not called doubtful."""
+    signals = logged(FAST, targets=small_steps())
+    q = math.radians(0.1)
+    signals.steer_angle = np.round(signals.steer_angle / q) * q
+    result = identify_angle_signals(signals)
+    fit = result.fits[0]
+    assert fit.nrmse_held_out > GOOD_NRMSE  # the fixed rule would have called it doubtful
+    assert fit.details["noise_floor_nrmse"] > fit.nrmse_held_out / NOISE_MARGIN
+    assert result.doubtful(fit) is None
+    assert abs(result.value("steer_servo_dead_time") - FAST["dead_time"]) <= 0.02
+
+
 def test_a_limit_never_reached_and_a_band_never_dwelt_in_are_named():
     """Only slow ramps (the servo never asked for its limit) and a sine (the command never stood
     still): the rate limit and the dead band not identified, with the reason; the rest is."""
@@ -169,31 +217,70 @@ def write_angle_bag(path, signals: AngleSignals, engaged: list[tuple[float, bool
     return path
 
 
-def test_an_imported_logs_bag_is_identified_on_its_engaged_spans(tmp_path):
+def test_an_angle_servo_profile_runs_under_ackermann_unless_told_otherwise(tmp_path, capsys):
+    """A profile with an angle servo (steer_servo_time_constant > 0) selects the ackermann
+    interface (the float64 rate commands would bypass the servo), and the run says so; the
+    option, the profile or a --config file naming the interface wins."""
+    from tractor_sil.config.files import scenario_path
+    from tractor_sil.run.session import prepare_parameters
+
+    profile = tmp_path / "identified.yaml"
+    profile.write_text("dynamics_node:\n  ros__parameters:\n    steer_dead_time: 0.0\n    steer_lag: 0.0\n"
+                       "    steer_servo_time_constant: 0.13\n    steer_servo_dead_time: 0.1\n")
+    straight = scenario_path("straight")
+
+    def interfaces(**given):
+        parameters = prepare_parameters(given.pop("config", None), straight, realism=str(profile), **given)
+        return {parameters[node]["command_interface"] for node in ("controller_node", "dynamics_node")}
+
+    assert interfaces() == {"ackermann"}
+    assert interfaces(command_interface="float64") == {"float64"}
+    config = tmp_path / "float64.yaml"
+    config.write_text('/**:\n  ros__parameters:\n    command_interface: "float64"\n')
+    assert interfaces(config=str(config)) == {"float64"}
+    assert {prepare_parameters(None, straight)[node]["command_interface"]
+            for node in ("controller_node", "dynamics_node")} == {"float64"}
+    run = tmp_path / "run"
+    assert main(["run", "--scenario", "straight", "--realism", str(profile), "--duration", "2", "--no-plots",
+                 "--no-bag", "--quiet", "--out", str(run)]) == 0
+    err = capsys.readouterr().err
+    assert "note: command_interface ackermann" in err and "bypass" not in err and "without it" not in err
+
+
+def test_an_imported_logs_bag_is_identified_on_its_engaged_spans(tmp_path, capsys):
     """Disengaged, a driver steers by hand (here: the wheels somewhere else entirely): those
     spans are left out, and identified.yaml carries the servo's keys for the ackermann interface."""
     signals = logged(FAST)
     hand = (signals.joint_t > 20.0) & (signals.joint_t < 24.0)
     signals.steer_angle[hand] += math.radians(5.0)
-    bag = write_angle_bag(tmp_path / "bag", signals, [(0.0, True), (19.9, False), (24.2, True)])
+    bag = write_angle_bag(tmp_path / "bag", signals, [(0.0, True), (19.9, False), (24.2, True)], {"wheelbase": 2.9})
     assert is_angle_bag(bag)
     read = angle_signals_from_bag(bag)
     assert read.segments == [pytest.approx((0.0, 19.9)), pytest.approx((24.2, float(signals.target_t[-1])))]
     assert read.plant_rate == math.inf  # a foreign log: no simulated plant's limit behind it
     out = tmp_path / "out"
     assert main(["identify", str(bag), "--out", str(out), "--no-plots"]) == 0
+    # the profile is made for the improved controller (told the servo's delay): the hint names it
+    assert "--command-interface ackermann --controller improved" in capsys.readouterr().out
     result = identify_bag(bag, None)
-    # The log's servo has no simulator behind it: the servo alone is its own (the figures fitted
-    # through the simulator's steering-rate servo are those identified.yaml replays).
-    alone = result.fits[0].details["servo_alone"]["values"]
-    within({name: Estimate(name, value) for name, value in alone.items()}, FAST)
-    assert abs(result.value("steer_servo_dead_time") - FAST["dead_time"]) <= 0.03
-    assert any("the servo alone" in note for note in result.notes)
+    # The log's servo has no simulator behind it: the servo alone is its own, and the table's
+    # (the figures fitted through the simulator's steering-rate servo are those identified.yaml
+    # replays, and only those).
+    within(result.estimates, FAST)
+    replayed = result.fits[0].details["simulator"]["values"]
+    assert any("the servo alone is reported" in note for note in result.notes)
+    profile = load_realism(out / "identified.yaml")["dynamics_node"]
+    for name in ("steer_servo_dead_time", "steer_servo_time_constant"):
+        assert profile[name] == pytest.approx(replayed[name], abs=1e-5)
+        assert abs(replayed[name] - result.value(name)) < 0.03  # a PI servo of 40/s: a few ms moved
     text = (out / "identified.yaml").read_text()
     assert "--command-interface ackermann" in text
     for key in ("steer_servo_dead_time", "steer_servo_time_constant", "steer_servo_rate_limit", "steer_servo_dead_band",
                 "steer_servo_offset", "steer_dead_time: 0.0", "steer_lag: 0.0"):
         assert key in text, key
+    # the log's tractor (its column map's wheelbase) is the simulated one, and the controller's
+    whole = load_realism(out / "identified.yaml")
+    assert whole["dynamics_node"]["wheelbase"] == whole["controller_node"]["wheelbase"] == 2.9
     written = json.loads((out / "identify.json").read_text())
     assert set(written["fits"]["steering"]["orders"]) == {"first", "second"}
     assert written["controller_node"]["improved_actuation_delay"] == pytest.approx(0.23, abs=0.04)
@@ -247,7 +334,7 @@ def test_the_identified_profile_runs_the_angle_servo(simulated, tmp_path, capsys
     """identified.yaml is a realism profile of that servo, run with the ackermann interface."""
     out = tmp_path / "identified"
     assert main(["identify", str(simulated[1]), "--out", str(out), "--no-plots"]) == 0
-    assert "--command-interface ackermann" in capsys.readouterr().out
+    assert "--command-interface ackermann --controller improved" in capsys.readouterr().out
     profile = load_realism(out / "identified.yaml")
     dynamics = profile["dynamics_node"]
     assert dynamics["steer_servo_dead_time"] == pytest.approx(0.1, abs=0.02)

@@ -32,6 +32,9 @@ def summary_lines(result: Identification) -> list[str]:
                 chosen = " (chosen)" if order == fit.details.get("order") else ""
                 lines.append(f"{fit.name} servo, {order}-order lag{chosen}: NRMSE {figures['nrmse_held_out']:.4f} on "
                              f"the held-out blocks ({figures['nrmse_train']:.4f} on the fitted ones)")
+        if "noise_floor_nrmse" in fit.details:
+            lines.append(f"{fit.name} servo: the angle sensor's noise floor is NRMSE {fit.details['noise_floor_nrmse']:.4f} "
+                         "(its resolution's q/sqrt(12) or its noise, the larger): no model goes below it")
         if fit.nrmse_held_out is not None and not orders:
             lines.append(f"{fit.name} model: NRMSE {fit.nrmse_held_out:.4f} on the held-out blocks "
                          f"({fit.nrmse_train:.4f} on the fitted ones)")
@@ -61,7 +64,8 @@ def profile_text(result: Identification) -> str:
     angle = result.command_interface == "ackermann"
     if angle:
         lines += ["# An angle-commanded steering: its servo (steer_servo_*) follows the angle target; run it with",
-                  "# the ackermann interface: tractor-sil run --realism identified.yaml --command-interface ackermann",
+                  "# the ackermann interface and the improved controller, told the servo's delay below:",
+                  "#   tractor-sil run --realism identified.yaml --command-interface ackermann --controller improved",
                   "# (the rate actuator's steer_dead_time and steer_lag are 0 under the servo)."]
     for name, estimate in result.estimates.items():
         if not estimate.identified:
@@ -71,7 +75,7 @@ def profile_text(result: Identification) -> str:
         lines += ["    steer_dead_time: 0.0  # [s] the servo replaces the rate actuator's dead time and lag",
                   "    steer_lag: 0.0  # [s]"]
     for name, value in values.items():
-        e = result.estimates[name]
+        e = result.profile_estimate(name)
         lines.append(f"    {name}: {_yaml_number(value)}  # [{UNITS[name]}] 95 % interval [{e.low:.5g}, {e.high:.5g}]"
                      + (f"; {e.reason}" if e.reason else ""))
     if not values and not angle:
@@ -83,8 +87,12 @@ def profile_text(result: Identification) -> str:
         lines.append(f"    {name}: {_yaml_number(value)}  # [s]")
     if not numbers and not angle:
         lines[-1] = "  ros__parameters: {}"
+    tractor = []
     rate = values.get("steer_servo_rate_limit")
     if angle and rate:  # the wheels turn no faster: every node shares the tractor's limit
-        lines += ["/**:", "  ros__parameters:",
-                  f"    max_steer_rate: {_yaml_number(rate)}  # [rad/s] the servo's rate limit, the tractor's"]
+        tractor.append(f"    max_steer_rate: {_yaml_number(rate)}  # [rad/s] the servo's rate limit, the tractor's")
+    if "wheelbase" in result.tractor:  # the log's tractor: the simulated one, the controller's and the planner's
+        tractor.append(f"    wheelbase: {_yaml_number(result.tractor['wheelbase'])}  # [m] the log's tractor (its column map)")
+    if tractor:
+        lines += ["/**:", "  ros__parameters:", *tractor]
     return "\n".join(lines) + "\n"

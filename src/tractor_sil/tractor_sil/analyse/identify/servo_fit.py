@@ -21,13 +21,16 @@ from tractor_sil.analyse.identify.signals import AngleSignals
 
 MIN_TRAVEL = math.radians(2.0)  # [rad] the least commanded travel that shows a servo
 SETTLE_SKIP = 0.2  # [s] each span's first samples are not scored (the servo's state there is unknown)
+PRIME = 2.0  # [s] the commands this long before a span fill the servo's dead time (the fit's bound on it)
+START_WINDOW = 0.1  # [s] the servo's angle at a span's start: the median of the angles measured this long up to it
 RATE_WINDOW = 0.1  # [s] the measured angle's fastest motion is taken over this window
-MIN_LIMITED_TIME = 0.1  # [s] the fitted limit must have cut what the servo asked for this long to be identified
+MIN_LIMITED_TIME = 0.3  # [s] the fitted limit must have cut what the servo asked for this long to be identified
 MIN_LIMITED_RATE = 0.02  # [rad/s] the slowest rate limit looked for
 SETTLE_LAGS, SETTLE_MARGIN = 4.0, 0.25  # a servo settles in its dead time, 4 lags (2 % left) and this [s]
 SETTLED_HOLDS = 2  # the dead band needs the servo to settle this often, from each side
 CHOICE_MARGIN = 0.05  # the second order is chosen only if it lowers the held-out NRMSE by this share (noise moves it ~1 %)
 SECOND_ORDER_STARTS = (0.0, 0.5, 0.9)
+RATE_STARTS = (1.0, 1.5)  # the first order's starts of the rate limit, shares of the angle's fastest measured motion
 SCREEN_STEPS = 8  # the optimiser's steps a start of the second order is tried for  # shares of the first order's dead time a second order's starts move to its lags
 NAMES = FIT_PARAMETERS["steering_servo"]
 
@@ -38,7 +41,8 @@ class _Spans:
     and where the measured samples fall on it."""
 
     h: float
-    grids: list[tuple[np.ndarray, np.ndarray, np.ndarray | None, float]]  # grid t, held target, cap, phi0
+    grids: list[tuple[np.ndarray, np.ndarray, np.ndarray | None, float]]  # grid t, held target, cap, phi0 (from the span's start)
+    primes: list[tuple[np.ndarray, np.ndarray | None]]  # the held target and cap PRIME s before each span
     samples: list[np.ndarray]  # indices into joint_t of each span's samples
     scored: np.ndarray  # mask over the concatenated samples
 
@@ -50,7 +54,8 @@ class _Spans:
 def _spans(signals: AngleSignals) -> _Spans:
     t, phi = signals.joint_t, signals.steer_angle
     h = float(np.median(np.diff(t)))
-    grids, samples, scored = [], [], []
+    grids, primes, samples, scored = [], [], [], []
+    prime = np.arange(-int(math.ceil(PRIME / h)), 0) * h
     capped = bool(np.any(signals.target_cap > 0.0))
     for start, end in signals.segments:
         inside = np.flatnonzero((t >= start) & (t <= end))
@@ -65,22 +70,32 @@ def _spans(signals: AngleSignals) -> _Spans:
             t0 -= (h - float(phases[np.argmax(counts)])) % h
         grid = t0 + h * np.arange(int(math.ceil((float(t[inside[-1]]) - t0) / h)) + 2)
         early = t[inside] < t0 + SETTLE_SKIP
-        phi0 = float(np.median(phi[inside[early]])) if early.any() else float(phi[inside[0]])
+        # The servo at rest where the span starts, at the angle measured there (an ECU may engage
+        # on the row of a full-lock command: the angle moves a dead time later, not before).
+        before = (t >= float(t[inside[0]]) - START_WINDOW) & (t <= float(t[inside[0]]))
+        phi0 = float(np.median(phi[before]))
         grids.append((grid, held(signals.target_t, signals.target, grid),
                       held(signals.target_t, signals.target_cap, grid) if capped else None, phi0))
+        # The dead time is filled with the commands logged before the span (the first one logged
+        # before those), not with the span's first target.
+        primes.append((held(signals.target_t, signals.target, t0 + prime),
+                       held(signals.target_t, signals.target_cap, t0 + prime) if capped else None))
         samples.append(inside)
         scored.append(~early)
     if not grids:
         raise ValueError("no engaged span holds 10 measured angles")
-    return _Spans(h, grids, samples, np.concatenate(scored))
+    return _Spans(h, grids, primes, samples, np.concatenate(scored))
 
 
 def simulate(signals: AngleSignals, spans: _Spans, servo: AngleServo) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]]:
     """The modelled angle at the measured samples of every span, the rate asked there before the
     limit, and each span's grid of asked rates."""
     angles, asked, grid_asked = [], [], []
-    for (grid, u, cap, phi0), inside in zip(spans.grids, spans.samples):
-        phi, wanted = servo_angle(u, servo, spans.h, phi0, cap, signals.plant_servo, signals.plant_rate)
+    for (grid, u, cap, phi0), (u_before, cap_before), inside in zip(spans.grids, spans.primes, spans.samples):
+        primed = np.concatenate([u_before, u])
+        caps = None if cap is None else np.concatenate([cap_before, cap])
+        phi, wanted = servo_angle(primed, servo, spans.h, phi0, caps, signals.plant_servo, signals.plant_rate,
+                                  start=u_before.size)
         at = signals.joint_t[inside]
         angles.append(np.interp(at, grid, phi))
         asked.append(np.interp(at, grid, wanted))
@@ -196,6 +211,11 @@ def _order_report(signals: AngleSignals, spans: _Spans, fit: _Fit, held_out: np.
     most = max(float(np.abs(a).max()) for a in grid_asked)
     if cut >= MIN_LIMITED_TIME:
         estimates["steer_servo_rate_limit"] = _estimate("steer_servo_rate_limit", limit, fit.sigma[i["rate"]], 0.0)
+    elif cut > 0.0:  # touched only: the fit places it where a few samples want it
+        estimates["steer_servo_rate_limit"] = Estimate("steer_servo_rate_limit", None, reason=(
+            f"barely reached: the fitted limit ({limit:.3g} rad/s) cut what the servo asked for during {cut:.2g} s only "
+            f"(needs {MIN_LIMITED_TIME:g} s), so the limit is at least about {min(fastest, limit):.3g} rad/s (the lower of that and the angle's fastest motion "
+            f"over {RATE_WINDOW:g} s): command a step larger than the rate limit times the lag"))
     else:
         estimates["steer_servo_rate_limit"] = Estimate("steer_servo_rate_limit", None, reason=(
             f"never reached: the command asked the servo for at most {min(most, limit):.3g} rad/s and it followed (the "
@@ -217,6 +237,7 @@ def _order_report(signals: AngleSignals, spans: _Spans, fit: _Fit, held_out: np.
                        t=t, measured=measured, modelled=modelled, held_out=held_out & spans.scored)
     report.nrmse_train = nrmse(measured, modelled, spans.scored & ~held_out)
     report.nrmse_held_out = nrmse(measured, modelled, spans.scored & held_out)
+    report.details["noise_floor_nrmse"] = noise_floor(measured) / max(float(np.std(measured)), 1e-12)
     summary = {"nrmse_held_out": report.nrmse_held_out, "nrmse_train": report.nrmse_train,
                "values": {name: e.value for name, e in estimates.items()}}
     return report, summary
@@ -226,15 +247,24 @@ def fit_servo(signals: AngleSignals) -> FitReport:
     """The servo of an angle-commanded steering: both lag orders fitted, the one with the lower
     held-out NRMSE reported (the other's figures in its notes and identify.json)."""
     spans = _spans(signals)
-    travel = sum(float(np.sum(np.abs(np.diff(u)))) for _, u, _, _ in spans.grids)
+    travel = sum(float(np.sum(np.abs(np.diff(np.concatenate([before[-1:], u])))))  # the step at the engage counts
+                 for (_, u, _, _), (before, _) in zip(spans.grids, spans.primes))
     if travel < MIN_TRAVEL:
         return FitReport("steering", _not_identified(NAMES, (
             f"the commanded angle hardly moved on the engaged spans (travel {math.degrees(travel):.2f} deg): "
             "command steps and a sweep of the angle (docs/real_logs.md)")))
     measured = signals.steer_angle[spans.index]
     fastest = _fastest_rate(signals.joint_t[spans.index], measured, spans.scored, spans.h)
-    start = AngleServo(0.05, 0.15, 0.0, max(fastest, 2.0 * MIN_LIMITED_RATE), 0.0005, 0.0)
-    first_fit, held_out = _fit_order(signals, spans, False, start)
+    train = spans.scored & ~hold_out_mask(signals.joint_t[spans.index])
+
+    def cost(fit: _Fit) -> float:
+        return float(np.sum((simulate(signals, spans, _servo_of(fit.x, False))[0] - measured)[train] ** 2))
+
+    # The measured fastest motion is a lower bound of the limit: the first order is fitted from
+    # a start at it and one above it (from either alone the fit can stay in a valley), the better kept.
+    trials = [_fit_order(signals, spans, False, AngleServo(0.05, 0.15, 0.0, max(share * fastest, 2.0 * MIN_LIMITED_RATE),
+                                                           0.0005, 0.0)) for share in RATE_STARTS]
+    first_fit, held_out = min(trials, key=lambda trial: cost(trial[0]))
     first, first_summary = _order_report(signals, spans, first_fit, held_out, False)
     second_fit = _second_order(signals, spans, _servo_of(first_fit.x, False))
     second, second_summary = _order_report(signals, spans, second_fit, held_out, True)
@@ -244,9 +274,25 @@ def fit_servo(signals: AngleSignals) -> FitReport:
     chosen.notes.append(
         f"steering servo: {order}-order lag chosen (held-out NRMSE {_shown(a)} first order, {_shown(b)} second order); "
         f"the {other} order's values are in identify.json")
-    chosen.details = {"order": order, "orders": {"first": first_summary, "second": second_summary},
+    chosen.details = {**chosen.details, "order": order, "orders": {"first": first_summary, "second": second_summary},
                       "sample_period_s": spans.h, "spans": len(spans.grids)}
     return chosen
+
+
+def noise_floor(angle: np.ndarray) -> float:
+    """The angle sensor's noise floor [rad], the RMS error no model can go below: its resolution's
+    q / sqrt(12) (q: the step between the values it gives, when they lie on a grid) or its
+    noise measured by the second differences (var(x_k+1 - 2 x_k + x_k-1) = 6 sigma^2 for white
+    noise; the largest tenth, where the steering accelerates, left out), the larger."""
+    values = np.unique(np.round(angle, 9))
+    steps = np.diff(values)
+    q = float(steps[steps > 1e-9].min()) if np.any(steps > 1e-9) else 0.0
+    jumps = np.abs(np.diff(angle))
+    on_grid = q > 0.0 and np.mean(np.abs(jumps / q - np.round(jumps / q)) < 0.01) > 0.9
+    second = np.abs(angle[2:] - 2.0 * angle[1:-1] + angle[:-2])
+    calm = second[second <= np.percentile(second, 90)] if second.size else second
+    sigma = float(np.sqrt(np.mean(calm ** 2) / 6.0)) if calm.size else 0.0
+    return max(q / math.sqrt(12.0) if on_grid else 0.0, sigma)
 
 
 def _shown(value: float | None) -> str:
