@@ -108,11 +108,13 @@ def run_on(wire, scenario, monkeypatch, duration=DURATION, **options):
     trace and the metrics."""
     simulation = prepare_simulation(scenario, **options)
     commands = []
-    for key, accept in list(dynamics_io.ACCEPT.items()):
-        def recording(logic, value, now_ns, key=key, accept=accept):
-            commands.append((now_ns, key, value))
-            return accept(logic, value, now_ns)
-        monkeypatch.setitem(dynamics_io.ACCEPT, key, recording)
+    # Every interface's table: a profile with an angle servo runs under ackermann.
+    for table in dynamics_io.ACCEPT_BY_INTERFACE.values():
+        for key, accept in list(table.items()):
+            def recording(logic, value, now_ns, key=key, accept=accept):
+                commands.append((now_ns, key, value))
+                return accept(logic, value, now_ns)
+            monkeypatch.setitem(table, key, recording)
     result = simulation.run(None, duration, wire=wire)
     monkeypatch.undo()
     trace = result.trace_builder.build()
