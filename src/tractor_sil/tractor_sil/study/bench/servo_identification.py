@@ -134,18 +134,25 @@ def servo_section(quick: bool, log: Callable[[str], None]) -> dict[str, Any]:
 
 
 def servo_targets(section: dict[str, Any]) -> list[Target]:
-    return [Target(f"servo identify {row['case']} ({row['path']}): {key} within {shown(key, p['tolerance'])}", p["value"],
-                   f"true {shown(key, p['true'])}", bool(p["within"]))
+    return [Target(f"servo identify {row['case']} ({row['path']}): {key} within {shown(key, p['tolerance'])}",
+                   in_shown_unit(key, p["value"]), f"true {shown(key, p['true'])}", bool(p["within"]))
             for row in section["recovery"] for key, p in row["parameters"].items()]
 
 
+def in_shown_unit(key: str, value: float | None) -> float | None:
+    """A servo parameter [SI] in the unit the table shows it in: angles in degrees, times in seconds."""
+    if value is None:
+        return None
+    return math.degrees(value) if key == "steer_servo_rate_limit" or key in ANGLE_KEYS else value
+
+
 def shown(key: str, value: float | None) -> str:
-    """A servo parameter as the table shows it: angles in degrees, times in seconds."""
+    """A servo parameter as the table shows it, with its unit."""
     if value is None:
         return "-"
     if key == "steer_servo_rate_limit":
-        return f"{math.degrees(value):.2f} deg/s"
-    return f"{math.degrees(value):.3f} deg" if key in ANGLE_KEYS else f"{value:.4f} s"
+        return f"{in_shown_unit(key, value):.2f} deg/s"
+    return f"{in_shown_unit(key, value):.3f} deg" if key in ANGLE_KEYS else f"{value:.4f} s"
 
 
 def servo_markdown(section: dict[str, Any] | None) -> list[str]:
