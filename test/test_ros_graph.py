@@ -591,12 +591,14 @@ def test_robot_localization_in_the_loop_on_the_curve(workdir):
     # The controller's identity names its remapping: replay reads /odometry/filtered as it did.
     # Read from /tractor/odom the commands differed by 0.17 m/s and 0.54 rad/s. The recorder may
     # miss the ekf's first messages: replay names those commands apart, and the state they left
-    # (the loops' integrals) is unknown, so the rest agree to within a few 1e-4, not exactly.
+    # (the loops' integrals) is unknown, so the rest agree closely, not exactly: a few 1e-4 when
+    # the recorder misses one or two, up to 0.017 rad/s seen when it missed ten. What this checks
+    # is the topic: a tenth of the wrong topic's 0.54 rad/s.
     replay = cli("replay", str(bag), "--tolerance", "1e-9")
     assert int(replay.stdout.split("recomputed ")[1].split()[0]) > 1000, replay.stdout + replay.stderr
     drive, steer = (float(x) for x in re.search(r"largest difference drive ([\d.e-]+) m/s, steer ([\d.e-]+) rad/s",
                                                  replay.stdout).groups())
-    assert drive < 0.01 and steer < 0.01, replay.stdout
+    assert drive < 0.017 and steer < 0.054, replay.stdout
     assert metrics["sensed_topic"] == "/odometry/filtered"
 
 
