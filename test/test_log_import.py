@@ -418,13 +418,7 @@ def test_a_windows_export_in_cp1252_with_a_decimal_comma(tmp_path):
     assert np.allclose(summary.table.values["steering_angle"], np.radians([1.5, -2.5]))
 
 
-DRIVE_MAP = """\
-time: {column: t, unit: s}
-steering_command: {column: cmd, unit: deg, kind: angle}
-steering_angle: {column: steer, unit: deg}
-speed: {column: v, unit: km/h}
-position: {east: e, north: n}
-heading: {column: hdg, unit: deg, convention: compass}
+DRIVE_MAP = SIMPLE_MAP + """\
 yaw_rate: {column: gyro, unit: deg/s}
 tractor: {wheelbase: 2.5}
 """
